@@ -1,0 +1,127 @@
+//! The one error type of `gazepick-core`. Variants carry the offending values.
+
+/// Everything that can go wrong in the core. Each variant names the input, field and value.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A PCD header line is missing, malformed or inconsistent.
+    #[error("PCD header: {field}: {message}")]
+    PcdHeader {
+        /// The header field (`FIELDS`, `WIDTH`, ...).
+        field: &'static str,
+        /// What is wrong, with the value found.
+        message: String,
+    },
+    /// The PCD body is shorter than the header promises, or corrupt.
+    #[error("PCD data ({encoding}): {message}")]
+    PcdData {
+        /// `ascii`, `binary` or `binary_compressed`.
+        encoding: &'static str,
+        /// What is wrong, with the sizes involved.
+        message: String,
+    },
+    /// A size read from a file exceeds the reader's limit.
+    #[error("{what} = {value} exceeds the limit of {limit}")]
+    TooLarge {
+        /// Which quantity.
+        what: &'static str,
+        /// The value read.
+        value: u64,
+        /// The configured limit.
+        limit: u64,
+    },
+    /// An image's buffer does not match its declared size.
+    #[error("{what}: expected {expected} values for {width}x{height}, got {got}")]
+    ImageData {
+        /// Which image.
+        what: &'static str,
+        /// Declared width in pixels.
+        width: u32,
+        /// Declared height in pixels.
+        height: u32,
+        /// Values expected.
+        expected: usize,
+        /// Values present.
+        got: usize,
+    },
+    /// An image and its camera model disagree on the image size.
+    #[error("image is {image_width}x{image_height} px but the camera model is {camera_width}x{camera_height} px")]
+    SizeMismatch {
+        /// Image width.
+        image_width: u32,
+        /// Image height.
+        image_height: u32,
+        /// Camera width.
+        camera_width: u32,
+        /// Camera height.
+        camera_height: u32,
+    },
+    /// A camera model parameter is invalid.
+    #[error("camera model: {field} = {value}: {message}")]
+    Camera {
+        /// The field (`fx`, `distortion_model`, `D`, ...).
+        field: &'static str,
+        /// The value found, as text.
+        value: String,
+        /// Why it is rejected.
+        message: &'static str,
+    },
+    /// A JSON input (camera info, pose, scene_camera.json) could not be parsed.
+    #[error("{what}: {source}")]
+    Json {
+        /// Which document.
+        what: &'static str,
+        /// The parser's error (line and column).
+        source: serde_json::Error,
+    },
+    /// A PNG could not be decoded, or has an unsupported pixel format.
+    #[error("PNG: {0}")]
+    Png(String),
+    /// The input holds no finite point at all (empty, or all NaN / zero depth).
+    #[error("{what} holds no valid point ({total} values, all invalid)")]
+    NoValidPoints {
+        /// Which input.
+        what: &'static str,
+        /// How many values it had.
+        total: usize,
+    },
+    /// Too few points for the operation.
+    #[error("{what}: needs at least {needed} points, got {got}")]
+    TooFewPoints {
+        /// Which operation.
+        what: &'static str,
+        /// Minimum.
+        needed: usize,
+        /// Present.
+        got: usize,
+    },
+    /// RANSAC found no plane with enough inliers.
+    #[error("no table plane: best candidate has {best_inliers} inliers of {points} points (need {needed})")]
+    NoPlane {
+        /// Inliers of the best hypothesis.
+        best_inliers: usize,
+        /// Points searched.
+        points: usize,
+        /// Inliers required.
+        needed: usize,
+    },
+    /// An option is out of its valid range.
+    #[error("option {name} = {value}: {message}")]
+    BadOption {
+        /// Option name.
+        name: &'static str,
+        /// Value given.
+        value: String,
+        /// Valid range.
+        message: &'static str,
+    },
+    /// A file could not be read (native helpers only).
+    #[cfg(feature = "native")]
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}

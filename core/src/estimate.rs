@@ -1,0 +1,474 @@
+//! The robot-side stage of the paper (§4.1-§4.2): cloud -> table plane -> object clusters ->
+//! superquadrics, with the object shapes and poses returned in the input cloud's frame.
+//!
+//! The *plane frame* used inside: origin at the sensor's foot on the table, `z` along the oriented
+//! table normal, `x` along the input frame's x axis projected on the table (y if x is nearly
+//! normal). Yaw angles are reported about the table normal from that `x` axis.
+
+use glam::{DAffine3, DMat3, DVec2, DVec3, Vec2, Vec3};
+use serde::Serialize;
+
+use crate::cloud::PointCloud;
+use crate::cluster::{euclidean_clusters, ClusterOptions};
+use crate::fit::{
+    fit_superquadric, free_space_probes, FitInit, FitOptions, FitReport, ProbeOptions,
+};
+use crate::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOptions};
+use crate::plane::{fit_plane, PlaneFit, PlaneOptions};
+use crate::superquadric::Superquadric;
+use crate::{Error, Result};
+
+/// How occluded and unseen parts are handled before fitting.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reconstruction {
+    /// Ours: fit the observed points with free-space constraints along the camera rays.
+    FreeSpace,
+    /// The paper's: fit the convex hull extruded from table to top, with Eq. 2.
+    PaperHull,
+}
+
+/// Options of the whole stage. Defaults suit a Kinect-class camera 0.5-1.5 m from the table.
+#[derive(Debug, Clone)]
+pub struct EstimateOptions {
+    /// Table plane RANSAC.
+    pub plane: PlaneOptions,
+    /// Clustering on the plane.
+    pub cluster: ClusterOptions,
+    /// Points lower than this above the table belong to it, m.
+    pub min_height_m: f32,
+    /// Points higher than this above the table are not objects on it, m.
+    pub max_height_m: f32,
+    /// Keep only object points over the table's convex hull (PCL's polygonal prism); off for
+    /// floors and tables cut by the image.
+    pub within_table_hull: bool,
+    /// Use every `decimate`-th row and column of an organized cloud for plane and clusters
+    /// (object membership and fits still use every point).
+    pub decimate: u32,
+    /// Occlusion handling.
+    pub reconstruction: Reconstruction,
+    /// Superquadric fit.
+    pub fit: FitOptions,
+    /// Free-space probes.
+    pub probes: ProbeOptions,
+    /// The paper's extrusion (for [`Reconstruction::PaperHull`]).
+    pub extrusion: ExtrusionOptions,
+}
+
+impl Default for EstimateOptions {
+    fn default() -> Self {
+        Self {
+            plane: PlaneOptions::default(),
+            cluster: ClusterOptions::default(),
+            min_height_m: 0.012,
+            max_height_m: 0.6,
+            within_table_hull: true,
+            decimate: 2,
+            reconstruction: Reconstruction::FreeSpace,
+            fit: FitOptions::default(),
+            probes: ProbeOptions::default(),
+            extrusion: ExtrusionOptions::default(),
+        }
+    }
+}
+
+impl EstimateOptions {
+    /// The paper's pipeline: hull extrusion and Eq. 2.
+    pub fn paper() -> Self {
+        Self {
+            reconstruction: Reconstruction::PaperHull,
+            fit: FitOptions::paper(),
+            ..Self::default()
+        }
+    }
+}
+
+/// One object on the table.
+#[derive(Debug, Clone, Serialize)]
+pub struct ObjectEstimate {
+    /// Id, from the stable cluster order (footprint centroid x, then y, in the plane frame).
+    pub id: usize,
+    /// The superquadric in the input cloud's frame.
+    pub superquadric: Superquadric,
+    /// The same in the plane frame.
+    #[serde(skip)]
+    pub superquadric_in_plane: Superquadric,
+    /// Yaw about the table normal, radians in `[0, pi)`.
+    pub yaw_rad: f64,
+    /// Height of the object's top above the table (fitted), m.
+    pub height_m: f64,
+    /// Points of the cluster (full resolution).
+    pub points: usize,
+    /// Indices of the cluster's points in the input cloud, ascending.
+    #[serde(skip)]
+    pub indices: Vec<u32>,
+    /// RMS radial distance of the points to the fitted surface, m.
+    pub rms_m: f64,
+    /// LM iterations.
+    pub iterations: usize,
+}
+
+/// Wall-clock time of each step, milliseconds (measured with the caller's clock).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Timing {
+    /// Decimation and validity filtering.
+    pub prepare_ms: f64,
+    /// RANSAC and refinement.
+    pub plane_ms: f64,
+    /// Height band, table hull and clustering.
+    pub cluster_ms: f64,
+    /// All superquadric fits.
+    pub fit_ms: f64,
+    /// Everything.
+    pub total_ms: f64,
+}
+
+/// The result of [`estimate_scene`].
+#[derive(Debug, Clone)]
+pub struct SceneEstimate {
+    /// The table plane, input frame.
+    pub plane: PlaneFit,
+    /// `plane_from_input`: maps input-frame points into the plane frame.
+    pub plane_from_input: DAffine3,
+    /// Objects, by id.
+    pub objects: Vec<ObjectEstimate>,
+    /// Step timings (zero without a clock).
+    pub timing: Timing,
+}
+
+/// The plane frame for `plane`, seen from `sensor` (both in the input frame).
+pub fn plane_frame(plane: &crate::plane::Plane, sensor: Vec3) -> DAffine3 {
+    let n = plane.normal.as_dvec3();
+    let s = sensor.as_dvec3();
+    let foot = s - n * (n.dot(s) + plane.offset_m as f64);
+    let x = (DVec3::X - n * n.x)
+        .try_normalize()
+        .filter(|_| n.x.abs() < 0.9)
+        .or_else(|| (DVec3::Y - n * n.y).try_normalize());
+    let x = x.unwrap_or_else(|| n.any_orthonormal_vector());
+    let y = n.cross(x);
+    let input_from_plane = DAffine3 {
+        matrix3: DMat3::from_cols(x, y, n),
+        translation: foot,
+    };
+    input_from_plane.inverse()
+}
+
+/// Run the stage with no clock (timings zero). See [`estimate_scene_timed`].
+pub fn estimate_scene(cloud: &PointCloud, opts: &EstimateOptions) -> Result<SceneEstimate> {
+    estimate_scene_timed(cloud, opts, &|| 0.0)
+}
+
+/// Run the stage: plane, objects, fits. `now_ms` is the caller's clock (the core has none, so it
+/// runs in the browser). Errors: no valid points, no plane. Zero objects is a valid answer.
+pub fn estimate_scene_timed(
+    cloud: &PointCloud,
+    opts: &EstimateOptions,
+    now_ms: &dyn Fn() -> f64,
+) -> Result<SceneEstimate> {
+    let t0 = now_ms();
+    if opts.decimate == 0 || opts.decimate > 64 {
+        return Err(Error::BadOption {
+            name: "decimate",
+            value: opts.decimate.to_string(),
+            message: "must be 1..=64",
+        });
+    }
+    if !(opts.min_height_m < opts.max_height_m) {
+        return Err(Error::BadOption {
+            name: "min_height_m",
+            value: format!("{} (max {})", opts.min_height_m, opts.max_height_m),
+            message: "must be below max_height_m",
+        });
+    }
+    let organized =
+        cloud.height > 1 && (cloud.width as usize * cloud.height as usize) == cloud.points.len();
+    let step = if organized { opts.decimate as usize } else { 1 };
+    let width = cloud.width as usize;
+    let work: Vec<u32> = (0..cloud.points.len() as u32)
+        .filter(|&i| {
+            let i = i as usize;
+            (!organized || ((i % width) % step == 0 && (i / width) % step == 0))
+                && cloud.points[i].is_finite()
+        })
+        .collect();
+    if work.is_empty() {
+        return Err(Error::NoValidPoints {
+            what: "point cloud",
+            total: cloud.points.len(),
+        });
+    }
+    let work_pts: Vec<Vec3> = work.iter().map(|&i| cloud.points[i as usize]).collect();
+    let t1 = now_ms();
+    let plane = fit_plane(&work_pts, cloud.sensor_origin, &opts.plane)?;
+    let t2 = now_ms();
+    let pfi = plane_frame(&plane.plane, cloud.sensor_origin);
+    let pfi32 = glam::Affine3A::from_mat3_translation(
+        pfi.matrix3.as_mat3().into(),
+        pfi.translation.as_vec3(),
+    );
+    let to_plane = |p: Vec3| pfi32.transform_point3(p);
+    let thr = opts.plane.distance_threshold_m;
+    let mut table2d: Vec<Vec2> = Vec::new();
+    let mut obj2d: Vec<Vec2> = Vec::new();
+    for p in &work_pts {
+        let q = to_plane(*p);
+        if q.z.abs() < thr {
+            table2d.push(q.truncate());
+        } else if q.z >= opts.min_height_m && q.z <= opts.max_height_m {
+            obj2d.push(q.truncate());
+        }
+    }
+    let table_hull: Vec<DVec2> = if opts.within_table_hull {
+        // The table is the largest connected patch of plane inliers: walls and floors that cut the
+        // plane's height elsewhere must not widen its hull.
+        let stride = (table2d.len() / 4000).max(1);
+        let sub: Vec<Vec2> = table2d.iter().step_by(stride).copied().collect();
+        let patch_opts = ClusterOptions {
+            tolerance_m: 0.06,
+            min_points: 1,
+            max_points: usize::MAX,
+        };
+        let patches = euclidean_clusters(&sub, &patch_opts);
+        let largest = patches.iter().max_by_key(|p| p.len());
+        let pts: Vec<DVec2> = largest
+            .map(|p| p.iter().map(|&i| sub[i as usize].as_dvec2()).collect())
+            .unwrap_or_default();
+        convex_hull(&pts)
+    } else {
+        Vec::new()
+    };
+    let in_table = |p: Vec2| -> bool {
+        if table_hull.len() < 3 {
+            return true;
+        }
+        let p = p.as_dvec2();
+        (0..table_hull.len()).all(|i| {
+            (table_hull[(i + 1) % table_hull.len()] - table_hull[i]).perp_dot(p - table_hull[i])
+                >= 0.0
+        })
+    };
+    if opts.within_table_hull {
+        obj2d.retain(|p| in_table(*p));
+    }
+    let clusters = euclidean_clusters(&obj2d, &opts.cluster);
+    // Full-resolution membership: every valid point in the height band joins the cluster of the
+    // nearest decimated cluster point within tolerance (grid lookup).
+    let tol = opts.cluster.tolerance_m;
+    let cell = tol;
+    let key = |p: Vec2| ((p.x / cell).floor() as i32, (p.y / cell).floor() as i32);
+    let mut grid: Vec<((i32, i32), u32, Vec2)> = Vec::new();
+    for (cid, c) in clusters.iter().enumerate() {
+        for &i in c {
+            let p = obj2d[i as usize];
+            grid.push((key(p), cid as u32, p));
+        }
+    }
+    grid.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut members: Vec<Vec<u32>> = vec![Vec::new(); clusters.len()];
+    for (i, p) in cloud.points.iter().enumerate() {
+        if !p.is_finite() {
+            continue;
+        }
+        let q = to_plane(*p);
+        if !(q.z >= opts.min_height_m && q.z <= opts.max_height_m) {
+            continue;
+        }
+        let p2 = q.truncate();
+        let k = key(p2);
+        let mut best: Option<(f32, u32)> = None;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                let kk = (k.0 + dx, k.1 + dy);
+                let start = grid.partition_point(|g| g.0 < kk);
+                for g in grid[start..].iter().take_while(|g| g.0 == kk) {
+                    let d = g.2.distance_squared(p2);
+                    if d <= tol * tol && best.is_none_or(|(bd, _)| d < bd) {
+                        best = Some((d, g.1));
+                    }
+                }
+            }
+        }
+        if let Some((_, cid)) = best {
+            members[cid as usize].push(i as u32);
+        }
+    }
+    // Everything observed, by cluster label, for the free-space probes (decimated points).
+    let mut label = vec![u32::MAX; cloud.points.len()];
+    for (cid, m) in members.iter().enumerate() {
+        for &i in m {
+            label[i as usize] = cid as u32;
+        }
+    }
+    let observed: Vec<(u32, DVec3)> = work
+        .iter()
+        .map(|&i| {
+            (
+                label[i as usize],
+                to_plane(cloud.points[i as usize]).as_dvec3(),
+            )
+        })
+        .collect();
+    let t3 = now_ms();
+    let sensor = to_plane(cloud.sensor_origin).as_dvec3();
+    let fit_one = |(id, idx): (usize, &Vec<u32>)| -> Option<ObjectEstimate> {
+        let pts: Vec<DVec3> = idx
+            .iter()
+            .map(|&i| to_plane(cloud.points[i as usize]).as_dvec3())
+            .collect();
+        let foot: Vec<DVec2> = pts.iter().map(|p| p.truncate()).collect();
+        let hull = convex_hull(&foot);
+        let rect = min_area_rect(&hull)?;
+        let mut heights: Vec<f64> = pts.iter().map(|p| p.z).collect();
+        heights.sort_by(f64::total_cmp);
+        let top = heights
+            .get(((heights.len() as f64 - 1.0) * 0.995) as usize)
+            .copied()?;
+        let init = FitInit { rect, top_m: top };
+        let report: FitReport = match opts.reconstruction {
+            Reconstruction::FreeSpace => {
+                let (lo, hi) = foot.iter().fold(
+                    (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+                    |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+                );
+                let others: Vec<DVec3> = observed
+                    .iter()
+                    .filter(|(l, _)| *l != id as u32)
+                    .map(|(_, p)| *p)
+                    .collect();
+                let probes = free_space_probes(sensor, &others, &pts, lo, hi, top, &opts.probes);
+                let r = fit_superquadric(&pts, &probes, &init, &opts.fit)?;
+                if std::env::var("GP_DEBUG").is_ok() {
+                    let sq = r.superquadric;
+                    let inside = probes
+                        .iter()
+                        .filter(|p| sq.radial_distance(**p) < -0.003)
+                        .count();
+                    let worst = probes
+                        .iter()
+                        .map(|p| sq.radial_distance(*p))
+                        .fold(0.0f64, f64::min);
+                    eprintln!(
+                        "{} probes {} inside {} worst {worst:.4} rect {:?} top {top}",
+                        others.len(),
+                        probes.len(),
+                        inside,
+                        rect
+                    );
+                }
+                r
+            }
+            Reconstruction::PaperHull => {
+                let ext = extrude_hull(&hull, top, &opts.extrusion);
+                fit_superquadric(&ext, &[], &init, &opts.fit)?
+            }
+        };
+        let sq_p = report.superquadric;
+        let ifp = pfi.inverse();
+        let sq_in = Superquadric {
+            size_m: sq_p.size_m,
+            shape: sq_p.shape,
+            center_m: ifp.transform_point3(sq_p.center_m),
+            rotation: glam::DQuat::from_mat3(&ifp.matrix3) * sq_p.rotation,
+        };
+        let top_fit = sq_p.center_m.z + (sq_p.rotation * DVec3::Z).z.abs() * sq_p.size_m[2];
+        Some(ObjectEstimate {
+            id,
+            superquadric: sq_in,
+            superquadric_in_plane: sq_p,
+            yaw_rad: report.yaw_rad,
+            height_m: top_fit,
+            points: idx.len(),
+            indices: idx.clone(),
+            rms_m: report.rms_m,
+            iterations: report.iterations,
+        })
+    };
+    #[cfg(feature = "parallel")]
+    let fitted: Vec<Option<ObjectEstimate>> = {
+        use rayon::prelude::*;
+        members.par_iter().enumerate().map(fit_one).collect()
+    };
+    #[cfg(not(feature = "parallel"))]
+    let fitted: Vec<Option<ObjectEstimate>> = members.iter().enumerate().map(fit_one).collect();
+    let mut objects: Vec<ObjectEstimate> = fitted.into_iter().flatten().collect();
+    for (k, o) in objects.iter_mut().enumerate() {
+        o.id = k;
+    }
+    let t4 = now_ms();
+    Ok(SceneEstimate {
+        plane,
+        plane_from_input: pfi,
+        objects,
+        timing: Timing {
+            prepare_ms: t1 - t0,
+            plane_ms: t2 - t1,
+            cluster_ms: t3 - t2,
+            fit_ms: t4 - t3,
+            total_ms: t4 - t0,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{demo_scene, render_cloud};
+
+    #[test]
+    fn demo_scene_objects_are_found_and_fitted() {
+        let scene = demo_scene();
+        let cloud = render_cloud(&scene, 3).expect("cloud");
+        let est = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
+        assert_eq!(est.objects.len(), scene.objects.len());
+        assert!(est.plane.plane.normal.dot(Vec3::Z) > 0.999);
+        assert!((est.plane.plane.offset_m + scene.table_height_m as f32).abs() < 0.003);
+        for gt in &scene.objects {
+            let near = est
+                .objects
+                .iter()
+                .min_by(|a, b| {
+                    a.superquadric
+                        .center_m
+                        .distance(gt.center_m)
+                        .total_cmp(&b.superquadric.center_m.distance(gt.center_m))
+                })
+                .expect("objects");
+            let d = near.superquadric.center_m.distance(gt.center_m);
+            assert!(d < 0.02, "centre off by {d} m for {gt:?}: {near:?}");
+        }
+    }
+
+    #[test]
+    fn no_plane_and_no_points_are_errors_and_an_empty_table_is_zero_objects() {
+        let mut scene = demo_scene();
+        scene.objects.clear();
+        let cloud = render_cloud(&scene, 1).expect("cloud");
+        let est = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
+        assert!(est.objects.is_empty());
+        let nan = PointCloud::unorganized(vec![Vec3::NAN; 10], Vec3::ZERO);
+        assert!(matches!(
+            estimate_scene(&nan, &EstimateOptions::default()),
+            Err(Error::NoValidPoints { .. })
+        ));
+        let one = PointCloud::unorganized(vec![Vec3::ONE], Vec3::ZERO);
+        assert!(matches!(
+            estimate_scene(&one, &EstimateOptions::default()),
+            Err(Error::TooFewPoints { .. })
+        ));
+        let mut rng = crate::rng::SplitMix64::new(2);
+        let blob: Vec<Vec3> = (0..5000)
+            .map(|_| {
+                Vec3::new(
+                    rng.normal() as f32,
+                    rng.normal() as f32,
+                    rng.normal() as f32 + 3.0,
+                )
+            })
+            .collect();
+        let blob = PointCloud::unorganized(blob, Vec3::ZERO);
+        assert!(matches!(
+            estimate_scene(&blob, &EstimateOptions::default()),
+            Err(Error::NoPlane { .. })
+        ));
+    }
+}

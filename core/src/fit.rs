@@ -1,0 +1,737 @@
+//! Superquadric fitting by Levenberg-Marquardt with an analytic Jacobian (paper §4.2, improved).
+//!
+//! Everything here works in the *plane frame*: `z` along the table normal, the table at `z = 0`,
+//! metres. The fitted parameters are `[a1, a2, a3, e1, e2, px, py, pz, yaw, tilt_x, tilt_y]` with
+//! `parent_from_object = T(p) Rz(yaw) Ry(tilt_y) Rx(tilt_x)`.
+//!
+//! Two costs are available:
+//!
+//! * [`FitCost::Radial`] (default, ours): the radial Euclidean distance of each observed point to the
+//!   surface (metres, Huber-robust), plus **free-space** terms that forbid the shape from occupying
+//!   space the camera saw through (probe points along the rays to the table around the object and in
+//!   front of the object's own points), plus a contact term that puts the base on the table. A
+//!   partial view alone lets a box grow into the unseen space behind it; the free-space terms stop
+//!   exactly that, without the convex hull's bias toward the camera.
+//! * [`FitCost::Paper`]: the paper's Eq. 2, `sum a1 a2 a3 (F^e1 - 1)^2`, meant for the hull
+//!   extrusion of [`crate::hull::extrude_hull`]. Kept as the baseline we compare against.
+
+use glam::{DMat3, DQuat, DVec2, DVec3};
+
+use crate::hull::Rect;
+use crate::linalg::cholesky_solve;
+use crate::superquadric::{ln_inside_outside_grad, Superquadric};
+
+const N: usize = 11;
+
+/// Which cost the fit minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FitCost {
+    /// Radial distance + free space + table contact (ours).
+    Radial,
+    /// The paper's Eq. 2 on whatever points are given (the hull extrusion, in the paper).
+    Paper,
+}
+
+/// Fit options. Defaults are ours; [`FitOptions::paper`] gives the paper's configuration.
+#[derive(Debug, Clone)]
+pub struct FitOptions {
+    /// The cost.
+    pub cost: FitCost,
+    /// Most LM iterations per start.
+    pub max_iterations: usize,
+    /// Semi-axis bounds, metres.
+    pub size_bounds_m: (f64, f64),
+    /// Exponent bounds (0.1 keeps the log-domain powers well conditioned; 1.0 keeps shapes convex).
+    pub shape_bounds: (f64, f64),
+    /// Fit a small tilt about the plane's x and y axes too (objects are upright by default).
+    pub allow_tilt: bool,
+    /// Bound on each tilt angle, radians.
+    pub max_tilt_rad: f64,
+    /// Huber threshold on the radial residual, metres.
+    pub huber_m: f64,
+    /// Weight of one free-space probe relative to one surface point.
+    pub free_space_weight: f64,
+    /// A probe counts only when it is deeper than this inside the shape, metres (absorbs noise).
+    pub free_space_margin_m: f64,
+    /// Weight of the base-on-table term, as a multiple of `sqrt(points)`.
+    pub contact_weight: f64,
+    /// Surface points used (a deterministic even subsample above this).
+    pub max_points: usize,
+    /// Points of the coarse subsample on which every start runs first; the best start is then
+    /// refined on all `max_points`.
+    pub coarse_points: usize,
+    /// Starting shape exponents `[e1, e2]`; the fit runs once from each and keeps the best.
+    pub shape_starts: Vec<[f64; 2]>,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            cost: FitCost::Radial,
+            max_iterations: 30,
+            size_bounds_m: (0.004, 0.8),
+            shape_bounds: (0.1, 1.0),
+            allow_tilt: false,
+            max_tilt_rad: 0.2,
+            huber_m: 0.0015,
+            free_space_weight: 20.0,
+            free_space_margin_m: 0.0015,
+            contact_weight: 0.3,
+            max_points: 800,
+            coarse_points: 200,
+            shape_starts: vec![[0.2, 0.2], [0.2, 1.0]],
+        }
+    }
+}
+
+impl FitOptions {
+    /// The paper's configuration: Eq. 2 cost, no free space, no contact term (the extruded hull
+    /// carries the base), one start.
+    pub fn paper() -> Self {
+        Self {
+            cost: FitCost::Paper,
+            free_space_weight: 0.0,
+            contact_weight: 0.0,
+            max_iterations: 100,
+            max_points: 4000,
+            coarse_points: 4000,
+            shape_starts: vec![[0.5, 0.5]],
+            ..Self::default()
+        }
+    }
+}
+
+/// The initial pose and size: the footprint rectangle and the top's height above the table.
+#[derive(Debug, Clone, Copy)]
+pub struct FitInit {
+    /// Minimum-area rectangle of the footprint, plane frame.
+    pub rect: Rect,
+    /// Height of the top above the table, m.
+    pub top_m: f64,
+}
+
+/// A fit's result, in the plane frame.
+#[derive(Debug, Clone, Copy)]
+pub struct FitReport {
+    /// The canonical superquadric (`a1 >= a2`, yaw in `[0, pi)`).
+    pub superquadric: Superquadric,
+    /// Yaw about the plane normal, radians in `[0, pi)`.
+    pub yaw_rad: f64,
+    /// Tilt about the plane's x and y axes, radians.
+    pub tilt_rad: DVec2,
+    /// Final cost.
+    pub cost: f64,
+    /// Root-mean-square radial distance of the surface points, metres.
+    pub rms_m: f64,
+    /// LM iterations over all starts.
+    pub iterations: usize,
+}
+
+#[derive(Clone, Copy)]
+struct Params([f64; N]);
+
+impl Params {
+    fn size(&self) -> [f64; 3] {
+        [self.0[0], self.0[1], self.0[2]]
+    }
+    fn shape(&self) -> [f64; 2] {
+        [self.0[3], self.0[4]]
+    }
+    fn center(&self) -> DVec3 {
+        DVec3::new(self.0[5], self.0[6], self.0[7])
+    }
+    /// Rotation and its derivatives by yaw, tilt_x, tilt_y.
+    fn rotation(&self) -> (DMat3, [DMat3; 3]) {
+        let (yaw, tx, ty) = (self.0[8], self.0[9], self.0[10]);
+        let rz = DMat3::from_rotation_z(yaw);
+        let ry = DMat3::from_rotation_y(ty);
+        let rx = DMat3::from_rotation_x(tx);
+        let (sz, cz) = yaw.sin_cos();
+        let drz = DMat3::from_cols(
+            DVec3::new(-sz, cz, 0.0),
+            DVec3::new(-cz, -sz, 0.0),
+            DVec3::ZERO,
+        );
+        let (sy, cy) = ty.sin_cos();
+        let dry = DMat3::from_cols(
+            DVec3::new(-sy, 0.0, -cy),
+            DVec3::ZERO,
+            DVec3::new(cy, 0.0, -sy),
+        );
+        let (sx, cx) = tx.sin_cos();
+        let drx = DMat3::from_cols(
+            DVec3::ZERO,
+            DVec3::new(0.0, -sx, cx),
+            DVec3::new(0.0, -cx, -sx),
+        );
+        (rz * ry * rx, [drz * ry * rx, rz * ry * drx, rz * dry * rx])
+    }
+}
+
+/// Normal-equation accumulator.
+struct Normal {
+    a: [[f64; N]; N],
+    g: [f64; N],
+    cost: f64,
+    sq_surface: f64,
+}
+
+impl Normal {
+    fn new() -> Self {
+        Self {
+            a: [[0.0; N]; N],
+            g: [0.0; N],
+            cost: 0.0,
+            sq_surface: 0.0,
+        }
+    }
+    fn add(&mut self, r: f64, j: &[f64; N], jac: bool) {
+        self.cost += r * r;
+        if jac {
+            for i in 0..N {
+                if j[i] == 0.0 {
+                    continue;
+                }
+                self.g[i] += j[i] * r;
+                for k in 0..=i {
+                    self.a[i][k] += j[i] * j[k];
+                }
+            }
+        }
+    }
+}
+
+struct Problem<'a> {
+    points: &'a [DVec3],
+    probes: &'a [DVec3],
+    opts: &'a FitOptions,
+    contact_w: f64,
+}
+
+impl Problem<'_> {
+    /// Cost and (optionally) the normal equations at `x`.
+    fn eval(&self, x: &Params, jac: bool) -> Normal {
+        let mut ne = Normal::new();
+        let (rot, drot) = x.rotation();
+        let rt = rot.transpose();
+        let c = x.center();
+        let a = x.size();
+        let e = x.shape();
+        let e1 = e[0];
+        let mut j = [0.0; N];
+        // d q / d params for pose parameters: q = R^T (p - c).
+        let local = |p: DVec3| -> (DVec3, [DVec3; 6]) {
+            let d = p - c;
+            let q = rt * d;
+            (
+                q,
+                [
+                    -rt.x_axis,
+                    -rt.y_axis,
+                    -rt.z_axis,
+                    drot[0].transpose() * d,
+                    drot[1].transpose() * d,
+                    drot[2].transpose() * d,
+                ],
+            )
+        };
+        // rt.x_axis etc. are columns of R^T; d q / d c_k = -R^T e_k = -(column k of R^T).
+        let fill_pose = |j: &mut [f64; N], dr_dq: DVec3, dq: &[DVec3; 6]| {
+            for k in 0..6 {
+                j[5 + k] = dr_dq.dot(dq[k]);
+            }
+        };
+        for &p in self.points {
+            let (q, dq) = local(p);
+            let g = ln_inside_outside_grad(q, a, e);
+            let (r, scale) = match self.opts.cost {
+                FitCost::Radial => {
+                    let len = q.length().max(1e-12);
+                    let k = (-0.5 * e1 * g.ln_f).exp();
+                    // The radial distance overstates the distance to the surface by 1 / cos of the
+                    // angle between the radial direction and the surface normal (by 5x on the side
+                    // walls of a tall, slim object). Scale it back: a first-order Euclidean
+                    // distance. The factor is held fixed in the Jacobian (Gauss-Newton on a
+                    // reweighted problem).
+                    let gl = g.d_q.length();
+                    let cos = if gl > 0.0 {
+                        (g.d_q.dot(q) / (gl * len)).abs().max(0.05)
+                    } else {
+                        1.0
+                    };
+                    let r = len * (1.0 - k) * cos;
+                    // Huber as IRLS weight on residual and Jacobian alike.
+                    let w = if r.abs() > self.opts.huber_m {
+                        (self.opts.huber_m / r.abs()).sqrt()
+                    } else {
+                        1.0
+                    };
+                    let w_rad = w * cos;
+                    ne.sq_surface += r * r;
+                    if jac {
+                        let lk = len * k * 0.5 * e1;
+                        let dr_dq = q / len * (1.0 - k) + g.d_q * lk;
+                        for i in 0..3 {
+                            j[i] = lk * g.d_a[i];
+                        }
+                        j[3] = len * k * (0.5 * e1 * g.d_e[0] + 0.5 * g.ln_f);
+                        j[4] = lk * g.d_e[1];
+                        fill_pose(&mut j, dr_dq, &dq);
+                        for v in &mut j {
+                            *v *= cos;
+                        }
+                    }
+                    let _ = w_rad;
+                    (r, w)
+                }
+                FitCost::Paper => {
+                    let sv = (a[0] * a[1] * a[2]).sqrt();
+                    let fe = (e1 * g.ln_f).min(40.0).exp();
+                    let r = sv * (fe - 1.0);
+                    if jac {
+                        let k = sv * fe;
+                        for i in 0..3 {
+                            j[i] = k * e1 * g.d_a[i] + sv / (2.0 * a[i]) * (fe - 1.0);
+                        }
+                        j[3] = k * (e1 * g.d_e[0] + g.ln_f);
+                        j[4] = k * e1 * g.d_e[1];
+                        fill_pose(&mut j, g.d_q * (k * e1), &dq);
+                    }
+                    let len = q.length();
+                    let radial = len * (1.0 - (-0.5 * e1 * g.ln_f).exp());
+                    ne.sq_surface += radial * radial;
+                    (r, 1.0)
+                }
+            };
+            if jac {
+                for v in &mut j {
+                    *v *= scale;
+                }
+            }
+            ne.add(r * scale, &j, jac);
+        }
+        let w_fs = self.opts.free_space_weight;
+        if w_fs > 0.0 {
+            let margin = self.opts.free_space_margin_m;
+            // Cheap reject: a superquadric lies inside its bounding box [-a, a].
+            let reach = DVec3::from(a);
+            for &p in self.probes {
+                let d = p - c;
+                let ql = rt * d;
+                if ql.x.abs() >= reach.x || ql.y.abs() >= reach.y || ql.z.abs() >= reach.z {
+                    continue;
+                }
+                let (q, dq) = local(p);
+                let g = ln_inside_outside_grad(q, a, e);
+                let len = q.length().max(1e-12);
+                let k = (-0.5 * e1 * g.ln_f).exp();
+                let radial = len * (1.0 - k);
+                if radial >= -margin {
+                    continue;
+                }
+                let r = w_fs * (radial + margin);
+                if jac {
+                    let lk = len * k * 0.5 * e1;
+                    let dr_dq = (q / len * (1.0 - k) + g.d_q * lk) * w_fs;
+                    for i in 0..3 {
+                        j[i] = w_fs * lk * g.d_a[i];
+                    }
+                    j[3] = w_fs * len * k * (0.5 * e1 * g.d_e[0] + 0.5 * g.ln_f);
+                    j[4] = w_fs * lk * g.d_e[1];
+                    fill_pose(&mut j, dr_dq, &dq);
+                }
+                ne.add(r, &j, jac);
+            }
+        }
+        if self.contact_w > 0.0 {
+            // Base on the table: the lowest point of an upright shape is pz - a3.
+            let r = self.contact_w * (x.0[7] - x.0[2]);
+            let mut jc = [0.0; N];
+            jc[7] = self.contact_w;
+            jc[2] = -self.contact_w;
+            ne.add(r, &jc, jac);
+        }
+        ne
+    }
+}
+
+fn clamp_params(x: &mut Params, opts: &FitOptions) {
+    let (smin, smax) = opts.size_bounds_m;
+    let (emin, emax) = opts.shape_bounds;
+    for i in 0..3 {
+        x.0[i] = x.0[i].clamp(smin, smax);
+    }
+    for i in 3..5 {
+        x.0[i] = x.0[i].clamp(emin, emax);
+    }
+    if opts.allow_tilt {
+        for i in 9..11 {
+            x.0[i] = x.0[i].clamp(-opts.max_tilt_rad, opts.max_tilt_rad);
+        }
+    } else {
+        x.0[9] = 0.0;
+        x.0[10] = 0.0;
+    }
+}
+
+fn solve_lm(problem: &Problem, mut x: Params, iterations: &mut usize) -> (Params, f64) {
+    let opts = problem.opts;
+    let mut lambda = 1e-3;
+    let mut cur = problem.eval(&x, true);
+    let fixed = |i: usize| !opts.allow_tilt && i >= 9;
+    for _ in 0..opts.max_iterations {
+        *iterations += 1;
+        let mut a = cur.a;
+        for i in 0..N {
+            for k in 0..i {
+                a[k][i] = a[i][k];
+            }
+        }
+        let mut improved = false;
+        for _try in 0..8 {
+            let mut m = a;
+            let mut rhs = [0.0; N];
+            for i in 0..N {
+                if fixed(i) {
+                    m[i] = [0.0; N];
+                    for row in m.iter_mut() {
+                        row[i] = 0.0;
+                    }
+                    m[i][i] = 1.0;
+                } else {
+                    m[i][i] += lambda * a[i][i].max(1e-9) + 1e-12;
+                    rhs[i] = -cur.g[i];
+                }
+            }
+            let Some(delta) = cholesky_solve(&m, &rhs) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let mut trial = x;
+            for i in 0..N {
+                trial.0[i] += delta[i];
+            }
+            clamp_params(&mut trial, opts);
+            let next = problem.eval(&trial, false);
+            if next.cost.is_finite() && next.cost < cur.cost {
+                let rel = (cur.cost - next.cost) / cur.cost.max(1e-300);
+                x = trial;
+                lambda = (lambda / 3.0).max(1e-9);
+                cur = problem.eval(&x, true);
+                improved = rel > 1e-7;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (x, cur.cost)
+}
+
+/// A deterministic, evenly strided subsample of at most `n` points.
+fn subsample(points: &[DVec3], n: usize) -> Vec<DVec3> {
+    if points.len() <= n.max(1) {
+        return points.to_vec();
+    }
+    let stride = points.len() as f64 / n as f64;
+    (0..n)
+        .map(|i| points[(i as f64 * stride) as usize])
+        .collect()
+}
+
+/// Fit one superquadric.
+///
+/// * `points`: the object's observed points (or the paper's extruded hull), plane frame.
+/// * `probes`: free-space probe points, plane frame (see [`free_space_probes`]); ignored by the
+///   paper cost.
+/// * `init`: footprint rectangle and top height.
+///
+/// Non-finite points are skipped. Returns `None` when fewer than 10 finite points remain.
+pub fn fit_superquadric(
+    points: &[DVec3],
+    probes: &[DVec3],
+    init: &FitInit,
+    opts: &FitOptions,
+) -> Option<FitReport> {
+    let finite: Vec<DVec3> = points.iter().copied().filter(|p| p.is_finite()).collect();
+    if finite.len() < 10 || !init.top_m.is_finite() || !init.rect.center.is_finite() {
+        return None;
+    }
+    let pts = subsample(&finite, opts.max_points);
+    let probes: Vec<DVec3> = probes.iter().copied().filter(|p| p.is_finite()).collect();
+    let contact = |n: usize| opts.contact_weight * (n as f64).sqrt();
+    let problem = Problem {
+        points: &pts,
+        probes: &probes,
+        opts,
+        contact_w: contact(pts.len()),
+    };
+    let coarse_pts = subsample(&pts, opts.coarse_points);
+    let coarse = Problem {
+        points: &coarse_pts,
+        probes: &probes,
+        opts,
+        contact_w: contact(coarse_pts.len()),
+    };
+    let top = init.top_m.max(2.0 * opts.size_bounds_m.0);
+    let mut best: Option<(Params, f64)> = None;
+    let mut iterations = 0;
+    // Starts: each shape, with the rectangle as found and turned a quarter (a1 and a2 swapped), as
+    // a partial view can make the rectangle's long side the wrong one.
+    for start in &opts.shape_starts {
+        for swap in [false, true] {
+            let (h, angle) = if swap {
+                (
+                    DVec2::new(init.rect.half.y, init.rect.half.x),
+                    init.rect.angle_rad + std::f64::consts::FRAC_PI_2,
+                )
+            } else {
+                (init.rect.half, init.rect.angle_rad)
+            };
+            if swap && (h.x - h.y).abs() < 0.1 * h.x.max(h.y) {
+                continue; // a near-square footprint: the swapped start is the same start
+            }
+            let mut x = Params([
+                h.x,
+                h.y,
+                top / 2.0,
+                start[0],
+                start[1],
+                init.rect.center.x,
+                init.rect.center.y,
+                top / 2.0,
+                angle,
+                0.0,
+                0.0,
+            ]);
+            clamp_params(&mut x, opts);
+            let (x, cost) = solve_lm(&coarse, x, &mut iterations);
+            if best.as_ref().is_none_or(|(_, c)| cost < *c) {
+                best = Some((x, cost));
+            }
+        }
+    }
+    let best = best.map(|(x, _)| solve_lm(&problem, x, &mut iterations));
+    let (mut x, cost) = best?;
+    // Canonical form: a1 >= a2 (swap with a quarter turn), yaw in [0, pi) (boxes and superellipses
+    // are symmetric under a half turn).
+    if x.0[1] > x.0[0] {
+        x.0.swap(0, 1);
+        x.0[8] += std::f64::consts::FRAC_PI_2;
+        x.0.swap(9, 10);
+        x.0[9] = -x.0[9];
+    }
+    let yaw = x.0[8].rem_euclid(std::f64::consts::PI);
+    x.0[8] = yaw;
+    let (rot, _) = x.rotation();
+    let sq = Superquadric {
+        size_m: x.size(),
+        shape: x.shape(),
+        center_m: x.center(),
+        rotation: DQuat::from_mat3(&rot),
+    };
+    let rms = (problem.eval(&x, false).sq_surface / pts.len() as f64).sqrt();
+    Some(FitReport {
+        superquadric: sq,
+        yaw_rad: yaw,
+        tilt_rad: DVec2::new(x.0[9], x.0[10]),
+        cost,
+        rms_m: rms,
+        iterations,
+    })
+}
+
+/// Options for generating free-space probes.
+#[derive(Debug, Clone)]
+pub struct ProbeOptions {
+    /// Probes are placed inside the object's footprint box grown by this much, metres.
+    pub ring_m: f64,
+    /// Most rays to other points (those crossing the grown box below the object's top).
+    pub max_table_rays: usize,
+    /// Probes per table ray, spread over the part of the ray inside the grown box.
+    pub per_ray: usize,
+    /// Lowest probe height, metres (below it the table's own noise rules).
+    pub min_height_m: f64,
+    /// Top-rim probes: outside the hull of the top-face points grown by this much, metres
+    /// (0 disables them).
+    pub top_rim_m: f64,
+}
+
+impl Default for ProbeOptions {
+    fn default() -> Self {
+        Self {
+            ring_m: 0.04,
+            max_table_rays: 1000,
+            per_ray: 3,
+            min_height_m: 0.012,
+            top_rim_m: 0.004,
+        }
+    }
+}
+
+/// Free-space probe points (plane frame). The camera saw through every one of them, so the
+/// object's shape must not contain them:
+///
+/// * points on the rays from the sensor to observed points *not* of this object (the table, other
+///   objects, the room behind), where those rays pass through the object's footprint box (grown
+///   by `ring_m`) below the object's top: this is the space behind and beside a partial view into
+///   which an unconstrained fit grows;
+/// * when the sensor is above the object, points just outside the rim of the observed top face,
+///   slightly below the top: a camera above a flat top sees all of it (unless something in front
+///   hides part of it), so the top does not reach beyond what was seen. This is the strong form
+///   of the ray constraint at grazing angles, where the rays over the far edge descend too slowly
+///   to stop a fit that grows backwards by a centimetre.
+///
+/// `sensor` is the sensor origin, `others` observed points not of this object, `object` the
+/// object's points, `footprint_min..footprint_max` its footprint box, `top_m` its top height.
+///
+/// (Probes just in front of the object's own points were tried and dropped: at grazing angles a
+/// noisy point's ray runs inside the true surface, and those probes pushed fits off by a
+/// centimetre.)
+pub fn free_space_probes(
+    sensor: DVec3,
+    others: &[DVec3],
+    object: &[DVec3],
+    footprint_min: DVec2,
+    footprint_max: DVec2,
+    top_m: f64,
+    opts: &ProbeOptions,
+) -> Vec<DVec3> {
+    let mut out = Vec::new();
+    let lo = footprint_min - DVec2::splat(opts.ring_m);
+    let hi = footprint_max + DVec2::splat(opts.ring_m);
+    let zmax = top_m + 0.02;
+    // For each table point: the interval of ray heights [h0, h1] inside the grown box.
+    let mut crossing: Vec<(DVec3, DVec3, f64, f64)> = Vec::new();
+    for &t in others {
+        if !t.is_finite() {
+            continue;
+        }
+        let Some(dir) = (sensor - t).try_normalize() else {
+            continue;
+        };
+        if dir.z < 0.05 {
+            continue;
+        }
+        // Ray parametrised by height h: p(h) = t + dir (h - t.z) / dir.z, between the observed point
+        // and the sensor.
+        let (mut h0, mut h1) = (opts.min_height_m.max(t.z + 0.01), zmax.min(sensor.z));
+        for k in 0..2 {
+            let slope = dir[k] / dir.z;
+            let base = t[k] - slope * t.z;
+            if slope.abs() < 1e-12 {
+                if base < lo[k] || base > hi[k] {
+                    h1 = f64::NEG_INFINITY;
+                }
+                continue;
+            }
+            let (ha, hb) = ((lo[k] - base) / slope, (hi[k] - base) / slope);
+            h0 = h0.max(ha.min(hb));
+            h1 = h1.min(ha.max(hb));
+        }
+        if h1 > h0 {
+            crossing.push((t, dir, h0, h1));
+        }
+    }
+    let stride = (crossing.len() as f64 / opts.max_table_rays.max(1) as f64).max(1.0);
+    let mut i = 0.0;
+    while (i as usize) < crossing.len() {
+        let (t, dir, h0, h1) = crossing[i as usize];
+        i += stride;
+        for k in 0..opts.per_ray {
+            let h = h0 + (h1 - h0) * (k as f64 + 0.5) / opts.per_ray as f64;
+            out.push(t + dir * ((h - t.z) / dir.z));
+        }
+    }
+    if opts.top_rim_m > 0.0 && sensor.z > top_m + 0.05 {
+        // Points within 6 mm of the top; the probes sit 3 mm below it. On a rounded top (jar
+        // shoulders) the cross-section 3 mm down is still narrower than the band 6 mm down, so the
+        // probes stay outside the true shape.
+        let top_face: Vec<DVec2> = object
+            .iter()
+            .filter(|p| p.z > top_m - 0.006)
+            .map(|p| p.truncate())
+            .collect();
+        let hull = crate::hull::convex_hull(&top_face);
+        if hull.len() >= 3 {
+            let centroid = hull.iter().copied().sum::<DVec2>() / hull.len() as f64;
+            for i in 0..hull.len() {
+                let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+                let steps = ((b - a).length() / 0.005).ceil().max(1.0) as usize;
+                for s in 0..steps {
+                    let p = a.lerp(b, s as f64 / steps as f64);
+                    let Some(out_dir) = (p - centroid).try_normalize() else {
+                        continue;
+                    };
+                    let q = p + out_dir * opts.top_rim_m;
+                    out.push(q.extend(top_m - 0.003));
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovers_a_fully_observed_superquadric() {
+        let gt = Superquadric::upright(
+            [0.06, 0.035, 0.05],
+            [0.3, 0.7],
+            DVec3::new(0.4, 0.1, 0.05),
+            0.4,
+        );
+        let pts = gt.sample_even(800);
+        let init = FitInit {
+            rect: Rect {
+                center: DVec2::new(0.41, 0.09),
+                half: DVec2::new(0.05, 0.03),
+                angle_rad: 0.3,
+            },
+            top_m: 0.1,
+        };
+        let fit = fit_superquadric(&pts, &[], &init, &FitOptions::default()).expect("fit");
+        let s = fit.superquadric;
+        for i in 0..3 {
+            assert!((s.size_m[i] - gt.size_m[i]).abs() < 5e-4, "{:?}", s.size_m);
+        }
+        assert!((s.center_m - gt.center_m).length() < 5e-4);
+        assert!((fit.yaw_rad - 0.4).abs() < 0.01);
+        assert!(
+            (s.shape[0] - 0.3).abs() < 0.03 && (s.shape[1] - 0.7).abs() < 0.03,
+            "{:?}",
+            s.shape
+        );
+        assert!(fit.rms_m < 1e-4);
+    }
+
+    #[test]
+    fn canonicalises_swapped_axes_and_rejects_tiny_input() {
+        let gt = Superquadric::upright(
+            [0.03, 0.08, 0.05],
+            [0.2, 0.2],
+            DVec3::new(0.0, 0.0, 0.05),
+            0.2,
+        );
+        let init = FitInit {
+            rect: Rect {
+                center: DVec2::ZERO,
+                half: DVec2::new(0.03, 0.07),
+                angle_rad: 0.2,
+            },
+            top_m: 0.1,
+        };
+        let fit = fit_superquadric(&gt.sample_even(600), &[], &init, &FitOptions::default())
+            .expect("fit");
+        assert!(fit.superquadric.size_m[0] >= fit.superquadric.size_m[1]);
+        let want = (0.2 + std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI);
+        assert!((fit.yaw_rad - want).abs() < 0.01, "{}", fit.yaw_rad);
+        assert!(fit_superquadric(&[DVec3::ZERO; 5], &[], &init, &FitOptions::default()).is_none());
+        assert!(fit_superquadric(&[DVec3::NAN; 50], &[], &init, &FitOptions::default()).is_none());
+    }
+}

@@ -1,0 +1,53 @@
+//! # gazepick-core
+//!
+//! The perception core of gazepick: everything between a robot's RGB-D frame and the shape and pose
+//! of each object on the table, following Menendez et al. 2024 (§4.1-§4.2) and going beyond it.
+//!
+//! Data flow (one module per step, in this order):
+//!
+//! | module | step |
+//! | --- | --- |
+//! | [`camera`] | pinhole cameras with plumb_bob / rational distortion, project and unproject |
+//! | [`cloud`] | depth images (`16UC1` mm, `32FC1` m) to point clouds in the robot frame |
+//! | [`pcd`] | PCL's PCD files (ascii, binary, binary_compressed) to point clouds |
+//! | [`plane`] | RANSAC table plane with least-squares refinement and an oriented normal |
+//! | [`cluster`] | Euclidean clustering of the points above the table, on the plane's 2D coordinates |
+//! | [`hull`] | convex hulls, minimum-area rectangles and the paper's hull extrusion |
+//! | [`superquadric`] | the superquadric: inside-outside function, surface sampling, surface distance |
+//! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
+//! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
+//!
+//! The required API is wasm-safe: bytes in, structs out, no threads, files or clocks. Fits run one
+//! object per rayon task with the `parallel` feature; `native` adds `std::fs` helpers.
+//!
+//! ```
+//! use gazepick_core::{estimate::{estimate_scene, EstimateOptions}, synthetic};
+//! // A tabletop seen by an Xtion-like camera, built in code (see `synthetic`).
+//! let scene = synthetic::demo_scene();
+//! let cloud = synthetic::render_cloud(&scene, 1).expect("render");
+//! let result = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
+//! assert_eq!(result.objects.len(), scene.objects.len());
+//! ```
+#![deny(missing_docs)]
+
+pub mod camera;
+pub mod cloud;
+pub mod cluster;
+mod error;
+pub mod estimate;
+pub mod fit;
+pub mod hull;
+mod linalg;
+pub mod pcd;
+pub mod plane;
+pub mod rng;
+pub mod superquadric;
+pub mod synthetic;
+
+pub use error::Error;
+
+/// Result with the crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// The crate version, for logs and the browser demo.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

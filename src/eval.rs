@@ -1,0 +1,138 @@
+//! `gazepick eval`: accuracy on generated views, ours against the paper's pipeline.
+
+use anyhow::Result;
+use clap::Subcommand;
+use gazepick_core::estimate::EstimateOptions;
+use gazepick_core::synthetic::{fit_errors, fit_views, render_cloud, FitErrors};
+
+#[derive(Subcommand)]
+pub enum EvalCommand {
+    /// Superquadric accuracy on the 48 single views (box, cylinder, jar; Table 1 sizes).
+    Fit {
+        /// Noise seed.
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Print every view, not just the summary.
+        #[arg(long)]
+        verbose: bool,
+    },
+}
+
+/// Mean absolute semi-axis error, m.
+pub fn axis_error_m(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).abs()).sum::<f64>() / 3.0
+}
+
+pub fn run(cmd: EvalCommand) -> Result<()> {
+    match cmd {
+        EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),
+    }
+}
+
+#[derive(Default)]
+struct Summary {
+    n: usize,
+    missed: usize,
+    axes: f64,
+    center: f64,
+    yaw: f64,
+    yaw_n: usize,
+    surface: f64,
+    worst_surface: f64,
+    over_20mm: usize,
+    time_ms: f64,
+}
+
+impl Summary {
+    fn add(&mut self, e: &FitErrors, ms: f64) {
+        self.n += 1;
+        self.axes += e.axes_m;
+        self.center += e.center_m;
+        if let Some(y) = e.yaw_rad {
+            self.yaw += y;
+            self.yaw_n += 1;
+        }
+        self.surface += e.surface_m;
+        self.worst_surface = self.worst_surface.max(e.surface_m);
+        self.over_20mm += usize::from(e.surface_m > 0.02);
+        self.time_ms += ms;
+    }
+    fn line(&self, name: &str) -> String {
+        let n = self.n.max(1) as f64;
+        format!(
+            "{:<18} {:>5} {:>6} {:>9.2} {:>9.2} {:>9.2} {:>10.2} {:>10.2} {:>6} {:>9.2}",
+            name,
+            self.n,
+            self.missed,
+            self.axes / n * 1e3,
+            self.center / n * 1e3,
+            (self.yaw / self.yaw_n.max(1) as f64).to_degrees(),
+            self.surface / n * 1e3,
+            self.worst_surface * 1e3,
+            self.over_20mm,
+            self.time_ms / n
+        )
+    }
+}
+
+fn eval_fit(seed: u64, verbose: bool) -> Result<()> {
+    let views = fit_views();
+    let methods = [
+        ("ours (free space)", EstimateOptions::default()),
+        ("paper (hull+Eq.2)", EstimateOptions::paper()),
+    ];
+    let mut sums: Vec<Summary> = methods.iter().map(|_| Summary::default()).collect();
+    let bar = indicatif::ProgressBar::new(views.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} views {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    for view in &views {
+        let cloud = render_cloud(&view.scene, seed)?;
+        let gt = &view.scene.objects[0];
+        for (k, (name, opts)) in methods.iter().enumerate() {
+            let est = crate::timed_estimate(&cloud, opts)?;
+            match est.objects.first() {
+                Some(o) if est.objects.len() == 1 => {
+                    let e = fit_errors(&o.superquadric, gt);
+                    sums[k].add(&e, est.timing.fit_ms);
+                    if verbose {
+                        bar.println(format!(
+                            "{:<28} {:<18} axes {:5.1} mm  centre {:5.1} mm  yaw {:>5}  surface {:5.1} mm",
+                            view.label,
+                            name,
+                            e.axes_m * 1e3,
+                            e.center_m * 1e3,
+                            e.yaw_rad.map_or("-".to_string(), |y| format!("{:.1}", y.to_degrees())),
+                            e.surface_m * 1e3
+                        ));
+                    }
+                }
+                _ => sums[k].missed += 1,
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    println!(
+        "Superquadric fit on {} generated single views (seed {seed}), errors are means:",
+        views.len()
+    );
+    println!(
+        "{:<18} {:>5} {:>6} {:>9} {:>9} {:>9} {:>10} {:>10} {:>6} {:>9}",
+        "method",
+        "views",
+        "missed",
+        "axes_mm",
+        "centre_mm",
+        "yaw_deg",
+        "surface_mm",
+        "worst_mm",
+        ">20mm",
+        "fit_ms"
+    );
+    for ((name, _), s) in methods.iter().zip(&sums) {
+        println!("{}", s.line(name));
+    }
+    Ok(())
+}

@@ -1,0 +1,243 @@
+//! `gazepick`: the command-line tool.
+//!
+//! Exit codes: 0 success, 1 any error (printed as `Error: ...` with its causes to stderr),
+//! 2 bad command-line usage (clap).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use gazepick_core::camera::CameraModel;
+use gazepick_core::cloud::{cloud_from_depth, DepthImage, PointCloud};
+use gazepick_core::estimate::{estimate_scene_timed, EstimateOptions, SceneEstimate};
+use gazepick_core::pcd::read_pcd;
+use gazepick_core::synthetic;
+use glam::{DAffine3, DQuat, DVec3};
+
+mod eval;
+mod report;
+
+#[derive(Parser)]
+#[command(
+    name = "gazepick",
+    version,
+    about = "Gaze-based object identification for human-robot interaction"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the pipeline on the built-in tabletop scene and compare with its ground truth.
+    Demo {
+        /// Noise seed of the rendered depth.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Estimate the table plane and every object's superquadric from a PCD file or a depth PNG.
+    Estimate {
+        /// A `.pcd` file, or a 16-bit depth PNG in millimetres (then --camera-info is required).
+        input: PathBuf,
+        /// ROS CameraInfo as JSON (fields `width`, `height`, `K`/`k`, `D`/`d`, `distortion_model`).
+        #[arg(long)]
+        camera_info: Option<PathBuf>,
+        /// `base_from_camera` as JSON: `{"translation_m": [x,y,z], "rotation_xyzw": [x,y,z,w]}`.
+        /// Without it the output is in the camera's optical frame.
+        #[arg(long)]
+        pose: Option<PathBuf>,
+        /// Use the paper's hull extrusion + Eq. 2 instead of our free-space fit.
+        #[arg(long)]
+        paper: bool,
+        /// Keep object points outside the table's convex hull too.
+        #[arg(long)]
+        no_table_hull: bool,
+        /// Print JSON (the stable interface, see docs/FORMATS.md) instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure accuracy on generated views.
+    Eval {
+        #[command(subcommand)]
+        what: eval::EvalCommand,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        eprintln!("Error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Demo { seed, json } => demo(seed, json),
+        Command::Estimate {
+            input,
+            camera_info,
+            pose,
+            paper,
+            no_table_hull,
+            json,
+        } => {
+            let cloud = load_cloud(&input, camera_info.as_deref(), pose.as_deref())?;
+            let mut opts = if paper {
+                EstimateOptions::paper()
+            } else {
+                EstimateOptions::default()
+            };
+            opts.within_table_hull = !no_table_hull;
+            let est = timed_estimate(&cloud, &opts)
+                .with_context(|| format!("estimating {}", input.display()))?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report::scene_json(&est))?
+                );
+            } else {
+                print!("{}", report::scene_table(&est));
+            }
+            Ok(())
+        }
+        Command::Eval { what } => eval::run(what),
+    }
+}
+
+/// Run the stage with the process clock.
+pub(crate) fn timed_estimate(cloud: &PointCloud, opts: &EstimateOptions) -> Result<SceneEstimate> {
+    let start = Instant::now();
+    Ok(estimate_scene_timed(cloud, opts, &|| {
+        start.elapsed().as_secs_f64() * 1e3
+    })?)
+}
+
+fn read(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).with_context(|| format!("reading {}", path.display()))
+}
+
+#[derive(serde::Deserialize)]
+struct PoseFile {
+    translation_m: [f64; 3],
+    rotation_xyzw: [f64; 4],
+}
+
+fn load_pose(path: &Path) -> Result<DAffine3> {
+    let p: PoseFile = serde_json::from_slice(&read(path)?)
+        .with_context(|| format!("parsing pose {}", path.display()))?;
+    let [x, y, z, w] = p.rotation_xyzw;
+    let q = DQuat::from_xyzw(x, y, z, w);
+    let len = q.length();
+    if !(len.is_finite() && (len - 1.0).abs() < 1e-3) {
+        bail!(
+            "{}: rotation_xyzw {:?} is not a unit quaternion (length {len})",
+            path.display(),
+            p.rotation_xyzw
+        );
+    }
+    if p.translation_m.iter().any(|v| !v.is_finite()) {
+        bail!(
+            "{}: translation_m {:?} is not finite",
+            path.display(),
+            p.translation_m
+        );
+    }
+    Ok(DAffine3::from_rotation_translation(
+        q.normalize(),
+        DVec3::from(p.translation_m),
+    ))
+}
+
+fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>) -> Result<PointCloud> {
+    let ext = input
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let pose = pose.map(load_pose).transpose()?;
+    match ext.as_str() {
+        "pcd" => {
+            let mut cloud = read_pcd(&read(input)?)
+                .with_context(|| format!("reading PCD {}", input.display()))?;
+            if let Some(t) = pose {
+                let t32 = glam::Affine3A::from_mat3_translation(
+                    t.matrix3.as_mat3(),
+                    t.translation.as_vec3(),
+                );
+                for p in &mut cloud.points {
+                    *p = t32.transform_point3(*p);
+                }
+                cloud.sensor_origin = t32.transform_point3(cloud.sensor_origin);
+            }
+            Ok(cloud)
+        }
+        "png" => {
+            let info = camera_info.context("a depth PNG needs --camera-info")?;
+            let cam = CameraModel::from_camera_info_json(&read(info)?)
+                .with_context(|| format!("reading camera info {}", info.display()))?;
+            let depth = DepthImage::from_png_mm(&read(input)?)
+                .with_context(|| format!("reading depth PNG {}", input.display()))?;
+            Ok(
+                cloud_from_depth(&depth, &cam, &pose.unwrap_or(DAffine3::IDENTITY))
+                    .with_context(|| format!("{} with {}", input.display(), info.display()))?,
+            )
+        }
+        other => bail!(
+            "{}: unsupported input type {other:?} (expected .pcd or .png)",
+            input.display()
+        ),
+    }
+}
+
+fn demo(seed: u64, json: bool) -> Result<()> {
+    let scene = synthetic::demo_scene();
+    let cloud = synthetic::render_cloud(&scene, seed)?;
+    let est = timed_estimate(&cloud, &EstimateOptions::default())?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report::scene_json(&est))?
+        );
+        return Ok(());
+    }
+    println!(
+        "Built-in scene: {} objects on a {:.2} m table, Xtion 640x480 at {:.2} m, seed {seed}",
+        scene.objects.len(),
+        scene.table_height_m,
+        scene.base_from_camera.translation.z
+    );
+    print!("{}", report::scene_table(&est));
+    println!("\nAgainst ground truth (nearest estimate to each true object):");
+    println!(
+        "{:<14} {:>4} {:>10} {:>10} {:>10}",
+        "object", "id", "centre_mm", "axes_mm", "surface_mm"
+    );
+    for (name, gt) in scene.names.iter().zip(&scene.objects) {
+        let Some(o) = est.objects.iter().min_by(|a, b| {
+            a.superquadric
+                .center_m
+                .distance(gt.center_m)
+                .total_cmp(&b.superquadric.center_m.distance(gt.center_m))
+        }) else {
+            println!("{name:<14}  (not found)");
+            continue;
+        };
+        let axes = eval::axis_error_m(&o.superquadric.size_m, &gt.size_m);
+        let surf = gazepick_core::superquadric::surface_distance(&o.superquadric, gt, 1500);
+        println!(
+            "{:<14} {:>4} {:>10.1} {:>10.1} {:>10.1}",
+            name,
+            o.id,
+            o.superquadric.center_m.distance(gt.center_m) * 1e3,
+            axes * 1e3,
+            surf * 1e3
+        );
+    }
+    Ok(())
+}
