@@ -77,10 +77,7 @@ impl Summary {
 
 fn eval_fit(seed: u64, verbose: bool) -> Result<()> {
     let views = fit_views();
-    let methods = [
-        ("ours (free space)", EstimateOptions::default()),
-        ("paper (hull+Eq.2)", EstimateOptions::paper()),
-    ];
+    let methods = [("ours (free space)", EstimateOptions::default()), ("paper (hull+Eq.2)", EstimateOptions::paper())];
     let mut sums: Vec<Summary> = methods.iter().map(|_| Summary::default()).collect();
     let bar = indicatif::ProgressBar::new(views.len() as u64);
     bar.set_style(
@@ -114,22 +111,10 @@ fn eval_fit(seed: u64, verbose: bool) -> Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    println!(
-        "Superquadric fit on {} generated single views (seed {seed}), errors are means:",
-        views.len()
-    );
+    println!("Superquadric fit on {} generated single views (seed {seed}), errors are means:", views.len());
     println!(
         "{:<18} {:>5} {:>6} {:>9} {:>9} {:>9} {:>10} {:>10} {:>6} {:>9}",
-        "method",
-        "views",
-        "missed",
-        "axes_mm",
-        "centre_mm",
-        "yaw_deg",
-        "surface_mm",
-        "worst_mm",
-        ">20mm",
-        "fit_ms"
+        "method", "views", "missed", "axes_mm", "centre_mm", "yaw_deg", "surface_mm", "worst_mm", ">20mm", "fit_ms"
     );
     for ((name, _), s) in methods.iter().zip(&sums) {
         println!("{}", s.line(name));

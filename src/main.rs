@@ -19,11 +19,7 @@ mod eval;
 mod report;
 
 #[derive(Parser)]
-#[command(
-    name = "gazepick",
-    version,
-    about = "Gaze-based object identification for human-robot interaction"
-)]
+#[command(name = "gazepick", version, about = "Gaze-based object identification for human-robot interaction")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -79,28 +75,13 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo { seed, json } => demo(seed, json),
-        Command::Estimate {
-            input,
-            camera_info,
-            pose,
-            paper,
-            no_table_hull,
-            json,
-        } => {
+        Command::Estimate { input, camera_info, pose, paper, no_table_hull, json } => {
             let cloud = load_cloud(&input, camera_info.as_deref(), pose.as_deref())?;
-            let mut opts = if paper {
-                EstimateOptions::paper()
-            } else {
-                EstimateOptions::default()
-            };
+            let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             opts.within_table_hull = !no_table_hull;
-            let est = timed_estimate(&cloud, &opts)
-                .with_context(|| format!("estimating {}", input.display()))?;
+            let est = timed_estimate(&cloud, &opts).with_context(|| format!("estimating {}", input.display()))?;
             if json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&report::scene_json(&est))?
-                );
+                println!("{}", serde_json::to_string_pretty(&report::scene_json(&est))?);
             } else {
                 print!("{}", report::scene_table(&est));
             }
@@ -113,9 +94,7 @@ fn run(cli: Cli) -> Result<()> {
 /// Run the stage with the process clock.
 pub(crate) fn timed_estimate(cloud: &PointCloud, opts: &EstimateOptions) -> Result<SceneEstimate> {
     let start = Instant::now();
-    Ok(estimate_scene_timed(cloud, opts, &|| {
-        start.elapsed().as_secs_f64() * 1e3
-    })?)
+    Ok(estimate_scene_timed(cloud, opts, &|| start.elapsed().as_secs_f64() * 1e3)?)
 }
 
 fn read(path: &Path) -> Result<Vec<u8>> {
@@ -129,47 +108,28 @@ struct PoseFile {
 }
 
 fn load_pose(path: &Path) -> Result<DAffine3> {
-    let p: PoseFile = serde_json::from_slice(&read(path)?)
-        .with_context(|| format!("parsing pose {}", path.display()))?;
+    let p: PoseFile =
+        serde_json::from_slice(&read(path)?).with_context(|| format!("parsing pose {}", path.display()))?;
     let [x, y, z, w] = p.rotation_xyzw;
     let q = DQuat::from_xyzw(x, y, z, w);
     let len = q.length();
     if !(len.is_finite() && (len - 1.0).abs() < 1e-3) {
-        bail!(
-            "{}: rotation_xyzw {:?} is not a unit quaternion (length {len})",
-            path.display(),
-            p.rotation_xyzw
-        );
+        bail!("{}: rotation_xyzw {:?} is not a unit quaternion (length {len})", path.display(), p.rotation_xyzw);
     }
     if p.translation_m.iter().any(|v| !v.is_finite()) {
-        bail!(
-            "{}: translation_m {:?} is not finite",
-            path.display(),
-            p.translation_m
-        );
+        bail!("{}: translation_m {:?} is not finite", path.display(), p.translation_m);
     }
-    Ok(DAffine3::from_rotation_translation(
-        q.normalize(),
-        DVec3::from(p.translation_m),
-    ))
+    Ok(DAffine3::from_rotation_translation(q.normalize(), DVec3::from(p.translation_m)))
 }
 
 fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>) -> Result<PointCloud> {
-    let ext = input
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
+    let ext = input.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let pose = pose.map(load_pose).transpose()?;
     match ext.as_str() {
         "pcd" => {
-            let mut cloud = read_pcd(&read(input)?)
-                .with_context(|| format!("reading PCD {}", input.display()))?;
+            let mut cloud = read_pcd(&read(input)?).with_context(|| format!("reading PCD {}", input.display()))?;
             if let Some(t) = pose {
-                let t32 = glam::Affine3A::from_mat3_translation(
-                    t.matrix3.as_mat3(),
-                    t.translation.as_vec3(),
-                );
+                let t32 = glam::Affine3A::from_mat3_translation(t.matrix3.as_mat3(), t.translation.as_vec3());
                 for p in &mut cloud.points {
                     *p = t32.transform_point3(*p);
                 }
@@ -183,15 +143,10 @@ fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>) -> 
                 .with_context(|| format!("reading camera info {}", info.display()))?;
             let depth = DepthImage::from_png_mm(&read(input)?)
                 .with_context(|| format!("reading depth PNG {}", input.display()))?;
-            Ok(
-                cloud_from_depth(&depth, &cam, &pose.unwrap_or(DAffine3::IDENTITY))
-                    .with_context(|| format!("{} with {}", input.display(), info.display()))?,
-            )
+            Ok(cloud_from_depth(&depth, &cam, &pose.unwrap_or(DAffine3::IDENTITY))
+                .with_context(|| format!("{} with {}", input.display(), info.display()))?)
         }
-        other => bail!(
-            "{}: unsupported input type {other:?} (expected .pcd or .png)",
-            input.display()
-        ),
+        other => bail!("{}: unsupported input type {other:?} (expected .pcd or .png)", input.display()),
     }
 }
 
@@ -200,10 +155,7 @@ fn demo(seed: u64, json: bool) -> Result<()> {
     let cloud = synthetic::render_cloud(&scene, seed)?;
     let est = timed_estimate(&cloud, &EstimateOptions::default())?;
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report::scene_json(&est))?
-        );
+        println!("{}", serde_json::to_string_pretty(&report::scene_json(&est))?);
         return Ok(());
     }
     println!(
@@ -214,16 +166,10 @@ fn demo(seed: u64, json: bool) -> Result<()> {
     );
     print!("{}", report::scene_table(&est));
     println!("\nAgainst ground truth (nearest estimate to each true object):");
-    println!(
-        "{:<14} {:>4} {:>10} {:>10} {:>10}",
-        "object", "id", "centre_mm", "axes_mm", "surface_mm"
-    );
+    println!("{:<14} {:>4} {:>10} {:>10} {:>10}", "object", "id", "centre_mm", "axes_mm", "surface_mm");
     for (name, gt) in scene.names.iter().zip(&scene.objects) {
         let Some(o) = est.objects.iter().min_by(|a, b| {
-            a.superquadric
-                .center_m
-                .distance(gt.center_m)
-                .total_cmp(&b.superquadric.center_m.distance(gt.center_m))
+            a.superquadric.center_m.distance(gt.center_m).total_cmp(&b.superquadric.center_m.distance(gt.center_m))
         }) else {
             println!("{name:<14}  (not found)");
             continue;

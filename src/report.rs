@@ -58,26 +58,14 @@ pub fn scene_table(est: &SceneEstimate) -> String {
     );
     out += &format!(
         "{:>3} {:>24} {:>8} {:>7} {:>7} {:>7} {:>5} {:>5} {:>7} {:>7}\n",
-        "id",
-        "centre (m)",
-        "yaw(deg)",
-        "a1(mm)",
-        "a2(mm)",
-        "a3(mm)",
-        "e1",
-        "e2",
-        "points",
-        "top(mm)"
+        "id", "centre (m)", "yaw(deg)", "a1(mm)", "a2(mm)", "a3(mm)", "e1", "e2", "points", "top(mm)"
     );
     for o in &est.objects {
         let s = &o.superquadric;
         out += &format!(
             "{:>3} {:>24} {:>8.1} {:>7.1} {:>7.1} {:>7.1} {:>5.2} {:>5.2} {:>7} {:>7.1}\n",
             o.id,
-            format!(
-                "[{:.3}, {:.3}, {:.3}]",
-                s.center_m.x, s.center_m.y, s.center_m.z
-            ),
+            format!("[{:.3}, {:.3}, {:.3}]", s.center_m.x, s.center_m.y, s.center_m.z),
             o.yaw_rad.to_degrees(),
             s.size_m[0] * 1e3,
             s.size_m[1] * 1e3,

@@ -1,10 +1,7 @@
 use gazepick_core::estimate::{estimate_scene, EstimateOptions};
 use gazepick_core::synthetic::{fit_errors, fit_views, render_cloud};
 fn env(k: &str, d: f64) -> f64 {
-    std::env::var(k)
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(d)
+    std::env::var(k).ok().and_then(|s| s.parse().ok()).unwrap_or(d)
 }
 fn main() {
     let views = fit_views();
@@ -49,5 +46,14 @@ fn main() {
         }
     }
     let n = views.len() as f64;
-    println!("axes {:.2} mm centre {:.2} mm yaw {:.2} deg worst surf {:.1} mm iters {:.1} worst centre {:.1} {}", ax/n*1e3, ce/n*1e3, (yw/ny as f64).to_degrees(), worst*1e3, it as f64/n, worst_c.0*1e3, worst_c.1);
+    println!(
+        "axes {:.2} mm centre {:.2} mm yaw {:.2} deg worst surf {:.1} mm iters {:.1} worst centre {:.1} {}",
+        ax / n * 1e3,
+        ce / n * 1e3,
+        (yw / ny as f64).to_degrees(),
+        worst * 1e3,
+        it as f64 / n,
+        worst_c.0 * 1e3,
+        worst_c.1
+    );
 }

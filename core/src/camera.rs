@@ -68,10 +68,8 @@ impl Distortion {
             }
             // Central-difference Jacobian: 2x2, cheap, and exact enough for Newton's quadratic steps.
             let h = 1e-7;
-            let jx =
-                (self.distort(n + DVec2::X * h)? - self.distort(n - DVec2::X * h)?) / (2.0 * h);
-            let jy =
-                (self.distort(n + DVec2::Y * h)? - self.distort(n - DVec2::Y * h)?) / (2.0 * h);
+            let jx = (self.distort(n + DVec2::X * h)? - self.distort(n - DVec2::X * h)?) / (2.0 * h);
+            let jy = (self.distort(n + DVec2::Y * h)? - self.distort(n - DVec2::Y * h)?) / (2.0 * h);
             let det = jx.x * jy.y - jy.x * jx.y;
             if det.abs() < 1e-12 {
                 return None;
@@ -108,38 +106,15 @@ pub struct CameraModel {
 
 impl CameraModel {
     /// A distortion-free camera; validates the parameters.
-    pub fn pinhole(
-        width_px: u32,
-        height_px: u32,
-        fx: f64,
-        fy: f64,
-        cx: f64,
-        cy: f64,
-    ) -> Result<Self> {
-        let cam = Self {
-            width_px,
-            height_px,
-            fx,
-            fy,
-            cx,
-            cy,
-            distortion: Distortion::None,
-        };
+    pub fn pinhole(width_px: u32, height_px: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Result<Self> {
+        let cam = Self { width_px, height_px, fx, fy, cx, cy, distortion: Distortion::None };
         cam.validate()?;
         Ok(cam)
     }
 
     /// The Asus Xtion / PrimeSense RGB calibration at 640x480 (DESIGN.md).
     pub fn xtion() -> Self {
-        Self {
-            width_px: 640,
-            height_px: 480,
-            fx: 543.0,
-            fy: 543.5,
-            cx: 317.1,
-            cy: 255.9,
-            distortion: Distortion::None,
-        }
+        Self { width_px: 640, height_px: 480, fx: 543.0, fy: 543.5, cx: 317.1, cy: 255.9, distortion: Distortion::None }
     }
 
     /// The Pupil Invisible scene camera at 1088x1080 with its rational distortion (DESIGN.md).
@@ -151,25 +126,15 @@ impl CameraModel {
             fy: 760.1,
             cx: 529.4,
             cy: 520.9,
-            distortion: Distortion::Rational([
-                -0.1252, 0.1007, 0.00068, -0.00017, 0.0172, 0.2028, 0.0103, 0.0633,
-            ]),
+            distortion: Distortion::Rational([-0.1252, 0.1007, 0.00068, -0.00017, 0.0172, 0.2028, 0.0103, 0.0633]),
         }
     }
 
     fn validate(&self) -> Result<()> {
         let bad = |field: &'static str, value: f64, message: &'static str| {
-            Err(Error::Camera {
-                field,
-                value: value.to_string(),
-                message,
-            })
+            Err(Error::Camera { field, value: value.to_string(), message })
         };
-        if self.width_px == 0
-            || self.height_px == 0
-            || self.width_px > 65_536
-            || self.height_px > 65_536
-        {
+        if self.width_px == 0 || self.height_px == 0 || self.width_px > 65_536 || self.height_px > 65_536 {
             return Err(Error::Camera {
                 field: "width/height",
                 value: format!("{}x{}", self.width_px, self.height_px),
@@ -186,12 +151,7 @@ impl CameraModel {
                 return bad(field, v, "principal point must be finite");
             }
         }
-        if self
-            .distortion
-            .coefficients()
-            .iter()
-            .any(|c| !c.is_finite())
-        {
+        if self.distortion.coefficients().iter().any(|c| !c.is_finite()) {
             return Err(Error::Camera {
                 field: "D",
                 value: format!("{:?}", self.distortion),
@@ -238,10 +198,7 @@ impl CameraModel {
         let mut rays = Vec::with_capacity(self.width_px as usize * self.height_px as usize);
         for v in 0..self.height_px {
             for u in 0..self.width_px {
-                rays.push(
-                    self.unproject(DVec2::new(u as f64, v as f64))
-                        .unwrap_or(DVec3::NAN),
-                );
+                rays.push(self.unproject(DVec2::new(u as f64, v as f64)).unwrap_or(DVec3::NAN));
             }
         }
         rays
@@ -255,16 +212,12 @@ impl CameraModel {
         let all_zero = d.iter().all(|c| *c == 0.0);
         let distortion = match model {
             _ if all_zero => Distortion::None,
-            "plumb_bob" | "" if d.len() == 5 => {
-                Distortion::PlumbBob([d[0], d[1], d[2], d[3], d[4]])
-            }
+            "plumb_bob" | "" if d.len() == 5 => Distortion::PlumbBob([d[0], d[1], d[2], d[3], d[4]]),
             "rational_polynomial" if d.len() == 8 => {
                 Distortion::Rational([d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]])
             }
             // OpenCV accepts 4 plumb_bob coefficients (k3 = 0); rational with 5 means k4..k6 = 0.
-            "plumb_bob" | "rational_polynomial" if d.len() == 4 => {
-                Distortion::PlumbBob([d[0], d[1], d[2], d[3], 0.0])
-            }
+            "plumb_bob" | "rational_polynomial" if d.len() == 4 => Distortion::PlumbBob([d[0], d[1], d[2], d[3], 0.0]),
             "rational_polynomial" if d.len() == 5 => {
                 Distortion::Rational([d[0], d[1], d[2], d[3], d[4], 0.0, 0.0, 0.0])
             }
@@ -283,39 +236,24 @@ impl CameraModel {
                 })
             }
         };
-        let cam = Self {
-            width_px: info.width,
-            height_px: info.height,
-            fx: k[0],
-            fy: k[4],
-            cx: k[2],
-            cy: k[5],
-            distortion,
-        };
+        let cam =
+            Self { width_px: info.width, height_px: info.height, fx: k[0], fy: k[4], cx: k[2], cy: k[5], distortion };
         cam.validate()?;
         Ok(cam)
     }
 
     /// From a ROS CameraInfo written as JSON (message field names, ROS 1 or ROS 2 case).
     pub fn from_camera_info_json(bytes: &[u8]) -> Result<Self> {
-        let info: CameraInfo = serde_json::from_slice(bytes).map_err(|source| Error::Json {
-            what: "camera info",
-            source,
-        })?;
+        let info: CameraInfo =
+            serde_json::from_slice(bytes).map_err(|source| Error::Json { what: "camera info", source })?;
         Self::from_camera_info(&info)
     }
 
     /// From a Pupil Labs `scene_camera.json` (Pupil Cloud export or Neon/Invisible native). The file
     /// carries no image size, so the caller passes it (1088x1080 Invisible, 1600x1200 Neon).
-    pub fn from_pupil_scene_camera_json(
-        bytes: &[u8],
-        width_px: u32,
-        height_px: u32,
-    ) -> Result<Self> {
-        let sc: PupilSceneCamera = serde_json::from_slice(bytes).map_err(|source| Error::Json {
-            what: "scene_camera.json",
-            source,
-        })?;
+    pub fn from_pupil_scene_camera_json(bytes: &[u8], width_px: u32, height_px: u32) -> Result<Self> {
+        let sc: PupilSceneCamera =
+            serde_json::from_slice(bytes).map_err(|source| Error::Json { what: "scene_camera.json", source })?;
         let m = sc.camera_matrix;
         let coeffs: Vec<f64> = match (sc.distortion_coefficients, sc.dist_coefs) {
             (Some(d), _) | (None, Some(d)) => d.flatten(),
@@ -330,16 +268,9 @@ impl CameraModel {
         let info = CameraInfo {
             width: width_px,
             height: height_px,
-            distortion_model: if coeffs.len() > 5 {
-                "rational_polynomial"
-            } else {
-                "plumb_bob"
-            }
-            .into(),
+            distortion_model: if coeffs.len() > 5 { "rational_polynomial" } else { "plumb_bob" }.into(),
             d: coeffs,
-            k: [
-                m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
-            ],
+            k: [m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2]],
         };
         Self::from_camera_info(&info)
     }
@@ -396,13 +327,7 @@ mod tests {
     #[test]
     fn project_unproject_round_trip_with_rational_distortion() {
         let cam = CameraModel::pupil_invisible();
-        for (u, v) in [
-            (0.0, 0.0),
-            (529.4, 520.9),
-            (1087.0, 1079.0),
-            (100.0, 900.0),
-            (800.0, 300.0),
-        ] {
+        for (u, v) in [(0.0, 0.0), (529.4, 520.9), (1087.0, 1079.0), (100.0, 900.0), (800.0, 300.0)] {
             let ray = cam.unproject(DVec2::new(u, v)).expect("corner rays invert");
             let px = cam.project(ray * 0.7).expect("projects");
             assert!((px - DVec2::new(u, v)).length() < 1e-6, "{u},{v} -> {px}");
@@ -458,8 +383,7 @@ mod tests {
         assert_eq!(a, CameraModel::pupil_invisible());
         let native = br#"{"camera_matrix":[[761.3,0,529.4],[0,760.1,520.9],[0,0,1]],
           "dist_coefs":[[-0.1252,0.1007,0.00068,-0.00017,0.0172,0.2028,0.0103,0.0633]]}"#;
-        let b =
-            CameraModel::from_pupil_scene_camera_json(native, 1088, 1080).expect("native layout");
+        let b = CameraModel::from_pupil_scene_camera_json(native, 1088, 1080).expect("native layout");
         assert_eq!(a, b);
         let none = br#"{"camera_matrix":[[761.3,0,529.4],[0,760.1,520.9],[0,0,1]]}"#;
         assert!(CameraModel::from_pupil_scene_camera_json(none, 1088, 1080).is_err());

@@ -32,13 +32,7 @@ impl PointCloud {
     /// An unorganized cloud seen from `sensor_origin`.
     pub fn unorganized(points: Vec<Vec3>, sensor_origin: Vec3) -> Self {
         let width = points.len() as u32;
-        Self {
-            points,
-            colors: None,
-            width,
-            height: 1,
-            sensor_origin,
-        }
+        Self { points, colors: None, width, height: 1, sensor_origin }
     }
 
     /// Number of finite points.
@@ -76,19 +70,9 @@ impl DepthImage {
             DepthData::Metres(v) => v.len(),
         };
         if got != expected {
-            return Err(Error::ImageData {
-                what: "depth image",
-                width: width_px,
-                height: height_px,
-                expected,
-                got,
-            });
+            return Err(Error::ImageData { what: "depth image", width: width_px, height: height_px, expected, got });
         }
-        Ok(Self {
-            width_px,
-            height_px,
-            data,
-        })
+        Ok(Self { width_px, height_px, data })
     }
 
     /// Depth of pixel `i` in metres; `None` when invalid (0, NaN, negative, infinite).
@@ -114,25 +98,17 @@ impl DepthImage {
                 limit: MAX_IMAGE_SIDE_PX as u64,
             });
         }
-        if info.color_type != png::ColorType::Grayscale || info.bit_depth != png::BitDepth::Sixteen
-        {
+        if info.color_type != png::ColorType::Grayscale || info.bit_depth != png::BitDepth::Sixteen {
             return Err(Error::Png(format!(
                 "depth PNG must be 16-bit greyscale (millimetres), got {:?} at {:?} bits",
                 info.color_type, info.bit_depth
             )));
         }
-        let size = reader
-            .output_buffer_size()
-            .ok_or_else(|| Error::Png("image too large".into()))?;
+        let size = reader.output_buffer_size().ok_or_else(|| Error::Png("image too large".into()))?;
         let mut buf = vec![0u8; size];
-        let frame = reader
-            .next_frame(&mut buf)
-            .map_err(|e| Error::Png(e.to_string()))?;
+        let frame = reader.next_frame(&mut buf).map_err(|e| Error::Png(e.to_string()))?;
         let bytes = buf.get(..frame.buffer_size()).unwrap_or(&[]);
-        let mm: Vec<u16> = bytes
-            .chunks_exact(2)
-            .map(|c| u16::from_be_bytes([c[0], c[1]]))
-            .collect();
+        let mm: Vec<u16> = bytes.chunks_exact(2).map(|c| u16::from_be_bytes([c[0], c[1]])).collect();
         Self::new(w, h, DepthData::Millimetres(mm))
     }
 
@@ -147,13 +123,10 @@ impl DepthImage {
             let n = self.width_px as usize * self.height_px as usize;
             let mut data = Vec::with_capacity(n * 2);
             for i in 0..n {
-                let mm = self
-                    .depth_m(i)
-                    .map_or(0, |d| (d * 1000.0).round().clamp(0.0, 65535.0) as u16);
+                let mm = self.depth_m(i).map_or(0, |d| (d * 1000.0).round().clamp(0.0, 65535.0) as u16);
                 data.extend_from_slice(&mm.to_be_bytes());
             }
-            w.write_image_data(&data)
-                .map_err(|e| Error::Png(e.to_string()))?;
+            w.write_image_data(&data).map_err(|e| Error::Png(e.to_string()))?;
         }
         Ok(out)
     }
@@ -162,11 +135,7 @@ impl DepthImage {
 /// Back-project a depth image through `camera` and move it into the output frame with
 /// `out_from_camera` (e.g. `base_from_camera`). Invalid pixels become NaN points; the cloud stays
 /// organized. Errors when sizes disagree or no pixel is valid.
-pub fn cloud_from_depth(
-    depth: &DepthImage,
-    camera: &CameraModel,
-    out_from_camera: &DAffine3,
-) -> Result<PointCloud> {
+pub fn cloud_from_depth(depth: &DepthImage, camera: &CameraModel, out_from_camera: &DAffine3) -> Result<PointCloud> {
     if depth.width_px != camera.width_px || depth.height_px != camera.height_px {
         return Err(Error::SizeMismatch {
             image_width: depth.width_px,
@@ -177,11 +146,7 @@ pub fn cloud_from_depth(
     }
     let n = depth.width_px as usize * depth.height_px as usize;
     let distorted = !matches!(camera.distortion, crate::camera::Distortion::None);
-    let rays = if distorted {
-        camera.ray_table()
-    } else {
-        Vec::new()
-    };
+    let rays = if distorted { camera.ray_table() } else { Vec::new() };
     let mut points = Vec::with_capacity(n);
     let mut valid = 0usize;
     for i in 0..n {
@@ -204,10 +169,7 @@ pub fn cloud_from_depth(
         points.push(p);
     }
     if valid == 0 {
-        return Err(Error::NoValidPoints {
-            what: "depth image",
-            total: n,
-        });
+        return Err(Error::NoValidPoints { what: "depth image", total: n });
     }
     Ok(PointCloud {
         points,
@@ -228,28 +190,13 @@ mod tests {
         let mm = DepthImage::new(
             4,
             3,
-            DepthData::Millimetres(vec![
-                1000, 0, 2000, 1500, 1000, 1000, 1000, 1000, 1000, 1000, 1000, 500,
-            ]),
+            DepthData::Millimetres(vec![1000, 0, 2000, 1500, 1000, 1000, 1000, 1000, 1000, 1000, 1000, 500]),
         )
         .expect("img");
         let m = DepthImage::new(
             4,
             3,
-            DepthData::Metres(vec![
-                1.0,
-                f32::NAN,
-                2.0,
-                1.5,
-                1.0,
-                1.0,
-                1.0,
-                1.0,
-                1.0,
-                1.0,
-                1.0,
-                0.5,
-            ]),
+            DepthData::Metres(vec![1.0, f32::NAN, 2.0, 1.5, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5]),
         )
         .expect("img");
         let pose = DAffine3::from_translation(DVec3::new(0.0, 0.0, 1.2));
@@ -271,37 +218,21 @@ mod tests {
             DepthImage::new(640, 480, DepthData::Millimetres(vec![0; 10])),
             Err(Error::ImageData { got: 10, .. })
         ));
-        let empty =
-            DepthImage::new(640, 480, DepthData::Millimetres(vec![0; 640 * 480])).expect("img");
-        assert!(matches!(
-            cloud_from_depth(&empty, &cam, &DAffine3::IDENTITY),
-            Err(Error::NoValidPoints { .. })
-        ));
-        let nan =
-            DepthImage::new(640, 480, DepthData::Metres(vec![f32::NAN; 640 * 480])).expect("img");
-        assert!(matches!(
-            cloud_from_depth(&nan, &cam, &DAffine3::IDENTITY),
-            Err(Error::NoValidPoints { .. })
-        ));
-        let small =
-            DepthImage::new(320, 240, DepthData::Millimetres(vec![900; 320 * 240])).expect("img");
+        let empty = DepthImage::new(640, 480, DepthData::Millimetres(vec![0; 640 * 480])).expect("img");
+        assert!(matches!(cloud_from_depth(&empty, &cam, &DAffine3::IDENTITY), Err(Error::NoValidPoints { .. })));
+        let nan = DepthImage::new(640, 480, DepthData::Metres(vec![f32::NAN; 640 * 480])).expect("img");
+        assert!(matches!(cloud_from_depth(&nan, &cam, &DAffine3::IDENTITY), Err(Error::NoValidPoints { .. })));
+        let small = DepthImage::new(320, 240, DepthData::Millimetres(vec![900; 320 * 240])).expect("img");
         let err = cloud_from_depth(&small, &cam, &DAffine3::IDENTITY).expect_err("size");
         assert!(err.to_string().contains("320x240"), "{err}");
     }
 
     #[test]
     fn png_round_trip_and_rejections() {
-        let img = DepthImage::new(3, 2, DepthData::Millimetres(vec![0, 1, 2, 65535, 1000, 42]))
-            .expect("img");
+        let img = DepthImage::new(3, 2, DepthData::Millimetres(vec![0, 1, 2, 65535, 1000, 42])).expect("img");
         let png = img.to_png_mm().expect("encode");
         assert_eq!(DepthImage::from_png_mm(&png).expect("decode"), img);
-        assert!(matches!(
-            DepthImage::from_png_mm(&png[..png.len() / 2]),
-            Err(Error::Png(_))
-        ));
-        assert!(matches!(
-            DepthImage::from_png_mm(b"not a png"),
-            Err(Error::Png(_))
-        ));
+        assert!(matches!(DepthImage::from_png_mm(&png[..png.len() / 2]), Err(Error::Png(_))));
+        assert!(matches!(DepthImage::from_png_mm(b"not a png"), Err(Error::Png(_))));
     }
 }

@@ -21,11 +21,7 @@ pub struct ClusterOptions {
 
 impl Default for ClusterOptions {
     fn default() -> Self {
-        Self {
-            tolerance_m: 0.02,
-            min_points: 50,
-            max_points: 1_000_000,
-        }
+        Self { tolerance_m: 0.02, min_points: 50, max_points: 1_000_000 }
     }
 }
 
@@ -37,24 +33,30 @@ pub fn euclidean_clusters(points: &[Vec2], opts: &ClusterOptions) -> Vec<Vec<u32
         return Vec::new();
     }
     let cell = tol / std::f32::consts::SQRT_2;
-    let key_of =
-        |p: Vec2| -> (i32, i32) { ((p.x / cell).floor() as i32, (p.y / cell).floor() as i32) };
-    let mut order: Vec<u32> = (0..points.len() as u32)
-        .filter(|&i| points[i as usize].is_finite())
-        .collect();
+    let key_of = |p: Vec2| -> (i32, i32) { ((p.x / cell).floor() as i32, (p.y / cell).floor() as i32) };
+    let mut order: Vec<u32> = (0..points.len() as u32).filter(|&i| points[i as usize].is_finite()).collect();
     order.sort_by_key(|&i| key_of(points[i as usize]));
     // Runs of equal keys are the cells.
     let mut cells: Vec<((i32, i32), std::ops::Range<usize>)> = Vec::new();
     let mut start = 0;
     for i in 1..=order.len() {
-        if i == order.len()
-            || key_of(points[order[i] as usize]) != key_of(points[order[start] as usize])
-        {
+        if i == order.len() || key_of(points[order[i] as usize]) != key_of(points[order[start] as usize]) {
             cells.push((key_of(points[order[start] as usize]), start..i));
             start = i;
         }
     }
     let find_cell = |k: (i32, i32)| cells.binary_search_by(|(ck, _)| ck.cmp(&k)).ok();
+    // Bounding box per cell: most cell pairs are decided by their boxes alone.
+    let boxes: Vec<(Vec2, Vec2)> = cells
+        .iter()
+        .map(|(_, r)| {
+            order[r.clone()]
+                .iter()
+                .fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(lo, hi), &i| {
+                    (lo.min(points[i as usize]), hi.max(points[i as usize]))
+                })
+        })
+        .collect();
     let mut parent: Vec<usize> = (0..cells.len()).collect();
     fn root(parent: &mut [usize], mut i: usize) -> usize {
         while parent[i] != i {
@@ -78,11 +80,19 @@ pub fn euclidean_clusters(points: &[Vec2], opts: &ClusterOptions) -> Vec<Vec<u32
                     continue;
                 }
                 let other = &cells[cj].1;
-                let close = order[range.clone()].iter().any(|&a| {
-                    order[other.clone()]
-                        .iter()
-                        .any(|&b| points[a as usize].distance_squared(points[b as usize]) <= tol2)
-                });
+                let (alo, ahi) = boxes[ci];
+                let (blo, bhi) = boxes[cj];
+                let gap = (blo - ahi).max(alo - bhi).max(Vec2::ZERO);
+                if gap.length_squared() > tol2 {
+                    continue;
+                }
+                let span = ahi.max(bhi) - alo.min(blo);
+                let close = span.length_squared() <= tol2
+                    || order[range.clone()].iter().any(|&a| {
+                        order[other.clone()]
+                            .iter()
+                            .any(|&b| points[a as usize].distance_squared(points[b as usize]) <= tol2)
+                    });
                 if close {
                     let (ra, rb) = (root(&mut parent, ci), root(&mut parent, cj));
                     parent[ra.max(rb)] = ra.min(rb);
@@ -109,12 +119,7 @@ pub fn euclidean_clusters(points: &[Vec2], opts: &ClusterOptions) -> Vec<Vec<u32
             (c, g)
         })
         .collect();
-    clusters.sort_by(|a, b| {
-        a.0.x
-            .total_cmp(&b.0.x)
-            .then(a.0.y.total_cmp(&b.0.y))
-            .then(a.1[0].cmp(&b.1[0]))
-    });
+    clusters.sort_by(|a, b| a.0.x.total_cmp(&b.0.x).then(a.0.y.total_cmp(&b.0.y)).then(a.1[0].cmp(&b.1[0])));
     clusters.into_iter().map(|(_, g)| g).collect()
 }
 
@@ -124,11 +129,7 @@ mod tests {
     use crate::rng::SplitMix64;
 
     fn blob(rng: &mut SplitMix64, c: Vec2, r: f32, n: usize) -> Vec<Vec2> {
-        (0..n)
-            .map(|_| {
-                c + Vec2::new(rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32) * r
-            })
-            .collect()
+        (0..n).map(|_| c + Vec2::new(rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32) * r).collect()
     }
 
     #[test]
@@ -141,20 +142,14 @@ mod tests {
         pts.push(Vec2::NAN);
         let c = euclidean_clusters(&pts, &ClusterOptions::default());
         assert_eq!(c.len(), 3);
-        assert_eq!(
-            c.iter().map(Vec::len).collect::<Vec<_>>(),
-            vec![300, 200, 400]
-        );
+        assert_eq!(c.iter().map(Vec::len).collect::<Vec<_>>(), vec![300, 200, 400]);
         assert!(c[0].iter().all(|&i| (300..700).contains(&(i as usize))));
     }
 
     #[test]
     fn gap_just_above_and_below_tolerance() {
         let line = |x0: f32, n: usize| (0..n).map(move |i| Vec2::new(x0 + i as f32 * 0.005, 0.0));
-        let opts = ClusterOptions {
-            min_points: 1,
-            ..Default::default()
-        };
+        let opts = ClusterOptions { min_points: 1, ..Default::default() };
         let joined: Vec<Vec2> = line(0.0, 10).chain(line(0.045 + 0.019, 10)).collect();
         assert_eq!(euclidean_clusters(&joined, &opts).len(), 1);
         let split: Vec<Vec2> = line(0.0, 10).chain(line(0.045 + 0.021, 10)).collect();

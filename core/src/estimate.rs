@@ -10,9 +10,7 @@ use serde::Serialize;
 
 use crate::cloud::PointCloud;
 use crate::cluster::{euclidean_clusters, ClusterOptions};
-use crate::fit::{
-    fit_superquadric, free_space_probes, FitInit, FitOptions, FitReport, ProbeOptions,
-};
+use crate::fit::{fit_superquadric, free_space_probes, FitInit, FitOptions, FitReport, ProbeOptions};
 use crate::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOptions};
 use crate::plane::{fit_plane, PlaneFit, PlaneOptions};
 use crate::superquadric::Superquadric;
@@ -74,11 +72,7 @@ impl Default for EstimateOptions {
 impl EstimateOptions {
     /// The paper's pipeline: hull extrusion and Eq. 2.
     pub fn paper() -> Self {
-        Self {
-            reconstruction: Reconstruction::PaperHull,
-            fit: FitOptions::paper(),
-            ..Self::default()
-        }
+        Self { reconstruction: Reconstruction::PaperHull, fit: FitOptions::paper(), ..Self::default() }
     }
 }
 
@@ -146,10 +140,7 @@ pub fn plane_frame(plane: &crate::plane::Plane, sensor: Vec3) -> DAffine3 {
         .or_else(|| (DVec3::Y - n * n.y).try_normalize());
     let x = x.unwrap_or_else(|| n.any_orthonormal_vector());
     let y = n.cross(x);
-    let input_from_plane = DAffine3 {
-        matrix3: DMat3::from_cols(x, y, n),
-        translation: foot,
-    };
+    let input_from_plane = DAffine3 { matrix3: DMat3::from_cols(x, y, n), translation: foot };
     input_from_plane.inverse()
 }
 
@@ -167,11 +158,7 @@ pub fn estimate_scene_timed(
 ) -> Result<SceneEstimate> {
     let t0 = now_ms();
     if opts.decimate == 0 || opts.decimate > 64 {
-        return Err(Error::BadOption {
-            name: "decimate",
-            value: opts.decimate.to_string(),
-            message: "must be 1..=64",
-        });
+        return Err(Error::BadOption { name: "decimate", value: opts.decimate.to_string(), message: "must be 1..=64" });
     }
     if !(opts.min_height_m < opts.max_height_m) {
         return Err(Error::BadOption {
@@ -180,32 +167,24 @@ pub fn estimate_scene_timed(
             message: "must be below max_height_m",
         });
     }
-    let organized =
-        cloud.height > 1 && (cloud.width as usize * cloud.height as usize) == cloud.points.len();
+    let organized = cloud.height > 1 && (cloud.width as usize * cloud.height as usize) == cloud.points.len();
     let step = if organized { opts.decimate as usize } else { 1 };
     let width = cloud.width as usize;
     let work: Vec<u32> = (0..cloud.points.len() as u32)
         .filter(|&i| {
             let i = i as usize;
-            (!organized || ((i % width) % step == 0 && (i / width) % step == 0))
-                && cloud.points[i].is_finite()
+            (!organized || ((i % width) % step == 0 && (i / width) % step == 0)) && cloud.points[i].is_finite()
         })
         .collect();
     if work.is_empty() {
-        return Err(Error::NoValidPoints {
-            what: "point cloud",
-            total: cloud.points.len(),
-        });
+        return Err(Error::NoValidPoints { what: "point cloud", total: cloud.points.len() });
     }
     let work_pts: Vec<Vec3> = work.iter().map(|&i| cloud.points[i as usize]).collect();
     let t1 = now_ms();
     let plane = fit_plane(&work_pts, cloud.sensor_origin, &opts.plane)?;
     let t2 = now_ms();
     let pfi = plane_frame(&plane.plane, cloud.sensor_origin);
-    let pfi32 = glam::Affine3A::from_mat3_translation(
-        pfi.matrix3.as_mat3().into(),
-        pfi.translation.as_vec3(),
-    );
+    let pfi32 = glam::Affine3A::from_mat3_translation(pfi.matrix3.as_mat3().into(), pfi.translation.as_vec3());
     let to_plane = |p: Vec3| pfi32.transform_point3(p);
     let thr = opts.plane.distance_threshold_m;
     let mut table2d: Vec<Vec2> = Vec::new();
@@ -223,16 +202,11 @@ pub fn estimate_scene_timed(
         // plane's height elsewhere must not widen its hull.
         let stride = (table2d.len() / 4000).max(1);
         let sub: Vec<Vec2> = table2d.iter().step_by(stride).copied().collect();
-        let patch_opts = ClusterOptions {
-            tolerance_m: 0.06,
-            min_points: 1,
-            max_points: usize::MAX,
-        };
+        let patch_opts = ClusterOptions { tolerance_m: 0.06, min_points: 1, max_points: usize::MAX };
         let patches = euclidean_clusters(&sub, &patch_opts);
         let largest = patches.iter().max_by_key(|p| p.len());
-        let pts: Vec<DVec2> = largest
-            .map(|p| p.iter().map(|&i| sub[i as usize].as_dvec2()).collect())
-            .unwrap_or_default();
+        let pts: Vec<DVec2> =
+            largest.map(|p| p.iter().map(|&i| sub[i as usize].as_dvec2()).collect()).unwrap_or_default();
         convex_hull(&pts)
     } else {
         Vec::new()
@@ -242,10 +216,8 @@ pub fn estimate_scene_timed(
             return true;
         }
         let p = p.as_dvec2();
-        (0..table_hull.len()).all(|i| {
-            (table_hull[(i + 1) % table_hull.len()] - table_hull[i]).perp_dot(p - table_hull[i])
-                >= 0.0
-        })
+        (0..table_hull.len())
+            .all(|i| (table_hull[(i + 1) % table_hull.len()] - table_hull[i]).perp_dot(p - table_hull[i]) >= 0.0)
     };
     if opts.within_table_hull {
         obj2d.retain(|p| in_table(*p));
@@ -263,7 +235,11 @@ pub fn estimate_scene_timed(
             grid.push((key(p), cid as u32, p));
         }
     }
-    grid.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.cmp(&b.1)));
+    // Side walls stack hundreds of points on one footprint cell: keep one point per 3 mm sub-cell
+    // and cluster, which changes the tolerance test by at most 4 mm and keeps lookups short.
+    let fine = |p: Vec2| ((p.x / 0.003).floor() as i32, (p.y / 0.003).floor() as i32);
+    grid.sort_by(|a, b| a.0.cmp(&b.0).then(fine(a.2).cmp(&fine(b.2))).then(a.1.cmp(&b.1)));
+    grid.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1 && fine(a.2) == fine(b.2));
     let mut members: Vec<Vec<u32>> = vec![Vec::new(); clusters.len()];
     for (i, p) in cloud.points.iter().enumerate() {
         if !p.is_finite() {
@@ -299,63 +275,28 @@ pub fn estimate_scene_timed(
             label[i as usize] = cid as u32;
         }
     }
-    let observed: Vec<(u32, DVec3)> = work
-        .iter()
-        .map(|&i| {
-            (
-                label[i as usize],
-                to_plane(cloud.points[i as usize]).as_dvec3(),
-            )
-        })
-        .collect();
+    let observed: Vec<(u32, DVec3)> =
+        work.iter().map(|&i| (label[i as usize], to_plane(cloud.points[i as usize]).as_dvec3())).collect();
     let t3 = now_ms();
     let sensor = to_plane(cloud.sensor_origin).as_dvec3();
     let fit_one = |(id, idx): (usize, &Vec<u32>)| -> Option<ObjectEstimate> {
-        let pts: Vec<DVec3> = idx
-            .iter()
-            .map(|&i| to_plane(cloud.points[i as usize]).as_dvec3())
-            .collect();
+        let pts: Vec<DVec3> = idx.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3()).collect();
         let foot: Vec<DVec2> = pts.iter().map(|p| p.truncate()).collect();
         let hull = convex_hull(&foot);
         let rect = min_area_rect(&hull)?;
         let mut heights: Vec<f64> = pts.iter().map(|p| p.z).collect();
         heights.sort_by(f64::total_cmp);
-        let top = heights
-            .get(((heights.len() as f64 - 1.0) * 0.995) as usize)
-            .copied()?;
+        let top = heights.get(((heights.len() as f64 - 1.0) * 0.995) as usize).copied()?;
         let init = FitInit { rect, top_m: top };
         let report: FitReport = match opts.reconstruction {
             Reconstruction::FreeSpace => {
-                let (lo, hi) = foot.iter().fold(
-                    (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
-                    |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-                );
-                let others: Vec<DVec3> = observed
-                    .iter()
-                    .filter(|(l, _)| *l != id as u32)
-                    .map(|(_, p)| *p)
-                    .collect();
-                let probes = free_space_probes(sensor, &others, &pts, lo, hi, top, &opts.probes);
-                let r = fit_superquadric(&pts, &probes, &init, &opts.fit)?;
-                if std::env::var("GP_DEBUG").is_ok() {
-                    let sq = r.superquadric;
-                    let inside = probes
-                        .iter()
-                        .filter(|p| sq.radial_distance(**p) < -0.003)
-                        .count();
-                    let worst = probes
-                        .iter()
-                        .map(|p| sq.radial_distance(*p))
-                        .fold(0.0f64, f64::min);
-                    eprintln!(
-                        "{} probes {} inside {} worst {worst:.4} rect {:?} top {top}",
-                        others.len(),
-                        probes.len(),
-                        inside,
-                        rect
-                    );
-                }
-                r
+                let (lo, hi) =
+                    foot.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
+                        (lo.min(*p), hi.max(*p))
+                    });
+                let others = observed.iter().filter(|(l, _)| *l != id as u32).map(|(_, p)| *p);
+                let probes = free_space_probes(sensor, others, &pts, lo, hi, top, &opts.probes);
+                fit_superquadric(&pts, &probes, &init, &opts.fit)?
             }
             Reconstruction::PaperHull => {
                 let ext = extrude_hull(&hull, top, &opts.extrusion);
@@ -446,29 +387,13 @@ mod tests {
         let est = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
         assert!(est.objects.is_empty());
         let nan = PointCloud::unorganized(vec![Vec3::NAN; 10], Vec3::ZERO);
-        assert!(matches!(
-            estimate_scene(&nan, &EstimateOptions::default()),
-            Err(Error::NoValidPoints { .. })
-        ));
+        assert!(matches!(estimate_scene(&nan, &EstimateOptions::default()), Err(Error::NoValidPoints { .. })));
         let one = PointCloud::unorganized(vec![Vec3::ONE], Vec3::ZERO);
-        assert!(matches!(
-            estimate_scene(&one, &EstimateOptions::default()),
-            Err(Error::TooFewPoints { .. })
-        ));
+        assert!(matches!(estimate_scene(&one, &EstimateOptions::default()), Err(Error::TooFewPoints { .. })));
         let mut rng = crate::rng::SplitMix64::new(2);
-        let blob: Vec<Vec3> = (0..5000)
-            .map(|_| {
-                Vec3::new(
-                    rng.normal() as f32,
-                    rng.normal() as f32,
-                    rng.normal() as f32 + 3.0,
-                )
-            })
-            .collect();
+        let blob: Vec<Vec3> =
+            (0..5000).map(|_| Vec3::new(rng.normal() as f32, rng.normal() as f32, rng.normal() as f32 + 3.0)).collect();
         let blob = PointCloud::unorganized(blob, Vec3::ZERO);
-        assert!(matches!(
-            estimate_scene(&blob, &EstimateOptions::default()),
-            Err(Error::NoPlane { .. })
-        ));
+        assert!(matches!(estimate_scene(&blob, &EstimateOptions::default()), Err(Error::NoPlane { .. })));
     }
 }

@@ -55,6 +55,10 @@ pub struct FitOptions {
     pub free_space_margin_m: f64,
     /// Weight of the base-on-table term, as a multiple of `sqrt(points)`.
     pub contact_weight: f64,
+    /// Weight of the top-at-observed-height term, as a multiple of `sqrt(points)`. The camera
+    /// looks down, so the highest observed point is the object's top; without this term a gable
+    /// (a milk carton's roof) or a dome is traded off against the walls and the top sinks.
+    pub height_weight: f64,
     /// Surface points used (a deterministic even subsample above this).
     pub max_points: usize,
     /// Points of the coarse subsample on which every start runs first; the best start is then
@@ -77,6 +81,7 @@ impl Default for FitOptions {
             free_space_weight: 20.0,
             free_space_margin_m: 0.0015,
             contact_weight: 0.3,
+            height_weight: 0.3,
             max_points: 800,
             coarse_points: 200,
             shape_starts: vec![[0.2, 0.2], [0.2, 1.0]],
@@ -92,6 +97,7 @@ impl FitOptions {
             cost: FitCost::Paper,
             free_space_weight: 0.0,
             contact_weight: 0.0,
+            height_weight: 0.0,
             max_iterations: 100,
             max_points: 4000,
             coarse_points: 4000,
@@ -147,23 +153,11 @@ impl Params {
         let ry = DMat3::from_rotation_y(ty);
         let rx = DMat3::from_rotation_x(tx);
         let (sz, cz) = yaw.sin_cos();
-        let drz = DMat3::from_cols(
-            DVec3::new(-sz, cz, 0.0),
-            DVec3::new(-cz, -sz, 0.0),
-            DVec3::ZERO,
-        );
+        let drz = DMat3::from_cols(DVec3::new(-sz, cz, 0.0), DVec3::new(-cz, -sz, 0.0), DVec3::ZERO);
         let (sy, cy) = ty.sin_cos();
-        let dry = DMat3::from_cols(
-            DVec3::new(-sy, 0.0, -cy),
-            DVec3::ZERO,
-            DVec3::new(cy, 0.0, -sy),
-        );
+        let dry = DMat3::from_cols(DVec3::new(-sy, 0.0, -cy), DVec3::ZERO, DVec3::new(cy, 0.0, -sy));
         let (sx, cx) = tx.sin_cos();
-        let drx = DMat3::from_cols(
-            DVec3::ZERO,
-            DVec3::new(0.0, -sx, cx),
-            DVec3::new(0.0, -cx, -sx),
-        );
+        let drx = DMat3::from_cols(DVec3::ZERO, DVec3::new(0.0, -sx, cx), DVec3::new(0.0, -cx, -sx));
         (rz * ry * rx, [drz * ry * rx, rz * ry * drx, rz * dry * rx])
     }
 }
@@ -178,12 +172,7 @@ struct Normal {
 
 impl Normal {
     fn new() -> Self {
-        Self {
-            a: [[0.0; N]; N],
-            g: [0.0; N],
-            cost: 0.0,
-            sq_surface: 0.0,
-        }
+        Self { a: [[0.0; N]; N], g: [0.0; N], cost: 0.0, sq_surface: 0.0 }
     }
     fn add(&mut self, r: f64, j: &[f64; N], jac: bool) {
         self.cost += r * r;
@@ -206,9 +195,23 @@ struct Problem<'a> {
     probes: &'a [DVec3],
     opts: &'a FitOptions,
     contact_w: f64,
+    height_w: f64,
+    top_m: f64,
 }
 
-impl Problem<'_> {
+impl<'a> Problem<'a> {
+    fn new(points: &'a [DVec3], probes: &'a [DVec3], opts: &'a FitOptions, top_m: f64) -> Self {
+        let sqrt_n = (points.len() as f64).sqrt();
+        Self {
+            points,
+            probes,
+            opts,
+            contact_w: opts.contact_weight * sqrt_n,
+            height_w: opts.height_weight * sqrt_n,
+            top_m,
+        }
+    }
+
     /// Cost and (optionally) the normal equations at `x`.
     fn eval(&self, x: &Params, jac: bool) -> Normal {
         let mut ne = Normal::new();
@@ -254,18 +257,10 @@ impl Problem<'_> {
                     // distance. The factor is held fixed in the Jacobian (Gauss-Newton on a
                     // reweighted problem).
                     let gl = g.d_q.length();
-                    let cos = if gl > 0.0 {
-                        (g.d_q.dot(q) / (gl * len)).abs().max(0.05)
-                    } else {
-                        1.0
-                    };
+                    let cos = if gl > 0.0 { (g.d_q.dot(q) / (gl * len)).abs().max(0.05) } else { 1.0 };
                     let r = len * (1.0 - k) * cos;
                     // Huber as IRLS weight on residual and Jacobian alike.
-                    let w = if r.abs() > self.opts.huber_m {
-                        (self.opts.huber_m / r.abs()).sqrt()
-                    } else {
-                        1.0
-                    };
+                    let w = if r.abs() > self.opts.huber_m { (self.opts.huber_m / r.abs()).sqrt() } else { 1.0 };
                     let w_rad = w * cos;
                     ne.sq_surface += r * r;
                     if jac {
@@ -350,6 +345,14 @@ impl Problem<'_> {
             jc[7] = self.contact_w;
             jc[2] = -self.contact_w;
             ne.add(r, &jc, jac);
+        }
+        if self.height_w > 0.0 {
+            // Top at the observed top: pz + a3 = top.
+            let r = self.height_w * (x.0[7] + x.0[2] - self.top_m);
+            let mut jh = [0.0; N];
+            jh[7] = self.height_w;
+            jh[2] = self.height_w;
+            ne.add(r, &jh, jac);
         }
         ne
     }
@@ -436,9 +439,7 @@ fn subsample(points: &[DVec3], n: usize) -> Vec<DVec3> {
         return points.to_vec();
     }
     let stride = points.len() as f64 / n as f64;
-    (0..n)
-        .map(|i| points[(i as f64 * stride) as usize])
-        .collect()
+    (0..n).map(|i| points[(i as f64 * stride) as usize]).collect()
 }
 
 /// Fit one superquadric.
@@ -449,33 +450,17 @@ fn subsample(points: &[DVec3], n: usize) -> Vec<DVec3> {
 /// * `init`: footprint rectangle and top height.
 ///
 /// Non-finite points are skipped. Returns `None` when fewer than 10 finite points remain.
-pub fn fit_superquadric(
-    points: &[DVec3],
-    probes: &[DVec3],
-    init: &FitInit,
-    opts: &FitOptions,
-) -> Option<FitReport> {
+pub fn fit_superquadric(points: &[DVec3], probes: &[DVec3], init: &FitInit, opts: &FitOptions) -> Option<FitReport> {
     let finite: Vec<DVec3> = points.iter().copied().filter(|p| p.is_finite()).collect();
     if finite.len() < 10 || !init.top_m.is_finite() || !init.rect.center.is_finite() {
         return None;
     }
     let pts = subsample(&finite, opts.max_points);
     let probes: Vec<DVec3> = probes.iter().copied().filter(|p| p.is_finite()).collect();
-    let contact = |n: usize| opts.contact_weight * (n as f64).sqrt();
-    let problem = Problem {
-        points: &pts,
-        probes: &probes,
-        opts,
-        contact_w: contact(pts.len()),
-    };
-    let coarse_pts = subsample(&pts, opts.coarse_points);
-    let coarse = Problem {
-        points: &coarse_pts,
-        probes: &probes,
-        opts,
-        contact_w: contact(coarse_pts.len()),
-    };
     let top = init.top_m.max(2.0 * opts.size_bounds_m.0);
+    let coarse_pts = subsample(&pts, opts.coarse_points);
+    let coarse = Problem::new(&coarse_pts, &probes, opts, top);
+    let problem = Problem::new(&pts, &probes, opts, top);
     let mut best: Option<(Params, f64)> = None;
     let mut iterations = 0;
     // Starts: each shape, with the rectangle as found and turned a quarter (a1 and a2 swapped), as
@@ -483,15 +468,15 @@ pub fn fit_superquadric(
     for start in &opts.shape_starts {
         for swap in [false, true] {
             let (h, angle) = if swap {
-                (
-                    DVec2::new(init.rect.half.y, init.rect.half.x),
-                    init.rect.angle_rad + std::f64::consts::FRAC_PI_2,
-                )
+                (DVec2::new(init.rect.half.y, init.rect.half.x), init.rect.angle_rad + std::f64::consts::FRAC_PI_2)
             } else {
                 (init.rect.half, init.rect.angle_rad)
             };
-            if swap && (h.x - h.y).abs() < 0.1 * h.x.max(h.y) {
-                continue; // a near-square footprint: the swapped start is the same start
+            // A near-square footprint makes the swapped start the same start; an elongated one
+            // (aspect > 1.6) is not turned by a partial view.
+            let aspect = h.x.max(h.y) / h.x.min(h.y).max(1e-6);
+            if swap && !(1.1..=1.6).contains(&aspect) {
+                continue;
             }
             let mut x = Params([
                 h.x,
@@ -526,12 +511,8 @@ pub fn fit_superquadric(
     let yaw = x.0[8].rem_euclid(std::f64::consts::PI);
     x.0[8] = yaw;
     let (rot, _) = x.rotation();
-    let sq = Superquadric {
-        size_m: x.size(),
-        shape: x.shape(),
-        center_m: x.center(),
-        rotation: DQuat::from_mat3(&rot),
-    };
+    let sq =
+        Superquadric { size_m: x.size(), shape: x.shape(), center_m: x.center(), rotation: DQuat::from_mat3(&rot) };
     let rms = (problem.eval(&x, false).sq_surface / pts.len() as f64).sqrt();
     Some(FitReport {
         superquadric: sq,
@@ -557,6 +538,8 @@ pub struct ProbeOptions {
     /// Top-rim probes: outside the hull of the top-face points grown by this much, metres
     /// (0 disables them).
     pub top_rim_m: f64,
+    /// Top-rim probes only when the top band covers at least this fraction of the footprint.
+    pub flat_top_fraction: f64,
 }
 
 impl Default for ProbeOptions {
@@ -567,6 +550,7 @@ impl Default for ProbeOptions {
             per_ray: 3,
             min_height_m: 0.012,
             top_rim_m: 0.004,
+            flat_top_fraction: 0.4,
         }
     }
 }
@@ -592,7 +576,7 @@ impl Default for ProbeOptions {
 /// centimetre.)
 pub fn free_space_probes(
     sensor: DVec3,
-    others: &[DVec3],
+    others: impl IntoIterator<Item = DVec3>,
     object: &[DVec3],
     footprint_min: DVec2,
     footprint_max: DVec2,
@@ -605,7 +589,7 @@ pub fn free_space_probes(
     let zmax = top_m + 0.02;
     // For each table point: the interval of ray heights [h0, h1] inside the grown box.
     let mut crossing: Vec<(DVec3, DVec3, f64, f64)> = Vec::new();
-    for &t in others {
+    for t in others {
         if !t.is_finite() {
             continue;
         }
@@ -649,13 +633,14 @@ pub fn free_space_probes(
         // Points within 6 mm of the top; the probes sit 3 mm below it. On a rounded top (jar
         // shoulders) the cross-section 3 mm down is still narrower than the band 6 mm down, so the
         // probes stay outside the true shape.
-        let top_face: Vec<DVec2> = object
-            .iter()
-            .filter(|p| p.z > top_m - 0.006)
-            .map(|p| p.truncate())
-            .collect();
+        let top_face: Vec<DVec2> = object.iter().filter(|p| p.z > top_m - 0.006).map(|p| p.truncate()).collect();
         let hull = crate::hull::convex_hull(&top_face);
-        if hull.len() >= 3 {
+        // Only flat tops: a gable (a milk carton's roof) or a dome has a top band much narrower
+        // than the footprint, and its rim says nothing about the body below.
+        let footprint: Vec<DVec2> = object.iter().map(|p| p.truncate()).collect();
+        let foot_area = crate::hull::polygon_area(&crate::hull::convex_hull(&footprint));
+        let flat = crate::hull::polygon_area(&hull) >= opts.flat_top_fraction * foot_area;
+        if hull.len() >= 3 && flat {
             let centroid = hull.iter().copied().sum::<DVec2>() / hull.len() as f64;
             for i in 0..hull.len() {
                 let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
@@ -680,19 +665,10 @@ mod tests {
 
     #[test]
     fn recovers_a_fully_observed_superquadric() {
-        let gt = Superquadric::upright(
-            [0.06, 0.035, 0.05],
-            [0.3, 0.7],
-            DVec3::new(0.4, 0.1, 0.05),
-            0.4,
-        );
+        let gt = Superquadric::upright([0.06, 0.035, 0.05], [0.3, 0.7], DVec3::new(0.4, 0.1, 0.05), 0.4);
         let pts = gt.sample_even(800);
         let init = FitInit {
-            rect: Rect {
-                center: DVec2::new(0.41, 0.09),
-                half: DVec2::new(0.05, 0.03),
-                angle_rad: 0.3,
-            },
+            rect: Rect { center: DVec2::new(0.41, 0.09), half: DVec2::new(0.05, 0.03), angle_rad: 0.3 },
             top_m: 0.1,
         };
         let fit = fit_superquadric(&pts, &[], &init, &FitOptions::default()).expect("fit");
@@ -702,32 +678,16 @@ mod tests {
         }
         assert!((s.center_m - gt.center_m).length() < 5e-4);
         assert!((fit.yaw_rad - 0.4).abs() < 0.01);
-        assert!(
-            (s.shape[0] - 0.3).abs() < 0.03 && (s.shape[1] - 0.7).abs() < 0.03,
-            "{:?}",
-            s.shape
-        );
+        assert!((s.shape[0] - 0.3).abs() < 0.03 && (s.shape[1] - 0.7).abs() < 0.03, "{:?}", s.shape);
         assert!(fit.rms_m < 1e-4);
     }
 
     #[test]
     fn canonicalises_swapped_axes_and_rejects_tiny_input() {
-        let gt = Superquadric::upright(
-            [0.03, 0.08, 0.05],
-            [0.2, 0.2],
-            DVec3::new(0.0, 0.0, 0.05),
-            0.2,
-        );
-        let init = FitInit {
-            rect: Rect {
-                center: DVec2::ZERO,
-                half: DVec2::new(0.03, 0.07),
-                angle_rad: 0.2,
-            },
-            top_m: 0.1,
-        };
-        let fit = fit_superquadric(&gt.sample_even(600), &[], &init, &FitOptions::default())
-            .expect("fit");
+        let gt = Superquadric::upright([0.03, 0.08, 0.05], [0.2, 0.2], DVec3::new(0.0, 0.0, 0.05), 0.2);
+        let init =
+            FitInit { rect: Rect { center: DVec2::ZERO, half: DVec2::new(0.03, 0.07), angle_rad: 0.2 }, top_m: 0.1 };
+        let fit = fit_superquadric(&gt.sample_even(600), &[], &init, &FitOptions::default()).expect("fit");
         assert!(fit.superquadric.size_m[0] >= fit.superquadric.size_m[1]);
         let want = (0.2 + std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI);
         assert!((fit.yaw_rad - want).abs() < 0.01, "{}", fit.yaw_rad);

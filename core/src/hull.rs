@@ -35,10 +35,7 @@ pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
 /// Area of a simple polygon (positive when counter-clockwise), m².
 pub fn polygon_area(poly: &[DVec2]) -> f64 {
     let n = poly.len();
-    (0..n)
-        .map(|i| poly[i].perp_dot(poly[(i + 1) % n]))
-        .sum::<f64>()
-        * 0.5
+    (0..n).map(|i| poly[i].perp_dot(poly[(i + 1) % n])).sum::<f64>() * 0.5
 }
 
 /// A rectangle on the plane.
@@ -57,13 +54,7 @@ pub struct Rect {
 pub fn min_area_rect(hull: &[DVec2]) -> Option<Rect> {
     match hull.len() {
         0 => return None,
-        1 => {
-            return Some(Rect {
-                center: hull[0],
-                half: DVec2::ZERO,
-                angle_rad: 0.0,
-            })
-        }
+        1 => return Some(Rect { center: hull[0], half: DVec2::ZERO, angle_rad: 0.0 }),
         _ => {}
     }
     let mut best: Option<(f64, Rect)> = None;
@@ -88,14 +79,7 @@ pub fn min_area_rect(hull: &[DVec2]) -> Option<Rect> {
                 half = DVec2::new(half.y, half.x);
                 angle += std::f64::consts::FRAC_PI_2;
             }
-            best = Some((
-                area,
-                Rect {
-                    center,
-                    half,
-                    angle_rad: angle.rem_euclid(std::f64::consts::PI),
-                },
-            ));
+            best = Some((area, Rect { center, half, angle_rad: angle.rem_euclid(std::f64::consts::PI) }));
         }
     }
     best.map(|(_, r)| r)
@@ -114,11 +98,7 @@ pub struct ExtrusionOptions {
 
 impl Default for ExtrusionOptions {
     fn default() -> Self {
-        Self {
-            wall_step_m: 0.01,
-            edge_step_m: 0.01,
-            cap_scales: vec![0.8, 0.6, 0.4, 0.2],
-        }
+        Self { wall_step_m: 0.01, edge_step_m: 0.01, cap_scales: vec![0.8, 0.6, 0.4, 0.2] }
     }
 }
 
@@ -133,9 +113,7 @@ pub fn extrude_hull(hull: &[DVec2], top_m: f64, opts: &ExtrusionOptions) -> Vec<
     let mut ring = Vec::new();
     for i in 0..hull.len() {
         let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
-        let steps = ((b - a).length() / opts.edge_step_m.max(1e-4))
-            .ceil()
-            .max(1.0) as usize;
+        let steps = ((b - a).length() / opts.edge_step_m.max(1e-4)).ceil().max(1.0) as usize;
         for s in 0..steps {
             ring.push(a.lerp(b, s as f64 / steps as f64));
         }
@@ -162,18 +140,8 @@ mod tests {
 
     #[test]
     fn hull_of_a_square_with_interior_points() {
-        let mut pts = vec![
-            DVec2::new(0.0, 0.0),
-            DVec2::new(1.0, 0.0),
-            DVec2::new(1.0, 1.0),
-            DVec2::new(0.0, 1.0),
-        ];
-        pts.extend([
-            DVec2::new(0.5, 0.5),
-            DVec2::new(0.5, 0.0),
-            DVec2::new(0.2, 0.7),
-            DVec2::NAN,
-        ]);
+        let mut pts = vec![DVec2::new(0.0, 0.0), DVec2::new(1.0, 0.0), DVec2::new(1.0, 1.0), DVec2::new(0.0, 1.0)];
+        pts.extend([DVec2::new(0.5, 0.5), DVec2::new(0.5, 0.0), DVec2::new(0.2, 0.7), DVec2::NAN]);
         let h = convex_hull(&pts);
         assert_eq!(h.len(), 4);
         assert!((polygon_area(&h) - 1.0).abs() < 1e-12);
@@ -185,16 +153,10 @@ mod tests {
         let a = 0.6f64;
         let (c, s) = (a.cos(), a.sin());
         let rot = |x: f64, y: f64| DVec2::new(c * x - s * y + 0.3, s * x + c * y - 0.1);
-        let pts: Vec<DVec2> = [
-            (-0.1, -0.03),
-            (0.1, -0.03),
-            (0.1, 0.03),
-            (-0.1, 0.03),
-            (0.0, 0.01),
-        ]
-        .iter()
-        .map(|&(x, y)| rot(x, y))
-        .collect();
+        let pts: Vec<DVec2> = [(-0.1, -0.03), (0.1, -0.03), (0.1, 0.03), (-0.1, 0.03), (0.0, 0.01)]
+            .iter()
+            .map(|&(x, y)| rot(x, y))
+            .collect();
         let r = min_area_rect(&convex_hull(&pts)).expect("rect");
         assert!((r.half - DVec2::new(0.1, 0.03)).length() < 1e-12);
         assert!((r.angle_rad - a).abs() < 1e-12);
@@ -203,17 +165,11 @@ mod tests {
 
     #[test]
     fn extrusion_spans_table_to_top_inside_the_hull() {
-        let hull = convex_hull(&[
-            DVec2::new(0.0, 0.0),
-            DVec2::new(0.1, 0.0),
-            DVec2::new(0.1, 0.05),
-            DVec2::new(0.0, 0.05),
-        ]);
+        let hull =
+            convex_hull(&[DVec2::new(0.0, 0.0), DVec2::new(0.1, 0.0), DVec2::new(0.1, 0.05), DVec2::new(0.0, 0.05)]);
         let pts = extrude_hull(&hull, 0.2, &ExtrusionOptions::default());
         assert!(pts.iter().all(|p| (-1e-12..=0.2 + 1e-12).contains(&p.z)));
-        assert!(pts
-            .iter()
-            .all(|p| p.x >= -1e-12 && p.x <= 0.1 + 1e-12 && p.y >= -1e-12 && p.y <= 0.05 + 1e-12));
+        assert!(pts.iter().all(|p| p.x >= -1e-12 && p.x <= 0.1 + 1e-12 && p.y >= -1e-12 && p.y <= 0.05 + 1e-12));
         assert!(pts.iter().any(|p| p.z == 0.0) && pts.iter().any(|p| p.z == 0.2));
         assert!(extrude_hull(&hull, f64::NAN, &ExtrusionOptions::default()).is_empty());
     }

@@ -100,11 +100,7 @@ mod tests {
         let r = DMat3::from_euler(glam::EulerRot::ZYX, 0.3, -0.7, 1.1);
         let d = DMat3::from_diagonal(DVec3::new(3.0, 0.5, 1.5));
         let (vals, vecs) = sym_eigen3(r * d * r.transpose());
-        assert!(
-            (vals[0] - 0.5).abs() < 1e-10
-                && (vals[1] - 1.5).abs() < 1e-10
-                && (vals[2] - 3.0).abs() < 1e-10
-        );
+        assert!((vals[0] - 0.5).abs() < 1e-10 && (vals[1] - 1.5).abs() < 1e-10 && (vals[2] - 3.0).abs() < 1e-10);
         assert!((vecs[0].dot(r.y_axis)).abs() > 1.0 - 1e-10);
     }
 

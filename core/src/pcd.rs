@@ -21,10 +21,7 @@ pub struct PcdLimits {
 
 impl Default for PcdLimits {
     fn default() -> Self {
-        Self {
-            max_points: 50_000_000,
-            max_header_bytes: 64 * 1024,
-        }
+        Self { max_points: 50_000_000, max_header_bytes: 64 * 1024 }
     }
 }
 
@@ -59,10 +56,7 @@ struct Header {
 }
 
 fn header_err(field: &'static str, message: impl Into<String>) -> Error {
-    Error::PcdHeader {
-        field,
-        message: message.into(),
-    }
+    Error::PcdHeader { field, message: message.into() }
 }
 
 fn parse_header(text: &str) -> Result<Header> {
@@ -83,8 +77,7 @@ fn parse_header(text: &str) -> Result<Header> {
         let rest: Vec<&str> = it.collect();
         let int = |field: &'static str, s: Option<&&str>| -> Result<u64> {
             let s = s.ok_or_else(|| header_err(field, "missing value"))?;
-            s.parse::<u64>()
-                .map_err(|_| header_err(field, format!("not a non-negative integer: {s:?}")))
+            s.parse::<u64>().map_err(|_| header_err(field, format!("not a non-negative integer: {s:?}")))
         };
         match key {
             "VERSION" => {}
@@ -97,10 +90,7 @@ fn parse_header(text: &str) -> Result<Header> {
                         "2" => Ok(2),
                         "4" => Ok(4),
                         "8" => Ok(8),
-                        other => Err(header_err(
-                            "SIZE",
-                            format!("unsupported size {other:?} (1, 2, 4 or 8)"),
-                        )),
+                        other => Err(header_err("SIZE", format!("unsupported size {other:?} (1, 2, 4 or 8)"))),
                     })
                     .collect::<Result<_>>()?
             }
@@ -111,10 +101,7 @@ fn parse_header(text: &str) -> Result<Header> {
                         "F" => Ok(Kind::F),
                         "I" => Ok(Kind::I),
                         "U" => Ok(Kind::U),
-                        other => Err(header_err(
-                            "TYPE",
-                            format!("unknown type {other:?} (F, I or U)"),
-                        )),
+                        other => Err(header_err("TYPE", format!("unknown type {other:?} (F, I or U)"))),
                     })
                     .collect::<Result<_>>()?
             }
@@ -123,10 +110,7 @@ fn parse_header(text: &str) -> Result<Header> {
                     rest.iter()
                         .map(|s| match s.parse::<usize>() {
                             Ok(c) if (1..=4096).contains(&c) => Ok(c),
-                            _ => Err(header_err(
-                                "COUNT",
-                                format!("not a count in 1..=4096: {s:?}"),
-                            )),
+                            _ => Err(header_err("COUNT", format!("not a count in 1..=4096: {s:?}"))),
                         })
                         .collect::<Result<_>>()?,
                 )
@@ -137,29 +121,17 @@ fn parse_header(text: &str) -> Result<Header> {
             "VIEWPOINT" => {
                 let v: Vec<f32> = rest.iter().filter_map(|s| s.parse().ok()).collect();
                 if v.len() != 7 || v.iter().any(|x| !x.is_finite()) {
-                    return Err(header_err(
-                        "VIEWPOINT",
-                        format!("expected 7 finite numbers, got {:?}", rest),
-                    ));
+                    return Err(header_err("VIEWPOINT", format!("expected 7 finite numbers, got {:?}", rest)));
                 }
                 let q = Quat::from_xyzw(v[4], v[5], v[6], v[3]);
-                let q = if q.length() > 1e-6 {
-                    q.normalize()
-                } else {
-                    Quat::IDENTITY
-                };
+                let q = if q.length() > 1e-6 { q.normalize() } else { Quat::IDENTITY };
                 viewpoint = (Vec3::new(v[0], v[1], v[2]), q);
             }
             "DATA" => {
                 data = Some(rest.first().map(|s| s.to_string()).unwrap_or_default());
                 break;
             }
-            other => {
-                return Err(header_err(
-                    "header",
-                    format!("unknown header line {other:?}"),
-                ))
-            }
+            other => return Err(header_err("header", format!("unknown header line {other:?}"))),
         }
     }
     let data = data.ok_or_else(|| header_err("DATA", "missing DATA line"))?;
@@ -183,41 +155,19 @@ fn parse_header(text: &str) -> Result<Header> {
     let height = height.unwrap_or(1);
     let points = points.unwrap_or(width.saturating_mul(height));
     if width.checked_mul(height) != Some(points) {
-        return Err(header_err(
-            "POINTS",
-            format!("POINTS {points} != WIDTH {width} x HEIGHT {height}"),
-        ));
+        return Err(header_err("POINTS", format!("POINTS {points} != WIDTH {width} x HEIGHT {height}")));
     }
     let mut fields = Vec::with_capacity(names.len());
     let (mut offset, mut value_index) = (0usize, 0usize);
     for (((name, size), kind), count) in names.into_iter().zip(sizes).zip(types).zip(counts) {
         if kind == Kind::F && size != 4 && size != 8 {
-            return Err(header_err(
-                "SIZE",
-                format!("field {name}: float of size {size}"),
-            ));
+            return Err(header_err("SIZE", format!("field {name}: float of size {size}")));
         }
-        fields.push(Field {
-            name,
-            size,
-            kind,
-            count,
-            offset,
-            value_index,
-        });
+        fields.push(Field { name, size, kind, count, offset, value_index });
         offset += size * count;
         value_index += count;
     }
-    Ok(Header {
-        fields,
-        width,
-        height,
-        points,
-        viewpoint,
-        data,
-        point_bytes: offset,
-        values_per_point: value_index,
-    })
+    Ok(Header { fields, width, height, points, viewpoint, data, point_bytes: offset, values_per_point: value_index })
 }
 
 fn read_value(bytes: &[u8], kind: Kind) -> f64 {
@@ -238,10 +188,7 @@ fn read_value(bytes: &[u8], kind: Kind) -> f64 {
 
 /// Decompress LZF (liblzf's format, as PCL writes it) into exactly `out_len` bytes.
 pub fn lzf_decompress(input: &[u8], out_len: usize) -> Result<Vec<u8>> {
-    let bad = |message: String| Error::PcdData {
-        encoding: "binary_compressed",
-        message,
-    };
+    let bad = |message: String| Error::PcdData { encoding: "binary_compressed", message };
     let mut out = Vec::with_capacity(out_len);
     let mut ip = 0usize;
     while ip < input.len() {
@@ -253,38 +200,25 @@ pub fn lzf_decompress(input: &[u8], out_len: usize) -> Result<Vec<u8>> {
                 .get(ip..ip + len)
                 .ok_or_else(|| bad(format!("literal run of {len} bytes at {ip} past the end")))?;
             if out.len() + len > out_len {
-                return Err(bad(format!(
-                    "decompressed data exceeds the declared {out_len} bytes"
-                )));
+                return Err(bad(format!("decompressed data exceeds the declared {out_len} bytes")));
             }
             out.extend_from_slice(lit);
             ip += len;
         } else {
             let mut len = ctrl >> 5;
             if len == 7 {
-                len += *input
-                    .get(ip)
-                    .ok_or_else(|| bad("back-reference length past the end".into()))?
-                    as usize;
+                len += *input.get(ip).ok_or_else(|| bad("back-reference length past the end".into()))? as usize;
                 ip += 1;
             }
             len += 2;
-            let low = *input
-                .get(ip)
-                .ok_or_else(|| bad("back-reference offset past the end".into()))?
-                as usize;
+            let low = *input.get(ip).ok_or_else(|| bad("back-reference offset past the end".into()))? as usize;
             ip += 1;
             let back = ((ctrl & 0x1f) << 8) + low + 1;
             if back > out.len() {
-                return Err(bad(format!(
-                    "back-reference {back} bytes before the start at output {}",
-                    out.len()
-                )));
+                return Err(bad(format!("back-reference {back} bytes before the start at output {}", out.len())));
             }
             if out.len() + len > out_len {
-                return Err(bad(format!(
-                    "decompressed data exceeds the declared {out_len} bytes"
-                )));
+                return Err(bad(format!("decompressed data exceeds the declared {out_len} bytes")));
             }
             let start = out.len() - back;
             for k in 0..len {
@@ -294,10 +228,7 @@ pub fn lzf_decompress(input: &[u8], out_len: usize) -> Result<Vec<u8>> {
         }
     }
     if out.len() != out_len {
-        return Err(bad(format!(
-            "decompressed to {} bytes, header says {out_len}",
-            out.len()
-        )));
+        return Err(bad(format!("decompressed to {} bytes, header says {out_len}", out.len())));
     }
     Ok(out)
 }
@@ -312,21 +243,12 @@ pub fn read_pcd(bytes: &[u8]) -> Result<PointCloud> {
 pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointCloud> {
     // The header ends after the DATA line.
     let scan = &bytes[..bytes.len().min(limits.max_header_bytes)];
-    let data_pos = find_data_line(scan).ok_or_else(|| {
-        header_err(
-            "DATA",
-            format!("no DATA line in the first {} bytes", scan.len()),
-        )
-    })?;
-    let header_text = std::str::from_utf8(&bytes[..data_pos])
-        .map_err(|_| header_err("header", "not UTF-8 text"))?;
+    let data_pos = find_data_line(scan)
+        .ok_or_else(|| header_err("DATA", format!("no DATA line in the first {} bytes", scan.len())))?;
+    let header_text = std::str::from_utf8(&bytes[..data_pos]).map_err(|_| header_err("header", "not UTF-8 text"))?;
     let header = parse_header(header_text)?;
     if header.points > limits.max_points {
-        return Err(Error::TooLarge {
-            what: "PCD POINTS",
-            value: header.points,
-            limit: limits.max_points,
-        });
+        return Err(Error::TooLarge { what: "PCD POINTS", value: header.points, limit: limits.max_points });
     }
     let body = &bytes[data_pos..];
     let field = |name: &str| header.fields.iter().find(|f| f.name == name);
@@ -334,10 +256,7 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
         (Some(x), Some(y), Some(z)) => (x.clone(), y.clone(), z.clone()),
         _ => {
             let names: Vec<&str> = header.fields.iter().map(|f| f.name.as_str()).collect();
-            return Err(header_err(
-                "FIELDS",
-                format!("x, y and z are required, got {names:?}"),
-            ));
+            return Err(header_err("FIELDS", format!("x, y and z are required, got {names:?}")));
         }
     };
     let fcol = field("rgb").or_else(|| field("rgba")).cloned();
@@ -349,10 +268,8 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
     };
     match header.data.as_str() {
         "ascii" => {
-            let text = std::str::from_utf8(body).map_err(|_| Error::PcdData {
-                encoding: "ascii",
-                message: "not UTF-8".into(),
-            })?;
+            let text = std::str::from_utf8(body)
+                .map_err(|_| Error::PcdData { encoding: "ascii", message: "not UTF-8".into() })?;
             let mut lines = text.lines().filter(|l| !l.trim().is_empty());
             for i in 0..n {
                 let line = lines.next().ok_or_else(|| Error::PcdData {
@@ -363,17 +280,11 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
                 if vals.len() != header.values_per_point {
                     return Err(Error::PcdData {
                         encoding: "ascii",
-                        message: format!(
-                            "point {i}: {} values, fields need {}",
-                            vals.len(),
-                            header.values_per_point
-                        ),
+                        message: format!("point {i}: {} values, fields need {}", vals.len(), header.values_per_point),
                     });
                 }
                 let num = |f: &Field| -> f64 {
-                    vals.get(f.value_index)
-                        .and_then(|s| s.parse::<f64>().ok())
-                        .unwrap_or(f64::NAN)
+                    vals.get(f.value_index).and_then(|s| s.parse::<f64>().ok()).unwrap_or(f64::NAN)
                 };
                 points.push(Vec3::new(num(&fx) as f32, num(&fy) as f32, num(&fz) as f32));
                 if let Some(c) = &fcol {
@@ -403,9 +314,7 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
             points.reserve(n);
             for i in 0..n {
                 let base = i * header.point_bytes;
-                let val = |f: &Field| {
-                    read_value(&body[base + f.offset..base + f.offset + f.size], f.kind)
-                };
+                let val = |f: &Field| read_value(&body[base + f.offset..base + f.offset + f.size], f.kind);
                 points.push(Vec3::new(val(&fx) as f32, val(&fy) as f32, val(&fz) as f32));
                 if let Some(c) = &fcol {
                     let b = &body[base + c.offset..base + c.offset + 4];
@@ -414,16 +323,10 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
             }
         }
         "binary_compressed" => {
-            let bad = |message: String| Error::PcdData {
-                encoding: "binary_compressed",
-                message,
-            };
-            let sizes = body
-                .get(..8)
-                .ok_or_else(|| bad(format!("needs 8 size bytes, file has {}", body.len())))?;
+            let bad = |message: String| Error::PcdData { encoding: "binary_compressed", message };
+            let sizes = body.get(..8).ok_or_else(|| bad(format!("needs 8 size bytes, file has {}", body.len())))?;
             let compressed = u32::from_le_bytes([sizes[0], sizes[1], sizes[2], sizes[3]]) as usize;
-            let uncompressed =
-                u32::from_le_bytes([sizes[4], sizes[5], sizes[6], sizes[7]]) as usize;
+            let uncompressed = u32::from_le_bytes([sizes[4], sizes[5], sizes[6], sizes[7]]) as usize;
             let need = n.checked_mul(header.point_bytes).unwrap_or(usize::MAX);
             if uncompressed != need {
                 return Err(bad(format!(
@@ -432,14 +335,13 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
                 )));
             }
             let data = body.get(8..8 + compressed).ok_or_else(|| {
-                bad(format!(
-                    "compressed size {compressed} but only {} bytes follow",
-                    body.len().saturating_sub(8)
-                ))
+                bad(format!("compressed size {compressed} but only {} bytes follow", body.len().saturating_sub(8)))
             })?;
             // LZF expands at most ~264/3 times; a larger claim is a lie, refuse it before allocating.
             if uncompressed > compressed.saturating_mul(90).saturating_add(64) {
-                return Err(bad(format!("uncompressed size {uncompressed} impossible from {compressed} compressed bytes")));
+                return Err(bad(format!(
+                    "uncompressed size {uncompressed} impossible from {compressed} compressed bytes"
+                )));
             }
             let raw = lzf_decompress(data, uncompressed)?;
             // Field-major layout: all values of field 0, then field 1, ...
@@ -449,18 +351,8 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
                 starts.push(acc);
                 acc += n * f.size * f.count;
             }
-            let start_of = |name: &str| {
-                header
-                    .fields
-                    .iter()
-                    .position(|f| f.name == name)
-                    .map(|k| starts[k])
-            };
-            let (sx, sy, sz) = (
-                start_of("x").unwrap_or(0),
-                start_of("y").unwrap_or(0),
-                start_of("z").unwrap_or(0),
-            );
+            let start_of = |name: &str| header.fields.iter().position(|f| f.name == name).map(|k| starts[k]);
+            let (sx, sy, sz) = (start_of("x").unwrap_or(0), start_of("y").unwrap_or(0), start_of("z").unwrap_or(0));
             let sc = fcol.as_ref().and_then(|c| start_of(&c.name));
             points.reserve(n);
             for i in 0..n {
@@ -468,25 +360,15 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
                     let o = s + i * f.size * f.count;
                     read_value(&raw[o..o + f.size], f.kind)
                 };
-                points.push(Vec3::new(
-                    val(sx, &fx) as f32,
-                    val(sy, &fy) as f32,
-                    val(sz, &fz) as f32,
-                ));
+                points.push(Vec3::new(val(sx, &fx) as f32, val(sy, &fy) as f32, val(sz, &fz) as f32));
                 if let Some(s) = sc {
                     let o = s + i * 4;
-                    push_color(
-                        &mut colors,
-                        u32::from_le_bytes([raw[o], raw[o + 1], raw[o + 2], raw[o + 3]]),
-                    );
+                    push_color(&mut colors, u32::from_le_bytes([raw[o], raw[o + 1], raw[o + 2], raw[o + 3]]));
                 }
             }
         }
         other => {
-            return Err(header_err(
-                "DATA",
-                format!("unknown encoding {other:?} (ascii, binary, binary_compressed)"),
-            ))
+            return Err(header_err("DATA", format!("unknown encoding {other:?} (ascii, binary, binary_compressed)")))
         }
     }
     for p in &mut points {
@@ -555,9 +437,11 @@ pub fn write_pcd(cloud: &PointCloud, encoding: PcdEncoding) -> Vec<u8> {
     )
     .into_bytes();
     let packed = |i: usize| -> u32 {
-        cloud.colors.as_ref().and_then(|c| c.get(i)).map_or(0, |c| {
-            (c[0] as u32) << 16 | (c[1] as u32) << 8 | c[2] as u32
-        })
+        cloud
+            .colors
+            .as_ref()
+            .and_then(|c| c.get(i))
+            .map_or(0, |c| (c[0] as u32) << 16 | (c[1] as u32) << 8 | c[2] as u32)
     };
     match encoding {
         PcdEncoding::Ascii => {
@@ -616,10 +500,7 @@ fn lzf_compress_literal(raw: &[u8]) -> Vec<u8> {
 #[cfg(feature = "native")]
 pub fn read_pcd_file(path: impl AsRef<std::path::Path>) -> Result<PointCloud> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
     read_pcd(&bytes)
 }
 
@@ -628,12 +509,7 @@ mod tests {
     use super::*;
 
     fn sample_cloud() -> PointCloud {
-        let points = vec![
-            Vec3::new(0.1, -0.2, 1.5),
-            Vec3::NAN,
-            Vec3::new(-0.3, 0.25, 0.8),
-            Vec3::new(1.0, 2.0, 3.0),
-        ];
+        let points = vec![Vec3::new(0.1, -0.2, 1.5), Vec3::NAN, Vec3::new(-0.3, 0.25, 0.8), Vec3::new(1.0, 2.0, 3.0)];
         PointCloud {
             points,
             colors: Some(vec![[255, 0, 10], [0, 0, 0], [1, 2, 3], [200, 100, 50]]),
@@ -646,11 +522,7 @@ mod tests {
     #[test]
     fn all_encodings_round_trip() {
         let cloud = sample_cloud();
-        for enc in [
-            PcdEncoding::Ascii,
-            PcdEncoding::Binary,
-            PcdEncoding::BinaryCompressed,
-        ] {
+        for enc in [PcdEncoding::Ascii, PcdEncoding::Binary, PcdEncoding::BinaryCompressed] {
             let bytes = write_pcd(&cloud, enc);
             let back = read_pcd(&bytes).unwrap_or_else(|e| panic!("{enc:?}: {e}"));
             assert_eq!(back.width, 2);
@@ -669,14 +541,8 @@ mod tests {
         let data = [2u8, b'a', b'b', b'c', (4 << 5), 2];
         assert_eq!(lzf_decompress(&data, 9).expect("valid"), b"abcabcabc");
         assert!(lzf_decompress(&data, 8).is_err());
-        assert!(
-            lzf_decompress(&[(4 << 5), 5], 6).is_err(),
-            "reference before start"
-        );
-        assert!(
-            lzf_decompress(&[5, b'a'], 6).is_err(),
-            "literal past the end"
-        );
+        assert!(lzf_decompress(&[(4 << 5), 5], 6).is_err(), "reference before start");
+        assert!(lzf_decompress(&[5, b'a'], 6).is_err(), "literal past the end");
     }
 
     #[test]
@@ -685,30 +551,16 @@ mod tests {
         let cases: Vec<(String, &str)> = vec![
             (ok.replace("POINTS 4", "POINTS 5"), "POINTS"),
             (ok.replace("TYPE F F F F", "TYPE F F Q F"), "unknown type"),
-            (
-                ok.replace("WIDTH 2", "WIDTH 4000000000")
-                    .replace("POINTS 4", "POINTS 8000000000"),
-                "exceeds the limit",
-            ),
-            (
-                ok.replace("WIDTH 2\nHEIGHT 2", "WIDTH 2\nHEIGHT 3")
-                    .replace("POINTS 4", "POINTS 6"),
-                "data ends after 4",
-            ),
+            (ok.replace("WIDTH 2", "WIDTH 4000000000").replace("POINTS 4", "POINTS 8000000000"), "exceeds the limit"),
+            (ok.replace("WIDTH 2\nHEIGHT 2", "WIDTH 2\nHEIGHT 3").replace("POINTS 4", "POINTS 6"), "data ends after 4"),
             (ok.replace("DATA ascii", "DATA zstd"), "zstd"),
-            (
-                ok.replace("FIELDS x y z rgb", "FIELDS a b c rgb"),
-                "x, y and z",
-            ),
+            (ok.replace("FIELDS x y z rgb", "FIELDS a b c rgb"), "x, y and z"),
             (ok.replace("SIZE 4 4 4 4", "SIZE 4 4 4"), "SIZE"),
             (ok.replace("DATA ascii\n", ""), "DATA"),
         ];
         for (text, needle) in cases {
             let err = read_pcd(text.as_bytes()).expect_err(needle);
-            assert!(
-                err.to_string().contains(needle),
-                "expected {needle:?} in {err}"
-            );
+            assert!(err.to_string().contains(needle), "expected {needle:?} in {err}");
         }
         // Binary data shorter than POINTS x point size.
         let bin = write_pcd(&sample_cloud(), PcdEncoding::Binary);

@@ -88,17 +88,11 @@ pub fn fit_plane(points: &[Vec3], sensor_origin: Vec3, opts: &PlaneOptions) -> R
     }
     let valid: Vec<Vec3> = points.iter().copied().filter(|p| p.is_finite()).collect();
     if valid.len() < 3 {
-        return Err(Error::TooFewPoints {
-            what: "table plane",
-            needed: 3,
-            got: valid.len(),
-        });
+        return Err(Error::TooFewPoints { what: "table plane", needed: 3, got: valid.len() });
     }
     let mut rng = SplitMix64::new(opts.seed);
     let sample: Vec<Vec3> = if valid.len() > opts.score_sample {
-        (0..opts.score_sample)
-            .map(|_| valid[rng.below(valid.len())])
-            .collect()
+        (0..opts.score_sample).map(|_| valid[rng.below(valid.len())]).collect()
     } else {
         valid.clone()
     };
@@ -122,10 +116,7 @@ pub fn fit_plane(points: &[Vec3], sensor_origin: Vec3, opts: &PlaneOptions) -> R
             }
         }
         let d = -n.dot(a);
-        let count = sample
-            .iter()
-            .filter(|p| (n.dot(**p) + d).abs() < thr)
-            .count();
+        let count = sample.iter().filter(|p| (n.dot(**p) + d).abs() < thr).count();
         if best.is_none_or(|(_, _, c)| count > c) {
             best = Some((n, d, count));
             let w = count as f64 / sample.len() as f64;
@@ -134,31 +125,18 @@ pub fn fit_plane(points: &[Vec3], sensor_origin: Vec3, opts: &PlaneOptions) -> R
                 needed_iters = it;
             } else {
                 let k = ((1.0 - opts.confidence).ln() / p_miss.ln()).ceil();
-                needed_iters = if k.is_finite() {
-                    (k as usize).max(30)
-                } else {
-                    opts.max_iterations
-                };
+                needed_iters = if k.is_finite() { (k as usize).max(30) } else { opts.max_iterations };
             }
         }
     }
     let needed = ((opts.min_inlier_fraction * valid.len() as f32).ceil() as usize).max(3);
     let Some((mut n, mut d, _)) = best else {
-        return Err(Error::NoPlane {
-            best_inliers: 0,
-            points: valid.len(),
-            needed,
-        });
+        return Err(Error::NoPlane { best_inliers: 0, points: valid.len(), needed });
     };
     // Least-squares refinement on all inliers, twice (the inlier set moves with the plane).
     let mut inliers = 0;
     for _ in 0..3 {
-        let (centroid, cov, count) = moments(
-            valid
-                .iter()
-                .copied()
-                .filter(|p| (n.dot(*p) + d).abs() < thr),
-        );
+        let (centroid, cov, count) = moments(valid.iter().copied().filter(|p| (n.dot(*p) + d).abs() < thr));
         inliers = count;
         if count < 3 {
             break;
@@ -172,24 +150,13 @@ pub fn fit_plane(points: &[Vec3], sensor_origin: Vec3, opts: &PlaneOptions) -> R
         d = -n.dot(centroid.as_vec3());
     }
     if inliers < needed {
-        return Err(Error::NoPlane {
-            best_inliers: inliers,
-            points: valid.len(),
-            needed,
-        });
+        return Err(Error::NoPlane { best_inliers: inliers, points: valid.len(), needed });
     }
     if n.dot(sensor_origin) + d < 0.0 {
         n = -n;
         d = -d;
     }
-    Ok(PlaneFit {
-        plane: Plane {
-            normal: n,
-            offset_m: d,
-        },
-        inliers,
-        iterations: it,
-    })
+    Ok(PlaneFit { plane: Plane { normal: n, offset_m: d }, inliers, iterations: it })
 }
 
 /// Centroid and covariance (f64) of a point stream, and its length.
@@ -211,8 +178,7 @@ fn moments(points: impl Iterator<Item = Vec3>) -> (DVec3, DMat3, usize) {
         return (DVec3::ZERO, DMat3::ZERO, 0);
     }
     let mean = sum / n as f64;
-    let cov =
-        outer * (1.0 / n as f64) - DMat3::from_cols(mean * mean.x, mean * mean.y, mean * mean.z);
+    let cov = outer * (1.0 / n as f64) - DMat3::from_cols(mean * mean.x, mean * mean.y, mean * mean.z);
     (mean + first.unwrap_or(DVec3::ZERO), cov, n)
 }
 
@@ -259,15 +225,8 @@ mod tests {
     #[test]
     fn up_hint_rejects_walls_and_errors_are_typed() {
         let (pts, _, _) = tilted_table(5);
-        let opts = PlaneOptions {
-            up_hint: Some(Vec3::Z),
-            max_tilt_rad: 0.2,
-            ..Default::default()
-        };
-        assert!(matches!(
-            fit_plane(&pts, Vec3::ZERO, &opts),
-            Err(Error::NoPlane { .. })
-        ));
+        let opts = PlaneOptions { up_hint: Some(Vec3::Z), max_tilt_rad: 0.2, ..Default::default() };
+        assert!(matches!(fit_plane(&pts, Vec3::ZERO, &opts), Err(Error::NoPlane { .. })));
         assert!(matches!(
             fit_plane(&[Vec3::ONE], Vec3::ZERO, &PlaneOptions::default()),
             Err(Error::TooFewPoints { got: 1, .. })
@@ -278,18 +237,8 @@ mod tests {
         ));
         // A random blob has no plane with 10 % support at 1.2 cm.
         let mut rng = SplitMix64::new(1);
-        let blob: Vec<Vec3> = (0..3000)
-            .map(|_| {
-                Vec3::new(
-                    rng.normal() as f32,
-                    rng.normal() as f32,
-                    rng.normal() as f32,
-                )
-            })
-            .collect();
-        assert!(matches!(
-            fit_plane(&blob, Vec3::ZERO, &PlaneOptions::default()),
-            Err(Error::NoPlane { .. })
-        ));
+        let blob: Vec<Vec3> =
+            (0..3000).map(|_| Vec3::new(rng.normal() as f32, rng.normal() as f32, rng.normal() as f32)).collect();
+        assert!(matches!(fit_plane(&blob, Vec3::ZERO, &PlaneOptions::default()), Err(Error::NoPlane { .. })));
     }
 }

@@ -38,12 +38,19 @@ pub struct LnFGrad {
     pub d_e: [f64; 2],
 }
 
-fn log_add_exp(a: f64, b: f64) -> f64 {
-    let m = a.max(b);
-    if m == f64::NEG_INFINITY {
-        return m;
+/// `ln(e^a + e^b)` and the weights `e^a / (e^a + e^b)`, `e^b / (e^a + e^b)`, with one `exp`
+/// and one `ln_1p`.
+fn log_add_exp_weights(a: f64, b: f64) -> (f64, f64, f64) {
+    let (hi, lo, a_is_hi) = if a >= b { (a, b, true) } else { (b, a, false) };
+    let t = (lo - hi).exp();
+    let s = hi + t.ln_1p();
+    let w_hi = 1.0 / (1.0 + t);
+    let w_lo = t * w_hi;
+    if a_is_hi {
+        (s, w_hi, w_lo)
+    } else {
+        (s, w_lo, w_hi)
     }
-    m + ((a - m).exp() + (b - m).exp()).ln()
 }
 
 /// Guarded `ln |x / a|`: |x| is floored at 1e-12 m, where the term's contribution is negligible.
@@ -58,14 +65,10 @@ pub fn ln_inside_outside_grad(q: DVec3, a: [f64; 3], e: [f64; 2]) -> LnFGrad {
     let (lx, ly, lz) = (ln_ratio(q.x, a1), ln_ratio(q.y, a2), ln_ratio(q.z, a3));
     let lnu = 2.0 / e2 * lx;
     let lnv = 2.0 / e2 * ly;
-    let lns = log_add_exp(lnu, lnv);
-    let pu = (lnu - lns).exp();
-    let pv = (lnv - lns).exp();
+    let (lns, pu, pv) = log_add_exp_weights(lnu, lnv);
     let ln_g = e2 / e1 * lns;
     let ln_w = 2.0 / e1 * lz;
-    let ln_f = log_add_exp(ln_g, ln_w);
-    let sg = (ln_g - ln_f).exp();
-    let sw = (ln_w - ln_f).exp();
+    let (ln_f, sg, sw) = log_add_exp_weights(ln_g, ln_w);
     let safe = |x: f64| {
         if x.abs() < 1e-12 {
             1e-12f64.copysign(x)
@@ -73,35 +76,18 @@ pub fn ln_inside_outside_grad(q: DVec3, a: [f64; 3], e: [f64; 2]) -> LnFGrad {
             x
         }
     };
-    let d_q = DVec3::new(
-        sg * (2.0 / e1) * pu / safe(q.x),
-        sg * (2.0 / e1) * pv / safe(q.y),
-        sw * (2.0 / e1) / safe(q.z),
-    );
-    let d_a = [
-        -sg * (2.0 / e1) * pu / a1,
-        -sg * (2.0 / e1) * pv / a2,
-        -sw * (2.0 / e1) / a3,
-    ];
+    let d_q =
+        DVec3::new(sg * (2.0 / e1) * pu / safe(q.x), sg * (2.0 / e1) * pv / safe(q.y), sw * (2.0 / e1) / safe(q.z));
+    let d_a = [-sg * (2.0 / e1) * pu / a1, -sg * (2.0 / e1) * pv / a2, -sw * (2.0 / e1) / a3];
     let d_e1 = -(sg * ln_g + sw * ln_w) / e1;
     let d_e2 = sg * (lns / e1 - 2.0 / (e1 * e2) * (pu * lx + pv * ly));
-    LnFGrad {
-        ln_f,
-        d_q,
-        d_a,
-        d_e: [d_e1, d_e2],
-    }
+    LnFGrad { ln_f, d_q, d_a, d_e: [d_e1, d_e2] }
 }
 
 impl Superquadric {
     /// An upright superquadric (object `z` = parent `z`) rotated by `yaw_rad` about `z`.
     pub fn upright(size_m: [f64; 3], shape: [f64; 2], center_m: DVec3, yaw_rad: f64) -> Self {
-        Self {
-            size_m,
-            shape,
-            center_m,
-            rotation: DQuat::from_rotation_z(yaw_rad),
-        }
+        Self { size_m, shape, center_m, rotation: DQuat::from_rotation_z(yaw_rad) }
     }
 
     /// A point of the parent frame in the object frame.
@@ -120,10 +106,7 @@ impl Superquadric {
         if !p.is_finite() {
             return f64::NAN;
         }
-        ln_inside_outside_grad(self.to_local(p), self.size_m, self.shape)
-            .ln_f
-            .exp()
-            .min(f64::MAX)
+        ln_inside_outside_grad(self.to_local(p), self.size_m, self.shape).ln_f.exp().min(f64::MAX)
     }
 
     /// Radial distance to the surface along the ray from the centre, metres: negative inside.
@@ -148,11 +131,9 @@ impl Superquadric {
         let [e1, e2] = self.shape;
         let mut out = Vec::with_capacity(n_eta * n_omega);
         for i in 0..n_eta {
-            let eta = -std::f64::consts::FRAC_PI_2
-                + std::f64::consts::PI * i as f64 / (n_eta.max(2) - 1) as f64;
+            let eta = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * i as f64 / (n_eta.max(2) - 1) as f64;
             for j in 0..n_omega {
-                let omega = -std::f64::consts::PI
-                    + std::f64::consts::TAU * j as f64 / n_omega.max(1) as f64;
+                let omega = -std::f64::consts::PI + std::f64::consts::TAU * j as f64 / n_omega.max(1) as f64;
                 let q = DVec3::new(
                     a1 * spow(eta.cos(), e1) * spow(omega.cos(), e2),
                     a2 * spow(eta.cos(), e1) * spow(omega.sin(), e2),
@@ -234,14 +215,7 @@ pub fn surface_distance(a: &Superquadric, b: &Superquadric, n: usize) -> f64 {
         return f64::NAN;
     }
     let one_way = |from: &[DVec3], to: &[DVec3]| -> f64 {
-        from.iter()
-            .map(|p| {
-                to.iter()
-                    .map(|q| p.distance_squared(*q))
-                    .fold(f64::INFINITY, f64::min)
-                    .sqrt()
-            })
-            .sum::<f64>()
+        from.iter().map(|p| to.iter().map(|q| p.distance_squared(*q)).fold(f64::INFINITY, f64::min).sqrt()).sum::<f64>()
             / from.len() as f64
     };
     0.5 * (one_way(&pa, &pb) + one_way(&pb, &pa))
@@ -257,12 +231,7 @@ mod tests {
     use super::*;
 
     fn sq() -> Superquadric {
-        Superquadric::upright(
-            [0.1, 0.04, 0.15],
-            [0.3, 0.6],
-            DVec3::new(0.5, -0.2, 0.15),
-            0.7,
-        )
+        Superquadric::upright([0.1, 0.04, 0.15], [0.3, 0.6], DVec3::new(0.5, -0.2, 0.15), 0.7)
     }
 
     #[test]
@@ -278,10 +247,7 @@ mod tests {
         }
         assert!(s.inside_outside(s.center_m + DVec3::new(0.0, 0.0, 0.05)) < 1.0);
         assert!(s.inside_outside(s.center_m + DVec3::new(0.0, 0.0, 0.5)) > 1.0);
-        assert!(
-            s.inside_outside(DVec3::splat(1e6)).is_finite(),
-            "no overflow far away"
-        );
+        assert!(s.inside_outside(DVec3::splat(1e6)).is_finite(), "no overflow far away");
         assert!(s.inside_outside(DVec3::NAN).is_nan());
         let r = s.radial_distance(s.center_m + DVec3::new(0.0, 0.0, 0.25));
         assert!((r - 0.10).abs() < 1e-9, "{r}");
@@ -299,11 +265,7 @@ mod tests {
             let mut dq = DVec3::ZERO;
             dq[k] = h;
             let num = (f(q + dq, a, e) - f(q - dq, a, e)) / (2.0 * h);
-            assert!(
-                (num - g.d_q[k]).abs() < 1e-5 * num.abs().max(1.0),
-                "dq{k}: {num} vs {}",
-                g.d_q[k]
-            );
+            assert!((num - g.d_q[k]).abs() < 1e-5 * num.abs().max(1.0), "dq{k}: {num} vs {}", g.d_q[k]);
             let (mut ap, mut am) = (a, a);
             ap[k] += h;
             am[k] -= h;
@@ -315,11 +277,7 @@ mod tests {
             ep[k] += h;
             em[k] -= h;
             let num = (f(q, a, ep) - f(q, a, em)) / (2.0 * h);
-            assert!(
-                (num - g.d_e[k]).abs() < 1e-5 * num.abs().max(1.0),
-                "de{k}: {num} vs {}",
-                g.d_e[k]
-            );
+            assert!((num - g.d_e[k]).abs() < 1e-5 * num.abs().max(1.0), "de{k}: {num} vs {}", g.d_e[k]);
         }
     }
 

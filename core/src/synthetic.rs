@@ -51,11 +51,7 @@ pub struct Room {
 impl Room {
     /// A 5 x 5 m room with its floor `table_height_m` below the table top.
     pub fn around_table(table_top_m: f64, table_height_m: f64) -> Self {
-        Self {
-            floor_m: table_top_m - table_height_m,
-            half_m: 2.5,
-            wall_height_m: 2.6,
-        }
+        Self { floor_m: table_top_m - table_height_m, half_m: 2.5, wall_height_m: 2.6 }
     }
 }
 
@@ -91,10 +87,7 @@ pub fn look_at(eye: DVec3, target: DVec3) -> Option<DAffine3> {
     let z = (target - eye).try_normalize()?;
     let x = z.cross(DVec3::Z).try_normalize()?;
     let y = z.cross(x);
-    Some(DAffine3 {
-        matrix3: DMat3::from_cols(x, y, z),
-        translation: eye,
-    })
+    Some(DAffine3 { matrix3: DMat3::from_cols(x, y, z), translation: eye })
 }
 
 /// First hit of the ray `o + t d` (t > 0, object frame) with the superquadric, by golden-section
@@ -211,10 +204,7 @@ impl SyntheticScene {
                 let t = (self.table_height_m - eye.z) / d.z;
                 let p = eye + d * t;
                 let rel = DVec2::new(p.x, p.y) - self.table_center_m;
-                if t > 0.0
-                    && rel.x.abs() <= self.table_half_m.x
-                    && rel.y.abs() <= self.table_half_m.y
-                {
+                if t > 0.0 && rel.x.abs() <= self.table_half_m.x && rel.y.abs() <= self.table_half_m.y {
                     best = (t, 1);
                 }
             }
@@ -238,10 +228,7 @@ impl SyntheticScene {
                 ids[i] = best.1;
             }
         }
-        Ok(Render {
-            depth: DepthImage::new(w, h, DepthData::Metres(depth))?,
-            ids,
-        })
+        Ok(Render { depth: DepthImage::new(w, h, DepthData::Metres(depth))?, ids })
     }
 }
 
@@ -273,10 +260,7 @@ pub const TABLE1_OBJECTS: [(&str, [f64; 3], [f64; 2]); 12] = [
 
 /// Look up a Table 1 object.
 pub fn table1(name: &str) -> Option<([f64; 3], [f64; 2])> {
-    TABLE1_OBJECTS
-        .iter()
-        .find(|(n, _, _)| *n == name)
-        .map(|(_, a, e)| (*a, *e))
+    TABLE1_OBJECTS.iter().find(|(n, _, _)| *n == name).map(|(_, a, e)| (*a, *e))
 }
 
 /// The built-in demo: four breakfast objects on a 0.75 m table, one partly hiding another, seen
@@ -295,8 +279,7 @@ pub fn demo_scene() -> SyntheticScene {
         place(names[3], 0.73, 0.01, 0.0),
     ];
     let eye = DVec3::new(0.1, 0.0, 1.25);
-    let base_from_camera =
-        look_at(eye, DVec3::new(0.82, 0.03, table_h)).unwrap_or(DAffine3::IDENTITY);
+    let base_from_camera = look_at(eye, DVec3::new(0.82, 0.03, table_h)).unwrap_or(DAffine3::IDENTITY);
     SyntheticScene {
         table_height_m: table_h,
         table_center_m: DVec2::new(0.9, 0.0),
@@ -351,8 +334,7 @@ mod tests {
         let mut scene = demo_scene();
         scene.noise_scale = 0.0;
         let r = scene.render(1).expect("render");
-        let cloud =
-            cloud_from_depth(&r.depth, &scene.camera, &scene.base_from_camera).expect("cloud");
+        let cloud = cloud_from_depth(&r.depth, &scene.camera, &scene.base_from_camera).expect("cloud");
         let mut seen = [0usize; 4];
         for (p, id) in cloud.points.iter().zip(&r.ids) {
             match id {
@@ -362,20 +344,13 @@ mod tests {
                 k => {
                     let sq = &scene.objects[(*k - ids::OBJECT0) as usize];
                     seen[(*k - ids::OBJECT0) as usize] += 1;
-                    assert!(
-                        sq.radial_distance(p.as_dvec3()).abs() < 2e-4,
-                        "{}",
-                        sq.radial_distance(p.as_dvec3())
-                    );
+                    assert!(sq.radial_distance(p.as_dvec3()).abs() < 2e-4, "{}", sq.radial_distance(p.as_dvec3()));
                 }
             }
         }
         assert!(seen.iter().all(|&n| n > 300), "{seen:?}");
         // Noise is deterministic per seed.
-        assert_eq!(
-            demo_scene().render(5).expect("r").depth,
-            demo_scene().render(5).expect("r").depth
-        );
+        assert_eq!(demo_scene().render(5).expect("r").depth, demo_scene().render(5).expect("r").depth);
     }
 }
 
@@ -394,27 +369,13 @@ pub struct FitView {
 /// Tiago head), with Xtion axial noise (1.5-1.9 mm at these depths).
 pub fn fit_views() -> Vec<FitView> {
     let mut out = Vec::new();
-    for name in [
-        "cereal1",
-        "milk1",
-        "olive-oil",
-        "tomato-sauce",
-        "jam1",
-        "nutella",
-    ] {
+    for name in ["cereal1", "milk1", "olive-oil", "tomato-sauce", "jam1", "nutella"] {
         let Some((a, e)) = table1(name) else { continue };
         for yaw_deg in [15.0f64, 60.0, 105.0, 150.0] {
             for (el_deg, dist) in [(30.0f64, 0.8), (45.0, 1.0)] {
                 out.push(FitView {
                     label: format!("{name}/yaw{yaw_deg:.0}/el{el_deg:.0}"),
-                    scene: single_object_view(
-                        a,
-                        e,
-                        yaw_deg.to_radians(),
-                        el_deg.to_radians(),
-                        0.0,
-                        dist,
-                    ),
+                    scene: single_object_view(a, e, yaw_deg.to_radians(), el_deg.to_radians(), 0.0, dist),
                 });
             }
         }
@@ -439,18 +400,11 @@ pub struct FitErrors {
 /// horizontal axes are within 6 % (then they may swap); none when also `e2 > 0.7` (a round
 /// cross-section has no observable yaw).
 pub fn fit_errors(est: &Superquadric, gt: &Superquadric) -> FitErrors {
-    let axes = (0..3)
-        .map(|i| (est.size_m[i] - gt.size_m[i]).abs())
-        .sum::<f64>()
-        / 3.0;
+    let axes = (0..3).map(|i| (est.size_m[i] - gt.size_m[i]).abs()).sum::<f64>() / 3.0;
     let square = gt.size_m[0] <= 1.06 * gt.size_m[1];
     let round = square && gt.shape[1] > 0.7;
     let yaw = (!round).then(|| {
-        let period = if square {
-            std::f64::consts::FRAC_PI_2
-        } else {
-            std::f64::consts::PI
-        };
+        let period = if square { std::f64::consts::FRAC_PI_2 } else { std::f64::consts::PI };
         let d = (est.yaw_rad() - gt.yaw_rad()).rem_euclid(period);
         d.min(period - d)
     });

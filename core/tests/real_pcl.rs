@@ -1,0 +1,114 @@
+//! The real PCL tabletop frame (`../shared/data/pcl/`, Kinect-class 640x480, camera coordinates):
+//! floor found, the three standing objects one cluster each, and the carton measured against
+//! `milk.pcd`, which holds exactly the carton's points.
+
+use std::path::PathBuf;
+
+use gazepick_core::estimate::{estimate_scene, plane_frame, EstimateOptions, ObjectEstimate};
+use gazepick_core::hull::{convex_hull, min_area_rect};
+use gazepick_core::pcd::read_pcd;
+use glam::{DVec2, Vec3};
+
+/// `../shared/data`, or `GAZEPICK_SHARED_DATA`. Absent data fails under CI and is reported loudly
+/// elsewhere (a user's clone has no `../shared`).
+fn shared_data() -> Option<PathBuf> {
+    let dir = std::env::var_os("GAZEPICK_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"));
+    if dir.join("pcl/milk.pcd").is_file() {
+        return Some(dir);
+    }
+    let msg = format!("real-data test NOT RUN: {} is missing (set GAZEPICK_SHARED_DATA)", dir.display());
+    assert!(std::env::var_os("CI").is_none(), "{msg}");
+    eprintln!("\n*** {msg} ***\n");
+    None
+}
+
+fn load(dir: &std::path::Path, name: &str) -> gazepick_core::cloud::PointCloud {
+    let path = dir.join("pcl").join(name);
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    read_pcd(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn pcl_tabletop_floor_clusters_and_carton() {
+    let Some(dir) = shared_data() else { return };
+    let scene = load(&dir, "milk_cartoon_all_small_clorox.pcd");
+    let milk = load(&dir, "milk.pcd");
+    assert_eq!((scene.width, scene.height), (640, 480));
+    assert_eq!(milk.points.len(), 13_704);
+    assert!(scene.colors.is_some(), "rgba decoded");
+
+    let est = estimate_scene(&scene, &EstimateOptions::default()).expect("estimate");
+    // The floor: most of the frame, seen from above (camera at the origin is on the normal's side).
+    let plane = est.plane.plane;
+    assert!(est.plane.inliers > 30_000, "floor inliers {}", est.plane.inliers);
+    assert!(plane.height_m(Vec3::ZERO) > 0.3, "camera above the floor: {plane:?}");
+
+    // The carton's cluster: the one holding most of milk.pcd's points (identical coordinates).
+    let key = |p: &Vec3| (p.x.to_bits(), p.y.to_bits(), p.z.to_bits());
+    let milk_set: std::collections::BTreeSet<_> = milk.points.iter().filter(|p| p.is_finite()).map(key).collect();
+    let share =
+        |o: &ObjectEstimate| o.indices.iter().filter(|&&i| milk_set.contains(&key(&scene.points[i as usize]))).count();
+    let carton = est.objects.iter().max_by_key(|o| share(o)).expect("objects");
+    let held = share(carton);
+    assert!(
+        held as f64 >= 0.95 * milk_set.len() as f64,
+        "carton cluster holds {held} of {} milk points",
+        milk_set.len()
+    );
+    assert!(
+        carton.points as f64 <= 1.1 * milk_set.len() as f64,
+        "carton merged with something: {} points",
+        carton.points
+    );
+    for o in &est.objects {
+        if o.id != carton.id {
+            assert!(share(o) < 100, "carton split: cluster {} holds {} milk points", o.id, share(o));
+        }
+    }
+
+    // The detergent bottle and the bleach jug: the two other large clusters, each whole.
+    let mut big: Vec<&ObjectEstimate> = est.objects.iter().filter(|o| o.id != carton.id && o.points > 5000).collect();
+    big.sort_by_key(|o| o.points);
+    assert_eq!(
+        big.len(),
+        2,
+        "expected detergent + jug besides the carton, got {:?}",
+        est.objects.iter().map(|o| o.points).collect::<Vec<_>>()
+    );
+    for b in &big {
+        // No split: no other cluster of any size within 10 cm of its centre on the floor.
+        for o in &est.objects {
+            if o.id != b.id {
+                let d = (o.superquadric_in_plane.center_m - b.superquadric_in_plane.center_m).truncate().length();
+                assert!(d > 0.10, "cluster {} is {d:.3} m from cluster {}: a split?", o.id, b.id);
+            }
+        }
+    }
+
+    // Carton shape against milk.pcd measured on the fitted floor.
+    let pfi = plane_frame(&plane, scene.sensor_origin);
+    let q: Vec<_> = milk.points.iter().filter(|p| p.is_finite()).map(|p| pfi.transform_point3(p.as_dvec3())).collect();
+    let mut h: Vec<f64> = q.iter().map(|p| p.z).collect();
+    h.sort_by(f64::total_cmp);
+    let top_measured = h[(h.len() - 1) * 995 / 1000]; // robust top (99.5th percentile)
+    let foot: Vec<DVec2> = q.iter().map(|p| p.truncate()).collect();
+    let rect = min_area_rect(&convex_hull(&foot)).expect("rect");
+    let sides_measured = [2.0 * rect.half.x, 2.0 * rect.half.y];
+    let s = &carton.superquadric_in_plane;
+    let sides_fit = [2.0 * s.size_m[0], 2.0 * s.size_m[1]];
+    eprintln!(
+        "carton: top fit {:.3} m vs measured {top_measured:.3} m; sides fit {:.3?} vs measured {:.3?}",
+        carton.height_m, sides_fit, sides_measured
+    );
+    assert!((carton.height_m - top_measured).abs() <= 0.01, "height {} vs {top_measured}", carton.height_m);
+    for k in 0..2 {
+        assert!(
+            (sides_fit[k] - sides_measured[k]).abs() <= 0.02,
+            "side {k}: {} vs {}",
+            sides_fit[k],
+            sides_measured[k]
+        );
+    }
+}
