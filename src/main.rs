@@ -57,6 +57,18 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Time the stage on an input: median milliseconds of each step over `--repeat` runs, as JSON.
+    /// Set RAYON_NUM_THREADS=1 for one core.
+    Bench {
+        /// A `.pcd` file (or a depth PNG with --camera-info).
+        input: PathBuf,
+        /// ROS CameraInfo as JSON, for a depth PNG.
+        #[arg(long)]
+        camera_info: Option<PathBuf>,
+        /// Runs.
+        #[arg(long, default_value_t = 30)]
+        repeat: usize,
+    },
     /// Measure accuracy on generated views.
     Eval {
         #[command(subcommand)]
@@ -88,6 +100,33 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Eval { what } => eval::run(what),
+        Command::Bench { input, camera_info, repeat } => {
+            let cloud = load_cloud(&input, camera_info.as_deref(), None)?;
+            let opts = EstimateOptions::default();
+            let mut runs = Vec::with_capacity(repeat.max(1));
+            for _ in 0..repeat.max(1) {
+                runs.push(timed_estimate(&cloud, &opts)?.timing);
+            }
+            let median = |f: fn(&gazepick_core::estimate::Timing) -> f64| {
+                let mut v: Vec<f64> = runs.iter().map(f).collect();
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let out = serde_json::json!({
+                "input": input.display().to_string(),
+                "points": cloud.points.len(),
+                "repeat": runs.len(),
+                "median_ms": {
+                    "prepare": median(|t| t.prepare_ms),
+                    "plane": median(|t| t.plane_ms),
+                    "cluster": median(|t| t.cluster_ms),
+                    "fit": median(|t| t.fit_ms),
+                    "total": median(|t| t.total_ms),
+                },
+            });
+            println!("{}", serde_json::to_string_pretty(&out)?);
+            Ok(())
+        }
     }
 }
 

@@ -144,6 +144,43 @@ pub fn plane_frame(plane: &crate::plane::Plane, sensor: Vec3) -> DAffine3 {
     input_from_plane.inverse()
 }
 
+/// Fit one object: `points` are its points in the plane frame, `others` every other observed point
+/// there (for the free-space probes), `sensor` the sensor origin there. `None` when the cluster is
+/// degenerate (fewer than 10 finite points or no footprint).
+pub fn fit_cluster(
+    points: &[DVec3],
+    others: impl IntoIterator<Item = DVec3>,
+    sensor: DVec3,
+    opts: &EstimateOptions,
+) -> Option<FitReport> {
+    let foot: Vec<DVec2> = points.iter().map(|p| p.truncate()).collect();
+    let hull = convex_hull(&foot);
+    let rect = min_area_rect(&hull)?;
+    let mut heights: Vec<f64> = points.iter().map(|p| p.z).filter(|z| z.is_finite()).collect();
+    if heights.is_empty() {
+        return None;
+    }
+    // Robust top: the 99.5th percentile, so a few flying pixels do not raise it.
+    let k = ((heights.len() as f64 - 1.0) * 0.995) as usize;
+    let top = *heights.select_nth_unstable_by(k, f64::total_cmp).1;
+    let init = FitInit { rect, top_m: top };
+    match opts.reconstruction {
+        Reconstruction::FreeSpace => {
+            let (lo, hi) =
+                foot.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
+                    (lo.min(*p), hi.max(*p))
+                });
+            let area = crate::hull::polygon_area(&hull);
+            let probes = free_space_probes(sensor, others, points, lo, hi, area, top, &opts.probes);
+            fit_superquadric(points, &probes, &init, &opts.fit)
+        }
+        Reconstruction::PaperHull => {
+            let ext = extrude_hull(&hull, top, &opts.extrusion);
+            fit_superquadric(&ext, &[], &init, &opts.fit)
+        }
+    }
+}
+
 /// Run the stage with no clock (timings zero). See [`estimate_scene_timed`].
 pub fn estimate_scene(cloud: &PointCloud, opts: &EstimateOptions) -> Result<SceneEstimate> {
     estimate_scene_timed(cloud, opts, &|| 0.0)
@@ -251,20 +288,20 @@ pub fn estimate_scene_timed(
         }
         let p2 = q.truncate();
         let k = key(p2);
-        let mut best: Option<(f32, u32)> = None;
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                let kk = (k.0 + dx, k.1 + dy);
-                let start = grid.partition_point(|g| g.0 < kk);
-                for g in grid[start..].iter().take_while(|g| g.0 == kk) {
-                    let d = g.2.distance_squared(p2);
-                    if d <= tol * tol && best.is_none_or(|(bd, _)| d < bd) {
-                        best = Some((d, g.1));
-                    }
+        // Different clusters hold no pair within tolerance, so the first cluster point found
+        // within tolerance decides; the point's own cell is searched first.
+        let mut found: Option<u32> = None;
+        'cells: for (dx, dy) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)] {
+            let kk = (k.0 + dx, k.1 + dy);
+            let start = grid.partition_point(|g| g.0 < kk);
+            for g in grid[start..].iter().take_while(|g| g.0 == kk) {
+                if g.2.distance_squared(p2) <= tol * tol {
+                    found = Some(g.1);
+                    break 'cells;
                 }
             }
         }
-        if let Some((_, cid)) = best {
+        if let Some(cid) = found {
             members[cid as usize].push(i as u32);
         }
     }
@@ -281,28 +318,8 @@ pub fn estimate_scene_timed(
     let sensor = to_plane(cloud.sensor_origin).as_dvec3();
     let fit_one = |(id, idx): (usize, &Vec<u32>)| -> Option<ObjectEstimate> {
         let pts: Vec<DVec3> = idx.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3()).collect();
-        let foot: Vec<DVec2> = pts.iter().map(|p| p.truncate()).collect();
-        let hull = convex_hull(&foot);
-        let rect = min_area_rect(&hull)?;
-        let mut heights: Vec<f64> = pts.iter().map(|p| p.z).collect();
-        heights.sort_by(f64::total_cmp);
-        let top = heights.get(((heights.len() as f64 - 1.0) * 0.995) as usize).copied()?;
-        let init = FitInit { rect, top_m: top };
-        let report: FitReport = match opts.reconstruction {
-            Reconstruction::FreeSpace => {
-                let (lo, hi) =
-                    foot.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
-                        (lo.min(*p), hi.max(*p))
-                    });
-                let others = observed.iter().filter(|(l, _)| *l != id as u32).map(|(_, p)| *p);
-                let probes = free_space_probes(sensor, others, &pts, lo, hi, top, &opts.probes);
-                fit_superquadric(&pts, &probes, &init, &opts.fit)?
-            }
-            Reconstruction::PaperHull => {
-                let ext = extrude_hull(&hull, top, &opts.extrusion);
-                fit_superquadric(&ext, &[], &init, &opts.fit)?
-            }
-        };
+        let others = observed.iter().filter(|(l, _)| *l != id as u32).map(|(_, p)| *p);
+        let report = fit_cluster(&pts, others, sensor, opts)?;
         let sq_p = report.superquadric;
         let ifp = pfi.inverse();
         let sq_in = Superquadric {

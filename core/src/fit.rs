@@ -64,6 +64,8 @@ pub struct FitOptions {
     /// Points of the coarse subsample on which every start runs first; the best start is then
     /// refined on all `max_points`.
     pub coarse_points: usize,
+    /// Most LM iterations of each coarse start.
+    pub coarse_iterations: usize,
     /// Starting shape exponents `[e1, e2]`; the fit runs once from each and keeps the best.
     pub shape_starts: Vec<[f64; 2]>,
 }
@@ -82,8 +84,9 @@ impl Default for FitOptions {
             free_space_margin_m: 0.0015,
             contact_weight: 0.3,
             height_weight: 0.3,
-            max_points: 800,
-            coarse_points: 200,
+            max_points: 400,
+            coarse_points: 150,
+            coarse_iterations: 12,
             shape_starts: vec![[0.2, 0.2], [0.2, 1.0]],
         }
     }
@@ -101,6 +104,7 @@ impl FitOptions {
             max_iterations: 100,
             max_points: 4000,
             coarse_points: 4000,
+            coarse_iterations: 100,
             shape_starts: vec![[0.5, 0.5]],
             ..Self::default()
         }
@@ -377,12 +381,12 @@ fn clamp_params(x: &mut Params, opts: &FitOptions) {
     }
 }
 
-fn solve_lm(problem: &Problem, mut x: Params, iterations: &mut usize) -> (Params, f64) {
+fn solve_lm(problem: &Problem, mut x: Params, max_iterations: usize, iterations: &mut usize) -> (Params, f64) {
     let opts = problem.opts;
     let mut lambda = 1e-3;
     let mut cur = problem.eval(&x, true);
     let fixed = |i: usize| !opts.allow_tilt && i >= 9;
-    for _ in 0..opts.max_iterations {
+    for _ in 0..max_iterations {
         *iterations += 1;
         let mut a = cur.a;
         for i in 0..N {
@@ -421,7 +425,7 @@ fn solve_lm(problem: &Problem, mut x: Params, iterations: &mut usize) -> (Params
                 x = trial;
                 lambda = (lambda / 3.0).max(1e-9);
                 cur = problem.eval(&x, true);
-                improved = rel > 1e-7;
+                improved = rel > 1e-5;
                 break;
             }
             lambda *= 4.0;
@@ -492,13 +496,13 @@ pub fn fit_superquadric(points: &[DVec3], probes: &[DVec3], init: &FitInit, opts
                 0.0,
             ]);
             clamp_params(&mut x, opts);
-            let (x, cost) = solve_lm(&coarse, x, &mut iterations);
+            let (x, cost) = solve_lm(&coarse, x, opts.coarse_iterations, &mut iterations);
             if best.as_ref().is_none_or(|(_, c)| cost < *c) {
                 best = Some((x, cost));
             }
         }
     }
-    let best = best.map(|(x, _)| solve_lm(&problem, x, &mut iterations));
+    let best = best.map(|(x, _)| solve_lm(&problem, x, opts.max_iterations, &mut iterations));
     let (mut x, cost) = best?;
     // Canonical form: a1 >= a2 (swap with a quarter turn), yaw in [0, pi) (boxes and superellipses
     // are symmetric under a half turn).
@@ -546,7 +550,7 @@ impl Default for ProbeOptions {
     fn default() -> Self {
         Self {
             ring_m: 0.04,
-            max_table_rays: 1000,
+            max_table_rays: 500,
             per_ray: 3,
             min_height_m: 0.012,
             top_rim_m: 0.004,
@@ -569,7 +573,8 @@ impl Default for ProbeOptions {
 ///   to stop a fit that grows backwards by a centimetre.
 ///
 /// `sensor` is the sensor origin, `others` observed points not of this object, `object` the
-/// object's points, `footprint_min..footprint_max` its footprint box, `top_m` its top height.
+/// object's points, `footprint_min..footprint_max` its footprint box, `foot_area` the area of its
+/// footprint's convex hull (m²), `top_m` its top height.
 ///
 /// (Probes just in front of the object's own points were tried and dropped: at grazing angles a
 /// noisy point's ray runs inside the true surface, and those probes pushed fits off by a
@@ -580,6 +585,7 @@ pub fn free_space_probes(
     object: &[DVec3],
     footprint_min: DVec2,
     footprint_max: DVec2,
+    foot_area: f64,
     top_m: f64,
     opts: &ProbeOptions,
 ) -> Vec<DVec3> {
@@ -590,20 +596,17 @@ pub fn free_space_probes(
     // For each table point: the interval of ray heights [h0, h1] inside the grown box.
     let mut crossing: Vec<(DVec3, DVec3, f64, f64)> = Vec::new();
     for t in others {
-        if !t.is_finite() {
+        let d = sensor - t;
+        // Rays must climb to the sensor at more than ~3 degrees (no sqrt: compare squares).
+        if !(d.z > 0.0 && d.z * d.z > 0.0025 * d.length_squared()) {
             continue;
         }
-        let Some(dir) = (sensor - t).try_normalize() else {
-            continue;
-        };
-        if dir.z < 0.05 {
-            continue;
-        }
-        // Ray parametrised by height h: p(h) = t + dir (h - t.z) / dir.z, between the observed point
+        // Ray parametrised by height h: p(h) = t + d (h - t.z) / d.z, between the observed point
         // and the sensor.
         let (mut h0, mut h1) = (opts.min_height_m.max(t.z + 0.01), zmax.min(sensor.z));
+        let inv_dz = 1.0 / d.z;
         for k in 0..2 {
-            let slope = dir[k] / dir.z;
+            let slope = d[k] * inv_dz;
             let base = t[k] - slope * t.z;
             if slope.abs() < 1e-12 {
                 if base < lo[k] || base > hi[k] {
@@ -611,12 +614,16 @@ pub fn free_space_probes(
                 }
                 continue;
             }
-            let (ha, hb) = ((lo[k] - base) / slope, (hi[k] - base) / slope);
+            let inv = 1.0 / slope;
+            let (ha, hb) = ((lo[k] - base) * inv, (hi[k] - base) * inv);
             h0 = h0.max(ha.min(hb));
             h1 = h1.min(ha.max(hb));
+            if h1 <= h0 {
+                break;
+            }
         }
         if h1 > h0 {
-            crossing.push((t, dir, h0, h1));
+            crossing.push((t, d * inv_dz, h0, h1));
         }
     }
     let stride = (crossing.len() as f64 / opts.max_table_rays.max(1) as f64).max(1.0);
@@ -626,7 +633,7 @@ pub fn free_space_probes(
         i += stride;
         for k in 0..opts.per_ray {
             let h = h0 + (h1 - h0) * (k as f64 + 0.5) / opts.per_ray as f64;
-            out.push(t + dir * ((h - t.z) / dir.z));
+            out.push(t + dir * (h - t.z)); // dir is scaled to unit height
         }
     }
     if opts.top_rim_m > 0.0 && sensor.z > top_m + 0.05 {
@@ -637,8 +644,6 @@ pub fn free_space_probes(
         let hull = crate::hull::convex_hull(&top_face);
         // Only flat tops: a gable (a milk carton's roof) or a dome has a top band much narrower
         // than the footprint, and its rim says nothing about the body below.
-        let footprint: Vec<DVec2> = object.iter().map(|p| p.truncate()).collect();
-        let foot_area = crate::hull::polygon_area(&crate::hull::convex_hull(&footprint));
         let flat = crate::hull::polygon_area(&hull) >= opts.flat_top_fraction * foot_area;
         if hull.len() >= 3 && flat {
             let centroid = hull.iter().copied().sum::<DVec2>() / hull.len() as f64;
