@@ -197,7 +197,7 @@ pub fn estimate_scene_timed(
     if opts.decimate == 0 || opts.decimate > 64 {
         return Err(Error::BadOption { name: "decimate", value: opts.decimate.to_string(), message: "must be 1..=64" });
     }
-    if !(opts.min_height_m < opts.max_height_m) {
+    if opts.min_height_m.partial_cmp(&opts.max_height_m) != Some(std::cmp::Ordering::Less) {
         return Err(Error::BadOption {
             name: "min_height_m",
             value: format!("{} (max {})", opts.min_height_m, opts.max_height_m),
@@ -221,7 +221,7 @@ pub fn estimate_scene_timed(
     let plane = fit_plane(&work_pts, cloud.sensor_origin, &opts.plane)?;
     let t2 = now_ms();
     let pfi = plane_frame(&plane.plane, cloud.sensor_origin);
-    let pfi32 = glam::Affine3A::from_mat3_translation(pfi.matrix3.as_mat3().into(), pfi.translation.as_vec3());
+    let pfi32 = glam::Affine3A::from_mat3_translation(pfi.matrix3.as_mat3(), pfi.translation.as_vec3());
     let to_plane = |p: Vec3| pfi32.transform_point3(p);
     let thr = opts.plane.distance_threshold_m;
     let mut table2d: Vec<Vec2> = Vec::new();

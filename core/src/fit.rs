@@ -579,6 +579,7 @@ impl Default for ProbeOptions {
 /// (Probes just in front of the object's own points were tried and dropped: at grazing angles a
 /// noisy point's ray runs inside the true surface, and those probes pushed fits off by a
 /// centimetre.)
+#[allow(clippy::too_many_arguments)] // each is a distinct geometric input, documented above
 pub fn free_space_probes(
     sensor: DVec3,
     others: impl IntoIterator<Item = DVec3>,

@@ -300,7 +300,7 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
             }
         }
         "binary" => {
-            let need = n.checked_mul(header.point_bytes).unwrap_or(usize::MAX);
+            let need = n.saturating_mul(header.point_bytes);
             if body.len() < need {
                 return Err(Error::PcdData {
                     encoding: "binary",
@@ -327,7 +327,7 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
             let sizes = body.get(..8).ok_or_else(|| bad(format!("needs 8 size bytes, file has {}", body.len())))?;
             let compressed = u32::from_le_bytes([sizes[0], sizes[1], sizes[2], sizes[3]]) as usize;
             let uncompressed = u32::from_le_bytes([sizes[4], sizes[5], sizes[6], sizes[7]]) as usize;
-            let need = n.checked_mul(header.point_bytes).unwrap_or(usize::MAX);
+            let need = n.saturating_mul(header.point_bytes);
             if uncompressed != need {
                 return Err(bad(format!(
                     "uncompressed size {uncompressed} != POINTS {n} x {} bytes",

@@ -1,0 +1,150 @@
+//! End-to-end tests of the `gazepick` binary on inputs built in code (PCD and depth PNG written by
+//! the core's own writers from a ray-cast scene), and on bad input.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use gazepick_core::cloud::{DepthData, DepthImage};
+use gazepick_core::pcd::{write_pcd, PcdEncoding};
+use gazepick_core::synthetic::{demo_scene, render_cloud};
+use serde_json::Value;
+
+fn gazepick(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gazepick")).args(args).output().expect("run gazepick")
+}
+
+fn stdout_json(out: &Output) -> Value {
+    assert!(out.status.success(), "failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+fn nearest(objects: &[Value], p: glam::DVec3) -> f64 {
+    objects
+        .iter()
+        .map(|o| {
+            let c: Vec<f64> = o["center_m"].as_array().expect("center").iter().filter_map(Value::as_f64).collect();
+            glam::DVec3::new(c[0], c[1], c[2]).distance(p)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn demo_finds_every_object_of_the_built_in_scene() {
+    let out = gazepick(&["demo"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    for name in ["cereal1", "milk1", "jam1", "tomato-sauce"] {
+        let line = text.lines().find(|l| l.starts_with(name)).unwrap_or_else(|| panic!("no line for {name}:\n{text}"));
+        let centre_mm: f64 = line.split_whitespace().nth(2).and_then(|s| s.parse().ok()).expect("centre column");
+        assert!(centre_mm < 10.0, "{name}: centre off by {centre_mm} mm\n{text}");
+    }
+    let json = stdout_json(&gazepick(&["demo", "--json"]));
+    assert_eq!(json["objects"].as_array().map(Vec::len), Some(4));
+}
+
+#[test]
+fn estimate_reads_pcd_in_all_encodings_and_prints_the_documented_json() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let scene = demo_scene();
+    let cloud = render_cloud(&scene, 4).expect("render");
+    for (enc, name) in [(PcdEncoding::Ascii, "a.pcd"), (PcdEncoding::Binary, "b.pcd"), (PcdEncoding::BinaryCompressed, "c.pcd")] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, write_pcd(&cloud, enc)).expect("write");
+        let json = stdout_json(&gazepick(&["estimate", path.to_str().expect("utf8"), "--json"]));
+        let plane = &json["plane"];
+        assert!(plane["normal"][2].as_f64().expect("normal") > 0.999, "{plane}");
+        assert!((plane["offset_m"].as_f64().expect("offset") + 0.75).abs() < 0.005);
+        assert!(plane["inliers"].as_u64().expect("inliers") > 10_000);
+        let objects = json["objects"].as_array().expect("objects");
+        assert_eq!(objects.len(), 4, "{name}");
+        for o in objects {
+            for key in ["id", "center_m", "yaw_rad", "size_m", "shape", "points", "height_m"] {
+                assert!(!o[key].is_null(), "{name}: missing {key} in {o}");
+            }
+        }
+        for gt in &scene.objects {
+            assert!(nearest(objects, gt.center_m) < 0.01, "{name}: no estimate near {:?}", gt.center_m);
+        }
+        assert!(json["timing_ms"]["total"].as_f64().expect("timing") > 0.0);
+    }
+}
+
+#[test]
+fn estimate_reads_a_depth_png_with_camera_info_and_pose() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let scene = demo_scene();
+    let render = scene.render(2).expect("render");
+    let mm: Vec<u16> = match &render.depth.data {
+        DepthData::Metres(m) => m.iter().map(|d| (d * 1000.0).round() as u16).collect(),
+        DepthData::Millimetres(v) => v.clone(),
+    };
+    let png = DepthImage::new(640, 480, DepthData::Millimetres(mm)).expect("img").to_png_mm().expect("png");
+    let depth = dir.path().join("depth.png");
+    std::fs::write(&depth, png).expect("write");
+    let c = scene.camera;
+    let info = dir.path().join("camera_info.json");
+    std::fs::write(
+        &info,
+        format!(r#"{{"width":640,"height":480,"distortion_model":"plumb_bob","d":[0,0,0,0,0],"k":[{},0,{},0,{},{},0,0,1]}}"#, c.fx, c.cx, c.fy, c.cy),
+    )
+    .expect("write");
+    let q = glam::DQuat::from_mat3(&scene.base_from_camera.matrix3);
+    let t = scene.base_from_camera.translation;
+    let pose = dir.path().join("pose.json");
+    std::fs::write(&pose, format!(r#"{{"translation_m":[{},{},{}],"rotation_xyzw":[{},{},{},{}]}}"#, t.x, t.y, t.z, q.x, q.y, q.z, q.w))
+        .expect("write");
+    let args = ["estimate", depth.to_str().expect("p"), "--camera-info", info.to_str().expect("p"), "--pose", pose.to_str().expect("p"), "--json"];
+    let json = stdout_json(&gazepick(&args));
+    let objects = json["objects"].as_array().expect("objects");
+    assert_eq!(objects.len(), 4);
+    for gt in &scene.objects {
+        // Millimetre quantisation adds to the noise; still well inside a centimetre.
+        assert!(nearest(objects, gt.center_m) < 0.012, "no estimate near {:?}", gt.center_m);
+    }
+    // Without the pose the output is in the camera frame: the table is not horizontal there.
+    let json = stdout_json(&gazepick(&args[..4].iter().copied().chain(["--json"]).collect::<Vec<_>>()));
+    assert!(json["plane"]["normal"][2].as_f64().expect("n").abs() < 0.9);
+}
+
+fn fails_with(args: &[&str], needles: &[&str]) {
+    let out = gazepick(args);
+    assert_eq!(out.status.code(), Some(1), "{args:?} should fail with exit code 1");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.starts_with("Error: "), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "expected {n:?} in {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn bad_inputs_fail_with_clear_errors() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    let cloud = render_cloud(&demo_scene(), 1).expect("render");
+    let bytes = write_pcd(&cloud, PcdEncoding::BinaryCompressed);
+    std::fs::write(p("trunc.pcd"), &bytes[..bytes.len() / 2]).expect("w");
+    fails_with(&["estimate", &p("trunc.pcd")], &["trunc.pcd", "binary_compressed"]);
+    let text = String::from_utf8(write_pcd(&cloud, PcdEncoding::Ascii)).expect("utf8").replace("TYPE F F F", "TYPE F X F");
+    std::fs::write(p("type.pcd"), text).expect("w");
+    fails_with(&["estimate", &p("type.pcd")], &["type.pcd", "TYPE", "\"X\""]);
+    fails_with(&["estimate", &p("missing.pcd")], &["missing.pcd"]);
+    std::fs::write(p("x.txt"), "hello").expect("w");
+    fails_with(&["estimate", &p("x.txt")], &["x.txt", "unsupported"]);
+    // A depth PNG without camera info, and with a camera of the wrong size.
+    let png = DepthImage::new(4, 3, DepthData::Millimetres(vec![1000; 12])).expect("img").to_png_mm().expect("png");
+    std::fs::write(p("d.png"), png).expect("w");
+    fails_with(&["estimate", &p("d.png")], &["--camera-info"]);
+    std::fs::write(p("ci.json"), r#"{"width":640,"height":480,"d":[],"k":[500,0,320,0,500,240,0,0,1]}"#).expect("w");
+    fails_with(&["estimate", &p("d.png"), "--camera-info", &p("ci.json")], &["4x3", "640x480"]);
+    // All-invalid depth, and no plane (a single point).
+    let zero = DepthImage::new(640, 480, DepthData::Millimetres(vec![0; 640 * 480])).expect("img").to_png_mm().expect("png");
+    std::fs::write(p("zero.png"), zero).expect("w");
+    fails_with(&["estimate", &p("zero.png"), "--camera-info", &p("ci.json")], &["no valid point"]);
+    let one = gazepick_core::cloud::PointCloud::unorganized(vec![glam::Vec3::ONE], glam::Vec3::ZERO);
+    std::fs::write(p("one.pcd"), write_pcd(&one, PcdEncoding::Ascii)).expect("w");
+    fails_with(&["estimate", &p("one.pcd")], &["at least 3 points"]);
+    std::fs::write(p("pose.json"), r#"{"translation_m":[0,0,1],"rotation_xyzw":[0,0,0,2]}"#).expect("w");
+    fails_with(&["estimate", &p("one.pcd"), "--pose", &p("pose.json")], &["pose.json", "unit quaternion"]);
+    assert!(Path::new(&p("one.pcd")).exists(), "inputs are never touched");
+}
