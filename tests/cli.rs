@@ -47,7 +47,9 @@ fn estimate_reads_pcd_in_all_encodings_and_prints_the_documented_json() {
     let dir = tempfile::tempdir().expect("tmp");
     let scene = demo_scene();
     let cloud = render_cloud(&scene, 4).expect("render");
-    for (enc, name) in [(PcdEncoding::Ascii, "a.pcd"), (PcdEncoding::Binary, "b.pcd"), (PcdEncoding::BinaryCompressed, "c.pcd")] {
+    for (enc, name) in
+        [(PcdEncoding::Ascii, "a.pcd"), (PcdEncoding::Binary, "b.pcd"), (PcdEncoding::BinaryCompressed, "c.pcd")]
+    {
         let path = dir.path().join(name);
         std::fs::write(&path, write_pcd(&cloud, enc)).expect("write");
         let json = stdout_json(&gazepick(&["estimate", path.to_str().expect("utf8"), "--json"]));
@@ -91,9 +93,20 @@ fn estimate_reads_a_depth_png_with_camera_info_and_pose() {
     let q = glam::DQuat::from_mat3(&scene.base_from_camera.matrix3);
     let t = scene.base_from_camera.translation;
     let pose = dir.path().join("pose.json");
-    std::fs::write(&pose, format!(r#"{{"translation_m":[{},{},{}],"rotation_xyzw":[{},{},{},{}]}}"#, t.x, t.y, t.z, q.x, q.y, q.z, q.w))
-        .expect("write");
-    let args = ["estimate", depth.to_str().expect("p"), "--camera-info", info.to_str().expect("p"), "--pose", pose.to_str().expect("p"), "--json"];
+    std::fs::write(
+        &pose,
+        format!(r#"{{"translation_m":[{},{},{}],"rotation_xyzw":[{},{},{},{}]}}"#, t.x, t.y, t.z, q.x, q.y, q.z, q.w),
+    )
+    .expect("write");
+    let args = [
+        "estimate",
+        depth.to_str().expect("p"),
+        "--camera-info",
+        info.to_str().expect("p"),
+        "--pose",
+        pose.to_str().expect("p"),
+        "--json",
+    ];
     let json = stdout_json(&gazepick(&args));
     let objects = json["objects"].as_array().expect("objects");
     assert_eq!(objects.len(), 4);
@@ -125,7 +138,8 @@ fn bad_inputs_fail_with_clear_errors() {
     let bytes = write_pcd(&cloud, PcdEncoding::BinaryCompressed);
     std::fs::write(p("trunc.pcd"), &bytes[..bytes.len() / 2]).expect("w");
     fails_with(&["estimate", &p("trunc.pcd")], &["trunc.pcd", "binary_compressed"]);
-    let text = String::from_utf8(write_pcd(&cloud, PcdEncoding::Ascii)).expect("utf8").replace("TYPE F F F", "TYPE F X F");
+    let text =
+        String::from_utf8(write_pcd(&cloud, PcdEncoding::Ascii)).expect("utf8").replace("TYPE F F F", "TYPE F X F");
     std::fs::write(p("type.pcd"), text).expect("w");
     fails_with(&["estimate", &p("type.pcd")], &["type.pcd", "TYPE", "\"X\""]);
     fails_with(&["estimate", &p("missing.pcd")], &["missing.pcd"]);
@@ -138,7 +152,8 @@ fn bad_inputs_fail_with_clear_errors() {
     std::fs::write(p("ci.json"), r#"{"width":640,"height":480,"d":[],"k":[500,0,320,0,500,240,0,0,1]}"#).expect("w");
     fails_with(&["estimate", &p("d.png"), "--camera-info", &p("ci.json")], &["4x3", "640x480"]);
     // All-invalid depth, and no plane (a single point).
-    let zero = DepthImage::new(640, 480, DepthData::Millimetres(vec![0; 640 * 480])).expect("img").to_png_mm().expect("png");
+    let zero =
+        DepthImage::new(640, 480, DepthData::Millimetres(vec![0; 640 * 480])).expect("img").to_png_mm().expect("png");
     std::fs::write(p("zero.png"), zero).expect("w");
     fails_with(&["estimate", &p("zero.png"), "--camera-info", &p("ci.json")], &["no valid point"]);
     let one = gazepick_core::cloud::PointCloud::unorganized(vec![glam::Vec3::ONE], glam::Vec3::ZERO);

@@ -87,7 +87,7 @@ impl Default for FitOptions {
             max_points: 400,
             coarse_points: 150,
             coarse_iterations: 12,
-            shape_starts: vec![[0.2, 0.2], [0.2, 1.0]],
+            shape_starts: vec![[0.2, 0.5]],
         }
     }
 }

@@ -39,11 +39,12 @@ pub struct LnFGrad {
 }
 
 /// `ln(e^a + e^b)` and the weights `e^a / (e^a + e^b)`, `e^b / (e^a + e^b)`, with one `exp`
-/// and one `ln_1p`.
+/// and one `ln`.
 fn log_add_exp_weights(a: f64, b: f64) -> (f64, f64, f64) {
     let (hi, lo, a_is_hi) = if a >= b { (a, b, true) } else { (b, a, false) };
     let t = (lo - hi).exp();
-    let s = hi + t.ln_1p();
+    // t is in (0, 1]: ln(1 + t) loses nothing that matters here and is much cheaper than ln_1p.
+    let s = hi + (1.0 + t).ln();
     let w_hi = 1.0 / (1.0 + t);
     let w_lo = t * w_hi;
     if a_is_hi {
