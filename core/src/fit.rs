@@ -596,18 +596,33 @@ pub fn free_space_probes(
     let zmax = top_m + 0.02;
     // For each table point: the interval of ray heights [h0, h1] inside the grown box.
     let mut crossing: Vec<(DVec3, DVec3, f64, f64)> = Vec::new();
+    let h_lo = opts.min_height_m;
+    let h_hi = zmax.min(sensor.z);
     for t in others {
         let d = sensor - t;
         // Rays must climb to the sensor at more than ~3 degrees (no sqrt: compare squares).
         if !(d.z > 0.0 && d.z * d.z > 0.0025 * d.length_squared()) {
             continue;
         }
-        // Ray parametrised by height h: p(h) = t + d (h - t.z) / d.z, between the observed point
-        // and the sensor.
-        let (mut h0, mut h1) = (opts.min_height_m.max(t.z + 0.01), zmax.min(sensor.z));
-        let inv_dz = 1.0 / d.z;
+        // Ray parametrised by height h: p(h) = t + u (h - t.z) with u = d / d.z, between the
+        // observed point and the sensor.
+        let u = d * (1.0 / d.z);
+        let (mut h0, mut h1) = (h_lo.max(t.z + 0.01), h_hi);
+        if h1 <= h0 {
+            continue;
+        }
+        // Quick reject: both ends of the height window beyond the same side of the box.
+        let a = t.truncate() + u.truncate() * (h0 - t.z);
+        let b = t.truncate() + u.truncate() * (h1 - t.z);
+        if (a.x < lo.x && b.x < lo.x)
+            || (a.x > hi.x && b.x > hi.x)
+            || (a.y < lo.y && b.y < lo.y)
+            || (a.y > hi.y && b.y > hi.y)
+        {
+            continue;
+        }
         for k in 0..2 {
-            let slope = d[k] * inv_dz;
+            let slope = u[k];
             let base = t[k] - slope * t.z;
             if slope.abs() < 1e-12 {
                 if base < lo[k] || base > hi[k] {
@@ -619,12 +634,9 @@ pub fn free_space_probes(
             let (ha, hb) = ((lo[k] - base) * inv, (hi[k] - base) * inv);
             h0 = h0.max(ha.min(hb));
             h1 = h1.min(ha.max(hb));
-            if h1 <= h0 {
-                break;
-            }
         }
         if h1 > h0 {
-            crossing.push((t, d * inv_dz, h0, h1));
+            crossing.push((t, u, h0, h1));
         }
     }
     let stride = (crossing.len() as f64 / opts.max_table_rays.max(1) as f64).max(1.0);

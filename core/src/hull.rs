@@ -7,7 +7,7 @@ use glam::{DVec2, DVec3};
 /// Convex hull, counter-clockwise, without repeated or collinear points (Andrew's monotone chain).
 /// NaN points are dropped; fewer than three distinct points give those points.
 pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
-    let mut pts: Vec<DVec2> = points.iter().copied().filter(|p| p.is_finite()).collect();
+    let mut pts = akl_toussaint(points);
     pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
     pts.dedup();
     if pts.len() < 3 {
@@ -30,6 +30,50 @@ pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
     }
     hull.pop();
     hull
+}
+
+/// The finite points that may be hull vertices: those not strictly inside the octagon of the
+/// extreme points in eight directions (Akl & Toussaint 1978). Dense clouds lose almost all their
+/// points here, so the sort that follows is short.
+fn akl_toussaint(points: &[DVec2]) -> Vec<DVec2> {
+    const DIRS: [DVec2; 8] = [
+        DVec2::new(1.0, 0.0),
+        DVec2::new(1.0, 1.0),
+        DVec2::new(0.0, 1.0),
+        DVec2::new(-1.0, 1.0),
+        DVec2::new(-1.0, 0.0),
+        DVec2::new(-1.0, -1.0),
+        DVec2::new(0.0, -1.0),
+        DVec2::new(1.0, -1.0),
+    ];
+    let finite = || points.iter().copied().filter(|p| p.is_finite());
+    let mut ext = [DVec2::NAN; 8];
+    let mut best = [f64::NEG_INFINITY; 8];
+    for p in finite() {
+        for k in 0..8 {
+            let v = DIRS[k].dot(p);
+            if v > best[k] {
+                best[k] = v;
+                ext[k] = p;
+            }
+        }
+    }
+    if !best[0].is_finite() {
+        return Vec::new();
+    }
+    let mut poly: Vec<DVec2> = ext.to_vec();
+    poly.dedup();
+    if poly.len() > 1 && poly.first() == poly.last() {
+        poly.pop();
+    }
+    if poly.len() < 3 {
+        return finite().collect();
+    }
+    // The extremes in angular order form a convex polygon (counter-clockwise); keep points on or
+    // outside any of its edges.
+    finite()
+        .filter(|&p| (0..poly.len()).any(|i| (poly[(i + 1) % poly.len()] - poly[i]).perp_dot(p - poly[i]) <= 0.0))
+        .collect()
 }
 
 /// Area of a simple polygon (positive when counter-clockwise), m².
