@@ -550,7 +550,7 @@ impl Default for ProbeOptions {
     fn default() -> Self {
         Self {
             ring_m: 0.04,
-            max_table_rays: 500,
+            max_table_rays: 250,
             per_ray: 3,
             min_height_m: 0.012,
             top_rim_m: 0.004,
