@@ -28,6 +28,7 @@ pub fn scene_json(est: &SceneEstimate) -> Value {
                 "points": o.points,
                 "height_m": r(o.height_m, 5),
                 "rms_m": r(o.rms_m, 6),
+                "iterations": o.iterations,
             })
         })
         .collect();

@@ -277,6 +277,40 @@ pub fn estimate_scene_timed(
     let fine = |p: Vec2| ((p.x / 0.003).floor() as i32, (p.y / 0.003).floor() as i32);
     grid.sort_by(|a, b| a.0.cmp(&b.0).then(fine(a.2).cmp(&fine(b.2))).then(a.1.cmp(&b.1)));
     grid.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1 && fine(a.2) == fine(b.2));
+    // A dense cell index over the clusters' bounding box (cells of side `tol`), so each lookup is
+    // an array access rather than a binary search.
+    let (kmin, kmax) = grid.iter().fold(((i32::MAX, i32::MAX), (i32::MIN, i32::MIN)), |(lo, hi), g| {
+        ((lo.0.min(g.0 .0), lo.1.min(g.0 .1)), (hi.0.max(g.0 .0), hi.1.max(g.0 .1)))
+    });
+    let nx = (kmax.0 as i64 - kmin.0 as i64 + 1).max(0);
+    let ny = (kmax.1 as i64 - kmin.1 as i64 + 1).max(0);
+    // Past 16 M cells (objects spread over 80 m at 2 cm) fall back to binary search.
+    let dense = !grid.is_empty() && nx * ny <= 16_000_000;
+    let linear = |k: (i32, i32)| -> Option<usize> {
+        let (x, y) = (k.0 as i64 - kmin.0 as i64, k.1 as i64 - kmin.1 as i64);
+        (x >= 0 && y >= 0 && x < nx && y < ny).then(|| (y * nx + x) as usize)
+    };
+    let mut cell_start: Vec<u32> = Vec::new();
+    if dense {
+        grid.sort_by_key(|g| linear(g.0).unwrap_or(usize::MAX));
+        cell_start = vec![0; (nx * ny) as usize + 1];
+        for g in &grid {
+            if let Some(l) = linear(g.0) {
+                cell_start[l + 1] += 1;
+            }
+        }
+        for l in 0..(nx * ny) as usize {
+            cell_start[l + 1] += cell_start[l];
+        }
+    }
+    let cell_range = |k: (i32, i32)| -> std::ops::Range<usize> {
+        if dense {
+            linear(k).map_or(0..0, |l| cell_start[l] as usize..cell_start[l + 1] as usize)
+        } else {
+            let start = grid.partition_point(|g| g.0 < k);
+            start..start + grid[start..].iter().take_while(|g| g.0 == k).count()
+        }
+    };
     let mut members: Vec<Vec<u32>> = vec![Vec::new(); clusters.len()];
     for (i, p) in cloud.points.iter().enumerate() {
         if !p.is_finite() {
@@ -292,9 +326,7 @@ pub fn estimate_scene_timed(
         // within tolerance decides; the point's own cell is searched first.
         let mut found: Option<u32> = None;
         'cells: for (dx, dy) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)] {
-            let kk = (k.0 + dx, k.1 + dy);
-            let start = grid.partition_point(|g| g.0 < kk);
-            for g in grid[start..].iter().take_while(|g| g.0 == kk) {
+            for g in &grid[cell_range((k.0 + dx, k.1 + dy))] {
                 if g.2.distance_squared(p2) <= tol * tol {
                     found = Some(g.1);
                     break 'cells;

@@ -74,7 +74,7 @@ impl Default for FitOptions {
     fn default() -> Self {
         Self {
             cost: FitCost::Radial,
-            max_iterations: 30,
+            max_iterations: 20,
             size_bounds_m: (0.004, 0.8),
             shape_bounds: (0.1, 1.0),
             allow_tilt: false,
@@ -84,7 +84,7 @@ impl Default for FitOptions {
             free_space_margin_m: 0.0015,
             contact_weight: 0.3,
             height_weight: 0.3,
-            max_points: 400,
+            max_points: 250,
             coarse_points: 150,
             coarse_iterations: 12,
             shape_starts: vec![[0.2, 0.5]],
@@ -102,7 +102,7 @@ impl FitOptions {
             contact_weight: 0.0,
             height_weight: 0.0,
             max_iterations: 100,
-            max_points: 4000,
+            max_points: 250,
             coarse_points: 4000,
             coarse_iterations: 100,
             shape_starts: vec![[0.5, 0.5]],
@@ -425,7 +425,7 @@ fn solve_lm(problem: &Problem, mut x: Params, max_iterations: usize, iterations:
                 x = trial;
                 lambda = (lambda / 3.0).max(1e-9);
                 cur = problem.eval(&x, true);
-                improved = rel > 1e-5;
+                improved = rel > 1e-4;
                 break;
             }
             lambda *= 4.0;
