@@ -207,12 +207,15 @@ pub fn estimate_scene_timed(
     let organized = cloud.height > 1 && (cloud.width as usize * cloud.height as usize) == cloud.points.len();
     let step = if organized { opts.decimate as usize } else { 1 };
     let width = cloud.width as usize;
-    let work: Vec<u32> = (0..cloud.points.len() as u32)
-        .filter(|&i| {
-            let i = i as usize;
-            (!organized || ((i % width) % step == 0 && (i / width) % step == 0)) && cloud.points[i].is_finite()
-        })
-        .collect();
+    let work: Vec<u32> = if organized {
+        (0..cloud.height as usize)
+            .step_by(step)
+            .flat_map(|row| (0..width).step_by(step).map(move |col| (row * width + col) as u32))
+            .filter(|&i| cloud.points[i as usize].is_finite())
+            .collect()
+    } else {
+        (0..cloud.points.len() as u32).filter(|&i| cloud.points[i as usize].is_finite()).collect()
+    };
     if work.is_empty() {
         return Err(Error::NoValidPoints { what: "point cloud", total: cloud.points.len() });
     }
@@ -265,18 +268,19 @@ pub fn estimate_scene_timed(
     let tol = opts.cluster.tolerance_m;
     let cell = tol;
     let key = |p: Vec2| ((p.x / cell).floor() as i32, (p.y / cell).floor() as i32);
-    let mut grid: Vec<((i32, i32), u32, Vec2)> = Vec::new();
-    for (cid, c) in clusters.iter().enumerate() {
-        for &i in c {
-            let p = obj2d[i as usize];
-            grid.push((key(p), cid as u32, p));
-        }
-    }
     // Side walls stack hundreds of points on one footprint cell: keep one point per 3 mm sub-cell
     // and cluster, which changes the tolerance test by at most 4 mm and keeps lookups short.
     let fine = |p: Vec2| ((p.x / 0.003).floor() as i32, (p.y / 0.003).floor() as i32);
-    grid.sort_by(|a, b| a.0.cmp(&b.0).then(fine(a.2).cmp(&fine(b.2))).then(a.1.cmp(&b.1)));
-    grid.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1 && fine(a.2) == fine(b.2));
+    let mut keyed: Vec<((i32, i32), (i32, i32), u32, Vec2)> = Vec::new();
+    for (cid, c) in clusters.iter().enumerate() {
+        for &i in c {
+            let p = obj2d[i as usize];
+            keyed.push((key(p), fine(p), cid as u32, p));
+        }
+    }
+    keyed.sort_unstable_by(|a, b| (a.0, a.1, a.2).cmp(&(b.0, b.1, b.2)));
+    keyed.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1 && a.2 == b.2);
+    let mut grid: Vec<((i32, i32), u32, Vec2)> = keyed.into_iter().map(|(k, _, c, p)| (k, c, p)).collect();
     // A dense cell index over the clusters' bounding box (cells of side `tol`), so each lookup is
     // an array access rather than a binary search.
     let (kmin, kmax) = grid.iter().fold(((i32::MAX, i32::MAX), (i32::MIN, i32::MIN)), |(lo, hi), g| {
