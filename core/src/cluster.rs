@@ -33,15 +33,17 @@ pub fn euclidean_clusters(points: &[Vec2], opts: &ClusterOptions) -> Vec<Vec<u32
         return Vec::new();
     }
     let cell = tol / std::f32::consts::SQRT_2;
-    let key_of = |p: Vec2| -> (i32, i32) { ((p.x / cell).floor() as i32, (p.y / cell).floor() as i32) };
-    let mut order: Vec<u32> = (0..points.len() as u32).filter(|&i| points[i as usize].is_finite()).collect();
-    order.sort_by_key(|&i| key_of(points[i as usize]));
+    let key_of = |p: Vec2| -> (i32, i32) { (floor_i32(p.x / cell), floor_i32(p.y / cell)) };
+    let mut keyed: Vec<((i32, i32), u32)> =
+        (0..points.len() as u32).filter(|&i| points[i as usize].is_finite()).map(|i| (key_of(points[i as usize]), i)).collect();
+    keyed.sort_unstable();
+    let order: Vec<u32> = keyed.iter().map(|&(_, i)| i).collect();
     // Runs of equal keys are the cells.
     let mut cells: Vec<((i32, i32), std::ops::Range<usize>)> = Vec::new();
     let mut start = 0;
-    for i in 1..=order.len() {
-        if i == order.len() || key_of(points[order[i] as usize]) != key_of(points[order[start] as usize]) {
-            cells.push((key_of(points[order[start] as usize]), start..i));
+    for i in 1..=keyed.len() {
+        if i == keyed.len() || keyed[i].0 != keyed[start].0 {
+            cells.push((keyed[start].0, start..i));
             start = i;
         }
     }
@@ -123,6 +125,17 @@ pub fn euclidean_clusters(points: &[Vec2], opts: &ClusterOptions) -> Vec<Vec<u32
     clusters.into_iter().map(|(_, g)| g).collect()
 }
 
+/// `x.floor() as i32` without a libm call (x86-64's baseline has no SSE4.1 `roundss`, and the
+/// grid keys are computed for every point). Saturates like `as`.
+pub(crate) fn floor_i32(x: f32) -> i32 {
+    let i = x as i32;
+    if (i as f32) > x {
+        i - 1
+    } else {
+        i
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -144,6 +157,14 @@ mod tests {
         assert_eq!(c.len(), 3);
         assert_eq!(c.iter().map(Vec::len).collect::<Vec<_>>(), vec![300, 200, 400]);
         assert!(c[0].iter().all(|&i| (300..700).contains(&(i as usize))));
+    }
+
+    #[test]
+    fn floor_i32_matches_floor() {
+        for x in [-2.5f32, -2.0, -1.0001, -0.5, -0.0, 0.0, 0.3, 1.0, 1.9999, 1e6, -1e6] {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+        }
+        assert_eq!(floor_i32(f32::NAN), 0);
     }
 
     #[test]

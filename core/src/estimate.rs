@@ -9,7 +9,7 @@ use glam::{DAffine3, DMat3, DVec2, DVec3, Vec2, Vec3};
 use serde::Serialize;
 
 use crate::cloud::PointCloud;
-use crate::cluster::{euclidean_clusters, ClusterOptions};
+use crate::cluster::{euclidean_clusters, floor_i32, ClusterOptions};
 use crate::fit::{fit_superquadric, free_space_probes, FitInit, FitOptions, FitReport, ProbeOptions};
 use crate::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOptions};
 use crate::plane::{fit_plane, PlaneFit, PlaneOptions};
@@ -267,10 +267,10 @@ pub fn estimate_scene_timed(
     // nearest decimated cluster point within tolerance (grid lookup).
     let tol = opts.cluster.tolerance_m;
     let cell = tol;
-    let key = |p: Vec2| ((p.x / cell).floor() as i32, (p.y / cell).floor() as i32);
+    let key = |p: Vec2| (floor_i32(p.x / cell), floor_i32(p.y / cell));
     // Side walls stack hundreds of points on one footprint cell: keep one point per 3 mm sub-cell
     // and cluster, which changes the tolerance test by at most 4 mm and keeps lookups short.
-    let fine = |p: Vec2| ((p.x / 0.003).floor() as i32, (p.y / 0.003).floor() as i32);
+    let fine = |p: Vec2| (floor_i32(p.x / 0.003), floor_i32(p.y / 0.003));
     let mut keyed: Vec<((i32, i32), (i32, i32), u32, Vec2)> = Vec::new();
     for (cid, c) in clusters.iter().enumerate() {
         for &i in c {
