@@ -3,6 +3,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gazepick_core::estimate::{estimate_scene, fit_cluster, EstimateOptions};
+use gazepick_core::fit::probe_rays;
 use gazepick_core::synthetic::{fit_views, render_cloud};
 use glam::DVec3;
 
@@ -31,11 +32,13 @@ fn bench_fit(c: &mut Criterion) {
     group.sample_size(20);
     for label in ["cereal1/yaw60/el45", "tomato-sauce/yaw60/el45", "jam1/yaw15/el30"] {
         let (pts, others, sensor) = cluster_of(label);
+        // The stage computes the rays once per frame, not per object.
+        let rays = probe_rays(sensor, others.iter().map(|p| (1, *p)));
         group.throughput(Throughput::Elements(1));
         for (name, opts) in [("ours", EstimateOptions::default()), ("paper", EstimateOptions::paper())] {
             let id = BenchmarkId::new(name, format!("{label} ({} pts)", pts.len()));
             group.bench_with_input(id, &pts, |b, pts| {
-                b.iter(|| fit_cluster(pts, others.iter().copied(), sensor, &opts).expect("fit"))
+                b.iter(|| fit_cluster(pts, &rays, 0, sensor, &opts).expect("fit"))
             });
         }
     }

@@ -34,8 +34,10 @@ pub fn euclidean_clusters(points: &[Vec2], opts: &ClusterOptions) -> Vec<Vec<u32
     }
     let cell = tol / std::f32::consts::SQRT_2;
     let key_of = |p: Vec2| -> (i32, i32) { (floor_i32(p.x / cell), floor_i32(p.y / cell)) };
-    let mut keyed: Vec<((i32, i32), u32)> =
-        (0..points.len() as u32).filter(|&i| points[i as usize].is_finite()).map(|i| (key_of(points[i as usize]), i)).collect();
+    let mut keyed: Vec<((i32, i32), u32)> = (0..points.len() as u32)
+        .filter(|&i| points[i as usize].is_finite())
+        .map(|i| (key_of(points[i as usize]), i))
+        .collect();
     keyed.sort_unstable();
     let order: Vec<u32> = keyed.iter().map(|&(_, i)| i).collect();
     // Runs of equal keys are the cells.

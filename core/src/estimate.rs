@@ -10,7 +10,9 @@ use serde::Serialize;
 
 use crate::cloud::PointCloud;
 use crate::cluster::{euclidean_clusters, floor_i32, ClusterOptions};
-use crate::fit::{fit_superquadric, free_space_probes, FitInit, FitOptions, FitReport, ProbeOptions};
+use crate::fit::{
+    fit_superquadric, free_space_probes_from_rays, probe_rays, FitInit, FitOptions, FitReport, ProbeOptions, ProbeRay,
+};
 use crate::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOptions};
 use crate::plane::{fit_plane, PlaneFit, PlaneOptions};
 use crate::superquadric::Superquadric;
@@ -144,12 +146,14 @@ pub fn plane_frame(plane: &crate::plane::Plane, sensor: Vec3) -> DAffine3 {
     input_from_plane.inverse()
 }
 
-/// Fit one object: `points` are its points in the plane frame, `others` every other observed point
-/// there (for the free-space probes), `sensor` the sensor origin there. `None` when the cluster is
-/// degenerate (fewer than 10 finite points or no footprint).
+/// Fit one object: `points` are its points in the plane frame, `rays` the observed points' rays
+/// there ([`probe_rays`]; those labelled `label` are the object's own and skipped), `sensor` the
+/// sensor origin there. `None` when the cluster is degenerate (fewer than 10 finite points or no
+/// footprint).
 pub fn fit_cluster(
     points: &[DVec3],
-    others: impl IntoIterator<Item = DVec3>,
+    rays: &[ProbeRay],
+    label: u32,
     sensor: DVec3,
     opts: &EstimateOptions,
 ) -> Option<FitReport> {
@@ -171,7 +175,7 @@ pub fn fit_cluster(
                     (lo.min(*p), hi.max(*p))
                 });
             let area = crate::hull::polygon_area(&hull);
-            let probes = free_space_probes(sensor, others, points, lo, hi, area, top, &opts.probes);
+            let probes = free_space_probes_from_rays(sensor, rays, label, points, lo, hi, area, top, &opts.probes);
             fit_superquadric(points, &probes, &init, &opts.fit)
         }
         Reconstruction::PaperHull => {
@@ -348,14 +352,13 @@ pub fn estimate_scene_timed(
             label[i as usize] = cid as u32;
         }
     }
-    let observed: Vec<(u32, DVec3)> =
-        work.iter().map(|&i| (label[i as usize], to_plane(cloud.points[i as usize]).as_dvec3())).collect();
-    let t3 = now_ms();
     let sensor = to_plane(cloud.sensor_origin).as_dvec3();
+    let rays =
+        probe_rays(sensor, work.iter().map(|&i| (label[i as usize], to_plane(cloud.points[i as usize]).as_dvec3())));
+    let t3 = now_ms();
     let fit_one = |(id, idx): (usize, &Vec<u32>)| -> Option<ObjectEstimate> {
         let pts: Vec<DVec3> = idx.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3()).collect();
-        let others = observed.iter().filter(|(l, _)| *l != id as u32).map(|(_, p)| *p);
-        let report = fit_cluster(&pts, others, sensor, opts)?;
+        let report = fit_cluster(&pts, &rays, id as u32, sensor, opts)?;
         let sq_p = report.superquadric;
         let ifp = pfi.inverse();
         let sq_in = Superquadric {

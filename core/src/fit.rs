@@ -168,6 +168,8 @@ impl Params {
 
 /// Normal-equation accumulator.
 struct Normal {
+    /// Parameters in use: 9 without tilt (the last two Jacobian columns are zero), 11 with.
+    n: usize,
     a: [[f64; N]; N],
     g: [f64; N],
     cost: f64,
@@ -175,13 +177,13 @@ struct Normal {
 }
 
 impl Normal {
-    fn new() -> Self {
-        Self { a: [[0.0; N]; N], g: [0.0; N], cost: 0.0, sq_surface: 0.0 }
+    fn new(n: usize) -> Self {
+        Self { n, a: [[0.0; N]; N], g: [0.0; N], cost: 0.0, sq_surface: 0.0 }
     }
     fn add(&mut self, r: f64, j: &[f64; N], jac: bool) {
         self.cost += r * r;
         if jac {
-            for i in 0..N {
+            for i in 0..self.n {
                 if j[i] == 0.0 {
                     continue;
                 }
@@ -218,7 +220,7 @@ impl<'a> Problem<'a> {
 
     /// Cost and (optionally) the normal equations at `x`.
     fn eval(&self, x: &Params, jac: bool) -> Normal {
-        let mut ne = Normal::new();
+        let mut ne = Normal::new(if self.opts.allow_tilt { N } else { 9 });
         let (rot, drot) = x.rotation();
         let rt = rot.transpose();
         let c = x.center();
@@ -419,12 +421,14 @@ fn solve_lm(problem: &Problem, mut x: Params, max_iterations: usize, iterations:
                 trial.0[i] += delta[i];
             }
             clamp_params(&mut trial, opts);
-            let next = problem.eval(&trial, false);
+            // Most LM steps are accepted: evaluate the trial with its Jacobian at once, so an
+            // accepted step costs one pass over the points, not two.
+            let next = problem.eval(&trial, true);
             if next.cost.is_finite() && next.cost < cur.cost {
                 let rel = (cur.cost - next.cost) / cur.cost.max(1e-300);
                 x = trial;
                 lambda = (lambda / 3.0).max(1e-9);
-                cur = problem.eval(&x, true);
+                cur = next;
                 improved = rel > 1e-4;
                 break;
             }
@@ -590,23 +594,65 @@ pub fn free_space_probes(
     top_m: f64,
     opts: &ProbeOptions,
 ) -> Vec<DVec3> {
+    let rays = probe_rays(sensor, others.into_iter().map(|p| (0, p)));
+    free_space_probes_from_rays(sensor, &rays, u32::MAX, object, footprint_min, footprint_max, foot_area, top_m, opts)
+}
+
+/// An observed point `t` and its ray to the sensor scaled to unit climb,
+/// `u = (sensor - t) / (sensor - t).z`, so the ray's point at height `h` is `t + u (h - t.z)`.
+#[derive(Debug, Clone, Copy)]
+pub struct ProbeRay {
+    /// The observed point, plane frame.
+    pub t: DVec3,
+    /// Direction to the sensor per metre of climb.
+    pub u: DVec3,
+    /// Which object the point belongs to (its own rays are skipped).
+    pub label: u32,
+}
+
+/// The rays from labelled observed points that climb to the sensor at more than ~3 degrees (the
+/// others never pass over an object on the table). Computed once per frame.
+pub fn probe_rays(sensor: DVec3, points: impl IntoIterator<Item = (u32, DVec3)>) -> Vec<ProbeRay> {
+    points
+        .into_iter()
+        .filter_map(|(label, t)| {
+            let d = sensor - t;
+            // No sqrt: compare squares.
+            (d.z > 0.0 && d.z * d.z > 0.0025 * d.length_squared() && t.is_finite()).then(|| ProbeRay {
+                t,
+                u: d * (1.0 / d.z),
+                label,
+            })
+        })
+        .collect()
+}
+
+/// [`free_space_probes`] from precomputed rays, skipping those labelled `skip_label`.
+#[allow(clippy::too_many_arguments)] // each is a distinct geometric input, documented above
+pub fn free_space_probes_from_rays(
+    sensor: DVec3,
+    rays: &[ProbeRay],
+    skip_label: u32,
+    object: &[DVec3],
+    footprint_min: DVec2,
+    footprint_max: DVec2,
+    foot_area: f64,
+    top_m: f64,
+    opts: &ProbeOptions,
+) -> Vec<DVec3> {
     let mut out = Vec::new();
     let lo = footprint_min - DVec2::splat(opts.ring_m);
     let hi = footprint_max + DVec2::splat(opts.ring_m);
     let zmax = top_m + 0.02;
-    // For each table point: the interval of ray heights [h0, h1] inside the grown box.
+    // For each ray: the interval of heights [h0, h1] inside the grown box.
     let mut crossing: Vec<(DVec3, DVec3, f64, f64)> = Vec::new();
     let h_lo = opts.min_height_m;
     let h_hi = zmax.min(sensor.z);
-    for t in others {
-        let d = sensor - t;
-        // Rays must climb to the sensor at more than ~3 degrees (no sqrt: compare squares).
-        if !(d.z > 0.0 && d.z * d.z > 0.0025 * d.length_squared()) {
+    for ray in rays {
+        if ray.label == skip_label {
             continue;
         }
-        // Ray parametrised by height h: p(h) = t + u (h - t.z) with u = d / d.z, between the
-        // observed point and the sensor.
-        let u = d * (1.0 / d.z);
+        let (t, u) = (ray.t, ray.u);
         let (mut h0, mut h1) = (h_lo.max(t.z + 0.01), h_hi);
         if h1 <= h0 {
             continue;
