@@ -275,14 +275,15 @@ pub fn estimate_scene_timed(
     // Side walls stack hundreds of points on one footprint cell: keep one point per 3 mm sub-cell
     // and cluster, which changes the tolerance test by at most 4 mm and keeps lookups short.
     let fine = |p: Vec2| (floor_i32(p.x / 0.003), floor_i32(p.y / 0.003));
-    let mut keyed: Vec<((i32, i32), (i32, i32), u32, Vec2)> = Vec::new();
+    type Keyed = ((i32, i32), (i32, i32), u32, Vec2); // (cell, sub-cell, cluster, point)
+    let mut keyed: Vec<Keyed> = Vec::new();
     for (cid, c) in clusters.iter().enumerate() {
         for &i in c {
             let p = obj2d[i as usize];
             keyed.push((key(p), fine(p), cid as u32, p));
         }
     }
-    keyed.sort_unstable_by(|a, b| (a.0, a.1, a.2).cmp(&(b.0, b.1, b.2)));
+    keyed.sort_unstable_by_key(|k| (k.0, k.1, k.2));
     keyed.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1 && a.2 == b.2);
     let mut grid: Vec<((i32, i32), u32, Vec2)> = keyed.into_iter().map(|(k, _, c, p)| (k, c, p)).collect();
     // A dense cell index over the clusters' bounding box (cells of side `tol`), so each lookup is
