@@ -38,8 +38,9 @@ pub struct EstimateOptions {
     pub min_height_m: f32,
     /// Points higher than this above the table are not objects on it, m.
     pub max_height_m: f32,
-    /// Keep only object points over the table's convex hull (PCL's polygonal prism); off for
-    /// floors and tables cut by the image.
+    /// Keep only objects whose footprint centroid lies over the table's convex hull (PCL's
+    /// polygonal prism, judged per object so one overhanging the edge stays whole); off for floors
+    /// and tables cut by the image.
     pub within_table_hull: bool,
     /// Use every `decimate`-th row and column of an organized cloud for plane and clusters
     /// (object membership and fits still use every point).
@@ -263,10 +264,13 @@ pub fn estimate_scene_timed(
         (0..table_hull.len())
             .all(|i| (table_hull[(i + 1) % table_hull.len()] - table_hull[i]).perp_dot(p - table_hull[i]) >= 0.0)
     };
+    let mut clusters = euclidean_clusters(&obj2d, &opts.cluster);
     if opts.within_table_hull {
-        obj2d.retain(|p| in_table(*p));
+        clusters.retain(|c| {
+            let centroid = c.iter().map(|&i| obj2d[i as usize]).sum::<Vec2>() / c.len().max(1) as f32;
+            in_table(centroid)
+        });
     }
-    let clusters = euclidean_clusters(&obj2d, &opts.cluster);
     // Full-resolution membership: every valid point in the height band joins the cluster of the
     // nearest decimated cluster point within tolerance (grid lookup).
     let tol = opts.cluster.tolerance_m;
@@ -325,11 +329,12 @@ pub fn estimate_scene_timed(
         if !p.is_finite() {
             continue;
         }
-        let q = to_plane(*p);
-        if !(q.z >= opts.min_height_m && q.z <= opts.max_height_m) {
+        // Height first (three multiply-adds); the full transform only for points in the band.
+        let h = plane.plane.height_m(*p);
+        if !(h >= opts.min_height_m && h <= opts.max_height_m) {
             continue;
         }
-        let p2 = q.truncate();
+        let p2 = to_plane(*p).truncate();
         let k = key(p2);
         // Different clusters hold no pair within tolerance, so the first cluster point found
         // within tolerance decides; the point's own cell is searched first.

@@ -53,6 +53,9 @@ pub struct FitOptions {
     pub free_space_weight: f64,
     /// A probe counts only when it is deeper than this inside the shape, metres (absorbs noise).
     pub free_space_margin_m: f64,
+    /// Cauchy scale of the free-space term, metres: probes much deeper inside than this (rays
+    /// through see-through gaps of non-convex objects) lose their pull.
+    pub free_space_scale_m: f64,
     /// Weight of the base-on-table term, as a multiple of `sqrt(points)`.
     pub contact_weight: f64,
     /// Weight of the top-at-observed-height term, as a multiple of `sqrt(points)`. The camera
@@ -79,9 +82,10 @@ impl Default for FitOptions {
             shape_bounds: (0.1, 1.0),
             allow_tilt: false,
             max_tilt_rad: 0.2,
-            huber_m: 0.0015,
+            huber_m: 0.003,
             free_space_weight: 20.0,
             free_space_margin_m: 0.0015,
+            free_space_scale_m: 0.01,
             contact_weight: 0.3,
             height_weight: 0.3,
             max_points: 250,
@@ -229,20 +233,13 @@ impl<'a> Problem<'a> {
         let e1 = e[0];
         let mut j = [0.0; N];
         // d q / d params for pose parameters: q = R^T (p - c).
+        let drt = [drot[0].transpose(), drot[1].transpose(), drot[2].transpose()];
+        let tilt = self.opts.allow_tilt;
         let local = |p: DVec3| -> (DVec3, [DVec3; 6]) {
             let d = p - c;
             let q = rt * d;
-            (
-                q,
-                [
-                    -rt.x_axis,
-                    -rt.y_axis,
-                    -rt.z_axis,
-                    drot[0].transpose() * d,
-                    drot[1].transpose() * d,
-                    drot[2].transpose() * d,
-                ],
-            )
+            let (dx, dy) = if tilt { (drt[1] * d, drt[2] * d) } else { (DVec3::ZERO, DVec3::ZERO) };
+            (q, [-rt.x_axis, -rt.y_axis, -rt.z_axis, drt[0] * d, dx, dy])
         };
         // rt.x_axis etc. are columns of R^T; d q / d c_k = -R^T e_k = -(column k of R^T).
         let fill_pose = |j: &mut [f64; N], dr_dq: DVec3, dq: &[DVec3; 6]| {
@@ -330,7 +327,13 @@ impl<'a> Problem<'a> {
                 if radial >= -margin {
                     continue;
                 }
-                let r = w_fs * (radial + margin);
+                // Cauchy-robust: a shallow violation (the shape growing a few mm into seen space)
+                // costs fully, a deep one (a ray through a handle's gap, through the middle of a
+                // convex fit) is mostly ignored, so see-through gaps cannot collapse the shape.
+                let depth = radial + margin;
+                let robust = self.opts.free_space_scale_m;
+                let w_fs = w_fs / (1.0 + (depth / robust).powi(2)).sqrt();
+                let r = w_fs * depth;
                 if jac {
                     let lk = len * k * 0.5 * e1;
                     let dr_dq = (q / len * (1.0 - k) + g.d_q * lk) * w_fs;

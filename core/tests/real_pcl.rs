@@ -77,7 +77,30 @@ fn pcl_tabletop_floor_clusters_and_carton() {
         "expected detergent + jug besides the carton, got {:?}",
         est.objects.iter().map(|o| o.points).collect::<Vec<_>>()
     );
+    let pfi = plane_frame(&plane, scene.sensor_origin);
     for b in &big {
+        // A sane fit: it explains the points (RMS under 1 cm) and its footprint is not smaller
+        // than the part of the object the camera saw (the minimum-area rectangle of the points).
+        let foot: Vec<DVec2> =
+            b.indices.iter().map(|&i| pfi.transform_point3(scene.points[i as usize].as_dvec3()).truncate()).collect();
+        let seen = min_area_rect(&convex_hull(&foot)).expect("rect");
+        let s = &b.superquadric_in_plane;
+        eprintln!(
+            "cluster {} ({} points): fit sides {:.3} x {:.3} m, seen {:.3} x {:.3} m, rms {:.4} m",
+            b.id,
+            b.points,
+            2.0 * s.size_m[0],
+            2.0 * s.size_m[1],
+            2.0 * seen.half.x,
+            2.0 * seen.half.y,
+            b.rms_m
+        );
+        assert!(b.rms_m < 0.01, "cluster {}: rms {}", b.id, b.rms_m);
+        assert!(
+            s.size_m[0] >= 0.8 * seen.half.x && s.size_m[1] >= 0.8 * seen.half.y,
+            "cluster {}: fit smaller than seen",
+            b.id
+        );
         // No split: no other cluster of any size within 10 cm of its centre on the floor.
         for o in &est.objects {
             if o.id != b.id {
@@ -88,7 +111,6 @@ fn pcl_tabletop_floor_clusters_and_carton() {
     }
 
     // Carton shape against milk.pcd measured on the fitted floor.
-    let pfi = plane_frame(&plane, scene.sensor_origin);
     let q: Vec<_> = milk.points.iter().filter(|p| p.is_finite()).map(|p| pfi.transform_point3(p.as_dvec3())).collect();
     let mut h: Vec<f64> = q.iter().map(|p| p.z).collect();
     h.sort_by(f64::total_cmp);
