@@ -30,8 +30,18 @@ fn cluster_of(label: &str) -> (Vec<DVec3>, Vec<DVec3>, DVec3) {
 fn bench_fit(c: &mut Criterion) {
     let mut group = c.benchmark_group("fit_object");
     group.sample_size(20);
-    for label in ["cereal1/yaw60/el45", "tomato-sauce/yaw60/el45", "jam1/yaw15/el30"] {
-        let (pts, others, sensor) = cluster_of(label);
+    for (label, keep) in [
+        ("cereal1/yaw60/el45", None),
+        ("tomato-sauce/yaw60/el45", None),
+        ("jam1/yaw15/el30", None),
+        // The reference size: a cluster of ~1000 points (every k-th point of one view).
+        ("jam1/yaw15/el30", Some(1000)),
+    ] {
+        let (mut pts, others, sensor) = cluster_of(label);
+        if let Some(n) = keep {
+            let k = pts.len().div_ceil(n);
+            pts = pts.into_iter().step_by(k).collect();
+        }
         // The stage computes the rays once per frame, not per object.
         let rays = probe_rays(sensor, others.iter().map(|p| (1, *p)));
         group.throughput(Throughput::Elements(1));
