@@ -6,12 +6,13 @@
 //!
 //! Two costs are available:
 //!
-//! * [`FitCost::Radial`] (default, ours): the radial Euclidean distance of each observed point to the
-//!   surface (metres, Huber-robust), plus **free-space** terms that forbid the shape from occupying
-//!   space the camera saw through (probe points along the rays to the table around the object and in
-//!   front of the object's own points), plus a contact term that puts the base on the table. A
-//!   partial view alone lets a box grow into the unseen space behind it; the free-space terms stop
-//!   exactly that, without the convex hull's bias toward the camera.
+//! * [`FitCost::Radial`] (default, ours): the distance of each observed point to the surface
+//!   (the radial distance scaled to a first-order Euclidean one, metres, Huber-robust), plus
+//!   **free-space** terms that forbid the shape from occupying space the camera saw through (probe
+//!   points on the rays to other observed points where they pass the object, and just outside the
+//!   rim of a flat observed top), plus terms that put the base on the table and the top at the
+//!   observed top. A partial view alone lets a box grow into the unseen space behind it; the
+//!   free-space terms stop exactly that, without the convex hull's bias toward the camera.
 //! * [`FitCost::Paper`]: the paper's Eq. 2, `sum a1 a2 a3 (F^e1 - 1)^2`, meant for the hull
 //!   extrusion of [`crate::hull::extrude_hull`]. Kept as the baseline we compare against.
 
