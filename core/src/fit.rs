@@ -751,6 +751,35 @@ mod tests {
     }
 
     #[test]
+    fn recovers_a_small_tilt_when_allowed() {
+        let rotation = DQuat::from_rotation_z(0.5) * DQuat::from_rotation_y(0.08) * DQuat::from_rotation_x(-0.05);
+        let gt = Superquadric {
+            size_m: [0.05, 0.03, 0.08],
+            shape: [0.3, 0.5],
+            center_m: DVec3::new(0.2, 0.0, 0.08),
+            rotation,
+        };
+        let init = FitInit {
+            rect: Rect { center: DVec2::new(0.2, 0.0), half: DVec2::new(0.05, 0.03), angle_rad: 0.5 },
+            top_m: 0.16,
+        };
+        let opts = FitOptions { allow_tilt: true, contact_weight: 0.0, height_weight: 0.0, ..FitOptions::default() };
+        let fit = fit_superquadric(&gt.sample_even(800), &[], &init, &opts).expect("fit");
+        assert!((fit.tilt_rad - DVec2::new(-0.05, 0.08)).length() < 0.01, "{:?}", fit.tilt_rad);
+        assert!(fit.superquadric.rotation.angle_between(rotation) < 0.01);
+        // Without tilt the same points fit worse.
+        let upright = fit_superquadric(
+            &gt.sample_even(800),
+            &[],
+            &init,
+            &FitOptions { contact_weight: 0.0, height_weight: 0.0, ..FitOptions::default() },
+        )
+        .expect("fit");
+        assert_eq!(upright.tilt_rad, DVec2::ZERO);
+        assert!(upright.rms_m > 3.0 * fit.rms_m, "{} vs {}", upright.rms_m, fit.rms_m);
+    }
+
+    #[test]
     fn canonicalises_swapped_axes_and_rejects_tiny_input() {
         let gt = Superquadric::upright([0.03, 0.08, 0.05], [0.2, 0.2], DVec3::new(0.0, 0.0, 0.05), 0.2);
         let init =
