@@ -430,10 +430,15 @@ fn solve_lm(problem: &Problem, mut x: Params, max_iterations: usize, iterations:
             let next = problem.eval(&trial, true);
             if next.cost.is_finite() && next.cost < cur.cost {
                 let rel = (cur.cost - next.cost) / cur.cost.max(1e-300);
+                // Converged when the cost stalls or the step no longer moves the shape: under
+                // 0.05 mm in size and position, 0.002 in the exponents, 0.01 deg in angle.
+                let moved = (0..3).chain(5..8).any(|i| (trial.0[i] - x.0[i]).abs() > 5e-5)
+                    || (3..5).any(|i| (trial.0[i] - x.0[i]).abs() > 2e-3)
+                    || (8..N).any(|i| (trial.0[i] - x.0[i]).abs() > 1.7e-4);
                 x = trial;
                 lambda = (lambda / 3.0).max(1e-9);
                 cur = next;
-                improved = rel > 1e-4;
+                improved = rel > 1e-4 && moved;
                 break;
             }
             lambda *= 4.0;
