@@ -9,7 +9,7 @@
 //!
 //! All powers are taken in the log domain (`exp(e ln x)`), so far-away points do not overflow.
 
-use glam::{DQuat, DVec2, DVec3};
+use glam::{DQuat, DVec3};
 use serde::Serialize;
 
 /// A posed superquadric: shape in its object frame and the pose of that frame in a parent frame.
@@ -222,10 +222,6 @@ pub fn surface_distance(a: &Superquadric, b: &Superquadric, n: usize) -> f64 {
     0.5 * (one_way(&pa, &pb) + one_way(&pb, &pa))
 }
 
-/// Project onto the horizontal plane (drop z): a helper for footprint work.
-pub fn xy(p: DVec3) -> DVec2 {
-    DVec2::new(p.x, p.y)
-}
 
 #[cfg(test)]
 mod tests {
