@@ -222,7 +222,6 @@ pub fn surface_distance(a: &Superquadric, b: &Superquadric, n: usize) -> f64 {
     0.5 * (one_way(&pa, &pb) + one_way(&pb, &pa))
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
