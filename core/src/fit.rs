@@ -140,6 +140,9 @@ pub struct FitReport {
     pub rms_m: f64,
     /// LM iterations over all starts.
     pub iterations: usize,
+    /// Passes over the coarse subsample and over the refinement points (diagnostics: the fit's
+    /// cost is about `coarse_points * coarse + max_points * refine`).
+    pub evaluations: [usize; 2],
 }
 
 #[derive(Clone, Copy)]
@@ -208,6 +211,8 @@ struct Problem<'a> {
     contact_w: f64,
     height_w: f64,
     top_m: f64,
+    /// Passes over the points so far (a diagnostic).
+    evaluations: std::cell::Cell<usize>,
 }
 
 impl<'a> Problem<'a> {
@@ -220,11 +225,13 @@ impl<'a> Problem<'a> {
             contact_w: opts.contact_weight * sqrt_n,
             height_w: opts.height_weight * sqrt_n,
             top_m,
+            evaluations: std::cell::Cell::new(0),
         }
     }
 
     /// Cost and (optionally) the normal equations at `x`.
     fn eval(&self, x: &Params, jac: bool) -> Normal {
+        self.evaluations.set(self.evaluations.get() + 1);
         let mut ne = Normal::new(if self.opts.allow_tilt { N } else { 9 });
         let (rot, drot) = x.rotation();
         let rt = rot.transpose();
@@ -389,7 +396,10 @@ fn clamp_params(x: &mut Params, opts: &FitOptions) {
 
 fn solve_lm(problem: &Problem, mut x: Params, max_iterations: usize, iterations: &mut usize) -> (Params, f64) {
     let opts = problem.opts;
-    let mut lambda = 1e-3;
+    // Heavily damped first steps (gradient-descent-like) keep the fit in the basin of its start:
+    // from 1e-3, measured on the 48 views and the PCL frame, it took 50 % more passes over the
+    // points and ended 0.4 mm worse in the mean centre error.
+    let mut lambda = 10.0;
     let mut cur = problem.eval(&x, true);
     let fixed = |i: usize| !opts.allow_tilt && i >= 9;
     for _ in 0..max_iterations {
@@ -531,6 +541,7 @@ pub fn fit_superquadric(points: &[DVec3], probes: &[DVec3], init: &FitInit, opts
     let sq =
         Superquadric { size_m: x.size(), shape: x.shape(), center_m: x.center(), rotation: DQuat::from_mat3(&rot) };
     let rms = (problem.eval(&x, false).sq_surface / pts.len() as f64).sqrt();
+    let evaluations = [coarse.evaluations.get(), problem.evaluations.get()];
     Some(FitReport {
         superquadric: sq,
         yaw_rad: yaw,
@@ -538,6 +549,7 @@ pub fn fit_superquadric(points: &[DVec3], probes: &[DVec3], init: &FitInit, opts
         cost,
         rms_m: rms,
         iterations,
+        evaluations,
     })
 }
 
