@@ -451,7 +451,7 @@ fn solve_lm(problem: &Problem, mut x: Params, max_iterations: usize, iterations:
                 improved = rel > 1e-4 && moved;
                 break;
             }
-            lambda *= 4.0;
+            lambda *= 10.0;
         }
         if !improved {
             break;
