@@ -159,7 +159,17 @@ pub fn fit_cluster(
     opts: &EstimateOptions,
 ) -> Option<FitReport> {
     let foot: Vec<DVec2> = points.iter().map(|p| p.truncate()).collect();
-    let hull = convex_hull(&foot);
+    // The starting rectangle and the flat-top test need the footprint only roughly: above 3000
+    // points, every k-th point's hull (the paper's extrusion keeps the exact hull).
+    let stride = match opts.reconstruction {
+        Reconstruction::FreeSpace => (foot.len() / 3000).max(1),
+        Reconstruction::PaperHull => 1,
+    };
+    let hull = if stride > 1 {
+        convex_hull(&foot.iter().step_by(stride).copied().collect::<Vec<_>>())
+    } else {
+        convex_hull(&foot)
+    };
     let rect = min_area_rect(&hull)?;
     let mut heights: Vec<f64> = points.iter().map(|p| p.z).filter(|z| z.is_finite()).collect();
     if heights.is_empty() {

@@ -631,6 +631,23 @@ pub struct ProbeRay {
     pub label: u32,
 }
 
+impl ProbeRay {
+    /// Whether the ray may pass over the box `lo..hi` between heights `h0` and `h1`: false when
+    /// both ends of that stretch lie beyond the same side of the box (a cheap, conservative test).
+    pub fn may_cross(&self, lo: DVec2, hi: DVec2, h0: f64, h1: f64) -> bool {
+        if h1 <= h0 {
+            return false;
+        }
+        let (t, u) = (self.t, self.u);
+        let a = t.truncate() + u.truncate() * (h0 - t.z);
+        let b = t.truncate() + u.truncate() * (h1 - t.z);
+        !((a.x < lo.x && b.x < lo.x)
+            || (a.x > hi.x && b.x > hi.x)
+            || (a.y < lo.y && b.y < lo.y)
+            || (a.y > hi.y && b.y > hi.y))
+    }
+}
+
 /// The rays from labelled observed points that climb to the sensor at more than ~3 degrees (the
 /// others never pass over an object on the table). Computed once per frame.
 pub fn probe_rays(sensor: DVec3, points: impl IntoIterator<Item = (u32, DVec3)>) -> Vec<ProbeRay> {
@@ -675,17 +692,7 @@ pub fn free_space_probes_from_rays(
         }
         let (t, u) = (ray.t, ray.u);
         let (mut h0, mut h1) = (h_lo.max(t.z + 0.01), h_hi);
-        if h1 <= h0 {
-            continue;
-        }
-        // Quick reject: both ends of the height window beyond the same side of the box.
-        let a = t.truncate() + u.truncate() * (h0 - t.z);
-        let b = t.truncate() + u.truncate() * (h1 - t.z);
-        if (a.x < lo.x && b.x < lo.x)
-            || (a.x > hi.x && b.x > hi.x)
-            || (a.y < lo.y && b.y < lo.y)
-            || (a.y > hi.y && b.y > hi.y)
-        {
+        if !ray.may_cross(lo, hi, h0, h1) {
             continue;
         }
         for k in 0..2 {
