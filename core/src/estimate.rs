@@ -255,7 +255,7 @@ pub fn estimate_scene_timed(
     let table_hull: Vec<DVec2> = if opts.within_table_hull {
         // The table is the largest connected patch of plane inliers: walls and floors that cut the
         // plane's height elsewhere must not widen its hull.
-        let stride = (table2d.len() / 4000).max(1);
+        let stride = (table2d.len() / 2500).max(1);
         let sub: Vec<Vec2> = table2d.iter().step_by(stride).copied().collect();
         let patch_opts = ClusterOptions { tolerance_m: 0.06, min_points: 1, max_points: usize::MAX };
         let patches = euclidean_clusters(&sub, &patch_opts);
