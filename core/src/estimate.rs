@@ -244,8 +244,8 @@ pub fn estimate_scene_timed(
     let thr = opts.plane.distance_threshold_m;
     let mut table2d: Vec<Vec2> = Vec::new();
     let mut obj2d: Vec<Vec2> = Vec::new();
-    for p in &work_pts {
-        let q = to_plane(*p);
+    let work_plane: Vec<Vec3> = work_pts.iter().map(|p| to_plane(*p)).collect();
+    for &q in &work_plane {
         if q.z.abs() < thr {
             table2d.push(q.truncate());
         } else if q.z >= opts.min_height_m && q.z <= opts.max_height_m {
@@ -369,8 +369,7 @@ pub fn estimate_scene_timed(
         }
     }
     let sensor = to_plane(cloud.sensor_origin).as_dvec3();
-    let rays =
-        probe_rays(sensor, work.iter().map(|&i| (label[i as usize], to_plane(cloud.points[i as usize]).as_dvec3())));
+    let rays = probe_rays(sensor, work.iter().zip(&work_plane).map(|(&i, q)| (label[i as usize], q.as_dvec3())));
     let t3 = now_ms();
     let fit_one = |(id, idx): (usize, &Vec<u32>)| -> Option<ObjectEstimate> {
         let pts: Vec<DVec3> = idx.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3()).collect();
