@@ -564,8 +564,8 @@ pub struct ProbeOptions {
     pub per_ray: usize,
     /// Lowest probe height, metres (below it the table's own noise rules).
     pub min_height_m: f64,
-    /// Top-rim probes: outside the hull of the top-face points grown by this much, metres
-    /// (0 disables them).
+    /// Top-rim probes: outside the hull of the top-face points grown by this much, metres, or by
+    /// two point spacings of the top face when that is more (0 disables them).
     pub top_rim_m: f64,
     /// Top-rim probes only when the top band covers at least this fraction of the footprint.
     pub flat_top_fraction: f64,
@@ -731,7 +731,12 @@ pub fn free_space_probes_from_rays(
         let hull = crate::hull::convex_hull(&top_face);
         // Only flat tops: a gable (a milk carton's roof) or a dome has a top band much narrower
         // than the footprint, and its rim says nothing about the body below.
-        let flat = crate::hull::polygon_area(&hull) >= opts.flat_top_fraction * foot_area;
+        let top_area = crate::hull::polygon_area(&hull);
+        let flat = top_area >= opts.flat_top_fraction * foot_area;
+        // The seen top reaches to within about one point spacing of the true rim: keep the probes
+        // at least two spacings out, so a far or sparsely sampled top is not shrunk.
+        let spacing = (top_area / top_face.len().max(1) as f64).sqrt();
+        let rim = opts.top_rim_m.max(2.0 * spacing);
         if hull.len() >= 3 && flat {
             let centroid = hull.iter().copied().sum::<DVec2>() / hull.len() as f64;
             for i in 0..hull.len() {
@@ -742,7 +747,7 @@ pub fn free_space_probes_from_rays(
                     let Some(out_dir) = (p - centroid).try_normalize() else {
                         continue;
                     };
-                    let q = p + out_dir * opts.top_rim_m;
+                    let q = p + out_dir * rim;
                     out.push(q.extend(top_m - 0.003));
                 }
             }
@@ -772,6 +777,36 @@ mod tests {
         assert!((fit.yaw_rad - 0.4).abs() < 0.01);
         assert!((s.shape[0] - 0.3).abs() < 0.03 && (s.shape[1] - 0.7).abs() < 0.03, "{:?}", s.shape);
         assert!(fit.rms_m < 1e-4);
+    }
+
+    #[test]
+    fn probes_lie_on_seen_rays_inside_the_probe_box_and_outside_the_object() {
+        let gt = Superquadric::upright([0.05, 0.03, 0.1], [0.1, 0.1], DVec3::new(0.8, 0.0, 0.1), 0.3);
+        let sensor = DVec3::new(0.0, 0.0, 0.5);
+        // Table points the sensor can see: a grid, minus those whose ray passes through the box.
+        let mut table = Vec::new();
+        for i in 0..120 {
+            for j in 0..120 {
+                let t = DVec3::new(0.5 + i as f64 * 0.005, -0.3 + j as f64 * 0.005, 0.0);
+                let hidden = (1..100).any(|k| gt.inside_outside(t.lerp(sensor, k as f64 / 100.0)) < 1.0);
+                if !hidden && gt.inside_outside(t) > 1.0 {
+                    table.push(t);
+                }
+            }
+        }
+        let object = gt.sample_even(400);
+        // Sparse on purpose: 400 points leave the top face with a spacing near 1 cm.
+        let (lo, hi) = (DVec2::new(0.74, -0.06), DVec2::new(0.86, 0.06));
+        let opts = ProbeOptions::default();
+        let probes = free_space_probes(sensor, table.iter().copied(), &object, lo, hi, 0.01, 0.2, &opts);
+        assert!(probes.len() > 100, "{} probes", probes.len());
+        for p in &probes {
+            assert!(p.x >= lo.x - opts.ring_m - 1e-9 && p.x <= hi.x + opts.ring_m + 1e-9, "{p}");
+            assert!(p.z >= opts.min_height_m - 1e-9 && p.z <= 0.22 + 1e-9, "{p}");
+            assert!(gt.radial_distance(*p) > -1e-6, "probe {p} inside the object");
+        }
+        // Some probes sit behind the object (away from the sensor), where a partial-view fit grows.
+        assert!(probes.iter().any(|p| p.x > 0.85 && p.y.abs() < 0.03));
     }
 
     #[test]
