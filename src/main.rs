@@ -40,7 +40,8 @@ enum Command {
     Estimate {
         /// A `.pcd` file, or a 16-bit depth PNG in millimetres (then --camera-info is required).
         input: PathBuf,
-        /// ROS CameraInfo as JSON (fields `width`, `height`, `K`/`k`, `D`/`d`, `distortion_model`).
+        /// ROS CameraInfo as JSON (fields `width`, `height`, `K`/`k`, `D`/`d`, `distortion_model`), or
+        /// as `.yaml`: a ROS calibration file (`image_width`, `camera_matrix`, ...) or a message dump.
         #[arg(long)]
         camera_info: Option<PathBuf>,
         /// `base_from_camera` as JSON: `{"translation_m": [x,y,z], "rotation_xyzw": [x,y,z,w]}`.
@@ -62,7 +63,7 @@ enum Command {
     Bench {
         /// A `.pcd` file (or a depth PNG with --camera-info).
         input: PathBuf,
-        /// ROS CameraInfo as JSON, for a depth PNG.
+        /// ROS CameraInfo as JSON or YAML, for a depth PNG.
         #[arg(long)]
         camera_info: Option<PathBuf>,
         /// Runs.
@@ -161,6 +162,54 @@ fn load_pose(path: &Path) -> Result<DAffine3> {
     Ok(DAffine3::from_rotation_translation(q.normalize(), DVec3::from(p.translation_m)))
 }
 
+/// ROS camera calibration YAML (camera_calibration_parsers: `image_width`, `camera_matrix.data`,
+/// `distortion_coefficients.data`, ...).
+#[derive(serde::Deserialize)]
+struct CalibrationYaml {
+    image_width: u32,
+    image_height: u32,
+    #[serde(default)]
+    distortion_model: String,
+    camera_matrix: YamlMatrix,
+    distortion_coefficients: Option<YamlMatrix>,
+}
+
+#[derive(serde::Deserialize)]
+struct YamlMatrix {
+    data: Vec<f64>,
+}
+
+/// A camera from `--camera-info`: CameraInfo as JSON, or as YAML (a ROS calibration file or a
+/// `ros2 topic echo --once .../camera_info` dump).
+fn load_camera_info(path: &Path) -> Result<CameraModel> {
+    let bytes = read(path)?;
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ctx = || format!("reading camera info {}", path.display());
+    if ext != "yaml" && ext != "yml" {
+        return CameraModel::from_camera_info_json(&bytes).with_context(ctx);
+    }
+    let info = if let Ok(cal) = serde_yaml_ng::from_slice::<CalibrationYaml>(&bytes) {
+        let k: [f64; 9] = cal.camera_matrix.data.as_slice().try_into().map_err(|_| {
+            anyhow::anyhow!(
+                "{}: camera_matrix.data has {} values, expected 9",
+                path.display(),
+                cal.camera_matrix.data.len()
+            )
+        })?;
+        gazepick_core::camera::CameraInfo {
+            width: cal.image_width,
+            height: cal.image_height,
+            distortion_model: cal.distortion_model,
+            d: cal.distortion_coefficients.map(|m| m.data).unwrap_or_default(),
+            k,
+        }
+    } else {
+        serde_yaml_ng::from_slice::<gazepick_core::camera::CameraInfo>(&bytes)
+            .with_context(|| format!("{}: neither a ROS calibration file nor a CameraInfo message", path.display()))?
+    };
+    CameraModel::from_camera_info(&info).with_context(ctx)
+}
+
 fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>) -> Result<PointCloud> {
     let ext = input.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let pose = pose.map(load_pose).transpose()?;
@@ -178,8 +227,7 @@ fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>) -> 
         }
         "png" => {
             let info = camera_info.context("a depth PNG needs --camera-info")?;
-            let cam = CameraModel::from_camera_info_json(&read(info)?)
-                .with_context(|| format!("reading camera info {}", info.display()))?;
+            let cam = load_camera_info(info)?;
             let depth = DepthImage::from_png_mm(&read(input)?)
                 .with_context(|| format!("reading depth PNG {}", input.display()))?;
             Ok(cloud_from_depth(&depth, &cam, &pose.unwrap_or(DAffine3::IDENTITY))

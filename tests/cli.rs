@@ -114,6 +114,42 @@ fn estimate_reads_a_depth_png_with_camera_info_and_pose() {
         // Millimetre quantisation adds to the noise; still well inside a centimetre.
         assert!(nearest(objects, gt.center_m) < 0.012, "no estimate near {:?}", gt.center_m);
     }
+    // The same camera as a ROS calibration YAML, and as a CameraInfo message dump.
+    let yaml = dir.path().join("xtion.yaml");
+    std::fs::write(
+        &yaml,
+        format!(
+            "image_width: 640\nimage_height: 480\ncamera_name: rgb_PS1080_PrimeSense\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [{}, 0, {}, 0, {}, {}, 0, 0, 1]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n",
+            c.fx, c.cx, c.fy, c.cy
+        ),
+    )
+    .expect("write");
+    let msg = dir.path().join("msg.yaml");
+    std::fs::write(
+        &msg,
+        format!(
+            "height: 480\nwidth: 640\ndistortion_model: plumb_bob\nd:\n- 0.0\n- 0.0\n- 0.0\n- 0.0\n- 0.0\nk:\n- {}\n- 0.0\n- {}\n- 0.0\n- {}\n- {}\n- 0.0\n- 0.0\n- 1.0\n",
+            c.fx, c.cx, c.fy, c.cy
+        ),
+    )
+    .expect("write");
+    for file in [&yaml, &msg] {
+        let json = stdout_json(&gazepick(&[
+            "estimate",
+            depth.to_str().expect("p"),
+            "--camera-info",
+            file.to_str().expect("p"),
+            "--pose",
+            pose.to_str().expect("p"),
+            "--json",
+        ]));
+        assert_eq!(json["objects"].as_array().map(Vec::len), Some(4), "{}", file.display());
+    }
+    std::fs::write(&yaml, "image_width: 640\nimage_height: 480\ncamera_matrix: {data: [1, 2, 3]}\n").expect("write");
+    let out = gazepick(&["estimate", depth.to_str().expect("p"), "--camera-info", yaml.to_str().expect("p")]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("xtion.yaml") && err.contains("camera_matrix.data has 3 values"), "{err}");
     // Without the pose the output is in the camera frame: the table is not horizontal there.
     let json = stdout_json(&gazepick(&args[..4].iter().copied().chain(["--json"]).collect::<Vec<_>>()));
     assert!(json["plane"]["normal"][2].as_f64().expect("n").abs() < 0.9);
