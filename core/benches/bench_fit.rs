@@ -48,7 +48,7 @@ fn bench_fit(c: &mut Criterion) {
         for (name, opts) in [("ours", EstimateOptions::default()), ("paper", EstimateOptions::paper())] {
             let id = BenchmarkId::new(name, format!("{label} ({} pts)", pts.len()));
             group.bench_with_input(id, &pts, |b, pts| {
-                b.iter(|| fit_cluster(pts, &rays, 0, sensor, &opts).expect("fit"))
+                b.iter(|| fit_cluster(pts, &rays, 0, sensor, &[], &opts).expect("fit"))
             });
         }
     }

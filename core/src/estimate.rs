@@ -11,7 +11,8 @@ use serde::Serialize;
 use crate::cloud::PointCloud;
 use crate::cluster::{euclidean_clusters, floor_i32, ClusterOptions};
 use crate::fit::{
-    fit_superquadric, free_space_probes_from_rays, probe_rays, FitInit, FitOptions, FitReport, ProbeOptions, ProbeRay,
+    fit_superquadric, free_space_probes_from_rays, probe_rays, FitInit, FitOptions, FitReport, Occluder, ProbeOptions,
+    ProbeRay,
 };
 use crate::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOptions};
 use crate::plane::{fit_plane, PlaneFit, PlaneOptions};
@@ -149,13 +150,14 @@ pub fn plane_frame(plane: &crate::plane::Plane, sensor: Vec3) -> DAffine3 {
 
 /// Fit one object: `points` are its points in the plane frame, `rays` the observed points' rays
 /// there ([`probe_rays`]; those labelled `label` are the object's own and skipped), `sensor` the
-/// sensor origin there. `None` when the cluster is degenerate (fewer than 10 finite points or no
+/// sensor origin there, `occluders` every object's box and top (its own, `label`, is skipped). `None` when the cluster is degenerate (fewer than 10 finite points or no
 /// footprint).
 pub fn fit_cluster(
     points: &[DVec3],
     rays: &[ProbeRay],
     label: u32,
     sensor: DVec3,
+    occluders: &[Occluder],
     opts: &EstimateOptions,
 ) -> Option<FitReport> {
     let foot: Vec<DVec2> = points.iter().map(|p| p.truncate()).collect();
@@ -186,7 +188,8 @@ pub fn fit_cluster(
                     (lo.min(*p), hi.max(*p))
                 });
             let area = crate::hull::polygon_area(&hull);
-            let probes = free_space_probes_from_rays(sensor, rays, label, points, lo, hi, area, top, &opts.probes);
+            let probes =
+                free_space_probes_from_rays(sensor, rays, label, occluders, points, lo, hi, area, top, &opts.probes);
             fit_superquadric(points, &probes, &init, &opts.fit)
         }
         Reconstruction::PaperHull => {
@@ -244,12 +247,14 @@ pub fn estimate_scene_timed(
     let thr = opts.plane.distance_threshold_m;
     let mut table2d: Vec<Vec2> = Vec::new();
     let mut obj2d: Vec<Vec2> = Vec::new();
+    let mut obj_z: Vec<f32> = Vec::new();
     let work_plane: Vec<Vec3> = work_pts.iter().map(|p| to_plane(*p)).collect();
     for &q in &work_plane {
         if q.z.abs() < thr {
             table2d.push(q.truncate());
         } else if q.z >= opts.min_height_m && q.z <= opts.max_height_m {
             obj2d.push(q.truncate());
+            obj_z.push(q.z);
         }
     }
     let table_hull: Vec<DVec2> = if opts.within_table_hull {
@@ -370,10 +375,23 @@ pub fn estimate_scene_timed(
     }
     let sensor = to_plane(cloud.sensor_origin).as_dvec3();
     let rays = probe_rays(sensor, work.iter().zip(&work_plane).map(|(&i, q)| (label[i as usize], q.as_dvec3())));
+    // Each object's footprint box and top, for the visibility of the others' rim probes.
+    let occluders: Vec<Occluder> = clusters
+        .iter()
+        .enumerate()
+        .map(|(cid, c)| {
+            let (lo, hi, top) = c
+                .iter()
+                .fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY), 0.0f32), |(lo, hi, top), &i| {
+                    (lo.min(obj2d[i as usize]), hi.max(obj2d[i as usize]), top.max(obj_z[i as usize]))
+                });
+            Occluder { label: cid as u32, lo: lo.as_dvec2(), hi: hi.as_dvec2(), top_m: top as f64 }
+        })
+        .collect();
     let t3 = now_ms();
     let fit_one = |(id, idx): (usize, &Vec<u32>)| -> Option<ObjectEstimate> {
         let pts: Vec<DVec3> = idx.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3()).collect();
-        let report = fit_cluster(&pts, &rays, id as u32, sensor, opts)?;
+        let report = fit_cluster(&pts, &rays, id as u32, sensor, &occluders, opts)?;
         let sq_p = report.superquadric;
         let ifp = pfi.inverse();
         let sq_in = Superquadric {

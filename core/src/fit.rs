@@ -616,7 +616,18 @@ pub fn free_space_probes(
     opts: &ProbeOptions,
 ) -> Vec<DVec3> {
     let rays = probe_rays(sensor, others.into_iter().map(|p| (0, p)));
-    free_space_probes_from_rays(sensor, &rays, u32::MAX, object, footprint_min, footprint_max, foot_area, top_m, opts)
+    free_space_probes_from_rays(
+        sensor,
+        &rays,
+        u32::MAX,
+        &[],
+        object,
+        footprint_min,
+        footprint_max,
+        foot_area,
+        top_m,
+        opts,
+    )
 }
 
 /// An observed point `t` and its ray to the sensor scaled to unit climb,
@@ -648,6 +659,54 @@ impl ProbeRay {
     }
 }
 
+/// Another object's bounding box on the table and its top, for the visibility of rim probes.
+#[derive(Debug, Clone, Copy)]
+pub struct Occluder {
+    /// Which object (an object never occludes itself).
+    pub label: u32,
+    /// Footprint box, plane frame, metres.
+    pub lo: DVec2,
+    /// Footprint box, plane frame, metres.
+    pub hi: DVec2,
+    /// Height of its top above the table, metres.
+    pub top_m: f64,
+}
+
+impl Occluder {
+    /// Whether the ray from `q` to `sensor` passes through this object's box below its top.
+    fn blocks(&self, q: DVec3, sensor: DVec3) -> bool {
+        let d = sensor - q;
+        if self.top_m <= q.z || d.z <= 0.0 {
+            return false;
+        }
+        // The ray's 2D trace while it is below the top: q.xy .. q.xy + d.xy (top - q.z) / d.z.
+        let a = q.truncate();
+        let b = a + d.truncate() * ((self.top_m - q.z) / d.z).min(1.0);
+        segment_hits_box(a, b, self.lo, self.hi)
+    }
+}
+
+/// Liang-Barsky: whether the segment `a..b` meets the box `lo..hi`.
+fn segment_hits_box(a: DVec2, b: DVec2, lo: DVec2, hi: DVec2) -> bool {
+    let d = b - a;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for k in 0..2 {
+        if d[k].abs() < 1e-15 {
+            if a[k] < lo[k] || a[k] > hi[k] {
+                return false;
+            }
+            continue;
+        }
+        let (ta, tb) = ((lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]);
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+        if t1 < t0 {
+            return false;
+        }
+    }
+    true
+}
+
 /// The rays from labelled observed points that climb to the sensor at more than ~3 degrees (the
 /// others never pass over an object on the table). Computed once per frame.
 pub fn probe_rays(sensor: DVec3, points: impl IntoIterator<Item = (u32, DVec3)>) -> Vec<ProbeRay> {
@@ -665,12 +724,14 @@ pub fn probe_rays(sensor: DVec3, points: impl IntoIterator<Item = (u32, DVec3)>)
         .collect()
 }
 
-/// [`free_space_probes`] from precomputed rays, skipping those labelled `skip_label`.
+/// [`free_space_probes`] from precomputed rays, skipping those labelled `skip_label`; rim probes
+/// hidden from the sensor by one of `occluders` (other than `skip_label`) are dropped.
 #[allow(clippy::too_many_arguments)] // each is a distinct geometric input, documented above
 pub fn free_space_probes_from_rays(
     sensor: DVec3,
     rays: &[ProbeRay],
     skip_label: u32,
+    occluders: &[Occluder],
     object: &[DVec3],
     footprint_min: DVec2,
     footprint_max: DVec2,
@@ -747,8 +808,12 @@ pub fn free_space_probes_from_rays(
                     let Some(out_dir) = (p - centroid).try_normalize() else {
                         continue;
                     };
-                    let q = p + out_dir * rim;
-                    out.push(q.extend(top_m - 0.003));
+                    let q = (p + out_dir * rim).extend(top_m - 0.003);
+                    // A rim the camera could not see (another object in front) says nothing.
+                    if occluders.iter().any(|o| o.label != skip_label && o.blocks(q, sensor)) {
+                        continue;
+                    }
+                    out.push(q);
                 }
             }
         }
