@@ -1,7 +1,8 @@
-//! Partial occlusion: a box standing behind another object that hides a third to a half of it
-//! from the camera, at several lateral offsets and yaws (the worst case: sugar1 48 % hidden
-//! behind a milk carton, its top cut too, 16 mm centre error; the mean stays under 3 mm). The hidden part must not bias the rear
-//! object's fit, and the rays to the occluder must not cut into it.
+//! Partial occlusion: a box standing behind another object that hides up to half of it from
+//! the camera, at several lateral offsets and yaws. The hidden part must not bias the rear
+//! object's fit much, and the rays to the occluder must not cut into it. The hardest case here,
+//! sugar1 48 % hidden behind a milk carton with part of its top cut off, ends 16 mm off in the
+//! centre (nothing sees its far half); the mean stays under 3 mm.
 
 use gazepick_core::camera::CameraModel;
 use gazepick_core::estimate::{estimate_scene, EstimateOptions};
