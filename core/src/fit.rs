@@ -875,6 +875,21 @@ mod tests {
     }
 
     #[test]
+    fn occluders_block_the_rays_that_pass_through_them_below_their_top() {
+        let o = Occluder { label: 1, lo: DVec2::new(0.5, -0.05), hi: DVec2::new(0.6, 0.05), top_m: 0.25 };
+        let sensor = DVec3::new(0.0, 0.0, 0.5);
+        // Behind the occluder and lower than its top: hidden.
+        assert!(o.blocks(DVec3::new(0.8, 0.0, 0.1), sensor));
+        // Behind it but so high that the ray clears its top: seen.
+        assert!(!o.blocks(DVec3::new(0.8, 0.0, 0.3), sensor));
+        // Beside it: seen. In front of it: seen.
+        assert!(!o.blocks(DVec3::new(0.8, 0.3, 0.1), sensor));
+        assert!(!o.blocks(DVec3::new(0.3, 0.0, 0.1), sensor));
+        assert!(segment_hits_box(DVec2::new(-1.0, 0.0), DVec2::new(1.0, 0.0), DVec2::splat(-0.1), DVec2::splat(0.1)));
+        assert!(!segment_hits_box(DVec2::new(-1.0, 0.2), DVec2::new(1.0, 0.2), DVec2::splat(-0.1), DVec2::splat(0.1)));
+    }
+
+    #[test]
     fn recovers_a_small_tilt_when_allowed() {
         let rotation = DQuat::from_rotation_z(0.5) * DQuat::from_rotation_y(0.08) * DQuat::from_rotation_x(-0.05);
         let gt = Superquadric {
