@@ -18,11 +18,6 @@ pub enum EvalCommand {
     },
 }
 
-/// Mean absolute semi-axis error, m.
-pub fn axis_error_m(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    (0..3).map(|i| (a[i] - b[i]).abs()).sum::<f64>() / 3.0
-}
-
 pub fn run(cmd: EvalCommand) -> Result<()> {
     match cmd {
         EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),

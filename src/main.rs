@@ -255,21 +255,18 @@ fn demo(seed: u64, json: bool) -> Result<()> {
     println!("\nAgainst ground truth (nearest estimate to each true object):");
     println!("{:<14} {:>4} {:>10} {:>10} {:>10}", "object", "id", "centre_mm", "axes_mm", "surface_mm");
     for (name, gt) in scene.names.iter().zip(&scene.objects) {
-        let Some(o) = est.objects.iter().min_by(|a, b| {
-            a.superquadric.center_m.distance(gt.center_m).total_cmp(&b.superquadric.center_m.distance(gt.center_m))
-        }) else {
+        let Some(o) = est.nearest(gt.center_m) else {
             println!("{name:<14}  (not found)");
             continue;
         };
-        let axes = eval::axis_error_m(&o.superquadric.size_m, &gt.size_m);
-        let surf = gazepick_core::superquadric::surface_distance(&o.superquadric, gt, 1500);
+        let e = synthetic::fit_errors(&o.superquadric, gt);
         println!(
             "{:<14} {:>4} {:>10.1} {:>10.1} {:>10.1}",
             name,
             o.id,
-            o.superquadric.center_m.distance(gt.center_m) * 1e3,
-            axes * 1e3,
-            surf * 1e3
+            e.center_m * 1e3,
+            e.axes_m * 1e3,
+            e.surface_m * 1e3
         );
     }
     Ok(())

@@ -133,6 +133,16 @@ pub struct SceneEstimate {
     pub timing: Timing,
 }
 
+impl SceneEstimate {
+    /// The object whose centre is nearest to `p` (input frame), e.g. to match ground truth or a
+    /// point the user picked. `None` without objects.
+    pub fn nearest(&self, p: DVec3) -> Option<&ObjectEstimate> {
+        self.objects
+            .iter()
+            .min_by(|a, b| a.superquadric.center_m.distance(p).total_cmp(&b.superquadric.center_m.distance(p)))
+    }
+}
+
 /// The plane frame for `plane`, seen from `sensor` (both in the input frame).
 pub fn plane_frame(plane: &crate::plane::Plane, sensor: Vec3) -> DAffine3 {
     let n = plane.normal.as_dvec3();
@@ -453,16 +463,7 @@ mod tests {
         assert!(est.plane.plane.normal.dot(Vec3::Z) > 0.999);
         assert!((est.plane.plane.offset_m + scene.table_height_m as f32).abs() < 0.003);
         for gt in &scene.objects {
-            let near = est
-                .objects
-                .iter()
-                .min_by(|a, b| {
-                    a.superquadric
-                        .center_m
-                        .distance(gt.center_m)
-                        .total_cmp(&b.superquadric.center_m.distance(gt.center_m))
-                })
-                .expect("objects");
+            let near = est.nearest(gt.center_m).expect("objects");
             let d = near.superquadric.center_m.distance(gt.center_m);
             assert!(d < 0.02, "centre off by {d} m for {gt:?}: {near:?}");
         }

@@ -60,16 +60,7 @@ fn a_box_partly_hidden_behind_another_object_is_still_fitted() {
             let est = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
             assert_eq!(est.objects.len(), 2, "{rear} behind {front}: {} objects", est.objects.len());
             let gt = &s.objects[0];
-            let o = est
-                .objects
-                .iter()
-                .min_by(|a, b| {
-                    a.superquadric
-                        .center_m
-                        .distance(gt.center_m)
-                        .total_cmp(&b.superquadric.center_m.distance(gt.center_m))
-                })
-                .expect("objects");
+            let o = est.nearest(gt.center_m).expect("objects");
             let e = fit_errors(&o.superquadric, gt);
             eprintln!(
                 "{rear:<8} behind {front:<13} offset {offset:+.2} yaw {yaw:.1}: {:3.0} % hidden, centre {:4.1} mm, axes {:4.1} mm, surface {:4.1} mm",
