@@ -1,0 +1,159 @@
+//! Sensor models applied after rendering: the Xtion's structured-light depth and its RGB camera.
+//!
+//! Depth (Nguyen et al. 2012, DESIGN.md): lateral jitter of about 0.8 px, axial noise
+//! `sigma_z = 0.0012 + 0.0019 (z - 0.4)^2` m, disparity quantisation to 1/8 px of the projector-
+//! camera baseline, missing depth at depth discontinuities and at grazing angles, out-of-range
+//! depth, all written as `16UC1` millimetres with 0 = invalid.
+
+use gazepick_core::{rng::SplitMix64, synthetic::xtion_axial_sigma_m};
+
+use crate::render::Frame;
+
+/// Projector-camera baseline of the Xtion / Kinect v1, m.
+pub const BASELINE_M: f64 = 0.075;
+/// IR camera focal length used for disparity, px.
+pub const IR_FOCAL_PX: f64 = 580.0;
+/// Disparity resolution, px (the sensor's sub-pixel steps).
+pub const DISPARITY_STEP_PX: f64 = 1.0 / 8.0;
+/// Closest and farthest valid depth, m.
+pub const RANGE_M: [f64; 2] = [0.45, 4.5];
+/// Depth jump between neighbours that counts as a silhouette edge, m.
+pub const EDGE_JUMP_M: f32 = 0.03;
+
+/// Options of the depth model; `scale = 0` gives perfect depth (only mm rounding and range).
+#[derive(Debug, Clone, Copy)]
+pub struct DepthModel {
+    /// Scale of lateral and axial noise and of dropout probabilities.
+    pub scale: f64,
+}
+
+/// Quantise depth to the disparity steps of a structured-light sensor.
+pub fn quantize_disparity(z_m: f64) -> f64 {
+    let d = BASELINE_M * IR_FOCAL_PX / z_m;
+    let dq = (d / DISPARITY_STEP_PX).round() * DISPARITY_STEP_PX;
+    if dq > 0.0 {
+        BASELINE_M * IR_FOCAL_PX / dq
+    } else {
+        0.0
+    }
+}
+
+/// The Xtion depth image (`16UC1` mm, 0 invalid) from a rendered frame's geometry.
+pub fn xtion_depth_mm(frame: &Frame, model: DepthModel, rng: &mut SplitMix64) -> Vec<u16> {
+    let (w, h) = (frame.width_px as usize, frame.height_px as usize);
+    let n = w * h;
+    let depth = &frame.depth_m;
+    let cos = &frame.cos_incidence;
+    if depth.len() != n || cos.len() != n {
+        return vec![0; n];
+    }
+    let at = |x: usize, y: usize| depth.get(y * w + x).copied().unwrap_or(0.0);
+    let s = model.scale.max(0.0);
+    let mut out = vec![0u16; n];
+    for y in 0..h {
+        for x in 0..w {
+            // Lateral jitter: the depth of a neighbouring pixel, 0.8 px standard deviation.
+            let (sx, sy) = if s > 0.0 {
+                let jx = (rng.normal() * 0.8 * s).round() as isize;
+                let jy = (rng.normal() * 0.8 * s).round() as isize;
+                ((x as isize + jx).clamp(0, w as isize - 1) as usize, (y as isize + jy).clamp(0, h as isize - 1) as usize)
+            } else {
+                (x, y)
+            };
+            let z = at(sx, sy);
+            if z <= 0.0 {
+                continue;
+            }
+            let z = f64::from(z);
+            if !(RANGE_M[0]..=RANGE_M[1]).contains(&z) {
+                continue;
+            }
+            if s > 0.0 {
+                // Silhouette edges: the pattern is lost where depth jumps.
+                let (x0, x1, y0, y1) = (sx.saturating_sub(1), (sx + 1).min(w - 1), sy.saturating_sub(1), (sy + 1).min(h - 1));
+                let mut lo = f32::INFINITY;
+                let mut hi = 0.0f32;
+                for yy in y0..=y1 {
+                    for xx in x0..=x1 {
+                        let d = at(xx, yy);
+                        let d = if d <= 0.0 { 100.0 } else { d };
+                        lo = lo.min(d);
+                        hi = hi.max(d);
+                    }
+                }
+                if hi - lo > EDGE_JUMP_M && rng.next_f64() < (0.6 * s).min(1.0) {
+                    continue;
+                }
+                // Grazing angles: certain loss below cos 0.2 (78°), fading out by cos 0.35.
+                let c = f64::from(cos.get(sy * w + sx).copied().unwrap_or(1.0));
+                let p_drop = ((0.35 - c) / 0.15).clamp(0.0, 1.0);
+                if rng.next_f64() < (p_drop * s).min(1.0) {
+                    continue;
+                }
+            }
+            let noisy = if s > 0.0 { quantize_disparity(z + rng.normal() * xtion_axial_sigma_m(z) * s) } else { z };
+            let mm = (noisy * 1000.0).round();
+            if mm >= 1.0 && mm <= f64::from(u16::MAX) {
+                out[y * w + x] = mm as u16;
+            }
+        }
+    }
+    out
+}
+
+/// RGB with exposure gain and Gaussian noise (`sigma` in 8-bit levels), clamped to `[0, 255]`.
+pub fn rgb_sensor(rgb: &[u8], gain: f64, sigma: f64, rng: &mut SplitMix64) -> Vec<u8> {
+    rgb.iter()
+        .map(|&c| {
+            let v = f64::from(c) * gain + if sigma > 0.0 { rng.normal() * sigma } else { 0.0 };
+            v.round().clamp(0.0, 255.0) as u8
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flat(z: f32, w: u32, h: u32) -> Frame {
+        let n = (w * h) as usize;
+        Frame { width_px: w, height_px: h, depth_m: vec![z; n], cos_incidence: vec![1.0; n], ..Default::default() }
+    }
+
+    #[test]
+    fn axial_noise_matches_the_model_at_one_metre() {
+        let f = flat(1.0, 100, 100);
+        let mut rng = SplitMix64::new(3);
+        let d = xtion_depth_mm(&f, DepthModel { scale: 1.0 }, &mut rng);
+        let vals: Vec<f64> = d.iter().filter(|&&v| v > 0).map(|&v| f64::from(v) / 1000.0).collect();
+        assert!(vals.len() > 9000);
+        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+        let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();
+        // 1.9 mm axial plus quantisation (2.9 mm steps at 1 m, ~0.8 mm sd) and mm rounding.
+        assert!((mean - 1.0).abs() < 0.001, "mean {mean}");
+        assert!(sd > 0.0018 && sd < 0.0026, "sd {sd}");
+    }
+
+    #[test]
+    fn perfect_depth_without_noise_and_dropouts_at_grazing_and_edges() {
+        let mut f = flat(1.2345, 20, 20);
+        let mut rng = SplitMix64::new(1);
+        assert!(xtion_depth_mm(&f, DepthModel { scale: 0.0 }, &mut rng).iter().all(|&v| v == 1235));
+        f.cos_incidence.iter_mut().for_each(|c| *c = 0.1);
+        assert!(xtion_depth_mm(&f, DepthModel { scale: 1.0 }, &mut rng).iter().all(|&v| v == 0));
+        let mut e = flat(1.0, 40, 40);
+        for y in 0..40 {
+            for x in 20..40 {
+                e.depth_m[y * 40 + x] = 2.0;
+            }
+        }
+        let d = xtion_depth_mm(&e, DepthModel { scale: 1.0 }, &mut rng);
+        let edge_missing = (0..40).filter(|&y| d[y * 40 + 19] == 0 || d[y * 40 + 20] == 0).count();
+        let inner_missing = (0..40).filter(|&y| d[y * 40 + 5] == 0).count();
+        assert!(edge_missing > 15, "{edge_missing}");
+        assert_eq!(inner_missing, 0);
+        // NaN-free and out of range: too close is invalid.
+        let near = flat(0.3, 4, 4);
+        assert!(xtion_depth_mm(&near, DepthModel { scale: 1.0 }, &mut rng).iter().all(|&v| v == 0));
+    }
+}
