@@ -16,11 +16,53 @@ pub enum EvalCommand {
         #[arg(long)]
         verbose: bool,
     },
+    /// Shape accuracy on generated scenes, per category (the paper's Table 1): the core's estimate
+    /// from the simulated Xtion depth against the exact ground truth.
+    Shape {
+        /// Scene spec TOML (default: the embedded scenes/default.toml).
+        #[arg(long)]
+        spec: Option<std::path::PathBuf>,
+        /// Object catalog TOML (default: the embedded scenes/catalog.toml).
+        #[arg(long)]
+        catalog: Option<std::path::PathBuf>,
+        /// First seed (default: the spec's `seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Scenes: the first N of the spec (default: the spec's `count`).
+        #[arg(long)]
+        count: Option<usize>,
+        /// Use the paper's pipeline (hull extrusion + Eq. 2) instead of ours.
+        #[arg(long)]
+        paper: bool,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(cmd: EvalCommand) -> Result<()> {
     match cmd {
         EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),
+        EvalCommand::Shape { spec, catalog, seed, count, paper, json } => {
+            let mut l = crate::generate::load(spec.as_deref(), catalog.as_deref())?;
+            let seed = seed.unwrap_or(l.spec.seed);
+            let count = count.unwrap_or(l.spec.count);
+            let opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
+            let bar = crate::progress(count as u64, "scenes");
+            let report = gazepick_sim::eval::shape_eval(&mut l.world, &l.spec, &l.pool, seed, count, &opts, |_| bar.inc(1))?;
+            bar.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                println!("spec {} ({}), seed {seed}, {} pipeline", l.spec.name, l.spec_file, if paper { "paper" } else { "our" });
+                print!("{}", report.table());
+                println!(
+                    "time: {:.1} s generating, {:.1} s estimating ({})",
+                    report.seconds[0], report.seconds[1], l.world.renderer.adapter
+                );
+            }
+            Ok(())
+        }
     }
 }
 
@@ -74,11 +116,7 @@ fn eval_fit(seed: u64, verbose: bool) -> Result<()> {
     let views = fit_views();
     let methods = [("ours (free space)", EstimateOptions::default()), ("paper (hull+Eq.2)", EstimateOptions::paper())];
     let mut sums: Vec<Summary> = methods.iter().map(|_| Summary::default()).collect();
-    let bar = indicatif::ProgressBar::new(views.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} views {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
+    let bar = crate::progress(views.len() as u64, "views");
     for view in &views {
         let cloud = render_cloud(&view.scene, seed)?;
         let gt = &view.scene.objects[0];

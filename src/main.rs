@@ -16,6 +16,7 @@ use gazepick_core::synthetic;
 use glam::{DAffine3, DQuat, DVec3};
 
 mod eval;
+mod generate;
 mod report;
 
 #[derive(Parser)]
@@ -70,6 +71,31 @@ enum Command {
         #[arg(long, default_value_t = 30)]
         repeat: usize,
     },
+    /// Generate scenes from a spec: one MCAP log (ROS 2) and one PNG preview per scene, and a JSON
+    /// index. Deterministic per seed; `--shard i/N` renders every N-th scene for batch systems.
+    Generate {
+        /// Scene spec TOML (default: the embedded scenes/default.toml).
+        #[arg(long)]
+        spec: Option<PathBuf>,
+        /// Object catalog TOML (default: the embedded scenes/catalog.toml).
+        #[arg(long)]
+        catalog: Option<PathBuf>,
+        /// First seed (default: the spec's `seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Scenes (default: the spec's `count`).
+        #[arg(long)]
+        count: Option<usize>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// `i/N`: only scenes with index % N == i.
+        #[arg(long)]
+        shard: Option<String>,
+        /// Skip the MCAP logs (previews and index only).
+        #[arg(long)]
+        no_mcap: bool,
+    },
     /// Measure accuracy on generated views.
     Eval {
         #[command(subcommand)]
@@ -101,6 +127,9 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Eval { what } => eval::run(what),
+        Command::Generate { spec, catalog, seed, count, out, shard, no_mcap } => {
+            generate::run(spec, catalog, seed, count, &out, shard.as_deref(), no_mcap)
+        }
         Command::Bench { input, camera_info, repeat } => {
             let cloud = load_cloud(&input, camera_info.as_deref(), None)?;
             let opts = EstimateOptions::default();
@@ -129,6 +158,16 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// A progress bar on stderr; hidden when stderr is not a terminal.
+pub(crate) fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!("{{bar:40}} {{pos}}/{{len}} {what} {{msg}} [{{elapsed}}, eta {{eta}}]"))
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar
 }
 
 /// Run the stage with the process clock.

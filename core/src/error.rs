@@ -115,6 +115,29 @@ pub enum Error {
         /// Valid range.
         message: &'static str,
     },
+    /// A CDR-encoded ROS 2 message is truncated or holds an impossible value.
+    #[error("CDR {message_type}.{field} at byte {offset}: {message}")]
+    Cdr {
+        /// The message type (`sensor_msgs/msg/Image`).
+        message_type: &'static str,
+        /// The field being read.
+        field: &'static str,
+        /// Byte offset in the message.
+        offset: usize,
+        /// What is wrong, with the value.
+        message: String,
+    },
+    /// An MCAP file could not be read (truncated, bad CRC, unsupported compression, ...).
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// An MCAP log lacks something or holds a message that cannot be used.
+    #[error("log topic {topic}: {message}")]
+    Log {
+        /// The topic (or `-` for the whole log).
+        topic: String,
+        /// What is wrong, with the values.
+        message: String,
+    },
     /// A file could not be read (native helpers only).
     #[cfg(feature = "native")]
     #[error("{path}: {source}")]

@@ -43,6 +43,10 @@ pub struct EstimateOptions {
     /// polygonal prism, judged per object so one overhanging the edge stays whole); off for floors
     /// and tables cut by the image.
     pub within_table_hull: bool,
+    /// An object whose footprint centroid is outside the table's hull by at most this still
+    /// counts as on the table, m: an object near the image's bottom edge hides the table behind
+    /// it while the image cuts the table in front of it, so its centroid can sit on the hull.
+    pub table_hull_margin_m: f32,
     /// Use every `decimate`-th row and column of an organized cloud for plane and clusters
     /// (object membership and fits still use every point).
     pub decimate: u32,
@@ -64,6 +68,7 @@ impl Default for EstimateOptions {
             min_height_m: 0.012,
             max_height_m: 0.6,
             within_table_hull: true,
+            table_hull_margin_m: 0.04,
             decimate: 2,
             reconstruction: Reconstruction::FreeSpace,
             fit: FitOptions::default(),
@@ -268,15 +273,21 @@ pub fn estimate_scene_timed(
         }
     }
     let table_hull: Vec<DVec2> = if opts.within_table_hull {
-        // The table is the largest connected patch of plane inliers: walls and floors that cut the
-        // plane's height elsewhere must not widen its hull.
+        // The table is the union of the large connected patches of plane inliers: walls that cut
+        // the plane's height elsewhere leave thin strips that must not widen its hull, while a
+        // tall object in front can split the visible table in two (its occlusion shadow reaches
+        // past the far edge), and both halves are the table.
         let stride = (table2d.len() / 2500).max(1);
         let sub: Vec<Vec2> = table2d.iter().step_by(stride).copied().collect();
         let patch_opts = ClusterOptions { tolerance_m: 0.06, min_points: 1, max_points: usize::MAX };
         let patches = euclidean_clusters(&sub, &patch_opts);
-        let largest = patches.iter().max_by_key(|p| p.len());
-        let pts: Vec<DVec2> =
-            largest.map(|p| p.iter().map(|&i| sub[i as usize].as_dvec2()).collect()).unwrap_or_default();
+        let largest = patches.iter().map(Vec::len).max().unwrap_or(0);
+        let keep = (largest / 5).max(20);
+        let pts: Vec<DVec2> = patches
+            .iter()
+            .filter(|p| p.len() >= keep)
+            .flat_map(|p| p.iter().map(|&i| sub[i as usize].as_dvec2()))
+            .collect();
         convex_hull(&pts)
     } else {
         Vec::new()
@@ -286,8 +297,17 @@ pub fn estimate_scene_timed(
             return true;
         }
         let p = p.as_dvec2();
-        (0..table_hull.len())
-            .all(|i| (table_hull[(i + 1) % table_hull.len()] - table_hull[i]).perp_dot(p - table_hull[i]) >= 0.0)
+        let n = table_hull.len();
+        let inside = (0..n).all(|i| (table_hull[(i + 1) % n] - table_hull[i]).perp_dot(p - table_hull[i]) >= 0.0);
+        inside || {
+            let margin = f64::from(opts.table_hull_margin_m);
+            (0..n).any(|i| {
+                let (a, b) = (table_hull[i], table_hull[(i + 1) % n]);
+                let ab = b - a;
+                let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+                (a + ab * t).distance(p) <= margin
+            })
+        }
     };
     let mut clusters = euclidean_clusters(&obj2d, &opts.cluster);
     if opts.within_table_hull {

@@ -16,6 +16,8 @@
 //! | [`superquadric`] | the superquadric: inside-outside function, surface sampling, surface distance |
 //! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
+//! | [`ros2`] | ROS 2 messages (CDR): images, camera info, TF |
+//! | [`log`] | MCAP robot logs -> depth frames with camera and `base_from_camera` |
 //!
 //! The required API is wasm-safe: bytes in, structs out, no threads, files or clocks. Fits run one
 //! object per rayon task with the `parallel` feature; `native` adds `std::fs` helpers.
@@ -38,8 +40,10 @@ pub mod estimate;
 pub mod fit;
 pub mod hull;
 mod linalg;
+pub mod log;
 pub mod pcd;
 pub mod plane;
+pub mod ros2;
 pub mod rng;
 pub mod superquadric;
 pub mod synthetic;

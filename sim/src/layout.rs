@@ -262,6 +262,49 @@ pub fn propose(
     Ok(Layout { table, camera, base_from_camera, objects: placed, light, exposure })
 }
 
+/// Cheap, sound rejections before any rendering, from each object's 3D bounding box projected
+/// into the image: [`Reject::OutOfFrame`] when a box corner leaves the image (the silhouette may
+/// still fit, so this is slightly stricter than the id-image test), [`Reject::TooFewOccluded`] when
+/// fewer objects than required have a nearer object whose projected box overlaps theirs (no
+/// overlap means fully visible).
+pub fn prefilter(layout: &Layout, spec: &SceneSpec, catalog: &Catalog) -> Result<(), Reject> {
+    let camera_from_base = layout.base_from_camera.inverse();
+    let (w, h) = (f64::from(layout.camera.width_px), f64::from(layout.camera.height_px));
+    let mut rects = Vec::with_capacity(layout.objects.len());
+    for p in &layout.objects {
+        let def = catalog.objects.get(p.catalog_index).ok_or(Reject::NoRoom)?;
+        let a = DVec3::from(def.size_m);
+        let mut r = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY, f64::INFINITY, 0.0];
+        for k in 0..8 {
+            let s = DVec3::new(
+                if k & 1 == 0 { -1.0 } else { 1.0 },
+                if k & 2 == 0 { -1.0 } else { 1.0 },
+                if k & 4 == 0 { -1.0 } else { 1.0 },
+            );
+            let q = camera_from_base.transform_point3(p.position_m + p.rotation * (a * s));
+            let px = layout.camera.project(q).ok_or(Reject::OutOfFrame)?;
+            if q.z <= 0.0 || px.x < 0.0 || px.y < 0.0 || px.x >= w - 1.0 || px.y >= h - 1.0 {
+                return Err(Reject::OutOfFrame);
+            }
+            r = [r[0].min(px.x), r[1].min(px.y), r[2].max(px.x), r[3].max(px.y), r[4].min(q.z), r[5].max(q.z)];
+        }
+        rects.push(r);
+    }
+    let overlapped = (0..rects.len())
+        .filter(|&j| {
+            let b = rects[j];
+            (0..rects.len()).any(|i| {
+                let a = rects[i];
+                i != j && a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3] && a[4] < b[5]
+            })
+        })
+        .count();
+    if overlapped < spec.objects.min_occluded {
+        return Err(Reject::TooFewOccluded);
+    }
+    Ok(())
+}
+
 fn iso(p: &Placed) -> Pose {
     Pose::from_parts(p.position_m.as_vec3(), p.rotation.as_quat())
 }
@@ -276,7 +319,7 @@ pub fn gap_m(assets: &[ObjectAssets], a: &Placed, b: &Placed) -> Option<f64> {
 /// Tilt beyond which an object counts as tipped over, radians.
 pub const TIPPED_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 
-/// Drop the objects on the table and let them settle (at most 3 s of simulated time), then check
+/// Drop the objects on the table and let them settle (at most 2.5 s of simulated time), then check
 /// the physical constraints. On success the layout's poses are the settled ones.
 pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: &[ObjectAssets]) -> Result<(), Reject> {
     let mut bodies = RigidBodySet::new();
@@ -308,7 +351,7 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
         );
         handles.push(h);
     }
-    let params = IntegrationParameters { dt: 1.0 / 120.0, ..IntegrationParameters::default() };
+    let params = IntegrationParameters { dt: 1.0 / 60.0, ..IntegrationParameters::default() };
     let mut pipeline = PhysicsPipeline::new();
     let mut islands = IslandManager::new();
     let mut broad = BroadPhaseBvh::new();
@@ -317,7 +360,7 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
     let mut multibody = MultibodyJointSet::new();
     let mut soft = SoftBodySet::new();
     let mut ccd = CCDSolver::new();
-    for _ in 0..360 {
+    for _ in 0..150 {
         pipeline.step(
             Vec3::new(0.0, 0.0, -9.81),
             &params,

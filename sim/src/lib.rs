@@ -12,9 +12,10 @@
 //! | [`appearance`] | label textures painted from the catalog's appearance data |
 //! | [`render`] | the wgpu renderer: RGB, linear depth, incidence, instance ids |
 //! | [`sensor`] | Xtion depth noise and dropouts, RGB noise and exposure |
+//! | [`eval`] | shape accuracy of the core on generated scenes (Table 1) |
 //! | [`scene`] | one scene end to end: layout, renders, visibility constraints, ground truth |
-//! | [`ros2`] | ROS 2 messages (CDR) and their `ros2msg` schemas |
-//! | [`log`] | the MCAP writer |
+//! | [`preview`] | PNG contact sheets (RGB, depth, ids) |
+//! | [`record`] | the MCAP writer: ROS 2 images, camera info, static TF, ground truth (JSON) |
 //!
 //! `core` knows nothing of this crate; this crate uses `core`'s cameras and superquadrics for
 //! ground truth.
@@ -23,12 +24,12 @@
 pub mod appearance;
 pub mod catalog;
 mod error;
+pub mod eval;
 pub mod layout;
-pub mod log;
 pub mod mesh;
 pub mod preview;
+pub mod record;
 pub mod render;
-pub mod ros2;
 pub mod scene;
 pub mod sensor;
 pub mod spec;

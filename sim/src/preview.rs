@@ -10,6 +10,8 @@ pub fn png_rgb(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>> {
         let mut enc = png::Encoder::new(&mut out, width, height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
+        // Previews are written per scene in bulk: fast deflate, a little larger files.
+        enc.set_compression(png::Compression::Fast);
         let mut w = enc.write_header().map_err(|e| Error::Encode { what: "png", message: e.to_string() })?;
         w.write_image_data(rgb).map_err(|e| Error::Encode { what: "png", message: e.to_string() })?;
     }

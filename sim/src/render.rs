@@ -168,6 +168,7 @@ pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     pipeline: wgpu::RenderPipeline,
+    ids_pipeline: wgpu::RenderPipeline,
     frame_layout: wgpu::BindGroupLayout,
     object_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
@@ -313,42 +314,46 @@ impl Renderer {
             immediate_size: 0,
         });
         let target = |format| Some(wgpu::ColorTargetState { format, blend: None, write_mask: wgpu::ColorWrites::ALL });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("scene"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<crate::mesh::Vertex>() as u64,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
-                })],
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                front_face: wgpu::FrontFace::Ccw,
-                cull_mode: Some(wgpu::Face::Back),
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[target(COLOR_FORMAT), target(GEOMETRY_FORMAT), target(ID_FORMAT)],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let make_pipeline = |label: &str, fs: &str, targets: &[Option<wgpu::ColorTargetState>]| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<crate::mesh::Vertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+                    })],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    front_face: wgpu::FrontFace::Ccw,
+                    cull_mode: Some(wgpu::Face::Back),
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets,
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let pipeline = make_pipeline("scene", "fs_main", &[target(COLOR_FORMAT), target(GEOMETRY_FORMAT), target(ID_FORMAT)]);
+        let ids_pipeline = make_pipeline("ids", "fs_ids", &[target(ID_FORMAT)]);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("labels"),
             address_mode_u: wgpu::AddressMode::ClampToEdge,
@@ -362,6 +367,7 @@ impl Renderer {
             device,
             queue,
             pipeline,
+            ids_pipeline,
             frame_layout,
             object_layout,
             sampler,
@@ -523,10 +529,14 @@ impl Renderer {
                 })
             }
             let grey = wgpu::Color { r: 0.5, g: 0.5, b: 0.5, a: 1.0 };
-            let attachments = [clear(&views[0], grey), clear(&views[1], wgpu::Color::TRANSPARENT), clear(&views[2], wgpu::Color::TRANSPARENT)];
+            // Id images alone (visibility checks) take the unshaded pipeline and one target.
+            let ids_only = outputs == Outputs::IDS;
+            let full = [clear(&views[0], grey), clear(&views[1], wgpu::Color::TRANSPARENT), clear(&views[2], wgpu::Color::TRANSPARENT)];
+            let single = [clear(&views[2], wgpu::Color::TRANSPARENT)];
+            let attachments: &[Option<wgpu::RenderPassColorAttachment<'_>>] = if ids_only { &single } else { &full };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("scene"),
-                color_attachments: &attachments,
+                color_attachments: attachments,
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &depth_view,
                     depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
@@ -536,7 +546,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.pipeline);
+            pass.set_pipeline(if ids_only { &self.ids_pipeline } else { &self.pipeline });
             pass.set_bind_group(0, &frame_group, &[]);
             for (k, item) in items.iter().enumerate() {
                 let mesh = match item.mesh {

@@ -86,6 +86,8 @@ pub struct SceneTruth {
     pub seed: u64,
     /// Layout attempts it took.
     pub attempts: u32,
+    /// Rejected attempts by reason.
+    pub rejections: BTreeMap<String, u32>,
     /// Image size and pinhole intrinsics `[fx, fy, cx, cy]`.
     pub size_px: [u32; 2],
     /// `[fx, fy, cx, cy]`.
@@ -248,7 +250,9 @@ impl World {
         for attempt in 1..=spec.max_attempts {
             match self.attempt(spec, pool, &mut rng)? {
                 Ok((layout, frame, objects)) => {
-                    return Ok(self.finish(spec, seed, attempt, layout, frame, objects, &mut rng));
+                    let mut scene = self.finish(spec, seed, attempt, layout, frame, objects, &mut rng);
+                    scene.truth.rejections = rejected.iter().map(|(r, n)| (r.name().to_string(), *n)).collect();
+                    return Ok(scene);
                 }
                 Err(r) => *rejected.entry(r).or_default() += 1,
             }
@@ -272,13 +276,25 @@ impl World {
             Ok(l) => l,
             Err(r) => return Ok(Err(r)),
         };
+        if let Err(r) = layout::prefilter(&layout, spec, &self.catalog) {
+            return Ok(Err(r));
+        }
+        // Visibility before physics, with a margin: the drop moves objects by millimetres, and
+        // most rejections are visibility ones, so this skips most physics runs.
+        if let Err(r) = self.visibility(spec, &layout, 0.03)? {
+            return Ok(Err(r));
+        }
         if let Err(r) = layout::settle(&mut layout, spec, &self.catalog, &self.assets) {
             return Ok(Err(r));
         }
+        if let Err(r) = self.visibility(spec, &layout, 0.0)? {
+            return Ok(Err(r));
+        }
+        // The full render: its id image is the ground truth, so the constraints are checked on
+        // it once more (the table cannot hide an object standing on it, so this rarely differs).
         let view = Self::view(&layout);
-        let items = self.draw_items(&layout, None);
-        let frame = self.renderer.render(&view, &items, Outputs::ALL)?;
-        let (w, h) = (frame.width_px, frame.height_px);
+        let frame = self.renderer.render(&view, &self.draw_items(&layout, None), Outputs::ALL)?;
+        let w = frame.width_px;
         let mut objects = Vec::new();
         let mut occluded = 0;
         for k in 0..layout.objects.len() {
@@ -286,24 +302,49 @@ impl World {
             let solo = self.renderer.render(&view, &self.draw_items(&layout, Some(k)), Outputs::IDS)?;
             let (alone, alone_box) = bbox(&solo.ids, w, id);
             let (seen, seen_box) = bbox(&frame.ids, w, id);
-            match alone_box {
-                Some(b) if b[0] > 0 && b[1] > 0 && b[2] < w && b[3] < h => {}
-                _ => return Ok(Err(Reject::OutOfFrame)),
-            }
             let fraction = f64::from(seen) / f64::from(alone.max(1));
             let [lo, hi] = spec.objects.visible_fraction;
             if fraction < lo || fraction > hi {
                 return Ok(Err(Reject::Visibility));
             }
-            if fraction < spec.objects.occluded_below {
-                occluded += 1;
-            }
+            occluded += usize::from(fraction < spec.objects.occluded_below);
             objects.push((seen, alone, seen_box, alone_box));
         }
         if occluded < spec.objects.min_occluded {
             return Ok(Err(Reject::TooFewOccluded));
         }
         Ok(Ok((layout, frame, objects)))
+    }
+
+    /// Check the visibility constraints on the objects alone (id images only), each bound
+    /// loosened by `margin`.
+    fn visibility(&mut self, spec: &SceneSpec, layout: &Layout, margin: f64) -> Result<Result<(), Reject>> {
+        let view = Self::view(layout);
+        let objects_only: Vec<DrawItem> =
+            self.draw_items(layout, None).into_iter().filter(|d| matches!(d.mesh, MeshRef::Object(_))).collect();
+        let all = self.renderer.render(&view, &objects_only, Outputs::IDS)?;
+        let (w, h) = (all.width_px, all.height_px);
+        let mut occluded = 0;
+        for k in 0..layout.objects.len() {
+            let id = k as u32 + 1;
+            let solo = self.renderer.render(&view, &self.draw_items(layout, Some(k)), Outputs::IDS)?;
+            let (alone, alone_box) = bbox(&solo.ids, w, id);
+            match alone_box {
+                Some(b) if b[0] > 0 && b[1] > 0 && b[2] < w && b[3] < h => {}
+                _ => return Ok(Err(Reject::OutOfFrame)),
+            }
+            let seen = all.ids.iter().filter(|&&v| v == id).count() as f64;
+            let fraction = seen / f64::from(alone.max(1));
+            let [lo, hi] = spec.objects.visible_fraction;
+            if fraction < lo - margin || fraction > hi + margin {
+                return Ok(Err(Reject::Visibility));
+            }
+            occluded += usize::from(fraction < spec.objects.occluded_below + margin);
+        }
+        if occluded < spec.objects.min_occluded {
+            return Ok(Err(Reject::TooFewOccluded));
+        }
+        Ok(Ok(()))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -354,6 +395,7 @@ impl World {
             spec: spec.name.clone(),
             seed,
             attempts,
+            rejections: BTreeMap::new(),
             size_px: [frame.width_px, frame.height_px],
             intrinsics: [fx, fy, cx, cy],
             base_from_camera: TransformTruth::new("base_link", "xtion_rgb_optical_frame", &layout.base_from_camera),

@@ -38,6 +38,32 @@ pub fn quantize_disparity(z_m: f64) -> f64 {
     }
 }
 
+/// Discrete lateral offset in pixels with the distribution of `round(N(0, sigma))`, from one
+/// uniform draw (no transcendental functions per pixel).
+fn lateral_offset(rng: &mut SplitMix64, cdf: &[f64; 5]) -> isize {
+    let u = rng.next_f64();
+    cdf.iter().position(|&c| u < c).map_or(2, |i| i as isize - 2)
+}
+
+/// Cumulative probabilities of `round(N(0, sigma))` at -2..=2 (tails folded into the ends).
+fn lateral_cdf(sigma: f64) -> [f64; 5] {
+    // Standard normal CDF by the Abramowitz-Stegun erf approximation (|error| < 1.5e-7).
+    let phi = |x: f64| {
+        let z = x / std::f64::consts::SQRT_2;
+        let t = 1.0 / (1.0 + 0.327_591_1 * z.abs());
+        let y = 1.0
+            - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t + 0.254_829_592)
+                * t
+                * (-z * z).exp();
+        0.5 * (1.0 + y.copysign(z))
+    };
+    let mut cdf = [0.0; 5];
+    for (k, c) in cdf.iter_mut().enumerate() {
+        *c = if k == 4 { 1.0 } else { phi((k as f64 - 2.0 + 0.5) / sigma.max(1e-9)) };
+    }
+    cdf
+}
+
 /// The Xtion depth image (`16UC1` mm, 0 invalid) from a rendered frame's geometry.
 pub fn xtion_depth_mm(frame: &Frame, model: DepthModel, rng: &mut SplitMix64) -> Vec<u16> {
     let (w, h) = (frame.width_px as usize, frame.height_px as usize);
@@ -49,13 +75,14 @@ pub fn xtion_depth_mm(frame: &Frame, model: DepthModel, rng: &mut SplitMix64) ->
     }
     let at = |x: usize, y: usize| depth.get(y * w + x).copied().unwrap_or(0.0);
     let s = model.scale.max(0.0);
+    let cdf = lateral_cdf(0.8 * s);
     let mut out = vec![0u16; n];
     for y in 0..h {
         for x in 0..w {
             // Lateral jitter: the depth of a neighbouring pixel, 0.8 px standard deviation.
             let (sx, sy) = if s > 0.0 {
-                let jx = (rng.normal() * 0.8 * s).round() as isize;
-                let jy = (rng.normal() * 0.8 * s).round() as isize;
+                let jx = lateral_offset(rng, &cdf);
+                let jy = lateral_offset(rng, &cdf);
                 ((x as isize + jx).clamp(0, w as isize - 1) as usize, (y as isize + jy).clamp(0, h as isize - 1) as usize)
             } else {
                 (x, y)

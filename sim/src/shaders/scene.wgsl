@@ -127,3 +127,9 @@ fn fs_main(in: VsOut) -> FsOut {
     out.id = obj.ids.x;
     return out;
 }
+
+// Id-only pass for visibility checks: no shading, one target.
+@fragment
+fn fs_ids(in: VsOut) -> @location(0) u32 {
+    return obj.ids.x;
+}

@@ -1,0 +1,242 @@
+//! Shape evaluation on generated scenes: the core's estimate from the simulated Xtion depth
+//! against the exact ground truth, per object category (the paper's Table 1, §6.1).
+//!
+//! Shape error = mean symmetric surface distance between the estimated and the ground-truth
+//! superquadric, both posed in `base` (so pose errors count too). An object is matched to the
+//! estimate whose centre is nearest to its true centre, within [`MATCH_RADIUS_M`]; objects with
+//! no estimate that close are counted as missed, not averaged in.
+
+use std::collections::BTreeMap;
+
+use gazepick_core::cloud::{cloud_from_depth, DepthData, DepthImage};
+use gazepick_core::estimate::{estimate_scene, EstimateOptions};
+use gazepick_core::superquadric::{surface_distance, Superquadric};
+use serde::Serialize;
+
+use crate::error::Result;
+use crate::scene::{Scene, World};
+use crate::spec::SceneSpec;
+
+/// An estimate farther than this from the true centre does not count as found, m.
+pub const MATCH_RADIUS_M: f64 = 0.05;
+/// Surface samples of the shape error.
+const SURFACE_SAMPLES: usize = 1500;
+
+/// Statistics of one category.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct CategoryStats {
+    /// Objects of this category in the scenes.
+    pub objects: usize,
+    /// Of those, found (matched to an estimate).
+    pub found: usize,
+    /// Mean shape error over found objects, m.
+    pub shape_error_m: f64,
+    /// Standard deviation of the shape error, m.
+    pub shape_error_std_m: f64,
+    /// Mean estimated `[a1, a2, a3, e1, e2]` (ours: `a3` vertical).
+    pub mean_params: [f64; 5],
+    /// Their standard deviations.
+    pub std_params: [f64; 5],
+    /// Ground-truth `[a1, a2, a3, e1, e2]`.
+    pub truth_params: [f64; 5],
+    /// Mean visible fraction of the objects of this category.
+    pub mean_visible_fraction: f64,
+    #[serde(skip)]
+    errors: Vec<f64>,
+    #[serde(skip)]
+    params: Vec<[f64; 5]>,
+    #[serde(skip)]
+    visible: Vec<f64>,
+}
+
+/// The report of [`shape_eval`].
+#[derive(Debug, Clone, Serialize)]
+pub struct ShapeReport {
+    /// Scenes evaluated.
+    pub scenes: usize,
+    /// Objects in them.
+    pub objects: usize,
+    /// Objects without a matching estimate.
+    pub missed: usize,
+    /// Estimates that matched no object (spurious clusters).
+    pub spurious: usize,
+    /// Mean shape error over all found objects, m.
+    pub mean_shape_error_m: f64,
+    /// Mean of the per-category means, m.
+    pub mean_category_error_m: f64,
+    /// Per category (catalog name), sorted by name.
+    pub per_category: BTreeMap<String, CategoryStats>,
+    /// Seconds spent generating scenes and estimating, for information.
+    #[serde(skip)]
+    pub seconds: [f64; 2],
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    (m, (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n).sqrt())
+}
+
+fn params(sq: &Superquadric) -> [f64; 5] {
+    [sq.size_m[0], sq.size_m[1], sq.size_m[2], sq.shape[0], sq.shape[1]]
+}
+
+/// The depth of a scene as a point cloud in `base`.
+pub fn scene_cloud(scene: &Scene) -> Result<gazepick_core::cloud::PointCloud> {
+    let depth = DepthImage::new(scene.frame.width_px, scene.frame.height_px, DepthData::Millimetres(scene.depth_mm.clone()))?;
+    Ok(cloud_from_depth(&depth, &scene.layout.camera, &scene.layout.base_from_camera)?)
+}
+
+/// Match estimates to ground truth and add the errors to `per_category`; returns (missed, spurious).
+pub fn score_scene(
+    scene: &Scene,
+    est: &gazepick_core::estimate::SceneEstimate,
+    per_category: &mut BTreeMap<String, CategoryStats>,
+) -> (usize, usize) {
+    let mut used = vec![false; est.objects.len()];
+    let mut missed = 0;
+    for o in &scene.truth.objects {
+        let gt = o.superquadric;
+        let stats = per_category.entry(o.name.clone()).or_default();
+        stats.objects += 1;
+        stats.truth_params = params(&gt);
+        stats.visible.push(o.visible_fraction);
+        let best = est
+            .objects
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (i, e.superquadric.center_m.distance(gt.center_m)))
+            .filter(|(_, d)| *d <= MATCH_RADIUS_M)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match best {
+            Some((i, _)) => {
+                if let (Some(u), Some(e)) = (used.get_mut(i), est.objects.get(i)) {
+                    *u = true;
+                    stats.found += 1;
+                    stats.errors.push(surface_distance(&e.superquadric, &gt, SURFACE_SAMPLES));
+                    stats.params.push(params(&e.superquadric));
+                }
+            }
+            None => missed += 1,
+        }
+    }
+    (missed, used.iter().filter(|u| !**u).count())
+}
+
+/// Generate `count` scenes of `spec` from `seed` (scene `i` has seed `scene_seed(seed, i)`),
+/// estimate each and compare with the ground truth. `progress` is called after each scene.
+pub fn shape_eval(
+    world: &mut World,
+    spec: &SceneSpec,
+    pool: &[usize],
+    seed: u64,
+    count: usize,
+    opts: &EstimateOptions,
+    mut progress: impl FnMut(usize),
+) -> Result<ShapeReport> {
+    let mut per_category: BTreeMap<String, CategoryStats> = BTreeMap::new();
+    let (mut objects, mut missed, mut spurious) = (0, 0, 0);
+    let mut seconds = [0.0; 2];
+    for i in 0..count {
+        let t0 = std::time::Instant::now();
+        let scene = world.generate(spec, pool, crate::scene::scene_seed(seed, i as u64))?;
+        let t1 = std::time::Instant::now();
+        let cloud = scene_cloud(&scene)?;
+        let est = estimate_scene(&cloud, opts)?;
+        seconds[0] += (t1 - t0).as_secs_f64();
+        seconds[1] += t1.elapsed().as_secs_f64();
+        objects += scene.truth.objects.len();
+        let (m, s) = score_scene(&scene, &est, &mut per_category);
+        missed += m;
+        spurious += s;
+        progress(i + 1);
+    }
+    let mut all = Vec::new();
+    for s in per_category.values_mut() {
+        let (m, sd) = mean_std(&s.errors);
+        s.shape_error_m = m;
+        s.shape_error_std_m = sd;
+        for k in 0..5 {
+            let col: Vec<f64> = s.params.iter().map(|p| p[k]).collect();
+            let (m, sd) = mean_std(&col);
+            s.mean_params[k] = m;
+            s.std_params[k] = sd;
+        }
+        s.mean_visible_fraction = mean_std(&s.visible).0;
+        all.extend_from_slice(&s.errors);
+    }
+    let cats: Vec<f64> = per_category.values().filter(|s| s.found > 0).map(|s| s.shape_error_m).collect();
+    Ok(ShapeReport {
+        scenes: count,
+        objects,
+        missed,
+        spurious,
+        mean_shape_error_m: mean_std(&all).0,
+        mean_category_error_m: mean_std(&cats).0,
+        per_category,
+        seconds,
+    })
+}
+
+impl ShapeReport {
+    /// The paper's Table 1 layout, both parameter conventions side by side: ours
+    /// `[a1, a2, a3 (vertical), e1, e2]` and the paper's (vertical semi-axis first).
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        s.push_str(&format!(
+            "{} scenes, {} objects, {} missed, {} spurious estimates; shape error = mean symmetric surface distance\n\n",
+            self.scenes, self.objects, self.missed, self.spurious
+        ));
+        s.push_str(&format!(
+            "{:<13} {:>4} {:>5} | {:^35} | {:^23} | {:^11} | {:>12}\n",
+            "category", "n", "vis", "ours: a1, a2, a3 (vert) mm  mean±sd", "paper order: a_vert, a, a", "e1, e2", "shape err mm"
+        ));
+        s.push_str(&format!("{}\n", "-".repeat(124)));
+        for (name, c) in &self.per_category {
+            let (m, d) = (c.mean_params, c.std_params);
+            s.push_str(&format!(
+                "{:<13} {:>4} {:>5.2} | {:>5.1}±{:<4.1} {:>5.1}±{:<4.1} {:>5.1}±{:<4.1} | {:>6.1} {:>6.1} {:>6.1}   | {:>4.2} {:>4.2}  | {:>5.2}±{:<5.2}\n",
+                name,
+                c.found,
+                c.mean_visible_fraction,
+                m[0] * 1e3,
+                d[0] * 1e3,
+                m[1] * 1e3,
+                d[1] * 1e3,
+                m[2] * 1e3,
+                d[2] * 1e3,
+                m[2] * 1e3,
+                m[0] * 1e3,
+                m[1] * 1e3,
+                m[3],
+                m[4],
+                c.shape_error_m * 1e3,
+                c.shape_error_std_m * 1e3
+            ));
+            let t = c.truth_params;
+            s.push_str(&format!(
+                "{:<13} {:>4} {:>5} | {:>5.1}       {:>5.1}       {:>5.1}       | {:>6.1} {:>6.1} {:>6.1}   | {:>4.2} {:>4.2}  |\n",
+                "  truth",
+                "",
+                "",
+                t[0] * 1e3,
+                t[1] * 1e3,
+                t[2] * 1e3,
+                t[2] * 1e3,
+                t[0] * 1e3,
+                t[1] * 1e3,
+                t[3],
+                t[4]
+            ));
+        }
+        s.push_str(&format!(
+            "\nmean shape error {:.2} mm over all objects, {:.2} mm over categories (paper: 5-15 mm, about 8 mm)\n",
+            self.mean_shape_error_m * 1e3,
+            self.mean_category_error_m * 1e3
+        ));
+        s
+    }
+}
