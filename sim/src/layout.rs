@@ -17,6 +17,11 @@ pub const MESH_RINGS: usize = 32;
 /// See [`MESH_RINGS`].
 pub const MESH_SEGMENTS: usize = 64;
 
+/// Rings and segments of the collider meshes.
+pub const COLLIDER_RINGS: usize = 12;
+/// See [`COLLIDER_RINGS`].
+pub const COLLIDER_SEGMENTS: usize = 24;
+
 /// Per catalog object: its mesh and collider shape, built once.
 #[derive(Debug)]
 pub struct ObjectAssets {
@@ -33,7 +38,10 @@ pub fn build_assets(catalog: &Catalog) -> Vec<ObjectAssets> {
         .iter()
         .map(|o| {
             let mesh = superquadric_mesh(o.size_m, o.shape, MESH_RINGS, MESH_SEGMENTS);
-            let points: Vec<Vec3> = mesh.vertices.iter().map(|v| Vec3::from(v.position)).collect();
+            // The collider is the hull of a coarser mesh: thousands of near-coplanar hull faces make
+            // contacts jitter, a few hundred rest still.
+            let coarse = superquadric_mesh(o.size_m, o.shape, COLLIDER_RINGS, COLLIDER_SEGMENTS);
+            let points: Vec<Vec3> = coarse.vertices.iter().map(|v| Vec3::from(v.position)).collect();
             let half = Vec3::new(o.size_m[0] as f32, o.size_m[1] as f32, o.size_m[2] as f32);
             // A convex hull always exists for a closed superquadric; the box is a safe fallback.
             let shape = SharedShape::convex_hull(&points).unwrap_or_else(|| SharedShape::cuboid(half.x, half.y, half.z));
@@ -123,6 +131,8 @@ pub enum Reject {
     OffTable,
     /// Two objects ended closer than the minimum gap.
     TooClose,
+    /// An object was still moving when the simulation time ran out.
+    Unsettled,
     /// An object's unoccluded silhouette touches the image border.
     OutOfFrame,
     /// An object is less visible than the spec allows (or more, for the upper bound).
@@ -141,6 +151,7 @@ impl Reject {
             Reject::Tipped => "tipped",
             Reject::OffTable => "off table",
             Reject::TooClose => "too close",
+            Reject::Unsettled => "unsettled",
             Reject::OutOfFrame => "out of frame",
             Reject::Visibility => "visibility",
             Reject::TooFewOccluded => "too few occluded",
@@ -351,7 +362,7 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
         );
         handles.push(h);
     }
-    let params = IntegrationParameters { dt: 1.0 / 60.0, ..IntegrationParameters::default() };
+    let params = IntegrationParameters { dt: 1.0 / 60.0, num_solver_iterations: 8, ..IntegrationParameters::default() };
     let mut pipeline = PhysicsPipeline::new();
     let mut islands = IslandManager::new();
     let mut broad = BroadPhaseBvh::new();
@@ -382,6 +393,9 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
     }
     for (p, &h) in layout.objects.iter_mut().zip(&handles) {
         let body = bodies.get(h).ok_or(Reject::NoRoom)?;
+        if body.linvel().length() > 0.05 || body.angvel().length() > 1.0 {
+            return Err(Reject::Unsettled);
+        }
         let pose = body.position();
         p.position_m = pose.translation.as_dvec3();
         p.rotation = Quat::from(pose.rotation).as_dquat().normalize();
@@ -400,6 +414,18 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
         }
         if tilt <= TIPPED_RAD && p.position_m.z - def.size_m[2] > t.height_m + 0.005 {
             return Err(Reject::Stacked);
+        }
+    }
+    // An upright object rests flat on its flat bottom; the solver leaves it a few degrees off and
+    // a few millimetres into the table. Snap those to the exact rest pose (yaw and position on
+    // the table kept), so that renders and ground truth agree with the physics of a real table.
+    for p in &mut layout.objects {
+        let def = catalog.objects.get(p.catalog_index).ok_or(Reject::NoRoom)?;
+        let up = p.rotation * DVec3::Z;
+        if libm::acos(up.z.clamp(-1.0, 1.0)) <= TIPPED_RAD {
+            let x = p.rotation * DVec3::X;
+            p.rotation = quat_z(libm::atan2(x.y, x.x));
+            p.position_m.z = t.height_m + def.size_m[2];
         }
     }
     for i in 0..layout.objects.len() {
