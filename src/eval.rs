@@ -49,12 +49,18 @@ pub fn run(cmd: EvalCommand) -> Result<()> {
             let count = count.unwrap_or(l.spec.count);
             let opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             let bar = crate::progress(count as u64, "scenes");
-            let report = gazepick_sim::eval::shape_eval(&mut l.world, &l.spec, &l.pool, seed, count, &opts, |_| bar.inc(1))?;
+            let report =
+                gazepick_sim::eval::shape_eval(&mut l.world, &l.spec, &l.pool, seed, count, &opts, |_| bar.inc(1))?;
             bar.finish_and_clear();
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
-                println!("spec {} ({}), seed {seed}, {} pipeline", l.spec.name, l.spec_file, if paper { "paper" } else { "our" });
+                println!(
+                    "spec {} ({}), seed {seed}, {} pipeline",
+                    l.spec.name,
+                    l.spec_file,
+                    if paper { "paper" } else { "our" }
+                );
                 print!("{}", report.table());
                 println!(
                     "time: {:.1} s generating, {:.1} s estimating ({})",

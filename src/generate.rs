@@ -21,7 +21,9 @@ pub struct Loaded {
 pub fn load(spec: Option<&Path>, catalog: Option<&Path>) -> Result<Loaded> {
     let (spec, spec_file) = match spec {
         Some(p) => (SceneSpec::from_file(p)?, p.display().to_string()),
-        None => (SceneSpec::parse(gazepick_sim::spec::DEFAULT_SPEC, "scenes/default.toml")?, "scenes/default.toml".into()),
+        None => {
+            (SceneSpec::parse(gazepick_sim::spec::DEFAULT_SPEC, "scenes/default.toml")?, "scenes/default.toml".into())
+        }
     };
     let catalog = match catalog {
         Some(p) => Catalog::from_file(p)?,

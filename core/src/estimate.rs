@@ -304,7 +304,11 @@ pub fn estimate_scene_timed(
             (0..n).any(|i| {
                 let (a, b) = (table_hull[i], table_hull[(i + 1) % n]);
                 let ab = b - a;
-                let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+                let t = if ab.length_squared() > 0.0 {
+                    ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 (a + ab * t).distance(p) <= margin
             })
         }

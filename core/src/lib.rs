@@ -43,8 +43,8 @@ mod linalg;
 pub mod log;
 pub mod pcd;
 pub mod plane;
-pub mod ros2;
 pub mod rng;
+pub mod ros2;
 pub mod superquadric;
 pub mod synthetic;
 

@@ -4,7 +4,8 @@
 //! feature's zstd / lz4). Topics are found by schema name unless named in [`LogOptions`]; each
 //! depth image is paired with the camera info of its topic (the latest one at or before it, else
 //! the first) and the RGB image nearest in time; `base_from_camera` is the chain of `/tf_static`
-//! (and `/tf`) transforms from the depth image's frame up to `LogOptions::base_frame`.
+//! (and `/tf`) transforms from the depth image's frame up to `LogOptions::base_frame`. Chunk CRCs
+//! are checked, so a corrupt chunk is an error rather than wrong pixels.
 
 use std::collections::BTreeMap;
 
@@ -125,7 +126,7 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
     let mut infos: BTreeMap<String, Vec<CameraInfo>> = BTreeMap::new();
     // child -> (parent, parent_from_child)
     let mut tf: BTreeMap<String, (String, DAffine3)> = BTreeMap::new();
-    for msg in mcap::MessageStream::new(bytes)? {
+    for msg in mcap::MessageStream::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into())? {
         let msg = msg?;
         let ch = &msg.channel;
         let schema = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
@@ -175,7 +176,10 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
     let topics: Vec<TopicInfo> = topics.into_values().collect();
     if depth_msgs.is_empty() {
         let seen = topics.iter().map(|t| format!("{} ({})", t.topic, t.schema)).collect::<Vec<_>>().join(", ");
-        return Err(Error::Log { topic: opts.depth_topic.clone().unwrap_or_else(|| "-".into()), message: format!("no depth images; topics: [{seen}]") });
+        return Err(Error::Log {
+            topic: opts.depth_topic.clone().unwrap_or_else(|| "-".into()),
+            message: format!("no depth images; topics: [{seen}]"),
+        });
     }
     let chain = |frame: &str| -> Option<DAffine3> {
         let mut t = DAffine3::IDENTITY;
@@ -210,7 +214,10 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
         if camera.width_px != img.width || camera.height_px != img.height {
             return Err(Error::Log {
                 topic: topic.clone(),
-                message: format!("image {}x{} but camera_info {}x{}", img.width, img.height, camera.width_px, camera.height_px),
+                message: format!(
+                    "image {}x{} but camera_info {}x{}",
+                    img.width, img.height, camera.width_px, camera.height_px
+                ),
             });
         }
         let depth = depth_from_image(&img, &topic)?;
@@ -230,7 +237,7 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
 /// The raw payloads of every message on `topic`, in log order (e.g. a JSON ground-truth topic).
 pub fn messages_on(bytes: &[u8], topic: &str) -> Result<Vec<Vec<u8>>> {
     let mut out = Vec::new();
-    for msg in mcap::MessageStream::new(bytes)? {
+    for msg in mcap::MessageStream::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into())? {
         let msg = msg?;
         if msg.channel.topic == topic {
             out.push(msg.data.into_owned());

@@ -25,7 +25,10 @@ impl Time {
     /// From nanoseconds since the epoch (saturating outside the `i32` seconds range).
     pub fn from_ns(ns: i64) -> Self {
         let sec = ns.div_euclid(1_000_000_000);
-        Self { sec: sec.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32, nanosec: ns.rem_euclid(1_000_000_000) as u32 }
+        Self {
+            sec: sec.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+            nanosec: ns.rem_euclid(1_000_000_000) as u32,
+        }
     }
     /// Nanoseconds since the epoch.
     pub fn to_ns(self) -> i64 {
@@ -221,7 +224,8 @@ impl<'a> CdrReader<'a> {
                 self.pos = e;
                 Ok(s)
             }
-            None => Err(self.err(field, format!("needs {n} bytes, {} left (truncated)", self.buf.len().saturating_sub(self.pos)))),
+            None => Err(self
+                .err(field, format!("needs {n} bytes, {} left (truncated)", self.buf.len().saturating_sub(self.pos)))),
         }
     }
     fn align(&mut self, n: usize, field: &'static str) -> Result<()> {
@@ -457,7 +461,15 @@ mod tests {
 
     #[test]
     fn truncated_and_lying_messages_are_errors() {
-        let img = Image { header: header(), height: 2, width: 2, encoding: "rgb8".into(), step: 6, data: vec![0; 12], ..Default::default() };
+        let img = Image {
+            header: header(),
+            height: 2,
+            width: 2,
+            encoding: "rgb8".into(),
+            step: 6,
+            data: vec![0; 12],
+            ..Default::default()
+        };
         let bytes = img.encode();
         for cut in [0, 3, 5, 20, bytes.len() - 1] {
             let e = Image::decode(&bytes[..cut]);

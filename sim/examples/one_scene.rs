@@ -13,7 +13,12 @@ fn main() -> anyhow::Result<()> {
     let pool = spec.pool_indices(&world.catalog, "scenes/default.toml")?;
     let t = std::time::Instant::now();
     let scene = world.generate(&spec, &pool, seed)?;
-    println!("generated in {:.1} ms after {} attempts, pose hash {}", t.elapsed().as_secs_f64() * 1e3, scene.truth.attempts, scene.truth.pose_hash);
+    println!(
+        "generated in {:.1} ms after {} attempts, pose hash {}",
+        t.elapsed().as_secs_f64() * 1e3,
+        scene.truth.attempts,
+        scene.truth.pose_hash
+    );
     for o in &scene.truth.objects {
         println!("{:>2} {:<14} visible {:.2} box {:?}", o.id, o.name, o.visible_fraction, o.bbox_px);
     }

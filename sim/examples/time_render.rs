@@ -17,7 +17,9 @@ fn main() -> anyhow::Result<()> {
         let r = layout::settle(&mut l, &spec, &world.catalog, &world.assets);
         ts += t.elapsed().as_secs_f64();
         n += 1;
-        if r.is_ok() { ok = Some(l); }
+        if r.is_ok() {
+            ok = Some(l);
+        }
     }
     println!("propose {:.2} ms, settle {:.2} ms (n {n})", tp / n as f64 * 1e3, ts / n as f64 * 1e3);
     let l = ok.ok_or_else(|| anyhow::anyhow!("none"))?;
@@ -25,17 +27,30 @@ fn main() -> anyhow::Result<()> {
     let items = world.draw_items(&l, None);
     for (name, out) in [("all", Outputs::ALL), ("ids", Outputs::IDS)] {
         let t = Instant::now();
-        for _ in 0..10 { world.renderer.render(&view, &items, out)?; }
+        for _ in 0..10 {
+            world.renderer.render(&view, &items, out)?;
+        }
         println!("render {name}: {:.2} ms", t.elapsed().as_secs_f64() * 100.0);
     }
     let solo = world.draw_items(&l, Some(0));
     let t = Instant::now();
-    for _ in 0..10 { world.renderer.render(&view, &solo, Outputs::IDS)?; }
+    for _ in 0..10 {
+        world.renderer.render(&view, &solo, Outputs::IDS)?;
+    }
     println!("render solo ids: {:.2} ms", t.elapsed().as_secs_f64() * 100.0);
     let mut small = view;
-    small.camera = gazepick_core::camera::CameraModel::pinhole(160, 120, l.camera.fx / 4.0, l.camera.fy / 4.0, l.camera.cx / 4.0, l.camera.cy / 4.0)?;
+    small.camera = gazepick_core::camera::CameraModel::pinhole(
+        160,
+        120,
+        l.camera.fx / 4.0,
+        l.camera.fy / 4.0,
+        l.camera.cx / 4.0,
+        l.camera.cy / 4.0,
+    )?;
     let t = Instant::now();
-    for _ in 0..10 { world.renderer.render(&small, &solo, Outputs::IDS)?; }
+    for _ in 0..10 {
+        world.renderer.render(&small, &solo, Outputs::IDS)?;
+    }
     println!("render solo ids 160x120: {:.2} ms", t.elapsed().as_secs_f64() * 100.0);
     Ok(())
 }

@@ -146,8 +146,11 @@ mod tests {
         let tex = |n: &str| -> anyhow::Result<Vec<u8>> {
             Ok(paint_texture(&cat.get(n).ok_or_else(|| anyhow::anyhow!("{n}"))?.appearance))
         };
-        let diff = |a: &[u8], b: &[u8]| a.chunks(4).zip(b.chunks(4)).filter(|(p, q)| p != q).count() as f64 / (a.len() / 4) as f64;
-        for (a, b) in [("cereal1", "cereal2"), ("milk1", "milk2"), ("jam1", "jam2"), ("jam1", "jam3"), ("jam2", "jam3")] {
+        let diff = |a: &[u8], b: &[u8]| {
+            a.chunks(4).zip(b.chunks(4)).filter(|(p, q)| p != q).count() as f64 / (a.len() / 4) as f64
+        };
+        for (a, b) in [("cereal1", "cereal2"), ("milk1", "milk2"), ("jam1", "jam2"), ("jam1", "jam3"), ("jam2", "jam3")]
+        {
             let d = diff(&tex(a)?, &tex(b)?);
             // Different in detail (a few per cent of texels) but far from unrelated.
             assert!(d > 0.01 && d < 0.35, "{a} vs {b}: {d:.3} of texels differ");

@@ -283,7 +283,10 @@ impl Catalog {
             let unit = |r: &[f64; 2]| r.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)) && r[0] < r[1];
             for (i, b) in a.bands.iter().enumerate() {
                 if !unit(&b.v) {
-                    return Err(field(&format!("appearance.band[{i}].v"), format!("{:?} must be 0 <= lo < hi <= 1", b.v)));
+                    return Err(field(
+                        &format!("appearance.band[{i}].v"),
+                        format!("{:?} must be 0 <= lo < hi <= 1", b.v),
+                    ));
                 }
             }
             for (i, s) in a.stripes.iter().enumerate() {
@@ -316,7 +319,12 @@ impl Catalog {
             objects.push(o);
         }
         if objects.is_empty() {
-            return Err(Error::Field { file: file.into(), line: 1, field: "object".into(), message: "no objects".into() });
+            return Err(Error::Field {
+                file: file.into(),
+                line: 1,
+                field: "object".into(),
+                message: "no objects".into(),
+            });
         }
         Ok(Self { objects, source: file.to_string() })
     }
@@ -345,7 +353,11 @@ impl Catalog {
 
 impl ObjectDef {
     /// The ground-truth superquadric standing upright at `center_m` with yaw `yaw_rad`.
-    pub fn superquadric(&self, center_m: glam::DVec3, rotation: glam::DQuat) -> gazepick_core::superquadric::Superquadric {
+    pub fn superquadric(
+        &self,
+        center_m: glam::DVec3,
+        rotation: glam::DQuat,
+    ) -> gazepick_core::superquadric::Superquadric {
         gazepick_core::superquadric::Superquadric { size_m: self.size_m, shape: self.shape, center_m, rotation }
     }
 

@@ -49,6 +49,18 @@ pub struct CategoryStats {
     visible: Vec<f64>,
 }
 
+impl CategoryStats {
+    /// The shape errors of the found objects, m.
+    pub fn errors(&self) -> &[f64] {
+        &self.errors
+    }
+}
+
+/// Mean shape error of a category's found objects, m (0 when none was found).
+pub fn mean_errors(c: &CategoryStats) -> f64 {
+    mean_std(&c.errors).0
+}
+
 /// The report of [`shape_eval`].
 #[derive(Debug, Clone, Serialize)]
 pub struct ShapeReport {
@@ -86,7 +98,8 @@ fn params(sq: &Superquadric) -> [f64; 5] {
 
 /// The depth of a scene as a point cloud in `base`.
 pub fn scene_cloud(scene: &Scene) -> Result<gazepick_core::cloud::PointCloud> {
-    let depth = DepthImage::new(scene.frame.width_px, scene.frame.height_px, DepthData::Millimetres(scene.depth_mm.clone()))?;
+    let depth =
+        DepthImage::new(scene.frame.width_px, scene.frame.height_px, DepthData::Millimetres(scene.depth_mm.clone()))?;
     Ok(cloud_from_depth(&depth, &scene.layout.camera, &scene.layout.base_from_camera)?)
 }
 
@@ -192,7 +205,13 @@ impl ShapeReport {
         ));
         s.push_str(&format!(
             "{:<13} {:>4} {:>5} | {:^35} | {:^23} | {:^11} | {:>12}\n",
-            "category", "n", "vis", "ours: a1, a2, a3 (vert) mm  mean±sd", "paper order: a_vert, a, a", "e1, e2", "shape err mm"
+            "category",
+            "n",
+            "vis",
+            "ours: a1, a2, a3 (vert) mm  mean±sd",
+            "paper order: a_vert, a, a",
+            "e1, e2",
+            "shape err mm"
         ));
         s.push_str(&format!("{}\n", "-".repeat(124)));
         for (name, c) in &self.per_category {

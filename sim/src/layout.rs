@@ -4,8 +4,8 @@
 //! Deterministic: the seeded [`SplitMix64`] stream, `libm` trigonometry and rapier's
 //! `enhanced-determinism` give bit-identical poses on every platform for the same seed.
 
-use glam::{DAffine3, DQuat, DVec2, DVec3, Quat, Vec3};
 use gazepick_core::{camera::CameraModel, rng::SplitMix64, superquadric::Superquadric};
+use glam::{DAffine3, DQuat, DVec2, DVec3, Vec3};
 use rapier3d::prelude::*;
 
 use crate::catalog::{Catalog, Rgb};
@@ -44,7 +44,8 @@ pub fn build_assets(catalog: &Catalog) -> Vec<ObjectAssets> {
             let points: Vec<Vec3> = coarse.vertices.iter().map(|v| Vec3::from(v.position)).collect();
             let half = Vec3::new(o.size_m[0] as f32, o.size_m[1] as f32, o.size_m[2] as f32);
             // A convex hull always exists for a closed superquadric; the box is a safe fallback.
-            let shape = SharedShape::convex_hull(&points).unwrap_or_else(|| SharedShape::cuboid(half.x, half.y, half.z));
+            let shape =
+                SharedShape::convex_hull(&points).unwrap_or_else(|| SharedShape::cuboid(half.x, half.y, half.z));
             ObjectAssets { mesh, shape }
         })
         .collect()
@@ -195,8 +196,8 @@ pub fn propose(
     let target = DVec3::new(center.x, center.x * libm::tan(pan), table_h + 0.06);
     let base_from_camera = gazepick_core::synthetic::look_at(eye, target).ok_or(Reject::Camera)?;
     let [fx, fy, cx, cy] = spec.camera.intrinsics;
-    let camera =
-        CameraModel::pinhole(spec.camera.size_px[0], spec.camera.size_px[1], fx, fy, cx, cy).map_err(|_| Reject::Camera)?;
+    let camera = CameraModel::pinhole(spec.camera.size_px[0], spec.camera.size_px[1], fx, fy, cx, cy)
+        .map_err(|_| Reject::Camera)?;
 
     // Table: holds the placement area, drawn around it.
     let area = DVec2::new(spec.objects.area_m[0], spec.objects.area_m[1]);
@@ -251,9 +252,8 @@ pub fn propose(
                 position_m: DVec3::new(xy.x, xy.y, table_h + o.size_m[2] + 0.001),
                 rotation: quat_z(yaw),
             };
-            let clear = placed.iter().all(|p| {
-                gap_m(assets, p, &cand).is_some_and(|g| g >= spec.objects.min_gap_m + 0.003)
-            });
+            let clear =
+                placed.iter().all(|p| gap_m(assets, p, &cand).is_some_and(|g| g >= spec.objects.min_gap_m + 0.003));
             if clear {
                 ok = Some(cand);
                 break;
@@ -398,7 +398,7 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
         }
         let pose = body.position();
         p.position_m = pose.translation.as_dvec3();
-        p.rotation = Quat::from(pose.rotation).as_dquat().normalize();
+        p.rotation = pose.rotation.as_dquat().normalize();
     }
     // Constraints.
     for p in &layout.objects {
@@ -455,6 +455,13 @@ pub fn pose_hash(layout: &Layout) -> u64 {
             eat(&v.to_bits().to_le_bytes());
         }
     }
-    eat(&layout.base_from_camera.translation.to_array().map(f64::to_bits).iter().flat_map(|b| b.to_le_bytes()).collect::<Vec<_>>());
+    eat(&layout
+        .base_from_camera
+        .translation
+        .to_array()
+        .map(f64::to_bits)
+        .iter()
+        .flat_map(|b| b.to_le_bytes())
+        .collect::<Vec<_>>());
     h
 }

@@ -52,7 +52,11 @@ pub fn superquadric_mesh(size_m: [f64; 3], shape: [f64; 2], n_eta: usize, n_omeg
             let omega = -pi + 2.0 * pi * j as f64 / n_omega as f64;
             let (so, co) = (libm::sin(omega), libm::cos(omega));
             let p = [a1 * spow(ce, e1) * spow(co, e2), a2 * spow(ce, e1) * spow(so, e2), a3 * spow(se, e1)];
-            let n = [spow(ce, 2.0 - e1) * spow(co, 2.0 - e2) / a1, spow(ce, 2.0 - e1) * spow(so, 2.0 - e2) / a2, spow(se, 2.0 - e1) / a3];
+            let n = [
+                spow(ce, 2.0 - e1) * spow(co, 2.0 - e2) / a1,
+                spow(ce, 2.0 - e1) * spow(so, 2.0 - e2) / a2,
+                spow(se, 2.0 - e1) / a3,
+            ];
             let len = libm::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
             let n = if len > 1e-12 {
                 [n[0] / len, n[1] / len, n[2] / len]

@@ -36,8 +36,16 @@ pub fn depth_colors(depth_mm: &[u16], near_mm: u16, far_mm: u16) -> Vec<u8> {
 
 /// Instance ids as distinct colours (table brown, room grey, nothing black).
 pub fn id_colors(ids: &[u32]) -> Vec<u8> {
-    const PALETTE: [[u8; 3]; 8] =
-        [[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180], [70, 240, 240], [240, 50, 230]];
+    const PALETTE: [[u8; 3]; 8] = [
+        [230, 25, 75],
+        [60, 180, 75],
+        [255, 225, 25],
+        [0, 130, 200],
+        [245, 130, 48],
+        [145, 30, 180],
+        [70, 240, 240],
+        [240, 50, 230],
+    ];
     ids.iter()
         .flat_map(|&id| match id {
             ID_NONE => [0, 0, 0],
@@ -49,7 +57,14 @@ pub fn id_colors(ids: &[u32]) -> Vec<u8> {
 }
 
 /// RGB | depth | ids side by side, each downscaled by `factor` (nearest).
-pub fn contact_sheet(width: u32, height: u32, rgb: &[u8], depth_mm: &[u16], ids: &[u32], factor: u32) -> Result<Vec<u8>> {
+pub fn contact_sheet(
+    width: u32,
+    height: u32,
+    rgb: &[u8],
+    depth_mm: &[u16],
+    ids: &[u32],
+    factor: u32,
+) -> Result<Vec<u8>> {
     let f = factor.max(1);
     let (w, h) = (width / f, height / f);
     let depth = depth_colors(depth_mm, 500, 2500);

@@ -14,8 +14,8 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
-use glam::{DAffine3, DMat3, DQuat, DVec3};
 use gazepick_core::ros2::{self, CameraInfo, Header, Image, TfMessage, Time, TransformStamped};
+use glam::{DAffine3, DMat3, DQuat, DVec3};
 
 use crate::error::{Error, Result};
 use crate::scene::Scene;
@@ -146,7 +146,8 @@ pub fn write_scene<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64) -> Res
         step: 2 * wpx,
         data: scene.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect(),
     };
-    let truth = serde_json::to_vec(&scene.truth).map_err(|e| Error::Encode { what: "ground truth", message: e.to_string() })?;
+    let truth =
+        serde_json::to_vec(&scene.truth).map_err(|e| Error::Encode { what: "ground truth", message: e.to_string() })?;
     let messages: [(u16, Vec<u8>); 6] = [
         (tf_ch, tf.encode()),
         (rgb_info_ch, info.encode()),
@@ -156,7 +157,10 @@ pub fn write_scene<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64) -> Res
         (truth_ch, truth),
     ];
     for (channel_id, data) in messages {
-        w.write_to_known_channel(&mcap::records::MessageHeader { channel_id, sequence: 0, log_time: t, publish_time: t }, &data)?;
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader { channel_id, sequence: 0, log_time: t, publish_time: t },
+            &data,
+        )?;
     }
     w.finish()?;
     Ok(())

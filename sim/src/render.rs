@@ -6,8 +6,8 @@
 //! projection `u = fx x / z + cx` of an optical-frame point, as in `core::camera`.
 
 use bytemuck::{Pod, Zeroable};
-use glam::{DAffine3, Mat4, Vec3};
 use gazepick_core::camera::CameraModel;
+use glam::{DAffine3, Mat4, Vec3};
 use wgpu::util::DeviceExt;
 
 use crate::error::{Error, Result};
@@ -352,7 +352,8 @@ impl Renderer {
                 cache: None,
             })
         };
-        let pipeline = make_pipeline("scene", "fs_main", &[target(COLOR_FORMAT), target(GEOMETRY_FORMAT), target(ID_FORMAT)]);
+        let pipeline =
+            make_pipeline("scene", "fs_main", &[target(COLOR_FORMAT), target(GEOMETRY_FORMAT), target(ID_FORMAT)]);
         let ids_pipeline = make_pipeline("ids", "fs_ids", &[target(ID_FORMAT)]);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("labels"),
@@ -531,7 +532,11 @@ impl Renderer {
             let grey = wgpu::Color { r: 0.5, g: 0.5, b: 0.5, a: 1.0 };
             // Id images alone (visibility checks) take the unshaded pipeline and one target.
             let ids_only = outputs == Outputs::IDS;
-            let full = [clear(&views[0], grey), clear(&views[1], wgpu::Color::TRANSPARENT), clear(&views[2], wgpu::Color::TRANSPARENT)];
+            let full = [
+                clear(&views[0], grey),
+                clear(&views[1], wgpu::Color::TRANSPARENT),
+                clear(&views[2], wgpu::Color::TRANSPARENT),
+            ];
             let single = [clear(&views[2], wgpu::Color::TRANSPARENT)];
             let attachments: &[Option<wgpu::RenderPassColorAttachment<'_>>] = if ids_only { &single } else { &full };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -550,7 +555,9 @@ impl Renderer {
             pass.set_bind_group(0, &frame_group, &[]);
             for (k, item) in items.iter().enumerate() {
                 let mesh = match item.mesh {
-                    MeshRef::Object(i) => self.meshes.get(i).ok_or_else(|| Error::Gpu(format!("no mesh {i} uploaded")))?,
+                    MeshRef::Object(i) => {
+                        self.meshes.get(i).ok_or_else(|| Error::Gpu(format!("no mesh {i} uploaded")))?
+                    }
                     MeshRef::UnitBox => &self.unit_box,
                 };
                 pass.set_bind_group(1, &object_group, &[(k as u64 * UNIFORM_STRIDE) as u32]);
@@ -560,7 +567,9 @@ impl Renderer {
             }
         }
         let mut reads = Vec::new();
-        for (want, tex, bpp) in [(outputs.color, &t.color, 4u32), (outputs.geometry, &t.geometry, 8), (outputs.ids, &t.ids, 4)] {
+        for (want, tex, bpp) in
+            [(outputs.color, &t.color, 4u32), (outputs.geometry, &t.geometry, 8), (outputs.ids, &t.ids, 4)]
+        {
             if !want {
                 reads.push(None);
                 continue;
@@ -573,10 +582,19 @@ impl Renderer {
                 mapped_at_creation: false,
             });
             encoder.copy_texture_to_buffer(
-                wgpu::TexelCopyTextureInfo { texture: tex, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+                wgpu::TexelCopyTextureInfo {
+                    texture: tex,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
                 wgpu::TexelCopyBufferInfo {
                     buffer: &buf,
-                    layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(height) },
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(row),
+                        rows_per_image: Some(height),
+                    },
                 },
                 wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
             );

@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 
-use glam::{DAffine3, DQuat, DVec3, Mat4, Quat, Vec3};
 use gazepick_core::{rng::SplitMix64, superquadric::Superquadric};
+use glam::{DAffine3, DQuat, DVec3, Mat4, Quat, Vec3};
 use serde::Serialize;
 
 use crate::appearance::{paint_texture, TEX_H, TEX_W};

@@ -83,7 +83,10 @@ pub fn xtion_depth_mm(frame: &Frame, model: DepthModel, rng: &mut SplitMix64) ->
             let (sx, sy) = if s > 0.0 {
                 let jx = lateral_offset(rng, &cdf);
                 let jy = lateral_offset(rng, &cdf);
-                ((x as isize + jx).clamp(0, w as isize - 1) as usize, (y as isize + jy).clamp(0, h as isize - 1) as usize)
+                (
+                    (x as isize + jx).clamp(0, w as isize - 1) as usize,
+                    (y as isize + jy).clamp(0, h as isize - 1) as usize,
+                )
             } else {
                 (x, y)
             };
@@ -97,7 +100,8 @@ pub fn xtion_depth_mm(frame: &Frame, model: DepthModel, rng: &mut SplitMix64) ->
             }
             if s > 0.0 {
                 // Silhouette edges: the pattern is lost where depth jumps.
-                let (x0, x1, y0, y1) = (sx.saturating_sub(1), (sx + 1).min(w - 1), sy.saturating_sub(1), (sy + 1).min(h - 1));
+                let (x0, x1, y0, y1) =
+                    (sx.saturating_sub(1), (sx + 1).min(w - 1), sy.saturating_sub(1), (sy + 1).min(h - 1));
                 let mut lo = f32::INFINITY;
                 let mut hi = 0.0f32;
                 for yy in y0..=y1 {

@@ -47,7 +47,12 @@ impl Default for TableSpec {
             width_m: [1.2, 1.6],
             height_m: [0.72, 0.78],
             textures: vec![TableTexture::Wood, TableTexture::Cloth, TableTexture::Plain],
-            colors: vec![Rgb([0x9a, 0x6a, 0x40]), Rgb([0xc8, 0xb8, 0x98]), Rgb([0x70, 0x80, 0x90]), Rgb([0xb0, 0x50, 0x40])],
+            colors: vec![
+                Rgb([0x9a, 0x6a, 0x40]),
+                Rgb([0xc8, 0xb8, 0x98]),
+                Rgb([0x70, 0x80, 0x90]),
+                Rgb([0xb0, 0x50, 0x40]),
+            ],
         }
     }
 }
@@ -371,7 +376,10 @@ impl SceneSpec {
         if self.objects.area_m[0] > table_min[0] || self.objects.area_m[1] > table_min[1] {
             return Err(Error::ImpossibleSpec {
                 spec: self.name.clone(),
-                reason: format!("objects.area_m {:?} is larger than the smallest table {:?}", self.objects.area_m, table_min),
+                reason: format!(
+                    "objects.area_m {:?} is larger than the smallest table {:?}",
+                    self.objects.area_m, table_min
+                ),
             });
         }
         Ok(pool)

@@ -105,7 +105,8 @@ fn spec_errors_are_clear_and_impossible_specs_fail_up_front() -> anyhow::Result<
     let unknown = SceneSpec::parse("[objects]\npool = [\"cereal1\", \"cereal9\", \"jam1\", \"milk1\"]\n", "s.toml")?;
     let m = err_text(unknown.pool_indices(&cat, "s.toml"));
     assert!(m.contains("s.toml") && m.contains("\"cereal9\"") && m.contains("cereal1"), "{m}");
-    let crowded = SceneSpec::parse("[objects]\ncount = 30\narea_m = [0.3, 0.3]\n[table]\ndepth_m = [0.5, 0.6]\n", "s.toml")?;
+    let crowded =
+        SceneSpec::parse("[objects]\ncount = 30\narea_m = [0.3, 0.3]\n[table]\ndepth_m = [0.5, 0.6]\n", "s.toml")?;
     let m = err_text(crowded.pool_indices(&cat, "s.toml"));
     assert!(m.contains("impossible") && m.contains("pool holds only 18"), "{m}");
     let tight = SceneSpec::parse("[objects]\ncount = 12\npool = [\"table1\"]\narea_m = [0.3, 0.3]\n", "s.toml")?;

@@ -63,10 +63,21 @@ fn check_constraints(spec_text: &str, name: &str, seeds: u64) -> anyhow::Result<
             let up = sq.rotation * DVec3::Z;
             assert!(up.z > TIPPED_RAD.cos(), "scene {i}: {} tilted {:.1}°", o.name, up.z.acos().to_degrees());
             let bottom = sq.center_m.z - sq.size_m[2] * up.z;
-            assert!((bottom - t.height_m).abs() < 0.006, "scene {i}: {} bottom {:.4} vs table {:.4}", o.name, bottom, t.height_m);
+            assert!(
+                (bottom - t.height_m).abs() < 0.006,
+                "scene {i}: {} bottom {:.4} vs table {:.4}",
+                o.name,
+                bottom,
+                t.height_m
+            );
             let rel = sq.center_m.truncate() - t.center_m;
             assert!(rel.x.abs() < t.half_m.x && rel.y.abs() < t.half_m.y, "scene {i}: {} off the table", o.name);
-            assert!(o.visible_fraction >= lo && o.visible_fraction <= hi, "scene {i}: {} visible {}", o.name, o.visible_fraction);
+            assert!(
+                o.visible_fraction >= lo && o.visible_fraction <= hi,
+                "scene {i}: {} visible {}",
+                o.name,
+                o.visible_fraction
+            );
             occluded += usize::from(o.visible_fraction < spec.objects.occluded_below);
             assert_eq!(o.id, k as u32 + 1);
             let b = o.unoccluded_bbox_px.ok_or_else(|| anyhow::anyhow!("no box"))?;

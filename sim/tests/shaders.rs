@@ -6,7 +6,8 @@ fn scene_shader_parses_and_validates() {
         Ok(m) => m,
         Err(e) => panic!("scene.wgsl: {}", e.emit_to_string(gazepick_sim::render::SCENE_WGSL)),
     };
-    let mut validator = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default());
+    let mut validator =
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default());
     if let Err(e) = validator.validate(&module) {
         panic!("scene.wgsl does not validate: {}", e.emit_to_string(gazepick_sim::render::SCENE_WGSL));
     }
