@@ -199,3 +199,89 @@ fn bad_inputs_fail_with_clear_errors() {
     fails_with(&["estimate", &p("one.pcd"), "--pose", &p("pose.json")], &["pose.json", "unit quaternion"]);
     assert!(Path::new(&p("one.pcd")).exists(), "inputs are never touched");
 }
+
+#[test]
+fn generate_writes_logs_previews_and_an_index_and_shards_split_the_work() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().to_str().expect("utf8");
+    let run =
+        gazepick(&["generate", "--spec", "scenes/occlusion200.toml", "--count", "3", "--out", out, "--shard", "1/2"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let index: Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("index-1-of-2.json")).expect("index")).expect("json");
+    let scenes = index["scenes"].as_array().expect("scenes");
+    // Shard 1 of 2 of scenes 0..3 is scene 1 only.
+    assert_eq!(scenes.len(), 1);
+    assert_eq!(scenes[0]["index"], 1);
+    assert_eq!(scenes[0]["objects"].as_array().map(Vec::len), Some(4));
+    for key in ["mcap", "preview"] {
+        let f = dir.path().join(scenes[0][key].as_str().expect("file name"));
+        assert!(std::fs::metadata(&f).expect("written").len() > 10_000, "{}", f.display());
+    }
+    // The same scene from an unsharded run is bit-identical (same pose hash).
+    let dir2 = tempfile::tempdir().expect("tmp");
+    let run = gazepick(&[
+        "generate",
+        "--spec",
+        "scenes/occlusion200.toml",
+        "--count",
+        "2",
+        "--out",
+        dir2.path().to_str().expect("utf8"),
+        "--no-mcap",
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let index2: Value =
+        serde_json::from_slice(&std::fs::read(dir2.path().join("index.json")).expect("index")).expect("json");
+    assert_eq!(index2["scenes"][1]["pose_hash"], scenes[0]["pose_hash"]);
+    assert!(index2["scenes"][1]["mcap"].is_null());
+}
+
+#[test]
+fn generate_and_eval_reject_bad_specs_with_clear_errors() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec = dir.path().join("bad.toml");
+    std::fs::write(&spec, "[objects]\npool = [\"cereal1\", \"toaster\", \"jam1\", \"milk1\"]\n").expect("write");
+    let out =
+        gazepick(&["generate", "--spec", spec.to_str().expect("utf8"), "--out", dir.path().to_str().expect("utf8")]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml") && err.contains("\"toaster\""), "{err}");
+    std::fs::write(&spec, "[objects]\ncount = 40\n").expect("write");
+    let out = gazepick(&["eval", "shape", "--spec", spec.to_str().expect("utf8")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code() == Some(1) && err.contains("objects.count") && err.contains("40"), "{err}");
+    let out = gazepick(&["generate", "--spec", "no/such.toml", "--out", dir.path().to_str().expect("utf8")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code() == Some(1) && err.contains("no/such.toml"), "{err}");
+    let out = gazepick(&["generate", "--out", dir.path().to_str().expect("utf8"), "--shard", "2/2"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code() == Some(1) && err.contains("--shard"), "{err}");
+}
+
+#[test]
+fn eval_shape_prints_the_documented_json() {
+    let out = gazepick(&["eval", "shape", "--spec", "scenes/occlusion200.toml", "--count", "3", "--json"]);
+    let json = stdout_json(&out);
+    assert_eq!(json["scenes"], 3);
+    let mean = json["mean_shape_error_m"].as_f64().expect("mean");
+    assert!(mean > 0.0 && mean < 0.02, "{mean}");
+    let cats = json["per_category"].as_object().expect("per_category");
+    assert!(!cats.is_empty());
+    for (name, c) in cats {
+        assert!(c["shape_error_m"].is_f64(), "{name}: {c}");
+    }
+    // Another seed draws other scenes.
+    let other = stdout_json(&gazepick(&[
+        "eval",
+        "shape",
+        "--spec",
+        "scenes/occlusion200.toml",
+        "--count",
+        "3",
+        "--seed",
+        "5",
+        "--json",
+    ]));
+    assert_ne!(other["mean_shape_error_m"], json["mean_shape_error_m"]);
+}

@@ -24,9 +24,10 @@ pub struct Mesh {
     pub indices: Vec<u32>,
 }
 
-/// Signed power `sign(x) |x|^e`, zero at zero.
+/// Signed power `sign(x) |x|^e`, zero at (and within rounding of) zero: `cos(pi / 2)` is
+/// `6e-17`, whose 0.1-th power is 0.02, which would open a hole at the poles of a box.
 fn spow(x: f64, e: f64) -> f64 {
-    if x == 0.0 {
+    if x.abs() < 1e-12 {
         0.0
     } else {
         libm::copysign(libm::pow(libm::fabs(x), e), x)

@@ -15,7 +15,7 @@ fn world() -> anyhow::Result<World> {
 /// in release and debug builds here. rapier3d's
 /// `enhanced-determinism`, libm trigonometry and our own seeded RNG make this the same on every
 /// platform; a deliberate change to layouts changes it (update it then, and say so).
-const GOLDEN_POSE_HASH_SEED_7: &str = "5cde676b84fc0999";
+const GOLDEN_POSE_HASH_SEED_7: &str = "5930c7f6925454c7";
 
 #[test]
 fn same_seed_same_scene() -> anyhow::Result<()> {
