@@ -86,10 +86,13 @@ fn table_albedo(w: vec3<f32>) -> vec3<f32> {
     let base = cam.table_color.rgb;
     let kind = cam.params.y;
     if (kind < 0.5) {
-        // Wood: grain along y with slow waviness.
-        let g = sin(w.x * 140.0 + 3.0 * sin(w.y * 9.0) + 1.5 * sin(w.y * 23.0 + w.x * 4.0));
-        let fine = sin(w.x * 610.0 + w.y * 7.0);
-        return base * (0.86 + 0.09 * g + 0.03 * fine);
+        // Wood: planks 12 cm wide along y, grain along the planks with slow waviness.
+        let plank = floor(w.x / 0.12);
+        let shade = 0.94 + 0.06 * fract(sin(plank * 12.9898) * 43758.5453);
+        let g = sin(w.x * 90.0 + 2.0 * sin(w.y * 7.0 + plank) + 1.2 * sin(w.y * 19.0 + w.x * 3.0));
+        let fine = sin(w.x * 520.0 + w.y * 5.0 + plank * 3.0);
+        let seam = step(0.985, fract(w.x / 0.12));
+        return base * shade * (0.93 + 0.04 * g + 0.02 * fine) * (1.0 - 0.35 * seam);
     }
     if (kind < 1.5) {
         // Checked cloth, 4 cm squares.
