@@ -188,6 +188,19 @@ fn gloss() -> f64 {
     0.2
 }
 
+/// The physics collider of an object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Collider {
+    /// Convex hull of a coarse mesh of the ground-truth superquadric (follows its shape).
+    #[default]
+    Hull,
+    /// The superquadric's bounding box.
+    Box,
+    /// A cylinder of radius `max(a1, a2)` and half-height `a3`.
+    Cylinder,
+}
+
 /// One object of the catalog.
 #[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
@@ -209,6 +222,9 @@ pub struct ObjectDef {
     /// Coulomb friction coefficient.
     #[serde(default = "friction")]
     pub friction: f64,
+    /// Physics collider (default: hull of the superquadric).
+    #[serde(default)]
+    pub collider: Collider,
     /// Appearance.
     pub appearance: Appearance,
 }

@@ -8,7 +8,7 @@ use gazepick_core::{camera::CameraModel, rng::SplitMix64, superquadric::Superqua
 use glam::{DAffine3, DQuat, DVec2, DVec3, Vec3};
 use rapier3d::prelude::*;
 
-use crate::catalog::{Catalog, Rgb};
+use crate::catalog::{Catalog, Collider, Rgb};
 use crate::mesh::{superquadric_mesh, Mesh};
 use crate::spec::{SceneSpec, TableTexture};
 
@@ -38,14 +38,30 @@ pub fn build_assets(catalog: &Catalog) -> Vec<ObjectAssets> {
         .iter()
         .map(|o| {
             let mesh = superquadric_mesh(o.size_m, o.shape, MESH_RINGS, MESH_SEGMENTS);
-            // The collider is the hull of a coarser mesh: thousands of near-coplanar hull faces make
-            // contacts jitter, a few hundred rest still.
-            let coarse = superquadric_mesh(o.size_m, o.shape, COLLIDER_RINGS, COLLIDER_SEGMENTS);
-            let points: Vec<Vec3> = coarse.vertices.iter().map(|v| Vec3::from(v.position)).collect();
             let half = Vec3::new(o.size_m[0] as f32, o.size_m[1] as f32, o.size_m[2] as f32);
-            // A convex hull always exists for a closed superquadric; the box is a safe fallback.
-            let shape =
-                SharedShape::convex_hull(&points).unwrap_or_else(|| SharedShape::cuboid(half.x, half.y, half.z));
+            let shape = match o.collider {
+                Collider::Box => SharedShape::cuboid(half.x, half.y, half.z),
+                Collider::Cylinder => {
+                    // Hull of two rings: a cylinder along z (parry's `Cylinder` is along y).
+                    let r = half.x.max(half.y);
+                    let ring: Vec<Vec3> = (0..2 * COLLIDER_SEGMENTS)
+                        .map(|k| {
+                            let a = std::f64::consts::PI * k as f64 / COLLIDER_SEGMENTS as f64;
+                            let z = if k % 2 == 0 { half.z } else { -half.z };
+                            Vec3::new(r * libm::cos(a) as f32, r * libm::sin(a) as f32, z)
+                        })
+                        .collect();
+                    SharedShape::convex_hull(&ring).unwrap_or_else(|| SharedShape::cuboid(r, r, half.z))
+                }
+                Collider::Hull => {
+                    // The hull of a coarser mesh: thousands of near-coplanar hull faces make
+                    // contacts jitter, a few hundred rest still.
+                    let coarse = superquadric_mesh(o.size_m, o.shape, COLLIDER_RINGS, COLLIDER_SEGMENTS);
+                    let points: Vec<Vec3> = coarse.vertices.iter().map(|v| Vec3::from(v.position)).collect();
+                    // A closed superquadric always has a hull; the box is a safe fallback.
+                    SharedShape::convex_hull(&points).unwrap_or_else(|| SharedShape::cuboid(half.x, half.y, half.z))
+                }
+            };
             ObjectAssets { mesh, shape }
         })
         .collect()

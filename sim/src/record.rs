@@ -128,24 +128,17 @@ pub fn write_scene<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64) -> Res
     };
     let info = camera_info(scene, stamp);
     let (wpx, hpx) = (scene.frame.width_px, scene.frame.height_px);
-    let rgb = Image {
+    let image = |encoding: &str, bytes_per_px: u32, data: Vec<u8>| Image {
         header: Header { stamp, frame_id: OPTICAL_FRAME.into() },
         height: hpx,
         width: wpx,
-        encoding: "rgb8".into(),
+        encoding: encoding.into(),
         is_bigendian: 0,
-        step: 3 * wpx,
-        data: scene.rgb.clone(),
+        step: bytes_per_px * wpx,
+        data,
     };
-    let depth = Image {
-        header: Header { stamp, frame_id: OPTICAL_FRAME.into() },
-        height: hpx,
-        width: wpx,
-        encoding: "16UC1".into(),
-        is_bigendian: 0,
-        step: 2 * wpx,
-        data: scene.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect(),
-    };
+    let rgb = image("rgb8", 3, scene.rgb.clone());
+    let depth = image("16UC1", 2, scene.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect());
     let truth =
         serde_json::to_vec(&scene.truth).map_err(|e| Error::Encode { what: "ground truth", message: e.to_string() })?;
     let messages: [(u16, Vec<u8>); 6] = [

@@ -85,6 +85,10 @@ fn catalog_errors_name_file_line_and_field() {
     assert!(m.contains("mine.toml:10:") && m.contains("twice"), "{m}");
     let m = err_text(Catalog::parse("", "empty.toml"));
     assert!(m.contains("empty.toml") && m.contains("object"), "{m}");
+    // An unknown collider kind.
+    let m =
+        err_text(Catalog::parse(&ONE.replace("mass_kg = 0.3", "mass_kg = 0.3\ncollider = \"sphere\""), "mine.toml"));
+    assert!(m.contains("mine.toml") && m.contains("line 7") && m.contains("sphere"), "{m}");
     // A label window outside [0, 1].
     let win = ONE.replace("base = \"#ffffff\"", "base = \"#ffffff\"\nband = [{ v = [0.5, 1.5], color = \"#000000\" }]");
     let m = err_text(Catalog::parse(&win, "mine.toml"));
