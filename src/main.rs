@@ -30,9 +30,13 @@ struct Cli {
 enum Command {
     /// Run the pipeline on the built-in tabletop scene and compare with its ground truth.
     Demo {
-        /// Noise seed of the rendered depth.
+        /// Noise seed of the rendered depth (with --sim: the scene seed).
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Generate the scene with the simulation world (scenes/default.toml: rapier3d layout,
+        /// wgpu render, Xtion sensor model) instead of the built-in ray-cast scene.
+        #[arg(long)]
+        sim: bool,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -113,7 +117,8 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Demo { seed, json } => demo(seed, json),
+        Command::Demo { seed, sim: false, json } => demo(seed, json),
+        Command::Demo { seed, sim: true, json } => demo_sim(seed, json),
         Command::Estimate { input, camera_info, pose, paper, no_table_hull, json } => {
             let cloud = load_cloud(&input, camera_info.as_deref(), pose.as_deref())?;
             let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
@@ -276,6 +281,50 @@ fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>) -> 
         }
         other => bail!("{}: unsupported input type {other:?} (expected .pcd or .png)", input.display()),
     }
+}
+
+fn demo_sim(seed: u64, json: bool) -> Result<()> {
+    let mut l = generate::load(None, None)?;
+    let scene = l.world.generate(&l.spec, &l.pool, seed)?;
+    let cloud = gazepick_sim::eval::scene_cloud(&scene)?;
+    let est = timed_estimate(&cloud, &EstimateOptions::default())?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report::scene_json(&est))?);
+        return Ok(());
+    }
+    let t = &scene.truth;
+    println!(
+        "Generated scene ({}, seed {seed}, {} layout attempts): {} objects on a {:.2} m table, Xtion at {:.2} m, rendered on {}",
+        l.spec_file,
+        t.attempts,
+        t.objects.len(),
+        scene.layout.table.height_m,
+        scene.layout.base_from_camera.translation.z,
+        l.world.renderer.adapter
+    );
+    print!("{}", report::scene_table(&est));
+    println!("\nAgainst ground truth (nearest estimate to each true object):");
+    println!(
+        "{:<14} {:>8} {:>4} {:>10} {:>10} {:>10}",
+        "object", "visible", "id", "centre_mm", "axes_mm", "surface_mm"
+    );
+    for o in &t.objects {
+        let Some(e) = est.nearest(o.superquadric.center_m) else {
+            println!("{:<14} {:>8.2}  (not found)", o.name, o.visible_fraction);
+            continue;
+        };
+        let err = synthetic::fit_errors(&e.superquadric, &o.superquadric);
+        println!(
+            "{:<14} {:>8.2} {:>4} {:>10.1} {:>10.1} {:>10.1}",
+            o.name,
+            o.visible_fraction,
+            e.id,
+            err.center_m * 1e3,
+            err.axes_m * 1e3,
+            err.surface_m * 1e3
+        );
+    }
+    Ok(())
 }
 
 fn demo(seed: u64, json: bool) -> Result<()> {

@@ -285,3 +285,16 @@ fn eval_shape_prints_the_documented_json() {
     ]));
     assert_ne!(other["mean_shape_error_m"], json["mean_shape_error_m"]);
 }
+
+#[test]
+fn demo_on_a_generated_scene_finds_every_object() {
+    let out = gazepick(&["demo", "--sim", "--seed", "3"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<&str> = text.lines().skip_while(|l| !l.starts_with("object")).skip(1).collect();
+    assert_eq!(rows.len(), 4, "{text}");
+    for row in rows {
+        let surface_mm: f64 = row.split_whitespace().last().and_then(|s| s.parse().ok()).unwrap_or(f64::MAX);
+        assert!(surface_mm < 10.0, "{row}\n{text}");
+    }
+}
