@@ -280,8 +280,8 @@ impl SceneSpec {
             return Err(bad("camera", "intrinsics", format!("{:?} must be positive", c.intrinsics)));
         }
         let o = &self.objects;
-        if !(1..=32).contains(&o.count) {
-            return Err(bad("objects", "count", format!("{} must be in 1..=32", o.count)));
+        if o.count > 32 {
+            return Err(bad("objects", "count", format!("{} must be in 0..=32", o.count)));
         }
         range("objects", "visible_fraction", o.visible_fraction, 0.0, 1.0)?;
         if o.min_occluded > o.count {

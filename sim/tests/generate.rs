@@ -117,3 +117,40 @@ fn unmeetable_visibility_ends_after_the_attempt_budget() -> anyhow::Result<()> {
     assert!(m.contains("too few occluded") || m.contains("visibility"), "{m}");
     Ok(())
 }
+
+#[test]
+fn empty_tables_and_crowded_tables_generate_and_estimate() -> anyhow::Result<()> {
+    use gazepick_core::estimate::{estimate_scene, EstimateOptions};
+    let mut w = world()?;
+    let empty = SceneSpec::parse("name = \"empty\"\n[objects]\ncount = 0\nmin_occluded = 0\n", "empty.toml")?;
+    let pool = empty.pool_indices(&w.catalog, "empty.toml")?;
+    let s = w.generate(&empty, &pool, 1)?;
+    assert!(s.truth.objects.is_empty());
+    assert!(s.frame.ids.iter().all(|&id| id == 0 || id >= gazepick_sim::render::ID_ROOM));
+    let est = estimate_scene(&gazepick_sim::eval::scene_cloud(&s)?, &EstimateOptions::default())?;
+    assert!(est.objects.is_empty(), "{} objects on an empty table", est.objects.len());
+
+    let crowded = SceneSpec::parse(
+        "name = \"crowded\"\n[table]\ndepth_m = [1.0, 1.2]\nwidth_m = [1.6, 1.8]\n[camera]\ndistance_m = [0.5, 1.5]\n\
+         tilt_deg = [-50.0, -35.0]\n[objects]\ncount = 10\narea_m = [0.6, 0.9]\nmin_occluded = 2\n\
+         visible_fraction = [0.2, 1.0]\n",
+        "crowded.toml",
+    )?;
+    let pool = crowded.pool_indices(&w.catalog, "crowded.toml")?;
+    let s = w.generate(&crowded, &pool, 4)?;
+    assert_eq!(s.truth.objects.len(), 10);
+    let ids: std::collections::BTreeSet<u32> = s.truth.objects.iter().map(|o| o.id).collect();
+    assert_eq!(ids, (1..=10).collect());
+    let est = estimate_scene(&gazepick_sim::eval::scene_cloud(&s)?, &EstimateOptions::default())?;
+    let found = s
+        .truth
+        .objects
+        .iter()
+        .filter(|o| {
+            est.nearest(o.superquadric.center_m)
+                .is_some_and(|e| e.superquadric.center_m.distance(o.superquadric.center_m) < 0.05)
+        })
+        .count();
+    assert!(found >= 9, "{found} of 10 found on a crowded table");
+    Ok(())
+}
