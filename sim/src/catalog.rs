@@ -195,10 +195,8 @@ pub enum Collider {
     /// Convex hull of a coarse mesh of the ground-truth superquadric (follows its shape).
     #[default]
     Hull,
-    /// The superquadric's bounding box.
+    /// The superquadric's bounding box (for boxes with very small exponents).
     Box,
-    /// A cylinder of radius `max(a1, a2)` and half-height `a3`.
-    Cylinder,
 }
 
 /// One object of the catalog.

@@ -41,18 +41,6 @@ pub fn build_assets(catalog: &Catalog) -> Vec<ObjectAssets> {
             let half = Vec3::new(o.size_m[0] as f32, o.size_m[1] as f32, o.size_m[2] as f32);
             let shape = match o.collider {
                 Collider::Box => SharedShape::cuboid(half.x, half.y, half.z),
-                Collider::Cylinder => {
-                    // Hull of two rings: a cylinder along z (parry's `Cylinder` is along y).
-                    let r = half.x.max(half.y);
-                    let ring: Vec<Vec3> = (0..2 * COLLIDER_SEGMENTS)
-                        .map(|k| {
-                            let a = std::f64::consts::PI * k as f64 / COLLIDER_SEGMENTS as f64;
-                            let z = if k % 2 == 0 { half.z } else { -half.z };
-                            Vec3::new(r * libm::cos(a) as f32, r * libm::sin(a) as f32, z)
-                        })
-                        .collect();
-                    SharedShape::convex_hull(&ring).unwrap_or_else(|| SharedShape::cuboid(r, r, half.z))
-                }
                 Collider::Hull => {
                     // The hull of a coarser mesh: thousands of near-coplanar hull faces make
                     // contacts jitter, a few hundred rest still.
