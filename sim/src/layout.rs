@@ -446,26 +446,15 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
 /// FNV-1a over the bit patterns of the settled poses (and catalog indices): the determinism
 /// fingerprint of a layout.
 pub fn pose_hash(layout: &Layout) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    let mut eat = |bytes: &[u8]| {
-        for &b in bytes {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    };
-    for p in &layout.objects {
-        eat(&(p.catalog_index as u64).to_le_bytes());
-        for v in p.position_m.to_array().into_iter().chain(p.rotation.to_array()) {
-            eat(&v.to_bits().to_le_bytes());
-        }
-    }
-    eat(&layout
-        .base_from_camera
-        .translation
-        .to_array()
-        .map(f64::to_bits)
-        .iter()
-        .flat_map(|b| b.to_le_bytes())
-        .collect::<Vec<_>>());
-    h
+    let bits = layout.objects.iter().flat_map(|p| {
+        std::iter::once(p.catalog_index as u64)
+            .chain(p.position_m.to_array().into_iter().chain(p.rotation.to_array()).map(f64::to_bits))
+    });
+    let camera = layout.base_from_camera.translation.to_array().map(f64::to_bits);
+    fnv1a(bits.chain(camera).flat_map(u64::to_le_bytes))
+}
+
+/// FNV-1a (64 bit) of a byte stream: a fixed, platform-independent fingerprint.
+pub fn fnv1a(bytes: impl IntoIterator<Item = u8>) -> u64 {
+    bytes.into_iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
 }

@@ -121,14 +121,7 @@ pub struct Scene {
 
 /// FNV-1a of `u32` values (little-endian bytes).
 pub fn hash_u32s(values: &[u32]) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    for v in values {
-        for b in v.to_le_bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    h
+    layout::fnv1a(values.iter().flat_map(|v| v.to_le_bytes()))
 }
 
 fn bbox(ids: &[u32], width: u32, id: u32) -> (u32, Option<BoxPx>) {
@@ -287,9 +280,10 @@ impl World {
         if let Err(r) = layout::settle(&mut layout, spec, &self.catalog, &self.assets) {
             return Ok(Err(r));
         }
-        if let Err(r) = self.visibility(spec, &layout, 0.0)? {
-            return Ok(Err(r));
-        }
+        let lone = match self.visibility(spec, &layout, 0.0)? {
+            Ok(lone) => lone,
+            Err(r) => return Ok(Err(r)),
+        };
         // The full render: its id image is the ground truth, so the constraints are checked on
         // it once more (the table cannot hide an object standing on it, so this rarely differs).
         let view = Self::view(&layout);
@@ -297,10 +291,8 @@ impl World {
         let w = frame.width_px;
         let mut objects = Vec::new();
         let mut occluded = 0;
-        for k in 0..layout.objects.len() {
+        for (k, &(alone, alone_box)) in lone.iter().enumerate() {
             let id = k as u32 + 1;
-            let solo = self.renderer.render(&view, &self.draw_items(&layout, Some(k)), Outputs::IDS)?;
-            let (alone, alone_box) = bbox(&solo.ids, w, id);
             let (seen, seen_box) = bbox(&frame.ids, w, id);
             let fraction = f64::from(seen) / f64::from(alone.max(1));
             let [lo, hi] = spec.objects.visible_fraction;
@@ -317,18 +309,26 @@ impl World {
     }
 
     /// Check the visibility constraints on the objects alone (id images only), each bound
-    /// loosened by `margin`.
-    fn visibility(&mut self, spec: &SceneSpec, layout: &Layout, margin: f64) -> Result<Result<(), Reject>> {
+    /// loosened by `margin`; on success, each object's lone silhouette (pixels, box).
+    #[allow(clippy::type_complexity)]
+    fn visibility(
+        &mut self,
+        spec: &SceneSpec,
+        layout: &Layout,
+        margin: f64,
+    ) -> Result<Result<Vec<(u32, Option<BoxPx>)>, Reject>> {
         let view = Self::view(layout);
         let objects_only: Vec<DrawItem> =
             self.draw_items(layout, None).into_iter().filter(|d| matches!(d.mesh, MeshRef::Object(_))).collect();
         let all = self.renderer.render(&view, &objects_only, Outputs::IDS)?;
         let (w, h) = (all.width_px, all.height_px);
         let mut occluded = 0;
+        let mut lone = Vec::with_capacity(layout.objects.len());
         for k in 0..layout.objects.len() {
             let id = k as u32 + 1;
             let solo = self.renderer.render(&view, &self.draw_items(layout, Some(k)), Outputs::IDS)?;
             let (alone, alone_box) = bbox(&solo.ids, w, id);
+            lone.push((alone, alone_box));
             match alone_box {
                 Some(b) if b[0] > 0 && b[1] > 0 && b[2] < w && b[3] < h => {}
                 _ => return Ok(Err(Reject::OutOfFrame)),
@@ -344,7 +344,7 @@ impl World {
         if occluded < spec.objects.min_occluded {
             return Ok(Err(Reject::TooFewOccluded));
         }
-        Ok(Ok(()))
+        Ok(Ok(lone))
     }
 
     #[allow(clippy::too_many_arguments)]
