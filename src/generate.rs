@@ -6,7 +6,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::scene::{scene_seed, World};
+use gazepick_sim::dataset::{pools, scene_crops, split_of};
+use gazepick_sim::egocam::{EgoFrame, EgoOptions, Egocam};
+use gazepick_sim::preview::{strip, Image};
+use gazepick_sim::scene::Scene;
 use gazepick_sim::spec::SceneSpec;
+use gazepick_sim::wearer::{plan_trial, SceneRays, Trial};
 
 /// A spec, the catalog and the pool, loaded and checked.
 pub struct Loaded {
@@ -19,6 +24,9 @@ pub struct Loaded {
 /// Load `--spec` (default: the embedded `scenes/default.toml`) and `--catalog` (default: the
 /// embedded `scenes/catalog.toml`), and start the renderer.
 pub fn load(spec: Option<&Path>, catalog: Option<&Path>) -> Result<Loaded> {
+    if spec.is_none() {
+        return load_text(gazepick_sim::spec::DEFAULT_SPEC, "scenes/default.toml", catalog);
+    }
     let (spec, spec_file) = match spec {
         Some(p) => (SceneSpec::from_file(p)?, p.display().to_string()),
         None => {
@@ -32,6 +40,18 @@ pub fn load(spec: Option<&Path>, catalog: Option<&Path>) -> Result<Loaded> {
     let pool = spec.pool_indices(&catalog, &spec_file)?;
     let world = World::new(catalog).context("starting the renderer")?;
     Ok(Loaded { spec, spec_file, world, pool })
+}
+
+/// Load an embedded spec text (named `file` in errors) and the catalog.
+pub fn load_text(text: &str, file: &str, catalog: Option<&Path>) -> Result<Loaded> {
+    let spec = SceneSpec::parse(text, file)?;
+    let catalog = match catalog {
+        Some(p) => Catalog::from_file(p)?,
+        None => Catalog::builtin()?,
+    };
+    let pool = spec.pool_indices(&catalog, file)?;
+    let world = World::new(catalog).context("starting the renderer")?;
+    Ok(Loaded { spec, spec_file: file.into(), world, pool })
 }
 
 /// `i/N`: this process renders scenes with `index % N == i`.
@@ -55,18 +75,77 @@ fn write_atomic(path: &Path, write: impl FnOnce(&mut std::fs::File) -> Result<()
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
-pub fn run(
-    spec: Option<PathBuf>,
-    catalog: Option<PathBuf>,
-    seed: Option<u64>,
-    count: Option<usize>,
-    out: &Path,
-    shard: Option<&str>,
-    no_mcap: bool,
-) -> Result<()> {
+/// `gazepick generate` arguments.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Scene spec TOML (default: the embedded scenes/default.toml).
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
+    /// Object catalog TOML (default: the embedded scenes/catalog.toml).
+    #[arg(long)]
+    pub catalog: Option<PathBuf>,
+    /// First seed (default: the spec's `seed`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Scenes (default: the spec's `count`).
+    #[arg(long)]
+    pub count: Option<usize>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// `i/N`: only scenes with index % N == i.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Skip the MCAP logs (previews and index only).
+    #[arg(long)]
+    pub no_mcap: bool,
+    /// Add a wearer trial per scene (`[wearer]` in the spec): glasses video, gaze and trial truth
+    /// in the MCAP, a preview strip, and with --pupil a Pupil Cloud export.
+    #[arg(long)]
+    pub wearer: bool,
+    /// Target object of the trials (index in the scene, 0-based; default: drawn from the seed).
+    #[arg(long)]
+    pub target: Option<usize>,
+    /// Also write each trial as a Pupil Cloud "Timeseries + Scene Video" export
+    /// (`scene_NNNNN_pupil/`: gaze.csv, world_timestamps.csv, fixations.csv, blinks.csv,
+    /// scene_camera.json, frames/*.png).
+    #[arg(long)]
+    pub pupil: bool,
+    /// Render every n-th glasses frame only (1: all 30 Hz frames; frames cost ~0.3-0.7 s each
+    /// on a software renderer).
+    #[arg(long, default_value_t = 1)]
+    pub frame_step: usize,
+}
+
+/// `gazepick dataset` arguments.
+#[derive(Debug, clap::Args)]
+pub struct DatasetArgs {
+    /// Scene spec TOML (default: the embedded scenes/dataset.toml).
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
+    /// Object catalog TOML (default: the embedded scenes/catalog.toml).
+    #[arg(long)]
+    pub catalog: Option<PathBuf>,
+    /// First seed (default: the spec's `seed`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Scenes (default: the spec's `count`).
+    #[arg(long)]
+    pub count: Option<usize>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// `i/N`: only scenes with index % N == i (merge the `index-i-of-N.jsonl` files).
+    #[arg(long)]
+    pub shard: Option<String>,
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let Args { spec, catalog, seed, count, out, shard, no_mcap, .. } = args;
+    let (out, no_mcap, shard) = (out.as_path(), *no_mcap, shard.as_deref());
     let mut l = load(spec.as_deref(), catalog.as_deref())?;
-    let seed = seed.unwrap_or(l.spec.seed);
+    let seed = &seed.unwrap_or(l.spec.seed);
+    let ego = args.wearer.then(|| Egocam::new(l.spec.wearer.profile.camera()));
     let count = count.unwrap_or(l.spec.count);
     let (shard_i, shard_n) = shard.map(parse_shard).transpose()?.unwrap_or((0, 1));
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -78,7 +157,7 @@ pub fn run(
     let started = std::time::Instant::now();
     let mut result = Ok(());
     for &i in &indices {
-        let s = scene_seed(seed, i as u64);
+        let s = scene_seed(*seed, i as u64);
         let scene = match l.world.generate(&l.spec, &l.pool, s) {
             Ok(sc) => sc,
             Err(e) => {
@@ -91,10 +170,19 @@ pub fn run(
         let png = out.join(format!("{stem}.png"));
         // Stamps: scene i at 1 s + i * 1 s, so logs can be merged and stay ordered.
         let stamp_ns = 1_000_000_000 * (i as i64 + 1);
+        let glasses = match &ego {
+            Some(ego) => Some(trial(&mut l, ego, &scene, args, stamp_ns, &stem, out).with_context(|| format!("scene {i}: wearer trial"))?),
+            None => None,
+        };
         if !no_mcap {
             write_atomic(&mcap, |f| {
                 let mut w = std::io::BufWriter::new(f);
-                gazepick_sim::record::write_scene(&mut w, &scene, stamp_ns)?;
+                let log = glasses.as_ref().map(|(t, frames)| gazepick_sim::record::GlassesLog {
+                    trial: t,
+                    frames,
+                    jpeg_quality: 90,
+                });
+                gazepick_sim::record::write_log(&mut w, &scene, stamp_ns, log)?;
                 w.flush()?;
                 Ok(())
             })?;
@@ -109,6 +197,11 @@ pub fn run(
             "preview": format!("{stem}.png"),
             "attempts": scene.truth.attempts,
             "pose_hash": scene.truth.pose_hash,
+            "trial": glasses.as_ref().map(|(t, frames)| serde_json::json!({
+                "target": t.target, "target_name": t.target_name, "seed": t.seed,
+                "dwell_ns": t.dwell_ns, "samples": t.samples.len(), "frames": frames.len(),
+                "pupil": args.pupil.then(|| format!("{stem}_pupil")),
+            })),
             "objects": scene.truth.objects.iter().map(|o| serde_json::json!({
                 "id": o.id, "name": o.name, "visible_fraction": o.visible_fraction, "bbox_px": o.bbox_px,
             })).collect::<Vec<_>>(),
@@ -137,6 +230,154 @@ pub fn run(
         secs,
         entries.len() as f64 / secs.max(1e-9),
         l.world.renderer.adapter
+    );
+    Ok(())
+}
+
+/// Plan and render the wearer trial of one scene; writes its preview strip (and Pupil export).
+fn trial(
+    l: &mut Loaded,
+    ego: &Egocam,
+    scene: &Scene,
+    args: &Args,
+    stamp_ns: i64,
+    stem: &str,
+    out: &Path,
+) -> Result<(Trial, Vec<(i64, EgoFrame)>)> {
+    let n = scene.layout.objects.len();
+    if n == 0 {
+        bail!("the scene holds no object to look at (objects.count = 0)");
+    }
+    let seed = scene.truth.seed ^ 0x7472_6961_6c00_0000;
+    let target = match args.target {
+        Some(t) if t >= n => bail!("--target {t}: the scene holds {n} objects (0..{n})"),
+        Some(t) => t,
+        None => gazepick_core::rng::SplitMix64::new(seed).below(n),
+    };
+    let rays = SceneRays::new(&scene.layout, &l.world.assets)?;
+    let trial = plan_trial(&scene.layout, &l.world.catalog, &rays, target, &l.spec.wearer, seed, stamp_ns)?;
+    let options = EgoOptions {
+        max_subframes: l.spec.wearer.max_subframes,
+        rgb_noise: l.spec.wearer.rgb_noise,
+        ..EgoOptions::default()
+    };
+    let mut frames = Vec::new();
+    for (j, &stamp) in trial.frame_stamps_ns.iter().enumerate() {
+        if j % args.frame_step.max(1) != 0 {
+            continue;
+        }
+        let f = ego.render(&mut l.world, &scene.layout, &trial, stamp, None, &options, seed ^ j as u64)?;
+        frames.push((stamp, f));
+    }
+    // Preview: robot view with the target's box | the glasses frame in the middle of the dwell
+    // with the last second of gaze (measured yellow, truth cyan).
+    let mid = (trial.dwell_ns[0] + trial.dwell_ns[1]) / 2;
+    if let Some((stamp, f)) = frames.iter().min_by_key(|(s, _)| (s - mid).abs()) {
+        let (w, h) = (scene.frame.width_px, scene.frame.height_px);
+        let mut robot = Image::new(w, h, scene.rgb.clone());
+        if let Some(b) = scene.truth.objects.get(target).and_then(|o| o.unoccluded_bbox_px) {
+            robot.rect(b, [255, 40, 40]);
+        }
+        let mut glasses = Image::new(f.width_px, f.height_px, f.rgb.clone());
+        for (s, t) in trial.samples.iter().zip(&trial.truth) {
+            if s.stamp_ns <= *stamp && s.stamp_ns > stamp - 1_000_000_000 {
+                glasses.dot(f64::from(s.x_px), f64::from(s.y_px), 4.0, [255, 230, 0]);
+                if let Some(p) = t.pixel {
+                    glasses.dot(p[0], p[1], 2.5, [0, 230, 255]);
+                }
+            }
+        }
+        let png = strip(&[robot, glasses.scaled_to_height(h)])?;
+        write_atomic(&out.join(format!("{stem}_trial.png")), |file| Ok(file.write_all(&png)?))?;
+    }
+    if args.pupil {
+        gazepick_sim::record::write_pupil_export(&out.join(format!("{stem}_pupil")), &trial, &frames)?;
+    }
+    Ok((trial, frames))
+}
+
+/// `gazepick dataset`: crops of every scene, `index.jsonl` and `dataset.json`.
+pub fn dataset(args: &DatasetArgs) -> Result<()> {
+    let spec_path = args.spec.clone();
+    let mut l = match &spec_path {
+        Some(_) => load(spec_path.as_deref(), args.catalog.as_deref())?,
+        None => load_text(gazepick_sim::spec::DATASET_SPEC, "scenes/dataset.toml", args.catalog.as_deref())?,
+    };
+    let seed = args.seed.unwrap_or(l.spec.seed);
+    let count = args.count.unwrap_or(l.spec.count);
+    let (shard_i, shard_n) = args.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
+    let (train_pool, test_pool) = pools(&l.spec, &l.world.catalog, &l.pool, &l.spec_file)?;
+    let out = args.out.as_path();
+    std::fs::create_dir_all(out.join("crops")).with_context(|| format!("creating {}", out.display()))?;
+    let ego = Egocam::new(l.spec.wearer.profile.camera());
+    let indices: Vec<usize> = (0..count).filter(|i| i % shard_n == shard_i).collect();
+    let bar = crate::progress(indices.len() as u64, "dataset");
+    let suffix = if shard_n > 1 { format!("-{shard_i}-of-{shard_n}") } else { String::new() };
+    let index_path = out.join(format!("index{suffix}.jsonl"));
+    let mut lines = String::new();
+    let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    let mut stats = gazepick_sim::dataset::SceneStats::default();
+    let started = std::time::Instant::now();
+    let mut result = Ok(());
+    for &i in &indices {
+        let s = scene_seed(seed, i as u64);
+        let split = split_of(&l.spec.dataset, s);
+        let pool = if split == gazepick_sim::dataset::Split::Test { &test_pool } else { &train_pool };
+        let step = (|| -> Result<()> {
+            let scene = l.world.generate(&l.spec, pool, s)?;
+            let stamp_ns = 1_000_000_000 * (i as i64 + 1);
+            let (crops, st) = scene_crops(&mut l.world, &ego, &l.spec, &scene, i, split, stamp_ns)?;
+            stats.trials += st.trials;
+            stats.not_visible += st.not_visible;
+            stats.gaze_outside += st.gaze_outside;
+            for c in crops {
+                let png = gazepick_sim::preview::png_rgb(c.width_px, c.height_px, &c.rgb)?;
+                let path = out.join(&c.record.file);
+                std::fs::write(&path, png).with_context(|| format!("writing {}", path.display()))?;
+                let camera = serde_json::to_value(c.record.camera)?;
+                let key = format!("{}/{}/{}", split.name(), camera.as_str().unwrap_or("?"), c.record.variant);
+                *counts.entry(key).or_default() += 1;
+                lines.push_str(&serde_json::to_string(&c.record)?);
+                lines.push('\n');
+            }
+            Ok(())
+        })();
+        if let Err(e) = step {
+            result = Err(e.context(format!("scene {i} (seed {s}) of {}", l.spec_file)));
+            break;
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    // The index lists every crop written, also when a later scene failed.
+    write_atomic(&index_path, |f| Ok(f.write_all(lines.as_bytes())?))?;
+    let summary = serde_json::json!({
+        "spec": l.spec.name,
+        "spec_file": l.spec_file,
+        "seed": seed,
+        "count": count,
+        "shard": [shard_i, shard_n],
+        "held_out": l.spec.dataset.held_out,
+        "splits": l.spec.dataset.splits,
+        "crops": counts,
+        "trials": stats,
+        "adapter": l.world.renderer.adapter,
+        "seconds": started.elapsed().as_secs_f64(),
+        "complete": result.is_ok(),
+    });
+    let summary_path = out.join(format!("dataset{suffix}.json"));
+    write_atomic(&summary_path, |f| Ok(f.write_all(serde_json::to_string_pretty(&summary)?.as_bytes())?))?;
+    result?;
+    let total: usize = counts.values().sum();
+    eprintln!(
+        "wrote {total} crops from {} scenes to {} in {:.1} s ({:?}; {} trials, {} targets not visible, {} gaze outside)",
+        indices.len(),
+        out.display(),
+        started.elapsed().as_secs_f64(),
+        counts,
+        stats.trials,
+        stats.not_visible,
+        stats.gaze_outside
     );
     Ok(())
 }

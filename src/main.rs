@@ -77,29 +77,11 @@ enum Command {
     },
     /// Generate scenes from a spec: one MCAP log (ROS 2) and one PNG preview per scene, and a JSON
     /// index. Deterministic per seed; `--shard i/N` renders every N-th scene for batch systems.
-    Generate {
-        /// Scene spec TOML (default: the embedded scenes/default.toml).
-        #[arg(long)]
-        spec: Option<PathBuf>,
-        /// Object catalog TOML (default: the embedded scenes/catalog.toml).
-        #[arg(long)]
-        catalog: Option<PathBuf>,
-        /// First seed (default: the spec's `seed`).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Scenes (default: the spec's `count`).
-        #[arg(long)]
-        count: Option<usize>,
-        /// Output directory.
-        #[arg(long)]
-        out: PathBuf,
-        /// `i/N`: only scenes with index % N == i.
-        #[arg(long)]
-        shard: Option<String>,
-        /// Skip the MCAP logs (previews and index only).
-        #[arg(long)]
-        no_mcap: bool,
-    },
+    Generate(generate::Args),
+    /// Export the matching network's crop dataset: robot crops (plain and masked) and glasses
+    /// crops around the gaze point, per object instance and trial, with splits by scene and
+    /// held-out objects (`[dataset]` in the spec; scenes/dataset.toml is the paper-sized one).
+    Dataset(generate::DatasetArgs),
     /// Measure accuracy on generated views.
     Eval {
         #[command(subcommand)]
@@ -132,9 +114,8 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Eval { what } => eval::run(what),
-        Command::Generate { spec, catalog, seed, count, out, shard, no_mcap } => {
-            generate::run(spec, catalog, seed, count, &out, shard.as_deref(), no_mcap)
-        }
+        Command::Generate(args) => generate::run(&args),
+        Command::Dataset(args) => generate::dataset(&args),
         Command::Bench { input, camera_info, repeat } => {
             let cloud = load_cloud(&input, camera_info.as_deref(), None)?;
             let opts = EstimateOptions::default();

@@ -130,6 +130,15 @@ impl CameraModel {
         }
     }
 
+    /// The distortion coefficients in ROS order and length (empty, 5 or 8).
+    pub fn distortion_coefficients(&self) -> Vec<f64> {
+        match self.distortion {
+            Distortion::None => Vec::new(),
+            Distortion::PlumbBob(c) => c.to_vec(),
+            Distortion::Rational(c) => c.to_vec(),
+        }
+    }
+
     fn validate(&self) -> Result<()> {
         let bad = |field: &'static str, value: f64, message: &'static str| {
             Err(Error::Camera { field, value: value.to_string(), message })

@@ -138,6 +138,19 @@ pub enum Error {
         /// What is wrong, with the values.
         message: String,
     },
+    /// A table file (CSV, Pupil Labs export) holds a bad or missing value.
+    #[error("{file}:{line}: column {column:?}: {message}")]
+    Table {
+        /// File name (as given by the caller).
+        file: String,
+        /// 1-based line (0: the file as a whole).
+        line: u64,
+        /// The column or field.
+        column: String,
+        /// What was wrong, with the value.
+        message: String,
+    },
+
     /// A file could not be read (native helpers only).
     #[cfg(feature = "native")]
     #[error("{path}: {source}")]

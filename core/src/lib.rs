@@ -18,6 +18,8 @@
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
 //! | [`ros2`] | ROS 2 messages (CDR): images, camera info, TF |
 //! | [`log`] | MCAP robot logs -> depth frames with camera and `base_from_camera` |
+//! | [`gaze`] | gaze samples, fixations, blinks: the glasses side |
+//! | [`pupil`] | Pupil Cloud exports (`gaze.csv`, `fixations.csv`, `scene_camera.json`, ...) |
 //!
 //! The required API is wasm-safe: bytes in, structs out, no threads, files or clocks. Fits run one
 //! object per rayon task with the `parallel` feature; `native` adds `std::fs` helpers.
@@ -38,11 +40,13 @@ pub mod cluster;
 mod error;
 pub mod estimate;
 pub mod fit;
+pub mod gaze;
 pub mod hull;
 mod linalg;
 pub mod log;
 pub mod pcd;
 pub mod plane;
+pub mod pupil;
 pub mod rng;
 pub mod ros2;
 pub mod superquadric;

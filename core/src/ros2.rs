@@ -123,6 +123,17 @@ pub fn image_schema() -> String {
     )
 }
 
+/// `ros2msg` schema text of `sensor_msgs/msg/CompressedImage`.
+pub fn compressed_image_schema() -> String {
+    format!("std_msgs/Header header\nstring format\nuint8[] data\n{SEP}{HEADER_DEF}{SEP}{TIME_DEF}")
+}
+
+/// `ros2msg` schema text of `gazepick_msgs/msg/Gaze` (one gaze sample in scene-camera pixels;
+/// docs/FORMATS.md).
+pub fn gaze_schema() -> String {
+    format!("std_msgs/Header header\nfloat32 x_px\nfloat32 y_px\nbool worn\n{SEP}{HEADER_DEF}{SEP}{TIME_DEF}")
+}
+
 /// `ros2msg` schema text of `sensor_msgs/msg/CameraInfo`.
 pub fn camera_info_schema() -> String {
     format!(
@@ -166,6 +177,10 @@ impl CdrWriter {
     pub fn i32(&mut self, v: i32) {
         self.align(4);
         self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+    /// `float32`.
+    pub fn f32(&mut self, v: f32) {
+        self.u32(v.to_bits());
     }
     /// `float64`.
     pub fn f64(&mut self, v: f64) {
@@ -246,6 +261,10 @@ impl<'a> CdrReader<'a> {
     pub fn i32(&mut self, field: &'static str) -> Result<i32> {
         Ok(self.u32(field)? as i32)
     }
+    /// `float32`.
+    pub fn f32(&mut self, field: &'static str) -> Result<f32> {
+        Ok(f32::from_bits(self.u32(field)?))
+    }
     /// `float64`.
     pub fn f64(&mut self, field: &'static str) -> Result<f64> {
         self.align(8, field)?;
@@ -279,6 +298,71 @@ impl<'a> CdrReader<'a> {
         let sec = self.i32("header.stamp.sec")?;
         let nanosec = self.u32("header.stamp.nanosec")?;
         Ok(Header { stamp: Time { sec, nanosec }, frame_id: self.string("header.frame_id")? })
+    }
+}
+
+/// `sensor_msgs/msg/CompressedImage`.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CompressedImage {
+    /// Header (`frame_id` = the optical frame).
+    pub header: Header,
+    /// `jpeg` or `png` (ROS also writes `rgb8; jpeg compressed bgr8`).
+    pub format: String,
+    /// The compressed bytes.
+    pub data: Vec<u8>,
+}
+
+impl CompressedImage {
+    /// Encode as CDR.
+    pub fn encode(&self) -> Vec<u8> {
+        let mut w = CdrWriter::new();
+        w.header(&self.header);
+        w.string(&self.format);
+        w.bytes(&self.data);
+        w.finish()
+    }
+    /// Decode from CDR.
+    pub fn decode(buf: &[u8]) -> Result<Self> {
+        let mut r = CdrReader::new(buf, "sensor_msgs/msg/CompressedImage")?;
+        Ok(Self { header: r.header()?, format: r.string("format")?, data: r.bytes("data")? })
+    }
+}
+
+/// `gazepick_msgs/msg/Gaze`: one gaze sample, scene-camera pixels (distorted image).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Gaze {
+    /// Header: the sample's stamp; `frame_id` = the scene camera's optical frame.
+    pub header: Header,
+    /// Gaze point, px (NaN: none).
+    pub x_px: f32,
+    /// See `x_px`.
+    pub y_px: f32,
+    /// The glasses were worn.
+    pub worn: bool,
+}
+
+impl Gaze {
+    /// Encode as CDR.
+    pub fn encode(&self) -> Vec<u8> {
+        let mut w = CdrWriter::new();
+        w.header(&self.header);
+        w.f32(self.x_px);
+        w.f32(self.y_px);
+        w.u8(u8::from(self.worn));
+        w.finish()
+    }
+    /// Decode from CDR.
+    pub fn decode(buf: &[u8]) -> Result<Self> {
+        let mut r = CdrReader::new(buf, "gazepick_msgs/msg/Gaze")?;
+        let header = r.header()?;
+        let x_px = r.f32("x_px")?;
+        let y_px = r.f32("y_px")?;
+        let worn = match r.u8("worn")? {
+            0 => false,
+            1 => true,
+            v => return Err(r.err("worn", format!("bool byte {v} is neither 0 nor 1"))),
+        };
+        Ok(Self { header, x_px, y_px, worn })
     }
 }
 

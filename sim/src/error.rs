@@ -55,6 +55,16 @@ pub enum Error {
         /// Rejection counts by reason.
         reasons: String,
     },
+    /// The trial's target cannot be seen from any standing point tried.
+    #[error("target object {target} ({object}) is not visible from any of the {tried} wearer positions tried (widen wearer.azimuth_deg or stand_off_m)")]
+    TargetNotVisible {
+        /// Catalog name.
+        object: String,
+        /// Index in the scene.
+        target: usize,
+        /// Standing points tried.
+        tried: u32,
+    },
     /// No wgpu adapter (GPU or software) could be created.
     #[error("no wgpu adapter: {0} (install Mesa's lavapipe: Debian package mesa-vulkan-drivers)")]
     NoAdapter(String),

@@ -15,6 +15,9 @@
 //! | [`eval`] | shape accuracy of the core on generated scenes (Table 1) |
 //! | [`scene`] | one scene end to end: layout, renders, visibility constraints, ground truth |
 //! | [`preview`] | PNG contact sheets (RGB, depth, ids) |
+//! | [`wearer`] | the glasses wearer: standing point, head path, gaze samples with truth |
+//! | [`egocam`] | egocentric frames: exact lens distortion, motion blur, rolling shutter |
+//! | [`dataset`] | the matching network's crop dataset (robot + glasses crops, splits) |
 //! | [`record`] | the MCAP writer: ROS 2 images, camera info, static TF, ground truth (JSON) |
 //!
 //! `core` knows nothing of this crate; this crate uses `core`'s cameras and superquadrics for
@@ -23,6 +26,8 @@
 
 pub mod appearance;
 pub mod catalog;
+pub mod dataset;
+pub mod egocam;
 mod error;
 pub mod eval;
 pub mod layout;
@@ -33,5 +38,6 @@ pub mod render;
 pub mod scene;
 pub mod sensor;
 pub mod spec;
+pub mod wearer;
 
 pub use error::{Error, Result};

@@ -10,6 +10,16 @@
 //! | `/xtion/depth/camera_info` | `sensor_msgs/msg/CameraInfo` | the same (depth is registered to RGB) |
 //! | `/xtion/depth/image_raw` | `sensor_msgs/msg/Image` | `16UC1` millimetres, 0 = invalid |
 //! | `/gazepick/ground_truth` | JSON (`gazepick/SceneTruth`) | [`crate::scene::SceneTruth`] |
+//!
+//! With a wearer trial ([`write_log`] with [`GlassesLog`]):
+//!
+//! | topic | type | content |
+//! | --- | --- | --- |
+//! | `/glasses/scene/camera_info` | `sensor_msgs/msg/CameraInfo` | `rational_polynomial`, 8 coefficients |
+//! | `/glasses/scene/image` | `sensor_msgs/msg/CompressedImage` | `jpeg`, one per scene frame (30 Hz) |
+//! | `/glasses/gaze` | `gazepick_msgs/msg/Gaze` | one per gaze sample (200 Hz): `x_px`, `y_px`, `worn` |
+//! | `/tf` | `tf2_msgs/msg/TFMessage` | `base_link -> glasses_scene_optical_frame` at each frame (truth) |
+//! | `/gazepick/trial` | JSON (`gazepick/Trial`) | [`crate::wearer::Trial`]: target, events, dwell, per-sample truth |
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -34,6 +44,43 @@ pub mod topics {
     pub const DEPTH_INFO: &str = "/xtion/depth/camera_info";
     /// Ground truth (JSON).
     pub const TRUTH: &str = "/gazepick/ground_truth";
+    /// Glasses scene camera images.
+    pub const GLASSES_IMAGE: &str = "/glasses/scene/image";
+    /// Glasses scene camera info.
+    pub const GLASSES_INFO: &str = "/glasses/scene/camera_info";
+    /// Gaze samples.
+    pub const GAZE: &str = "/glasses/gaze";
+    /// Dynamic transforms (the glasses' pose, truth).
+    pub const TF: &str = "/tf";
+    /// Trial ground truth (JSON).
+    pub const TRIAL: &str = "/gazepick/trial";
+}
+
+/// The glasses' scene camera optical frame.
+pub const GLASSES_FRAME: &str = "glasses_scene_optical_frame";
+
+/// A wearer trial to log beside the robot scene.
+#[derive(Debug, Clone, Copy)]
+pub struct GlassesLog<'a> {
+    /// The trial (gaze samples, truth, head path).
+    pub trial: &'a crate::wearer::Trial,
+    /// Rendered frames with their stamps (ns).
+    pub frames: &'a [(i64, crate::egocam::EgoFrame)],
+    /// JPEG quality 1-100.
+    pub jpeg_quality: u8,
+}
+
+/// JPEG-encode an RGB8 image.
+pub fn jpeg_rgb(width: u32, height: u32, rgb: &[u8], quality: u8) -> Result<Vec<u8>> {
+    let (w, h) = (
+        u16::try_from(width).map_err(|_| Error::Encode { what: "jpeg", message: format!("width {width} > 65535") })?,
+        u16::try_from(height).map_err(|_| Error::Encode { what: "jpeg", message: format!("height {height} > 65535") })?,
+    );
+    let mut out = Vec::new();
+    jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100))
+        .encode(rgb, w, h, jpeg_encoder::ColorType::Rgb)
+        .map_err(|e| Error::Encode { what: "jpeg", message: e.to_string() })?;
+    Ok(out)
 }
 
 /// The robot base frame.
@@ -57,6 +104,23 @@ const TRUTH_SCHEMA: &str = r#"{
     "objects": { "type": "array", "items": { "type": "object" } },
     "pose_hash": { "type": "string" },
     "id_hash": { "type": "string" }
+  }
+}"#;
+
+const TRIAL_SCHEMA: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "gazepick/Trial",
+  "description": "Ground truth of a wearer trial: target, standing point, head path, eye events, dwell, blinks, per-sample truth (docs/FORMATS.md).",
+  "type": "object",
+  "properties": {
+    "profile": { "type": "string" },
+    "seed": { "type": "integer" },
+    "start_ns": { "type": "integer" },
+    "target": { "type": "integer" },
+    "target_name": { "type": "string" },
+    "dwell_ns": { "type": "array", "items": { "type": "integer" } },
+    "events": { "type": "array", "items": { "type": "object" } },
+    "truth": { "type": "array", "items": { "type": "object" } }
   }
 }"#;
 
@@ -97,6 +161,11 @@ pub fn camera_info(scene: &Scene, stamp: Time) -> CameraInfo {
 /// Write one scene as an MCAP log stamped `stamp_ns`. The writer is finished (summary and
 /// footer written) before this returns.
 pub fn write_scene<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64) -> Result<()> {
+    write_log(out, scene, stamp_ns, None)
+}
+
+/// Write one scene and, optionally, a wearer trial as an MCAP log; messages in time order.
+pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses: Option<GlassesLog<'_>>) -> Result<()> {
     let mut w = mcap::WriteOptions::new()
         .profile("ros2")
         .library(concat!("gazepick-sim ", env!("CARGO_PKG_VERSION")))
@@ -141,20 +210,160 @@ pub fn write_scene<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64) -> Res
     let depth = image("16UC1", 2, scene.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect());
     let truth =
         serde_json::to_vec(&scene.truth).map_err(|e| Error::Encode { what: "ground truth", message: e.to_string() })?;
-    let messages: [(u16, Vec<u8>); 6] = [
-        (tf_ch, tf.encode()),
-        (rgb_info_ch, info.encode()),
-        (depth_info_ch, info.encode()),
-        (rgb_ch, rgb.encode()),
-        (depth_ch, depth.encode()),
-        (truth_ch, truth),
+    let mut messages: Vec<(u64, u16, Vec<u8>)> = vec![
+        (t, tf_ch, tf.encode()),
+        (t, rgb_info_ch, info.encode()),
+        (t, depth_info_ch, info.encode()),
+        (t, rgb_ch, rgb.encode()),
+        (t, depth_ch, depth.encode()),
+        (t, truth_ch, truth),
     ];
-    for (channel_id, data) in messages {
+    if let Some(g) = glasses {
+        let jpeg_schema =
+            w.add_schema("sensor_msgs/msg/CompressedImage", "ros2msg", ros2::compressed_image_schema().as_bytes())?;
+        let gaze_schema = w.add_schema("gazepick_msgs/msg/Gaze", "ros2msg", ros2::gaze_schema().as_bytes())?;
+        let trial_schema = w.add_schema("gazepick/Trial", "jsonschema", TRIAL_SCHEMA.as_bytes())?;
+        let info_ch = w.add_channel(info_schema, topics::GLASSES_INFO, "cdr", &none)?;
+        let image_ch = w.add_channel(jpeg_schema, topics::GLASSES_IMAGE, "cdr", &none)?;
+        let gaze_ch = w.add_channel(gaze_schema, topics::GAZE, "cdr", &none)?;
+        let pose_ch = w.add_channel(tf_schema, topics::TF, "cdr", &none)?;
+        let trial_ch = w.add_channel(trial_schema, topics::TRIAL, "json", &none)?;
+        let trial = g.trial;
+        let tt = trial.start_ns.max(0) as u64;
+        let c = &trial.camera;
+        let glasses_info = CameraInfo {
+            header: Header { stamp: Time::from_ns(trial.start_ns), frame_id: GLASSES_FRAME.into() },
+            height: c.height_px,
+            width: c.width_px,
+            distortion_model: "rational_polynomial".into(),
+            d: c.distortion_coefficients(),
+            k: [c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [c.fx, 0.0, c.cx, 0.0, 0.0, c.fy, c.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            binning_x: 0,
+            binning_y: 0,
+            roi: ([0; 4], false),
+        };
+        messages.push((tt, info_ch, glasses_info.encode()));
+        let json = serde_json::to_vec(trial).map_err(|e| Error::Encode { what: "trial", message: e.to_string() })?;
+        messages.push((tt, trial_ch, json));
+        for s in &trial.samples {
+            let gaze = ros2::Gaze {
+                header: Header { stamp: Time::from_ns(s.stamp_ns), frame_id: GLASSES_FRAME.into() },
+                x_px: s.x_px,
+                y_px: s.y_px,
+                worn: s.worn,
+            };
+            messages.push((s.stamp_ns.max(0) as u64, gaze_ch, gaze.encode()));
+        }
+        for (stamp, f) in g.frames {
+            let st = Time::from_ns(*stamp);
+            let jpeg = jpeg_rgb(f.width_px, f.height_px, &f.rgb, g.jpeg_quality)?;
+            let msg = ros2::CompressedImage {
+                header: Header { stamp: st, frame_id: GLASSES_FRAME.into() },
+                format: "jpeg".into(),
+                data: jpeg,
+            };
+            let at = (*stamp).max(0) as u64;
+            messages.push((at, image_ch, msg.encode()));
+            let pose = trial.head.base_from_glasses(trial.t_of(*stamp));
+            let tf = TfMessage { transforms: vec![transform(BASE_FRAME, GLASSES_FRAME, st, &pose)] };
+            messages.push((at, pose_ch, tf.encode()));
+        }
+    }
+    messages.sort_by_key(|m| m.0);
+    for (time, channel_id, data) in messages {
         w.write_to_known_channel(
-            &mcap::records::MessageHeader { channel_id, sequence: 0, log_time: t, publish_time: t },
+            &mcap::records::MessageHeader { channel_id, sequence: 0, log_time: time, publish_time: time },
             &data,
         )?;
     }
     w.finish()?;
+    Ok(())
+}
+
+/// A trial as Pupil Labs would export it: measured gaze, scene frame stamps, fixations (the
+/// planned ones, at the mean measured gaze over each), blinks and the scene camera.
+pub fn pupil_recording(trial: &crate::wearer::Trial) -> gazepick_core::gaze::GazeRecording {
+    use gazepick_core::gaze::{Blink, Fixation, GazeRecording};
+    let fixations = trial
+        .events
+        .iter()
+        .filter(|e| e.kind == crate::wearer::EyeEvent::Fixation)
+        .enumerate()
+        .map(|(i, e)| {
+            let inside: Vec<_> = trial
+                .samples
+                .iter()
+                .filter(|s| s.stamp_ns >= e.interval_ns[0] && s.stamp_ns < e.interval_ns[1] && s.x_px.is_finite())
+                .collect();
+            let n = inside.len().max(1) as f32;
+            Fixation {
+                id: i as u32 + 1,
+                start_ns: e.interval_ns[0],
+                end_ns: e.interval_ns[1],
+                x_px: inside.iter().map(|s| s.x_px).sum::<f32>() / n,
+                y_px: inside.iter().map(|s| s.y_px).sum::<f32>() / n,
+            }
+        })
+        .collect();
+    let blinks = trial
+        .blinks_ns
+        .iter()
+        .enumerate()
+        .map(|(i, b)| Blink { id: i as u32 + 1, start_ns: b[0], end_ns: b[1] })
+        .collect();
+    GazeRecording {
+        gaze: trial.samples.clone(),
+        world_stamps_ns: trial.frame_stamps_ns.clone(),
+        fixations,
+        blinks,
+        camera: Some(trial.camera),
+    }
+}
+
+/// Write a trial in the Pupil Cloud "Timeseries + Scene Video" layout into `dir`: `gaze.csv`,
+/// `world_timestamps.csv`, `fixations.csv`, `blinks.csv`, `scene_camera.json`, `info.json`, the
+/// scene frames as `frames/NNNNNN.png` (row `N` of `world_timestamps.csv`) and the trial's truth
+/// as `gazepick_trial.json`. `frames` may be empty (timeseries only).
+pub fn write_pupil_export(
+    dir: &std::path::Path,
+    trial: &crate::wearer::Trial,
+    frames: &[(i64, crate::egocam::EgoFrame)],
+) -> Result<()> {
+    let io = |path: &std::path::Path| {
+        let path = path.to_path_buf();
+        move |source| Error::Io { path, source }
+    };
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let rec = pupil_recording(trial);
+    let id = format!("gazepick-{:016x}", trial.seed);
+    for (name, bytes) in gazepick_core::pupil::cloud_export_files(&rec, &id) {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).map_err(io(&p))?;
+    }
+    let info = serde_json::json!({
+        "recording_id": id,
+        "start_time": trial.start_ns,
+        "duration": (trial.duration_s * 1e9) as i64,
+        "scene_camera": { "width": trial.camera.width_px, "height": trial.camera.height_px, "fps": 30 },
+        "glasses": trial.profile.name(),
+        "gaze_frequency": trial.samples.len().saturating_sub(1) as f64 / trial.duration_s.max(1e-9),
+        "generator": concat!("gazepick-sim ", env!("CARGO_PKG_VERSION")),
+    });
+    let p = dir.join("info.json");
+    std::fs::write(&p, serde_json::to_vec_pretty(&info).unwrap_or_default()).map_err(io(&p))?;
+    let p = dir.join("gazepick_trial.json");
+    let json = serde_json::to_vec(trial).map_err(|e| Error::Encode { what: "trial", message: e.to_string() })?;
+    std::fs::write(&p, json).map_err(io(&p))?;
+    if !frames.is_empty() {
+        let fdir = dir.join("frames");
+        std::fs::create_dir_all(&fdir).map_err(io(&fdir))?;
+        for (stamp, f) in frames {
+            let Some(i) = trial.frame_stamps_ns.iter().position(|s| s == stamp) else { continue };
+            let p = fdir.join(format!("{i:06}.png"));
+            std::fs::write(&p, crate::preview::png_rgb(f.width_px, f.height_px, &f.rgb)?).map_err(io(&p))?;
+        }
+    }
     Ok(())
 }

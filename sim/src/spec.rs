@@ -191,6 +191,10 @@ pub struct SceneSpec {
     pub lighting: LightingSpec,
     /// The sensor.
     pub sensor: SensorSpec,
+    /// The wearer of the glasses (trials, egocentric video, gaze).
+    pub wearer: crate::wearer::WearerSpec,
+    /// The training dataset export.
+    pub dataset: crate::dataset::DatasetSpec,
 }
 
 impl Default for SceneSpec {
@@ -205,12 +209,16 @@ impl Default for SceneSpec {
             objects: ObjectsSpec::default(),
             lighting: LightingSpec::default(),
             sensor: SensorSpec::default(),
+            wearer: crate::wearer::WearerSpec::default(),
+            dataset: crate::dataset::DatasetSpec::default(),
         }
     }
 }
 
 /// The spec embedded as `scenes/default.toml`.
 pub const DEFAULT_SPEC: &str = include_str!("../../scenes/default.toml");
+/// The training dataset spec, `scenes/dataset.toml`.
+pub const DATASET_SPEC: &str = include_str!("../../scenes/dataset.toml");
 /// The paper's §6.1 benchmark, `scenes/occlusion200.toml`.
 pub const OCCLUSION200_SPEC: &str = include_str!("../../scenes/occlusion200.toml");
 
@@ -316,6 +324,8 @@ impl SceneSpec {
             return Err(bad("sensor", "depth_noise", "depth_noise must be in [0, 10], rgb_noise in [0, 64]".into()));
         }
         range("sensor", "exposure", s.exposure, 0.1, 4.0)?;
+        self.wearer.check(&|key, message| bad("wearer", key, message))?;
+        self.dataset.check(&|key, message| bad("dataset", key, message))?;
         if self.max_attempts == 0 || self.max_attempts > 100_000 {
             return Err(bad("", "max_attempts", format!("{} must be in 1..=100000", self.max_attempts)));
         }
