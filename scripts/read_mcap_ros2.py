@@ -29,6 +29,12 @@ def main(path):
                     bytes=len(ros.data),
                     first_bytes=list(bytes(ros.data[:8])),
                 )
+            elif schema.name == "sensor_msgs/msg/CompressedImage":
+                entry.update(format=ros.format, frame_id=ros.header.frame_id, bytes=len(ros.data),
+                             first_bytes=list(bytes(ros.data[:4])))
+            elif schema.name == "gazepick_msgs/msg/Gaze":
+                entry.update(stamp_ns=ros.header.stamp.sec * 1_000_000_000 + ros.header.stamp.nanosec,
+                             x_px=ros.x_px, y_px=ros.y_px, worn=bool(ros.worn))
             elif schema.name == "sensor_msgs/msg/CameraInfo":
                 entry.update(width=ros.width, height=ros.height, k=list(ros.k), d=list(ros.d), model=ros.distortion_model)
             elif schema.name == "tf2_msgs/msg/TFMessage":

@@ -159,7 +159,8 @@ fn fails_with(args: &[&str], needles: &[&str]) {
     let out = gazepick(args);
     assert_eq!(out.status.code(), Some(1), "{args:?} should fail with exit code 1");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.starts_with("Error: "), "{err}");
+    // Mesa may print its own noise first (XDG_RUNTIME_DIR); our message is a line of its own.
+    assert!(err.lines().any(|l| l.starts_with("Error: ")), "{err}");
     for n in needles {
         assert!(err.contains(n), "expected {n:?} in {err}");
     }
@@ -297,4 +298,69 @@ fn demo_on_a_generated_scene_finds_every_object() {
         let surface_mm: f64 = row.split_whitespace().last().and_then(|s| s.parse().ok()).unwrap_or(f64::MAX);
         assert!(surface_mm < 10.0, "{row}\n{text}");
     }
+}
+
+#[test]
+fn dataset_index_matches_the_files_and_is_deterministic() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    for out in [&a, &b] {
+        let run = gazepick(&["dataset", "--count", "4", "--seed", "5", "--out", out.to_str().unwrap_or_default()]);
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    }
+    let index = std::fs::read_to_string(a.join("index.jsonl")).expect("index.jsonl");
+    let records: Vec<Value> = index.lines().map(|l| serde_json::from_str(l).expect("a JSON line")).collect();
+    let files: Vec<_> = std::fs::read_dir(a.join("crops")).expect("crops/").collect();
+    assert_eq!(records.len(), files.len(), "one index line per crop file");
+    for r in &records {
+        let f = r["file"].as_str().expect("file");
+        assert!(a.join(f).is_file(), "{f} listed but missing");
+        assert!(["robot", "glasses"].contains(&r["camera"].as_str().unwrap_or_default()));
+        assert!(r["object"].is_string() && r["scene_seed"].is_u64() && r["crop_box_px"].is_array());
+        if r["camera"] == "glasses" {
+            assert!(r["gaze_px"].is_array() && r["target_fraction"].is_number());
+        }
+    }
+    let robot = records.iter().filter(|r| r["camera"] == "robot").count();
+    let glasses = records.iter().filter(|r| r["camera"] == "glasses").count();
+    // Six objects per scene (scenes/dataset.toml): a plain and a masked robot crop each, and one
+    // glasses crop per trial unless the gaze left the image.
+    assert_eq!(robot, 4 * 6 * 2);
+    assert!(glasses >= 20 && glasses <= 24, "{glasses} glasses crops");
+    let summary: Value = serde_json::from_slice(&std::fs::read(a.join("dataset.json")).expect("dataset.json")).expect("json");
+    let counted: u64 = summary["crops"].as_object().expect("crops").values().filter_map(Value::as_u64).sum();
+    assert_eq!(counted as usize, records.len());
+    // Held-out objects never appear in train or val scenes.
+    let held: Vec<&str> = summary["held_out"].as_array().expect("held_out").iter().filter_map(Value::as_str).collect();
+    assert!(records.iter().all(|r| r["split"] == "test" || !held.contains(&r["object"].as_str().unwrap_or_default())));
+    // Same seed, same bytes.
+    assert_eq!(index, std::fs::read_to_string(b.join("index.jsonl")).expect("index b"));
+    for r in records.iter().step_by(7) {
+        let f = r["file"].as_str().expect("file");
+        assert_eq!(std::fs::read(a.join(f)).ok(), std::fs::read(b.join(f)).ok(), "{f} differs");
+    }
+}
+
+#[test]
+fn generate_with_a_wearer_writes_glasses_topics_and_a_pupil_export() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().to_str().unwrap_or_default();
+    let run = gazepick(&["generate", "--count", "1", "--seed", "3", "--out", out, "--wearer", "--pupil", "--frame-step", "15"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let p = dir.path();
+    assert!(p.join("scene_00000_trial.png").is_file());
+    for f in ["gaze.csv", "world_timestamps.csv", "fixations.csv", "blinks.csv", "scene_camera.json", "info.json"] {
+        assert!(p.join("scene_00000_pupil").join(f).is_file(), "{f} missing");
+    }
+    let pngs = std::fs::read_dir(p.join("scene_00000_pupil/frames")).expect("frames/").count();
+    assert!(pngs >= 2, "{pngs} frames");
+    let index: Value = serde_json::from_slice(&std::fs::read(p.join("index.json")).expect("index")).expect("json");
+    let trial = &index["scenes"][0]["trial"];
+    assert!(trial["samples"].as_u64().unwrap_or(0) > 200, "{trial}");
+    assert_eq!(trial["frames"].as_u64(), Some(pngs as u64));
+    // An out-of-range target is an error naming the value.
+    fails_with(
+        &["generate", "--count", "1", "--out", out, "--wearer", "--target", "9", "--no-mcap"],
+        &["--target 9", "4 objects"],
+    );
 }

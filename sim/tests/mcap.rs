@@ -112,3 +112,78 @@ fn python_mcap_ros2_support_decodes_the_log() -> anyhow::Result<()> {
     assert_eq!(v["ground_truth_objects"], serde_json::json!([s.truth.objects.len()]));
     Ok(())
 }
+
+/// A scene with a wearer trial: the glasses topics decode (ours and Python's) to what was written.
+#[test]
+fn glasses_topics_round_trip() -> anyhow::Result<()> {
+    use gazepick_core::ros2::{CameraInfo as Info, CompressedImage, Gaze};
+    use gazepick_sim::egocam::{EgoOptions, Egocam};
+    use gazepick_sim::record::{write_log, GlassesLog};
+    use gazepick_sim::wearer::{plan_trial, SceneRays};
+    let mut w = World::new(Catalog::builtin()?)?;
+    let spec = SceneSpec::parse(DEFAULT_SPEC, "default")?;
+    let pool = spec.pool_indices(&w.catalog, "default")?;
+    let s = w.generate(&spec, &pool, 3)?;
+    let rays = SceneRays::new(&s.layout, &w.assets)?;
+    let trial = plan_trial(&s.layout, &w.catalog, &rays, 1, &spec.wearer, 11, 5_000_000_000)?;
+    let ego = Egocam::new(trial.camera);
+    let mut frames = Vec::new();
+    for &stamp in trial.frame_stamps_ns.iter().step_by(20) {
+        frames.push((stamp, ego.render(&mut w, &s.layout, &trial, stamp, None, &EgoOptions::default(), 5)?));
+    }
+    let mut buf = Cursor::new(Vec::new());
+    write_log(&mut buf, &s, 5_000_000_000, Some(GlassesLog { trial: &trial, frames: &frames, jpeg_quality: 90 }))?;
+    let bytes = buf.into_inner();
+    // The robot side still reads.
+    assert_eq!(read_robot_log(&bytes, &LogOptions::default())?.frames.len(), 1);
+    let gaze: Vec<Gaze> = messages_on(&bytes, topics::GAZE)?.iter().map(|m| Gaze::decode(m)).collect::<Result<_, _>>()?;
+    assert_eq!(gaze.len(), trial.samples.len());
+    for (g, s) in gaze.iter().zip(&trial.samples) {
+        assert_eq!(g.header.stamp.to_ns(), s.stamp_ns);
+        assert_eq!((g.x_px.to_bits(), g.y_px.to_bits(), g.worn), (s.x_px.to_bits(), s.y_px.to_bits(), s.worn));
+    }
+    let images = messages_on(&bytes, topics::GLASSES_IMAGE)?;
+    assert_eq!(images.len(), frames.len());
+    for (m, (stamp, f)) in images.iter().zip(&frames) {
+        let img = CompressedImage::decode(m)?;
+        assert_eq!((img.format.as_str(), img.header.stamp.to_ns()), ("jpeg", *stamp));
+        let mut dec = zune_jpeg::JpegDecoder::new(zune_core::bytestream::ZCursor::new(&img.data));
+        let px = dec.decode()?;
+        let info = dec.info().ok_or_else(|| anyhow::anyhow!("no jpeg info"))?;
+        assert_eq!((u32::from(info.width), u32::from(info.height)), (f.width_px, f.height_px));
+        let mae = px.iter().zip(&f.rgb).map(|(a, b)| f64::from(a.abs_diff(*b))).sum::<f64>() / px.len() as f64;
+        assert!(mae < 4.0, "JPEG mean abs error {mae} levels");
+    }
+    let info = Info::decode(&messages_on(&bytes, topics::GLASSES_INFO)?[0])?;
+    assert_eq!(info.distortion_model, "rational_polynomial");
+    assert_eq!(info.d, trial.camera.distortion_coefficients());
+    assert_eq!((info.width, info.height), (1088, 1080));
+    let trial_json: serde_json::Value = serde_json::from_slice(&messages_on(&bytes, topics::TRIAL)?[0])?;
+    assert_eq!(trial_json["target"], 1);
+    assert_eq!(trial_json["truth"].as_array().map(Vec::len), Some(trial.samples.len()));
+    assert_eq!(messages_on(&bytes, topics::TF)?.len(), frames.len());
+
+    let probe = std::process::Command::new("python3").args(["-c", "import mcap_ros2.decoder"]).output();
+    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
+        assert!(std::env::var_os("CI").is_none(), "python3 with mcap-ros2-support is required under CI");
+        eprintln!("skipped the Python half: mcap-ros2-support missing");
+        return Ok(());
+    }
+    let dir = tempfile::tempdir()?;
+    let path = dir.path().join("trial.mcap");
+    std::fs::write(&path, &bytes)?;
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/read_mcap_ros2.py");
+    let out = std::process::Command::new("python3").arg(script).arg(&path).output()?;
+    assert!(out.status.success(), "python: {}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    let msgs = v["messages"].as_array().ok_or_else(|| anyhow::anyhow!("no messages"))?;
+    let py_gaze: Vec<&serde_json::Value> = msgs.iter().filter(|m| m["topic"] == topics::GAZE).collect();
+    assert_eq!(py_gaze.len(), trial.samples.len());
+    let s0 = &trial.samples[0];
+    assert_eq!(py_gaze[0]["stamp_ns"].as_i64(), Some(s0.stamp_ns));
+    assert!((py_gaze[0]["x_px"].as_f64().unwrap_or(f64::NAN) - f64::from(s0.x_px)).abs() < 1e-3);
+    let py_img = msgs.iter().find(|m| m["topic"] == topics::GLASSES_IMAGE).cloned().unwrap_or_default();
+    assert_eq!(py_img["format"], "jpeg");
+    assert_eq!(py_img["first_bytes"], serde_json::json!([0xff, 0xd8, 0xff, 0xe0]));
+    Ok(())
+}
