@@ -5,11 +5,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use gazepick_sim::catalog::Catalog;
-use gazepick_sim::scene::{scene_seed, World};
 use gazepick_sim::dataset::{pools, scene_crops, split_of};
-use gazepick_sim::egocam::{EgoFrame, EgoOptions, Egocam};
+use gazepick_sim::egocam::{EgoFrame, EgoOptions, Egocam, Shot};
 use gazepick_sim::preview::{strip, Image};
 use gazepick_sim::scene::Scene;
+use gazepick_sim::scene::{scene_seed, World};
 use gazepick_sim::spec::SceneSpec;
 use gazepick_sim::wearer::{plan_trial, SceneRays, Trial};
 
@@ -171,7 +171,10 @@ pub fn run(args: &Args) -> Result<()> {
         // Stamps: scene i at 1 s + i * 1 s, so logs can be merged and stay ordered.
         let stamp_ns = 1_000_000_000 * (i as i64 + 1);
         let glasses = match &ego {
-            Some(ego) => Some(trial(&mut l, ego, &scene, args, stamp_ns, &stem, out).with_context(|| format!("scene {i}: wearer trial"))?),
+            Some(ego) => Some(
+                trial(&mut l, ego, &scene, args, stamp_ns, &stem, out)
+                    .with_context(|| format!("scene {i}: wearer trial"))?,
+            ),
             None => None,
         };
         if !no_mcap {
@@ -266,7 +269,11 @@ fn trial(
         if j % args.frame_step.max(1) != 0 {
             continue;
         }
-        let f = ego.render(&mut l.world, &scene.layout, &trial, stamp, None, &options, seed ^ j as u64)?;
+        let f = ego.render(
+            &mut l.world,
+            &Shot { layout: &scene.layout, trial: &trial, stamp_ns: stamp, region: None, noise_seed: seed ^ j as u64 },
+            &options,
+        )?;
         frames.push((stamp, f));
     }
     // Preview: robot view with the target's box | the glasses frame in the middle of the dwell

@@ -326,8 +326,9 @@ fn dataset_index_matches_the_files_and_is_deterministic() {
     // Six objects per scene (scenes/dataset.toml): a plain and a masked robot crop each, and one
     // glasses crop per trial unless the gaze left the image.
     assert_eq!(robot, 4 * 6 * 2);
-    assert!(glasses >= 20 && glasses <= 24, "{glasses} glasses crops");
-    let summary: Value = serde_json::from_slice(&std::fs::read(a.join("dataset.json")).expect("dataset.json")).expect("json");
+    assert!((20..=24).contains(&glasses), "{glasses} glasses crops");
+    let summary: Value =
+        serde_json::from_slice(&std::fs::read(a.join("dataset.json")).expect("dataset.json")).expect("json");
     let counted: u64 = summary["crops"].as_object().expect("crops").values().filter_map(Value::as_u64).sum();
     assert_eq!(counted as usize, records.len());
     // Held-out objects never appear in train or val scenes.
@@ -345,7 +346,19 @@ fn dataset_index_matches_the_files_and_is_deterministic() {
 fn generate_with_a_wearer_writes_glasses_topics_and_a_pupil_export() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().to_str().unwrap_or_default();
-    let run = gazepick(&["generate", "--count", "1", "--seed", "3", "--out", out, "--wearer", "--pupil", "--frame-step", "15"]);
+    let run = gazepick(&[
+        "generate",
+        "--count",
+        "1",
+        "--seed",
+        "3",
+        "--out",
+        out,
+        "--wearer",
+        "--pupil",
+        "--frame-step",
+        "15",
+    ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let p = dir.path();
     assert!(p.join("scene_00000_trial.png").is_file());

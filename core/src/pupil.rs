@@ -129,8 +129,7 @@ impl Table {
 pub fn read_cloud_export(export: &CloudExport<'_>) -> Result<GazeRecording> {
     let mut rec = GazeRecording::default();
     let gaze = Table::parse("gaze.csv", export.gaze_csv)?;
-    let (ts, gx, gy) =
-        (gaze.column("timestamp [ns]")?, gaze.column("gaze x [px]")?, gaze.column("gaze y [px]")?);
+    let (ts, gx, gy) = (gaze.column("timestamp [ns]")?, gaze.column("gaze x [px]")?, gaze.column("gaze y [px]")?);
     let worn = gaze.column("worn").ok();
     for row in &gaze.rows {
         let worn = match worn {
@@ -335,9 +334,10 @@ mod tests {
 
     #[test]
     fn missing_column_is_named() {
-        let err = read_cloud_export(&CloudExport { gaze_csv: b"timestamp [ns],gaze x [px]\n1,2\n", ..Default::default() })
-            .unwrap_err()
-            .to_string();
+        let err =
+            read_cloud_export(&CloudExport { gaze_csv: b"timestamp [ns],gaze x [px]\n1,2\n", ..Default::default() })
+                .unwrap_err()
+                .to_string();
         assert!(err.contains("gaze.csv") && err.contains("gaze y [px]"), "{err}");
     }
 

@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p gazepick-sim --example one_trial -- [SEED] [TARGET] [OUT.png] [neon]`
 use gazepick_sim::dataset::{scene_crops, split_of, CropCamera};
-use gazepick_sim::egocam::{EgoOptions, Egocam};
+use gazepick_sim::egocam::{EgoOptions, Egocam, Shot};
 use gazepick_sim::preview::{strip, Image};
 use gazepick_sim::wearer::{plan_trial, GlassesProfile, SceneRays};
 use gazepick_sim::{catalog::Catalog, scene::World, spec::SceneSpec};
@@ -36,26 +36,52 @@ fn main() -> anyhow::Result<()> {
         t.elapsed().as_secs_f64() * 1e3
     );
     for e in &trial.events {
-        println!("  {:?} {:.3}-{:.3} s id {} dwell {}", e.kind, trial.t_of(e.interval_ns[0]), trial.t_of(e.interval_ns[1]), e.id, e.dwell);
+        println!(
+            "  {:?} {:.3}-{:.3} s id {} dwell {}",
+            e.kind,
+            trial.t_of(e.interval_ns[0]),
+            trial.t_of(e.interval_ns[1]),
+            e.id,
+            e.dwell
+        );
     }
     let t = std::time::Instant::now();
     let ego = Egocam::new(trial.camera);
     println!("ray table in {:.1} ms", t.elapsed().as_secs_f64() * 1e3);
-    let stamp = trial.frame_stamps_ns.iter().copied().find(|&s| s > (trial.dwell_ns[0] + trial.dwell_ns[1]) / 2).unwrap_or(0);
+    let stamp =
+        trial.frame_stamps_ns.iter().copied().find(|&s| s > (trial.dwell_ns[0] + trial.dwell_ns[1]) / 2).unwrap_or(0);
     let t = std::time::Instant::now();
-    let frame = ego.render(&mut world, &scene.layout, &trial, stamp, None, &EgoOptions::default(), 7)?;
-    println!("frame {}x{} with {} sub-frames in {:.1} ms", frame.width_px, frame.height_px, frame.subframes, t.elapsed().as_secs_f64() * 1e3);
+    let frame = ego.render(
+        &mut world,
+        &Shot { layout: &scene.layout, trial: &trial, stamp_ns: stamp, region: None, noise_seed: 7 },
+        &EgoOptions::default(),
+    )?;
+    println!(
+        "frame {}x{} with {} sub-frames in {:.1} ms",
+        frame.width_px,
+        frame.height_px,
+        frame.subframes,
+        t.elapsed().as_secs_f64() * 1e3
+    );
     for motion in [false, true] {
         let t = std::time::Instant::now();
         let o = EgoOptions { motion, sensor: false, ..EgoOptions::default() };
-        let f = ego.render(&mut world, &scene.layout, &trial, stamp, None, &o, 7)?;
+        let f = ego.render(
+            &mut world,
+            &Shot { layout: &scene.layout, trial: &trial, stamp_ns: stamp, region: None, noise_seed: 7 },
+            &o,
+        )?;
         println!("motion {motion}: {} sub-frames in {:.1} ms", f.subframes, t.elapsed().as_secs_f64() * 1e3);
     }
     // A turning frame, for the blur.
     let turn = trial.ns_of(0.5 * (trial.head.turn_s[0] + trial.head.turn_s[1]));
     let turn_stamp = trial.frame_stamps_ns.iter().copied().min_by_key(|s| (s - turn).abs()).unwrap_or(0);
     let t = std::time::Instant::now();
-    let blurred = ego.render(&mut world, &scene.layout, &trial, turn_stamp, None, &EgoOptions::default(), 8)?;
+    let blurred = ego.render(
+        &mut world,
+        &Shot { layout: &scene.layout, trial: &trial, stamp_ns: turn_stamp, region: None, noise_seed: 8 },
+        &EgoOptions::default(),
+    )?;
     println!("turning frame: {} sub-frames in {:.1} ms", blurred.subframes, t.elapsed().as_secs_f64() * 1e3);
 
     let (w, h) = (scene.frame.width_px, scene.frame.height_px);

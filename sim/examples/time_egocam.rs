@@ -5,7 +5,7 @@
 //! `cargo run --release -p gazepick-sim --example time_egocam -- [TRIALS]`
 use std::time::Instant;
 
-use gazepick_sim::egocam::{square_region, EgoOptions, Egocam};
+use gazepick_sim::egocam::{square_region, EgoOptions, Egocam, Shot};
 use gazepick_sim::wearer::{plan_trial, SceneRays};
 use gazepick_sim::{catalog::Catalog, scene::World, spec::SceneSpec};
 
@@ -24,10 +24,18 @@ fn main() -> anyhow::Result<()> {
         for (j, &stamp) in trial.frame_stamps_ns.iter().enumerate() {
             let t = Instant::now();
             let plain = EgoOptions { motion: false, ..EgoOptions::default() };
-            ego.render(&mut world, &scene.layout, &trial, stamp, None, &plain, j as u64)?;
+            ego.render(
+                &mut world,
+                &Shot { layout: &scene.layout, trial: &trial, stamp_ns: stamp, region: None, noise_seed: j as u64 },
+                &plain,
+            )?;
             plain_s += t.elapsed().as_secs_f64();
             let t = Instant::now();
-            let f = ego.render(&mut world, &scene.layout, &trial, stamp, None, &EgoOptions::default(), j as u64)?;
+            let f = ego.render(
+                &mut world,
+                &Shot { layout: &scene.layout, trial: &trial, stamp_ns: stamp, region: None, noise_seed: j as u64 },
+                &EgoOptions::default(),
+            )?;
             blur_s += t.elapsed().as_secs_f64();
             subframes += f.subframes;
             frames += 1;
@@ -35,7 +43,17 @@ fn main() -> anyhow::Result<()> {
                 let s = &trial.samples[i];
                 if let Some(region) = square_region(&ego.camera, f64::from(s.x_px), f64::from(s.y_px), 192) {
                     let t = Instant::now();
-                    ego.render(&mut world, &scene.layout, &trial, stamp, Some(region), &EgoOptions::default(), 1)?;
+                    ego.render(
+                        &mut world,
+                        &Shot {
+                            layout: &scene.layout,
+                            trial: &trial,
+                            stamp_ns: stamp,
+                            region: Some(region),
+                            noise_seed: 1,
+                        },
+                        &EgoOptions::default(),
+                    )?;
                     crop_s += t.elapsed().as_secs_f64();
                     crops += 1;
                 }

@@ -10,7 +10,7 @@ use gazepick_core::rng::SplitMix64;
 use serde::{Deserialize, Serialize};
 
 use crate::catalog::Catalog;
-use crate::egocam::{square_region, EgoOptions, Egocam};
+use crate::egocam::{square_region, EgoOptions, Egocam, Shot};
 use crate::error::{Error, Result};
 use crate::scene::{Scene, World};
 use crate::spec::SceneSpec;
@@ -273,7 +273,12 @@ pub fn scene_crops(
                 let masked = cut(&scene.rgb, w, b, |i| scene.frame.ids.get(i) == Some(&obj.id));
                 for (variant, rgb) in [("plain", plain), ("masked", masked)] {
                     crops.push(Crop {
-                        record: record(format!("{stem}_{:02}_robot_{variant}.png", obj.id), CropCamera::Robot, variant, b),
+                        record: record(
+                            format!("{stem}_{:02}_robot_{variant}.png", obj.id),
+                            CropCamera::Robot,
+                            variant,
+                            b,
+                        ),
                         width_px: cw,
                         height_px: ch,
                         rgb,
@@ -332,10 +337,21 @@ pub fn scene_crops(
                     rgb_noise: spec.wearer.rgb_noise,
                     ..EgoOptions::default()
                 };
-                let frame = egocam.render(world, layout, &trial, stamp, Some(region), &options, trial_seed ^ stamp as u64)?;
+                let frame = egocam.render(
+                    world,
+                    &Shot {
+                        layout,
+                        trial: &trial,
+                        stamp_ns: stamp,
+                        region: Some(region),
+                        noise_seed: trial_seed ^ stamp as u64,
+                    },
+                    &options,
+                )?;
                 let on = frame.ids.iter().filter(|&&i| i == obj.id).count();
                 let truth_id = trial.sample_at(stamp).and_then(|i| trial.truth.get(i)).map(|t| t.id);
-                let mut r = record(format!("{stem}_{:02}_glasses_{j}_{c}.png", obj.id), CropCamera::Glasses, "plain", region);
+                let mut r =
+                    record(format!("{stem}_{:02}_glasses_{j}_{c}.png", obj.id), CropCamera::Glasses, "plain", region);
                 r.trial_seed = Some(trial_seed);
                 r.stamp_ns = Some(stamp);
                 r.gaze_px = Some(gaze);

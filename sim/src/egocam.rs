@@ -42,6 +42,21 @@ impl Default for EgoOptions {
     }
 }
 
+/// What to render: a region of the frame stamped `stamp_ns` of `trial` on `layout`.
+#[derive(Debug, Clone, Copy)]
+pub struct Shot<'a> {
+    /// The scene.
+    pub layout: &'a Layout,
+    /// The wearer's trial (head path, exposure, colour response).
+    pub trial: &'a Trial,
+    /// Frame stamp (middle of the centre row's exposure), ns.
+    pub stamp_ns: i64,
+    /// `[u0, v0, u1, v1)` in the full image; `None`: the whole frame.
+    pub region: Option<[u32; 4]>,
+    /// Seed of the sensor noise.
+    pub noise_seed: u64,
+}
+
 /// A rendered region of a scene-camera frame.
 #[derive(Debug, Clone, Default)]
 pub struct EgoFrame {
@@ -95,18 +110,9 @@ impl Egocam {
         Self { camera, rays }
     }
 
-    /// Render region `[u0, v0, u1, v1)` (full image: `None`) of the frame stamped `stamp_ns` of
-    /// `trial`, on `layout`. `noise_seed` seeds the sensor noise.
-    pub fn render(
-        &self,
-        world: &mut World,
-        layout: &Layout,
-        trial: &Trial,
-        stamp_ns: i64,
-        region: Option<[u32; 4]>,
-        options: &EgoOptions,
-        noise_seed: u64,
-    ) -> Result<EgoFrame> {
+    /// Render `shot`: a region of one frame of a trial.
+    pub fn render(&self, world: &mut World, shot: &Shot<'_>, options: &EgoOptions) -> Result<EgoFrame> {
+        let Shot { layout, trial, stamp_ns, region, noise_seed } = *shot;
         let (w, h) = (self.camera.width_px, self.camera.height_px);
         let [u0, v0, u1, v1] = region.unwrap_or([0, 0, w, h]);
         if u0 >= u1 || v0 >= v1 || u1 > w || v1 > h {
@@ -202,7 +208,9 @@ impl Egocam {
                             continue;
                         }
                         for c in 0..3 {
-                            let at = |xx: usize, yy: usize| f32::from(sub.rgb.get((yy * sw + xx) * 3 + c).copied().unwrap_or(0));
+                            let at = |xx: usize, yy: usize| {
+                                f32::from(sub.rgb.get((yy * sw + xx) * 3 + c).copied().unwrap_or(0))
+                            };
                             let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1, y0) * ax;
                             let bottom = at(x0, y0 + 1) * (1.0 - ax) + at(x0 + 1, y0 + 1) * ax;
                             if let Some(o) = acc_row.get_mut(x * 3 + c) {
@@ -243,7 +251,8 @@ impl Egocam {
                 for c in 0..3 {
                     let i = (y * rw as usize + x) * 3 + c;
                     let value = f64::from(acc.get(i).copied().unwrap_or(0.0));
-                    let noise = if options.sensor && options.rgb_noise > 0.0 { options.rgb_noise * rng.normal() } else { 0.0 };
+                    let noise =
+                        if options.sensor && options.rgb_noise > 0.0 { options.rgb_noise * rng.normal() } else { 0.0 };
                     let out = value * gain * wb.get(c).copied().unwrap_or(1.0) * vignette + noise;
                     if let Some(o) = rgb.get_mut(i) {
                         *o = out.round().clamp(0.0, 255.0) as u8;

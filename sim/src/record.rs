@@ -74,7 +74,8 @@ pub struct GlassesLog<'a> {
 pub fn jpeg_rgb(width: u32, height: u32, rgb: &[u8], quality: u8) -> Result<Vec<u8>> {
     let (w, h) = (
         u16::try_from(width).map_err(|_| Error::Encode { what: "jpeg", message: format!("width {width} > 65535") })?,
-        u16::try_from(height).map_err(|_| Error::Encode { what: "jpeg", message: format!("height {height} > 65535") })?,
+        u16::try_from(height)
+            .map_err(|_| Error::Encode { what: "jpeg", message: format!("height {height} > 65535") })?,
     );
     let mut out = Vec::new();
     jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100))

@@ -207,7 +207,7 @@ pub struct SceneRays {
 
 #[derive(Debug)]
 enum Shape {
-    Mesh(TriMesh),
+    Mesh(Box<TriMesh>),
     Cuboid(Cuboid),
 }
 
@@ -222,7 +222,7 @@ impl SceneRays {
             let mesh = TriMesh::new(vertices, indices)
                 .map_err(|e| Error::Gpu(format!("ray-cast mesh of {}: {e:?}", p.name)))?;
             let pose = Pose::from_parts(p.position_m.as_vec3(), p.rotation.as_quat());
-            shapes.push((k as u32 + 1, pose, Shape::Mesh(mesh)));
+            shapes.push((k as u32 + 1, pose, Shape::Mesh(Box::new(mesh))));
         }
         let boxed = |id: u32, center: DVec3, half: DVec3| {
             (id, Pose::from_parts(center.as_vec3(), glam::Quat::IDENTITY), Shape::Cuboid(Cuboid::new(half.as_vec3())))
@@ -317,7 +317,13 @@ impl Wobble {
         Self(
             freqs
                 .iter()
-                .map(|&f| [amplitude * rng.uniform(0.5, 1.0), f * rng.uniform(0.8, 1.25), rng.uniform(0.0, 6.283)])
+                .map(|&f| {
+                    [
+                        amplitude * rng.uniform(0.5, 1.0),
+                        f * rng.uniform(0.8, 1.25),
+                        rng.uniform(0.0, std::f64::consts::TAU),
+                    ]
+                })
                 .collect(),
         )
     }
@@ -383,8 +389,12 @@ impl HeadPath {
         let back = min_jerk((t - self.turn_back_s[0]) / (self.turn_back_s[1] - self.turn_back_s[0]).max(1e-3));
         let s = there - back;
         let w = self.walking(t);
-        let yaw = ya + dy * s + self.yaw_wobble.at(t) + 0.8 * DEG * w * libm::sin(std::f64::consts::PI * self.step_hz * t);
-        let pitch = pa + (pb - pa) * s + self.pitch_wobble.at(t) + 0.8 * DEG * w * libm::sin(std::f64::consts::TAU * self.step_hz * t);
+        let yaw =
+            ya + dy * s + self.yaw_wobble.at(t) + 0.8 * DEG * w * libm::sin(std::f64::consts::PI * self.step_hz * t);
+        let pitch = pa
+            + (pb - pa) * s
+            + self.pitch_wobble.at(t)
+            + 0.8 * DEG * w * libm::sin(std::f64::consts::TAU * self.step_hz * t);
         (yaw, pitch)
     }
 
@@ -625,7 +635,8 @@ pub fn plan_trial(
     };
 
     // Walk: along the table side, ending at the standing point.
-    let tangent = DVec2::new(-(stand - table.center_m).y, (stand - table.center_m).x).try_normalize().unwrap_or(DVec2::Y);
+    let tangent =
+        DVec2::new(-(stand - table.center_m).y, (stand - table.center_m).x).try_normalize().unwrap_or(DVec2::Y);
     let sign = if rng.next_f64() < 0.5 { 1.0 } else { -1.0 };
     let look_away = rng.uniform(spec.look_away_s[0], spec.look_away_s[1]);
     let speed = rng.uniform(spec.walk_speed_mps[0], spec.walk_speed_mps[1]);
@@ -691,7 +702,14 @@ pub fn plan_trial(
         let dir = deflect(g.matrix3.z_axis, rng.uniform(-15.0, 15.0) * DEG, rng.uniform(-10.0, 8.0) * DEG);
         let (_, dist) = rays.cast(g.translation, dir);
         let point = g.translation + dir * if dist.is_finite() { dist } else { 3.0 };
-        fixes.push(PlanFix { start: t, end, point, dwell: false, error: [sd * rng.normal(), sd * rng.normal()], micro: vec![] });
+        fixes.push(PlanFix {
+            start: t,
+            end,
+            point,
+            dwell: false,
+            error: [sd * rng.normal(), sd * rng.normal()],
+            micro: vec![],
+        });
         t = end + main_sequence(rng.uniform(8.0, 20.0));
     }
     // The shift to the target: the eyes land when the head is 60 % through its turn, at the
@@ -739,7 +757,11 @@ pub fn plan_trial(
 
     // Blinks, outside the dwell.
     let mut blinks = Vec::new();
-    let mut tb = if spec.blink_rate_hz > 0.0 { -libm::log(rng.next_f64().max(1e-12)) / spec.blink_rate_hz } else { f64::INFINITY };
+    let mut tb = if spec.blink_rate_hz > 0.0 {
+        -libm::log(rng.next_f64().max(1e-12)) / spec.blink_rate_hz
+    } else {
+        f64::INFINITY
+    };
     while tb < duration {
         let len = rng.uniform(0.1, 0.3);
         if tb + len < dwell_start - 0.05 || tb > dwell_end + 0.05 {
@@ -756,7 +778,7 @@ pub fn plan_trial(
         1.0,
         rng.uniform(spec.white_balance[0], spec.white_balance[1]),
     ];
-    let exposure_wobble = [rng.uniform(0.02, 0.08), rng.uniform(1.5, 4.0), rng.uniform(0.0, 6.283)];
+    let exposure_wobble = [rng.uniform(0.02, 0.08), rng.uniform(1.5, 4.0), rng.uniform(0.0, std::f64::consts::TAU)];
 
     // Sampling.
     let n = (duration * spec.gaze_hz).floor() as usize + 1;
@@ -798,7 +820,11 @@ pub fn plan_trial(
                         let da = (a.point - eye).normalize_or_zero();
                         let db = (b.point - eye).normalize_or_zero();
                         let d = slerp(da, db, s);
-                        (EyeEvent::Saccade, d, [a.error[0] + (b.error[0] - a.error[0]) * s, a.error[1] + (b.error[1] - a.error[1]) * s])
+                        (
+                            EyeEvent::Saccade,
+                            d,
+                            [a.error[0] + (b.error[0] - a.error[0]) * s, a.error[1] + (b.error[1] - a.error[1]) * s],
+                        )
                     }
                     (None, Some(b)) => (EyeEvent::Fixation, (b.point - eye).normalize_or_zero(), b.error),
                     (Some(a), None) => (EyeEvent::Fixation, (a.point - eye).normalize_or_zero(), a.error),
@@ -813,7 +839,8 @@ pub fn plan_trial(
         let (hit, _) = rays.cast(eye, dir_base);
         truth.push(SampleTruth { direction: d_cam.to_array(), pixel, id: hit, blink });
         // Measurement: calibration offset + per-fixation error + noise (blinks: much worse).
-        let (bx, by) = if blink { (6.0 * DEG * rng.normal(), 6.0 * DEG + 4.0 * DEG * rng.normal()) } else { (0.0, 0.0) };
+        let (bx, by) =
+            if blink { (6.0 * DEG * rng.normal(), 6.0 * DEG + 4.0 * DEG * rng.normal()) } else { (0.0, 0.0) };
         let mx = offset[0] + error[0] + noise * rng.normal() + bx;
         let my = offset[1] + error[1] + noise * rng.normal() + by;
         let measured = camera_deflect(d_cam, mx, my);
@@ -857,10 +884,7 @@ pub fn plan_trial(
             e.id = truth.get(i).map_or(ID_NONE, |s| s.id);
         }
     }
-    let dwell_ns = events
-        .iter()
-        .find(|e| e.dwell)
-        .map_or([ns(dwell_start), ns(dwell_end)], |e| e.interval_ns);
+    let dwell_ns = events.iter().find(|e| e.dwell).map_or([ns(dwell_start), ns(dwell_end)], |e| e.interval_ns);
     let frames = (duration * spec.fps).floor() as usize + 1;
     let frame_stamps_ns = (0..frames).map(|j| ns(j as f64 / spec.fps)).collect();
     Ok(Trial {

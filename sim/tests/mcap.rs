@@ -117,7 +117,7 @@ fn python_mcap_ros2_support_decodes_the_log() -> anyhow::Result<()> {
 #[test]
 fn glasses_topics_round_trip() -> anyhow::Result<()> {
     use gazepick_core::ros2::{CameraInfo as Info, CompressedImage, Gaze};
-    use gazepick_sim::egocam::{EgoOptions, Egocam};
+    use gazepick_sim::egocam::{EgoOptions, Egocam, Shot};
     use gazepick_sim::record::{write_log, GlassesLog};
     use gazepick_sim::wearer::{plan_trial, SceneRays};
     let mut w = World::new(Catalog::builtin()?)?;
@@ -129,14 +129,22 @@ fn glasses_topics_round_trip() -> anyhow::Result<()> {
     let ego = Egocam::new(trial.camera);
     let mut frames = Vec::new();
     for &stamp in trial.frame_stamps_ns.iter().step_by(20) {
-        frames.push((stamp, ego.render(&mut w, &s.layout, &trial, stamp, None, &EgoOptions::default(), 5)?));
+        frames.push((
+            stamp,
+            ego.render(
+                &mut w,
+                &Shot { layout: &s.layout, trial: &trial, stamp_ns: stamp, region: None, noise_seed: 5 },
+                &EgoOptions::default(),
+            )?,
+        ));
     }
     let mut buf = Cursor::new(Vec::new());
     write_log(&mut buf, &s, 5_000_000_000, Some(GlassesLog { trial: &trial, frames: &frames, jpeg_quality: 90 }))?;
     let bytes = buf.into_inner();
     // The robot side still reads.
     assert_eq!(read_robot_log(&bytes, &LogOptions::default())?.frames.len(), 1);
-    let gaze: Vec<Gaze> = messages_on(&bytes, topics::GAZE)?.iter().map(|m| Gaze::decode(m)).collect::<Result<_, _>>()?;
+    let gaze: Vec<Gaze> =
+        messages_on(&bytes, topics::GAZE)?.iter().map(|m| Gaze::decode(m)).collect::<Result<_, _>>()?;
     assert_eq!(gaze.len(), trial.samples.len());
     for (g, s) in gaze.iter().zip(&trial.samples) {
         assert_eq!(g.header.stamp.to_ns(), s.stamp_ns);

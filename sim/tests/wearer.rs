@@ -3,7 +3,7 @@
 
 use gazepick_core::camera::CameraModel;
 use gazepick_sim::catalog::Catalog;
-use gazepick_sim::egocam::{square_region, EgoOptions, Egocam};
+use gazepick_sim::egocam::{square_region, EgoOptions, Egocam, Shot};
 use gazepick_sim::layout::Layout;
 use gazepick_sim::record::{pupil_recording, write_pupil_export};
 use gazepick_sim::scene::{Scene, World};
@@ -51,13 +51,26 @@ fn gaze_truth_matches_rendered_ids() -> anyhow::Result<()> {
                 }
                 let Some(region) = square_region(&ego.camera, u, v, 32) else { continue };
                 let opts = EgoOptions { motion: false, sensor: false, ..EgoOptions::default() };
-                let frame = ego.render(&mut world, &scene.layout, &t, s.stamp_ns, Some(region), &opts, 0)?;
+                let frame = ego.render(
+                    &mut world,
+                    &Shot {
+                        layout: &scene.layout,
+                        trial: &t,
+                        stamp_ns: s.stamp_ns,
+                        region: Some(region),
+                        noise_seed: 0,
+                    },
+                    &opts,
+                )?;
                 let id = frame.id_at(u, v);
                 total += 1;
                 if id == Some(tr.id) {
                     agree += 1;
                 } else {
-                    eprintln!("seed {seed} target {target} sample {i}: truth {} rendered {id:?} at ({u:.1}, {v:.1})", tr.id);
+                    eprintln!(
+                        "seed {seed} target {target} sample {i}: truth {} rendered {id:?} at ({u:.1}, {v:.1})",
+                        tr.id
+                    );
                 }
             }
         }
@@ -87,7 +100,8 @@ fn lens_model_round_trips() -> anyhow::Result<()> {
         }
         assert!(worst < 0.1, "{profile:?}: worst round trip {worst} px");
         let fov = |a: DVec2, b: DVec2| -> anyhow::Result<f64> {
-            let (ra, rb) = (cam.unproject(a).unwrap_or_default().normalize(), cam.unproject(b).unwrap_or_default().normalize());
+            let (ra, rb) =
+                (cam.unproject(a).unwrap_or_default().normalize(), cam.unproject(b).unwrap_or_default().normalize());
             Ok(ra.dot(rb).clamp(-1.0, 1.0).acos().to_degrees())
         };
         let (w, h) = (f64::from(cam.width_px) - 0.5, f64::from(cam.height_px) - 0.5);
@@ -110,7 +124,11 @@ fn pupil_cloud_export_reads_back_identically() -> anyhow::Result<()> {
     let t = trial(&world, &scene.layout, 0, &spec.wearer, 99)?;
     let ego = Egocam::new(t.camera);
     let stamp = t.frame_stamps_ns[t.frame_stamps_ns.len() / 2];
-    let frame = ego.render(&mut world, &scene.layout, &t, stamp, None, &EgoOptions::default(), 1)?;
+    let frame = ego.render(
+        &mut world,
+        &Shot { layout: &scene.layout, trial: &t, stamp_ns: stamp, region: None, noise_seed: 1 },
+        &EgoOptions::default(),
+    )?;
     let dir = tempfile::tempdir()?;
     write_pupil_export(dir.path(), &t, &[(stamp, frame)])?;
     let back = gazepick_core::pupil::read_cloud_dir(dir.path())?;
@@ -144,7 +162,8 @@ fn trials_are_deterministic() -> anyhow::Result<()> {
     let b = trial(&world, &scene.layout, 1, &spec.wearer, 7)?;
     let c = trial(&world, &scene.layout, 1, &spec.wearer, 8)?;
     assert_eq!(serde_json::to_string(&a)?, serde_json::to_string(&b)?);
-    let bits = |t: &Trial| t.samples.iter().map(|s| (s.stamp_ns, s.x_px.to_bits(), s.y_px.to_bits())).collect::<Vec<_>>();
+    let bits =
+        |t: &Trial| t.samples.iter().map(|s| (s.stamp_ns, s.x_px.to_bits(), s.y_px.to_bits())).collect::<Vec<_>>();
     assert_eq!(bits(&a), bits(&b));
     assert_ne!(bits(&a), bits(&c));
     // The plan: look away first, then the dwell on the target lasting 0.5-2 s, then away.
@@ -159,8 +178,16 @@ fn trials_are_deterministic() -> anyhow::Result<()> {
     assert!(gaps.iter().all(|&g| g == 5_000_000), "200 Hz");
     let ego = Egocam::new(a.camera);
     let stamp = a.frame_stamps_ns[3];
-    let f1 = ego.render(&mut world, &scene.layout, &a, stamp, None, &EgoOptions::default(), 3)?;
-    let f2 = ego.render(&mut world, &scene.layout, &b, stamp, None, &EgoOptions::default(), 3)?;
+    let f1 = ego.render(
+        &mut world,
+        &Shot { layout: &scene.layout, trial: &a, stamp_ns: stamp, region: None, noise_seed: 3 },
+        &EgoOptions::default(),
+    )?;
+    let f2 = ego.render(
+        &mut world,
+        &Shot { layout: &scene.layout, trial: &b, stamp_ns: stamp, region: None, noise_seed: 3 },
+        &EgoOptions::default(),
+    )?;
     assert_eq!(f1.rgb, f2.rgb);
     assert_eq!(f1.ids, f2.ids);
     assert_eq!((f1.width_px, f1.height_px), (1088, 1080));
@@ -186,7 +213,12 @@ fn hidden_target_is_a_clear_error() -> anyhow::Result<()> {
         });
     }
     layout.objects = objects;
-    let wearer = WearerSpec { azimuth_deg: [-1.0, 1.0], stand_off_m: [0.05, 0.1], head_height_m: [1.5, 1.55], ..spec.wearer.clone() };
+    let wearer = WearerSpec {
+        azimuth_deg: [-1.0, 1.0],
+        stand_off_m: [0.05, 0.1],
+        head_height_m: [1.5, 1.55],
+        ..spec.wearer.clone()
+    };
     // The box itself is visible from there ...
     trial(&world, layout, 0, &wearer, 1)?;
     // ... the jar behind it is not.
