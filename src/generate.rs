@@ -75,10 +75,12 @@ fn write_atomic(path: &Path, write: impl FnOnce(&mut std::fs::File) -> Result<()
     Ok(())
 }
 
-/// `gazepick generate` arguments.
+/// The scenes of a run: spec, catalog, seeds, output and shard (shared by `generate` and
+/// `dataset`).
 #[derive(Debug, clap::Args)]
-pub struct Args {
-    /// Scene spec TOML (default: the embedded scenes/default.toml).
+pub struct RunArgs {
+    /// Scene spec TOML (default: the embedded scenes/default.toml; for `dataset`,
+    /// scenes/dataset.toml).
     #[arg(long)]
     pub spec: Option<PathBuf>,
     /// Object catalog TOML (default: the embedded scenes/catalog.toml).
@@ -93,9 +95,16 @@ pub struct Args {
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
-    /// `i/N`: only scenes with index % N == i.
+    /// `i/N`: only scenes with index % N == i (for batch systems; merge the indices).
     #[arg(long)]
     pub shard: Option<String>,
+}
+
+/// `gazepick generate` arguments.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub run: RunArgs,
     /// Skip the MCAP logs (previews and index only).
     #[arg(long)]
     pub no_mcap: bool,
@@ -120,29 +129,13 @@ pub struct Args {
 /// `gazepick dataset` arguments.
 #[derive(Debug, clap::Args)]
 pub struct DatasetArgs {
-    /// Scene spec TOML (default: the embedded scenes/dataset.toml).
-    #[arg(long)]
-    pub spec: Option<PathBuf>,
-    /// Object catalog TOML (default: the embedded scenes/catalog.toml).
-    #[arg(long)]
-    pub catalog: Option<PathBuf>,
-    /// First seed (default: the spec's `seed`).
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Scenes (default: the spec's `count`).
-    #[arg(long)]
-    pub count: Option<usize>,
-    /// Output directory.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// `i/N`: only scenes with index % N == i (merge the `index-i-of-N.jsonl` files).
-    #[arg(long)]
-    pub shard: Option<String>,
+    #[command(flatten)]
+    pub run: RunArgs,
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    let Args { spec, catalog, seed, count, out, shard, no_mcap, .. } = args;
-    let (out, no_mcap, shard) = (out.as_path(), *no_mcap, shard.as_deref());
+    let RunArgs { spec, catalog, seed, count, out, shard } = &args.run;
+    let (out, no_mcap, shard) = (out.as_path(), args.no_mcap, shard.as_deref());
     let mut l = load(spec.as_deref(), catalog.as_deref())?;
     let seed = &seed.unwrap_or(l.spec.seed);
     let ego = args.wearer.then(|| Egocam::new(l.spec.wearer.profile.camera()));
@@ -286,14 +279,7 @@ fn trial(
             robot.rect(b, [255, 40, 40]);
         }
         let mut glasses = Image::new(f.width_px, f.height_px, f.rgb.clone());
-        for (s, t) in trial.samples.iter().zip(&trial.truth) {
-            if s.stamp_ns <= *stamp && s.stamp_ns > stamp - 1_000_000_000 {
-                glasses.dot(f64::from(s.x_px), f64::from(s.y_px), 4.0, [255, 230, 0]);
-                if let Some(p) = t.pixel {
-                    glasses.dot(p[0], p[1], 2.5, [0, 230, 255]);
-                }
-            }
-        }
+        gazepick_sim::preview::draw_gaze_trace(&mut glasses, &trial, *stamp);
         let png = strip(&[robot, glasses.scaled_to_height(h)])?;
         write_atomic(&out.join(format!("{stem}_trial.png")), |file| Ok(file.write_all(&png)?))?;
     }
@@ -305,6 +291,7 @@ fn trial(
 
 /// `gazepick dataset`: crops of every scene, `index.jsonl` and `dataset.json`.
 pub fn dataset(args: &DatasetArgs) -> Result<()> {
+    let args = &args.run;
     let spec_path = args.spec.clone();
     let mut l = match &spec_path {
         Some(_) => load(spec_path.as_deref(), args.catalog.as_deref())?,

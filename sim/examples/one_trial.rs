@@ -90,15 +90,7 @@ fn main() -> anyhow::Result<()> {
         robot.rect(b, [255, 40, 40]);
     }
     let mut glasses = Image::new(frame.width_px, frame.height_px, frame.rgb.clone());
-    // Gaze trace of the last second before the frame: measured (yellow), truth (cyan).
-    for (s, tr) in trial.samples.iter().zip(&trial.truth) {
-        if s.stamp_ns <= stamp && s.stamp_ns > stamp - 1_000_000_000 {
-            glasses.dot(f64::from(s.x_px), f64::from(s.y_px), 3.0, [255, 230, 0]);
-            if let Some(p) = tr.pixel {
-                glasses.dot(p[0], p[1], 2.0, [0, 230, 255]);
-            }
-        }
-    }
+    gazepick_sim::preview::draw_gaze_trace(&mut glasses, &trial, stamp);
     let blurred = Image::new(blurred.width_px, blurred.height_px, blurred.rgb);
     let (crops, stats) = scene_crops(&mut world, &ego, &spec, &scene, 0, split_of(&spec.dataset, seed), 0)?;
     println!("{} crops, {:?}", crops.len(), stats);

@@ -166,3 +166,16 @@ pub fn strip(images: &[Image]) -> Result<Vec<u8>> {
     }
     png_rgb(w, h, &out)
 }
+
+/// Draw the last second of gaze before `stamp_ns` on a full scene-camera frame: measured samples
+/// yellow, the un-offset truth cyan.
+pub fn draw_gaze_trace(image: &mut Image, trial: &crate::wearer::Trial, stamp_ns: i64) {
+    for (s, t) in trial.samples.iter().zip(&trial.truth) {
+        if s.stamp_ns <= stamp_ns && s.stamp_ns > stamp_ns - 1_000_000_000 {
+            image.dot(f64::from(s.x_px), f64::from(s.y_px), 4.0, [255, 230, 0]);
+            if let Some(p) = t.pixel {
+                image.dot(p[0], p[1], 2.5, [0, 230, 255]);
+            }
+        }
+    }
+}

@@ -698,10 +698,7 @@ pub fn plan_trial(
     for k in 0..n_away {
         let end = if k + 1 == n_away { away_until } else { t + (away_until - t) * rng.uniform(0.3, 0.6) };
         let mid = 0.5 * (t + end);
-        let g = head.base_from_glasses(mid);
-        let dir = deflect(g.matrix3.z_axis, rng.uniform(-15.0, 15.0) * DEG, rng.uniform(-10.0, 8.0) * DEG);
-        let (_, dist) = rays.cast(g.translation, dir);
-        let point = g.translation + dir * if dist.is_finite() { dist } else { 3.0 };
+        let point = room_point(&head, rays, mid, rng.uniform(-15.0, 15.0) * DEG, rng.uniform(-10.0, 8.0) * DEG);
         fixes.push(PlanFix {
             start: t,
             end,
@@ -712,7 +709,7 @@ pub fn plan_trial(
         });
         t = end + main_sequence(rng.uniform(8.0, 20.0));
     }
-    // The shift to the target: the eyes land when the head is 60 % through its turn, at the
+    // The shift to the target: the eyes land when the head is 45 % through its turn, at the
     // earliest after the main-sequence duration of the eye's share of the shift.
     let shift_start = away_until;
     let s60 = turn0 + 0.45 * turn_dur;
@@ -731,10 +728,7 @@ pub fn plan_trial(
     let tail_start = dwell_end + main_sequence(25.0);
     let duration = (dwell_end + spec.tail_s).max(tail_start + 0.05);
     {
-        let g = head.base_from_glasses(duration);
-        let dir = deflect(g.matrix3.z_axis, rng.uniform(-10.0, 10.0) * DEG, rng.uniform(-8.0, 5.0) * DEG);
-        let (_, dist) = rays.cast(g.translation, dir);
-        let point = g.translation + dir * if dist.is_finite() { dist } else { 3.0 };
+        let point = room_point(&head, rays, duration, rng.uniform(-10.0, 10.0) * DEG, rng.uniform(-8.0, 5.0) * DEG);
         fixes.push(PlanFix {
             start: tail_start,
             end: duration + 1.0,
@@ -911,6 +905,15 @@ pub fn plan_trial(
         readout_s: spec.readout_ms * 1e-3,
         exposure_wobble,
     })
+}
+
+/// The point the wearer looks at when glancing `(right, up)` radians off the head's axis at `t`
+/// (the first surface hit, or 3 m out when the ray leaves the room).
+fn room_point(head: &HeadPath, rays: &SceneRays, t: f64, right_rad: f64, up_rad: f64) -> DVec3 {
+    let g = head.base_from_glasses(t);
+    let dir = deflect(g.matrix3.z_axis, right_rad, up_rad);
+    let (_, dist) = rays.cast(g.translation, dir);
+    g.translation + dir * if dist.is_finite() { dist } else { 3.0 }
 }
 
 /// Rotate a camera-frame direction by small angles: `right` towards `+x`, `up` towards `-y`.

@@ -176,6 +176,9 @@ fn trials_are_deterministic() -> anyhow::Result<()> {
     assert_ne!(a.events.first().map(|e| e.id), Some(a.target_id()), "the trial starts looking away");
     let gaps: Vec<i64> = a.samples.windows(2).map(|w| w[1].stamp_ns - w[0].stamp_ns).collect();
     assert!(gaps.iter().all(|&g| g == 5_000_000), "200 Hz");
+    // The 120 Hz profile (Pupil Invisible's real-time stream).
+    let slow = trial(&world, &scene.layout, 1, &WearerSpec { gaze_hz: 120.0, ..spec.wearer.clone() }, 7)?;
+    assert!(slow.samples.windows(2).all(|w| (w[1].stamp_ns - w[0].stamp_ns - 8_333_333).abs() <= 1));
     let ego = Egocam::new(a.camera);
     let stamp = a.frame_stamps_ns[3];
     let f1 = ego.render(
