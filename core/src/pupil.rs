@@ -336,7 +336,7 @@ mod tests {
     fn missing_column_is_named() {
         let err =
             read_cloud_export(&CloudExport { gaze_csv: b"timestamp [ns],gaze x [px]\n1,2\n", ..Default::default() })
-                .unwrap_err()
+                .expect_err("must fail")
                 .to_string();
         assert!(err.contains("gaze.csv") && err.contains("gaze y [px]"), "{err}");
     }
@@ -344,14 +344,16 @@ mod tests {
     #[test]
     fn bad_value_names_line_and_column() {
         let csv = b"timestamp [ns],gaze x [px],gaze y [px],worn\n10,1.5,2.5,1\n20,abc,2.5,1\n";
-        let err = read_cloud_export(&CloudExport { gaze_csv: csv, ..Default::default() }).unwrap_err().to_string();
+        let err =
+            read_cloud_export(&CloudExport { gaze_csv: csv, ..Default::default() }).expect_err("must fail").to_string();
         assert!(err.contains("gaze.csv:3") && err.contains("gaze x [px]") && err.contains("abc"), "{err}");
     }
 
     #[test]
     fn backwards_time_is_an_error() {
         let csv = b"timestamp [ns],gaze x [px],gaze y [px]\n20,1,2\n10,1,2\n";
-        let err = read_cloud_export(&CloudExport { gaze_csv: csv, ..Default::default() }).unwrap_err().to_string();
+        let err =
+            read_cloud_export(&CloudExport { gaze_csv: csv, ..Default::default() }).expect_err("must fail").to_string();
         assert!(err.contains("backwards"), "{err}");
     }
 

@@ -226,7 +226,7 @@ fn hidden_target_is_a_clear_error() -> anyhow::Result<()> {
     trial(&world, layout, 0, &wearer, 1)?;
     // ... the jar behind it is not.
     let rays = SceneRays::new(layout, &world.assets)?;
-    let err = plan_trial(layout, &world.catalog, &rays, 1, &wearer, 1, 0).unwrap_err();
+    let err = plan_trial(layout, &world.catalog, &rays, 1, &wearer, 1, 0).expect_err("must fail");
     assert!(matches!(err, Error::TargetNotVisible { tried: 32, .. }), "{err}");
     assert!(err.to_string().contains("jam1"), "{err}");
     Ok(())
@@ -236,17 +236,17 @@ fn hidden_target_is_a_clear_error() -> anyhow::Result<()> {
 fn impossible_wearer_specs_fail_up_front() -> anyhow::Result<()> {
     let (world, spec, scene) = setup(1)?;
     let low = WearerSpec { head_height_m: [0.5, 0.6], ..spec.wearer.clone() };
-    let err = trial(&world, &scene.layout, 0, &low, 1).unwrap_err().to_string();
+    let err = trial(&world, &scene.layout, 0, &low, 1).expect_err("must fail").to_string();
     assert!(err.contains("below the table top"), "{err}");
     let boxed_in = WearerSpec { robot_clearance_m: 5.0, ..spec.wearer.clone() };
-    let err = trial(&world, &scene.layout, 0, &boxed_in, 1).unwrap_err().to_string();
+    let err = trial(&world, &scene.layout, 0, &boxed_in, 1).expect_err("must fail").to_string();
     assert!(err.contains("keeps 5 m from the robot"), "{err}");
-    let err = trial(&world, &scene.layout, 9, &spec.wearer, 1).unwrap_err().to_string();
+    let err = trial(&world, &scene.layout, 9, &spec.wearer, 1).expect_err("must fail").to_string();
     assert!(err.contains("target object 9"), "{err}");
     // Spec-level checks name the file, line and field.
-    let err = SceneSpec::parse("[wearer]\ndwell_s = [2.0, 0.5]\n", "mine.toml").unwrap_err().to_string();
+    let err = SceneSpec::parse("[wearer]\ndwell_s = [2.0, 0.5]\n", "mine.toml").expect_err("must fail").to_string();
     assert!(err.contains("mine.toml:2: wearer.dwell_s"), "{err}");
-    let err = SceneSpec::parse("[wearer]\nprofile = \"tobii\"\n", "mine.toml").unwrap_err().to_string();
+    let err = SceneSpec::parse("[wearer]\nprofile = \"tobii\"\n", "mine.toml").expect_err("must fail").to_string();
     assert!(err.contains("tobii"), "{err}");
     Ok(())
 }
