@@ -38,10 +38,77 @@ pub enum EvalCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Our I-VT fixation detector against a recording's own fixations (Pupil Labs' detector):
+    /// a native Neon / Invisible folder or a Pupil Cloud export. Event-level F1 (a pair matches
+    /// when its overlap covers half of the longer fixation), onset and offset errors.
+    Fixations {
+        /// Recording folder (`gaze ps1.raw` + `fixations ps1.raw`, or `gaze.csv` + `fixations.csv`).
+        dir: std::path::PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// Velocity threshold, degrees per second (default: the detector's).
+        #[arg(long)]
+        velocity_deg_s: Option<f64>,
+    },
+}
+
+/// Read a glasses recording folder, native or Pupil Cloud export.
+pub fn read_recording(dir: &std::path::Path) -> Result<(gazepick_core::gaze::GazeRecording, &'static str)> {
+    use anyhow::Context;
+    if dir.join("gaze.csv").is_file() {
+        let rec = gazepick_core::pupil::read_cloud_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+        Ok((rec, "Pupil Cloud export"))
+    } else {
+        let rec = gazepick_core::neon::read_native_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+        Ok((rec.recording, "native recording"))
+    }
+}
+
+fn eval_fixations(dir: &std::path::Path, json: bool, velocity: Option<f64>) -> Result<()> {
+    use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
+    let (rec, kind) = read_recording(dir)?;
+    let camera = rec.camera.ok_or_else(|| {
+        anyhow::anyhow!(
+            "{}: no scene camera (calibration.bin or scene_camera.json) to turn pixels into angles",
+            dir.display()
+        )
+    })?;
+    if rec.fixations.is_empty() {
+        anyhow::bail!("{}: the recording holds no reference fixations to compare with", dir.display());
+    }
+    let mut options = FixationOptions::default();
+    if let Some(v) = velocity {
+        if !(v.is_finite() && v > 0.0) {
+            anyhow::bail!("--velocity-deg-s {v}: must be a positive number");
+        }
+        options.velocity_deg_s = v;
+    }
+    let ours = detect_fixations(&rec.gaze, &camera, &options);
+    let a = fixation_agreement(&rec.fixations, &ours);
+    if json {
+        println!("{}", serde_json::to_string_pretty(&a)?);
+    } else {
+        println!(
+            "{} ({kind}, {} gaze samples): {} reference fixations, {} detected, {} matched: precision {:.3}, recall {:.3}, F1 {:.3}; onset error {:.1} ms, offset error {:.1} ms",
+            dir.display(),
+            rec.gaze.len(),
+            a.reference,
+            a.detected,
+            a.matched,
+            a.precision,
+            a.recall,
+            a.f1,
+            a.onset_error_ms,
+            a.offset_error_ms
+        );
+    }
+    Ok(())
 }
 
 pub fn run(cmd: EvalCommand) -> Result<()> {
     match cmd {
+        EvalCommand::Fixations { dir, json, velocity_deg_s } => eval_fixations(&dir, json, velocity_deg_s),
         EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),
         EvalCommand::Shape { spec, catalog, seed, count, paper, json } => {
             let mut l = crate::generate::load(spec.as_deref(), catalog.as_deref())?;

@@ -371,9 +371,37 @@ fn generate_with_a_wearer_writes_glasses_topics_and_a_pupil_export() {
     let trial = &index["scenes"][0]["trial"];
     assert!(trial["samples"].as_u64().unwrap_or(0) > 200, "{trial}");
     assert_eq!(trial["frames"].as_u64(), Some(pngs as u64));
+    // The export reads back as a recording: our detector against the planned fixations.
+    let export = p.join("scene_00000_pupil");
+    let run = gazepick(&["eval", "fixations", export.to_str().unwrap_or_default(), "--json"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let a = stdout_json(&run);
+    assert!(a["reference"].as_u64().unwrap_or(0) >= 3, "{a}");
+    assert!(a["detected"].as_u64().unwrap_or(0) >= 1 && a["f1"].is_number(), "{a}");
     // An out-of-range target is an error naming the value.
     fails_with(
         &["generate", "--count", "1", "--out", out, "--wearer", "--target", "9", "--no-mcap"],
         &["--target 9", "4 objects"],
     );
+}
+
+#[test]
+fn eval_fixations_on_the_real_neon_recording() {
+    let dir = std::env::var_os("GAZEPICK_SHARED_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
+        .join("neon-demo");
+    if !dir.join("gaze ps1.raw").is_file() {
+        assert!(std::env::var_os("CI").is_none(), "{} is missing under CI", dir.display());
+        eprintln!("\n*** real-data test NOT RUN: {} is missing ***\n", dir.display());
+        return;
+    }
+    let run = gazepick(&["eval", "fixations", dir.to_str().unwrap_or_default(), "--json"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let a = stdout_json(&run);
+    assert_eq!(a["reference"], 23);
+    assert!(a["f1"].as_f64().unwrap_or(0.0) >= 0.8, "{a}");
+    assert!(a["onset_error_ms"].as_f64().unwrap_or(f64::NAN) < 50.0, "{a}");
+    assert!(a["detected"].is_u64());
+    fails_with(&["eval", "fixations", "/nonexistent/recording"], &["/nonexistent/recording", "No such file"]);
 }

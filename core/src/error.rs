@@ -153,11 +153,12 @@ pub enum Error {
 
     /// A file could not be read (native helpers only).
     #[cfg(feature = "native")]
-    #[error("{path}: {source}")]
+    // Not a `source`: the message already carries the OS error, and `{e:#}` would print it twice.
+    #[error("{path}: {error}")]
     Io {
         /// The path.
         path: String,
         /// The OS error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
 }

@@ -19,6 +19,7 @@
 //! | [`ros2`] | ROS 2 messages (CDR): images, camera info, TF |
 //! | [`log`] | MCAP robot logs -> depth frames with camera and `base_from_camera` |
 //! | [`gaze`] | gaze samples, fixations, blinks: the glasses side |
+//! | [`neon`] | native Neon / Pupil Invisible recordings (`gaze ps1.raw`, `.dtype`, `calibration.bin`) |
 //! | [`pupil`] | Pupil Cloud exports (`gaze.csv`, `fixations.csv`, `scene_camera.json`, ...) |
 //!
 //! The required API is wasm-safe: bytes in, structs out, no threads, files or clocks. Fits run one
@@ -44,6 +45,7 @@ pub mod gaze;
 pub mod hull;
 mod linalg;
 pub mod log;
+pub mod neon;
 pub mod pcd;
 pub mod plane;
 pub mod pupil;

@@ -500,7 +500,7 @@ fn lzf_compress_literal(raw: &[u8]) -> Vec<u8> {
 #[cfg(feature = "native")]
 pub fn read_pcd_file(path: impl AsRef<std::path::Path>) -> Result<PointCloud> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+    let bytes = std::fs::read(path).map_err(|error| Error::Io { path: path.display().to_string(), error })?;
     read_pcd(&bytes)
 }
 

@@ -225,7 +225,7 @@ pub fn read_cloud_dir(dir: &std::path::Path) -> Result<GazeRecording> {
         match std::fs::read(&p) {
             Ok(b) => Ok(Some(b)),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound && name != "gaze.csv" => Ok(None),
-            Err(source) => Err(Error::Io { path: p.display().to_string(), source }),
+            Err(error) => Err(Error::Io { path: p.display().to_string(), error }),
         }
     };
     let gaze = read("gaze.csv")?.unwrap_or_default();

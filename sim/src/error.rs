@@ -75,12 +75,13 @@ pub enum Error {
     #[error("mcap: {0}")]
     Mcap(#[from] mcap::McapError),
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    // Not a `source`: the message carries the OS error, and `{e:#}` would print it twice.
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// An error of the perception core (cameras, depth images).
     #[error(transparent)]

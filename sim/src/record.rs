@@ -334,7 +334,7 @@ pub fn write_pupil_export(
 ) -> Result<()> {
     let io = |path: &std::path::Path| {
         let path = path.to_path_buf();
-        move |source| Error::Io { path, source }
+        move |error| Error::Io { path, error }
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let rec = pupil_recording(trial);

@@ -250,3 +250,43 @@ fn impossible_wearer_specs_fail_up_front() -> anyhow::Result<()> {
     assert!(err.contains("tobii"), "{err}");
     Ok(())
 }
+
+/// The core's I-VT detector (defaults chosen on the real Neon recording) finds the dwell of every
+/// simulated trial: a second check of those defaults. It measures velocity in the scene camera,
+/// so while the head still turns and the eyes counter-rotate (vestibulo-ocular reflex) it sees
+/// motion: the dwell's first 200-300 ms and fixations during the turn back are lost (measured
+/// F1 0.76 over 9 trials). Pupil Labs' detector compensates head motion; ours does not yet.
+#[test]
+fn fixation_detector_finds_the_planned_fixations() -> anyhow::Result<()> {
+    use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
+    let (mut matched, mut reference, mut detected, mut dwells_found, mut trials) = (0, 0, 0, 0, 0);
+    for seed in [1u64, 2, 3] {
+        let (world, spec, scene) = setup(seed)?;
+        for target in 0..3 {
+            let t = trial(&world, &scene.layout, target, &spec.wearer, seed * 100 + target as u64)?;
+            let planned = pupil_recording(&t).fixations;
+            let ours = detect_fixations(&t.samples, &t.camera, &FixationOptions::default());
+            let a = fixation_agreement(&planned, &ours);
+            if std::env::var_os("FIX_DEBUG").is_some() {
+                let ms = |f: &gazepick_core::gaze::Fixation| {
+                    ((f.start_ns - t.start_ns) / 1_000_000, (f.end_ns - t.start_ns) / 1_000_000)
+                };
+                eprintln!(
+                    "planned {:?}\nours    {:?} turn {:?}",
+                    planned.iter().map(ms).collect::<Vec<_>>(),
+                    ours.iter().map(ms).collect::<Vec<_>>(),
+                    t.head.turn_s
+                );
+            }
+            (matched, reference, detected) = (matched + a.matched, reference + a.reference, detected + a.detected);
+            let [d0, d1] = t.dwell_ns;
+            trials += 1;
+            dwells_found += usize::from(ours.iter().any(|f| 2 * (f.end_ns.min(d1) - f.start_ns.max(d0)) >= d1 - d0));
+        }
+    }
+    let f1 = 2.0 * matched as f64 / (reference + detected) as f64;
+    eprintln!("simulated trials: F1 {f1:.3} ({matched} matched, {reference} planned, {detected} detected), dwell found {dwells_found}/{trials}");
+    assert!(f1 >= 0.7, "F1 {f1}");
+    assert_eq!(dwells_found, trials);
+    Ok(())
+}

@@ -1,0 +1,135 @@
+//! The real Neon recording (`../shared/data/neon-demo/`, by Pupil Labs): every stream parses, and
+//! our I-VT fixation detector agrees with Pupil Labs' own fixations. Truncated and bit-flipped
+//! copies of its files give typed errors, never panics.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
+use gazepick_core::neon::{read_native, read_native_dir};
+
+fn neon_demo() -> Option<PathBuf> {
+    let dir = std::env::var_os("GAZEPICK_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"))
+        .join("neon-demo");
+    if dir.join("gaze ps1.raw").is_file() {
+        return Some(dir);
+    }
+    let msg = format!("real-data test NOT RUN: {} is missing (set GAZEPICK_SHARED_DATA)", dir.display());
+    assert!(std::env::var_os("CI").is_none(), "{msg}");
+    eprintln!("\n*** {msg} ***\n");
+    None
+}
+
+#[test]
+fn neon_demo_parses_completely() {
+    let Some(dir) = neon_demo() else { return };
+    let rec = read_native_dir(&dir).expect("read neon-demo");
+    let r = &rec.recording;
+    assert_eq!(r.gaze.len(), 1788);
+    assert!(r.gaze.iter().all(|g| g.worn && g.x_px.is_finite()));
+    let span_s = (r.gaze[1787].stamp_ns - r.gaze[0].stamp_ns) as f64 * 1e-9;
+    let rate = 1787.0 / span_s;
+    assert!((190.0..=210.0).contains(&rate), "{rate} Hz");
+    // Pupil Labs' detector: 23 fixations and 22 saccades alternating, 2 blinks.
+    assert_eq!(r.fixations.len(), 23);
+    assert_eq!(rec.saccades_ns.len(), 22);
+    assert_eq!(r.blinks.len(), 2);
+    assert_eq!(r.world_stamps_ns.len(), 292);
+    let cam = r.camera.expect("calibration.bin");
+    assert_eq!((cam.width_px, cam.height_px), (1600, 1200));
+    assert!((cam.fx - 888.411).abs() < 1e-3 && (cam.cy - 618.638).abs() < 1e-3, "{cam:?}");
+    assert_eq!(rec.info.gaze_offset, Some([27.237305, 6.635742]));
+    assert_eq!(rec.info.gaze_frequency, Some(200.0));
+    assert_eq!(rec.info.start_time, 1_760_676_788_219_000_000);
+    // Every stream is inside the recording.
+    let end = rec.info.start_time + rec.info.duration;
+    assert!(r.gaze.iter().all(|g| g.stamp_ns >= rec.info.start_time && g.stamp_ns <= end));
+    for f in &r.fixations {
+        assert!(f.start_ns < f.end_ns && f.start_ns >= r.gaze[0].stamp_ns - 10_000_000);
+    }
+    // Files listed in manifest.json were CRC-checked; the ones read are reported.
+    assert!(rec.files_read.iter().any(|f| f == "calibration.bin"));
+}
+
+#[test]
+fn our_fixations_agree_with_pupil_labs() {
+    let Some(dir) = neon_demo() else { return };
+    let rec = read_native_dir(&dir).expect("read neon-demo");
+    let cam = rec.recording.camera.expect("camera");
+    let ours = detect_fixations(&rec.recording.gaze, &cam, &FixationOptions::default());
+    let a = fixation_agreement(&rec.recording.fixations, &ours);
+    eprintln!("{a:?}");
+    assert!(
+        a.f1 >= 0.8,
+        "F1 {:.3} ({} matched of {} reference, {} detected)",
+        a.f1,
+        a.matched,
+        a.reference,
+        a.detected
+    );
+    // Measured: F1 0.889 (20 of 23 matched, 22 detected), onset 34 ms, offset 26 ms.
+    assert!(a.onset_error_ms < 50.0 && a.offset_error_ms < 50.0, "{a:?}");
+}
+
+fn view(m: &BTreeMap<String, Vec<u8>>) -> BTreeMap<String, &[u8]> {
+    m.iter().map(|(k, v)| (k.clone(), v.as_slice())).collect()
+}
+
+fn files(dir: &std::path::Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_file())
+        .map(|e| (e.file_name().to_string_lossy().to_string(), std::fs::read(e.path()).expect("read")))
+        .collect()
+}
+
+#[test]
+fn damaged_neon_files_are_typed_errors() {
+    let Some(dir) = neon_demo() else { return };
+    let all = files(&dir);
+    assert!(read_native(&view(&all)).is_ok());
+    for name in [
+        "gaze ps1.raw",
+        "gaze ps1.time",
+        "fixations ps1.raw",
+        "blinks ps1.raw",
+        "worn ps1.raw",
+        "calibration.bin",
+        "info.json",
+        "fixations.dtype",
+    ] {
+        let len = all[name].len();
+        for cut in [0, 1, len / 2, len.saturating_sub(3)] {
+            let mut m = all.clone();
+            m.insert(name.into(), all[name][..cut].to_vec());
+            let err = read_native(&view(&m)).map(|_| ()).expect_err(&format!("{name} cut at {cut} was read"));
+            assert!(
+                err.to_string().contains(name) || err.to_string().contains("json") || err.to_string().contains("dtype"),
+                "{name}: {err}"
+            );
+        }
+        // One flipped bit: manifest.json's CRC catches it (or the parser does).
+        let mut m = all.clone();
+        let mut b = all[name].clone();
+        let at = b.len() / 3;
+        b[at] ^= 0x10;
+        m.insert(name.into(), b);
+        assert!(read_native(&view(&m)).is_err(), "{name} with a flipped bit was read");
+    }
+    // Without the manifest, a flipped bit in the calibration is still caught by its own CRC.
+    let mut m = all.clone();
+    m.remove("manifest.json");
+    let mut cal = all["calibration.bin"].clone();
+    cal[100] ^= 1;
+    m.insert("calibration.bin".into(), cal);
+    let err = read_native(&view(&m)).expect_err("bad calibration").to_string();
+    assert!(err.contains("calibration.bin") && err.contains("CRC"), "{err}");
+    // No gaze at all names what it found.
+    let mut m = all.clone();
+    m.retain(|k, _| !k.starts_with("gaze"));
+    let err = read_native(&view(&m)).expect_err("no gaze").to_string();
+    assert!(err.contains("no gaze stream"), "{err}");
+}
