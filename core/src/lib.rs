@@ -17,6 +17,7 @@
 //! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
 //! | [`ros2`] | ROS 2 messages (CDR): images, camera info, TF |
+//! | [`rosmsg`] | ROS 1 / ROS 2 messages decoded from the schema in the log (`ros1msg`, `ros2msg`) |
 //! | [`log`] | MCAP robot logs -> depth frames with camera and `base_from_camera` |
 //! | [`gaze`] | gaze samples, fixations, blinks: the glasses side |
 //! | [`neon`] | native Neon / Pupil Invisible recordings (`gaze ps1.raw`, `.dtype`, `calibration.bin`) |
@@ -51,6 +52,7 @@ pub mod plane;
 pub mod pupil;
 pub mod rng;
 pub mod ros2;
+pub mod rosmsg;
 pub mod superquadric;
 pub mod synthetic;
 

@@ -1,11 +1,17 @@
-//! Robot logs in MCAP (ROS 2 / CDR): depth, RGB, camera info and static TF, as robot frames.
+//! Robot logs in MCAP (ROS 1 bags converted with `mcap convert`, or ROS 2): depth, RGB, camera
+//! info and TF, as robot frames.
 //!
-//! Reads bytes, not files, so it runs in the browser too (compressed chunks need the `native`
-//! feature's zstd / lz4). Topics are found by schema name unless named in [`LogOptions`]; each
-//! depth image is paired with the camera info of its topic (the latest one at or before it, else
-//! the first) and the RGB image nearest in time; `base_from_camera` is the chain of `/tf_static`
-//! (and `/tf`) transforms from the depth image's frame up to `LogOptions::base_frame`. Chunk CRCs
-//! are checked, so a corrupt chunk is an error rather than wrong pixels.
+//! Messages are decoded from the schemas embedded in the log ([`crate::rosmsg`]): `ros1msg` +
+//! `ros1` and `ros2msg` + `cdr`, so ROS 1 upper-case `K`/`D` and ROS 2 `k`/`d` both work. Reads
+//! bytes, not files, so it runs in the browser too (compressed chunks need the `native` feature's
+//! zstd / lz4). The depth topic is the one named in [`LogOptions`], else Tiago's
+//! (`/xtion/depth_registered/image_raw`, then `/xtion/depth/image_raw`), else the first topic
+//! with depth encodings (`16UC1`, `32FC1`); each depth image is paired with the camera info beside
+//! its topic (the latest at or before it, else the first) and the RGB image nearest in time
+//! (`sensor_msgs/Image` or `CompressedImage` jpeg/png). Depth need not be registered to RGB: its
+//! own camera info and frame are used. `base_from_camera` comes from a [`TfBuffer`] of `/tf` and
+//! `/tf_static` at the depth image's stamp. Chunk CRCs are checked, so a corrupt chunk is an error
+//! rather than wrong pixels.
 
 use std::collections::BTreeMap;
 
@@ -14,7 +20,8 @@ use glam::{DAffine3, DQuat, DVec3};
 use crate::camera::CameraModel;
 use crate::cloud::{DepthData, DepthImage};
 use crate::error::Error;
-use crate::ros2::{CameraInfo, Image, TfMessage};
+use crate::ros2::{Header, Image, Time};
+use crate::rosmsg::{Schema, Value, Wire};
 use crate::Result;
 
 /// Which topics and frames to use; `None` = find by schema.
@@ -22,8 +29,10 @@ use crate::Result;
 pub struct LogOptions {
     /// Depth image topic.
     pub depth_topic: Option<String>,
-    /// RGB image topic.
+    /// RGB image topic (`sensor_msgs/Image` or `CompressedImage`).
     pub rgb_topic: Option<String>,
+    /// Camera info of the depth image (default: `camera_info` beside the depth topic).
+    pub camera_info_topic: Option<String>,
     /// The robot frame that clouds are expressed in.
     pub base_frame: String,
     /// Most frames to read (the log may hold more).
@@ -32,7 +41,13 @@ pub struct LogOptions {
 
 impl Default for LogOptions {
     fn default() -> Self {
-        Self { depth_topic: None, rgb_topic: None, base_frame: "base_link".into(), max_frames: 100_000 }
+        Self {
+            depth_topic: None,
+            rgb_topic: None,
+            camera_info_topic: None,
+            base_frame: "base_link".into(),
+            max_frames: 100_000,
+        }
     }
 }
 
@@ -49,8 +64,10 @@ pub struct RobotFrame {
     pub frame_id: String,
     /// `base_from_camera`, when TF connects the frames.
     pub base_from_camera: Option<DAffine3>,
-    /// The RGB image nearest in time, if any (raw message).
+    /// The RGB image nearest in time, if any (compressed ones decoded to `rgb8`).
     pub rgb: Option<Image>,
+    /// The depth topic.
+    pub topic: String,
 }
 
 /// A channel of the log.
@@ -73,6 +90,8 @@ pub struct RobotLog {
     pub frames: Vec<RobotFrame>,
     /// All topics, sorted by name.
     pub topics: Vec<TopicInfo>,
+    /// Every transform of `/tf` and `/tf_static`.
+    pub tf: TfBuffer,
 }
 
 /// A depth image from a `sensor_msgs/msg/Image` (`16UC1` mm or `32FC1` m, little-endian).
@@ -107,131 +126,415 @@ pub fn depth_from_image(img: &Image, topic: &str) -> Result<DepthImage> {
     DepthImage::new(img.width, img.height, depth)
 }
 
-fn affine(t: &crate::ros2::TransformStamped) -> Option<DAffine3> {
-    let [x, y, z, w] = t.rotation;
-    let q = DQuat::from_xyzw(x, y, z, w);
-    let n = q.length();
-    if !n.is_finite() || n < 1e-6 || !t.translation.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    Some(DAffine3::from_rotation_translation(q / n, DVec3::from(t.translation)))
+/// A transform buffer: static transforms (timeless) and stamped ones per child frame, looked up
+/// at a time stamp with linear / spherical interpolation between the neighbouring samples.
+#[derive(Debug, Clone, Default)]
+pub struct TfBuffer {
+    statics: BTreeMap<String, (String, DAffine3)>,
+    dynamic: BTreeMap<String, Vec<(i64, String, DAffine3)>>,
 }
 
-/// Read robot frames from MCAP bytes. Errors name the topic and what is wrong; a log without
-/// depth images is an error, not an empty result.
+/// How far outside its samples a dynamic transform is still used, ns (beyond: no transform).
+pub const TF_EXTRAPOLATION_NS: i64 = 500_000_000;
+
+impl TfBuffer {
+    /// Add `parent_from_child` (static: valid at all times).
+    pub fn insert(&mut self, parent: &str, child: &str, stamp_ns: i64, parent_from_child: DAffine3, is_static: bool) {
+        if is_static {
+            self.statics.insert(child.to_string(), (parent.to_string(), parent_from_child));
+        } else {
+            let v = self.dynamic.entry(child.to_string()).or_default();
+            let at = v.partition_point(|s| s.0 <= stamp_ns);
+            v.insert(at, (stamp_ns, parent.to_string(), parent_from_child));
+        }
+    }
+
+    fn hop(&self, child: &str, stamp_ns: i64) -> Option<(String, DAffine3)> {
+        if let Some((p, t)) = self.statics.get(child) {
+            return Some((p.clone(), *t));
+        }
+        let v = self.dynamic.get(child)?;
+        let i = v.partition_point(|s| s.0 <= stamp_ns);
+        match (i.checked_sub(1).and_then(|j| v.get(j)), v.get(i)) {
+            (Some(a), Some(b)) if a.1 == b.1 && b.0 > a.0 => {
+                let s = (stamp_ns - a.0) as f64 / (b.0 - a.0) as f64;
+                let (qa, qb) = (DQuat::from_mat3(&a.2.matrix3), DQuat::from_mat3(&b.2.matrix3));
+                let t = a.2.translation.lerp(b.2.translation, s);
+                Some((a.1.clone(), DAffine3::from_rotation_translation(qa.slerp(qb, s).normalize(), t)))
+            }
+            (Some(a), _) if stamp_ns - a.0 <= TF_EXTRAPOLATION_NS => Some((a.1.clone(), a.2)),
+            (None, Some(b)) if b.0 - stamp_ns <= TF_EXTRAPOLATION_NS => Some((b.1.clone(), b.2)),
+            _ => None,
+        }
+    }
+
+    /// `target_from_frame` at `stamp_ns`, walking up from `frame` to `target` (at most 32 hops).
+    pub fn lookup(&self, target: &str, frame: &str, stamp_ns: i64) -> Option<DAffine3> {
+        let mut t = DAffine3::IDENTITY;
+        let mut f = frame.to_string();
+        for _ in 0..32 {
+            if f == target {
+                return Some(t);
+            }
+            let (parent, a) = self.hop(&f, stamp_ns)?;
+            t = a * t;
+            f = parent;
+        }
+        None
+    }
+
+    /// Every frame the buffer knows, sorted.
+    pub fn frames(&self) -> Vec<String> {
+        let mut f: Vec<String> = self
+            .statics
+            .iter()
+            .flat_map(|(c, (p, _))| [c.clone(), p.clone()])
+            .chain(
+                self.dynamic.iter().flat_map(|(c, v)| std::iter::once(c.clone()).chain(v.iter().map(|s| s.1.clone()))),
+            )
+            .collect();
+        f.sort();
+        f.dedup();
+        f
+    }
+}
+
+fn affine(translation: [f64; 3], rotation_xyzw: [f64; 4]) -> Option<DAffine3> {
+    let [x, y, z, w] = rotation_xyzw;
+    let q = DQuat::from_xyzw(x, y, z, w);
+    let n = q.length();
+    if !n.is_finite() || n < 1e-6 || !translation.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some(DAffine3::from_rotation_translation(q / n, DVec3::from(translation)))
+}
+
+/// The message types the robot log uses, by normalised schema name.
+const IMAGE: &str = "sensor_msgs/Image";
+const COMPRESSED: &str = "sensor_msgs/CompressedImage";
+const CAMERA_INFO: &str = "sensor_msgs/CameraInfo";
+const TF_MESSAGE: &str = "tf2_msgs/TFMessage";
+
+fn header_of(v: &Value) -> Header {
+    let h = v.get("header");
+    Header {
+        stamp: Time::from_ns(h.and_then(|h| h.get("stamp")).and_then(Value::as_stamp_ns).unwrap_or(0)),
+        frame_id: h.and_then(|h| h.get("frame_id")).and_then(Value::as_str).unwrap_or("").to_string(),
+    }
+}
+
+fn field<'v>(v: &'v Value, names: &[&str], topic: &str, ty: &str) -> Result<&'v Value> {
+    v.any(names)
+        .ok_or_else(|| Error::Log { topic: topic.into(), message: format!("{ty} has no field {}", names.join("/")) })
+}
+
+fn num(v: &Value, names: &[&str], topic: &str, ty: &str) -> Result<f64> {
+    let f = field(v, names, topic, ty)?;
+    f.as_f64().ok_or_else(|| Error::Log { topic: topic.into(), message: format!("{ty}.{} is not a number", names[0]) })
+}
+
+/// `sensor_msgs/Image` from a decoded value (ROS 1 or ROS 2).
+pub fn image_from_value(v: &Value, topic: &str) -> Result<Image> {
+    let img = Image {
+        header: header_of(v),
+        height: num(v, &["height"], topic, IMAGE)? as u32,
+        width: num(v, &["width"], topic, IMAGE)? as u32,
+        encoding: field(v, &["encoding"], topic, IMAGE)?.as_str().unwrap_or("").to_string(),
+        is_bigendian: num(v, &["is_bigendian"], topic, IMAGE)? as u8,
+        step: num(v, &["step"], topic, IMAGE)? as u32,
+        data: field(v, &["data"], topic, IMAGE)?.as_bytes().unwrap_or(&[]).to_vec(),
+    };
+    let need = u64::from(img.step) * u64::from(img.height);
+    if (img.data.len() as u64) < need {
+        return Err(Error::Log {
+            topic: topic.into(),
+            message: format!(
+                "image data {} bytes but step {} x height {} = {need}",
+                img.data.len(),
+                img.step,
+                img.height
+            ),
+        });
+    }
+    Ok(img)
+}
+
+/// `sensor_msgs/CompressedImage` (`jpeg`, `png`; ROS's `rgb8; jpeg compressed bgr8` too) decoded
+/// to an `rgb8` [`Image`]. Depth (`compressedDepth`) is not supported and says so.
+pub fn image_from_compressed(v: &Value, topic: &str) -> Result<Image> {
+    let bad = |message: String| Error::Log { topic: topic.into(), message };
+    let format = field(v, &["format"], topic, COMPRESSED)?.as_str().unwrap_or("").to_lowercase();
+    let data = field(v, &["data"], topic, COMPRESSED)?.as_bytes().unwrap_or(&[]);
+    let header = header_of(v);
+    if format.contains("compresseddepth") {
+        return Err(bad(format!("CompressedImage format {format:?}: compressedDepth is not supported")));
+    }
+    let (width, height, rgb) = if format.contains("jpeg") || format.contains("jpg") || data.starts_with(&[0xff, 0xd8]) {
+        let opts = zune_core::options::DecoderOptions::default()
+            .jpeg_set_out_colorspace(zune_core::colorspace::ColorSpace::RGB)
+            .set_max_width(16_384)
+            .set_max_height(16_384);
+        let mut dec = zune_jpeg::JpegDecoder::new_with_options(zune_core::bytestream::ZCursor::new(data), opts);
+        let px = dec.decode().map_err(|e| bad(format!("JPEG: {e:?}")))?;
+        let info = dec.info().ok_or_else(|| bad("JPEG: no header".into()))?;
+        (u32::from(info.width), u32::from(info.height), px)
+    } else if format.contains("png") || data.starts_with(b"\x89PNG") {
+        let mut dec = png::Decoder::new(std::io::Cursor::new(data));
+        dec.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
+        let mut reader = dec.read_info().map_err(|e| bad(format!("PNG: {e}")))?;
+        let (w, h) = (reader.info().width, reader.info().height);
+        if u64::from(w) * u64::from(h) > 16_384 * 16_384 {
+            return Err(bad(format!("PNG {w}x{h} is too large")));
+        }
+        let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];
+        let out = reader.next_frame(&mut buf).map_err(|e| bad(format!("PNG: {e}")))?;
+        let px = buf.get(..out.buffer_size()).unwrap_or(&[]);
+        let rgb: Vec<u8> = match out.color_type {
+            png::ColorType::Rgb => px.to_vec(),
+            png::ColorType::Rgba => px.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
+            png::ColorType::Grayscale => px.iter().flat_map(|&g| [g, g, g]).collect(),
+            png::ColorType::GrayscaleAlpha => px.chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
+            png::ColorType::Indexed => return Err(bad("PNG: indexed colour after expansion".into())),
+        };
+        (w, h, rgb)
+    } else {
+        return Err(bad(format!("CompressedImage format {format:?} (expected jpeg or png)")));
+    };
+    // ROS's image_transport names the *source* encoding: "bgr8; jpeg compressed bgr8" still
+    // decodes to RGB here, since JPEG stores colour, not channel order.
+    Ok(Image { header, height, width, encoding: "rgb8".into(), is_bigendian: 0, step: 3 * width, data: rgb })
+}
+
+/// `sensor_msgs/CameraInfo` (ROS 1 `K D R P`, ROS 2 `k d r p`) as the camera module's struct.
+pub fn camera_info_from_value(v: &Value, topic: &str) -> Result<(Header, crate::camera::CameraInfo)> {
+    let k = field(v, &["k", "K"], topic, CAMERA_INFO)?.as_f64s().unwrap_or_default();
+    let k: [f64; 9] = k.try_into().map_err(|k: Vec<f64>| Error::Log {
+        topic: topic.into(),
+        message: format!("CameraInfo.K has {} values, not 9", k.len()),
+    })?;
+    Ok((
+        header_of(v),
+        crate::camera::CameraInfo {
+            width: num(v, &["width"], topic, CAMERA_INFO)? as u32,
+            height: num(v, &["height"], topic, CAMERA_INFO)? as u32,
+            distortion_model: field(v, &["distortion_model"], topic, CAMERA_INFO)?.as_str().unwrap_or("").to_string(),
+            d: field(v, &["d", "D"], topic, CAMERA_INFO)?.as_f64s().unwrap_or_default(),
+            k,
+        },
+    ))
+}
+
+/// The transforms of a `tf2_msgs/TFMessage`: `(parent, child, stamp ns, parent_from_child)`.
+pub fn transforms_from_value(v: &Value, topic: &str) -> Result<Vec<(String, String, i64, DAffine3)>> {
+    let list = field(v, &["transforms"], topic, TF_MESSAGE)?.as_array().unwrap_or(&[]);
+    let mut out = Vec::with_capacity(list.len());
+    for t in list {
+        let h = header_of(t);
+        let child = t.get("child_frame_id").and_then(Value::as_str).unwrap_or("").to_string();
+        let tr = t.get("transform");
+        let xyz = |v: Option<&Value>, names: [&str; 3]| {
+            names.map(|n| v.and_then(|v| v.get(n)).and_then(Value::as_f64).unwrap_or(f64::NAN))
+        };
+        let translation = xyz(tr.and_then(|t| t.get("translation")), ["x", "y", "z"]);
+        let r = tr.and_then(|t| t.get("rotation"));
+        let [x, y, z] = xyz(r, ["x", "y", "z"]);
+        let w = r.and_then(|r| r.get("w")).and_then(Value::as_f64).unwrap_or(f64::NAN);
+        if let Some(a) = affine(translation, [x, y, z, w]) {
+            out.push((h.frame_id, child, h.stamp.to_ns(), a));
+        }
+    }
+    Ok(out)
+}
+
+/// Parsed schemas of a log, by schema id, with their wire format.
+#[derive(Debug, Default)]
+struct Schemas {
+    parsed: BTreeMap<u16, Option<(Schema, Wire)>>,
+}
+
+impl Schemas {
+    /// The schema of `ch` when it is a ROS message in a wire format we read; `Ok(None)` for
+    /// other channels (JSON, protobuf, ...). A broken ROS schema is an error.
+    fn of(&mut self, ch: &mcap::Channel<'_>) -> Result<Option<&(Schema, Wire)>> {
+        let Some(s) = ch.schema.as_ref() else { return Ok(None) };
+        if let std::collections::btree_map::Entry::Vacant(slot) = self.parsed.entry(s.id) {
+            let wire = match (s.encoding.as_str(), ch.message_encoding.as_str()) {
+                ("ros1msg", "ros1") => Some(Wire::Ros1),
+                ("ros2msg", "cdr") => Some(Wire::Cdr),
+                _ => None,
+            };
+            let parsed = match wire {
+                Some(w) => {
+                    let text = String::from_utf8_lossy(&s.data);
+                    let schema = Schema::parse(&s.name, &text)
+                        .map_err(|e| Error::Log { topic: ch.topic.clone(), message: e.to_string() })?;
+                    Some((schema, w))
+                }
+                None => None,
+            };
+            slot.insert(parsed);
+        }
+        Ok(self.parsed.get(&s.id).and_then(Option::as_ref))
+    }
+}
+
+/// Read robot frames from MCAP bytes (ROS 1 or ROS 2 messages, decoded from the log's own
+/// schemas). Errors name the topic and what is wrong; a log without depth images is an error,
+/// not an empty result.
 pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
     let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
-    let mut depth_msgs: Vec<(String, Image)> = Vec::new();
-    let mut rgb_msgs: Vec<Image> = Vec::new();
-    let mut infos: BTreeMap<String, Vec<CameraInfo>> = BTreeMap::new();
-    // child -> (parent, parent_from_child)
-    let mut tf: BTreeMap<String, (String, DAffine3)> = BTreeMap::new();
+    let mut depth_msgs: BTreeMap<String, Vec<Image>> = BTreeMap::new();
+    let mut rgb_msgs: BTreeMap<String, Vec<Image>> = BTreeMap::new();
+    let mut infos: BTreeMap<String, Vec<(Header, crate::camera::CameraInfo)>> = BTreeMap::new();
+    let mut tf = TfBuffer::default();
+    let mut schemas = Schemas::default();
     for msg in mcap::MessageStream::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into())? {
         let msg = msg?;
         let ch = &msg.channel;
-        let schema = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        let schema_name = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
         let entry = topics.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
             topic: ch.topic.clone(),
-            schema: schema.clone(),
+            schema: schema_name.clone(),
             encoding: ch.message_encoding.clone(),
             messages: 0,
         });
         entry.messages += 1;
-        if ch.message_encoding != "cdr" {
+        let topic = ch.topic.as_str();
+        let wanted = matches!(normalise_name(&schema_name).as_str(), IMAGE | COMPRESSED | CAMERA_INFO | TF_MESSAGE);
+        if !wanted {
             continue;
         }
-        let topic = ch.topic.as_str();
-        let data: &[u8] = &msg.data;
-        let wrap = |e: Error| Error::Log { topic: topic.to_string(), message: e.to_string() };
-        match schema.as_str() {
-            "sensor_msgs/msg/Image" => {
-                let img = Image::decode(data).map_err(wrap)?;
+        let Some((schema, wire)) = schemas.of(ch)? else {
+            return Err(Error::Log {
+                topic: topic.into(),
+                message: format!(
+                    "{schema_name} in message encoding {:?} with schema encoding {:?}: only ros1/ros1msg and cdr/ros2msg are read",
+                    ch.message_encoding,
+                    ch.schema.as_ref().map(|s| s.encoding.clone()).unwrap_or_default()
+                ),
+            });
+        };
+        let v =
+            schema.decode(&msg.data, *wire).map_err(|e| Error::Log { topic: topic.into(), message: e.to_string() })?;
+        match schema.name.as_str() {
+            IMAGE => {
+                let img = image_from_value(&v, topic)?;
                 let is_depth = match &opts.depth_topic {
                     Some(t) => t == topic,
                     None => matches!(img.encoding.as_str(), "16UC1" | "32FC1" | "mono16"),
                 };
-                let is_rgb = match &opts.rgb_topic {
-                    Some(t) => t == topic,
-                    None => matches!(img.encoding.as_str(), "rgb8" | "bgr8" | "rgba8" | "bgra8"),
-                };
-                if is_depth && depth_msgs.len() < opts.max_frames {
-                    depth_msgs.push((topic.to_string(), img));
-                } else if is_rgb {
-                    rgb_msgs.push(img);
+                if is_depth {
+                    let list = depth_msgs.entry(topic.to_string()).or_default();
+                    if list.len() < opts.max_frames {
+                        list.push(img);
+                    }
+                } else if opts.rgb_topic.as_deref().is_none_or(|t| t == topic)
+                    && matches!(img.encoding.as_str(), "rgb8" | "bgr8" | "rgba8" | "bgra8" | "mono8")
+                {
+                    rgb_msgs.entry(topic.to_string()).or_default().push(img);
                 }
             }
-            "sensor_msgs/msg/CameraInfo" => {
-                infos.entry(topic.to_string()).or_default().push(CameraInfo::decode(data).map_err(wrap)?);
+            COMPRESSED if opts.rgb_topic.as_deref().is_none_or(|t| t == topic) => {
+                rgb_msgs.entry(topic.to_string()).or_default().push(image_from_compressed(&v, topic)?);
             }
-            "tf2_msgs/msg/TFMessage" => {
-                for t in TfMessage::decode(data).map_err(wrap)?.transforms {
-                    if let Some(a) = affine(&t) {
-                        tf.insert(t.child_frame_id.clone(), (t.header.frame_id.clone(), a));
-                    }
+            CAMERA_INFO => infos.entry(topic.to_string()).or_default().push(camera_info_from_value(&v, topic)?),
+            TF_MESSAGE => {
+                let is_static = topic.ends_with("tf_static");
+                for (parent, child, stamp, a) in transforms_from_value(&v, topic)? {
+                    tf.insert(&parent, &child, stamp, a, is_static);
                 }
             }
             _ => {}
         }
     }
     let topics: Vec<TopicInfo> = topics.into_values().collect();
-    if depth_msgs.is_empty() {
+    // The depth topic: as asked, else Tiago's registered depth, else the first depth topic.
+    let depth_topic = match &opts.depth_topic {
+        Some(t) => depth_msgs.contains_key(t).then(|| t.clone()),
+        None => TIAGO_DEPTH_TOPICS
+            .iter()
+            .map(|t| t.to_string())
+            .find(|t| depth_msgs.contains_key(t))
+            .or_else(|| depth_msgs.keys().next().cloned()),
+    };
+    let Some(depth_topic) = depth_topic else {
         let seen = topics.iter().map(|t| format!("{} ({})", t.topic, t.schema)).collect::<Vec<_>>().join(", ");
         return Err(Error::Log {
             topic: opts.depth_topic.clone().unwrap_or_else(|| "-".into()),
             message: format!("no depth images; topics: [{seen}]"),
         });
-    }
-    let chain = |frame: &str| -> Option<DAffine3> {
-        let mut t = DAffine3::IDENTITY;
-        let mut f = frame.to_string();
-        for _ in 0..32 {
-            if f == opts.base_frame {
-                return Some(t);
-            }
-            let (parent, a) = tf.get(&f)?;
-            t = *a * t;
-            f = parent.clone();
-        }
-        None
     };
-    let mut frames = Vec::with_capacity(depth_msgs.len());
-    for (topic, img) in depth_msgs {
+    let rgb_list: Vec<Image> = match &opts.rgb_topic {
+        Some(t) => rgb_msgs.remove(t).unwrap_or_default(),
+        None => {
+            let key = ["/xtion/rgb/image_raw", "/xtion/rgb/image_rect_color"]
+                .iter()
+                .map(|t| t.to_string())
+                .find(|t| rgb_msgs.contains_key(t))
+                .or_else(|| rgb_msgs.keys().next().cloned());
+            key.and_then(|k| rgb_msgs.remove(&k)).unwrap_or_default()
+        }
+    };
+    let mut frames = Vec::new();
+    for img in depth_msgs.remove(&depth_topic).unwrap_or_default() {
         // camera_info beside the image topic: /ns/depth/image_raw -> /ns/depth/camera_info.
-        let info_topic = topic.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default();
+        let info_topic = match &opts.camera_info_topic {
+            Some(t) => t.clone(),
+            None => depth_topic.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default(),
+        };
         let stamp = img.header.stamp.to_ns();
-        let candidates = infos.get(&info_topic).or_else(|| infos.values().next()).ok_or_else(|| Error::Log {
-            topic: topic.clone(),
-            message: format!("no sensor_msgs/msg/CameraInfo (looked for {info_topic})"),
-        })?;
-        let info = candidates
+        let candidates = infos
+            .get(&info_topic)
+            .or_else(|| if opts.camera_info_topic.is_none() { infos.values().next() } else { None })
+            .ok_or_else(|| Error::Log {
+                topic: depth_topic.clone(),
+                message: format!(
+                    "no sensor_msgs/CameraInfo on {info_topic} (camera info topics: {:?})",
+                    infos.keys().collect::<Vec<_>>()
+                ),
+            })?;
+        let (_, info) = candidates
             .iter()
             .rev()
-            .find(|c| c.header.stamp.to_ns() <= stamp)
+            .find(|c| c.0.stamp.to_ns() <= stamp)
             .or_else(|| candidates.first())
             .ok_or_else(|| Error::Log { topic: info_topic.clone(), message: "empty".into() })?;
-        let camera = CameraModel::from_camera_info(&info.to_camera_info())
+        let camera = CameraModel::from_camera_info(info)
             .map_err(|e| Error::Log { topic: info_topic.clone(), message: e.to_string() })?;
         if camera.width_px != img.width || camera.height_px != img.height {
             return Err(Error::Log {
-                topic: topic.clone(),
+                topic: depth_topic.clone(),
                 message: format!(
                     "image {}x{} but camera_info {}x{}",
                     img.width, img.height, camera.width_px, camera.height_px
                 ),
             });
         }
-        let depth = depth_from_image(&img, &topic)?;
-        let rgb = rgb_msgs.iter().min_by_key(|r| (r.header.stamp.to_ns() - stamp).unsigned_abs()).cloned();
+        let depth = depth_from_image(&img, &depth_topic)?;
+        let rgb = rgb_list.iter().min_by_key(|r| (r.header.stamp.to_ns() - stamp).unsigned_abs()).cloned();
         frames.push(RobotFrame {
             stamp_ns: stamp,
-            base_from_camera: chain(&img.header.frame_id),
+            base_from_camera: tf.lookup(&opts.base_frame, &img.header.frame_id, stamp),
             frame_id: img.header.frame_id,
             depth,
             camera,
             rgb,
+            topic: depth_topic.clone(),
         });
     }
-    Ok(RobotLog { frames, topics })
+    Ok(RobotLog { frames, topics, tf })
+}
+
+/// Tiago's depth topics, tried in this order when none is named.
+pub const TIAGO_DEPTH_TOPICS: [&str; 3] =
+    ["/xtion/depth_registered/image_raw", "/xtion/depth/image_raw", "/xtion/depth_registered/image"];
+
+fn normalise_name(name: &str) -> String {
+    let parts: Vec<&str> = name.split('/').collect();
+    match parts.as_slice() {
+        [pkg, "msg", ty] => format!("{pkg}/{ty}"),
+        _ => name.to_string(),
+    }
 }
 
 /// The raw payloads of every message on `topic`, in log order (e.g. a JSON ground-truth topic).

@@ -195,3 +195,180 @@ fn glasses_topics_round_trip() -> anyhow::Result<()> {
     assert_eq!(py_img["first_bytes"], serde_json::json!([0xff, 0xd8, 0xff, 0xe0]));
     Ok(())
 }
+
+/// ROS 1 serialization, as `mcap convert` stores a Tiago bag: little-endian, packed.
+#[derive(Default)]
+struct Ros1(Vec<u8>);
+
+impl Ros1 {
+    fn u32(&mut self, v: u32) -> &mut Self {
+        self.0.extend(v.to_le_bytes());
+        self
+    }
+    fn f64(&mut self, v: f64) -> &mut Self {
+        self.0.extend(v.to_le_bytes());
+        self
+    }
+    fn string(&mut self, s: &str) -> &mut Self {
+        self.u32(s.len() as u32);
+        self.0.extend(s.as_bytes());
+        self
+    }
+    fn header(&mut self, seq: u32, stamp_ns: i64, frame: &str) -> &mut Self {
+        self.u32(seq).u32((stamp_ns / 1_000_000_000) as u32).u32((stamp_ns % 1_000_000_000) as u32).string(frame)
+    }
+}
+
+const SEP: &str = "================================================================================\n";
+const ROS1_HEADER: &str = "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n";
+
+fn ros1_image_schema() -> String {
+    format!("# comment\nHeader header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n{SEP}{ROS1_HEADER}")
+}
+
+fn ros1_info_schema() -> String {
+    format!("Header header\nuint32 height\nuint32 width\nstring distortion_model\nfloat64[] D\nfloat64[9] K\nfloat64[9] R\nfloat64[12] P\nuint32 binning_x\nuint32 binning_y\nRegionOfInterest roi\n{SEP}{ROS1_HEADER}{SEP}MSG: sensor_msgs/RegionOfInterest\nuint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n")
+}
+
+fn ros1_tf_schema() -> String {
+    format!("geometry_msgs/TransformStamped[] transforms\n{SEP}MSG: geometry_msgs/TransformStamped\nHeader header\nstring child_frame_id\nTransform transform\n{SEP}{ROS1_HEADER}{SEP}MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n{SEP}MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n{SEP}MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n")
+}
+
+/// A scene written as a ROS 1 log with Tiago's topic names, the head pose on `/tf` at two stamps
+/// around the image (so the TF buffer interpolates), reads back to the same frame as the ROS 2 log.
+#[test]
+fn ros1_log_with_tiago_topics_decodes_like_the_ros2_one() -> anyhow::Result<()> {
+    let s = scene()?;
+    let ros2 = read_robot_log(&mcap_bytes(&s)?, &LogOptions::default())?;
+    let stamp = 5_000_000_000i64;
+    let (w, h) = (s.frame.width_px, s.frame.height_px);
+    let c = &s.layout.camera;
+    let mut buf = Cursor::new(Vec::new());
+    {
+        let mut m = mcap::WriteOptions::new().profile("ros1").create(&mut buf)?;
+        let img = m.add_schema("sensor_msgs/Image", "ros1msg", ros1_image_schema().as_bytes())?;
+        let info = m.add_schema("sensor_msgs/CameraInfo", "ros1msg", ros1_info_schema().as_bytes())?;
+        let tf = m.add_schema("tf2_msgs/TFMessage", "ros1msg", ros1_tf_schema().as_bytes())?;
+        let none = std::collections::BTreeMap::new();
+        let depth_ch = m.add_channel(img, "/xtion/depth_registered/image_raw", "ros1", &none)?;
+        let rgb_ch = m.add_channel(img, "/xtion/rgb/image_raw", "ros1", &none)?;
+        let info_ch = m.add_channel(info, "/xtion/depth_registered/camera_info", "ros1", &none)?;
+        let tf_ch = m.add_channel(tf, "/tf", "ros1", &none)?;
+        let static_ch = m.add_channel(tf, "/tf_static", "ros1", &none)?;
+        let mut write = |ch: u16, t: i64, data: &[u8]| -> anyhow::Result<()> {
+            let h = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: 0,
+                log_time: t as u64,
+                publish_time: t as u64,
+            };
+            m.write_to_known_channel(&h, data)?;
+            Ok(())
+        };
+        let base_from_body = s.layout.base_from_camera * gazepick_sim::record::body_from_optical().inverse();
+        let tf_msg = |t: i64, parent: &str, child: &str, a: &glam::DAffine3| {
+            let q = glam::DQuat::from_mat3(&a.matrix3);
+            let mut r = Ros1::default();
+            r.u32(1).header(0, t, parent).string(child);
+            for v in a.translation.to_array().into_iter().chain(q.to_array()) {
+                r.f64(v);
+            }
+            r.0
+        };
+        // The head does not move: the same pose 0.1 s before and after the image.
+        write(
+            tf_ch,
+            stamp - 100_000_000,
+            &tf_msg(stamp - 100_000_000, "base_link", "xtion_rgb_frame", &base_from_body),
+        )?;
+        write(
+            static_ch,
+            stamp,
+            &tf_msg(stamp, "xtion_rgb_frame", "xtion_rgb_optical_frame", &gazepick_sim::record::body_from_optical()),
+        )?;
+        let mut info_msg = Ros1::default();
+        info_msg.header(1, stamp, "xtion_rgb_optical_frame").u32(h).u32(w).string("plumb_bob").u32(5);
+        for v in [0.0; 5]
+            .into_iter()
+            .chain([c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0])
+            .chain([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
+            .chain([c.fx, 0.0, c.cx, 0.0, 0.0, c.fy, c.cy, 0.0, 0.0, 0.0, 1.0, 0.0])
+        {
+            info_msg.f64(v);
+        }
+        info_msg.u32(0).u32(0).u32(0).u32(0).u32(0).u32(0).0.push(0);
+        write(info_ch, stamp, &info_msg.0)?;
+        let image = |enc: &str, bpp: u32, data: &[u8]| {
+            let mut r = Ros1::default();
+            r.header(2, stamp, "xtion_rgb_optical_frame").u32(h).u32(w).string(enc).0.push(0);
+            r.u32(bpp * w).u32(data.len() as u32).0.extend_from_slice(data);
+            r.0
+        };
+        let depth: Vec<u8> = s.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect();
+        write(depth_ch, stamp, &image("16UC1", 2, &depth))?;
+        write(rgb_ch, stamp, &image("rgb8", 3, &s.rgb))?;
+        write(
+            tf_ch,
+            stamp + 100_000_000,
+            &tf_msg(stamp + 100_000_000, "base_link", "xtion_rgb_frame", &base_from_body),
+        )?;
+        m.finish()?;
+    }
+    let ros1 = read_robot_log(&buf.into_inner(), &LogOptions::default())?;
+    let (a, b) = (&ros1.frames[0], &ros2.frames[0]);
+    assert_eq!(a.topic, "/xtion/depth_registered/image_raw");
+    assert_eq!(a.stamp_ns, b.stamp_ns);
+    assert_eq!(a.depth.data, b.depth.data);
+    assert_eq!(a.rgb.as_ref().map(|r| &r.data), b.rgb.as_ref().map(|r| &r.data));
+    assert_eq!(a.camera, b.camera);
+    let (ta, tb) = (
+        a.base_from_camera.ok_or_else(|| anyhow::anyhow!("ros1: no TF"))?,
+        b.base_from_camera.ok_or_else(|| anyhow::anyhow!("ros2: no TF"))?,
+    );
+    assert!(ta.translation.distance(tb.translation) < 1e-9);
+    assert!((ta.matrix3 - tb.matrix3).to_cols_array().iter().all(|v| v.abs() < 1e-9));
+    Ok(())
+}
+
+/// A log written by Python's mcap-ros2-support (scripts/write_mcap_ros2.py) decodes to the values
+/// the script says it wrote; the head pose is interpolated between two /tf stamps.
+#[test]
+fn log_written_by_python_mcap_ros2_support_decodes() -> anyhow::Result<()> {
+    let probe = std::process::Command::new("python3").args(["-c", "import mcap_ros2.writer"]).output();
+    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
+        assert!(std::env::var_os("CI").is_none(), "python3 with mcap-ros2-support is required under CI");
+        eprintln!("skipped: python3 -c 'import mcap_ros2.writer' failed (pip install mcap-ros2-support)");
+        return Ok(());
+    }
+    let dir = tempfile::tempdir()?;
+    let path = dir.path().join("python.mcap");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/write_mcap_ros2.py");
+    let out = std::process::Command::new("python3").arg(script).arg(&path).output()?;
+    assert!(out.status.success(), "python: {}", String::from_utf8_lossy(&out.stderr));
+    let want: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    let log = read_robot_log(&std::fs::read(&path)?, &LogOptions::default())?;
+    let f = &log.frames[0];
+    assert_eq!(f.stamp_ns, want["stamp_ns"].as_i64().unwrap_or(0));
+    let depth: Vec<u16> =
+        want["depth_mm"].as_array().into_iter().flatten().filter_map(|v| v.as_u64()).map(|v| v as u16).collect();
+    assert_eq!(f.depth.data, DepthData::Millimetres(depth));
+    let rgb: Vec<u8> =
+        want["rgb"].as_array().into_iter().flatten().filter_map(|v| v.as_u64()).map(|v| v as u8).collect();
+    assert_eq!(f.rgb.as_ref().map(|r| r.data.clone()), Some(rgb));
+    assert_eq!((f.camera.fx, f.camera.fy, f.camera.cx, f.camera.cy), (525.0, 524.0, 3.5, 2.5));
+    assert_eq!(f.camera.distortion, gazepick_core::camera::Distortion::PlumbBob([0.01, -0.02, 0.0, 0.0, 0.001]));
+    // base_from_optical = base_from_body (interpolated: x 0.11) * body_from_optical.
+    let t = f.base_from_camera.ok_or_else(|| anyhow::anyhow!("no TF"))?;
+    let q = |v: &serde_json::Value| {
+        let a: Vec<f64> = v.as_array().into_iter().flatten().filter_map(|x| x.as_f64()).collect();
+        glam::DQuat::from_xyzw(a[0], a[1], a[2], a[3])
+    };
+    let body = glam::DAffine3::from_rotation_translation(
+        q(&want["base_from_body"]["rotation_xyzw"]),
+        glam::DVec3::new(0.11, 0.0, 1.2),
+    );
+    let expect = body * glam::DAffine3::from_quat(q(&want["body_from_optical"]));
+    assert!(t.translation.distance(expect.translation) < 1e-9, "{t:?} vs {expect:?}");
+    assert!((t.matrix3 - expect.matrix3).to_cols_array().iter().all(|v| v.abs() < 1e-9));
+    Ok(())
+}
