@@ -17,6 +17,7 @@ use glam::{DAffine3, DQuat, DVec3};
 
 mod eval;
 mod generate;
+mod inspect;
 mod report;
 
 #[derive(Parser)]
@@ -43,8 +44,19 @@ enum Command {
     },
     /// Estimate the table plane and every object's superquadric from a PCD file or a depth PNG.
     Estimate {
-        /// A `.pcd` file, or a 16-bit depth PNG in millimetres (then --camera-info is required).
+        /// A `.pcd` file, a 16-bit depth PNG in millimetres (then --camera-info is required), or an
+        /// MCAP robot log (ROS 1 or ROS 2; the first frame with TF to the base frame, or --at).
         input: PathBuf,
+        /// MCAP: the depth frame nearest this time, seconds after the log's first depth frame.
+        #[arg(long)]
+        at: Option<f64>,
+        /// MCAP: depth topic (default: Tiago's /xtion/depth_registered/image_raw, then
+        /// /xtion/depth/image_raw, then any 16UC1/32FC1 image topic).
+        #[arg(long)]
+        depth_topic: Option<String>,
+        /// MCAP: the robot frame the output is expressed in.
+        #[arg(long, default_value = "base_link")]
+        base_frame: String,
         /// ROS CameraInfo as JSON (fields `width`, `height`, `K`/`k`, `D`/`d`, `distortion_model`), or
         /// as `.yaml`: a ROS calibration file (`image_width`, `camera_matrix`, ...) or a message dump.
         #[arg(long)]
@@ -82,6 +94,15 @@ enum Command {
     /// crops around the gaze point, per object instance and trial, with splits by scene and
     /// held-out objects (`[dataset]` in the spec; scenes/dataset.toml is the paper-sized one).
     Dataset(generate::DatasetArgs),
+    /// Summarise an input like `mcap info`: an MCAP log (topics, types, counts, rates, time range,
+    /// camera models, TF frames), a PCD, or a Pupil Labs folder (native or Cloud export).
+    Inspect {
+        /// `.mcap`, `.pcd`, or a recording folder.
+        input: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure accuracy on generated views.
     Eval {
         #[command(subcommand)]
@@ -101,8 +122,9 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo { seed, sim: false, json } => demo(seed, json),
         Command::Demo { seed, sim: true, json } => demo_sim(seed, json),
-        Command::Estimate { input, camera_info, pose, paper, no_table_hull, json } => {
-            let cloud = load_cloud(&input, camera_info.as_deref(), pose.as_deref())?;
+        Command::Estimate { input, at, depth_topic, base_frame, camera_info, pose, paper, no_table_hull, json } => {
+            let log = LogSelect { at_s: at, depth_topic, base_frame };
+            let cloud = load_cloud(&input, camera_info.as_deref(), pose.as_deref(), &log)?;
             let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             opts.within_table_hull = !no_table_hull;
             let est = timed_estimate(&cloud, &opts).with_context(|| format!("estimating {}", input.display()))?;
@@ -115,9 +137,23 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Eval { what } => eval::run(what),
         Command::Generate(args) => generate::run(&args),
+        Command::Inspect { input, json } => {
+            let v = inspect::inspect(&input)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            } else {
+                inspect::print(&v);
+            }
+            Ok(())
+        }
         Command::Dataset(args) => generate::dataset(&args),
         Command::Bench { input, camera_info, repeat } => {
-            let cloud = load_cloud(&input, camera_info.as_deref(), None)?;
+            let cloud = load_cloud(
+                &input,
+                camera_info.as_deref(),
+                None,
+                &LogSelect { base_frame: "base_link".into(), ..Default::default() },
+            )?;
             let opts = EstimateOptions::default();
             let mut runs = Vec::with_capacity(repeat.max(1));
             for _ in 0..repeat.max(1) {
@@ -237,10 +273,59 @@ fn load_camera_info(path: &Path) -> Result<CameraModel> {
     CameraModel::from_camera_info(&info).with_context(ctx)
 }
 
-fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>) -> Result<PointCloud> {
+/// Which frame of an MCAP log to use.
+#[derive(Debug, Default)]
+struct LogSelect {
+    at_s: Option<f64>,
+    depth_topic: Option<String>,
+    base_frame: String,
+}
+
+/// The robot frame of an MCAP log as a cloud in the base frame (or `pose`'s frame).
+fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Result<PointCloud> {
+    let opts = gazepick_core::log::LogOptions {
+        depth_topic: sel.depth_topic.clone(),
+        base_frame: sel.base_frame.clone(),
+        ..Default::default()
+    };
+    let bytes = read(input)?;
+    let log =
+        gazepick_core::log::read_robot_log(&bytes, &opts).with_context(|| format!("reading {}", input.display()))?;
+    let first = log.frames.first().map_or(0, |f| f.stamp_ns);
+    let frame = match sel.at_s {
+        Some(at) => {
+            if !at.is_finite() {
+                bail!("--at {at}: not a time");
+            }
+            let want = first + (at * 1e9).round() as i64;
+            log.frames.iter().min_by_key(|f| (f.stamp_ns - want).unsigned_abs())
+        }
+        None => log.frames.iter().find(|f| f.base_from_camera.is_some()).or(log.frames.first()),
+    }
+    .with_context(|| format!("{}: no depth frame", input.display()))?;
+    let base_from_camera = match (pose, frame.base_from_camera) {
+        (Some(p), _) => p,
+        (None, Some(t)) => t,
+        (None, None) => {
+            eprintln!(
+                "warning: {}: no TF from {:?} to {:?} at {:.3} s; the output is in the camera frame",
+                input.display(),
+                frame.frame_id,
+                sel.base_frame,
+                (frame.stamp_ns - first) as f64 * 1e-9
+            );
+            DAffine3::IDENTITY
+        }
+    };
+    Ok(cloud_from_depth(&frame.depth, &frame.camera, &base_from_camera)
+        .with_context(|| format!("{} at {} ns on {}", input.display(), frame.stamp_ns, frame.topic))?)
+}
+
+fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>, log: &LogSelect) -> Result<PointCloud> {
     let ext = input.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let pose = pose.map(load_pose).transpose()?;
     match ext.as_str() {
+        "mcap" => cloud_from_log(input, pose, log),
         "pcd" => {
             let mut cloud = read_pcd(&read(input)?).with_context(|| format!("reading PCD {}", input.display()))?;
             if let Some(t) = pose {
@@ -260,7 +345,7 @@ fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>) -> 
             Ok(cloud_from_depth(&depth, &cam, &pose.unwrap_or(DAffine3::IDENTITY))
                 .with_context(|| format!("{} with {}", input.display(), info.display()))?)
         }
-        other => bail!("{}: unsupported input type {other:?} (expected .pcd or .png)", input.display()),
+        other => bail!("{}: unsupported input type {other:?} (expected .pcd, .png or .mcap)", input.display()),
     }
 }
 

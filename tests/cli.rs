@@ -405,3 +405,45 @@ fn eval_fixations_on_the_real_neon_recording() {
     assert!(a["detected"].is_u64());
     fails_with(&["eval", "fixations", "/nonexistent/recording"], &["/nonexistent/recording", "No such file"]);
 }
+
+#[test]
+fn estimate_and_inspect_read_an_mcap_log() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().to_str().unwrap_or_default();
+    let run = gazepick(&["generate", "--count", "1", "--seed", "7", "--out", out]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let log = dir.path().join("scene_00000.mcap");
+    let log = log.to_str().unwrap_or_default();
+    let index: Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("index.json")).expect("index")).expect("json");
+    let objects = index["scenes"][0]["objects"].as_array().expect("objects").len();
+    // The estimate is in base_link (TF from the log): the table is horizontal, 0.72-0.78 m up.
+    let est = stdout_json(&gazepick(&["estimate", log, "--json"]));
+    assert_eq!(est["objects"].as_array().map(Vec::len), Some(objects), "{est}");
+    let n = &est["plane"]["normal"];
+    assert!(n[2].as_f64().unwrap_or(0.0) > 0.999, "{n}");
+    let height = -est["plane"]["offset_m"].as_f64().unwrap_or(0.0);
+    assert!((0.7..0.8).contains(&height), "table at {height} m");
+    // --at picks the nearest frame; the only one here.
+    let at = stdout_json(&gazepick(&["estimate", log, "--at", "0.5", "--json"]));
+    assert_eq!(at["objects"].as_array().map(Vec::len), Some(objects));
+    fails_with(&["estimate", log, "--depth-topic", "/nope"], &["/nope", "no depth images", "/xtion/depth/image_raw"]);
+    // inspect: topics, types, counts, camera models, TF frames.
+    let info = stdout_json(&gazepick(&["inspect", log, "--json"]));
+    assert_eq!(info["kind"], "mcap");
+    let topics = info["topics"].as_array().expect("topics");
+    let depth = topics.iter().find(|t| t["topic"] == "/xtion/depth/image_raw").expect("depth topic");
+    assert_eq!(depth["schema"], "sensor_msgs/msg/Image");
+    assert_eq!(depth["detail"]["encoding"], "16UC1");
+    let cam = topics.iter().find(|t| t["topic"] == "/xtion/rgb/camera_info").expect("camera info");
+    assert_eq!(cam["detail"]["fx"], 543.0);
+    assert!(info["transforms"].as_array().expect("tf").iter().any(|t| t == "base_link -> xtion_rgb_frame"));
+    let text = gazepick(&["inspect", log]);
+    assert!(String::from_utf8_lossy(&text.stdout).contains("/xtion/rgb/image_raw"));
+    // A truncated log is an error naming the file.
+    let bytes = std::fs::read(log).expect("log");
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
+    fails_with(&["estimate", cut.to_str().unwrap_or_default()], &["cut.mcap"]);
+    fails_with(&["inspect", cut.to_str().unwrap_or_default()], &["cut.mcap"]);
+}

@@ -18,6 +18,7 @@
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
 //! | [`ros2`] | ROS 2 messages (CDR): images, camera info, TF |
 //! | [`rosmsg`] | ROS 1 / ROS 2 messages decoded from the schema in the log (`ros1msg`, `ros2msg`) |
+//! | [`mcapread`] | MCAP messages with chunk CRCs checked and a record size cap |
 //! | [`log`] | MCAP robot logs -> depth frames with camera and `base_from_camera` |
 //! | [`gaze`] | gaze samples, fixations, blinks: the glasses side |
 //! | [`neon`] | native Neon / Pupil Invisible recordings (`gaze ps1.raw`, `.dtype`, `calibration.bin`) |
@@ -46,6 +47,7 @@ pub mod gaze;
 pub mod hull;
 mod linalg;
 pub mod log;
+pub mod mcapread;
 pub mod neon;
 pub mod pcd;
 pub mod plane;

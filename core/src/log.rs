@@ -20,6 +20,7 @@ use glam::{DAffine3, DQuat, DVec3};
 use crate::camera::CameraModel;
 use crate::cloud::{DepthData, DepthImage};
 use crate::error::Error;
+use crate::mcapread::{for_each_message, ChannelInfo, MAX_RECORD_BYTES};
 use crate::ros2::{Header, Image, Time};
 use crate::rosmsg::{Schema, Value, Wire};
 use crate::Result;
@@ -37,6 +38,8 @@ pub struct LogOptions {
     pub base_frame: String,
     /// Most frames to read (the log may hold more).
     pub max_frames: usize,
+    /// Longest MCAP record read, bytes (untrusted input: the cap on any one allocation).
+    pub record_length_limit: usize,
 }
 
 impl Default for LogOptions {
@@ -47,6 +50,7 @@ impl Default for LogOptions {
             camera_info_topic: None,
             base_frame: "base_link".into(),
             max_frames: 100_000,
+            record_length_limit: MAX_RECORD_BYTES,
         }
     }
 }
@@ -355,18 +359,20 @@ struct Schemas {
 impl Schemas {
     /// The schema of `ch` when it is a ROS message in a wire format we read; `Ok(None)` for
     /// other channels (JSON, protobuf, ...). A broken ROS schema is an error.
-    fn of(&mut self, ch: &mcap::Channel<'_>) -> Result<Option<&(Schema, Wire)>> {
-        let Some(s) = ch.schema.as_ref() else { return Ok(None) };
-        if let std::collections::btree_map::Entry::Vacant(slot) = self.parsed.entry(s.id) {
-            let wire = match (s.encoding.as_str(), ch.message_encoding.as_str()) {
+    fn of(&mut self, ch: &ChannelInfo) -> Result<Option<&(Schema, Wire)>> {
+        if ch.schema_id == 0 {
+            return Ok(None);
+        }
+        if let std::collections::btree_map::Entry::Vacant(slot) = self.parsed.entry(ch.schema_id) {
+            let wire = match (ch.schema_encoding.as_str(), ch.message_encoding.as_str()) {
                 ("ros1msg", "ros1") => Some(Wire::Ros1),
                 ("ros2msg", "cdr") => Some(Wire::Cdr),
                 _ => None,
             };
             let parsed = match wire {
                 Some(w) => {
-                    let text = String::from_utf8_lossy(&s.data);
-                    let schema = Schema::parse(&s.name, &text)
+                    let text = String::from_utf8_lossy(&ch.schema_data);
+                    let schema = Schema::parse(&ch.schema_name, &text)
                         .map_err(|e| Error::Log { topic: ch.topic.clone(), message: e.to_string() })?;
                     Some((schema, w))
                 }
@@ -374,7 +380,7 @@ impl Schemas {
             };
             slot.insert(parsed);
         }
-        Ok(self.parsed.get(&s.id).and_then(Option::as_ref))
+        Ok(self.parsed.get(&ch.schema_id).and_then(Option::as_ref))
     }
 }
 
@@ -388,10 +394,9 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
     let mut infos: BTreeMap<String, Vec<(Header, crate::camera::CameraInfo)>> = BTreeMap::new();
     let mut tf = TfBuffer::default();
     let mut schemas = Schemas::default();
-    for msg in mcap::MessageStream::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into())? {
-        let msg = msg?;
-        let ch = &msg.channel;
-        let schema_name = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+    for_each_message(bytes, opts.record_length_limit, |msg| {
+        let ch = msg.channel;
+        let schema_name = ch.schema_name.clone();
         let entry = topics.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
             topic: ch.topic.clone(),
             schema: schema_name.clone(),
@@ -402,7 +407,7 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
         let topic = ch.topic.as_str();
         let wanted = matches!(normalise_name(&schema_name).as_str(), IMAGE | COMPRESSED | CAMERA_INFO | TF_MESSAGE);
         if !wanted {
-            continue;
+            return Ok(());
         }
         let Some((schema, wire)) = schemas.of(ch)? else {
             return Err(Error::Log {
@@ -410,12 +415,12 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
                 message: format!(
                     "{schema_name} in message encoding {:?} with schema encoding {:?}: only ros1/ros1msg and cdr/ros2msg are read",
                     ch.message_encoding,
-                    ch.schema.as_ref().map(|s| s.encoding.clone()).unwrap_or_default()
+                    ch.schema_encoding
                 ),
             });
         };
         let v =
-            schema.decode(&msg.data, *wire).map_err(|e| Error::Log { topic: topic.into(), message: e.to_string() })?;
+            schema.decode(msg.data, *wire).map_err(|e| Error::Log { topic: topic.into(), message: e.to_string() })?;
         match schema.name.as_str() {
             IMAGE => {
                 let img = image_from_value(&v, topic)?;
@@ -446,7 +451,8 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
             }
             _ => {}
         }
-    }
+        Ok(())
+    })?;
     let topics: Vec<TopicInfo> = topics.into_values().collect();
     // The depth topic: as asked, else Tiago's registered depth, else the first depth topic.
     let depth_topic = match &opts.depth_topic {
@@ -540,11 +546,11 @@ fn normalise_name(name: &str) -> String {
 /// The raw payloads of every message on `topic`, in log order (e.g. a JSON ground-truth topic).
 pub fn messages_on(bytes: &[u8], topic: &str) -> Result<Vec<Vec<u8>>> {
     let mut out = Vec::new();
-    for msg in mcap::MessageStream::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into())? {
-        let msg = msg?;
-        if msg.channel.topic == topic {
-            out.push(msg.data.into_owned());
+    for_each_message(bytes, MAX_RECORD_BYTES, |m| {
+        if m.channel.topic == topic {
+            out.push(m.data.to_vec());
         }
-    }
+        Ok(())
+    })?;
     Ok(out)
 }

@@ -370,5 +370,20 @@ fn log_written_by_python_mcap_ros2_support_decodes() -> anyhow::Result<()> {
     let expect = body * glam::DAffine3::from_quat(q(&want["body_from_optical"]));
     assert!(t.translation.distance(expect.translation) < 1e-9, "{t:?} vs {expect:?}");
     assert!((t.matrix3 - expect.matrix3).to_cols_array().iter().all(|v| v.abs() < 1e-9));
+    // Damaged copies of this file (made by other code): errors or frames, never a panic or a
+    // huge allocation (a flipped record length once asked mcap::MessageStream for 144 PB; the
+    // core's reader caps records at 256 MiB); truncated ones are errors.
+    let bytes = std::fs::read(&path)?;
+    let mut rng = gazepick_core::rng::SplitMix64::new(9);
+    for _ in 0..300 {
+        let mut b = bytes.clone();
+        let at = rng.below(b.len());
+        b[at] ^= 1 << rng.below(8);
+        let _ = read_robot_log(&b, &LogOptions::default());
+    }
+    for k in 1..20 {
+        let cut = bytes.len() * k / 20;
+        assert!(read_robot_log(&bytes[..cut], &LogOptions::default()).is_err(), "cut at {cut} was read");
+    }
     Ok(())
 }
