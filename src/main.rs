@@ -317,8 +317,8 @@ fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Resu
             DAffine3::IDENTITY
         }
     };
-    Ok(cloud_from_depth(&frame.depth, &frame.camera, &base_from_camera)
-        .with_context(|| format!("{} at {} ns on {}", input.display(), frame.stamp_ns, frame.topic))?)
+    cloud_from_depth(&frame.depth, &frame.camera, &base_from_camera)
+        .with_context(|| format!("{} at {} ns on {}", input.display(), frame.stamp_ns, frame.topic))
 }
 
 fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>, log: &LogSelect) -> Result<PointCloud> {
