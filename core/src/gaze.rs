@@ -57,6 +57,26 @@ pub struct GazeRecording {
     pub camera: Option<crate::camera::CameraModel>,
 }
 
+impl GazeRecording {
+    /// The recording on another clock: every stamp plus `offset_ns` (robot time = glasses time +
+    /// offset). Both Pupil devices and ROS stamp in UTC ns, so the offset is usually 0 or the
+    /// measured clock difference of the two machines. Saturates instead of overflowing.
+    pub fn shifted(&self, offset_ns: i64) -> Self {
+        let s = |t: i64| t.saturating_add(offset_ns);
+        Self {
+            gaze: self.gaze.iter().map(|g| GazeSample { stamp_ns: s(g.stamp_ns), ..*g }).collect(),
+            world_stamps_ns: self.world_stamps_ns.iter().map(|&t| s(t)).collect(),
+            fixations: self
+                .fixations
+                .iter()
+                .map(|f| Fixation { start_ns: s(f.start_ns), end_ns: s(f.end_ns), ..*f })
+                .collect(),
+            blinks: self.blinks.iter().map(|b| Blink { start_ns: s(b.start_ns), end_ns: s(b.end_ns), ..*b }).collect(),
+            camera: self.camera,
+        }
+    }
+}
+
 /// Options of the I-VT fixation detector ([`detect_fixations`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FixationOptions {
@@ -244,5 +264,50 @@ pub fn fixation_agreement(reference: &[Fixation], detected: &[Fixation]) -> Fixa
         f1,
         onset_error_ms: mean(onset),
         offset_error_ms: mean(offset),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn samples(points: &[(i64, f32, f32)]) -> Vec<GazeSample> {
+        points.iter().map(|&(t, x, y)| GazeSample { stamp_ns: t, x_px: x, y_px: y, worn: true }).collect()
+    }
+
+    #[test]
+    fn detects_two_fixations_around_a_saccade_and_ignores_gaps() {
+        let cam = crate::camera::CameraModel::pupil_invisible();
+        // 200 Hz: 300 ms still, a 10-sample saccade of 300 px, 300 ms still elsewhere.
+        let mut pts = Vec::new();
+        for i in 0..60 {
+            pts.push((i * 5_000_000, 500.0, 500.0));
+        }
+        for i in 0..10 {
+            pts.push(((60 + i) * 5_000_000, 500.0 + 30.0 * i as f32, 500.0));
+        }
+        for i in 70..130 {
+            pts.push((i * 5_000_000, 800.0, 500.0));
+        }
+        let g = samples(&pts);
+        let f = detect_fixations(&g, &cam, &FixationOptions::default());
+        assert_eq!(f.len(), 2, "{f:?}");
+        assert!((f[0].x_px - 500.0).abs() < 1.0 && (f[1].x_px - 800.0).abs() < 5.0, "{f:?}");
+        let a = fixation_agreement(&f, &f);
+        assert_eq!((a.matched, a.f1), (2, 1.0));
+        assert!(detect_fixations(&[], &cam, &FixationOptions::default()).is_empty());
+        // NaN and not-worn samples are skipped.
+        let mut bad = g.clone();
+        bad[10].x_px = f32::NAN;
+        bad[20].worn = false;
+        assert_eq!(detect_fixations(&bad, &cam, &FixationOptions::default()).len(), 2);
+    }
+
+    #[test]
+    fn shifted_moves_every_stamp() {
+        let rec = GazeRecording { gaze: samples(&[(10, 1.0, 2.0)]), world_stamps_ns: vec![5], ..Default::default() };
+        let r = rec.shifted(-3);
+        assert_eq!((r.gaze[0].stamp_ns, r.world_stamps_ns[0]), (7, 2));
+        assert_eq!(rec.shifted(i64::MAX).gaze[0].stamp_ns, i64::MAX);
     }
 }

@@ -273,6 +273,20 @@ pub fn image_from_compressed(v: &Value, topic: &str) -> Result<Image> {
     if format.contains("compresseddepth") {
         return Err(bad(format!("CompressedImage format {format:?}: compressedDepth is not supported")));
     }
+    let (width, height, rgb) = rgb_from_compressed(data, &format).map_err(|e| match e {
+        Error::Log { message, .. } => bad(message),
+        other => other,
+    })?;
+    // ROS's image_transport names the *source* encoding: "bgr8; jpeg compressed bgr8" still
+    // decodes to RGB here, since JPEG stores colour, not channel order.
+    Ok(Image { header, height, width, encoding: "rgb8".into(), is_bigendian: 0, step: 3 * width, data: rgb })
+}
+
+/// Decode JPEG or PNG bytes to RGB8 (`format` is a hint: `jpeg`, `png`; the magic bytes decide
+/// otherwise). Images over 16384 px on a side are refused.
+pub fn rgb_from_compressed(data: &[u8], format: &str) -> Result<(u32, u32, Vec<u8>)> {
+    let format = format.to_lowercase();
+    let bad = |message: String| Error::Log { topic: "-".into(), message };
     let (width, height, rgb) = if format.contains("jpeg") || format.contains("jpg") || data.starts_with(&[0xff, 0xd8]) {
         let opts = zune_core::options::DecoderOptions::default()
             .jpeg_set_out_colorspace(zune_core::colorspace::ColorSpace::RGB)
@@ -304,9 +318,7 @@ pub fn image_from_compressed(v: &Value, topic: &str) -> Result<Image> {
     } else {
         return Err(bad(format!("CompressedImage format {format:?} (expected jpeg or png)")));
     };
-    // ROS's image_transport names the *source* encoding: "bgr8; jpeg compressed bgr8" still
-    // decodes to RGB here, since JPEG stores colour, not channel order.
-    Ok(Image { header, height, width, encoding: "rgb8".into(), is_bigendian: 0, step: 3 * width, data: rgb })
+    Ok((width, height, rgb))
 }
 
 /// `sensor_msgs/CameraInfo` (ROS 1 `K D R P`, ROS 2 `k d r p`) as the camera module's struct.

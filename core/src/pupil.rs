@@ -241,6 +241,50 @@ pub fn read_cloud_dir(dir: &std::path::Path) -> Result<GazeRecording> {
     })
 }
 
+/// The scene frames of a recording folder: `DIR/frames/*.png|jpg|jpeg` in name order (the `k`-th
+/// file is row `k` of `world_timestamps.csv`; ffmpeg's `%06d.png` numbering from 1 sorts the same
+/// way). Empty when there is no `frames/` folder.
+#[cfg(feature = "native")]
+pub fn frame_paths(dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>> {
+    let frames = dir.join("frames");
+    if !frames.is_dir() {
+        return Ok(Vec::new());
+    }
+    let io = |error| Error::Io { path: frames.display().to_string(), error };
+    let mut paths: Vec<std::path::PathBuf> = std::fs::read_dir(&frames)
+        .map_err(io)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            matches!(
+                p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(),
+                Some("png" | "jpg" | "jpeg")
+            )
+        })
+        .collect();
+    paths.sort();
+    Ok(paths)
+}
+
+/// Read scene frame `index` of a recording folder as RGB8 `(width, height, pixels)`.
+#[cfg(feature = "native")]
+pub fn read_frame(dir: &std::path::Path, index: usize) -> Result<(u32, u32, Vec<u8>)> {
+    let paths = frame_paths(dir)?;
+    let path = paths.get(index).ok_or_else(|| Error::Table {
+        file: dir.join("frames").display().to_string(),
+        line: 0,
+        column: "-".into(),
+        message: format!("frame {index} asked, the folder holds {}", paths.len()),
+    })?;
+    let bytes = std::fs::read(path).map_err(|error| Error::Io { path: path.display().to_string(), error })?;
+    let hint = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    crate::log::rgb_from_compressed(&bytes, hint).map_err(|e| Error::Table {
+        file: path.display().to_string(),
+        line: 0,
+        column: "-".into(),
+        message: e.to_string(),
+    })
+}
+
 /// The export's files for `rec`, as Pupil Cloud names and lays them out (`section id` and
 /// `recording id` filled with the given ids; `azimuth`/`elevation` from the camera when there is
 /// one). Numbers are written in their shortest exact form, so [`read_cloud_export`] reads back

@@ -147,6 +147,12 @@ fn pupil_cloud_export_reads_back_identically() -> anyhow::Result<()> {
     assert!(back.fixations.len() >= 3, "look away, dwell, look away: {:?}", back.fixations);
     let index = stamp_index(&t, stamp);
     assert!(dir.path().join(format!("frames/{index:06}.png")).is_file());
+    // The frames folder reads back: the one frame written, at its size.
+    let paths = gazepick_core::pupil::frame_paths(dir.path())?;
+    assert_eq!(paths.len(), 1);
+    let (w, h, rgb) = gazepick_core::pupil::read_frame(dir.path(), 0)?;
+    assert_eq!((w, h, rgb.len()), (1088, 1080, 1088 * 1080 * 3));
+    assert!(gazepick_core::pupil::read_frame(dir.path(), 1).is_err());
     Ok(())
 }
 
