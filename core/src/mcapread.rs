@@ -3,12 +3,13 @@
 //! `mcap::MessageStream` does not bound the length of records inside chunks, so one flipped bit
 //! in a record length can ask for petabytes (found by the damaged-file tests). This reader drives
 //! the crate's sans-io `LinearReader` with chunk CRC validation and a record length limit
-//! ([`MAX_RECORD_BYTES`] unless the caller gives another), and hands each message to a callback
-//! with its channel and schema.
+//! ([`MAX_RECORD_BYTES`] unless the caller gives another), parses the schema, channel and message
+//! records itself (mcap's parser reserves a string's declared length before reading it: a
+//! corrupt length in a 2 KB record asked for 1.9 GB), and hands each message to a callback with
+//! its channel and schema.
 
 use std::collections::BTreeMap;
 
-use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use crate::{Error, Result};
@@ -68,35 +69,181 @@ pub fn for_each_message(bytes: &[u8], limit: usize, mut f: impl FnMut(Message<'_
                     continue;
                 }
             }
-            LinearReadEvent::Record { data, opcode } => match mcap::parse_record(opcode, data)? {
-                Record::Schema { header, data } => {
-                    schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            // Only the three record kinds a reader needs, parsed here with bounds checks:
+            // mcap's binrw parser reserves a string's declared length before reading it, so a
+            // corrupt length inside a small record asked for gigabytes (found by fuzzing).
+            LinearReadEvent::Record { data, opcode } => match opcode {
+                OP_SCHEMA => {
+                    let mut r = Fields::new(data, "schema");
+                    let id = r.u16()?;
+                    let name = r.string()?;
+                    let encoding = r.string()?;
+                    let text = r.bytes()?.to_vec();
+                    schemas.insert(id, (name, encoding, text));
                 }
-                Record::Channel(c) => {
-                    let (name, enc, text) = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                OP_CHANNEL => {
+                    let mut r = Fields::new(data, "channel");
+                    let id = r.u16()?;
+                    let schema_id = r.u16()?;
+                    let topic = r.string()?;
+                    let message_encoding = r.string()?;
+                    let (name, enc, text) = schemas.get(&schema_id).cloned().unwrap_or_default();
                     channels.insert(
-                        c.id,
+                        id,
                         ChannelInfo {
-                            id: c.id,
-                            topic: c.topic,
-                            message_encoding: c.message_encoding,
-                            schema_id: c.schema_id,
+                            id,
+                            topic,
+                            message_encoding,
+                            schema_id,
                             schema_name: name,
                             schema_encoding: enc,
                             schema_data: text,
                         },
                     );
                 }
-                Record::Message { header, data } => {
-                    let channel = channels.get(&header.channel_id).ok_or_else(|| Error::Log {
+                OP_MESSAGE => {
+                    let mut r = Fields::new(data, "message");
+                    let channel_id = r.u16()?;
+                    let _sequence = r.u32()?;
+                    let log_time = r.u64()?;
+                    let _publish_time = r.u64()?;
+                    let payload = r.rest();
+                    let channel = channels.get(&channel_id).ok_or_else(|| Error::Log {
                         topic: "-".into(),
-                        message: format!("message on channel {} which no channel record declares", header.channel_id),
+                        message: format!("message on channel {channel_id} which no channel record declares"),
                     })?;
-                    f(Message { channel, log_time: header.log_time, data: &data })?;
+                    f(Message { channel, log_time, data: payload })?;
                 }
                 _ => {}
             },
         }
     }
     Ok(())
+}
+
+const OP_SCHEMA: u8 = 0x03;
+const OP_CHANNEL: u8 = 0x04;
+const OP_MESSAGE: u8 = 0x05;
+
+/// Little-endian fields of one MCAP record, every length checked against the record.
+struct Fields<'a> {
+    buf: &'a [u8],
+    pos: usize,
+    what: &'static str,
+}
+
+impl<'a> Fields<'a> {
+    fn new(buf: &'a [u8], what: &'static str) -> Self {
+        Self { buf, pos: 0, what }
+    }
+    fn take(&mut self, n: usize) -> Result<&'a [u8]> {
+        let end = self.pos.checked_add(n).filter(|&e| e <= self.buf.len()).ok_or_else(|| Error::Log {
+            topic: "-".into(),
+            message: format!(
+                "MCAP {} record: a field of {n} bytes at offset {} runs past the record's {} bytes",
+                self.what,
+                self.pos,
+                self.buf.len()
+            ),
+        })?;
+        let s = self.buf.get(self.pos..end).unwrap_or(&[]);
+        self.pos = end;
+        Ok(s)
+    }
+    fn u16(&mut self) -> Result<u16> {
+        let b = self.take(2)?;
+        Ok(u16::from_le_bytes([b[0], b[1]]))
+    }
+    fn u32(&mut self) -> Result<u32> {
+        let b = self.take(4)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+    fn u64(&mut self) -> Result<u64> {
+        let b = self.take(8)?;
+        let mut a = [0u8; 8];
+        a.copy_from_slice(b);
+        Ok(u64::from_le_bytes(a))
+    }
+    fn bytes(&mut self) -> Result<&'a [u8]> {
+        let n = self.u32()? as usize;
+        self.take(n)
+    }
+    fn string(&mut self) -> Result<String> {
+        let b = self.bytes()?;
+        String::from_utf8(b.to_vec()).map_err(|_| Error::Log {
+            topic: "-".into(),
+            message: format!("MCAP {} record: a string is not UTF-8", self.what),
+        })
+    }
+    fn rest(&mut self) -> &'a [u8] {
+        let s = self.buf.get(self.pos..).unwrap_or(&[]);
+        self.pos = self.buf.len();
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A record: opcode, u64 length, body.
+    fn record(op: u8, body: &[u8]) -> Vec<u8> {
+        let mut r = vec![op];
+        r.extend((body.len() as u64).to_le_bytes());
+        r.extend(body);
+        r
+    }
+
+    #[test]
+    fn a_lying_string_length_is_an_error_not_an_allocation() {
+        let mut file = b"\x89MCAP0\r\n".to_vec();
+        // Header: profile "", library "".
+        file.extend(record(0x01, &[0, 0, 0, 0, 0, 0, 0, 0]));
+        // Schema id 1 whose name claims 1.9 GB inside a 20-byte record.
+        let mut schema = 1u16.to_le_bytes().to_vec();
+        schema.extend(1_946_183_665u32.to_le_bytes());
+        schema.extend(b"abcdefghijklmn");
+        file.extend(record(OP_SCHEMA, &schema));
+        let err = for_each_message(&file, MAX_RECORD_BYTES, |_| Ok(())).expect_err("lying length").to_string();
+        assert!(err.contains("schema record") && err.contains("runs past"), "{err}");
+    }
+
+    #[test]
+    fn messages_come_with_their_channel() {
+        let mut file = b"\x89MCAP0\r\n".to_vec();
+        file.extend(record(0x01, &[0, 0, 0, 0, 0, 0, 0, 0]));
+        let mut schema = 7u16.to_le_bytes().to_vec();
+        for s in [&b"pkg/T"[..], b"ros2msg", b"int32 x"] {
+            schema.extend((s.len() as u32).to_le_bytes());
+            schema.extend(s);
+        }
+        file.extend(record(OP_SCHEMA, &schema));
+        let mut ch = 3u16.to_le_bytes().to_vec();
+        ch.extend(7u16.to_le_bytes());
+        for s in [&b"/t"[..], b"cdr"] {
+            ch.extend((s.len() as u32).to_le_bytes());
+            ch.extend(s);
+        }
+        ch.extend(0u32.to_le_bytes());
+        file.extend(record(OP_CHANNEL, &ch));
+        let mut msg = 3u16.to_le_bytes().to_vec();
+        msg.extend(0u32.to_le_bytes());
+        msg.extend(42u64.to_le_bytes());
+        msg.extend(42u64.to_le_bytes());
+        msg.extend([9, 9]);
+        file.extend(record(OP_MESSAGE, &msg));
+        file.extend(record(0x0f, &0u32.to_le_bytes()));
+        // Footer: summary start, summary offset start, summary crc.
+        file.extend(record(0x02, &[0; 20]));
+        file.extend(b"\x89MCAP0\r\n");
+        let mut seen = Vec::new();
+        for_each_message(&file, MAX_RECORD_BYTES, |m| {
+            seen.push((m.channel.topic.clone(), m.channel.schema_name.clone(), m.log_time, m.data.to_vec()));
+            Ok(())
+        })
+        .expect("read");
+        assert_eq!(seen, [("/t".to_string(), "pkg/T".to_string(), 42, vec![9, 9])]);
+        // Cut before the end: an error.
+        assert!(for_each_message(&file[..file.len() - 9], MAX_RECORD_BYTES, |_| Ok(())).is_err());
+    }
 }
