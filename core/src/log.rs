@@ -321,6 +321,44 @@ pub fn rgb_from_compressed(data: &[u8], format: &str) -> Result<(u32, u32, Vec<u
     Ok((width, height, rgb))
 }
 
+/// An 8-bit colour or grey image as tightly packed `rgb8` (`bgr8` swapped, alpha dropped, `mono8`
+/// replicated, row padding removed).
+pub fn rgb8_from_image(img: &Image, topic: &str) -> Result<Image> {
+    let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
+    let (bpp, order): (usize, [usize; 3]) = match img.encoding.as_str() {
+        "rgb8" => (3, [0, 1, 2]),
+        "bgr8" => (3, [2, 1, 0]),
+        "rgba8" => (4, [0, 1, 2]),
+        "bgra8" => (4, [2, 1, 0]),
+        "mono8" => (1, [0, 0, 0]),
+        other => {
+            return Err(Error::Log { topic: topic.into(), message: format!("colour encoding {other:?} is not read") })
+        }
+    };
+    if step < w * bpp || img.data.len() < step * h {
+        return Err(Error::Log {
+            topic: topic.into(),
+            message: format!("{} image {w}x{h}: step {step}, {} bytes", img.encoding, img.data.len()),
+        });
+    }
+    let mut data = Vec::with_capacity(w * h * 3);
+    for y in 0..h {
+        let row = img.data.get(y * step..y * step + w * bpp).unwrap_or(&[]);
+        for px in row.chunks_exact(bpp) {
+            data.extend(order.map(|c| px.get(c).copied().unwrap_or(0)));
+        }
+    }
+    Ok(Image {
+        header: img.header.clone(),
+        height: img.height,
+        width: img.width,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: img.width * 3,
+        data,
+    })
+}
+
 /// `sensor_msgs/CameraInfo` (ROS 1 `K D R P`, ROS 2 `k d r p`) as the camera module's struct.
 pub fn camera_info_from_value(v: &Value, topic: &str) -> Result<(Header, crate::camera::CameraInfo)> {
     let k = field(v, &["k", "K"], topic, CAMERA_INFO)?.as_f64s().unwrap_or_default();
@@ -448,7 +486,7 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
                 } else if opts.rgb_topic.as_deref().is_none_or(|t| t == topic)
                     && matches!(img.encoding.as_str(), "rgb8" | "bgr8" | "rgba8" | "bgra8" | "mono8")
                 {
-                    rgb_msgs.entry(topic.to_string()).or_default().push(img);
+                    rgb_msgs.entry(topic.to_string()).or_default().push(rgb8_from_image(&img, topic)?);
                 }
             }
             COMPRESSED if opts.rgb_topic.as_deref().is_none_or(|t| t == topic) => {
@@ -541,6 +579,44 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
         });
     }
     Ok(RobotLog { frames, topics, tf })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colour_encodings_become_rgb8() {
+        let img = |enc: &str, step: u32, data: Vec<u8>| Image {
+            header: Header::default(),
+            height: 1,
+            width: 2,
+            encoding: enc.into(),
+            is_bigendian: 0,
+            step,
+            data,
+        };
+        let rgb = rgb8_from_image(&img("bgr8", 7, vec![1, 2, 3, 4, 5, 6, 99]), "t").expect("bgr8");
+        assert_eq!(rgb.data, [3, 2, 1, 6, 5, 4]);
+        assert_eq!(rgb8_from_image(&img("mono8", 2, vec![7, 8]), "t").expect("mono8").data, [7, 7, 7, 8, 8, 8]);
+        assert_eq!(rgb8_from_image(&img("rgba8", 8, (1..=8).collect()), "t").expect("rgba8").data, [1, 2, 3, 5, 6, 7]);
+        assert!(rgb8_from_image(&img("bgr8", 6, vec![1, 2, 3]), "t").is_err());
+        assert!(rgb8_from_image(&img("yuv422", 4, vec![0; 4]), "t").is_err());
+    }
+
+    #[test]
+    fn tf_buffer_interpolates_and_chains() {
+        let mut tf = TfBuffer::default();
+        let at = |x: f64| DAffine3::from_translation(DVec3::new(x, 0.0, 0.0));
+        tf.insert("base", "head", 0, at(0.0), false);
+        tf.insert("base", "head", 1_000, at(1.0), false);
+        tf.insert("head", "cam", 0, at(0.5), true);
+        let t = tf.lookup("base", "cam", 250).expect("chain");
+        assert!((t.translation.x - 0.75).abs() < 1e-12, "{t:?}");
+        assert!(tf.lookup("base", "cam", 2_000_000_000).is_none(), "beyond the extrapolation limit");
+        assert!(tf.lookup("map", "cam", 0).is_none());
+        assert_eq!(tf.frames(), ["base", "cam", "head"]);
+    }
 }
 
 /// Tiago's depth topics, tried in this order when none is named.

@@ -1,12 +1,14 @@
 //! Reading MCAP messages with an explicit size cap.
 //!
-//! `mcap::MessageStream` does not bound the length of records inside chunks, so one flipped bit
-//! in a record length can ask for petabytes (found by the damaged-file tests). This reader drives
-//! the crate's sans-io `LinearReader` with chunk CRC validation and a record length limit
-//! ([`MAX_RECORD_BYTES`] unless the caller gives another), parses the schema, channel and message
-//! records itself (mcap's parser reserves a string's declared length before reading it: a
-//! corrupt length in a 2 KB record asked for 1.9 GB), and hands each message to a callback with
-//! its channel and schema.
+//! `mcap::MessageStream` (0.26) does not bound the length of records inside chunks, so one flipped
+//! bit in a record length can ask for petabytes (found by the damaged-file tests); its chunk
+//! reader subtracts an unchecked record length from the chunk's remaining size (an overflow panic
+//! with overflow checks, found by fuzzing); and its record parser reserves a string's declared
+//! length before reading it (a corrupt length in a 2 KB record asked for 1.9 GB). So this reader
+//! uses the crate's sans-io `LinearReader` only to frame the top-level records (with a record
+//! length limit, [`MAX_RECORD_BYTES`] unless the caller gives another), opens chunks itself
+//! (declared sizes capped, CRC checked), parses the schema, channel and message records with
+//! bounds checks, and hands each message to a callback with its channel and schema.
 
 use std::collections::BTreeMap;
 
@@ -50,11 +52,12 @@ pub struct Message<'a> {
 /// Call `f` on every message of `bytes` in file order. Chunk CRCs are checked; records longer
 /// than `limit` bytes are an error. A message on an unknown channel is an error.
 pub fn for_each_message(bytes: &[u8], limit: usize, mut f: impl FnMut(Message<'_>) -> Result<()>) -> Result<()> {
+    // The crate's reader frames the top-level records (magic, lengths, footer, data-end CRC);
+    // chunks come out whole and are opened here, with their sizes and CRCs checked.
     let mut reader = LinearReader::new_with_options(
-        LinearReaderOptions::default().with_validate_chunk_crcs(true).with_record_length_limit(limit),
+        LinearReaderOptions::default().with_emit_chunks(true).with_record_length_limit(limit),
     );
-    let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
-    let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
+    let mut state = State::default();
     let mut pos = 0usize;
     while let Some(event) = reader.next_event() {
         match event? {
@@ -64,66 +67,130 @@ pub fn for_each_message(bytes: &[u8], limit: usize, mut f: impl FnMut(Message<'_
                 dst.copy_from_slice(bytes.get(pos..pos + n).unwrap_or(&[]));
                 reader.notify_read(n);
                 pos += n;
-                if n == 0 {
-                    // The reader wants more than there is: its next event reports the truncation.
-                    continue;
+            }
+            LinearReadEvent::Record { data, opcode: OP_CHUNK } => {
+                let records = open_chunk(data, limit)?;
+                let mut r = Fields::new(&records, "chunk");
+                while r.left() > 0 {
+                    let opcode = r.take(1)?[0];
+                    let len = usize::try_from(r.u64()?).unwrap_or(usize::MAX);
+                    let body = r.take(len)?;
+                    state.record(opcode, body, &mut f)?;
                 }
             }
-            // Only the three record kinds a reader needs, parsed here with bounds checks:
-            // mcap's binrw parser reserves a string's declared length before reading it, so a
-            // corrupt length inside a small record asked for gigabytes (found by fuzzing).
-            LinearReadEvent::Record { data, opcode } => match opcode {
-                OP_SCHEMA => {
-                    let mut r = Fields::new(data, "schema");
-                    let id = r.u16()?;
-                    let name = r.string()?;
-                    let encoding = r.string()?;
-                    let text = r.bytes()?.to_vec();
-                    schemas.insert(id, (name, encoding, text));
-                }
-                OP_CHANNEL => {
-                    let mut r = Fields::new(data, "channel");
-                    let id = r.u16()?;
-                    let schema_id = r.u16()?;
-                    let topic = r.string()?;
-                    let message_encoding = r.string()?;
-                    let (name, enc, text) = schemas.get(&schema_id).cloned().unwrap_or_default();
-                    channels.insert(
-                        id,
-                        ChannelInfo {
-                            id,
-                            topic,
-                            message_encoding,
-                            schema_id,
-                            schema_name: name,
-                            schema_encoding: enc,
-                            schema_data: text,
-                        },
-                    );
-                }
-                OP_MESSAGE => {
-                    let mut r = Fields::new(data, "message");
-                    let channel_id = r.u16()?;
-                    let _sequence = r.u32()?;
-                    let log_time = r.u64()?;
-                    let _publish_time = r.u64()?;
-                    let payload = r.rest();
-                    let channel = channels.get(&channel_id).ok_or_else(|| Error::Log {
-                        topic: "-".into(),
-                        message: format!("message on channel {channel_id} which no channel record declares"),
-                    })?;
-                    f(Message { channel, log_time, data: payload })?;
-                }
-                _ => {}
-            },
+            LinearReadEvent::Record { data, opcode } => state.record(opcode, data, &mut f)?,
         }
     }
     Ok(())
 }
 
+/// A chunk's records, decompressed (`""`, and with the `native` feature `zstd` and `lz4`), with
+/// the declared sizes capped at `limit` and the CRC checked.
+fn open_chunk(data: &[u8], limit: usize) -> Result<Vec<u8>> {
+    let bad = |message: String| Error::Log { topic: "-".into(), message: format!("MCAP chunk: {message}") };
+    let mut r = Fields::new(data, "chunk");
+    let _start = r.u64()?;
+    let _end = r.u64()?;
+    let size = r.u64()?;
+    let crc = r.u32()?;
+    let compression = r.string()?;
+    let len = usize::try_from(r.u64()?).unwrap_or(usize::MAX);
+    let compressed = r.take(len)?;
+    let size = usize::try_from(size)
+        .ok()
+        .filter(|&s| s <= limit)
+        .ok_or_else(|| bad(format!("declares {size} uncompressed bytes, more than the {limit}-byte limit")))?;
+    let records = match compression.as_str() {
+        "" => compressed.to_vec(),
+        #[cfg(feature = "native")]
+        "zstd" => zstd::bulk::decompress(compressed, size).map_err(|e| bad(format!("zstd: {e}")))?,
+        #[cfg(feature = "native")]
+        "lz4" => {
+            use std::io::Read;
+            let mut out = Vec::with_capacity(size);
+            lz4::Decoder::new(compressed)
+                .and_then(|d| d.take(size as u64 + 1).read_to_end(&mut out))
+                .map_err(|e| bad(format!("lz4: {e}")))?;
+            out
+        }
+        other => return Err(bad(format!("compression {other:?} is not supported in this build"))),
+    };
+    if records.len() != size {
+        return Err(bad(format!("{} bytes after decompression, the chunk declares {size}", records.len())));
+    }
+    if crc != 0 {
+        let calculated = crc32fast::hash(&records);
+        if calculated != crc {
+            return Err(bad(format!("CRC {crc:08x} saved, {calculated:08x} calculated (corrupt)")));
+        }
+    }
+    Ok(records)
+}
+
+/// Schemas and channels seen so far.
+#[derive(Default)]
+struct State {
+    schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
+    channels: BTreeMap<u16, ChannelInfo>,
+}
+
+impl State {
+    /// Only the three record kinds a reader needs, parsed here with bounds checks: mcap's binrw
+    /// parser reserves a string's declared length before reading it, so a corrupt length inside
+    /// a small record asked for gigabytes (found by fuzzing).
+    fn record(&mut self, opcode: u8, data: &[u8], f: &mut impl FnMut(Message<'_>) -> Result<()>) -> Result<()> {
+        match opcode {
+            OP_SCHEMA => {
+                let mut r = Fields::new(data, "schema");
+                let id = r.u16()?;
+                let name = r.string()?;
+                let encoding = r.string()?;
+                let text = r.bytes()?.to_vec();
+                self.schemas.insert(id, (name, encoding, text));
+            }
+            OP_CHANNEL => {
+                let mut r = Fields::new(data, "channel");
+                let id = r.u16()?;
+                let schema_id = r.u16()?;
+                let topic = r.string()?;
+                let message_encoding = r.string()?;
+                let (name, enc, text) = self.schemas.get(&schema_id).cloned().unwrap_or_default();
+                self.channels.insert(
+                    id,
+                    ChannelInfo {
+                        id,
+                        topic,
+                        message_encoding,
+                        schema_id,
+                        schema_name: name,
+                        schema_encoding: enc,
+                        schema_data: text,
+                    },
+                );
+            }
+            OP_MESSAGE => {
+                let mut r = Fields::new(data, "message");
+                let channel_id = r.u16()?;
+                let _sequence = r.u32()?;
+                let log_time = r.u64()?;
+                let _publish_time = r.u64()?;
+                let payload = r.rest();
+                let channel = self.channels.get(&channel_id).ok_or_else(|| Error::Log {
+                    topic: "-".into(),
+                    message: format!("message on channel {channel_id} which no channel record declares"),
+                })?;
+                f(Message { channel, log_time, data: payload })?;
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
 const OP_SCHEMA: u8 = 0x03;
 const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
+const OP_CHUNK: u8 = 0x06;
 
 /// Little-endian fields of one MCAP record, every length checked against the record.
 struct Fields<'a> {
@@ -175,6 +242,9 @@ impl<'a> Fields<'a> {
             message: format!("MCAP {} record: a string is not UTF-8", self.what),
         })
     }
+    fn left(&self) -> usize {
+        self.buf.len().saturating_sub(self.pos)
+    }
     fn rest(&mut self) -> &'a [u8] {
         let s = self.buf.get(self.pos..).unwrap_or(&[]);
         self.pos = self.buf.len();
@@ -206,6 +276,29 @@ mod tests {
         file.extend(record(OP_SCHEMA, &schema));
         let err = for_each_message(&file, MAX_RECORD_BYTES, |_| Ok(())).expect_err("lying length").to_string();
         assert!(err.contains("schema record") && err.contains("runs past"), "{err}");
+    }
+
+    #[test]
+    fn a_chunk_record_longer_than_its_chunk_is_an_error() {
+        let mut inner = vec![OP_MESSAGE];
+        inner.extend(1_000u64.to_le_bytes());
+        inner.extend([0u8; 10]);
+        let mut chunk = Vec::new();
+        for v in [0u64, 0, inner.len() as u64] {
+            chunk.extend(v.to_le_bytes());
+        }
+        chunk.extend(0u32.to_le_bytes());
+        chunk.extend(0u32.to_le_bytes()); // compression ""
+        chunk.extend((inner.len() as u64).to_le_bytes());
+        chunk.extend(&inner);
+        let mut file = b"\x89MCAP0\r\n".to_vec();
+        file.extend(record(0x01, &[0, 0, 0, 0, 0, 0, 0, 0]));
+        file.extend(record(OP_CHUNK, &chunk));
+        let err = for_each_message(&file, MAX_RECORD_BYTES, |_| Ok(())).expect_err("overlong record").to_string();
+        assert!(err.contains("chunk record") && err.contains("runs past"), "{err}");
+        // A chunk declaring more uncompressed bytes than the limit is refused before decoding.
+        let err = for_each_message(&file, 4, |_| Ok(())).expect_err("limit").to_string();
+        assert!(err.contains("limit") || err.contains("too large") || err.contains("Too"), "{err}");
     }
 
     #[test]

@@ -242,8 +242,24 @@ pub struct NativeRecording {
     pub saccades_ns: Vec<[i64; 2]>,
     /// `info.json`.
     pub info: RecordingInfo,
+    /// Every other stream with a `.dtype` (IMU, eye state, right-eye gaze, ...): name -> columns
+    /// and rows (values as `f64`), parts concatenated, with the `.time` stamps when present.
+    pub streams: BTreeMap<String, Stream>,
+    /// `event.txt` + `event.time`: `(stamp ns, name)` (`recording.begin`, `recording.end`, ...).
+    pub events: Vec<(i64, String)>,
     /// Files read, in order (for reports).
     pub files_read: Vec<String>,
+}
+
+/// A stream read through its `.dtype`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Stream {
+    /// Column names (the dtype's fields).
+    pub columns: Vec<String>,
+    /// Rows of values.
+    pub rows: Vec<Vec<f64>>,
+    /// One stamp per row from `.time` files, when the stream has them.
+    pub stamps_ns: Vec<i64>,
 }
 
 /// The parts of stream `stem` (`"gaze"` -> `gaze ps1.raw`, `gaze ps2.raw`, ...) with suffix
@@ -532,6 +548,62 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
             take(name, time)?;
             out.recording.world_stamps_ns.extend(stamps(time, name)?);
         }
+    }
+
+    // Every other dtype-described stream, generically. `gaze_right` shares `gaze.dtype`.
+    let known = ["gaze", "worn", "fixations", "blinks"];
+    let mut stems: Vec<(String, String)> = files
+        .keys()
+        .filter_map(|k| k.strip_suffix(".dtype").map(|s| (s.to_string(), k.clone())))
+        .filter(|(s, _)| !known.contains(&s.as_str()))
+        .collect();
+    if files.contains_key("gaze_right ps1.raw") {
+        stems.push(("gaze_right".into(), "gaze.dtype".into()));
+    }
+    for (stem, dtype_name) in stems {
+        let raw_parts = parts(files, &stem, ".raw");
+        if raw_parts.is_empty() {
+            continue;
+        }
+        let dt = dtype_of(files, &crcs, &dtype_name, "")?;
+        let mut stream = Stream { columns: dt.fields.iter().map(|f| f.0.clone()).collect(), ..Stream::default() };
+        for (name, raw) in raw_parts {
+            take(name, raw)?;
+            let cols: Vec<Vec<f64>> =
+                dt.fields.iter().map(|f| dt.column_f64(raw, &f.0, name)).collect::<Result<_>>()?;
+            let n = cols.first().map_or(0, Vec::len);
+            stream.rows.extend((0..n).map(|i| cols.iter().map(|c| c[i]).collect()));
+            let tname = name.replace(".raw", ".time");
+            if let Some(t) = files.get(&tname) {
+                take(&tname, t)?;
+                let st = stamps(t, &tname)?;
+                if st.len() != n {
+                    return Err(Error::Table {
+                        file: tname,
+                        line: 0,
+                        column: "-".into(),
+                        message: format!("{} stamps for {n} records in {name}", st.len()),
+                    });
+                }
+                stream.stamps_ns.extend(st);
+            }
+        }
+        out.streams.insert(stem, stream);
+    }
+    if let (Some(txt), Some(time)) = (files.get("event.txt"), files.get("event.time")) {
+        take("event.txt", txt)?;
+        take("event.time", time)?;
+        let names: Vec<String> = String::from_utf8_lossy(txt).lines().map(str::to_string).collect();
+        let st = stamps(time, "event.time")?;
+        if names.len() != st.len() {
+            return Err(Error::Table {
+                file: "event.txt".into(),
+                line: 0,
+                column: "-".into(),
+                message: format!("{} event names for {} stamps in event.time", names.len(), st.len()),
+            });
+        }
+        out.events = st.into_iter().zip(names).collect();
     }
 
     if let Some(b) = files.get("info.json") {

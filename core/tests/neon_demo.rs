@@ -49,6 +49,21 @@ fn neon_demo_parses_completely() {
     for f in &r.fixations {
         assert!(f.start_ns < f.end_ns && f.start_ns >= r.gaze[0].stamp_ns - 10_000_000);
     }
+    // The other streams, through their dtypes: IMU, eye state, right-eye gaze; and the events.
+    let imu = &rec.streams["imu"];
+    assert_eq!(imu.columns.len(), 11);
+    assert_eq!(imu.rows.len(), 46512 / 48); // int64 stamp + 10 float32
+    assert_eq!(imu.stamps_ns.len(), imu.rows.len());
+    let q = &imu.rows[0][7..11];
+    let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!((norm - 1.0).abs() < 1e-3, "IMU quaternion norm {norm}");
+    let eye = &rec.streams["eye_state"];
+    assert_eq!((eye.columns.len(), eye.rows.len()), (20, 1788));
+    assert!(eye.rows.iter().all(|r| (1.0..10.0).contains(&r[0])), "pupil diameters in mm");
+    assert_eq!(rec.streams["gaze_right"].rows.len(), 1788);
+    let names: Vec<&str> = rec.events.iter().map(|e| e.1.as_str()).collect();
+    assert_eq!(names, ["recording.begin", "recording.end"]);
+    assert_eq!(rec.events[0].0, rec.info.start_time);
     // Files listed in manifest.json were CRC-checked; the ones read are reported.
     assert!(rec.files_read.iter().any(|f| f == "calibration.bin"));
 }
