@@ -581,6 +581,30 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
     Ok(RobotLog { frames, topics, tf })
 }
 
+/// Tiago's depth topics, tried in this order when none is named.
+pub const TIAGO_DEPTH_TOPICS: [&str; 3] =
+    ["/xtion/depth_registered/image_raw", "/xtion/depth/image_raw", "/xtion/depth_registered/image"];
+
+fn normalise_name(name: &str) -> String {
+    let parts: Vec<&str> = name.split('/').collect();
+    match parts.as_slice() {
+        [pkg, "msg", ty] => format!("{pkg}/{ty}"),
+        _ => name.to_string(),
+    }
+}
+
+/// The raw payloads of every message on `topic`, in log order (e.g. a JSON ground-truth topic).
+pub fn messages_on(bytes: &[u8], topic: &str) -> Result<Vec<Vec<u8>>> {
+    let mut out = Vec::new();
+    for_each_message(bytes, MAX_RECORD_BYTES, |m| {
+        if m.channel.topic == topic {
+            out.push(m.data.to_vec());
+        }
+        Ok(())
+    })?;
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -617,28 +641,4 @@ mod tests {
         assert!(tf.lookup("map", "cam", 0).is_none());
         assert_eq!(tf.frames(), ["base", "cam", "head"]);
     }
-}
-
-/// Tiago's depth topics, tried in this order when none is named.
-pub const TIAGO_DEPTH_TOPICS: [&str; 3] =
-    ["/xtion/depth_registered/image_raw", "/xtion/depth/image_raw", "/xtion/depth_registered/image"];
-
-fn normalise_name(name: &str) -> String {
-    let parts: Vec<&str> = name.split('/').collect();
-    match parts.as_slice() {
-        [pkg, "msg", ty] => format!("{pkg}/{ty}"),
-        _ => name.to_string(),
-    }
-}
-
-/// The raw payloads of every message on `topic`, in log order (e.g. a JSON ground-truth topic).
-pub fn messages_on(bytes: &[u8], topic: &str) -> Result<Vec<Vec<u8>>> {
-    let mut out = Vec::new();
-    for_each_message(bytes, MAX_RECORD_BYTES, |m| {
-        if m.channel.topic == topic {
-            out.push(m.data.to_vec());
-        }
-        Ok(())
-    })?;
-    Ok(out)
 }
