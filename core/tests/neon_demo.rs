@@ -148,3 +148,47 @@ fn damaged_neon_files_are_typed_errors() {
     let err = read_native(&view(&m)).expect_err("no gaze").to_string();
     assert!(err.contains("no gaze stream"), "{err}");
 }
+
+/// A Pupil Invisible folder built in code: two gaze parts (joined in part order), `PI world v1`
+/// frame stamps, no calibration file (the nominal Invisible camera is used), no manifest.
+#[test]
+fn invisible_style_recording_in_parts() {
+    let gaze = |pts: &[(f32, f32)]| {
+        pts.iter().flat_map(|(x, y)| [x.to_le_bytes(), y.to_le_bytes()].concat()).collect::<Vec<u8>>()
+    };
+    let time = |ts: &[i64]| ts.iter().flat_map(|t| t.to_le_bytes()).collect::<Vec<u8>>();
+    let owned: BTreeMap<String, Vec<u8>> = [
+        ("gaze ps2.raw", gaze(&[(30.0, 40.0)])),
+        ("gaze ps2.time", time(&[3_000])),
+        ("gaze ps1.raw", gaze(&[(10.0, 20.0), (11.0, 21.0)])),
+        ("gaze ps1.time", time(&[1_000, 2_000])),
+        ("worn ps1.raw", vec![1, 0]),
+        ("worn ps2.raw", vec![1]),
+        ("PI world v1 ps1.time", time(&[1_500, 35_000_000])),
+        (
+            "info.json",
+            br#"{"recording_id": "r", "start_time": 1000, "duration": 5000, "glasses_serial_number": "abc12"}"#
+                .to_vec(),
+        ),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    let rec = read_native(&view(&owned)).expect("read");
+    let r = &rec.recording;
+    assert_eq!(r.gaze.iter().map(|g| g.stamp_ns).collect::<Vec<_>>(), [1_000, 2_000, 3_000]);
+    assert_eq!(r.gaze.iter().map(|g| g.worn).collect::<Vec<_>>(), [true, false, true]);
+    assert_eq!(r.gaze[2].x_px, 30.0);
+    assert_eq!(r.world_stamps_ns, [1_500, 35_000_000]);
+    assert_eq!(r.camera, Some(gazepick_core::camera::CameraModel::pupil_invisible()));
+    // Parts out of order in time are an error naming the stream.
+    let mut bad = owned.clone();
+    bad.insert("gaze ps2.time".into(), time(&[500]));
+    let err = read_native(&view(&bad)).expect_err("backwards").to_string();
+    assert!(err.contains("backwards"), "{err}");
+    // A .time that does not match its .raw names both.
+    let mut bad = owned.clone();
+    bad.insert("gaze ps1.time".into(), time(&[1_000]));
+    let err = read_native(&view(&bad)).expect_err("mismatch").to_string();
+    assert!(err.contains("gaze ps1.time") && err.contains("gaze ps1.raw"), "{err}");
+}
