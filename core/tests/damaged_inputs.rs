@@ -7,18 +7,10 @@ use std::path::PathBuf;
 use gazepick_core::pcd::read_pcd;
 use gazepick_core::rng::SplitMix64;
 
+mod common;
+
 fn pcl() -> Option<PathBuf> {
-    let dir = std::env::var_os("GAZEPICK_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"))
-        .join("pcl");
-    if dir.join("milk.pcd").is_file() {
-        return Some(dir);
-    }
-    let msg = format!("real-data test NOT RUN: {} is missing (set GAZEPICK_SHARED_DATA)", dir.display());
-    assert!(std::env::var_os("CI").is_none(), "{msg}");
-    eprintln!("\n*** {msg} ***\n");
-    None
+    common::shared_data("pcl", "milk.pcd")
 }
 
 #[test]

@@ -8,18 +8,10 @@ use std::path::PathBuf;
 use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
 use gazepick_core::neon::{read_native, read_native_dir};
 
+mod common;
+
 fn neon_demo() -> Option<PathBuf> {
-    let dir = std::env::var_os("GAZEPICK_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"))
-        .join("neon-demo");
-    if dir.join("gaze ps1.raw").is_file() {
-        return Some(dir);
-    }
-    let msg = format!("real-data test NOT RUN: {} is missing (set GAZEPICK_SHARED_DATA)", dir.display());
-    assert!(std::env::var_os("CI").is_none(), "{msg}");
-    eprintln!("\n*** {msg} ***\n");
-    None
+    common::shared_data("neon-demo", "gaze ps1.raw")
 }
 
 #[test]
