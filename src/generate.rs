@@ -24,25 +24,16 @@ pub struct Loaded {
 /// Load `--spec` (default: the embedded `scenes/default.toml`) and `--catalog` (default: the
 /// embedded `scenes/catalog.toml`), and start the renderer.
 pub fn load(spec: Option<&Path>, catalog: Option<&Path>) -> Result<Loaded> {
-    if spec.is_none() {
-        return load_text(gazepick_sim::spec::DEFAULT_SPEC, "scenes/default.toml", catalog);
-    }
-    let (spec, spec_file) = match spec {
-        Some(p) => (SceneSpec::from_file(p)?, p.display().to_string()),
-        None => {
-            (SceneSpec::parse(gazepick_sim::spec::DEFAULT_SPEC, "scenes/default.toml")?, "scenes/default.toml".into())
+    match spec {
+        None => load_text(gazepick_sim::spec::DEFAULT_SPEC, "scenes/default.toml", catalog),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            load_text(&text, &p.display().to_string(), catalog)
         }
-    };
-    let catalog = match catalog {
-        Some(p) => Catalog::from_file(p)?,
-        None => Catalog::builtin()?,
-    };
-    let pool = spec.pool_indices(&catalog, &spec_file)?;
-    let world = World::new(catalog).context("starting the renderer")?;
-    Ok(Loaded { spec, spec_file, world, pool })
+    }
 }
 
-/// Load an embedded spec text (named `file` in errors) and the catalog.
+/// Load a spec text (named `file` in errors) and the catalog.
 pub fn load_text(text: &str, file: &str, catalog: Option<&Path>) -> Result<Loaded> {
     let spec = SceneSpec::parse(text, file)?;
     let catalog = match catalog {
@@ -292,9 +283,8 @@ fn trial(
 /// `gazepick dataset`: crops of every scene, `index.jsonl` and `dataset.json`.
 pub fn dataset(args: &DatasetArgs) -> Result<()> {
     let args = &args.run;
-    let spec_path = args.spec.clone();
-    let mut l = match &spec_path {
-        Some(_) => load(spec_path.as_deref(), args.catalog.as_deref())?,
+    let mut l = match &args.spec {
+        Some(p) => load(Some(p), args.catalog.as_deref())?,
         None => load_text(gazepick_sim::spec::DATASET_SPEC, "scenes/dataset.toml", args.catalog.as_deref())?,
     };
     let seed = args.seed.unwrap_or(l.spec.seed);
