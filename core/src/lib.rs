@@ -16,6 +16,7 @@
 //! | [`superquadric`] | the superquadric: inside-outside function, surface sampling, surface distance |
 //! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
+//! | [`project`] | superquadrics seen by the robot camera: boxes, silhouettes, depth order, masked crops |
 //! | [`ros2`] | ROS 2 messages (CDR): images, camera info, TF |
 //! | [`rosmsg`] | ROS 1 / ROS 2 messages decoded from the schema in the log (`ros1msg`, `ros2msg`) |
 //! | [`mcapread`] | MCAP messages with chunk CRCs checked and a record size cap |
@@ -51,6 +52,7 @@ pub mod mcapread;
 pub mod neon;
 pub mod pcd;
 pub mod plane;
+pub mod project;
 pub mod pupil;
 pub mod rng;
 pub mod ros2;

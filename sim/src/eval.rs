@@ -259,3 +259,56 @@ impl ShapeReport {
         s
     }
 }
+
+/// How well the estimated masks of one scene match the rendered ground truth.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct MaskScore {
+    /// Ground-truth objects with at least one visible pixel.
+    pub objects: usize,
+    /// Of those, matched to an estimate (centre within [`MATCH_RADIUS_M`]).
+    pub matched: usize,
+    /// IoU of each matched object's estimated visible mask with its true visible mask (full
+    /// image).
+    pub iou: Vec<f64>,
+    /// Pixels of *other* objects inside the crop boxes of the matched objects.
+    pub occluder_px: u64,
+    /// Of those, kept (not black) by the estimated masks.
+    pub occluder_kept_px: u64,
+}
+
+/// Score estimated masks against the scene's id image: each visible ground-truth object is matched
+/// to the nearest estimated object (centre within [`MATCH_RADIUS_M`]).
+pub fn score_masks(
+    scene: &Scene,
+    est: &gazepick_core::estimate::SceneEstimate,
+    masks: &[gazepick_core::project::ObjectMask],
+) -> MaskScore {
+    let w = scene.frame.width_px;
+    let ids = &scene.frame.ids;
+    let mut s = MaskScore::default();
+    for o in scene.truth.objects.iter().filter(|o| o.visible_px > 0) {
+        s.objects += 1;
+        let Some(e) = est
+            .nearest(o.superquadric.center_m)
+            .filter(|e| e.superquadric.center_m.distance(o.superquadric.center_m) <= MATCH_RADIUS_M)
+        else {
+            continue;
+        };
+        let Some(m) = masks.iter().find(|m| m.id == e.id) else { continue };
+        s.matched += 1;
+        let (mut inter, mut union) = (0u64, 0u64);
+        for (i, &id) in ids.iter().enumerate() {
+            let (u, v) = ((i as u32) % w, (i as u32) / w);
+            let (t, p) = (id == o.id, m.at(u, v));
+            inter += u64::from(t && p);
+            union += u64::from(t || p);
+            let b = m.crop_box_px;
+            if b.contains(u, v) && id != o.id && id >= 1 && (id as usize) <= scene.truth.objects.len() {
+                s.occluder_px += 1;
+                s.occluder_kept_px += u64::from(p);
+            }
+        }
+        s.iou.push(if union == 0 { 0.0 } else { inter as f64 / union as f64 });
+    }
+    s
+}
