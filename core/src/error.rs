@@ -138,6 +138,34 @@ pub enum Error {
         /// What is wrong, with the values.
         message: String,
     },
+    /// A crop has no pixel to describe (empty, or its mask is all false).
+    #[error("{what}: no usable pixel in the {width}x{height} px crop")]
+    EmptyCrop {
+        /// Which crop.
+        what: &'static str,
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+    },
+    /// Identification has nothing to choose from.
+    #[error("identification: {message}")]
+    NoCandidates {
+        /// What was missing (no robot crops, no glasses crops, mismatched lengths).
+        message: String,
+    },
+    /// A gaze point lies outside the image it refers to.
+    #[error("gaze at ({x_px}, {y_px}) px is outside the {width}x{height} px scene image")]
+    GazeOutside {
+        /// Gaze x, px.
+        x_px: f32,
+        /// Gaze y, px.
+        y_px: f32,
+        /// Image width.
+        width: u32,
+        /// Image height.
+        height: u32,
+    },
     /// A table file (CSV, Pupil Labs export) holds a bad or missing value.
     #[error("{file}:{line}: column {column:?}: {message}")]
     Table {

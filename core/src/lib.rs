@@ -17,11 +17,14 @@
 //! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
 //! | [`project`] | superquadrics seen by the robot camera: boxes, silhouettes, depth order, masked crops |
+//! | [`embed`] | crop embeddings behind a trait: the Siamese network (ONNX) or a classical colour/texture baseline |
+//! | [`identify`] | nearest robot crop, margin confidence, "unsure", multi-crop fusion |
 //! | [`ros2`] | ROS 2 messages (CDR): images, camera info, TF |
 //! | [`rosmsg`] | ROS 1 / ROS 2 messages decoded from the schema in the log (`ros1msg`, `ros2msg`) |
 //! | [`mcapread`] | MCAP messages with chunk CRCs checked and a record size cap |
 //! | [`log`] | MCAP robot logs -> depth frames with camera and `base_from_camera` |
 //! | [`gaze`] | gaze samples, fixations, blinks: the glasses side |
+//! | [`trigger`] | the intent trigger (dwell on an online fixation) and the glasses crops around it |
 //! | [`neon`] | native Neon / Pupil Invisible recordings (`gaze ps1.raw`, `.dtype`, `calibration.bin`) |
 //! | [`pupil`] | Pupil Cloud exports (`gaze.csv`, `fixations.csv`, `scene_camera.json`, ...) |
 //!
@@ -41,11 +44,13 @@
 pub mod camera;
 pub mod cloud;
 pub mod cluster;
+pub mod embed;
 mod error;
 pub mod estimate;
 pub mod fit;
 pub mod gaze;
 pub mod hull;
+pub mod identify;
 mod linalg;
 pub mod log;
 pub mod mcapread;
@@ -59,6 +64,7 @@ pub mod ros2;
 pub mod rosmsg;
 pub mod superquadric;
 pub mod synthetic;
+pub mod trigger;
 
 pub use error::Error;
 
