@@ -1,0 +1,293 @@
+//! The asynchronous join of the two halves (paper §3): robot estimates and gaze triggers arrive
+//! in any order, and a [`Session`] answers as soon as it has both.
+//!
+//! - An estimate that lands first waits: its robot crops are embedded once and cached, and every
+//!   later trigger embeds only its glasses crops and is answered at once.
+//! - A trigger that fires first waits: its glasses crops are embedded and kept, and it is answered
+//!   when the next estimate lands.
+//!
+//! A newer estimate replaces the older one (the table may have changed). The session has no clock:
+//! callers measure latency around its calls.
+
+use serde::Serialize;
+
+use crate::embed::{CropView, Embedder, Embedding};
+use crate::estimate::ObjectEstimate;
+use crate::identify::{identify, Identification, IdentifyOptions};
+use crate::project::{BoxPx, RobotCrop};
+use crate::superquadric::Superquadric;
+use crate::trigger::{GlassesCrop, TriggerEvent};
+use crate::{Error, Result};
+
+/// Which robot crop is embedded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CropVariant {
+    /// With the superquadric-based black masks (paper §4.3).
+    Masked,
+    /// The direct crop of the box.
+    Plain,
+}
+
+/// One object of the robot's current view.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotObject {
+    /// Id in the estimate.
+    pub id: usize,
+    /// Its superquadric (shape and pose, the estimate's input frame).
+    pub superquadric: Superquadric,
+    /// Yaw about the table normal, rad.
+    pub yaw_rad: f64,
+    /// Crop box in the robot image.
+    pub crop_box_px: BoxPx,
+    /// The cached embedding of its crop.
+    #[serde(skip)]
+    pub embedding: Embedding,
+}
+
+/// The robot's view: an estimate's objects with their embeddings.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotView {
+    /// Stamp of the robot frame, ns.
+    pub stamp_ns: i64,
+    /// Objects that have a crop.
+    pub objects: Vec<RobotObject>,
+}
+
+/// What an answer says.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Outcome {
+    /// The ranking, and the chosen object unless unsure.
+    Identified(Identification),
+    /// The robot sees no object on the table.
+    NoObjects,
+}
+
+/// The answer to one trigger.
+#[derive(Debug, Clone, Serialize)]
+pub struct Answer {
+    /// The trigger.
+    pub trigger: TriggerEvent,
+    /// Glasses crops it used.
+    pub glasses_crops: usize,
+    /// Stamp of the robot frame it was matched with, ns.
+    pub estimate_stamp_ns: i64,
+    /// Whether the trigger waited for the estimate (it came first).
+    pub waited_for_estimate: bool,
+    /// The outcome.
+    pub outcome: Outcome,
+    /// The chosen object (shape and pose), when sure.
+    pub object: Option<RobotObject>,
+}
+
+impl Answer {
+    /// The chosen object id, when identified and sure.
+    pub fn chosen(&self) -> Option<usize> {
+        match &self.outcome {
+            Outcome::Identified(i) => i.chosen(),
+            Outcome::NoObjects => None,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Pending {
+    trigger: TriggerEvent,
+    embeddings: Vec<Embedding>,
+}
+
+/// The join of robot estimates and gaze triggers.
+pub struct Session<'e> {
+    embedder: &'e dyn Embedder,
+    options: IdentifyOptions,
+    variant: CropVariant,
+    view: Option<RobotView>,
+    pending: Vec<Pending>,
+}
+
+impl std::fmt::Debug for Session<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Session")
+            .field("embedder", &self.embedder.name())
+            .field("options", &self.options)
+            .field("variant", &self.variant)
+            .field("view", &self.view.as_ref().map(|v| (v.stamp_ns, v.objects.len())))
+            .field("pending", &self.pending.len())
+            .finish()
+    }
+}
+
+impl<'e> Session<'e> {
+    /// A session matching with `embedder`, robot crops of `variant`.
+    pub fn new(embedder: &'e dyn Embedder, options: IdentifyOptions, variant: CropVariant) -> Self {
+        Self { embedder, options, variant, view: None, pending: Vec::new() }
+    }
+
+    /// Triggers waiting for an estimate.
+    pub fn pending(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// The current robot view, if an estimate has landed.
+    pub fn view(&self) -> Option<&RobotView> {
+        self.view.as_ref()
+    }
+
+    /// A robot estimate landed: embed its crops (`objects` are the estimate's objects, `crops` their
+    /// crops from [`crate::project::robot_crops`]) and answer every waiting trigger. Objects without
+    /// a crop are left out of matching.
+    pub fn add_estimate(&mut self, stamp_ns: i64, objects: &[ObjectEstimate], crops: &[RobotCrop]) -> Result<Vec<Answer>> {
+        let views: Vec<CropView<'_>> = crops
+            .iter()
+            .map(|c| match self.variant {
+                CropVariant::Masked => CropView { image: &c.masked, mask: Some(&c.mask) },
+                CropVariant::Plain => CropView::whole(&c.plain),
+            })
+            .collect();
+        let embeddings = self.embedder.embed_all(&views)?;
+        let objects = crops
+            .iter()
+            .zip(embeddings)
+            .filter_map(|(c, embedding)| {
+                let o = objects.iter().find(|o| o.id == c.id)?;
+                Some(RobotObject {
+                    id: c.id,
+                    superquadric: o.superquadric,
+                    yaw_rad: o.yaw_rad,
+                    crop_box_px: c.crop_box_px,
+                    embedding,
+                })
+            })
+            .collect();
+        self.view = Some(RobotView { stamp_ns, objects });
+        let pending = std::mem::take(&mut self.pending);
+        pending.into_iter().map(|p| self.answer(p.trigger, p.embeddings, true)).collect()
+    }
+
+    /// A trigger fired with its glasses crops: answered now when an estimate exists, else kept
+    /// (`Ok(None)`) until one lands. Errors when no crop can be embedded.
+    pub fn add_trigger(&mut self, trigger: TriggerEvent, crops: &[GlassesCrop]) -> Result<Option<Answer>> {
+        let mut embeddings = Vec::with_capacity(crops.len());
+        let mut last_error = None;
+        for c in crops {
+            match self.embedder.embed(CropView::whole(&c.image)) {
+                Ok(e) => embeddings.push(e),
+                Err(e) => last_error = Some(e),
+            }
+        }
+        if embeddings.is_empty() {
+            return Err(last_error.unwrap_or_else(|| Error::NoCandidates {
+                message: format!("trigger {} at {} ns has no glasses crop", trigger.id, trigger.stamp_ns),
+            }));
+        }
+        if self.view.is_none() {
+            self.pending.push(Pending { trigger, embeddings });
+            return Ok(None);
+        }
+        self.answer(trigger, embeddings, false).map(Some)
+    }
+
+    fn answer(&self, trigger: TriggerEvent, glasses: Vec<Embedding>, waited: bool) -> Result<Answer> {
+        let view = self.view.as_ref().ok_or_else(|| Error::NoCandidates { message: "no robot estimate yet".into() })?;
+        let robot: Vec<(usize, Embedding)> = view.objects.iter().map(|o| (o.id, o.embedding.clone())).collect();
+        let (outcome, object) = if robot.is_empty() {
+            (Outcome::NoObjects, None)
+        } else {
+            let id = identify(&glasses, &robot, &self.options)?;
+            let object = id.chosen().and_then(|c| view.objects.iter().find(|o| o.id == c)).cloned();
+            (Outcome::Identified(id), object)
+        };
+        Ok(Answer {
+            trigger,
+            glasses_crops: glasses.len(),
+            estimate_stamp_ns: view.stamp_ns,
+            waited_for_estimate: waited,
+            outcome,
+            object,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::embed::ColourTexture;
+    use crate::project::RgbImage;
+    use glam::DVec3;
+
+    fn solid(w: u32, h: u32, rgb: [u8; 3]) -> RgbImage {
+        RgbImage::new(w, h, (0..w * h).flat_map(|_| rgb).collect()).expect("image")
+    }
+
+    fn object(id: usize) -> ObjectEstimate {
+        ObjectEstimate {
+            id,
+            superquadric: Superquadric::upright([0.03, 0.03, 0.05], [0.5, 0.5], DVec3::new(0.8, id as f64 * 0.1, 0.8), 0.0),
+            superquadric_in_plane: Superquadric::upright([0.03, 0.03, 0.05], [0.5, 0.5], DVec3::ZERO, 0.0),
+            yaw_rad: 0.0,
+            height_m: 0.1,
+            points: 100,
+            indices: Vec::new(),
+            rms_m: 0.001,
+            iterations: 5,
+        }
+    }
+
+    fn crop(id: usize, rgb: [u8; 3]) -> RobotCrop {
+        let img = solid(30, 40, rgb);
+        RobotCrop { id, crop_box_px: BoxPx { u0: 0, v0: 0, u1: 30, v1: 40 }, plain: img.clone(), masked: img, mask: vec![true; 1200] }
+    }
+
+    fn trigger(id: u32) -> TriggerEvent {
+        TriggerEvent { id, stamp_ns: 1_000_000_000 * i64::from(id), fixation_start_ns: 0, x_px: 0.0, y_px: 0.0 }
+    }
+
+    fn glasses(rgb: [u8; 3]) -> GlassesCrop {
+        GlassesCrop { stamp_ns: 0, gaze_px: [96.0, 96.0], box_px: BoxPx { u0: 0, v0: 0, u1: 64, v1: 64 }, image: solid(64, 64, rgb) }
+    }
+
+    const RED: [u8; 3] = [200, 30, 30];
+    const BLUE: [u8; 3] = [30, 40, 200];
+    const GREEN: [u8; 3] = [30, 180, 40];
+
+    #[test]
+    fn estimate_first_then_trigger() {
+        let e = ColourTexture::default();
+        let mut s = Session::new(&e, IdentifyOptions::default(), CropVariant::Masked);
+        let objects = [object(0), object(1), object(2)];
+        let answers = s.add_estimate(5, &objects, &[crop(0, RED), crop(1, BLUE), crop(2, GREEN)]).expect("estimate");
+        assert!(answers.is_empty());
+        let a = s.add_trigger(trigger(1), &[glasses(BLUE), glasses([35, 45, 190])]).expect("trigger").expect("answer");
+        assert_eq!(a.chosen(), Some(1));
+        assert!(!a.waited_for_estimate);
+        assert_eq!(a.glasses_crops, 2);
+        assert_eq!(a.object.as_ref().map(|o| o.superquadric.center_m), Some(objects[1].superquadric.center_m));
+    }
+
+    #[test]
+    fn trigger_first_waits_for_the_estimate() {
+        let e = ColourTexture::default();
+        let mut s = Session::new(&e, IdentifyOptions::default(), CropVariant::Plain);
+        assert!(s.add_trigger(trigger(1), &[glasses(GREEN)]).expect("t1").is_none());
+        assert!(s.add_trigger(trigger(2), &[glasses(RED)]).expect("t2").is_none());
+        assert_eq!(s.pending(), 2);
+        let answers =
+            s.add_estimate(7, &[object(0), object(1), object(2)], &[crop(0, RED), crop(1, BLUE), crop(2, GREEN)]).expect("estimate");
+        assert_eq!(answers.iter().map(|a| (a.trigger.id, a.chosen())).collect::<Vec<_>>(), vec![(1, Some(2)), (2, Some(0))]);
+        assert!(answers.iter().all(|a| a.waited_for_estimate && a.estimate_stamp_ns == 7));
+        assert_eq!(s.pending(), 0);
+    }
+
+    #[test]
+    fn zero_objects_and_empty_crops() {
+        let e = ColourTexture::default();
+        let mut s = Session::new(&e, IdentifyOptions::default(), CropVariant::Masked);
+        s.add_estimate(1, &[], &[]).expect("empty estimate");
+        let a = s.add_trigger(trigger(1), &[glasses(RED)]).expect("trigger").expect("answer");
+        assert_eq!(a.outcome, Outcome::NoObjects);
+        let empty = GlassesCrop { image: RgbImage::new(0, 0, Vec::new()).expect("img"), ..glasses(RED) };
+        assert!(matches!(s.add_trigger(trigger(2), &[empty]), Err(Error::EmptyCrop { .. })));
+        assert!(s.add_trigger(trigger(3), &[]).is_err());
+    }
+}
