@@ -51,6 +51,35 @@ pub enum EvalCommand {
         #[arg(long)]
         velocity_deg_s: Option<f64>,
     },
+    /// The paper's identification protocol (§6.2.2) end to end on generated scenes: each object
+    /// gazed at in turn from a random standing point, dwell trigger, glasses crops, matching.
+    /// Top-1 with and without superquadric masks and the Table 4 pair metrics.
+    Identify {
+        /// Scene spec TOML (default: scenes/occlusion200.toml, embedded).
+        #[arg(long)]
+        spec: Option<std::path::PathBuf>,
+        /// Object catalog TOML (default: the embedded scenes/catalog.toml).
+        #[arg(long)]
+        catalog: Option<std::path::PathBuf>,
+        /// First seed (default: the spec's; another seed draws held-out scenes of the same spec).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Scenes: the first N (default: the spec's `count`).
+        #[arg(long)]
+        count: Option<usize>,
+        /// Trials per object, each from another standing point.
+        #[arg(long, default_value_t = 1)]
+        trials_per_object: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// Write the crops of the first 40 scored trials to this folder (one PNG strip per trial:
+        /// glasses crops, then each robot crop masked and plain; file names say right or wrong).
+        #[arg(long)]
+        crops_out: Option<std::path::PathBuf>,
+        #[command(flatten)]
+        matching: crate::run::MatchArgs,
+    },
 }
 
 /// Read a glasses recording folder, native or Pupil Cloud export.
@@ -106,8 +135,152 @@ fn eval_fixations(dir: &std::path::Path, json: bool, velocity: Option<f64>) -> R
     Ok(())
 }
 
+struct Selection {
+    spec: Option<std::path::PathBuf>,
+    catalog: Option<std::path::PathBuf>,
+    seed: Option<u64>,
+    count: Option<usize>,
+    trials_per_object: u32,
+}
+
+fn write_trial_crops(dir: &std::path::Path, r: &gazepick_sim::identify::IdentifyReport) -> Result<()> {
+    use anyhow::Context;
+    use gazepick_sim::preview::{strip, Image};
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for c in &r.crops {
+        let Some(o) = r.outcomes.get(c.outcome) else { continue };
+        let h = 128;
+        let mut parts: Vec<Image> =
+            c.glasses.iter().map(|g| Image::new(g.width_px, g.height_px, g.data.clone()).scaled_to_height(h)).collect();
+        for (id, masked, plain) in &c.robot {
+            let mut m = Image::new(masked.width_px, masked.height_px, masked.data.clone()).scaled_to_height(h);
+            if Some(*id) == o.target_estimate {
+                let (w, hh) = (m.width, m.height);
+                m.rect([0, 0, w, hh], [40, 220, 60]);
+            }
+            if Some(*id) == o.best_masked {
+                let (w, hh) = (m.width, m.height);
+                m.rect([2, 2, w.saturating_sub(2), hh.saturating_sub(2)], [230, 200, 40]);
+            }
+            parts.push(m);
+            parts.push(Image::new(plain.width_px, plain.height_px, plain.data.clone()).scaled_to_height(h));
+        }
+        let right = o.target_estimate.is_some() && o.best_masked == o.target_estimate;
+        let name = format!("trial_{:04}_{}_{}.png", c.outcome, o.target, if right { "right" } else { "wrong" });
+        let png = strip(&parts)?;
+        std::fs::write(dir.join(&name), png).with_context(|| format!("writing {name}"))?;
+    }
+    Ok(())
+}
+
+fn eval_identify(
+    sel: &Selection,
+    json: bool,
+    crops_out: Option<&std::path::Path>,
+    matching: &crate::run::MatchArgs,
+) -> Result<()> {
+    let (spec, catalog, trials_per_object) = (sel.spec.as_deref(), sel.catalog.as_deref(), sel.trials_per_object);
+    let mut l = match spec {
+        Some(_) => crate::generate::load(spec, catalog)?,
+        None => crate::generate::load_text(
+            gazepick_sim::spec::OCCLUSION200_SPEC,
+            "scenes/occlusion200.toml (embedded)",
+            catalog,
+        )?,
+    };
+    let seed = sel.seed.unwrap_or(l.spec.seed);
+    let count = sel.count.unwrap_or(l.spec.count);
+    let embedder = matching.embedder()?;
+    let opts = gazepick_sim::identify::IdentifyEvalOptions {
+        masks: matching.mask_options(),
+        dwell: matching.dwell_options(),
+        crops: matching.crop_options(),
+        identify: matching.identify_options(),
+        trials_per_object,
+        keep_crops: if crops_out.is_some() { 40 } else { 0 },
+        ..Default::default()
+    };
+    let bar = crate::progress(count as u64, "scenes");
+    let r = gazepick_sim::identify::identify_eval(
+        &mut l.world,
+        &l.spec,
+        &l.pool,
+        seed,
+        count,
+        embedder.as_ref(),
+        &opts,
+        |_| bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    if let Some(dir) = crops_out {
+        write_trial_crops(dir, &r)?;
+    }
+    let (pair, pair_no_mask) = r.pair_metrics();
+    if json {
+        let v = serde_json::json!({
+            "spec": l.spec.name,
+            "seed": seed,
+            "scenes": r.scenes,
+            "embedder": embedder.name(),
+            "masks": opts.masks.mode,
+            "trials": r.trials(),
+            "top1": r.top1(),
+            "top1_no_mask": r.top1_no_mask(),
+            "unsure": r.unsure(),
+            "sure_precision": r.sure_precision(),
+            "pair": pair,
+            "pair_no_mask": pair_no_mask,
+            "planned": r.planned,
+            "not_visible": r.not_visible,
+            "no_trigger": r.no_trigger,
+            "no_crop": r.no_crop,
+            "off_target_triggers": r.off_target_triggers,
+            "seconds": r.seconds,
+            "outcomes": r.outcomes,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "spec {} ({}), seed {seed}, {} scenes, embedder {}, masks {:?}",
+            l.spec.name,
+            l.spec_file,
+            r.scenes,
+            embedder.name(),
+            opts.masks.mode
+        );
+        println!(
+            "trials: {} planned, {} target not visible to the wearer, {} no trigger in the dwell, {} no glasses crop -> {} scored ({} triggers off target)",
+            r.planned, r.not_visible, r.no_trigger, r.no_crop, r.trials(), r.off_target_triggers
+        );
+        println!(
+            "top-1 among the objects on the table: {:.3} with superquadric masks, {:.3} without",
+            r.top1(),
+            r.top1_no_mask()
+        );
+        println!("unsure: {:.3} of answers; sure answers right: {:.3}", r.unsure(), r.sure_precision());
+        println!("Table 4 pair metrics at the best-F1 threshold in [0.1, 2]:");
+        println!("| crops | threshold | accuracy | precision | recall | F1 |");
+        println!("| --- | --- | --- | --- | --- | --- |");
+        for (name, m) in [("with masks", pair), ("without masks", pair_no_mask)] {
+            println!(
+                "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                m.threshold, m.accuracy, m.precision, m.recall, m.f1
+            );
+        }
+        println!(
+            "time: {:.1} s generating, {:.1} s robot side, {:.1} s glasses side ({})",
+            r.seconds[0], r.seconds[1], r.seconds[2], l.world.renderer.adapter
+        );
+    }
+    Ok(())
+}
+
 pub fn run(cmd: EvalCommand) -> Result<()> {
     match cmd {
+        EvalCommand::Identify { spec, catalog, seed, count, trials_per_object, json, crops_out, matching } => {
+            let sel = Selection { spec, catalog, seed, count, trials_per_object };
+            eval_identify(&sel, json, crops_out.as_deref(), &matching)
+        }
         EvalCommand::Fixations { dir, json, velocity_deg_s } => eval_fixations(&dir, json, velocity_deg_s),
         EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),
         EvalCommand::Shape { spec, catalog, seed, count, paper, json } => {

@@ -1,7 +1,8 @@
 //! `gazepick`: the command-line tool.
 //!
 //! Exit codes: 0 success, 1 any error (printed as `Error: ...` with its causes to stderr),
-//! 2 bad command-line usage (clap).
+//! 2 bad command-line usage (clap); `run` adds 3 (no trigger answered) and 4 (no object on the
+//! table).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -15,10 +16,12 @@ use gazepick_core::pcd::read_pcd;
 use gazepick_core::synthetic;
 use glam::{DAffine3, DQuat, DVec3};
 
+mod annotate;
 mod eval;
 mod generate;
 mod inspect;
 mod report;
+mod run;
 
 #[derive(Parser)]
 #[command(name = "gazepick", version, about = "Gaze-based object identification for human-robot interaction")]
@@ -42,6 +45,11 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Identify the gazed object in a log: robot depth + RGB and glasses video + gaze (an MCAP
+    /// log as `generate --wearer` writes). Prints, per trigger, the chosen object, its pose and
+    /// shape, the confidence and the latency. Exit 3: no trigger answered; 4: no object on the
+    /// table.
+    Run(run::RunArgs),
     /// Estimate the table plane and every object's superquadric from a PCD file or a depth PNG.
     Estimate {
         /// A `.pcd` file, a 16-bit depth PNG in millimetres (then --camera-info is required), or an
@@ -136,6 +144,13 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Eval { what } => eval::run(what),
+        Command::Run(args) => {
+            let code = run::run(&args)?;
+            if code != 0 {
+                std::process::exit(code);
+            }
+            Ok(())
+        }
         Command::Generate(args) => generate::run(&args),
         Command::Inspect { input, json } => {
             let v = inspect::inspect(&input)?;

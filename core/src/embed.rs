@@ -146,7 +146,13 @@ impl Embedder for ColourTexture {
         }
         if let Some(m) = crop.mask {
             if m.len() != w * h {
-                return Err(Error::ImageData { what: "crop mask", width: img.width_px, height: img.height_px, expected: w * h, got: m.len() });
+                return Err(Error::ImageData {
+                    what: "crop mask",
+                    width: img.width_px,
+                    height: img.height_px,
+                    expected: w * h,
+                    got: m.len(),
+                });
             }
         }
         let inside = |u: usize, v: usize| crop.mask.is_none_or(|m| m.get(v * w + u).copied().unwrap_or(false));
@@ -306,6 +312,9 @@ mod tests {
         assert!((white[0] - 100.0).abs() < 0.1 && white[1].abs() < 0.1 && white[2].abs() < 0.1, "{white:?}");
         let red = lab_from_srgb([255, 0, 0], &lut);
         // CIELAB of sRGB red: (53.24, 80.09, 67.20).
-        assert!((red[0] - 53.24).abs() < 0.1 && (red[1] - 80.09).abs() < 0.2 && (red[2] - 67.20).abs() < 0.2, "{red:?}");
+        assert!(
+            (red[0] - 53.24).abs() < 0.1 && (red[1] - 80.09).abs() < 0.2 && (red[2] - 67.20).abs() < 0.2,
+            "{red:?}"
+        );
     }
 }

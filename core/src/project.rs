@@ -12,11 +12,12 @@
 //!
 //! **Masks.** [`MaskMode::Projection`] is the paper's: an object's pixels are its silhouette minus
 //! the silhouettes of objects in front of it. [`MaskMode::DepthConsistent`] (the default, ours)
-//! also asks the measured depth: where a pixel has a valid depth, it belongs to the object whose
-//! superquadric surface its 3D point lies on (within a tolerance, above the table), so the mask
-//! follows the object's real outline where the superquadric is a little too large or too small,
-//! drops the table showing around a box's rounded corners and drops unmodelled occluders (a hand,
-//! an object that was not clustered). Pixels with no depth fall back to the projection rule.
+//! also asks the measured depth: a pixel whose point was clustered into an object belongs to that
+//! object; an unclustered pixel with valid depth belongs to the object whose superquadric surface
+//! its 3D point lies on (within a tolerance, above the table). So the mask follows the object's
+//! real outline where the superquadric is a little too large or too small, drops the table
+//! showing around a box's rounded corners and drops unmodelled occluders (a hand, an object that
+//! was not clustered). Pixels with no depth fall back to the projection rule.
 //!
 //! Frames: superquadrics in the *input* frame of the estimate (usually `base`); the camera pose is
 //! `camera_from_input` (optical frame, x right, y down, z forward). Boxes are pixel rectangles
@@ -329,17 +330,28 @@ fn fill_triangle(p: [DVec2; 3], inv_z: [f64; 3], b: &BoxPx, mut put: impl FnMut(
     }
 }
 
+/// The measured depth behind the masks of [`MaskMode::DepthConsistent`].
+#[derive(Debug, Clone, Copy)]
+pub struct DepthEvidence<'a> {
+    /// The organized cloud the estimate came from (camera size, input frame).
+    pub cloud: &'a PointCloud,
+    /// The estimate's `plane_from_input` (heights above the table).
+    pub plane_from_input: &'a DAffine3,
+    /// Per pixel, `k + 1` when the point was clustered into `objects[k]`, else 0; `None` when
+    /// unknown.
+    pub labels: Option<&'a [u32]>,
+}
+
 /// Project every superquadric of `objects` (input frame) into `camera` and build its visible mask.
 ///
-/// `depth`, for [`MaskMode::DepthConsistent`], is the organized cloud the estimate came from (same
-/// size as the camera, input frame) with `plane_from_input` from the estimate; without it the
-/// projection rule is used everywhere. An object projecting outside the image gets an empty box
-/// and mask. Errors when the cloud does not match the camera size or an option is out of range.
+/// `depth`, for [`MaskMode::DepthConsistent`], is the measured evidence; without it the projection
+/// rule is used everywhere. An object projecting outside the image gets an empty box and mask.
+/// Errors when the cloud or labels do not match the camera size or an option is out of range.
 pub fn object_masks(
     objects: &[(usize, Superquadric)],
     camera: &CameraModel,
     camera_from_input: &DAffine3,
-    depth: Option<(&PointCloud, &DAffine3)>,
+    depth: Option<DepthEvidence<'_>>,
     opts: &MaskOptions,
 ) -> Result<Vec<ObjectMask>> {
     if !(opts.surface_tolerance_m.is_finite() && opts.surface_tolerance_m > 0.0) {
@@ -349,13 +361,23 @@ pub fn object_masks(
             message: "must be > 0",
         });
     }
-    if let Some((cloud, _)) = depth {
-        if cloud.width != camera.width_px || cloud.height != camera.height_px {
+    if let Some(d) = depth {
+        let n = camera.width_px as usize * camera.height_px as usize;
+        if d.cloud.width != camera.width_px || d.cloud.height != camera.height_px || d.cloud.points.len() != n {
             return Err(Error::SizeMismatch {
-                image_width: cloud.width,
-                image_height: cloud.height,
+                image_width: d.cloud.width,
+                image_height: d.cloud.height,
                 camera_width: camera.width_px,
                 camera_height: camera.height_px,
+            });
+        }
+        if let Some(l) = d.labels.filter(|l| l.len() != n) {
+            return Err(Error::ImageData {
+                what: "cluster labels",
+                width: camera.width_px,
+                height: camera.height_px,
+                expected: n,
+                got: l.len(),
             });
         }
     }
@@ -394,23 +416,28 @@ pub fn object_masks(
                         }
                 };
                 let projected = covered && !layers.iter().enumerate().any(|(j, o)| in_front(j, o));
-                let point = depth.and_then(|(cloud, plane_from_input)| {
-                    let p = cloud.points.get(v as usize * w as usize + u as usize)?;
-                    p.is_finite().then(|| (p.as_dvec3(), plane_from_input))
+                let i = v as usize * w as usize + u as usize;
+                let point = depth.and_then(|d| {
+                    let p = d.cloud.points.get(i)?;
+                    p.is_finite().then(|| (p.as_dvec3(), d))
                 });
                 let keep = match point {
                     None => projected,
-                    Some((p, plane_from_input)) => {
-                        let above = plane_from_input.transform_point3(p).z > opts.table_clearance_m;
-                        let d = sq.radial_distance(p).abs();
-                        above
-                            && d <= opts.surface_tolerance_m
-                            // Touching objects: the point goes to the surface it is closest to.
-                            && !objects
-                                .iter()
-                                .enumerate()
-                                .any(|(j, (_, o))| j != k && o.radial_distance(p).abs() < d)
-                    }
+                    Some((p, d)) => match d.labels.and_then(|l| l.get(i)).copied().unwrap_or(0) {
+                        // Clustered: the cluster decides.
+                        l if l > 0 => l as usize == k + 1,
+                        _ => {
+                            let above = d.plane_from_input.transform_point3(p).z > opts.table_clearance_m;
+                            let r = sq.radial_distance(p).abs();
+                            above
+                                && r <= opts.surface_tolerance_m
+                                // Touching objects: the point goes to the surface it is closest to.
+                                && !objects
+                                    .iter()
+                                    .enumerate()
+                                    .any(|(j, (_, o))| j != k && o.radial_distance(p).abs() < r)
+                        }
+                    },
                 };
                 visible_px += u32::from(keep);
                 mask.push(keep);
@@ -438,7 +465,23 @@ pub fn estimate_masks(
     opts: &MaskOptions,
 ) -> Result<Vec<ObjectMask>> {
     let objects: Vec<(usize, Superquadric)> = estimate.objects.iter().map(|o| (o.id, o.superquadric)).collect();
-    object_masks(&objects, camera, camera_from_input, cloud.map(|c| (c, &estimate.plane_from_input)), opts)
+    let labels: Option<Vec<u32>> = cloud.map(|c| {
+        let mut l = vec![0u32; c.points.len()];
+        for (k, o) in estimate.objects.iter().enumerate() {
+            for &i in &o.indices {
+                if let Some(x) = l.get_mut(i as usize) {
+                    *x = k as u32 + 1;
+                }
+            }
+        }
+        l
+    });
+    let depth = cloud.map(|cloud| DepthEvidence {
+        cloud,
+        plane_from_input: &estimate.plane_from_input,
+        labels: labels.as_deref(),
+    });
+    object_masks(&objects, camera, camera_from_input, depth, opts)
 }
 
 /// An object's crops from the robot RGB image.

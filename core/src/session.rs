@@ -137,7 +137,12 @@ impl<'e> Session<'e> {
     /// A robot estimate landed: embed its crops (`objects` are the estimate's objects, `crops` their
     /// crops from [`crate::project::robot_crops`]) and answer every waiting trigger. Objects without
     /// a crop are left out of matching.
-    pub fn add_estimate(&mut self, stamp_ns: i64, objects: &[ObjectEstimate], crops: &[RobotCrop]) -> Result<Vec<Answer>> {
+    pub fn add_estimate(
+        &mut self,
+        stamp_ns: i64,
+        objects: &[ObjectEstimate],
+        crops: &[RobotCrop],
+    ) -> Result<Vec<Answer>> {
         let views: Vec<CropView<'_>> = crops
             .iter()
             .map(|c| match self.variant {
@@ -223,7 +228,12 @@ mod tests {
     fn object(id: usize) -> ObjectEstimate {
         ObjectEstimate {
             id,
-            superquadric: Superquadric::upright([0.03, 0.03, 0.05], [0.5, 0.5], DVec3::new(0.8, id as f64 * 0.1, 0.8), 0.0),
+            superquadric: Superquadric::upright(
+                [0.03, 0.03, 0.05],
+                [0.5, 0.5],
+                DVec3::new(0.8, id as f64 * 0.1, 0.8),
+                0.0,
+            ),
             superquadric_in_plane: Superquadric::upright([0.03, 0.03, 0.05], [0.5, 0.5], DVec3::ZERO, 0.0),
             yaw_rad: 0.0,
             height_m: 0.1,
@@ -236,7 +246,13 @@ mod tests {
 
     fn crop(id: usize, rgb: [u8; 3]) -> RobotCrop {
         let img = solid(30, 40, rgb);
-        RobotCrop { id, crop_box_px: BoxPx { u0: 0, v0: 0, u1: 30, v1: 40 }, plain: img.clone(), masked: img, mask: vec![true; 1200] }
+        RobotCrop {
+            id,
+            crop_box_px: BoxPx { u0: 0, v0: 0, u1: 30, v1: 40 },
+            plain: img.clone(),
+            masked: img,
+            mask: vec![true; 1200],
+        }
     }
 
     fn trigger(id: u32) -> TriggerEvent {
@@ -244,7 +260,12 @@ mod tests {
     }
 
     fn glasses(rgb: [u8; 3]) -> GlassesCrop {
-        GlassesCrop { stamp_ns: 0, gaze_px: [96.0, 96.0], box_px: BoxPx { u0: 0, v0: 0, u1: 64, v1: 64 }, image: solid(64, 64, rgb) }
+        GlassesCrop {
+            stamp_ns: 0,
+            gaze_px: [96.0, 96.0],
+            box_px: BoxPx { u0: 0, v0: 0, u1: 64, v1: 64 },
+            image: solid(64, 64, rgb),
+        }
     }
 
     const RED: [u8; 3] = [200, 30, 30];
@@ -272,9 +293,13 @@ mod tests {
         assert!(s.add_trigger(trigger(1), &[glasses(GREEN)]).expect("t1").is_none());
         assert!(s.add_trigger(trigger(2), &[glasses(RED)]).expect("t2").is_none());
         assert_eq!(s.pending(), 2);
-        let answers =
-            s.add_estimate(7, &[object(0), object(1), object(2)], &[crop(0, RED), crop(1, BLUE), crop(2, GREEN)]).expect("estimate");
-        assert_eq!(answers.iter().map(|a| (a.trigger.id, a.chosen())).collect::<Vec<_>>(), vec![(1, Some(2)), (2, Some(0))]);
+        let answers = s
+            .add_estimate(7, &[object(0), object(1), object(2)], &[crop(0, RED), crop(1, BLUE), crop(2, GREEN)])
+            .expect("estimate");
+        assert_eq!(
+            answers.iter().map(|a| (a.trigger.id, a.chosen())).collect::<Vec<_>>(),
+            vec![(1, Some(2)), (2, Some(0))]
+        );
         assert!(answers.iter().all(|a| a.waited_for_estimate && a.estimate_stamp_ns == 7));
         assert_eq!(s.pending(), 0);
     }

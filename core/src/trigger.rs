@@ -85,7 +85,11 @@ impl DwellTrigger {
     /// A trigger for gaze in `camera`'s pixels. Errors on a non-positive or non-finite dwell.
     pub fn new(camera: CameraModel, options: DwellOptions) -> Result<Self> {
         if !(options.dwell_ms.is_finite() && options.dwell_ms > 0.0 && options.dwell_ms <= 60_000.0) {
-            return Err(Error::BadOption { name: "dwell_ms", value: options.dwell_ms.to_string(), message: "must be in (0, 60000]" });
+            return Err(Error::BadOption {
+                name: "dwell_ms",
+                value: options.dwell_ms.to_string(),
+                message: "must be in (0, 60000]",
+            });
         }
         Ok(Self { camera, options, buffer: Vec::new(), fired_end_ns: None, fired: 0, stats: GazeStats::default() })
     }
@@ -134,7 +138,13 @@ impl IntentTrigger for DwellTrigger {
         }
         self.fired += 1;
         self.fired_end_ns = Some(f.end_ns);
-        Some(TriggerEvent { id: self.fired, stamp_ns: s.stamp_ns, fixation_start_ns: f.start_ns, x_px: f.x_px, y_px: f.y_px })
+        Some(TriggerEvent {
+            id: self.fired,
+            stamp_ns: s.stamp_ns,
+            fixation_start_ns: f.start_ns,
+            x_px: f.x_px,
+            y_px: f.y_px,
+        })
     }
 
     fn stats(&self) -> GazeStats {
@@ -200,23 +210,31 @@ pub struct GlassesCrop {
     pub image: RgbImage,
 }
 
-/// The `side`-px square around `gaze`, shifted to stay inside the frame (at most the frame's
-/// smaller side). Errors when the gaze is outside the frame.
-pub fn glasses_crop(frame: &RgbImage, stamp_ns: i64, gaze: DVec2, side_px: u32) -> Result<GlassesCrop> {
-    let (w, h) = (frame.width_px, frame.height_px);
-    let inside = gaze.is_finite() && gaze.x >= -0.5 && gaze.y >= -0.5 && gaze.x < f64::from(w) - 0.5 && gaze.y < f64::from(h) - 0.5;
+/// The `side`-px square around `gaze` in a `width x height` frame, shifted to stay inside it (at
+/// most the frame's smaller side). Errors when the gaze is not finite or outside the frame.
+pub fn glasses_crop_box(width: u32, height: u32, gaze: DVec2, side_px: u32) -> Result<BoxPx> {
+    let inside = gaze.is_finite()
+        && gaze.x >= -0.5
+        && gaze.y >= -0.5
+        && gaze.x < f64::from(width) - 0.5
+        && gaze.y < f64::from(height) - 0.5;
     if !inside {
-        return Err(Error::GazeOutside { x_px: gaze.x as f32, y_px: gaze.y as f32, width: w, height: h });
+        return Err(Error::GazeOutside { x_px: gaze.x as f32, y_px: gaze.y as f32, width, height });
     }
     // Square even in a small frame: the side is at most the frame's smaller side.
-    let s = side_px.min(w).min(h);
+    let s = side_px.min(width).min(height);
     let start = |c: f64, size: u32| -> (u32, u32) {
         let u0 = (c.round() as i64 - i64::from(s / 2)).clamp(0, i64::from(size - s)) as u32;
         (u0, u0 + s)
     };
-    let (u0, u1) = start(gaze.x, w);
-    let (v0, v1) = start(gaze.y, h);
-    let box_px = BoxPx { u0, v0, u1, v1 };
+    let (u0, u1) = start(gaze.x, width);
+    let (v0, v1) = start(gaze.y, height);
+    Ok(BoxPx { u0, v0, u1, v1 })
+}
+
+/// The crop of [`glasses_crop_box`] cut from `frame`.
+pub fn glasses_crop(frame: &RgbImage, stamp_ns: i64, gaze: DVec2, side_px: u32) -> Result<GlassesCrop> {
+    let box_px = glasses_crop_box(frame.width_px, frame.height_px, gaze, side_px)?;
     Ok(GlassesCrop { stamp_ns, gaze_px: [gaze.x as f32, gaze.y as f32], box_px, image: frame.cut(box_px, |_, _| true) })
 }
 
@@ -276,7 +294,11 @@ mod tests {
         }
         let st = tr.stats();
         assert_eq!((st.samples, st.worn, st.inside), (3 * g.len() as u64, 2 * g.len() as u64, 0));
-        assert!(DwellTrigger::new(CameraModel::pupil_invisible(), DwellOptions { dwell_ms: f64::NAN, ..Default::default() }).is_err());
+        assert!(DwellTrigger::new(
+            CameraModel::pupil_invisible(),
+            DwellOptions { dwell_ms: f64::NAN, ..Default::default() }
+        )
+        .is_err());
     }
 
     #[test]

@@ -13,6 +13,7 @@
 //! | [`render`] | the wgpu renderer: RGB, linear depth, incidence, instance ids |
 //! | [`sensor`] | Xtion depth noise and dropouts, RGB noise and exposure |
 //! | [`eval`] | shape accuracy of the core on generated scenes (Table 1) |
+//! | [`identify`] | the paper's identification protocol end to end on generated scenes (Table 4 + top-1) |
 //! | [`scene`] | one scene end to end: layout, renders, visibility constraints, ground truth |
 //! | [`preview`] | PNG contact sheets (RGB, depth, ids) |
 //! | [`wearer`] | the glasses wearer: standing point, head path, gaze samples with truth |
@@ -30,6 +31,7 @@ pub mod dataset;
 pub mod egocam;
 mod error;
 pub mod eval;
+pub mod identify;
 pub mod layout;
 pub mod mesh;
 pub mod preview;

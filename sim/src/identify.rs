@@ -1,0 +1,407 @@
+//! The paper's identification protocol (§6.2.2) on generated scenes, end to end: robot frame ->
+//! estimate -> superquadric masks and crops -> embeddings; each object gazed at in turn by a
+//! simulated wearer -> dwell trigger on the measured gaze -> glasses crops rendered around the gaze
+//! -> identification. Scored against the ground truth: top-1 among the objects on the table with
+//! and without the masks, and the paper's Table 4 pair metrics.
+//!
+//! The trial of an object is scored on the first trigger that fires during the wearer's dwell on
+//! it; triggers on room points while walking are counted, not scored (the paper's intention
+//! module is external and would not fire there).
+
+use gazepick_core::embed::{squared_distance, CropView, Embedder, Embedding};
+use gazepick_core::estimate::{estimate_scene, EstimateOptions, SceneEstimate};
+use gazepick_core::identify::{identify, IdentifyOptions};
+use gazepick_core::project::{estimate_masks, robot_crops, MaskOptions, RgbImage};
+use gazepick_core::rng::SplitMix64;
+use gazepick_core::trigger::{
+    gaze_at_frame, glasses_crop_box, trigger_frames, DwellOptions, DwellTrigger, GlassesCropOptions, IntentTrigger,
+    TriggerEvent,
+};
+use serde::Serialize;
+
+use crate::egocam::{EgoOptions, Egocam, Shot};
+use crate::error::{Error, Result};
+use crate::eval::{scene_cloud, MATCH_RADIUS_M};
+use crate::scene::{scene_seed, Scene, World};
+use crate::spec::SceneSpec;
+use crate::wearer::{plan_trial, SceneRays, Trial};
+
+/// Options of the protocol.
+#[derive(Debug, Clone)]
+pub struct IdentifyEvalOptions {
+    /// The robot stage.
+    pub estimate: EstimateOptions,
+    /// Masks and crops.
+    pub masks: MaskOptions,
+    /// The trigger.
+    pub dwell: DwellOptions,
+    /// Glasses crops per trigger.
+    pub crops: GlassesCropOptions,
+    /// Identification.
+    pub identify: IdentifyOptions,
+    /// Trials per object (each from another random standing point).
+    pub trials_per_object: u32,
+    /// Keep the crops of the first this many scored trials in the report (for inspection).
+    pub keep_crops: usize,
+}
+
+impl Default for IdentifyEvalOptions {
+    fn default() -> Self {
+        Self {
+            estimate: EstimateOptions::default(),
+            masks: MaskOptions::default(),
+            dwell: DwellOptions::default(),
+            crops: GlassesCropOptions::default(),
+            identify: IdentifyOptions::default(),
+            trials_per_object: 1,
+            keep_crops: 0,
+        }
+    }
+}
+
+/// One scored trial.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrialOutcome {
+    /// Scene index in the run.
+    pub scene_index: usize,
+    /// Scene seed.
+    pub scene_seed: u64,
+    /// Trial seed.
+    pub trial_seed: u64,
+    /// The gazed object's catalog name.
+    pub target: String,
+    /// Its ground-truth visible fraction in the robot view.
+    pub visible_fraction: f64,
+    /// The estimate's object matched to the target (`None`: the robot missed it).
+    pub target_estimate: Option<usize>,
+    /// Glasses crops used.
+    pub glasses_crops: usize,
+    /// Chosen with masks (best candidate, even if unsure).
+    pub best_masked: Option<usize>,
+    /// Chosen with plain crops.
+    pub best_plain: Option<usize>,
+    /// Whether the masked answer was "unsure".
+    pub unsure_masked: bool,
+    /// Confidence of the masked answer.
+    pub confidence_masked: f32,
+    /// Trigger delay after the dwell began, ms.
+    pub trigger_delay_ms: f64,
+}
+
+/// The crops of one scored trial, for inspection.
+#[derive(Debug, Clone)]
+pub struct TrialCrops {
+    /// Index into [`IdentifyReport::outcomes`].
+    pub outcome: usize,
+    /// The glasses crops.
+    pub glasses: Vec<RgbImage>,
+    /// Robot crops: (object id, masked, plain).
+    pub robot: Vec<(usize, RgbImage, RgbImage)>,
+}
+
+/// A same/different pair (glasses trial vs one robot crop) for the Table 4 metrics.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Pair {
+    /// Fused squared distance with masked robot crops.
+    pub masked: f32,
+    /// With plain robot crops.
+    pub plain: f32,
+    /// Whether the robot crop shows the gazed object.
+    pub same: bool,
+}
+
+/// Pair-classification metrics at one threshold (distance `<` threshold means "same").
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct PairMetrics {
+    /// The threshold.
+    pub threshold: f32,
+    /// Accuracy.
+    pub accuracy: f64,
+    /// Precision.
+    pub precision: f64,
+    /// Recall.
+    pub recall: f64,
+    /// F1.
+    pub f1: f64,
+}
+
+/// Metrics at threshold `t`.
+pub fn pair_metrics(pairs: &[(f32, bool)], t: f32) -> PairMetrics {
+    let (mut tp, mut fp, mut tn, mut fn_) = (0u64, 0u64, 0u64, 0u64);
+    for &(d, same) in pairs {
+        match (d < t, same) {
+            (true, true) => tp += 1,
+            (true, false) => fp += 1,
+            (false, false) => tn += 1,
+            (false, true) => fn_ += 1,
+        }
+    }
+    let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+    let precision = ratio(tp, tp + fp);
+    let recall = ratio(tp, tp + fn_);
+    let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
+    PairMetrics { threshold: t, accuracy: ratio(tp + tn, tp + tn + fp + fn_), precision, recall, f1 }
+}
+
+/// The threshold in `[0.1, 2]` (steps of 0.005) with the best F1 (ties: the lower threshold).
+pub fn best_threshold(pairs: &[(f32, bool)]) -> PairMetrics {
+    (0..=380).map(|k| pair_metrics(pairs, 0.1 + 0.005 * k as f32)).fold(PairMetrics::default(), |best, m| {
+        if m.f1 > best.f1 {
+            m
+        } else {
+            best
+        }
+    })
+}
+
+/// What the protocol found.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct IdentifyReport {
+    /// Scenes.
+    pub scenes: usize,
+    /// Trials planned (objects x trials per object).
+    pub planned: usize,
+    /// Trials whose target no standing point showed to the wearer.
+    pub not_visible: usize,
+    /// Trials where no trigger fired during the dwell.
+    pub no_trigger: usize,
+    /// Trials where the trigger's frames gave no glasses crop (gaze outside the image).
+    pub no_crop: usize,
+    /// Triggers that fired outside the dwell (room points while walking or after).
+    pub off_target_triggers: usize,
+    /// Scored trials.
+    pub outcomes: Vec<TrialOutcome>,
+    /// Pairs for the Table 4 metrics.
+    #[serde(skip)]
+    pub pairs: Vec<Pair>,
+    /// Crops of the first scored trials ([`IdentifyEvalOptions::keep_crops`]).
+    #[serde(skip)]
+    pub crops: Vec<TrialCrops>,
+    /// Seconds in: scene generation, robot side (estimate, masks, robot embeddings), glasses side
+    /// (trials, trigger, egocentric renders, glasses embeddings, identification).
+    pub seconds: [f64; 3],
+}
+
+impl IdentifyReport {
+    /// Scored trials.
+    pub fn trials(&self) -> usize {
+        self.outcomes.len()
+    }
+    /// Top-1 accuracy with masks over the scored trials.
+    pub fn top1(&self) -> f64 {
+        self.rate(|o| o.target_estimate.is_some() && o.best_masked == o.target_estimate)
+    }
+    /// Top-1 accuracy with plain crops.
+    pub fn top1_no_mask(&self) -> f64 {
+        self.rate(|o| o.target_estimate.is_some() && o.best_plain == o.target_estimate)
+    }
+    /// Share of scored trials answered "unsure" (masked).
+    pub fn unsure(&self) -> f64 {
+        self.rate(|o| o.unsure_masked)
+    }
+    /// Among the sure answers, the share that is right.
+    pub fn sure_precision(&self) -> f64 {
+        let sure: Vec<&TrialOutcome> = self.outcomes.iter().filter(|o| !o.unsure_masked).collect();
+        let right = sure.iter().filter(|o| o.target_estimate.is_some() && o.best_masked == o.target_estimate).count();
+        right as f64 / sure.len().max(1) as f64
+    }
+    fn rate(&self, f: impl Fn(&TrialOutcome) -> bool) -> f64 {
+        self.outcomes.iter().filter(|o| f(o)).count() as f64 / self.outcomes.len().max(1) as f64
+    }
+    /// Table 4 pair metrics at the best-F1 threshold: (masked, plain).
+    pub fn pair_metrics(&self) -> (PairMetrics, PairMetrics) {
+        let m: Vec<(f32, bool)> = self.pairs.iter().map(|p| (p.masked, p.same)).collect();
+        let p: Vec<(f32, bool)> = self.pairs.iter().map(|p| (p.plain, p.same)).collect();
+        (best_threshold(&m), best_threshold(&p))
+    }
+}
+
+/// The robot side of one scene: estimate and embeddings of both crop variants.
+struct RobotSide {
+    estimate: SceneEstimate,
+    /// (object id, masked embedding, plain embedding)
+    objects: Vec<(usize, Embedding, Embedding)>,
+    /// (object id, masked crop, plain crop)
+    crops: Vec<(usize, RgbImage, RgbImage)>,
+}
+
+fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOptions) -> Result<RobotSide> {
+    let cloud = scene_cloud(scene)?;
+    let estimate = estimate_scene(&cloud, &opts.estimate)?;
+    let camera = &scene.layout.camera;
+    let camera_from_base = scene.layout.base_from_camera.inverse();
+    let masks = estimate_masks(&estimate, camera, &camera_from_base, Some(&cloud), &opts.masks)?;
+    let rgb = RgbImage::new(scene.frame.width_px, scene.frame.height_px, scene.rgb.clone())?;
+    let crops = robot_crops(&rgb, camera, &masks)?;
+    let views: Vec<CropView<'_>> = crops
+        .iter()
+        .flat_map(|c| [CropView { image: &c.masked, mask: Some(&c.mask) }, CropView::whole(&c.plain)])
+        .collect();
+    let e = embedder.embed_all(&views)?;
+    let objects =
+        crops.iter().zip(e.chunks_exact(2)).map(|(c, pair)| (c.id, pair[0].clone(), pair[1].clone())).collect();
+    let crops =
+        if opts.keep_crops > 0 { crops.into_iter().map(|c| (c.id, c.masked, c.plain)).collect() } else { Vec::new() };
+    Ok(RobotSide { estimate, objects, crops })
+}
+
+/// The first trigger during the dwell, and how many fired outside it.
+pub fn dwell_trigger(trial: &Trial, opts: &DwellOptions) -> Result<(Option<TriggerEvent>, usize)> {
+    let mut trigger = DwellTrigger::new(trial.camera, *opts)?;
+    let (mut on, mut off) = (None, 0);
+    for s in &trial.samples {
+        if let Some(e) = trigger.push(s) {
+            if on.is_none() && e.stamp_ns >= trial.dwell_ns[0] && e.stamp_ns <= trial.dwell_ns[1] {
+                on = Some(e);
+            } else {
+                off += 1;
+            }
+        }
+    }
+    Ok((on, off))
+}
+
+/// Run the protocol on `count` scenes of `spec` (scene `i` has seed `scene_seed(seed, i)`);
+/// `progress(done)` after each scene.
+pub fn identify_eval(
+    world: &mut World,
+    spec: &SceneSpec,
+    pool: &[usize],
+    seed: u64,
+    count: usize,
+    embedder: &dyn Embedder,
+    opts: &IdentifyEvalOptions,
+    mut progress: impl FnMut(usize),
+) -> Result<IdentifyReport> {
+    let mut report = IdentifyReport { scenes: count, ..Default::default() };
+    let egocam = Egocam::new(spec.wearer.profile.camera());
+    let ego_options = EgoOptions {
+        max_subframes: spec.wearer.max_subframes,
+        rgb_noise: spec.wearer.rgb_noise,
+        ..EgoOptions::default()
+    };
+    let start_ns = 1_000_000_000;
+    for i in 0..count {
+        let t0 = std::time::Instant::now();
+        let scene = world.generate(spec, pool, scene_seed(seed, i as u64))?;
+        let t1 = std::time::Instant::now();
+        let robot = robot_side(&scene, embedder, opts)?;
+        let t2 = std::time::Instant::now();
+        let rays = SceneRays::new(&scene.layout, &world.assets)?;
+        for (k, obj) in scene.truth.objects.iter().enumerate() {
+            let target_estimate = robot
+                .estimate
+                .nearest(obj.superquadric.center_m)
+                .filter(|e| e.superquadric.center_m.distance(obj.superquadric.center_m) <= MATCH_RADIUS_M)
+                .map(|e| e.id)
+                .filter(|id| robot.objects.iter().any(|o| o.0 == *id));
+            for j in 0..opts.trials_per_object {
+                report.planned += 1;
+                let trial_seed =
+                    SplitMix64::new(scene.truth.seed ^ (u64::from(obj.id) << 32) ^ (u64::from(j) << 48) ^ 0x1d)
+                        .next_u64();
+                let trial =
+                    match plan_trial(&scene.layout, &world.catalog, &rays, k, &spec.wearer, trial_seed, start_ns) {
+                        Ok(t) => t,
+                        Err(Error::TargetNotVisible { .. }) => {
+                            report.not_visible += 1;
+                            continue;
+                        }
+                        Err(e) => return Err(e),
+                    };
+                let (on, off) = dwell_trigger(&trial, &opts.dwell)?;
+                report.off_target_triggers += off;
+                let Some(event) = on else {
+                    report.no_trigger += 1;
+                    continue;
+                };
+                let mut glasses: Vec<Embedding> = Vec::new();
+                let mut glasses_images = Vec::new();
+                for stamp in trigger_frames(&event, &trial.frame_stamps_ns, &opts.crops) {
+                    let Some(gaze) = gaze_at_frame(&trial.samples, stamp, opts.crops.gaze_window_ms) else { continue };
+                    let (w, h) = (egocam.camera.width_px, egocam.camera.height_px);
+                    let Ok(b) = glasses_crop_box(w, h, gaze, opts.crops.side_px) else { continue };
+                    let shot = Shot {
+                        layout: &scene.layout,
+                        trial: &trial,
+                        stamp_ns: stamp,
+                        region: Some(b.to_array()),
+                        noise_seed: trial_seed ^ stamp as u64,
+                    };
+                    let f = egocam.render(world, &shot, &ego_options)?;
+                    let img = RgbImage::new(f.width_px, f.height_px, f.rgb)?;
+                    glasses.push(embedder.embed(CropView::whole(&img))?);
+                    if report.crops.len() < opts.keep_crops {
+                        glasses_images.push(img);
+                    }
+                }
+                if glasses.is_empty() {
+                    report.no_crop += 1;
+                    continue;
+                }
+                let masked: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.1.clone())).collect();
+                let plain: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.2.clone())).collect();
+                let (im, ip) = if masked.is_empty() {
+                    (None, None)
+                } else {
+                    (
+                        Some(identify(&glasses, &masked, &opts.identify)?),
+                        Some(identify(&glasses, &plain, &opts.identify)?),
+                    )
+                };
+                let fused =
+                    |r: &Embedding| glasses.iter().map(|g| squared_distance(g, r)).sum::<f32>() / glasses.len() as f32;
+                for o in &robot.objects {
+                    report.pairs.push(Pair {
+                        masked: fused(&o.1),
+                        plain: fused(&o.2),
+                        same: Some(o.0) == target_estimate,
+                    });
+                }
+                if report.crops.len() < opts.keep_crops {
+                    report.crops.push(TrialCrops {
+                        outcome: report.outcomes.len(),
+                        glasses: glasses_images,
+                        robot: robot.crops.clone(),
+                    });
+                }
+                report.outcomes.push(TrialOutcome {
+                    scene_index: i,
+                    scene_seed: scene.truth.seed,
+                    trial_seed,
+                    target: obj.name.clone(),
+                    visible_fraction: obj.visible_fraction,
+                    target_estimate,
+                    glasses_crops: glasses.len(),
+                    best_masked: im.as_ref().map(|x| x.best.id),
+                    best_plain: ip.as_ref().map(|x| x.best.id),
+                    unsure_masked: im.as_ref().is_none_or(|x| x.unsure.is_some()),
+                    confidence_masked: im.as_ref().map_or(0.0, |x| x.confidence),
+                    trigger_delay_ms: (event.stamp_ns - trial.dwell_ns[0]) as f64 / 1e6,
+                });
+            }
+        }
+        let t3 = std::time::Instant::now();
+        report.seconds[0] += (t1 - t0).as_secs_f64();
+        report.seconds[1] += (t2 - t1).as_secs_f64();
+        report.seconds[2] += (t3 - t2).as_secs_f64();
+        progress(i + 1);
+    }
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pair_metrics_count_what_they_should() {
+        let pairs = [(0.1, true), (0.3, true), (0.2, false), (0.9, false), (1.5, false), (0.8, true)];
+        let m = pair_metrics(&pairs, 0.5);
+        // tp 2 (0.1, 0.3), fp 1 (0.2), fn 1 (0.8), tn 2.
+        assert!((m.precision - 2.0 / 3.0).abs() < 1e-12 && (m.recall - 2.0 / 3.0).abs() < 1e-12);
+        assert!((m.accuracy - 4.0 / 6.0).abs() < 1e-12);
+        let best = best_threshold(&pairs);
+        assert!(best.f1 >= m.f1 && (0.1..=2.0).contains(&best.threshold));
+    }
+}

@@ -1,0 +1,317 @@
+//! `gazepick run --annotate OUT.mcap`: the input log plus the results, viewable in Foxglove.
+//!
+//! Every input message is copied (same topics, schemas and times). Added, as Foxglove's JSON
+//! message types (`json` encoding, `jsonschema` schemas named `foxglove.*`):
+//!
+//! | topic | type | what |
+//! | --- | --- | --- |
+//! | `/gazepick/robot/annotations` | `foxglove.ImageAnnotations` | each object's superquadric box and id on the robot image; at each answer, the chosen object's box in green |
+//! | `/gazepick/robot/masks` | `sensor_msgs/msg/Image` (CDR, rgb8) | the robot image dimmed, each object's visible mask tinted in its colour |
+//! | `/gazepick/scene` | `foxglove.SceneUpdate` | each superquadric as a triangle mesh in the base frame; the chosen one green |
+//! | `/glasses/scene/annotations` | `foxglove.ImageAnnotations` | gaze point and crop box on each glasses frame a trigger used |
+//! | `/gazepick/answers` | JSON | each answer as `gazepick run --json` prints it |
+//!
+//! Annotation stamps equal the annotated image's stamp, so Foxglove's image panel pairs them.
+
+use std::collections::BTreeMap;
+use std::io::BufWriter;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use gazepick_core::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use gazepick_core::project::RgbImage;
+use gazepick_core::ros2::{Header, Image, Time};
+use gazepick_core::superquadric::Superquadric;
+use serde_json::{json, Value};
+
+use crate::run::{EstimateRecord, RunReport};
+
+const PALETTE: [[f64; 3]; 8] = [
+    [0.90, 0.35, 0.20],
+    [0.25, 0.55, 0.95],
+    [0.95, 0.80, 0.20],
+    [0.70, 0.35, 0.85],
+    [0.30, 0.80, 0.80],
+    [0.95, 0.50, 0.70],
+    [0.60, 0.60, 0.60],
+    [0.55, 0.35, 0.20],
+];
+const CHOSEN: [f64; 3] = [0.15, 0.90, 0.30];
+
+fn colour(rgb: [f64; 3], a: f64) -> Value {
+    json!({"r": rgb[0], "g": rgb[1], "b": rgb[2], "a": a})
+}
+
+fn time(ns: i64) -> Value {
+    let ns = ns.max(0);
+    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+fn rect(stamp_ns: i64, b: [u32; 4], rgb: [f64; 3], thickness: f64) -> Value {
+    let [u0, v0, u1, v1] = b.map(f64::from);
+    json!({
+        "timestamp": time(stamp_ns),
+        "type": 2, // LINE_LOOP
+        "points": [{"x": u0, "y": v0}, {"x": u1, "y": v0}, {"x": u1, "y": v1}, {"x": u0, "y": v1}],
+        "outline_color": colour(rgb, 1.0),
+        "outline_colors": [],
+        "fill_color": colour(rgb, 0.0),
+        "thickness": thickness,
+    })
+}
+
+fn text(stamp_ns: i64, x: f64, y: f64, s: &str, rgb: [f64; 3]) -> Value {
+    json!({
+        "timestamp": time(stamp_ns),
+        "position": {"x": x, "y": y},
+        "text": s,
+        "font_size": 14.0,
+        "text_color": colour(rgb, 1.0),
+        "background_color": colour([0.0, 0.0, 0.0], 0.6),
+    })
+}
+
+fn robot_annotations(e: &EstimateRecord, chosen: Option<(usize, &str)>) -> Value {
+    let mut points = Vec::new();
+    let mut texts = Vec::new();
+    for m in e.masks.iter().filter(|m| m.box_px.area() > 0) {
+        let is_chosen = chosen.is_some_and(|c| c.0 == m.id);
+        let rgb = if is_chosen { CHOSEN } else { PALETTE[m.id % PALETTE.len()] };
+        points.push(rect(e.stamp_ns, m.box_px.to_array(), rgb, if is_chosen { 4.0 } else { 2.0 }));
+        let label = match chosen {
+            Some((id, what)) if id == m.id => format!("object {} - {what}", m.id),
+            _ => format!("object {}", m.id),
+        };
+        texts.push(text(e.stamp_ns, f64::from(m.box_px.u0), f64::from(m.box_px.v0) - 4.0, &label, rgb));
+    }
+    json!({"circles": [], "points": points, "texts": texts})
+}
+
+fn mask_image(e: &EstimateRecord, image: &RgbImage) -> Vec<u8> {
+    let mut out: Vec<u8> = image.data.iter().map(|&c| c / 4).collect();
+    let w = image.width_px as usize;
+    for m in &e.masks {
+        let tint = PALETTE[m.id % PALETTE.len()].map(|c| c * 255.0);
+        let b = m.crop_box_px;
+        for v in b.v0..b.v1 {
+            for u in b.u0..b.u1 {
+                if !m.at(u, v) {
+                    continue;
+                }
+                let i = (v as usize * w + u as usize) * 3;
+                for c in 0..3 {
+                    if let (Some(o), Some(&src)) = (out.get_mut(i + c), image.data.get(i + c)) {
+                        *o = (0.5 * f64::from(src) + 0.5 * tint[c]) as u8;
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn mesh_points(sq: &Superquadric) -> Vec<Value> {
+    let (ne, no) = (12, 24);
+    let g = sq.sample_parametric(ne + 1, no);
+    let p = |i: usize, j: usize| g[i * no + j % no];
+    let mut out = Vec::with_capacity(ne * no * 6);
+    for i in 0..ne {
+        for j in 0..no {
+            for q in [p(i, j), p(i, j + 1), p(i + 1, j + 1), p(i, j), p(i + 1, j + 1), p(i + 1, j)] {
+                out.push(json!({"x": q.x, "y": q.y, "z": q.z}));
+            }
+        }
+    }
+    out
+}
+
+fn scene_update(e: &EstimateRecord, stamp_ns: i64, chosen: Option<usize>) -> Value {
+    let Some(est) = &e.estimate else { return json!({"deletions": [], "entities": []}) };
+    let identity =
+        json!({"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}});
+    let entities: Vec<Value> = est
+        .objects
+        .iter()
+        .map(|o| {
+            let is_chosen = chosen == Some(o.id);
+            let rgb = if is_chosen { CHOSEN } else { PALETTE[o.id % PALETTE.len()] };
+            let c = o.superquadric.center_m;
+            let top = c + glam::DVec3::Z * (o.superquadric.size_m[2] + 0.03);
+            json!({
+                "timestamp": time(stamp_ns),
+                "frame_id": e.frame,
+                "id": format!("object-{}", o.id),
+                "lifetime": {"sec": 0, "nsec": 0},
+                "frame_locked": false,
+                "metadata": [
+                    {"key": "size_m", "value": format!("{:?}", o.superquadric.size_m)},
+                    {"key": "shape", "value": format!("{:?}", o.superquadric.shape)},
+                    {"key": "yaw_rad", "value": format!("{:.4}", o.yaw_rad)},
+                ],
+                "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [], "models": [],
+                "triangles": [{
+                    "pose": identity,
+                    "points": mesh_points(&o.superquadric),
+                    "color": colour(rgb, if is_chosen { 0.95 } else { 0.55 }),
+                    "colors": [],
+                    "indices": [],
+                }],
+                "texts": [{
+                    "pose": {"position": {"x": top.x, "y": top.y, "z": top.z}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                    "billboard": true,
+                    "font_size": 14.0,
+                    "scale_invariant": true,
+                    "color": colour(rgb, 1.0),
+                    "text": if is_chosen { format!("object {} (gazed)", o.id) } else { format!("object {}", o.id) },
+                }],
+            })
+        })
+        .collect();
+    json!({"deletions": [], "entities": entities})
+}
+
+fn schema(title: &str, fields: &[&str]) -> Vec<u8> {
+    let props: serde_json::Map<String, Value> = fields.iter().map(|f| (f.to_string(), json!({}))).collect();
+    serde_json::to_vec(&json!({"title": title, "type": "object", "properties": props})).unwrap_or_default()
+}
+
+/// Write the annotated copy of `input` (the log's bytes) to `out` (via a `.partial` file, renamed
+/// when complete, so a failure leaves no half-written log under the final name).
+pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) -> Result<()> {
+    let tmp = out.with_extension("partial");
+    let file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .library(concat!("gazepick ", env!("CARGO_PKG_VERSION")))
+        .compression(Some(mcap::Compression::Zstd))
+        .create(BufWriter::new(file))?;
+    // Copy the input, channel by channel.
+    let mut schema_ids: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut channel_ids: BTreeMap<u16, u16> = BTreeMap::new();
+    let none = BTreeMap::new();
+    let mut copy_error: Option<anyhow::Error> = None;
+    for_each_message(input, MAX_RECORD_BYTES, |m| {
+        let ch = m.channel;
+        let id = match channel_ids.get(&ch.id) {
+            Some(&id) => id,
+            None => {
+                let schema_id = match (ch.schema_id, schema_ids.get(&ch.schema_id)) {
+                    (0, _) => 0,
+                    (_, Some(&s)) => s,
+                    (sid, None) => {
+                        let s = match w.add_schema(&ch.schema_name, &ch.schema_encoding, &ch.schema_data) {
+                            Ok(s) => s,
+                            Err(e) => {
+                                copy_error.get_or_insert(e.into());
+                                return Ok(());
+                            }
+                        };
+                        schema_ids.insert(sid, s);
+                        s
+                    }
+                };
+                let id = match w.add_channel(schema_id, &ch.topic, &ch.message_encoding, &none) {
+                    Ok(id) => id,
+                    Err(e) => {
+                        copy_error.get_or_insert(e.into());
+                        return Ok(());
+                    }
+                };
+                channel_ids.insert(ch.id, id);
+                id
+            }
+        };
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: 0,
+            log_time: m.log_time,
+            publish_time: m.log_time,
+        };
+        if let Err(e) = w.write_to_known_channel(&header, m.data) {
+            copy_error.get_or_insert(e.into());
+        }
+        Ok(())
+    })?;
+    if let Some(e) = copy_error {
+        return Err(e.context("copying the input log"));
+    }
+    let ann_schema = w.add_schema(
+        "foxglove.ImageAnnotations",
+        "jsonschema",
+        &schema("foxglove.ImageAnnotations", &["circles", "points", "texts"]),
+    )?;
+    let scene_schema = w.add_schema(
+        "foxglove.SceneUpdate",
+        "jsonschema",
+        &schema("foxglove.SceneUpdate", &["deletions", "entities"]),
+    )?;
+    let answer_schema = w.add_schema(
+        "gazepick/Answer",
+        "jsonschema",
+        &schema("gazepick/Answer", &["trigger", "outcome", "object", "crops"]),
+    )?;
+    let image_schema =
+        w.add_schema("sensor_msgs/msg/Image", "ros2msg", gazepick_core::ros2::image_schema().as_bytes())?;
+    let robot_ann = w.add_channel(ann_schema, "/gazepick/robot/annotations", "json", &none)?;
+    let masks_ch = w.add_channel(image_schema, "/gazepick/robot/masks", "cdr", &none)?;
+    let scene_ch = w.add_channel(scene_schema, "/gazepick/scene", "json", &none)?;
+    let glasses_ann = w.add_channel(ann_schema, "/glasses/scene/annotations", "json", &none)?;
+    let answers_ch = w.add_channel(answer_schema, "/gazepick/answers", "json", &none)?;
+    let put = |w: &mut mcap::Writer<BufWriter<std::fs::File>>, ch: u16, at_ns: i64, data: &[u8]| -> Result<()> {
+        let t = at_ns.max(0) as u64;
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: t, publish_time: t },
+            data,
+        )?;
+        Ok(())
+    };
+    for (e, image) in report.estimates.iter().zip(images) {
+        put(&mut w, robot_ann, e.stamp_ns, &serde_json::to_vec(&robot_annotations(e, None))?)?;
+        put(&mut w, scene_ch, e.stamp_ns, &serde_json::to_vec(&scene_update(e, e.stamp_ns, None))?)?;
+        let frame_id = e.camera_frame.clone();
+        let img = Image {
+            header: Header { stamp: Time::from_ns(e.stamp_ns), frame_id },
+            height: image.height_px,
+            width: image.width_px,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 3 * image.width_px,
+            data: mask_image(e, image),
+        };
+        put(&mut w, masks_ch, e.stamp_ns, &img.encode())?;
+    }
+    for a in &report.answers {
+        let t = &a.answer.trigger;
+        let at = t.stamp_ns + ((a.waited_ms + a.compute_ms) * 1e6) as i64;
+        if let Some(e) = report.estimates.iter().find(|e| e.stamp_ns == a.answer.estimate_stamp_ns) {
+            let chosen = a.answer.chosen().map(|id| (id, format!("gazed (trigger {})", t.id)));
+            put(
+                &mut w,
+                robot_ann,
+                at,
+                &serde_json::to_vec(&robot_annotations(e, chosen.as_ref().map(|(i, s)| (*i, s.as_str()))))?,
+            )?;
+            put(&mut w, scene_ch, at, &serde_json::to_vec(&scene_update(e, at, a.answer.chosen()))?)?;
+        }
+        for c in &a.crops {
+            let v = json!({
+                "circles": [{
+                    "timestamp": time(c.stamp_ns),
+                    "position": {"x": c.gaze_px[0], "y": c.gaze_px[1]},
+                    "diameter": 24.0,
+                    "thickness": 3.0,
+                    "fill_color": colour(CHOSEN, 0.2),
+                    "outline_color": colour(CHOSEN, 1.0),
+                }],
+                "points": [rect(c.stamp_ns, c.box_px, CHOSEN, 2.0)],
+                "texts": [text(c.stamp_ns, f64::from(c.box_px[0]), f64::from(c.box_px[1]) - 4.0, &format!("trigger {}", t.id), CHOSEN)],
+            });
+            put(&mut w, glasses_ann, c.stamp_ns, &serde_json::to_vec(&v)?)?;
+        }
+        put(&mut w, answers_ch, at, &serde_json::to_vec(a)?)?;
+    }
+    w.finish()?;
+    drop(w);
+    std::fs::rename(&tmp, out).with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
+    Ok(())
+}
