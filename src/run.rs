@@ -17,7 +17,7 @@ use gazepick_core::embed::{ColourTexture, Embedder};
 use gazepick_core::estimate::{EstimateOptions, SceneEstimate};
 use gazepick_core::identify::{Fusion, IdentifyOptions};
 use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions};
-use gazepick_core::project::{estimate_masks, robot_crops, MaskOptions, ObjectMask, RgbImage};
+use gazepick_core::project::{estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask, RgbImage};
 use gazepick_core::session::{Answer, CropVariant, Outcome, Session};
 use gazepick_core::trigger::{
     gaze_at_frame, glasses_crop, trigger_frames, DwellOptions, DwellTrigger, GlassesCrop, GlassesCropOptions,
@@ -183,6 +183,8 @@ pub struct EstimateRecord {
     pub estimate: Option<SceneEstimate>,
     #[serde(skip)]
     pub camera: Option<gazepick_core::camera::CameraModel>,
+    #[serde(skip)]
+    pub background: Option<gazepick_core::embed::TableColourModel>,
 }
 
 /// One answered trigger.
@@ -301,6 +303,7 @@ fn robot_estimates(bytes: &[u8], args: &RunArgs) -> Result<(Vec<EstimateRecord>,
         let camera_from_input = base_from_camera.inverse();
         let masks = estimate_masks(&est, &f.camera, &camera_from_input, Some(&cloud), &mask_opts)?;
         let image = RgbImage::new(rgb.width, rgb.height, rgb.data.clone())?;
+        let background = table_colour_model(&image, &cloud, &est, &masks);
         let t2 = Instant::now();
         let estimate_ms = (t1 - t0).as_secs_f64() * 1e3;
         out.push(EstimateRecord {
@@ -316,6 +319,7 @@ fn robot_estimates(bytes: &[u8], args: &RunArgs) -> Result<(Vec<EstimateRecord>,
             masks,
             estimate: Some(est),
             camera: Some(f.camera),
+            background,
         });
         images.push(image);
     }
@@ -334,7 +338,7 @@ fn deliver(
     let t0 = Instant::now();
     let crops = robot_crops(image, camera, &rec.masks)?;
     rec.crops = crops.len();
-    let got = session.add_estimate(rec.stamp_ns, &est.objects, &crops)?;
+    let got = session.add_estimate(rec.stamp_ns, &est.objects, &crops, rec.background.clone())?;
     rec.embed_ms = t0.elapsed().as_secs_f64() * 1e3;
     for answer in got {
         let Some(i) = waiting.iter().position(|w| w.0.id == answer.trigger.id) else { continue };

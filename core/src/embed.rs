@@ -70,7 +70,7 @@ pub struct ColourTextureOptions {
 
 impl Default for ColourTextureOptions {
     fn default() -> Self {
-        Self { l_bins: 4, ab_bins: 6, chroma_range: 48.0, colour_weight: 0.75, centre_sigma: 0.3 }
+        Self { l_bins: 4, ab_bins: 6, chroma_range: 48.0, colour_weight: 0.75, centre_sigma: 0.15 }
     }
 }
 
@@ -316,5 +316,82 @@ mod tests {
             (red[0] - 53.24).abs() < 0.1 && (red[1] - 80.09).abs() < 0.2 && (red[2] - 67.20).abs() < 0.2,
             "{red:?}"
         );
+    }
+}
+
+/// A per-scene colour classifier, table against objects, learnt from the robot's own
+/// segmentation (plane inliers vs. object masks) and applied to glasses crops, so their table
+/// background can be masked out like the robot crops' is. Bins over CIELAB (`L*` coarse, `a*`
+/// `b*` fine), Laplace-smoothed.
+#[derive(Debug, Clone)]
+pub struct TableColourModel {
+    table: Vec<f32>,
+    objects: Vec<f32>,
+    lut: Box<[f32; 256]>,
+}
+
+const TM_L: usize = 6;
+const TM_AB: usize = 16;
+const TM_RANGE: f32 = 64.0;
+
+fn tm_bin(lab: [f32; 3]) -> usize {
+    let q =
+        |x: f32, lo: f32, hi: f32, n: usize| (((x - lo) / (hi - lo) * n as f32).floor().max(0.0) as usize).min(n - 1);
+    (q(lab[0], 0.0, 100.0, TM_L) * TM_AB + q(lab[1], -TM_RANGE, TM_RANGE, TM_AB)) * TM_AB
+        + q(lab[2], -TM_RANGE, TM_RANGE, TM_AB)
+}
+
+impl TableColourModel {
+    /// Learn from `rgb` (the robot image) and a per-pixel label: `Some(true)` table, `Some(false)`
+    /// object, `None` neither. `None` when either class has fewer than 50 pixels.
+    pub fn learn(rgb: &RgbImage, label: impl Fn(usize) -> Option<bool>) -> Option<Self> {
+        let mut lut = Box::new([0f32; 256]);
+        for (c, l) in lut.iter_mut().enumerate() {
+            *l = srgb_to_linear(c as u8);
+        }
+        let n = TM_L * TM_AB * TM_AB;
+        let (mut table, mut objects) = (vec![0f32; n], vec![0f32; n]);
+        let (mut nt, mut no) = (0usize, 0usize);
+        let w = rgb.width_px as usize;
+        for i in 0..w * rgb.height_px as usize {
+            let Some(is_table) = label(i) else { continue };
+            let b = tm_bin(lab_from_srgb(rgb.pixel((i % w) as u32, (i / w) as u32), &lut));
+            if is_table {
+                table[b] += 1.0;
+                nt += 1;
+            } else {
+                objects[b] += 1.0;
+                no += 1;
+            }
+        }
+        if nt < 50 || no < 50 {
+            return None;
+        }
+        // Densities with add-half smoothing, so an unseen colour is a tie (kept as foreground).
+        let norm = |h: &mut Vec<f32>, total: usize| {
+            h.iter_mut().for_each(|x| *x = (*x + 0.5) / (total as f32 + 0.5 * n as f32))
+        };
+        norm(&mut table, nt);
+        norm(&mut objects, no);
+        Some(Self { table, objects, lut })
+    }
+
+    /// Per pixel of `image`, whether it looks like an object rather than the table (ties count as
+    /// object). When fewer than `min_fraction` of the pixels would stay, every pixel is kept.
+    pub fn foreground(&self, image: &RgbImage, min_fraction: f32) -> Vec<bool> {
+        let w = image.width_px as usize;
+        let n = w * image.height_px as usize;
+        let mask: Vec<bool> = (0..n)
+            .map(|i| {
+                let b = tm_bin(lab_from_srgb(image.pixel((i % w) as u32, (i / w) as u32), &self.lut));
+                self.objects[b] >= self.table[b]
+            })
+            .collect();
+        let kept = mask.iter().filter(|&&m| m).count();
+        if (kept as f32) < min_fraction * n as f32 {
+            vec![true; n]
+        } else {
+            mask
+        }
     }
 }

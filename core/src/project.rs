@@ -523,6 +523,38 @@ pub fn robot_crops(rgb: &RgbImage, camera: &CameraModel, masks: &[ObjectMask]) -
         .collect())
 }
 
+/// The robot's own table-vs-object colours ([`crate::embed::TableColourModel`]): table = points
+/// within 1 cm of the plane, objects = the visible masks. `None` when either is too small.
+pub fn table_colour_model(
+    rgb: &RgbImage,
+    cloud: &PointCloud,
+    estimate: &SceneEstimate,
+    masks: &[ObjectMask],
+) -> Option<crate::embed::TableColourModel> {
+    let w = rgb.width_px as usize;
+    if cloud.points.len() != w * rgb.height_px as usize {
+        return None;
+    }
+    let mut object = vec![false; cloud.points.len()];
+    for m in masks {
+        let b = m.crop_box_px;
+        for v in b.v0..b.v1 {
+            for u in b.u0..b.u1 {
+                if m.at(u, v) {
+                    object[v as usize * w + u as usize] = true;
+                }
+            }
+        }
+    }
+    crate::embed::TableColourModel::learn(rgb, |i| {
+        if object.get(i).copied().unwrap_or(false) {
+            return Some(false);
+        }
+        let p = cloud.points.get(i)?;
+        (p.is_finite() && estimate.plane_from_input.transform_point3(p.as_dvec3()).z.abs() < 0.01).then_some(true)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,10 +8,15 @@
 //!
 //! A newer estimate replaces the older one (the table may have changed). The session has no clock:
 //! callers measure latency around its calls.
+//!
+//! With an estimate comes, optionally, the robot's table colour model
+//! ([`TableColourModel`]): glasses crops are embedded with the table-coloured pixels masked out,
+//! as the robot crops are masked by the superquadrics. Waiting triggers therefore keep their crops
+//! and are embedded when the estimate lands.
 
 use serde::Serialize;
 
-use crate::embed::{CropView, Embedder, Embedding};
+use crate::embed::{CropView, Embedder, Embedding, TableColourModel};
 use crate::estimate::ObjectEstimate;
 use crate::identify::{identify, Identification, IdentifyOptions};
 use crate::project::{BoxPx, RobotCrop};
@@ -94,8 +99,11 @@ impl Answer {
 #[derive(Debug, Clone)]
 struct Pending {
     trigger: TriggerEvent,
-    embeddings: Vec<Embedding>,
+    crops: Vec<GlassesCrop>,
 }
+
+/// Glasses crops with less than this share of object-coloured pixels are embedded whole.
+pub const MIN_FOREGROUND: f32 = 0.05;
 
 /// The join of robot estimates and gaze triggers.
 pub struct Session<'e> {
@@ -103,6 +111,7 @@ pub struct Session<'e> {
     options: IdentifyOptions,
     variant: CropVariant,
     view: Option<RobotView>,
+    background: Option<TableColourModel>,
     pending: Vec<Pending>,
 }
 
@@ -121,7 +130,7 @@ impl std::fmt::Debug for Session<'_> {
 impl<'e> Session<'e> {
     /// A session matching with `embedder`, robot crops of `variant`.
     pub fn new(embedder: &'e dyn Embedder, options: IdentifyOptions, variant: CropVariant) -> Self {
-        Self { embedder, options, variant, view: None, pending: Vec::new() }
+        Self { embedder, options, variant, view: None, background: None, pending: Vec::new() }
     }
 
     /// Triggers waiting for an estimate.
@@ -135,13 +144,15 @@ impl<'e> Session<'e> {
     }
 
     /// A robot estimate landed: embed its crops (`objects` are the estimate's objects, `crops` their
-    /// crops from [`crate::project::robot_crops`]) and answer every waiting trigger. Objects without
-    /// a crop are left out of matching.
+    /// crops from [`crate::project::robot_crops`]; `background` the table colour model from
+    /// [`crate::project::table_colour_model`], or `None` to embed glasses crops whole) and answer
+    /// every waiting trigger. Objects without a crop are left out of matching.
     pub fn add_estimate(
         &mut self,
         stamp_ns: i64,
         objects: &[ObjectEstimate],
         crops: &[RobotCrop],
+        background: Option<TableColourModel>,
     ) -> Result<Vec<Answer>> {
         let views: Vec<CropView<'_>> = crops
             .iter()
@@ -166,17 +177,25 @@ impl<'e> Session<'e> {
             })
             .collect();
         self.view = Some(RobotView { stamp_ns, objects });
+        self.background = background;
         let pending = std::mem::take(&mut self.pending);
-        pending.into_iter().map(|p| self.answer(p.trigger, p.embeddings, true)).collect()
+        pending
+            .into_iter()
+            .map(|p| {
+                let e = self.embed_glasses(&p.trigger, &p.crops)?;
+                self.answer(p.trigger, e, true)
+            })
+            .collect()
     }
 
-    /// A trigger fired with its glasses crops: answered now when an estimate exists, else kept
-    /// (`Ok(None)`) until one lands. Errors when no crop can be embedded.
-    pub fn add_trigger(&mut self, trigger: TriggerEvent, crops: &[GlassesCrop]) -> Result<Option<Answer>> {
+    /// Embed glasses crops, masking the table with the current colour model. Errors when none
+    /// can be embedded.
+    fn embed_glasses(&self, trigger: &TriggerEvent, crops: &[GlassesCrop]) -> Result<Vec<Embedding>> {
         let mut embeddings = Vec::with_capacity(crops.len());
         let mut last_error = None;
         for c in crops {
-            match self.embedder.embed(CropView::whole(&c.image)) {
+            let fg = self.background.as_ref().map(|m| m.foreground(&c.image, MIN_FOREGROUND));
+            match self.embedder.embed(CropView { image: &c.image, mask: fg.as_deref() }) {
                 Ok(e) => embeddings.push(e),
                 Err(e) => last_error = Some(e),
             }
@@ -186,10 +205,26 @@ impl<'e> Session<'e> {
                 message: format!("trigger {} at {} ns has no glasses crop", trigger.id, trigger.stamp_ns),
             }));
         }
+        Ok(embeddings)
+    }
+
+    /// A trigger fired with its glasses crops: answered now when an estimate exists, else kept
+    /// (`Ok(None)`) until one lands. Errors when no crop can be embedded (checked at once, also for
+    /// a trigger that has to wait).
+    pub fn add_trigger(&mut self, trigger: TriggerEvent, crops: &[GlassesCrop]) -> Result<Option<Answer>> {
         if self.view.is_none() {
-            self.pending.push(Pending { trigger, embeddings });
+            if crops.iter().all(|c| c.image.width_px == 0 || c.image.height_px == 0) {
+                return Err(crops.first().map_or_else(
+                    || Error::NoCandidates {
+                        message: format!("trigger {} at {} ns has no glasses crop", trigger.id, trigger.stamp_ns),
+                    },
+                    |c| Error::EmptyCrop { what: "glasses crop", width: c.image.width_px, height: c.image.height_px },
+                ));
+            }
+            self.pending.push(Pending { trigger, crops: crops.to_vec() });
             return Ok(None);
         }
+        let embeddings = self.embed_glasses(&trigger, crops)?;
         self.answer(trigger, embeddings, false).map(Some)
     }
 
@@ -277,7 +312,8 @@ mod tests {
         let e = ColourTexture::default();
         let mut s = Session::new(&e, IdentifyOptions::default(), CropVariant::Masked);
         let objects = [object(0), object(1), object(2)];
-        let answers = s.add_estimate(5, &objects, &[crop(0, RED), crop(1, BLUE), crop(2, GREEN)]).expect("estimate");
+        let answers =
+            s.add_estimate(5, &objects, &[crop(0, RED), crop(1, BLUE), crop(2, GREEN)], None).expect("estimate");
         assert!(answers.is_empty());
         let a = s.add_trigger(trigger(1), &[glasses(BLUE), glasses([35, 45, 190])]).expect("trigger").expect("answer");
         assert_eq!(a.chosen(), Some(1));
@@ -294,7 +330,7 @@ mod tests {
         assert!(s.add_trigger(trigger(2), &[glasses(RED)]).expect("t2").is_none());
         assert_eq!(s.pending(), 2);
         let answers = s
-            .add_estimate(7, &[object(0), object(1), object(2)], &[crop(0, RED), crop(1, BLUE), crop(2, GREEN)])
+            .add_estimate(7, &[object(0), object(1), object(2)], &[crop(0, RED), crop(1, BLUE), crop(2, GREEN)], None)
             .expect("estimate");
         assert_eq!(
             answers.iter().map(|a| (a.trigger.id, a.chosen())).collect::<Vec<_>>(),
@@ -305,10 +341,65 @@ mod tests {
     }
 
     #[test]
+    fn the_table_colour_model_masks_the_glasses_background() {
+        let e = ColourTexture::default();
+        // Robot image: a wood-brown table, a red and a blue object.
+        const TABLE: [u8; 3] = [150, 100, 60];
+        let robot = RgbImage::new(
+            60,
+            20,
+            (0..60 * 20)
+                .flat_map(|i| match i % 60 {
+                    0..=19 => TABLE,
+                    20..=39 => RED,
+                    _ => BLUE,
+                })
+                .collect(),
+        )
+        .expect("robot");
+        let model = TableColourModel::learn(&robot, |i| Some(i % 60 < 20)).expect("model");
+        // The gaze lands on a small red object on a large table patch the same hue as nothing.
+        let glasses_img = RgbImage::new(
+            64,
+            64,
+            (0..64 * 64)
+                .flat_map(|i| {
+                    let (u, v) = (i % 64, i / 64);
+                    if (22..42).contains(&u) && (22..42).contains(&v) {
+                        RED
+                    } else {
+                        TABLE
+                    }
+                })
+                .collect(),
+        )
+        .expect("glasses");
+        let g = GlassesCrop { image: glasses_img, ..glasses(RED) };
+        let objects = [object(0), object(1)];
+        let crops = [crop(0, RED), crop(1, BLUE)];
+        let mut with = Session::new(&e, IdentifyOptions::default(), CropVariant::Masked);
+        with.add_estimate(1, &objects, &crops, Some(model)).expect("estimate");
+        let a = with.add_trigger(trigger(1), std::slice::from_ref(&g)).expect("trigger").expect("answer");
+        let Outcome::Identified(id) = &a.outcome else { panic!("identified") };
+        assert_eq!(id.best.id, 0);
+        assert!(id.best.distance < 0.05, "masked distance {}", id.best.distance);
+        let mut without = Session::new(&e, IdentifyOptions::default(), CropVariant::Masked);
+        without.add_estimate(1, &objects, &crops, None).expect("estimate");
+        let b = without.add_trigger(trigger(1), &[g]).expect("trigger").expect("answer");
+        let Outcome::Identified(jd) = &b.outcome else { panic!("identified") };
+        assert!(
+            jd.best.distance > 4.0 * id.best.distance,
+            "unmasked {} vs masked {}",
+            jd.best.distance,
+            id.best.distance
+        );
+    }
+
+    #[test]
     fn zero_objects_and_empty_crops() {
         let e = ColourTexture::default();
         let mut s = Session::new(&e, IdentifyOptions::default(), CropVariant::Masked);
-        s.add_estimate(1, &[], &[]).expect("empty estimate");
+        s.add_estimate(1, &[], &[], None).expect("empty estimate");
         let a = s.add_trigger(trigger(1), &[glasses(RED)]).expect("trigger").expect("answer");
         assert_eq!(a.outcome, Outcome::NoObjects);
         let empty = GlassesCrop { image: RgbImage::new(0, 0, Vec::new()).expect("img"), ..glasses(RED) };

@@ -8,10 +8,11 @@
 //! it; triggers on room points while walking are counted, not scored (the paper's intention
 //! module is external and would not fire there).
 
+use gazepick_core::embed::TableColourModel;
 use gazepick_core::embed::{squared_distance, CropView, Embedder, Embedding};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions, SceneEstimate};
 use gazepick_core::identify::{identify, IdentifyOptions};
-use gazepick_core::project::{estimate_masks, robot_crops, MaskOptions, RgbImage};
+use gazepick_core::project::{estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage};
 use gazepick_core::rng::SplitMix64;
 use gazepick_core::trigger::{
     gaze_at_frame, glasses_crop_box, trigger_frames, DwellOptions, DwellTrigger, GlassesCropOptions, IntentTrigger,
@@ -43,6 +44,8 @@ pub struct IdentifyEvalOptions {
     pub trials_per_object: u32,
     /// Keep the crops of the first this many scored trials in the report (for inspection).
     pub keep_crops: usize,
+    /// Mask the glasses crops' table background with the robot's table colour model.
+    pub glasses_background: bool,
 }
 
 impl Default for IdentifyEvalOptions {
@@ -55,6 +58,7 @@ impl Default for IdentifyEvalOptions {
             identify: IdentifyOptions::default(),
             trials_per_object: 1,
             keep_crops: 0,
+            glasses_background: true,
         }
     }
 }
@@ -223,6 +227,8 @@ struct RobotSide {
     objects: Vec<(usize, Embedding, Embedding)>,
     /// (object id, masked crop, plain crop)
     crops: Vec<(usize, RgbImage, RgbImage)>,
+    /// Table-vs-object colours, for the glasses crops' background.
+    background: Option<TableColourModel>,
 }
 
 fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOptions) -> Result<RobotSide> {
@@ -232,6 +238,7 @@ fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOptions
     let camera_from_base = scene.layout.base_from_camera.inverse();
     let masks = estimate_masks(&estimate, camera, &camera_from_base, Some(&cloud), &opts.masks)?;
     let rgb = RgbImage::new(scene.frame.width_px, scene.frame.height_px, scene.rgb.clone())?;
+    let background = if opts.glasses_background { table_colour_model(&rgb, &cloud, &estimate, &masks) } else { None };
     let crops = robot_crops(&rgb, camera, &masks)?;
     let views: Vec<CropView<'_>> = crops
         .iter()
@@ -242,7 +249,7 @@ fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOptions
         crops.iter().zip(e.chunks_exact(2)).map(|(c, pair)| (c.id, pair[0].clone(), pair[1].clone())).collect();
     let crops =
         if opts.keep_crops > 0 { crops.into_iter().map(|c| (c.id, c.masked, c.plain)).collect() } else { Vec::new() };
-    Ok(RobotSide { estimate, objects, crops })
+    Ok(RobotSide { estimate, objects, crops, background })
 }
 
 /// The first trigger during the dwell, and how many fired outside it.
@@ -330,7 +337,16 @@ pub fn identify_eval(
                     };
                     let f = egocam.render(world, &shot, &ego_options)?;
                     let img = RgbImage::new(f.width_px, f.height_px, f.rgb)?;
-                    glasses.push(embedder.embed(CropView::whole(&img))?);
+                    let fg =
+                        robot.background.as_ref().map(|m| m.foreground(&img, gazepick_core::session::MIN_FOREGROUND));
+                    glasses.push(embedder.embed(CropView { image: &img, mask: fg.as_deref() })?);
+                    let img = match &fg {
+                        Some(fg) => img.cut(
+                            gazepick_core::project::BoxPx { u0: 0, v0: 0, u1: img.width_px, v1: img.height_px },
+                            |u, v| fg[(v * img.width_px + u) as usize],
+                        ),
+                        None => img,
+                    };
                     if report.crops.len() < opts.keep_crops {
                         glasses_images.push(img);
                     }
