@@ -163,8 +163,8 @@ pub struct EstimateRecord {
     pub stamp_ns: i64,
     /// When it counted as ready (log time), ns.
     pub ready_ns: i64,
-    /// Objects found.
-    pub objects: usize,
+    /// Objects found: id, superquadric (shape and pose in `frame`), yaw, fit residual.
+    pub objects: Vec<gazepick_core::estimate::ObjectEstimate>,
     /// Objects with a crop (visible in the image).
     pub crops: usize,
     /// Depth to superquadrics, ms.
@@ -309,7 +309,7 @@ fn robot_estimates(bytes: &[u8], args: &RunArgs) -> Result<(Vec<EstimateRecord>,
         out.push(EstimateRecord {
             stamp_ns: f.stamp_ns,
             ready_ns: f.stamp_ns + ((args.robot_delay_ms + estimate_ms) * 1e6) as i64,
-            objects: est.objects.len(),
+            objects: est.objects.clone(),
             crops: 0,
             estimate_ms,
             masks_ms: (t2 - t1).as_secs_f64() * 1e3,
@@ -522,7 +522,7 @@ pub fn run(args: &RunArgs) -> Result<i32> {
             println!(
                 "robot frame at {:.3} s: {} objects, {} crops; estimate {:.1} ms, masks {:.1} ms, embeddings {:.1} ms",
                 (e.stamp_ns - t0) as f64 * 1e-9,
-                e.objects,
+                e.objects.len(),
                 e.crops,
                 e.estimate_ms,
                 e.masks_ms,

@@ -137,7 +137,11 @@ impl Embedder for ColourTexture {
         let o = &self.options;
         let img = crop.image;
         let (w, h) = (img.width_px as usize, img.height_px as usize);
-        if o.l_bins < 2 || o.ab_bins < 2 || !(o.chroma_range > 0.0) || !(0.0..=1.0).contains(&o.colour_weight) {
+        if o.l_bins < 2
+            || o.ab_bins < 2
+            || o.chroma_range.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+            || !(0.0..=1.0).contains(&o.colour_weight)
+        {
             return Err(Error::BadOption {
                 name: "colour_texture",
                 value: format!("{o:?}"),
@@ -225,7 +229,7 @@ impl Embedder for ColourTexture {
                 grad[gb] += wt;
             }
         }
-        if !(total > 0.0) {
+        if total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return Err(Error::EmptyCrop { what: "crop", width: img.width_px, height: img.height_px });
         }
         let mut out = Vec::with_capacity(self.dim());

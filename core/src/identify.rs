@@ -119,7 +119,11 @@ pub fn identify(glasses: &[Embedding], robot: &[(usize, Embedding)], opts: &Iden
         Some(_) => (0.0, Some(0.0)),
         None => ((1.0 - best.distance / opts.max_distance.max(1e-6)).clamp(0.0, 1.0), None),
     };
-    let unsure = if !(best.distance <= opts.max_distance) {
+    let within = matches!(
+        best.distance.partial_cmp(&opts.max_distance),
+        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+    );
+    let unsure = if !within {
         Some(Unsure::TooFar { distance: best.distance })
     } else {
         margin.filter(|m| *m < opts.min_margin).map(|margin| Unsure::TooClose { margin })

@@ -268,19 +268,23 @@ pub fn dwell_trigger(trial: &Trial, opts: &DwellOptions) -> Result<(Option<Trigg
     Ok((on, off))
 }
 
-/// Run the protocol on `count` scenes of `spec` (scene `i` has seed `scene_seed(seed, i)`);
-/// `progress(done)` after each scene.
+/// The seeds of scenes `0..count` of a run from `seed` (scene `i` has `scene_seed(seed, i)`).
+pub fn scene_seeds(seed: u64, count: usize) -> Vec<u64> {
+    (0..count as u64).map(|i| scene_seed(seed, i)).collect()
+}
+
+/// Run the protocol on the scenes of `spec` with these seeds ([`scene_seeds`]); `progress(done)`
+/// after each scene.
 pub fn identify_eval(
     world: &mut World,
     spec: &SceneSpec,
     pool: &[usize],
-    seed: u64,
-    count: usize,
+    seeds: &[u64],
     embedder: &dyn Embedder,
     opts: &IdentifyEvalOptions,
     mut progress: impl FnMut(usize),
 ) -> Result<IdentifyReport> {
-    let mut report = IdentifyReport { scenes: count, ..Default::default() };
+    let mut report = IdentifyReport { scenes: seeds.len(), ..Default::default() };
     let egocam = Egocam::new(spec.wearer.profile.camera());
     let ego_options = EgoOptions {
         max_subframes: spec.wearer.max_subframes,
@@ -288,9 +292,9 @@ pub fn identify_eval(
         ..EgoOptions::default()
     };
     let start_ns = 1_000_000_000;
-    for i in 0..count {
+    for (i, &seed) in seeds.iter().enumerate() {
         let t0 = std::time::Instant::now();
-        let scene = world.generate(spec, pool, scene_seed(seed, i as u64))?;
+        let scene = world.generate(spec, pool, seed)?;
         let t1 = std::time::Instant::now();
         let robot = robot_side(&scene, embedder, opts)?;
         let t2 = std::time::Instant::now();

@@ -1,0 +1,88 @@
+//! The identification pipeline on generated scenes, against the exact ground truth: the
+//! superquadric masks against the rendered ids, and the paper's protocol end to end with the
+//! classical baseline embedder.
+
+use gazepick_core::embed::ColourTexture;
+use gazepick_core::estimate::{estimate_scene, EstimateOptions};
+use gazepick_core::project::{estimate_masks, MaskOptions};
+use gazepick_sim::catalog::Catalog;
+use gazepick_sim::eval::{scene_cloud, score_masks};
+use gazepick_sim::identify::{identify_eval, scene_seeds, IdentifyEvalOptions};
+use gazepick_sim::scene::{scene_seed, World};
+use gazepick_sim::spec::{SceneSpec, OCCLUSION200_SPEC};
+
+#[test]
+fn superquadric_masks_match_the_visible_pixels_over_50_seeds() -> anyhow::Result<()> {
+    let spec = SceneSpec::parse(OCCLUSION200_SPEC, "occlusion200")?;
+    let mut world = World::new(Catalog::builtin()?)?;
+    let pool = spec.pool_indices(&world.catalog, "occlusion200")?;
+    let modes = [("ours", MaskOptions::default()), ("paper", MaskOptions::paper())];
+    let mut iou = [Vec::new(), Vec::new()];
+    let mut occluder = [(0u64, 0u64); 2];
+    let (mut objects, mut matched) = (0, 0);
+    for i in 0..50 {
+        let scene = world.generate(&spec, &pool, scene_seed(spec.seed, i))?;
+        let cloud = scene_cloud(&scene)?;
+        let est = estimate_scene(&cloud, &EstimateOptions::default())?;
+        let camera_from_base = scene.layout.base_from_camera.inverse();
+        for (k, (_, opts)) in modes.iter().enumerate() {
+            let masks = estimate_masks(&est, &scene.layout.camera, &camera_from_base, Some(&cloud), opts)?;
+            let s = score_masks(&scene, &est, &masks);
+            if k == 0 {
+                objects += s.objects;
+                matched += s.matched;
+            }
+            iou[k].extend(s.iou);
+            occluder[k].0 += s.occluder_px;
+            occluder[k].1 += s.occluder_kept_px;
+        }
+    }
+    for (k, (name, _)) in modes.iter().enumerate() {
+        let mean = iou[k].iter().sum::<f64>() / iou[k].len().max(1) as f64;
+        let kept = occluder[k].1 as f64 / occluder[k].0.max(1) as f64;
+        eprintln!(
+            "{name}: mean IoU {mean:.3} over {} objects; occluder pixels kept {:.2} %",
+            iou[k].len(),
+            100.0 * kept
+        );
+        assert!(mean >= 0.8, "{name}: mean mask IoU {mean:.3} < 0.8");
+        // Occluders' pixels inside an object's crop are black (a few boundary pixels aside).
+        assert!(kept < 0.05, "{name}: {:.2} % of occluder pixels kept", 100.0 * kept);
+    }
+    assert!(matched * 100 >= objects * 95, "only {matched} of {objects} visible objects found");
+    Ok(())
+}
+
+#[test]
+fn the_paper_protocol_identifies_the_gazed_object_well_above_chance() -> anyhow::Result<()> {
+    let spec = SceneSpec::parse(OCCLUSION200_SPEC, "occlusion200")?;
+    let mut world = World::new(Catalog::builtin()?)?;
+    let pool = spec.pool_indices(&world.catalog, "occlusion200")?;
+    let embedder = ColourTexture::default();
+    // Seed 7: not the scenes the baseline's options were chosen on (the first 40 of seed 2024).
+    let seeds = scene_seeds(7, 25);
+    let r = identify_eval(&mut world, &spec, &pool, &seeds, &embedder, &IdentifyEvalOptions::default(), |_| ())?;
+    let (pair, plain) = r.pair_metrics();
+    eprintln!(
+        "{} trials of {} planned ({} no trigger): top-1 {:.3} masked, {:.3} plain; pair F1 {:.3} at {:.3} (plain {:.3})",
+        r.trials(),
+        r.planned,
+        r.no_trigger,
+        r.top1(),
+        r.top1_no_mask(),
+        pair.f1,
+        pair.threshold,
+        plain.f1
+    );
+    assert_eq!(r.planned, 100);
+    assert!(r.trials() >= 85, "only {} of 100 trials had a trigger during the dwell", r.trials());
+    // Four objects per table: chance is 0.25; the baseline measured 0.552 here (docs/BENCHMARKS.md).
+    assert!(r.top1() >= 0.40, "top-1 {:.3}", r.top1());
+    assert!(pair.f1 > 0.0 && (0.1..=2.0).contains(&pair.threshold));
+    // One positive pair per trial and one negative per other object with a crop.
+    assert_eq!(
+        r.pairs.iter().filter(|p| p.same).count(),
+        r.outcomes.iter().filter(|o| o.target_estimate.is_some()).count()
+    );
+    Ok(())
+}

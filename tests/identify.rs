@@ -1,0 +1,306 @@
+//! End to end: generated scenes -> MCAP logs (robot RGB-D + glasses video + gaze) -> `gazepick
+//! run` -> the chosen object against the ground truth in the same log; both arrival orders; the
+//! Foxglove annotations; and bad logs (topics missing, gaze never worn or outside the image, no
+//! object on the table, truncated).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use gazepick_core::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use serde_json::Value;
+
+const SCENES: usize = 8;
+
+fn gazepick(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gazepick")).args(args).output().expect("run gazepick")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf8 path")
+}
+
+/// Logs generated once per test run: occlusion200 scenes with a wearer trial each (every third
+/// glasses frame, to keep the software renderer's time down).
+fn logs() -> &'static PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("identify_logs");
+        let _ = std::fs::remove_dir_all(&dir);
+        let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/occlusion200.toml");
+        let count = SCENES.to_string();
+        let out = gazepick(&[
+            "generate",
+            "--spec",
+            s(&spec),
+            "--count",
+            &count,
+            "--wearer",
+            "--frame-step",
+            "3",
+            "--out",
+            s(&dir),
+        ]);
+        assert!(out.status.success(), "generate failed: {}", String::from_utf8_lossy(&out.stderr));
+        dir
+    })
+}
+
+fn log(i: usize) -> PathBuf {
+    logs().join(format!("scene_{i:05}.mcap"))
+}
+
+/// The JSON payloads of a topic.
+fn json_on(path: &Path, topic: &str) -> Vec<Value> {
+    let bytes = std::fs::read(path).expect("read log");
+    gazepick_core::log::messages_on(&bytes, topic)
+        .expect("messages")
+        .iter()
+        .map(|m| serde_json::from_slice(m).expect("json"))
+        .collect()
+}
+
+fn vec3(v: &Value) -> glam::DVec3 {
+    let c: Vec<f64> = v.as_array().expect("xyz").iter().filter_map(Value::as_f64).collect();
+    glam::DVec3::new(c[0], c[1], c[2])
+}
+
+fn run_json(args: &[&str]) -> Value {
+    let out = gazepick(&[&["run"], args, &["--json"]].concat());
+    assert!(
+        matches!(out.status.code(), Some(0 | 3)),
+        "run {args:?}: {:?} {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+/// The answer to the trigger during the trial's dwell, and whether its best candidate is the
+/// ground-truth target (matched by superquadric centre within 5 cm).
+fn on_target(path: &Path, report: &Value) -> Option<(bool, bool)> {
+    let trial = &json_on(path, "/gazepick/trial")[0];
+    let truth = &json_on(path, "/gazepick/ground_truth")[0];
+    let dwell: Vec<i64> = trial["dwell_ns"].as_array()?.iter().filter_map(Value::as_i64).collect();
+    let target = trial["target"].as_u64()? as usize;
+    let target_c = vec3(&truth["objects"][target]["superquadric"]["center_m"]);
+    let a = report["answers"].as_array()?.iter().find(|a| {
+        let t = a["trigger"]["stamp_ns"].as_i64().unwrap_or(-1);
+        t >= dwell[0] && t <= dwell[1]
+    })?;
+    let best = a["outcome"]["best"]["id"].as_u64()? as usize;
+    let objects = report["estimates"][0]["objects"].as_array()?;
+    let o = objects.iter().find(|o| o["id"].as_u64() == Some(best as u64))?;
+    let right = vec3(&o["superquadric"]["center_m"]).distance(target_c) <= 0.05;
+    let sure = a["outcome"]["unsure"].is_null();
+    Some((right, sure))
+}
+
+#[test]
+fn run_identifies_the_gazed_object_in_generated_logs() {
+    let (mut answered, mut right, mut sure_right, mut sure) = (0, 0, 0, 0);
+    for i in 0..SCENES {
+        let report = run_json(&[s(&log(i))]);
+        assert_eq!(report["embedder"], "colour-texture");
+        assert_eq!(report["estimates"].as_array().map(Vec::len), Some(1));
+        for a in report["answers"].as_array().expect("answers") {
+            assert!(a["glasses_crops"].as_u64().expect("crops") >= 1);
+            assert_eq!(a["waited_for_estimate"], false, "the robot frame comes first in these logs");
+            let c = a["outcome"]["confidence"].as_f64().expect("confidence");
+            assert!((0.0..=1.0).contains(&c));
+        }
+        if let Some((r, su)) = on_target(&log(i), &report) {
+            answered += 1;
+            right += usize::from(r);
+            sure += usize::from(su);
+            sure_right += usize::from(r && su);
+        }
+    }
+    eprintln!("{answered} of {SCENES} trials answered during the dwell, {right} right ({sure} sure, {sure_right} of them right)");
+    // Measured on these 8 logs: 7 answered, see docs/BENCHMARKS.md for the figures.
+    assert!(answered >= 6, "only {answered} of {SCENES} trials got a trigger during the dwell");
+    // Four objects per table: chance is 2 of 8; the baseline's top-1 is ~0.55 over 800 trials.
+    assert!(right >= 3, "only {right} of {answered} answers chose the gazed object");
+}
+
+#[test]
+fn a_trigger_before_the_estimate_waits_and_gets_the_same_answer() {
+    let l = log(1);
+    let now = run_json(&[s(&l)]);
+    let late = run_json(&[s(&l), "--robot-delay-ms", "60000"]);
+    let a = now["answers"].as_array().expect("answers");
+    let b = late["answers"].as_array().expect("answers");
+    assert!(!a.is_empty());
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(b) {
+        assert_eq!(y["waited_for_estimate"], true);
+        assert!(y["waited_ms"].as_f64().expect("waited") > 1000.0);
+        assert_eq!(x["trigger"], y["trigger"]);
+        assert_eq!(x["outcome"], y["outcome"], "the order must not change the answer");
+    }
+}
+
+#[test]
+fn annotate_writes_the_log_and_foxglove_results() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("annotated.mcap");
+    let l = log(2);
+    let text = gazepick(&["run", s(&l), "--annotate", s(&out)]);
+    assert!(text.status.success(), "{}", String::from_utf8_lossy(&text.stderr));
+    let stdout = String::from_utf8_lossy(&text.stdout);
+    assert!(stdout.contains("robot frame at") && stdout.contains("trigger 1 at"), "{stdout}");
+    let count = |p: &Path| {
+        let bytes = std::fs::read(p).expect("read");
+        let mut topics = std::collections::BTreeMap::<String, (String, usize)>::new();
+        for_each_message(&bytes, MAX_RECORD_BYTES, |m| {
+            let e = topics.entry(m.channel.topic.clone()).or_insert((m.channel.schema_name.clone(), 0));
+            e.1 += 1;
+            if m.channel.message_encoding == "json" {
+                serde_json::from_slice::<Value>(m.data).map_err(|e| gazepick_core::Error::Log {
+                    topic: m.channel.topic.clone(),
+                    message: e.to_string(),
+                })?;
+            }
+            Ok(())
+        })
+        .expect("readable");
+        topics
+    };
+    let (input, annotated) = (count(&l), count(&out));
+    for (topic, n) in &input {
+        assert_eq!(annotated.get(topic), Some(n), "{topic} copied");
+    }
+    let answers = json_on(&out, "/gazepick/answers");
+    assert!(!answers.is_empty());
+    for (topic, schema) in [
+        ("/gazepick/robot/annotations", "foxglove.ImageAnnotations"),
+        ("/gazepick/scene", "foxglove.SceneUpdate"),
+        ("/glasses/scene/annotations", "foxglove.ImageAnnotations"),
+        ("/gazepick/robot/masks", "sensor_msgs/msg/Image"),
+    ] {
+        assert_eq!(annotated.get(topic).map(|t| t.0.as_str()), Some(schema), "{topic}");
+    }
+    // One robot annotation per robot frame plus one per answer; the scene shows every object.
+    assert_eq!(annotated["/gazepick/robot/annotations"].1, 1 + answers.len());
+    let scene = &json_on(&out, "/gazepick/scene")[0];
+    let report = run_json(&[s(&l)]);
+    assert_eq!(scene["entities"].as_array().map(Vec::len), report["estimates"][0]["objects"].as_array().map(Vec::len));
+    assert!(!Path::new(&out.with_extension("partial")).exists());
+}
+
+/// A second log and which of its topics to take.
+type Extra<'a> = (&'a Path, &'a dyn Fn(&str) -> bool);
+
+/// Copy `input` to `out`, passing each message through `f(topic, data)` (`None` drops it) and
+/// adding `extra`'s messages on the topics `take` accepts.
+fn rewrite(input: &Path, out: &Path, mut f: impl FnMut(&str, &[u8]) -> Option<Vec<u8>>, extra: Option<Extra<'_>>) {
+    let mut w = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(std::fs::File::create(out).expect("create")))
+        .expect("writer");
+    let mut ids = std::collections::BTreeMap::<(usize, u16), u16>::new();
+    let sources: Vec<(PathBuf, bool)> = std::iter::once((input.to_path_buf(), true))
+        .chain(extra.iter().map(|(p, _)| (p.to_path_buf(), false)))
+        .collect();
+    for (k, (path, first)) in sources.iter().enumerate() {
+        let bytes = std::fs::read(path).expect("read");
+        for_each_message(&bytes, MAX_RECORD_BYTES, |m| {
+            let ch = m.channel;
+            let data = if *first {
+                match f(&ch.topic, m.data) {
+                    Some(d) => d,
+                    None => return Ok(()),
+                }
+            } else if extra.is_some_and(|(_, take)| take(&ch.topic)) {
+                m.data.to_vec()
+            } else {
+                return Ok(());
+            };
+            let id = *ids.entry((k, ch.id)).or_insert_with(|| {
+                let schema = w.add_schema(&ch.schema_name, &ch.schema_encoding, &ch.schema_data).expect("schema");
+                w.add_channel(schema, &ch.topic, &ch.message_encoding, &Default::default()).expect("channel")
+            });
+            let h = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: 0,
+                log_time: m.log_time,
+                publish_time: m.log_time,
+            };
+            w.write_to_known_channel(&h, &data).expect("write");
+            Ok(())
+        })
+        .expect("read");
+    }
+    w.finish().expect("finish");
+}
+
+fn gaze_map(f: impl Fn(&mut gazepick_core::ros2::Gaze)) -> impl FnMut(&str, &[u8]) -> Option<Vec<u8>> {
+    move |topic, data| {
+        if topic != "/glasses/gaze" {
+            return Some(data.to_vec());
+        }
+        let mut g = gazepick_core::ros2::Gaze::decode(data).expect("gaze");
+        f(&mut g);
+        Some(g.encode())
+    }
+}
+
+fn fails(args: &[&str], code: i32, needles: &[&str]) {
+    let out = gazepick(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "expected {n:?} in {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn bad_logs_get_clear_messages_and_documented_exit_codes() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let p = |n: &str| dir.path().join(n);
+    let l = log(0);
+    // No robot topics.
+    rewrite(&l, &p("glasses_only.mcap"), |t, d| (!t.starts_with("/xtion")).then(|| d.to_vec()), None);
+    fails(
+        &["run", s(&p("glasses_only.mcap"))],
+        1,
+        &["glasses_only.mcap", "robot side", "no depth images", "/glasses/gaze"],
+    );
+    // No gaze, no glasses video.
+    rewrite(&l, &p("no_gaze.mcap"), |t, d| (t != "/glasses/gaze").then(|| d.to_vec()), None);
+    fails(&["run", s(&p("no_gaze.mcap"))], 1, &["no_gaze.mcap", "glasses side", "no gaze"]);
+    rewrite(&l, &p("no_video.mcap"), |t, d| (t != "/glasses/scene/image").then(|| d.to_vec()), None);
+    fails(&["run", s(&p("no_video.mcap"))], 1, &["no glasses scene images"]);
+    // Never worn, and gaze outside the scene image: read fine, no trigger (exit 3).
+    rewrite(&l, &p("not_worn.mcap"), gaze_map(|g| g.worn = false), None);
+    fails(&["run", s(&p("not_worn.mcap"))], 3, &["no trigger answered", "0 worn"]);
+    rewrite(&l, &p("outside.mcap"), gaze_map(|g| g.x_px += 5000.0), None);
+    fails(&["run", s(&p("outside.mcap"))], 3, &["no trigger answered", "0 inside the 1088x1080 scene image"]);
+    // Zero objects on the table: robot topics from an empty table, glasses from the trial.
+    let empty = dir.path().join("empty");
+    let spec = dir.path().join("empty.toml");
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/occlusion200.toml")).expect("spec");
+    let text = text.replace("count = 4", "count = 0").replace("min_occluded = 2", "min_occluded = 0");
+    std::fs::write(&spec, text).expect("w");
+    let g = gazepick(&["generate", "--spec", s(&spec), "--count", "1", "--out", s(&empty)]);
+    assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+    let take: &dyn Fn(&str) -> bool = &|t: &str| t.starts_with("/xtion") || t == "/tf_static";
+    rewrite(
+        &l,
+        &p("no_objects.mcap"),
+        |t, d| (!(t.starts_with("/xtion") || t == "/tf_static")).then(|| d.to_vec()),
+        Some((&empty.join("scene_00000.mcap"), take)),
+    );
+    fails(&["run", s(&p("no_objects.mcap"))], 4, &["no object on the table"]);
+    let out = gazepick(&["run", s(&p("no_objects.mcap")), "--json"]);
+    let v: Value = serde_json::from_slice(&out.stdout).expect("json even then");
+    assert!(v["answers"].as_array().is_some_and(|a| a.iter().all(|a| a["outcome"]["kind"] == "no_objects")));
+    // Truncated and corrupt logs.
+    let bytes = std::fs::read(&l).expect("read");
+    std::fs::write(p("trunc.mcap"), &bytes[..bytes.len() / 3]).expect("w");
+    fails(&["run", s(&p("trunc.mcap"))], 1, &["trunc.mcap"]);
+    fails(&["run", s(&p("missing.mcap"))], 1, &["missing.mcap"]);
+    fails(&["run", s(&l), "--embedder", "resnet"], 1, &["--embedder", "resnet", "colour-texture"]);
+    fails(&["run", s(&l), "--dwell-ms=-5"], 1, &["dwell_ms", "-5"]);
+}
