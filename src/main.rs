@@ -34,13 +34,18 @@ struct Cli {
 enum Command {
     /// Run the pipeline on the built-in tabletop scene and compare with its ground truth.
     Demo {
-        /// Noise seed of the rendered depth (with --sim: the scene seed).
+        /// Noise seed of the rendered depth (with --sim or --gaze: the scene seed).
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Generate the scene with the simulation world (scenes/default.toml: rapier3d layout,
         /// wgpu render, Xtion sensor model) instead of the built-in ray-cast scene.
         #[arg(long)]
         sim: bool,
+        /// The whole method: generate an occluded scene (scenes/occlusion200.toml), let a
+        /// simulated wearer gaze at each object in turn, and print which object the robot picks
+        /// each time, with its pose and shape, against the ground truth.
+        #[arg(long, conflicts_with = "sim")]
+        gaze: bool,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -128,8 +133,9 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Demo { seed, sim: false, json } => demo(seed, json),
-        Command::Demo { seed, sim: true, json } => demo_sim(seed, json),
+        Command::Demo { seed, gaze: true, json, .. } => demo_gaze(seed, json),
+        Command::Demo { seed, sim: false, json, .. } => demo(seed, json),
+        Command::Demo { seed, sim: true, json, .. } => demo_sim(seed, json),
         Command::Estimate { input, at, depth_topic, base_frame, camera_info, pose, paper, no_table_hull, json } => {
             let log = LogSelect { at_s: at, depth_topic, base_frame };
             let cloud = load_cloud(&input, camera_info.as_deref(), pose.as_deref(), &log)?;
@@ -403,6 +409,117 @@ fn demo_sim(seed: u64, json: bool) -> Result<()> {
             err.center_m * 1e3,
             err.axes_m * 1e3,
             err.surface_m * 1e3
+        );
+    }
+    Ok(())
+}
+
+/// `demo --gaze`: the paper's protocol on one generated scene, told as it happens.
+fn demo_gaze(seed: u64, json: bool) -> Result<()> {
+    use gazepick_core::embed::{ColourTexture, Embedder};
+    use gazepick_sim::identify::{gaze_trial, robot_side, IdentifyEvalOptions, TrialContext, TrialResult};
+    let mut l =
+        generate::load_text(gazepick_sim::spec::OCCLUSION200_SPEC, "scenes/occlusion200.toml (embedded)", None)?;
+    let scene = l.world.generate(&l.spec, &l.pool, seed)?;
+    let embedder = ColourTexture::default();
+    let opts = IdentifyEvalOptions::default();
+    let t0 = Instant::now();
+    let robot = robot_side(&scene, &embedder, &opts)?;
+    let robot_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let rays = gazepick_sim::wearer::SceneRays::new(&scene.layout, &l.world.assets)?;
+    let egocam = gazepick_sim::egocam::Egocam::new(l.spec.wearer.profile.camera());
+    let ctx = TrialContext { scene: &scene, rays: &rays, robot: &robot, egocam: &egocam, wearer: &l.spec.wearer };
+    let t = &scene.truth;
+    if !json {
+        println!(
+            "Generated scene ({}, seed {seed}): {} objects, {} of them partly hidden, rendered on {}",
+            l.spec_file,
+            t.objects.len(),
+            t.objects.iter().filter(|o| o.visible_fraction < 0.999).count(),
+            l.world.renderer.adapter
+        );
+        println!(
+            "Robot: {} objects estimated, masked crops embedded in {robot_ms:.0} ms ({} embedder)",
+            robot.estimate.objects.len(),
+            embedder.name()
+        );
+    }
+    let name_of = |id: Option<usize>| -> String {
+        let Some(e) = id.and_then(|id| robot.estimate.objects.iter().find(|o| o.id == id)) else {
+            return "-".into();
+        };
+        t.objects
+            .iter()
+            .min_by(|a, b| {
+                let d =
+                    |o: &gazepick_sim::scene::ObjectTruth| o.superquadric.center_m.distance(e.superquadric.center_m);
+                d(a).total_cmp(&d(b))
+            })
+            .map_or("-".into(), |o| o.name.clone())
+    };
+    let (mut right, mut scored) = (0, 0);
+    let mut rows = Vec::new();
+    for (k, obj) in t.objects.iter().enumerate() {
+        let r = gaze_trial(&mut l.world, &ctx, k, 0, &embedder, &opts, false)?;
+        let line = match &r {
+            TrialResult::NotVisible => format!("{}: no standing point shows it to the wearer", obj.name),
+            TrialResult::NoTrigger { .. } => format!("{}: no trigger fired during the dwell", obj.name),
+            TrialResult::NoCrop { .. } => format!("{}: the gaze left the scene image", obj.name),
+            TrialResult::Scored(s) => {
+                scored += 1;
+                let o = &s.outcome;
+                let ok = o.target_estimate.is_some() && o.best_masked == o.target_estimate;
+                right += usize::from(ok);
+                let est = o.best_masked.and_then(|id| robot.estimate.objects.iter().find(|e| e.id == id));
+                let pose = est.map_or(String::new(), |e| {
+                    let c = e.superquadric.center_m;
+                    let a = e.superquadric.size_m;
+                    format!(
+                        " at ({:.3}, {:.3}, {:.3}) m, {:.0} x {:.0} x {:.0} mm, yaw {:.0} deg",
+                        c.x,
+                        c.y,
+                        c.z,
+                        2e3 * a[0],
+                        2e3 * a[1],
+                        2e3 * a[2],
+                        e.yaw_rad.to_degrees()
+                    )
+                });
+                rows.push(serde_json::json!({
+                    "target": obj.name,
+                    "chosen": o.best_masked,
+                    "chosen_name": name_of(o.best_masked),
+                    "right": ok,
+                    "unsure": o.unsure_masked,
+                    "confidence": o.confidence_masked,
+                    "trigger_delay_ms": o.trigger_delay_ms,
+                    "superquadric": est.map(|e| e.superquadric),
+                }));
+                format!(
+                    "wearer looks at {:<13} from {:>4.0} deg around the table -> trigger {:.0} ms into the dwell, {} crops -> robot picks object {} ({}){}{}; {}, confidence {:.2}",
+                    obj.name,
+                    s.trial.azimuth_deg,
+                    o.trigger_delay_ms,
+                    o.glasses_crops,
+                    o.best_masked.map_or("-".into(), |i| i.to_string()),
+                    name_of(o.best_masked),
+                    pose,
+                    if o.unsure_masked { " (unsure)" } else { "" },
+                    if ok { "right" } else { "wrong" },
+                    o.confidence_masked
+                )
+            }
+        };
+        if !json {
+            println!("  {line}");
+        }
+    }
+    if json {
+        let v = serde_json::json!({"seed": seed, "objects": t.objects.len(), "scored": scored, "right": right, "trials": rows});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{right} of {scored} right. `gazepick eval identify` runs the paper's 800-trial protocol; `gazepick generate --wearer` writes such trials as MCAP logs for `gazepick run`."
         );
     }
     Ok(())

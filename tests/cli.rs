@@ -447,3 +447,19 @@ fn estimate_and_inspect_read_an_mcap_log() {
     fails_with(&["estimate", cut.to_str().unwrap_or_default()], &["cut.mcap"]);
     fails_with(&["inspect", cut.to_str().unwrap_or_default()], &["cut.mcap"]);
 }
+
+#[test]
+fn demo_gaze_identifies_objects_of_a_generated_scene() {
+    let v = stdout_json(&gazepick(&["demo", "--gaze", "--seed", "1", "--json"]));
+    let trials = v["trials"].as_array().expect("trials");
+    assert_eq!(v["objects"], 4);
+    assert!(!trials.is_empty());
+    for t in trials {
+        assert!(t["target"].is_string() && t["confidence"].as_f64().is_some_and(|c| (0.0..=1.0).contains(&c)));
+        assert!(t["superquadric"]["size_m"].is_array());
+    }
+    // The counts agree with the rows; seed 1 is one of the easy scenes (4 of 4 measured).
+    let right = trials.iter().filter(|t| t["right"] == true).count();
+    assert_eq!(v["right"], right);
+    assert!(right >= 2, "{v}");
+}

@@ -11,7 +11,7 @@
 use gazepick_core::embed::TableColourModel;
 use gazepick_core::embed::{squared_distance, CropView, Embedder, Embedding};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions, SceneEstimate};
-use gazepick_core::identify::{identify, IdentifyOptions};
+use gazepick_core::identify::{identify, Identification, IdentifyOptions};
 use gazepick_core::project::{estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage};
 use gazepick_core::rng::SplitMix64;
 use gazepick_core::trigger::{
@@ -221,17 +221,33 @@ impl IdentifyReport {
 }
 
 /// The robot side of one scene: estimate and embeddings of both crop variants.
-struct RobotSide {
-    estimate: SceneEstimate,
+#[derive(Debug, Clone)]
+pub struct RobotSide {
+    /// The estimate (superquadrics in `base`).
+    pub estimate: SceneEstimate,
     /// (object id, masked embedding, plain embedding)
-    objects: Vec<(usize, Embedding, Embedding)>,
-    /// (object id, masked crop, plain crop)
-    crops: Vec<(usize, RgbImage, RgbImage)>,
+    pub objects: Vec<(usize, Embedding, Embedding)>,
+    /// (object id, masked crop, plain crop); kept only with [`IdentifyEvalOptions::keep_crops`].
+    pub crops: Vec<(usize, RgbImage, RgbImage)>,
     /// Table-vs-object colours, for the glasses crops' background.
-    background: Option<TableColourModel>,
+    pub background: Option<TableColourModel>,
 }
 
-fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOptions) -> Result<RobotSide> {
+impl RobotSide {
+    /// The estimate's object matched to ground-truth object `k` (centre within
+    /// [`MATCH_RADIUS_M`]) that has a crop.
+    pub fn matched(&self, scene: &Scene, k: usize) -> Option<usize> {
+        let c = scene.truth.objects.get(k)?.superquadric.center_m;
+        self.estimate
+            .nearest(c)
+            .filter(|e| e.superquadric.center_m.distance(c) <= MATCH_RADIUS_M)
+            .map(|e| e.id)
+            .filter(|id| self.objects.iter().any(|o| o.0 == *id))
+    }
+}
+
+/// Estimate a generated scene and embed its crops.
+pub fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOptions) -> Result<RobotSide> {
     let cloud = scene_cloud(scene)?;
     let estimate = estimate_scene(&cloud, &opts.estimate)?;
     let camera = &scene.layout.camera;
@@ -273,6 +289,155 @@ pub fn scene_seeds(seed: u64, count: usize) -> Vec<u64> {
     (0..count as u64).map(|i| scene_seed(seed, i)).collect()
 }
 
+/// What one gaze trial gave.
+#[derive(Debug, Clone)]
+pub enum TrialResult {
+    /// No standing point showed the target to the wearer.
+    NotVisible,
+    /// No trigger fired during the dwell.
+    NoTrigger {
+        /// Triggers outside the dwell.
+        off_target: usize,
+    },
+    /// The trigger's frames gave no glasses crop.
+    NoCrop {
+        /// Triggers outside the dwell.
+        off_target: usize,
+    },
+    /// Identified.
+    Scored(Box<ScoredTrial>),
+}
+
+/// A scored trial.
+#[derive(Debug, Clone)]
+pub struct ScoredTrial {
+    /// The outcome (its `scene_index` is 0; the caller sets it).
+    pub outcome: TrialOutcome,
+    /// Its pairs (one per robot crop).
+    pub pairs: Vec<Pair>,
+    /// The glasses crops, background masked (only when asked to keep them).
+    pub glasses: Vec<RgbImage>,
+    /// The wearer's trial.
+    pub trial: Trial,
+    /// The trigger during the dwell.
+    pub trigger: TriggerEvent,
+    /// Identification with masked robot crops (`None` without robot crops).
+    pub masked: Option<Identification>,
+    /// Triggers outside the dwell.
+    pub off_target: usize,
+}
+
+/// What a gaze trial happens in.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialContext<'a> {
+    /// The scene.
+    pub scene: &'a Scene,
+    /// Its ray caster (for the wearer's truth).
+    pub rays: &'a SceneRays,
+    /// The robot side of it.
+    pub robot: &'a RobotSide,
+    /// The glasses' scene camera.
+    pub egocam: &'a Egocam,
+    /// The wearer.
+    pub wearer: &'a crate::wearer::WearerSpec,
+}
+
+/// Gaze trial `j` at ground-truth object `k`: plan, trigger, render the trigger's glasses crops,
+/// identify against the robot side.
+pub fn gaze_trial(
+    world: &mut World,
+    ctx: &TrialContext<'_>,
+    k: usize,
+    j: u32,
+    embedder: &dyn Embedder,
+    opts: &IdentifyEvalOptions,
+    keep_crops: bool,
+) -> Result<TrialResult> {
+    let TrialContext { scene, rays, robot, egocam, wearer: spec_wearer } = *ctx;
+    let Some(obj) = scene.truth.objects.get(k) else {
+        return Err(Error::ImpossibleSpec { spec: "trial".into(), reason: format!("no object {k} in the scene") });
+    };
+    let target_estimate = robot.matched(scene, k);
+    let ego_options = EgoOptions {
+        max_subframes: spec_wearer.max_subframes,
+        rgb_noise: spec_wearer.rgb_noise,
+        ..EgoOptions::default()
+    };
+    let trial_seed =
+        SplitMix64::new(scene.truth.seed ^ (u64::from(obj.id) << 32) ^ (u64::from(j) << 48) ^ 0x1d).next_u64();
+    let trial = match plan_trial(&scene.layout, &world.catalog, rays, k, spec_wearer, trial_seed, 1_000_000_000) {
+        Ok(t) => t,
+        Err(Error::TargetNotVisible { .. }) => return Ok(TrialResult::NotVisible),
+        Err(e) => return Err(e),
+    };
+    let (on, off_target) = dwell_trigger(&trial, &opts.dwell)?;
+    let Some(event) = on else { return Ok(TrialResult::NoTrigger { off_target }) };
+    let mut glasses: Vec<Embedding> = Vec::new();
+    let mut glasses_images = Vec::new();
+    for stamp in trigger_frames(&event, &trial.frame_stamps_ns, &opts.crops) {
+        let Some(gaze) = gaze_at_frame(&trial.samples, stamp, opts.crops.gaze_window_ms) else { continue };
+        let (w, h) = (egocam.camera.width_px, egocam.camera.height_px);
+        let Ok(b) = glasses_crop_box(w, h, gaze, opts.crops.side_px) else { continue };
+        let shot = Shot {
+            layout: &scene.layout,
+            trial: &trial,
+            stamp_ns: stamp,
+            region: Some(b.to_array()),
+            noise_seed: trial_seed ^ stamp as u64,
+        };
+        let f = egocam.render(world, &shot, &ego_options)?;
+        let img = RgbImage::new(f.width_px, f.height_px, f.rgb)?;
+        let fg = robot.background.as_ref().map(|m| m.foreground(&img, gazepick_core::session::MIN_FOREGROUND));
+        glasses.push(embedder.embed(CropView { image: &img, mask: fg.as_deref() })?);
+        if keep_crops {
+            let whole = gazepick_core::project::BoxPx { u0: 0, v0: 0, u1: img.width_px, v1: img.height_px };
+            glasses_images.push(match &fg {
+                Some(fg) => img.cut(whole, |u, v| fg.get((v * img.width_px + u) as usize).copied().unwrap_or(true)),
+                None => img,
+            });
+        }
+    }
+    if glasses.is_empty() {
+        return Ok(TrialResult::NoCrop { off_target });
+    }
+    let masked: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.1.clone())).collect();
+    let plain: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.2.clone())).collect();
+    let (im, ip) = if masked.is_empty() {
+        (None, None)
+    } else {
+        (Some(identify(&glasses, &masked, &opts.identify)?), Some(identify(&glasses, &plain, &opts.identify)?))
+    };
+    let fused = |r: &Embedding| glasses.iter().map(|g| squared_distance(g, r)).sum::<f32>() / glasses.len() as f32;
+    let pairs = robot
+        .objects
+        .iter()
+        .map(|o| Pair { masked: fused(&o.1), plain: fused(&o.2), same: Some(o.0) == target_estimate })
+        .collect();
+    let outcome = TrialOutcome {
+        scene_index: 0,
+        scene_seed: scene.truth.seed,
+        trial_seed,
+        target: obj.name.clone(),
+        visible_fraction: obj.visible_fraction,
+        target_estimate,
+        glasses_crops: glasses.len(),
+        best_masked: im.as_ref().map(|x| x.best.id),
+        best_plain: ip.as_ref().map(|x| x.best.id),
+        unsure_masked: im.as_ref().is_none_or(|x| x.unsure.is_some()),
+        confidence_masked: im.as_ref().map_or(0.0, |x| x.confidence),
+        trigger_delay_ms: (event.stamp_ns - trial.dwell_ns[0]) as f64 / 1e6,
+    };
+    Ok(TrialResult::Scored(Box::new(ScoredTrial {
+        outcome,
+        pairs,
+        glasses: glasses_images,
+        trial,
+        trigger: event,
+        masked: im,
+        off_target,
+    })))
+}
+
 /// Run the protocol on the scenes of `spec` with these seeds ([`scene_seeds`]); `progress(done)`
 /// after each scene.
 pub fn identify_eval(
@@ -286,12 +451,6 @@ pub fn identify_eval(
 ) -> Result<IdentifyReport> {
     let mut report = IdentifyReport { scenes: seeds.len(), ..Default::default() };
     let egocam = Egocam::new(spec.wearer.profile.camera());
-    let ego_options = EgoOptions {
-        max_subframes: spec.wearer.max_subframes,
-        rgb_noise: spec.wearer.rgb_noise,
-        ..EgoOptions::default()
-    };
-    let start_ns = 1_000_000_000;
     for (i, &seed) in seeds.iter().enumerate() {
         let t0 = std::time::Instant::now();
         let scene = world.generate(spec, pool, seed)?;
@@ -299,106 +458,40 @@ pub fn identify_eval(
         let robot = robot_side(&scene, embedder, opts)?;
         let t2 = std::time::Instant::now();
         let rays = SceneRays::new(&scene.layout, &world.assets)?;
-        for (k, obj) in scene.truth.objects.iter().enumerate() {
-            let target_estimate = robot
-                .estimate
-                .nearest(obj.superquadric.center_m)
-                .filter(|e| e.superquadric.center_m.distance(obj.superquadric.center_m) <= MATCH_RADIUS_M)
-                .map(|e| e.id)
-                .filter(|id| robot.objects.iter().any(|o| o.0 == *id));
+        for k in 0..scene.truth.objects.len() {
             for j in 0..opts.trials_per_object {
                 report.planned += 1;
-                let trial_seed =
-                    SplitMix64::new(scene.truth.seed ^ (u64::from(obj.id) << 32) ^ (u64::from(j) << 48) ^ 0x1d)
-                        .next_u64();
-                let trial =
-                    match plan_trial(&scene.layout, &world.catalog, &rays, k, &spec.wearer, trial_seed, start_ns) {
-                        Ok(t) => t,
-                        Err(Error::TargetNotVisible { .. }) => {
-                            report.not_visible += 1;
-                            continue;
-                        }
-                        Err(e) => return Err(e),
-                    };
-                let (on, off) = dwell_trigger(&trial, &opts.dwell)?;
-                report.off_target_triggers += off;
-                let Some(event) = on else {
-                    report.no_trigger += 1;
-                    continue;
-                };
-                let mut glasses: Vec<Embedding> = Vec::new();
-                let mut glasses_images = Vec::new();
-                for stamp in trigger_frames(&event, &trial.frame_stamps_ns, &opts.crops) {
-                    let Some(gaze) = gaze_at_frame(&trial.samples, stamp, opts.crops.gaze_window_ms) else { continue };
-                    let (w, h) = (egocam.camera.width_px, egocam.camera.height_px);
-                    let Ok(b) = glasses_crop_box(w, h, gaze, opts.crops.side_px) else { continue };
-                    let shot = Shot {
-                        layout: &scene.layout,
-                        trial: &trial,
-                        stamp_ns: stamp,
-                        region: Some(b.to_array()),
-                        noise_seed: trial_seed ^ stamp as u64,
-                    };
-                    let f = egocam.render(world, &shot, &ego_options)?;
-                    let img = RgbImage::new(f.width_px, f.height_px, f.rgb)?;
-                    let fg =
-                        robot.background.as_ref().map(|m| m.foreground(&img, gazepick_core::session::MIN_FOREGROUND));
-                    glasses.push(embedder.embed(CropView { image: &img, mask: fg.as_deref() })?);
-                    let img = match &fg {
-                        Some(fg) => img.cut(
-                            gazepick_core::project::BoxPx { u0: 0, v0: 0, u1: img.width_px, v1: img.height_px },
-                            |u, v| fg[(v * img.width_px + u) as usize],
-                        ),
-                        None => img,
-                    };
-                    if report.crops.len() < opts.keep_crops {
-                        glasses_images.push(img);
+                let keep = report.crops.len() < opts.keep_crops;
+                let ctx =
+                    TrialContext { scene: &scene, rays: &rays, robot: &robot, egocam: &egocam, wearer: &spec.wearer };
+                let mut t = match gaze_trial(world, &ctx, k, j, embedder, opts, keep)? {
+                    TrialResult::NotVisible => {
+                        report.not_visible += 1;
+                        continue;
                     }
-                }
-                if glasses.is_empty() {
-                    report.no_crop += 1;
-                    continue;
-                }
-                let masked: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.1.clone())).collect();
-                let plain: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.2.clone())).collect();
-                let (im, ip) = if masked.is_empty() {
-                    (None, None)
-                } else {
-                    (
-                        Some(identify(&glasses, &masked, &opts.identify)?),
-                        Some(identify(&glasses, &plain, &opts.identify)?),
-                    )
+                    TrialResult::NoTrigger { off_target } => {
+                        report.no_trigger += 1;
+                        report.off_target_triggers += off_target;
+                        continue;
+                    }
+                    TrialResult::NoCrop { off_target } => {
+                        report.no_crop += 1;
+                        report.off_target_triggers += off_target;
+                        continue;
+                    }
+                    TrialResult::Scored(t) => t,
                 };
-                let fused =
-                    |r: &Embedding| glasses.iter().map(|g| squared_distance(g, r)).sum::<f32>() / glasses.len() as f32;
-                for o in &robot.objects {
-                    report.pairs.push(Pair {
-                        masked: fused(&o.1),
-                        plain: fused(&o.2),
-                        same: Some(o.0) == target_estimate,
-                    });
-                }
-                if report.crops.len() < opts.keep_crops {
+                report.off_target_triggers += t.off_target;
+                t.outcome.scene_index = i;
+                report.pairs.extend(t.pairs);
+                if keep {
                     report.crops.push(TrialCrops {
                         outcome: report.outcomes.len(),
-                        glasses: glasses_images,
+                        glasses: t.glasses,
                         robot: robot.crops.clone(),
                     });
                 }
-                report.outcomes.push(TrialOutcome {
-                    scene_index: i,
-                    scene_seed: scene.truth.seed,
-                    trial_seed,
-                    target: obj.name.clone(),
-                    visible_fraction: obj.visible_fraction,
-                    target_estimate,
-                    glasses_crops: glasses.len(),
-                    best_masked: im.as_ref().map(|x| x.best.id),
-                    best_plain: ip.as_ref().map(|x| x.best.id),
-                    unsure_masked: im.as_ref().is_none_or(|x| x.unsure.is_some()),
-                    confidence_masked: im.as_ref().map_or(0.0, |x| x.confidence),
-                    trigger_delay_ms: (event.stamp_ns - trial.dwell_ns[0]) as f64 / 1e6,
-                });
+                report.outcomes.push(t.outcome);
             }
         }
         let t3 = std::time::Instant::now();
