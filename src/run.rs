@@ -148,6 +148,10 @@ pub struct RunArgs {
     /// Estimate a robot frame at most this often, s of log time.
     #[arg(long, default_value_t = 2.0)]
     pub robot_period_s: f64,
+    /// Run the fixation detector in scene-camera pixels even when the log has the glasses' pose
+    /// on /tf (by default the head motion is compensated with it).
+    #[arg(long)]
+    pub no_head_compensation: bool,
     /// Extra delay before a robot estimate counts as ready, ms of log time (e.g. to replay a slow
     /// robot: with a large value the triggers come first and wait).
     #[arg(long, default_value_t = 0.0)]
@@ -236,6 +240,9 @@ pub struct RunReport {
     pub glasses_frames: usize,
     /// What the trigger saw.
     pub gaze: gazepick_core::trigger::GazeStats,
+    /// Gaze samples the trigger got the glasses' orientation for (head-motion compensation, from
+    /// the scene camera's pose on /tf).
+    pub head_oriented_samples: u64,
     /// Embedder.
     pub embedder: String,
     /// Answers in the order given.
@@ -244,7 +251,10 @@ pub struct RunReport {
     pub skipped: Vec<SkippedTrigger>,
 }
 
-fn robot_estimates(bytes: &[u8], args: &RunArgs) -> Result<(Vec<EstimateRecord>, Vec<RgbImage>)> {
+fn robot_estimates(
+    bytes: &[u8],
+    args: &RunArgs,
+) -> Result<(Vec<EstimateRecord>, Vec<RgbImage>, gazepick_core::log::TfBuffer)> {
     let input = args.log.display();
     if !(args.robot_period_s.is_finite() && args.robot_period_s >= 0.0) {
         bail!("--robot-period-s {}: must be a number >= 0", args.robot_period_s);
@@ -323,7 +333,7 @@ fn robot_estimates(bytes: &[u8], args: &RunArgs) -> Result<(Vec<EstimateRecord>,
         });
         images.push(image);
     }
-    Ok((out, images))
+    Ok((out, images, log.tf))
 }
 
 /// Deliver a robot estimate to the session; answers of waiting triggers go to `answers`.
@@ -389,7 +399,7 @@ pub fn process(args: &RunArgs) -> Result<(RunReport, Vec<RgbImage>, GlassesLog, 
         gaze_topic: args.gaze_topic.clone(),
         ..Default::default()
     };
-    let (mut estimates, images) = robot_estimates(&bytes, args)?;
+    let (mut estimates, images, tf) = robot_estimates(&bytes, args)?;
     let glasses =
         read_glasses_log(&bytes, &glasses_opts).with_context(|| format!("reading the glasses side of {input}"))?;
     if glasses.gaze.is_empty() {
@@ -405,12 +415,18 @@ pub fn process(args: &RunArgs) -> Result<(RunReport, Vec<RgbImage>, GlassesLog, 
     let mut next = 0;
     let mut waiting: Vec<(TriggerEvent, Vec<CropRecord>, f64)> = Vec::new();
     let (mut answers, mut skipped) = (Vec::new(), Vec::new());
+    let mut oriented = 0u64;
     for s in &glasses.gaze {
         while let Some(&i) = order.get(next).filter(|&&i| estimates[i].ready_ns <= s.stamp_ns) {
             deliver(&mut session, &mut estimates[i], &images[i], &mut waiting, &mut answers)?;
             next += 1;
         }
-        let Some(event) = trigger.push(s) else { continue };
+        let head = (!args.no_head_compensation)
+            .then(|| tf.lookup(&args.base_frame, &glasses.frame_id, s.stamp_ns))
+            .flatten()
+            .map(|t| glam::DQuat::from_mat3(&t.matrix3));
+        oriented += u64::from(head.is_some());
+        let Some(event) = trigger.push_oriented(s, head) else { continue };
         let t0 = Instant::now();
         let (crops, outside) = glasses_crops(&glasses, &stamps, &event, &crop_opts)?;
         if crops.is_empty() {
@@ -452,6 +468,7 @@ pub fn process(args: &RunArgs) -> Result<(RunReport, Vec<RgbImage>, GlassesLog, 
         gaze_topic: glasses.gaze_topic.clone(),
         glasses_frames: glasses.frames.len(),
         gaze: trigger.stats(),
+        head_oriented_samples: oriented,
         embedder: embedder.name().to_string(),
         answers,
         skipped,

@@ -121,6 +121,21 @@ pub fn detect_fixations(
     camera: &crate::camera::CameraModel,
     options: &FixationOptions,
 ) -> Vec<Fixation> {
+    detect_fixations_in_world(gaze, camera, options, |_| Some(glam::DQuat::IDENTITY))
+}
+
+/// [`detect_fixations`] with head-motion compensation: `world_from_camera(i)` is the scene
+/// camera's orientation at sample `i` (from the glasses' IMU or a tracked head pose), so the
+/// angular velocity is that of the gaze *in the world*. A wearer who keeps looking at an object
+/// while turning the head moves the gaze across the scene image (the eyes counter-rotate); in
+/// camera pixels that reads as a saccade, in the world it is the fixation it is. Samples whose
+/// orientation is `None` are skipped like invalid ones.
+pub fn detect_fixations_in_world(
+    gaze: &[GazeSample],
+    camera: &crate::camera::CameraModel,
+    options: &FixationOptions,
+    world_from_camera: impl Fn(usize) -> Option<glam::DQuat>,
+) -> Vec<Fixation> {
     // Valid samples with their rays.
     let valid: Vec<(usize, glam::DVec3)> = gaze
         .iter()
@@ -128,7 +143,8 @@ pub fn detect_fixations(
         .filter(|(_, s)| s.worn && s.x_px.is_finite() && s.y_px.is_finite())
         .filter_map(|(i, s)| {
             let r = camera.unproject(glam::DVec2::new(f64::from(s.x_px), f64::from(s.y_px)))?;
-            Some((i, r.try_normalize()?))
+            let q = world_from_camera(i)?;
+            Some((i, (q * r).try_normalize()?))
         })
         .collect();
     let gap_ns = (options.max_sample_gap_ms * 1e6) as i64;
@@ -301,6 +317,31 @@ mod tests {
         bad[10].x_px = f32::NAN;
         bad[20].worn = false;
         assert_eq!(detect_fixations(&bad, &cam, &FixationOptions::default()).len(), 2);
+    }
+
+    #[test]
+    fn head_motion_compensation_keeps_a_fixation_during_a_head_turn() {
+        // The head turns about the camera's y axis at 120 deg/s while the eyes counter-rotate to
+        // keep looking at one world point: in the image the gaze sweeps (a saccade to I-VT), in
+        // the world it stands still (one fixation).
+        let cam = crate::camera::CameraModel::pupil_invisible();
+        let rate = 120f64.to_radians();
+        let world_ray = glam::DVec3::new(0.0, 0.0, 1.0);
+        let n = 100; // 0.5 s at 200 Hz
+        let q = |k: usize| glam::DQuat::from_rotation_y(-0.3 + rate * k as f64 * 0.005);
+        let gaze: Vec<GazeSample> = (0..n)
+            .map(|k| {
+                let p = cam.project(q(k).inverse() * world_ray).expect("in view");
+                GazeSample { stamp_ns: k as i64 * 5_000_000, x_px: p.x as f32, y_px: p.y as f32, worn: true }
+            })
+            .collect();
+        let opts = FixationOptions::default();
+        assert!(detect_fixations(&gaze, &cam, &opts).is_empty(), "in camera pixels the sweep is no fixation");
+        let world = detect_fixations_in_world(&gaze, &cam, &opts, |i| Some(q(i)));
+        assert_eq!(world.len(), 1, "{world:?}");
+        assert!(world[0].end_ns - world[0].start_ns >= 490_000_000);
+        // Unknown orientations drop the samples.
+        assert!(detect_fixations_in_world(&gaze, &cam, &opts, |_| None).is_empty());
     }
 
     #[test]

@@ -725,6 +725,8 @@ pub struct GlassesLog {
     pub image_topic: String,
     /// The gaze topic.
     pub gaze_topic: String,
+    /// The scene camera's frame (`header.frame_id` of its images), for its pose on `/tf`.
+    pub frame_id: String,
     /// The scene camera.
     pub camera: CameraModel,
     /// Frames by stamp.
@@ -754,6 +756,7 @@ pub fn read_glasses_log(bytes: &[u8], opts: &GlassesOptions) -> Result<GlassesLo
     let mut schemas = Schemas::default();
     let mut seen: BTreeMap<String, String> = BTreeMap::new();
     let mut frames: BTreeMap<String, Vec<GlassesFrame>> = BTreeMap::new();
+    let mut frame_ids: BTreeMap<String, String> = BTreeMap::new();
     let mut infos: BTreeMap<String, Vec<crate::camera::CameraInfo>> = BTreeMap::new();
     let mut gaze: BTreeMap<String, Vec<crate::gaze::GazeSample>> = BTreeMap::new();
     for_each_message(bytes, opts.record_length_limit, |msg| {
@@ -774,7 +777,11 @@ pub fn read_glasses_log(bytes: &[u8], opts: &GlassesOptions) -> Result<GlassesLo
         let Some((schema, wire)) = schemas.of(ch)? else { return Ok(()) };
         let v =
             schema.decode(msg.data, *wire).map_err(|e| Error::Log { topic: topic.into(), message: e.to_string() })?;
-        let stamp = header_of(&v).stamp.to_ns();
+        let header = header_of(&v);
+        let stamp = header.stamp.to_ns();
+        if matches!(name.as_str(), IMAGE | COMPRESSED) {
+            frame_ids.entry(topic.to_string()).or_insert(header.frame_id);
+        }
         match name.as_str() {
             COMPRESSED => {
                 let format = v.get("format").and_then(Value::as_str).unwrap_or("").to_string();
@@ -856,5 +863,6 @@ pub fn read_glasses_log(bytes: &[u8], opts: &GlassesOptions) -> Result<GlassesLo
     frames.sort_by_key(|f| f.stamp_ns);
     let mut gaze = gaze.remove(&gaze_topic).unwrap_or_default();
     gaze.sort_by_key(|g| g.stamp_ns);
-    Ok(GlassesLog { image_topic, gaze_topic, camera, frames, gaze })
+    let frame_id = frame_ids.remove(&image_topic).unwrap_or_default();
+    Ok(GlassesLog { image_topic, gaze_topic, frame_id, camera, frames, gaze })
 }

@@ -12,7 +12,7 @@ use glam::DVec2;
 use serde::Serialize;
 
 use crate::camera::CameraModel;
-use crate::gaze::{detect_fixations, FixationOptions, GazeSample};
+use crate::gaze::{detect_fixations_in_world, FixationOptions, GazeSample};
 use crate::project::{BoxPx, RgbImage};
 use crate::{Error, Result};
 
@@ -34,7 +34,12 @@ pub struct TriggerEvent {
 /// An intention module: fed gaze samples in time order, it says when to identify.
 pub trait IntentTrigger {
     /// Feed one sample; `Some` when the trigger fires on it.
-    fn push(&mut self, sample: &GazeSample) -> Option<TriggerEvent>;
+    fn push(&mut self, sample: &GazeSample) -> Option<TriggerEvent> {
+        self.push_oriented(sample, None)
+    }
+    /// Feed one sample with the scene camera's orientation in the world at its stamp
+    /// (`world_from_camera`, from the glasses' IMU or a tracked head), when known.
+    fn push_oriented(&mut self, sample: &GazeSample, world_from_camera: Option<glam::DQuat>) -> Option<TriggerEvent>;
     /// What the samples so far were like (for "no trigger" diagnostics).
     fn stats(&self) -> GazeStats;
 }
@@ -75,6 +80,8 @@ pub struct DwellTrigger {
     camera: CameraModel,
     options: DwellOptions,
     buffer: Vec<GazeSample>,
+    /// The camera orientation of each buffered sample (identity when unknown).
+    orientation: Vec<glam::DQuat>,
     /// End of the fixation that fired last (extended while it goes on), ns.
     fired_end_ns: Option<i64>,
     fired: u32,
@@ -91,12 +98,23 @@ impl DwellTrigger {
                 message: "must be in (0, 60000]",
             });
         }
-        Ok(Self { camera, options, buffer: Vec::new(), fired_end_ns: None, fired: 0, stats: GazeStats::default() })
+        Ok(Self {
+            camera,
+            options,
+            buffer: Vec::new(),
+            orientation: Vec::new(),
+            fired_end_ns: None,
+            fired: 0,
+            stats: GazeStats::default(),
+        })
     }
 }
 
 impl IntentTrigger for DwellTrigger {
-    fn push(&mut self, s: &GazeSample) -> Option<TriggerEvent> {
+    /// Without orientations the fixation detector works in scene-camera coordinates; with them
+    /// (for every sample) it compensates head motion
+    /// ([`crate::gaze::detect_fixations_in_world`]).
+    fn push_oriented(&mut self, s: &GazeSample, world_from_camera: Option<glam::DQuat>) -> Option<TriggerEvent> {
         self.stats.samples += 1;
         if !s.worn {
             return None;
@@ -112,7 +130,11 @@ impl IntentTrigger for DwellTrigger {
         }
         self.stats.inside += 1;
         self.buffer.push(*s);
-        let fixations = detect_fixations(&self.buffer, &self.camera, &self.options.fixation);
+        self.orientation.push(world_from_camera.filter(|q| q.is_finite()).unwrap_or(glam::DQuat::IDENTITY));
+        let orientation = &self.orientation;
+        let fixations = detect_fixations_in_world(&self.buffer, &self.camera, &self.options.fixation, |i| {
+            orientation.get(i).copied()
+        });
         let o = &self.options.fixation;
         // What the next call needs: the ongoing fixation (it can still grow, or merge with the
         // next run) or, without one, the last few windows of samples.
@@ -126,6 +148,7 @@ impl IntentTrigger for DwellTrigger {
         };
         let cut = self.buffer.partition_point(|x| x.stamp_ns < from);
         self.buffer.drain(..cut);
+        self.orientation.drain(..cut.min(self.orientation.len()));
         let f = last.filter(|f| f.end_ns == s.stamp_ns)?;
         if let Some(end) = self.fired_end_ns {
             if f.start_ns <= end {
@@ -280,6 +303,26 @@ mod tests {
         assert!((350.0..360.0).contains(&dwell), "fired after {dwell} ms");
         assert_eq!(events[1].id, 2);
         assert_eq!(tr.stats().inside, g.len() as u64);
+    }
+
+    #[test]
+    fn with_the_head_orientation_a_fixation_during_a_head_turn_fires() {
+        let cam = CameraModel::pupil_invisible();
+        let world_ray = glam::DVec3::Z;
+        let q = |k: usize| glam::DQuat::from_rotation_y(-0.3 + 100f64.to_radians() * k as f64 * 0.005);
+        let g: Vec<GazeSample> = (0..120)
+            .map(|k| {
+                let p = cam.project(q(k).inverse() * world_ray).expect("in view");
+                sample(k as f64 * 5.0, p.x as f32, p.y as f32)
+            })
+            .collect();
+        let mut plain = DwellTrigger::new(cam, DwellOptions::default()).expect("trigger");
+        assert_eq!(g.iter().filter_map(|s| plain.push(s)).count(), 0);
+        let mut head = DwellTrigger::new(cam, DwellOptions::default()).expect("trigger");
+        let fired: Vec<TriggerEvent> =
+            g.iter().enumerate().filter_map(|(k, s)| head.push_oriented(s, Some(q(k)))).collect();
+        assert_eq!(fired.len(), 1);
+        assert_eq!(fired[0].stamp_ns - fired[0].fixation_start_ns, 350_000_000);
     }
 
     #[test]

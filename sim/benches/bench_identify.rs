@@ -68,12 +68,18 @@ fn bench_identify(c: &mut Criterion) {
     let robot = robot_side(&depth, &rgb, &scene, &EstimateOptions::default(), &MaskOptions::default(), &e);
     let cloud = cloud_from_depth(&depth, &scene.layout.camera, &scene.layout.base_from_camera).expect("cloud");
     let est = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
-    let masks = estimate_masks(&est, &scene.layout.camera, &scene.layout.base_from_camera.inverse(), Some(&cloud), &MaskOptions::default())
-        .expect("masks");
+    let masks = estimate_masks(
+        &est,
+        &scene.layout.camera,
+        &scene.layout.base_from_camera.inverse(),
+        Some(&cloud),
+        &MaskOptions::default(),
+    )
+    .expect("masks");
     let model = table_colour_model(&rgb, &cloud, &est, &masks).expect("colour model");
     let rays = SceneRays::new(&scene.layout, &world.assets).expect("rays");
     let trial = plan_trial(&scene.layout, &world.catalog, &rays, 0, &spec.wearer, 11, 0).expect("trial");
-    let (event, _) = dwell_trigger(&trial, &Default::default()).expect("trigger");
+    let (event, _) = dwell_trigger(&trial, &Default::default(), false).expect("trigger");
     let event = event.expect("a trigger during the dwell");
     let egocam = Egocam::new(spec.wearer.profile.camera());
     let opts = GlassesCropOptions::default();

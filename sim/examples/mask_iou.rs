@@ -1,11 +1,11 @@
-//! Mask IoU of the core's superquadric masks against the rendered ids, both mask modes:
+//! Mask IoU of the core's superquadric masks against the rendered ids, ours and the paper's rule:
 //! `cargo run --release -p gazepick-sim --example mask_iou -- [SCENES] [SPEC]`.
 
-use gazepick_core::estimate::{estimate_scene, EstimateOptions};
-use gazepick_core::project::{estimate_masks, MaskOptions};
+use gazepick_core::project::MaskOptions;
 use gazepick_sim::catalog::Catalog;
-use gazepick_sim::eval::{scene_cloud, score_masks};
-use gazepick_sim::scene::{scene_seed, World};
+use gazepick_sim::eval::mask_eval;
+use gazepick_sim::identify::scene_seeds;
+use gazepick_sim::scene::World;
 use gazepick_sim::spec::SceneSpec;
 
 fn main() -> anyhow::Result<()> {
@@ -15,37 +15,17 @@ fn main() -> anyhow::Result<()> {
     let spec = SceneSpec::parse(&std::fs::read_to_string(&path)?, &path)?;
     let mut world = World::new(Catalog::builtin()?)?;
     let pool = spec.pool_indices(&world.catalog, &path)?;
-    let modes = [("depth_consistent", MaskOptions::default()), ("paper", MaskOptions::paper())];
-    let mut ious = vec![Vec::new(); modes.len()];
-    let mut occ = vec![(0u64, 0u64); modes.len()];
-    let (mut objects, mut matched) = (0, 0);
-    for i in 0..n {
-        let scene = world.generate(&spec, &pool, scene_seed(spec.seed, i as u64))?;
-        let cloud = scene_cloud(&scene)?;
-        let est = estimate_scene(&cloud, &EstimateOptions::default())?;
-        let camera_from_base = scene.layout.base_from_camera.inverse();
-        for (k, (_, opts)) in modes.iter().enumerate() {
-            let masks = estimate_masks(&est, &scene.layout.camera, &camera_from_base, Some(&cloud), opts)?;
-            let s = score_masks(&scene, &est, &masks);
-            if k == 0 {
-                objects += s.objects;
-                matched += s.matched;
-            }
-            ious[k].extend(s.iou);
-            occ[k].0 += s.occluder_px;
-            occ[k].1 += s.occluder_kept_px;
-        }
-    }
-    println!("{n} scenes of {path}: {objects} visible objects, {matched} matched");
-    for (k, (name, _)) in modes.iter().enumerate() {
-        let v = &ious[k];
-        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-        let below = v.iter().filter(|x| **x < 0.8).count();
+    let rules = [("depth_consistent", MaskOptions::default()), ("paper", MaskOptions::paper())];
+    let sums = mask_eval(&mut world, &spec, &pool, &scene_seeds(spec.seed, n), &rules.map(|r| r.1))?;
+    println!("{n} scenes of {path}: {} visible objects, {} matched", sums[0].objects, sums[0].matched);
+    for ((name, _), s) in rules.iter().zip(&sums) {
         println!(
-            "{name:>17}: mean IoU {mean:.3} over {} objects ({below} below 0.8); occluder pixels kept {:.2} % of {}",
-            v.len(),
-            100.0 * occ[k].1 as f64 / occ[k].0.max(1) as f64,
-            occ[k].0
+            "{name:>17}: mean IoU {:.3} over {} objects ({} below 0.8); occluder pixels kept {:.2} % of {}",
+            s.mean_iou(),
+            s.iou.len(),
+            s.iou.iter().filter(|x| **x < 0.8).count(),
+            100.0 * s.occluder_kept(),
+            s.occluder_px
         );
     }
     Ok(())

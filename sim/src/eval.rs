@@ -312,3 +312,63 @@ pub fn score_masks(
     }
     s
 }
+
+/// [`score_masks`] summed over scenes, for one mask rule.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct MaskSummary {
+    /// Visible ground-truth objects.
+    pub objects: usize,
+    /// Of those, matched to an estimate.
+    pub matched: usize,
+    /// IoU of each matched object.
+    pub iou: Vec<f64>,
+    /// Other objects' pixels inside the crop boxes.
+    pub occluder_px: u64,
+    /// Of those, kept by the masks.
+    pub occluder_kept_px: u64,
+}
+
+impl MaskSummary {
+    /// Mean IoU over matched objects (0 without any).
+    pub fn mean_iou(&self) -> f64 {
+        self.iou.iter().sum::<f64>() / self.iou.len().max(1) as f64
+    }
+    /// Share of occluder pixels kept.
+    pub fn occluder_kept(&self) -> f64 {
+        self.occluder_kept_px as f64 / self.occluder_px.max(1) as f64
+    }
+}
+
+/// Estimate each scene of `seeds` and score the masks of every rule in `rules` against its id
+/// image (one summary per rule, in order).
+pub fn mask_eval(
+    world: &mut World,
+    spec: &SceneSpec,
+    pool: &[usize],
+    seeds: &[u64],
+    rules: &[gazepick_core::project::MaskOptions],
+) -> Result<Vec<MaskSummary>> {
+    let mut out = vec![MaskSummary::default(); rules.len()];
+    for &seed in seeds {
+        let scene = world.generate(spec, pool, seed)?;
+        let cloud = scene_cloud(&scene)?;
+        let est = estimate_scene(&cloud, &EstimateOptions::default())?;
+        let camera_from_base = scene.layout.base_from_camera.inverse();
+        for (rule, sum) in rules.iter().zip(out.iter_mut()) {
+            let masks = gazepick_core::project::estimate_masks(
+                &est,
+                &scene.layout.camera,
+                &camera_from_base,
+                Some(&cloud),
+                rule,
+            )?;
+            let s = score_masks(&scene, &est, &masks);
+            sum.objects += s.objects;
+            sum.matched += s.matched;
+            sum.iou.extend(s.iou);
+            sum.occluder_px += s.occluder_px;
+            sum.occluder_kept_px += s.occluder_kept_px;
+        }
+    }
+    Ok(out)
+}

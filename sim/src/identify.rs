@@ -46,6 +46,8 @@ pub struct IdentifyEvalOptions {
     pub keep_crops: usize,
     /// Mask the glasses crops' table background with the robot's table colour model.
     pub glasses_background: bool,
+    /// Give the trigger the glasses' orientation (head-motion compensation).
+    pub head_compensation: bool,
 }
 
 impl Default for IdentifyEvalOptions {
@@ -59,6 +61,7 @@ impl Default for IdentifyEvalOptions {
             trials_per_object: 1,
             keep_crops: 0,
             glasses_background: true,
+            head_compensation: true,
         }
     }
 }
@@ -268,12 +271,14 @@ pub fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOpt
     Ok(RobotSide { estimate, objects, crops, background })
 }
 
-/// The first trigger during the dwell, and how many fired outside it.
-pub fn dwell_trigger(trial: &Trial, opts: &DwellOptions) -> Result<(Option<TriggerEvent>, usize)> {
+/// The first trigger during the dwell, and how many fired outside it. With `head`, the trigger
+/// gets the scene camera's orientation at each sample (what the glasses' IMU gives).
+pub fn dwell_trigger(trial: &Trial, opts: &DwellOptions, head: bool) -> Result<(Option<TriggerEvent>, usize)> {
     let mut trigger = DwellTrigger::new(trial.camera, *opts)?;
     let (mut on, mut off) = (None, 0);
     for s in &trial.samples {
-        if let Some(e) = trigger.push(s) {
+        let q = head.then(|| glam::DQuat::from_mat3(&trial.head.base_from_glasses(trial.t_of(s.stamp_ns)).matrix3));
+        if let Some(e) = trigger.push_oriented(s, q) {
             if on.is_none() && e.stamp_ns >= trial.dwell_ns[0] && e.stamp_ns <= trial.dwell_ns[1] {
                 on = Some(e);
             } else {
@@ -370,7 +375,7 @@ pub fn gaze_trial(
         Err(Error::TargetNotVisible { .. }) => return Ok(TrialResult::NotVisible),
         Err(e) => return Err(e),
     };
-    let (on, off_target) = dwell_trigger(&trial, &opts.dwell)?;
+    let (on, off_target) = dwell_trigger(&trial, &opts.dwell, opts.head_compensation)?;
     let Some(event) = on else { return Ok(TrialResult::NoTrigger { off_target }) };
     let mut glasses: Vec<Embedding> = Vec::new();
     let mut glasses_images = Vec::new();

@@ -3,12 +3,11 @@
 //! classical baseline embedder.
 
 use gazepick_core::embed::ColourTexture;
-use gazepick_core::estimate::{estimate_scene, EstimateOptions};
-use gazepick_core::project::{estimate_masks, MaskOptions};
+use gazepick_core::project::MaskOptions;
 use gazepick_sim::catalog::Catalog;
-use gazepick_sim::eval::{scene_cloud, score_masks};
+use gazepick_sim::eval::mask_eval;
 use gazepick_sim::identify::{identify_eval, scene_seeds, IdentifyEvalOptions};
-use gazepick_sim::scene::{scene_seed, World};
+use gazepick_sim::scene::World;
 use gazepick_sim::spec::{SceneSpec, OCCLUSION200_SPEC};
 
 #[test]
@@ -16,40 +15,20 @@ fn superquadric_masks_match_the_visible_pixels_over_50_seeds() -> anyhow::Result
     let spec = SceneSpec::parse(OCCLUSION200_SPEC, "occlusion200")?;
     let mut world = World::new(Catalog::builtin()?)?;
     let pool = spec.pool_indices(&world.catalog, "occlusion200")?;
-    let modes = [("ours", MaskOptions::default()), ("paper", MaskOptions::paper())];
-    let mut iou = [Vec::new(), Vec::new()];
-    let mut occluder = [(0u64, 0u64); 2];
-    let (mut objects, mut matched) = (0, 0);
-    for i in 0..50 {
-        let scene = world.generate(&spec, &pool, scene_seed(spec.seed, i))?;
-        let cloud = scene_cloud(&scene)?;
-        let est = estimate_scene(&cloud, &EstimateOptions::default())?;
-        let camera_from_base = scene.layout.base_from_camera.inverse();
-        for (k, (_, opts)) in modes.iter().enumerate() {
-            let masks = estimate_masks(&est, &scene.layout.camera, &camera_from_base, Some(&cloud), opts)?;
-            let s = score_masks(&scene, &est, &masks);
-            if k == 0 {
-                objects += s.objects;
-                matched += s.matched;
-            }
-            iou[k].extend(s.iou);
-            occluder[k].0 += s.occluder_px;
-            occluder[k].1 += s.occluder_kept_px;
-        }
-    }
-    for (k, (name, _)) in modes.iter().enumerate() {
-        let mean = iou[k].iter().sum::<f64>() / iou[k].len().max(1) as f64;
-        let kept = occluder[k].1 as f64 / occluder[k].0.max(1) as f64;
+    let rules = [("ours", MaskOptions::default()), ("paper", MaskOptions::paper())];
+    let sums = mask_eval(&mut world, &spec, &pool, &scene_seeds(spec.seed, 50), &rules.map(|r| r.1))?;
+    for ((name, _), s) in rules.iter().zip(&sums) {
+        let (mean, kept) = (s.mean_iou(), s.occluder_kept());
         eprintln!(
             "{name}: mean IoU {mean:.3} over {} objects; occluder pixels kept {:.2} %",
-            iou[k].len(),
+            s.iou.len(),
             100.0 * kept
         );
         assert!(mean >= 0.8, "{name}: mean mask IoU {mean:.3} < 0.8");
         // Occluders' pixels inside an object's crop are black (a few boundary pixels aside).
         assert!(kept < 0.05, "{name}: {:.2} % of occluder pixels kept", 100.0 * kept);
+        assert!(s.matched * 100 >= s.objects * 95, "only {} of {} visible objects found", s.matched, s.objects);
     }
-    assert!(matched * 100 >= objects * 95, "only {matched} of {objects} visible objects found");
     Ok(())
 }
 
