@@ -145,6 +145,14 @@ pub struct RunArgs {
     /// Gaze topic (default: the first gaze topic).
     #[arg(long)]
     pub gaze_topic: Option<String>,
+    /// Take the glasses side from a recording folder instead of the log: a Pupil Cloud export
+    /// (gaze.csv, world_timestamps.csv, scene_camera.json) or a native Neon / Invisible folder,
+    /// with its scene video as frames/*.png|jpg (docs/FORMATS.md: ffmpeg command).
+    #[arg(long)]
+    pub glasses: Option<PathBuf>,
+    /// With --glasses: added to the recording's stamps to put them on the log's clock, ms.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub glasses_offset_ms: f64,
     /// Estimate a robot frame at most this often, s of log time.
     #[arg(long, default_value_t = 2.0)]
     pub robot_period_s: f64,
@@ -390,6 +398,43 @@ fn glasses_crops(
     Ok((crops, outside))
 }
 
+/// The glasses side from a recording folder (Pupil Cloud export or native), frames read lazily.
+fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog> {
+    if !offset_ms.is_finite() || offset_ms.abs() > 1e12 {
+        bail!("--glasses-offset-ms {offset_ms}: not a usable offset");
+    }
+    let (rec, kind) = crate::eval::read_recording(dir)?;
+    let rec = rec.shifted((offset_ms * 1e6).round() as i64);
+    let camera = rec.camera.with_context(|| {
+        format!("{}: no scene camera (scene_camera.json or calibration.bin) in the {kind}", dir.display())
+    })?;
+    let paths = gazepick_core::pupil::frame_paths(dir).with_context(|| format!("listing {}/frames", dir.display()))?;
+    if paths.is_empty() {
+        bail!(
+            "{}: no frames/ folder of scene images; extract the scene video with ffmpeg (docs/FORMATS.md)",
+            dir.display()
+        );
+    }
+    if paths.len() != rec.world_stamps_ns.len() {
+        bail!(
+            "{}: {} scene frames in frames/ but {} world timestamps: the k-th frame file must be the k-th timestamp",
+            dir.display(),
+            paths.len(),
+            rec.world_stamps_ns.len()
+        );
+    }
+    let frames =
+        rec.world_stamps_ns.iter().zip(paths).map(|(&t, p)| gazepick_core::log::GlassesFrame::file(t, p)).collect();
+    Ok(GlassesLog {
+        image_topic: format!("{}/frames", dir.display()),
+        gaze_topic: format!("{} ({kind})", dir.display()),
+        frame_id: String::new(),
+        camera,
+        frames,
+        gaze: rec.gaze,
+    })
+}
+
 /// Run the method on a log (no printing).
 pub fn process(args: &RunArgs) -> Result<(RunReport, Vec<RgbImage>, GlassesLog, Vec<u8>)> {
     let input = args.log.display().to_string();
@@ -400,8 +445,12 @@ pub fn process(args: &RunArgs) -> Result<(RunReport, Vec<RgbImage>, GlassesLog, 
         ..Default::default()
     };
     let (mut estimates, images, tf) = robot_estimates(&bytes, args)?;
-    let glasses =
-        read_glasses_log(&bytes, &glasses_opts).with_context(|| format!("reading the glasses side of {input}"))?;
+    let glasses = match &args.glasses {
+        None => {
+            read_glasses_log(&bytes, &glasses_opts).with_context(|| format!("reading the glasses side of {input}"))?
+        }
+        Some(dir) => glasses_from_dir(dir, args.glasses_offset_ms)?,
+    };
     if glasses.gaze.is_empty() {
         bail!("{input}: {} holds no gaze sample", glasses.gaze_topic);
     }

@@ -21,7 +21,8 @@ fn s(p: &Path) -> &str {
 }
 
 /// Logs generated once per test run: occlusion200 scenes with a wearer trial each (every third
-/// glasses frame, to keep the software renderer's time down).
+/// glasses frame, to keep the software renderer's time down), each trial also as a Pupil Cloud
+/// export.
 fn logs() -> &'static PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
@@ -38,6 +39,7 @@ fn logs() -> &'static PathBuf {
             "--wearer",
             "--frame-step",
             "3",
+            "--pupil",
             "--out",
             s(&dir),
         ]);
@@ -117,8 +119,8 @@ fn run_identifies_the_gazed_object_in_generated_logs() {
         }
     }
     eprintln!("{answered} of {SCENES} trials answered during the dwell, {right} right ({sure} sure, {sure_right} of them right)");
-    // Measured on these 8 logs: 7 answered, see docs/BENCHMARKS.md for the figures.
-    assert!(answered >= 6, "only {answered} of {SCENES} trials got a trigger during the dwell");
+    // Measured on these 8 logs: all 8 answered (head-motion compensated), see docs/BENCHMARKS.md.
+    assert!(answered >= 7, "only {answered} of {SCENES} trials got a trigger during the dwell");
     // Four objects per table: chance is 2 of 8; the baseline's top-1 is ~0.55 over 800 trials.
     assert!(right >= 3, "only {right} of {answered} answers chose the gazed object");
 }
@@ -138,6 +140,36 @@ fn a_trigger_before_the_estimate_waits_and_gets_the_same_answer() {
         assert_eq!(x["trigger"], y["trigger"]);
         assert_eq!(x["outcome"], y["outcome"], "the order must not change the answer");
     }
+}
+
+#[test]
+fn the_glasses_side_can_come_from_a_pupil_cloud_export() {
+    let l = log(3);
+    let export = logs().join("scene_00003_pupil");
+    let from_log = run_json(&[s(&l)]);
+    let from_export = run_json(&[s(&l), "--glasses", s(&export)]);
+    assert!(from_export["gaze_topic"].as_str().is_some_and(|t| t.contains("Pupil Cloud export")));
+    assert_eq!(from_export["glasses_frames"], from_log["glasses_frames"]);
+    assert_eq!(from_export["gaze"]["samples"], from_log["gaze"]["samples"]);
+    assert!(!from_export["answers"].as_array().expect("answers").is_empty());
+    // A shifted clock moves every trigger by the offset.
+    let shifted = run_json(&[s(&l), "--glasses", s(&export), "--glasses-offset-ms", "-250"]);
+    let t = |v: &Value| v["answers"][0]["trigger"]["stamp_ns"].as_i64().expect("stamp");
+    assert_eq!(t(&from_export) - t(&shifted), 250_000_000);
+    // A frames folder that does not match the timestamps is refused, naming both counts.
+    let dir = tempfile::tempdir().expect("tmp");
+    let copy = dir.path().join("export");
+    std::fs::create_dir_all(copy.join("frames")).expect("mkdir");
+    for e in std::fs::read_dir(&export).expect("ls").flatten() {
+        if e.path().is_file() {
+            std::fs::copy(e.path(), copy.join(e.file_name())).expect("cp");
+        }
+    }
+    let frames: Vec<_> = std::fs::read_dir(export.join("frames")).expect("ls").flatten().collect();
+    for e in frames.iter().skip(1) {
+        std::fs::copy(e.path(), copy.join("frames").join(e.file_name())).expect("cp");
+    }
+    fails(&["run", s(&l), "--glasses", s(&copy)], 1, &["scene frames in frames/", "world timestamps"]);
 }
 
 #[test]

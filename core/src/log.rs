@@ -697,11 +697,22 @@ pub struct GlassesFrame {
 
 #[derive(Debug, Clone)]
 enum RgbData {
-    Compressed { format: String, data: Vec<u8> },
+    Compressed {
+        format: String,
+        data: Vec<u8>,
+    },
     Raw(Image),
+    #[cfg(feature = "native")]
+    File(std::path::PathBuf),
 }
 
 impl GlassesFrame {
+    /// A frame in a PNG / JPEG file, read when decoded (native only).
+    #[cfg(feature = "native")]
+    pub fn file(stamp_ns: i64, path: std::path::PathBuf) -> Self {
+        Self { stamp_ns, data: RgbData::File(path) }
+    }
+
     /// Decode to RGB8; `topic` names it in errors.
     pub fn decode(&self, topic: &str) -> Result<crate::project::RgbImage> {
         let img = match &self.data {
@@ -713,6 +724,15 @@ impl GlassesFrame {
                 return crate::project::RgbImage::new(w, h, rgb);
             }
             RgbData::Raw(img) => rgb8_from_image(img, topic)?,
+            #[cfg(feature = "native")]
+            RgbData::File(path) => {
+                let bytes =
+                    std::fs::read(path).map_err(|error| Error::Io { path: path.display().to_string(), error })?;
+                let hint = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+                let (w, h, rgb) = rgb_from_compressed(&bytes, hint)
+                    .map_err(|e| Error::Log { topic: path.display().to_string(), message: e.to_string() })?;
+                return crate::project::RgbImage::new(w, h, rgb);
+            }
         };
         crate::project::RgbImage::new(img.width, img.height, img.data)
     }

@@ -337,7 +337,12 @@ pub fn write_pupil_export(
         move |error| Error::Io { path, error }
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let rec = pupil_recording(trial);
+    let mut rec = pupil_recording(trial);
+    // With every n-th frame rendered (`--frame-step`), the world timestamps list the rendered
+    // frames only, so the k-th file of frames/ is the k-th timestamp, as in a real export.
+    if !frames.is_empty() && frames.len() < rec.world_stamps_ns.len() {
+        rec.world_stamps_ns.retain(|t| frames.iter().any(|(s, _)| s == t));
+    }
     let id = format!("gazepick-{:016x}", trial.seed);
     for (name, bytes) in gazepick_core::pupil::cloud_export_files(&rec, &id) {
         let p = dir.join(name);
