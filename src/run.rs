@@ -17,7 +17,9 @@ use gazepick_core::embed::{ColourTexture, Embedder};
 use gazepick_core::estimate::{EstimateOptions, SceneEstimate};
 use gazepick_core::identify::{Fusion, IdentifyOptions};
 use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions};
-use gazepick_core::project::{estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask, RgbImage};
+use gazepick_core::project::{
+    depth_in_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask, RgbImage,
+};
 use gazepick_core::session::{Answer, CropVariant, Outcome, Session};
 use gazepick_core::trigger::{
     gaze_at_frame, glasses_crop, trigger_frames, DwellOptions, DwellTrigger, GlassesCrop, GlassesCropOptions,
@@ -292,16 +294,6 @@ fn robot_estimates(
                 f.topic, f.stamp_ns
             )
         })?;
-        if rgb.width != f.camera.width_px || rgb.height != f.camera.height_px {
-            bail!(
-                "{input}: robot colour image {}x{} but depth {}x{} on {}: masks need depth registered to colour (e.g. /xtion/depth_registered/image_raw)",
-                rgb.width,
-                rgb.height,
-                f.camera.width_px,
-                f.camera.height_px,
-                f.topic
-            );
-        }
         let (base_from_camera, frame) = match f.base_from_camera {
             Some(t) => (t, args.base_frame.clone()),
             None => {
@@ -318,10 +310,12 @@ fn robot_estimates(
         let est = crate::timed_estimate(&cloud, &estimate_opts)
             .with_context(|| format!("{input}: estimating the robot frame at {} ns on {}", f.stamp_ns, f.topic))?;
         let t1 = Instant::now();
-        let camera_from_input = base_from_camera.inverse();
-        let masks = estimate_masks(&est, &f.camera, &camera_from_input, Some(&cloud), &mask_opts)?;
+        let (rgb_camera, base_from_rgb) = rgb_camera(f, rgb, &base_from_camera, &input.to_string())?;
+        let camera_from_input = base_from_rgb.inverse();
+        let depth = depth_in_camera(&est, &cloud, &rgb_camera, &camera_from_input);
+        let masks = estimate_masks(&est, &rgb_camera, &camera_from_input, Some(&depth), &mask_opts)?;
         let image = RgbImage::new(rgb.width, rgb.height, rgb.data.clone())?;
-        let background = table_colour_model(&image, &cloud, &est, &masks);
+        let background = table_colour_model(&image, &depth, &est, &masks);
         let t2 = Instant::now();
         let estimate_ms = (t1 - t0).as_secs_f64() * 1e3;
         out.push(EstimateRecord {
@@ -333,15 +327,61 @@ fn robot_estimates(
             masks_ms: (t2 - t1).as_secs_f64() * 1e3,
             embed_ms: 0.0,
             frame,
-            camera_frame: f.frame_id.clone(),
+            camera_frame: rgb.header.frame_id.clone(),
             masks,
             estimate: Some(est),
-            camera: Some(f.camera),
+            camera: Some(rgb_camera),
             background,
         });
         images.push(image);
     }
     Ok((out, images, log.tf))
+}
+
+/// The colour camera and its pose (`base_from_rgb`, in the frame `base_from_depth` maps into):
+/// its own camera info and TF when the log has them (depth need not be registered to colour),
+/// else the depth camera's when the sizes agree (registered depth).
+fn rgb_camera(
+    f: &gazepick_core::log::RobotFrame,
+    rgb: &gazepick_core::ros2::Image,
+    base_from_depth: &DAffine3,
+    input: &str,
+) -> Result<(gazepick_core::camera::CameraModel, DAffine3)> {
+    let same_frame = rgb.header.frame_id == f.frame_id;
+    let camera = match f.rgb_camera {
+        Some(c) => c,
+        None if rgb.width == f.camera.width_px && rgb.height == f.camera.height_px => f.camera,
+        None => bail!(
+            "{input}: robot colour image {}x{} but depth {}x{} on {}, and no camera info beside the colour topic: cannot map depth into the colour image",
+            rgb.width,
+            rgb.height,
+            f.camera.width_px,
+            f.camera.height_px,
+            f.topic
+        ),
+    };
+    if camera.width_px != rgb.width || camera.height_px != rgb.height {
+        bail!(
+            "{input}: robot colour image {}x{} but its camera info says {}x{}",
+            rgb.width,
+            rgb.height,
+            camera.width_px,
+            camera.height_px
+        );
+    }
+    let pose = match (f.base_from_rgb, f.base_from_camera) {
+        _ if same_frame => *base_from_depth,
+        // Both on TF: each camera's own pose.
+        (Some(b), Some(_)) => b,
+        // No camera info for the colour image: taken as registered to the depth.
+        _ if f.rgb_camera.is_none() => *base_from_depth,
+        _ => bail!(
+            "{input}: no TF from the colour frame {:?} to the base frame (depth frame {:?}): cannot map depth into the colour image",
+            rgb.header.frame_id,
+            f.frame_id
+        ),
+    };
+    Ok((camera, pose))
 }
 
 /// Deliver a robot estimate to the session; answers of waiting triggers go to `answers`.

@@ -173,6 +173,68 @@ fn the_glasses_side_can_come_from_a_pupil_cloud_export() {
 }
 
 #[test]
+fn colour_at_another_resolution_than_depth_is_mapped_through_its_own_camera_info() {
+    use gazepick_core::ros2::{CameraInfo, Image};
+    // The log's colour image halved (2x2 mean) with its camera info to match: depth is no longer
+    // registered to colour, and masks must land on the colour pixels through its own intrinsics.
+    let dir = tempfile::tempdir().expect("tmp");
+    let (l, half) = (log(4), dir.path().join("half.mcap"));
+    rewrite(
+        &l,
+        &half,
+        |topic, data| match topic {
+            "/xtion/rgb/image_raw" => {
+                let img = Image::decode(data).expect("image");
+                let (w, h) = (img.width / 2, img.height / 2);
+                let px = |x: u32, y: u32, c: u32| u32::from(img.data[((y * img.width + x) * 3 + c) as usize]);
+                let mut out = Vec::with_capacity((w * h * 3) as usize);
+                for y in 0..h {
+                    for x in 0..w {
+                        for c in 0..3 {
+                            let sum = px(2 * x, 2 * y, c)
+                                + px(2 * x + 1, 2 * y, c)
+                                + px(2 * x, 2 * y + 1, c)
+                                + px(2 * x + 1, 2 * y + 1, c);
+                            out.push((sum / 4) as u8);
+                        }
+                    }
+                }
+                Some(Image { width: w, height: h, step: 3 * w, data: out, ..img }.encode())
+            }
+            "/xtion/rgb/camera_info" => {
+                let mut c = CameraInfo::decode(data).expect("info");
+                let [fx, _, cx, _, fy, cy, ..] = c.k;
+                let (cx, cy) = ((cx + 0.5) / 2.0 - 0.5, (cy + 0.5) / 2.0 - 0.5);
+                c.k = [fx / 2.0, 0.0, cx, 0.0, fy / 2.0, cy, 0.0, 0.0, 1.0];
+                c.p = [fx / 2.0, 0.0, cx, 0.0, 0.0, fy / 2.0, cy, 0.0, 0.0, 0.0, 1.0, 0.0];
+                (c.width, c.height) = (c.width / 2, c.height / 2);
+                Some(c.encode())
+            }
+            _ => Some(data.to_vec()),
+        },
+        None,
+    );
+    let full = run_json(&[s(&l)]);
+    let halved = run_json(&[s(&half)]);
+    // The robot's geometry comes from depth alone: unchanged.
+    assert_eq!(full["estimates"][0]["objects"], halved["estimates"][0]["objects"]);
+    let boxes = |v: &Value| -> Vec<[f64; 4]> {
+        v["estimates"][0]["masks"]
+            .as_array()
+            .expect("masks")
+            .iter()
+            .map(|m| ["u0", "v0", "u1", "v1"].map(|k| m["box_px"][k].as_f64().expect("box")))
+            .collect()
+    };
+    for (a, b) in boxes(&full).iter().zip(boxes(&halved)) {
+        for k in 0..4 {
+            assert!((a[k] / 2.0 - b[k]).abs() <= 1.5, "box {a:?} halved is not {b:?}");
+        }
+    }
+    assert!(!halved["answers"].as_array().expect("answers").is_empty());
+}
+
+#[test]
 fn annotate_writes_the_log_and_foxglove_results() {
     let dir = tempfile::tempdir().expect("tmp");
     let out = dir.path().join("annotated.mcap");

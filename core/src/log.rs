@@ -70,6 +70,11 @@ pub struct RobotFrame {
     pub base_from_camera: Option<DAffine3>,
     /// The RGB image nearest in time, if any (compressed ones decoded to `rgb8`).
     pub rgb: Option<Image>,
+    /// The RGB camera, from the camera info beside the RGB topic (`None` without one: then the
+    /// RGB is taken as registered to the depth when the sizes agree).
+    pub rgb_camera: Option<CameraModel>,
+    /// `base_from_rgb_camera` at the RGB image's stamp, when TF connects its frame.
+    pub base_from_rgb: Option<DAffine3>,
     /// The depth topic.
     pub topic: String,
 }
@@ -573,6 +578,25 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
             Some(RgbMsg::Compressed(v)) => Some(image_from_compressed(v, &rgb_topic)?),
             None => None,
         };
+        // The RGB camera: its own camera info (beside its topic), its own frame on TF.
+        let rgb_info_topic = {
+            let base = rgb_topic.strip_suffix("/compressed").unwrap_or(&rgb_topic);
+            base.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default()
+        };
+        let (rgb_camera, base_from_rgb) = match &rgb {
+            Some(r) => {
+                let rs = r.header.stamp.to_ns();
+                let info = infos
+                    .get(&rgb_info_topic)
+                    .and_then(|c| c.iter().rev().find(|c| c.0.stamp.to_ns() <= rs).or_else(|| c.first()));
+                let cam = info
+                    .map(|(_, i)| CameraModel::from_camera_info(i))
+                    .transpose()
+                    .map_err(|e| Error::Log { topic: rgb_info_topic.clone(), message: e.to_string() })?;
+                (cam, tf.lookup(&opts.base_frame, &r.header.frame_id, rs))
+            }
+            None => (None, None),
+        };
         frames.push(RobotFrame {
             stamp_ns: stamp,
             base_from_camera: tf.lookup(&opts.base_frame, &img.header.frame_id, stamp),
@@ -580,6 +604,8 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
             depth,
             camera,
             rgb,
+            rgb_camera,
+            base_from_rgb,
             topic: depth_topic.clone(),
         });
     }

@@ -456,30 +456,76 @@ pub fn object_masks(
     Ok(out)
 }
 
-/// [`object_masks`] for every object of an estimate.
+/// The measured depth seen from the colour camera: every valid point of the estimate's cloud
+/// projected into `camera` (nearest wins where several land on one pixel), with its cluster label.
+/// For depth registered to colour this is the cloud itself, pixel for pixel; for unregistered
+/// depth (another camera, another resolution) it is how the colour camera sees the points, with
+/// holes where no point lands.
+#[derive(Debug, Clone)]
+pub struct DepthInCamera {
+    /// Organized like the camera's image, input frame; NaN where no point landed.
+    pub cloud: PointCloud,
+    /// Per pixel, `k + 1` for points of `estimate.objects[k]`, else 0.
+    pub labels: Vec<u32>,
+}
+
+/// Project the estimate's cloud (input frame) into `camera` ([`DepthInCamera`]).
+pub fn depth_in_camera(
+    estimate: &SceneEstimate,
+    cloud: &PointCloud,
+    camera: &CameraModel,
+    camera_from_input: &DAffine3,
+) -> DepthInCamera {
+    let mut input_label = vec![0u32; cloud.points.len()];
+    for (k, o) in estimate.objects.iter().enumerate() {
+        for &i in &o.indices {
+            if let Some(x) = input_label.get_mut(i as usize) {
+                *x = k as u32 + 1;
+            }
+        }
+    }
+    let (w, h) = (camera.width_px as usize, camera.height_px as usize);
+    let mut points = vec![glam::Vec3::NAN; w * h];
+    let mut labels = vec![0u32; w * h];
+    let mut depth = vec![f64::INFINITY; w * h];
+    for (i, p) in cloud.points.iter().enumerate() {
+        if !p.is_finite() {
+            continue;
+        }
+        let q = camera_from_input.transform_point3(p.as_dvec3());
+        let Some(px) = camera.project(q) else { continue };
+        let (u, v) = (px.x.round(), px.y.round());
+        if !(u >= 0.0 && v >= 0.0 && u < w as f64 && v < h as f64) {
+            continue;
+        }
+        let j = v as usize * w + u as usize;
+        if q.z < depth[j] {
+            depth[j] = q.z;
+            points[j] = *p;
+            labels[j] = input_label.get(i).copied().unwrap_or(0);
+        }
+    }
+    let sensor_origin = camera_from_input.inverse().translation.as_vec3();
+    DepthInCamera {
+        cloud: PointCloud { points, colors: None, width: camera.width_px, height: camera.height_px, sensor_origin },
+        labels,
+    }
+}
+
+/// [`object_masks`] for every object of an estimate; `depth` from [`depth_in_camera`] for the
+/// same camera (or `None` for projection-only masks).
 pub fn estimate_masks(
     estimate: &SceneEstimate,
     camera: &CameraModel,
     camera_from_input: &DAffine3,
-    cloud: Option<&PointCloud>,
+    depth: Option<&DepthInCamera>,
     opts: &MaskOptions,
 ) -> Result<Vec<ObjectMask>> {
     let objects: Vec<(usize, Superquadric)> = estimate.objects.iter().map(|o| (o.id, o.superquadric)).collect();
-    let labels: Option<Vec<u32>> = cloud.map(|c| {
-        let mut l = vec![0u32; c.points.len()];
-        for (k, o) in estimate.objects.iter().enumerate() {
-            for &i in &o.indices {
-                if let Some(x) = l.get_mut(i as usize) {
-                    *x = k as u32 + 1;
-                }
-            }
-        }
-        l
-    });
-    let depth = cloud.map(|cloud| DepthEvidence {
-        cloud,
+    let depth = depth.map(|d| DepthEvidence {
+        cloud: &d.cloud,
         plane_from_input: &estimate.plane_from_input,
-        labels: labels.as_deref(),
+        labels: Some(&d.labels),
     });
     object_masks(&objects, camera, camera_from_input, depth, opts)
 }
@@ -524,13 +570,15 @@ pub fn robot_crops(rgb: &RgbImage, camera: &CameraModel, masks: &[ObjectMask]) -
 }
 
 /// The robot's own table-vs-object colours ([`crate::embed::TableColourModel`]): table = points
-/// within 1 cm of the plane, objects = the visible masks. `None` when either is too small.
+/// within 1 cm of the plane, objects = the visible masks. `None` when either is too small or
+/// `depth` is not the image's size.
 pub fn table_colour_model(
     rgb: &RgbImage,
-    cloud: &PointCloud,
+    depth: &DepthInCamera,
     estimate: &SceneEstimate,
     masks: &[ObjectMask],
 ) -> Option<crate::embed::TableColourModel> {
+    let cloud = &depth.cloud;
     let w = rgb.width_px as usize;
     if cloud.points.len() != w * rgb.height_px as usize {
         return None;

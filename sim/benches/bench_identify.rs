@@ -14,7 +14,7 @@ use gazepick_core::embed::{ColourTexture, CropView, Embedder, Embedding};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions};
 use gazepick_core::identify::{identify, IdentifyOptions};
 use gazepick_core::log::rgb_from_compressed;
-use gazepick_core::project::{estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage};
+use gazepick_core::project::{depth_in_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage};
 use gazepick_core::session::MIN_FOREGROUND;
 use gazepick_core::trigger::{gaze_at_frame, glasses_crop, trigger_frames, GlassesCropOptions};
 use gazepick_sim::catalog::Catalog;
@@ -36,8 +36,10 @@ fn robot_side(
     let l = &scene.layout;
     let cloud = cloud_from_depth(depth, &l.camera, &l.base_from_camera).expect("cloud");
     let est = estimate_scene(&cloud, est_opts).expect("estimate");
-    let masks = estimate_masks(&est, &l.camera, &l.base_from_camera.inverse(), Some(&cloud), mask_opts).expect("masks");
-    let _model = table_colour_model(rgb, &cloud, &est, &masks);
+    let camera_from_base = l.base_from_camera.inverse();
+    let d = depth_in_camera(&est, &cloud, &l.camera, &camera_from_base);
+    let masks = estimate_masks(&est, &l.camera, &camera_from_base, Some(&d), mask_opts).expect("masks");
+    let _model = table_colour_model(rgb, &d, &est, &masks);
     let crops = robot_crops(rgb, &l.camera, &masks).expect("crops");
     let views: Vec<CropView<'_>> = crops.iter().map(|c| CropView { image: &c.masked, mask: Some(&c.mask) }).collect();
     crops.iter().map(|c| c.id).zip(e.embed_all(&views).expect("embed")).collect()
@@ -68,15 +70,11 @@ fn bench_identify(c: &mut Criterion) {
     let robot = robot_side(&depth, &rgb, &scene, &EstimateOptions::default(), &MaskOptions::default(), &e);
     let cloud = cloud_from_depth(&depth, &scene.layout.camera, &scene.layout.base_from_camera).expect("cloud");
     let est = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
-    let masks = estimate_masks(
-        &est,
-        &scene.layout.camera,
-        &scene.layout.base_from_camera.inverse(),
-        Some(&cloud),
-        &MaskOptions::default(),
-    )
-    .expect("masks");
-    let model = table_colour_model(&rgb, &cloud, &est, &masks).expect("colour model");
+    let camera_from_base = scene.layout.base_from_camera.inverse();
+    let d = depth_in_camera(&est, &cloud, &scene.layout.camera, &camera_from_base);
+    let masks = estimate_masks(&est, &scene.layout.camera, &camera_from_base, Some(&d), &MaskOptions::default())
+        .expect("masks");
+    let model = table_colour_model(&rgb, &d, &est, &masks).expect("colour model");
     let rays = SceneRays::new(&scene.layout, &world.assets).expect("rays");
     let trial = plan_trial(&scene.layout, &world.catalog, &rays, 0, &spec.wearer, 11, 0).expect("trial");
     let (event, _) = dwell_trigger(&trial, &Default::default(), false).expect("trigger");

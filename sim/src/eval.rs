@@ -354,12 +354,13 @@ pub fn mask_eval(
         let cloud = scene_cloud(&scene)?;
         let est = estimate_scene(&cloud, &EstimateOptions::default())?;
         let camera_from_base = scene.layout.base_from_camera.inverse();
+        let depth = gazepick_core::project::depth_in_camera(&est, &cloud, &scene.layout.camera, &camera_from_base);
         for (rule, sum) in rules.iter().zip(out.iter_mut()) {
             let masks = gazepick_core::project::estimate_masks(
                 &est,
                 &scene.layout.camera,
                 &camera_from_base,
-                Some(&cloud),
+                Some(&depth),
                 rule,
             )?;
             let s = score_masks(&scene, &est, &masks);

@@ -65,3 +65,56 @@ fn the_paper_protocol_identifies_the_gazed_object_well_above_chance() -> anyhow:
     );
     Ok(())
 }
+
+#[test]
+fn masks_map_unregistered_depth_into_another_colour_camera() -> anyhow::Result<()> {
+    use gazepick_core::camera::CameraModel;
+    use gazepick_core::estimate::{estimate_scene, EstimateOptions};
+    use gazepick_core::project::{depth_in_camera, estimate_masks};
+    use gazepick_sim::eval::{scene_cloud, MATCH_RADIUS_M};
+    use gazepick_sim::render::Outputs;
+    // A Kinect-class pair: the colour camera 25 mm to the side of the depth camera, with its own
+    // intrinsics and resolution (800x600). Depth stays the sim's; masks go to the colour image.
+    let spec = SceneSpec::parse(OCCLUSION200_SPEC, "occlusion200")?;
+    let mut world = World::new(Catalog::builtin()?)?;
+    let pool = spec.pool_indices(&world.catalog, "occlusion200")?;
+    let colour = CameraModel::pinhole(800, 600, 680.0, 681.0, 401.3, 298.2)?;
+    let mut ious = Vec::new();
+    for seed in scene_seeds(11, 8) {
+        let scene = world.generate(&spec, &pool, seed)?;
+        let cloud = scene_cloud(&scene)?;
+        let est = estimate_scene(&cloud, &EstimateOptions::default())?;
+        let mut l = scene.layout.clone();
+        l.camera = colour;
+        l.base_from_camera =
+            scene.layout.base_from_camera * glam::DAffine3::from_translation(glam::DVec3::new(0.025, 0.0, 0.0));
+        let frame = world.renderer.render(&World::view(&l), &world.draw_items(&l, None), Outputs::IDS)?;
+        let camera_from_base = l.base_from_camera.inverse();
+        let depth = depth_in_camera(&est, &cloud, &colour, &camera_from_base);
+        assert_eq!((depth.cloud.width, depth.cloud.height), (800, 600));
+        let masks = estimate_masks(&est, &colour, &camera_from_base, Some(&depth), &MaskOptions::default())?;
+        for o in scene.truth.objects.iter().filter(|o| o.visible_px > 500) {
+            let Some(e) = est
+                .nearest(o.superquadric.center_m)
+                .filter(|e| e.superquadric.center_m.distance(o.superquadric.center_m) <= MATCH_RADIUS_M)
+            else {
+                continue;
+            };
+            let Some(m) = masks.iter().find(|m| m.id == e.id) else { continue };
+            let (mut inter, mut union) = (0u64, 0u64);
+            for (i, &id) in frame.ids.iter().enumerate() {
+                let (t, p) = (id == o.id, m.at(i as u32 % 800, i as u32 / 800));
+                inter += u64::from(t && p);
+                union += u64::from(t || p);
+            }
+            ious.push(inter as f64 / union.max(1) as f64);
+        }
+    }
+    let mean = ious.iter().sum::<f64>() / ious.len().max(1) as f64;
+    eprintln!("unregistered colour camera: mean IoU {mean:.3} over {} objects", ious.len());
+    assert!(ious.len() >= 25, "{} objects scored", ious.len());
+    // Upsampling 640x480 depth into 800x600 colour leaves holes (projection rule there), and the
+    // 25 mm baseline shows the colour camera edges the depth camera never saw.
+    assert!(mean >= 0.8, "mean IoU {mean:.3}");
+    Ok(())
+}
