@@ -15,7 +15,7 @@ use anyhow::{bail, Context, Result};
 use gazepick_core::cloud::cloud_from_depth;
 use gazepick_core::embed::{ColourTexture, Embedder};
 use gazepick_core::estimate::{EstimateOptions, SceneEstimate};
-use gazepick_core::identify::{Fusion, IdentifyOptions};
+use gazepick_core::identify::{Fusion, IdentifyOptions, Unsure};
 use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions};
 use gazepick_core::project::{
     depth_in_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask, RgbImage,
@@ -603,10 +603,19 @@ fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {
                         id.confidence
                     )
                 }
-                (_, why) => format!(
-                    "{head} unsure ({why:?}); best object {} at {:.3}{runner}, confidence {:.2}; {latency}",
-                    id.best.id, id.best.distance, id.confidence
-                ),
+                (_, why) => {
+                    let why = match why {
+                        Some(Unsure::TooClose { margin }) => {
+                            format!("the best two are within {:.1} % of each other", 100.0 * margin)
+                        }
+                        Some(Unsure::TooFar { distance }) => format!("even the best is far, {distance:.3}"),
+                        None => "no crop for the chosen object".to_string(),
+                    };
+                    format!(
+                        "{head} unsure: {why}; best object {} at {:.3}{runner}, confidence {:.2}; {latency}",
+                        id.best.id, id.best.distance, id.confidence
+                    )
+                }
             }
         }
     }
