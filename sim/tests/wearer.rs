@@ -140,7 +140,8 @@ fn pupil_cloud_export_reads_back_identically() -> anyhow::Result<()> {
         assert!(a.x_px.to_bits() == b.x_px.to_bits() || (a.x_px.is_nan() && b.x_px.is_nan()));
         assert!(a.y_px.to_bits() == b.y_px.to_bits() || (a.y_px.is_nan() && b.y_px.is_nan()));
     }
-    assert_eq!(back.world_stamps_ns, t.frame_stamps_ns);
+    // Only the rendered frames are listed, so the k-th frame file is the k-th timestamp.
+    assert_eq!(back.world_stamps_ns, vec![stamp]);
     assert_eq!(back.fixations, want.fixations);
     assert_eq!(back.blinks, want.blinks);
     assert_eq!(back.camera, Some(t.camera));
