@@ -18,7 +18,8 @@ use gazepick_core::estimate::{EstimateOptions, SceneEstimate};
 use gazepick_core::identify::{Fusion, IdentifyOptions, Unsure};
 use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions};
 use gazepick_core::project::{
-    depth_in_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask, RgbImage,
+    depth_in_camera, depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask,
+    RgbImage,
 };
 use gazepick_core::session::{Answer, CropVariant, Outcome, Session};
 use gazepick_core::trigger::{
@@ -312,7 +313,13 @@ fn robot_estimates(
         let t1 = Instant::now();
         let (rgb_camera, base_from_rgb) = rgb_camera(f, rgb, &base_from_camera, &input.to_string())?;
         let camera_from_input = base_from_rgb.inverse();
-        let depth = depth_in_camera(&est, &cloud, &rgb_camera, &camera_from_input);
+        // Registered (the colour image is the depth camera's): pixel for pixel, no reprojection.
+        let registered = rgb_camera == f.camera && base_from_rgb == base_from_camera;
+        let depth = if registered {
+            depth_in_same_camera(&est, &cloud, &rgb_camera)?
+        } else {
+            depth_in_camera(&est, &cloud, &rgb_camera, &camera_from_input)
+        };
         let masks = estimate_masks(&est, &rgb_camera, &camera_from_input, Some(&depth), &mask_opts)?;
         let image = RgbImage::new(rgb.width, rgb.height, rgb.data.clone())?;
         let background = table_colour_model(&image, &depth, &est, &masks);

@@ -359,6 +359,11 @@ impl TableColourModel {
         let w = rgb.width_px as usize;
         for i in 0..w * rgb.height_px as usize {
             let Some(is_table) = label(i) else { continue };
+            // The table is most of the image and uniform in colour statistics: one pixel in four
+            // gives the same histogram at a quarter of the CIELAB conversions.
+            if is_table && i % 4 != 0 {
+                continue;
+            }
             let b = tm_bin(lab_from_srgb(rgb.pixel((i % w) as u32, (i / w) as u32), &lut));
             if is_table {
                 table[b] += 1.0;

@@ -426,11 +426,11 @@ pub fn object_masks(
                     Some((p, d)) => match d.labels.and_then(|l| l.get(i)).copied().unwrap_or(0) {
                         // Clustered: the cluster decides.
                         l if l > 0 => l as usize == k + 1,
+                        // Table points (most of a box's unclustered pixels) first: they are cheap.
+                        _ if d.plane_from_input.transform_point3(p).z <= opts.table_clearance_m => false,
                         _ => {
-                            let above = d.plane_from_input.transform_point3(p).z > opts.table_clearance_m;
                             let r = sq.radial_distance(p).abs();
-                            above
-                                && r <= opts.surface_tolerance_m
+                            r <= opts.surface_tolerance_m
                                 // Touching objects: the point goes to the surface it is closest to.
                                 && !objects
                                     .iter()
@@ -469,6 +469,38 @@ pub struct DepthInCamera {
     pub labels: Vec<u32>,
 }
 
+fn input_labels(estimate: &SceneEstimate, n: usize) -> Vec<u32> {
+    let mut labels = vec![0u32; n];
+    for (k, o) in estimate.objects.iter().enumerate() {
+        for &i in &o.indices {
+            if let Some(x) = labels.get_mut(i as usize) {
+                *x = k as u32 + 1;
+            }
+        }
+    }
+    labels
+}
+
+/// [`DepthInCamera`] for depth registered to colour (the organized cloud came from this very
+/// camera, pixel for pixel): the cloud as is, with its labels. Errors when the cloud is not
+/// organized at the camera's size.
+pub fn depth_in_same_camera(
+    estimate: &SceneEstimate,
+    cloud: &PointCloud,
+    camera: &CameraModel,
+) -> Result<DepthInCamera> {
+    let n = camera.width_px as usize * camera.height_px as usize;
+    if cloud.width != camera.width_px || cloud.height != camera.height_px || cloud.points.len() != n {
+        return Err(Error::SizeMismatch {
+            image_width: cloud.width,
+            image_height: cloud.height,
+            camera_width: camera.width_px,
+            camera_height: camera.height_px,
+        });
+    }
+    Ok(DepthInCamera { cloud: cloud.clone(), labels: input_labels(estimate, n) })
+}
+
 /// Project the estimate's cloud (input frame) into `camera` ([`DepthInCamera`]).
 pub fn depth_in_camera(
     estimate: &SceneEstimate,
@@ -476,14 +508,7 @@ pub fn depth_in_camera(
     camera: &CameraModel,
     camera_from_input: &DAffine3,
 ) -> DepthInCamera {
-    let mut input_label = vec![0u32; cloud.points.len()];
-    for (k, o) in estimate.objects.iter().enumerate() {
-        for &i in &o.indices {
-            if let Some(x) = input_label.get_mut(i as usize) {
-                *x = k as u32 + 1;
-            }
-        }
-    }
+    let input_label = input_labels(estimate, cloud.points.len());
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
     let mut points = vec![glam::Vec3::NAN; w * h];
     let mut labels = vec![0u32; w * h];

@@ -14,7 +14,9 @@ use gazepick_core::embed::{ColourTexture, CropView, Embedder, Embedding};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions};
 use gazepick_core::identify::{identify, IdentifyOptions};
 use gazepick_core::log::rgb_from_compressed;
-use gazepick_core::project::{depth_in_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage};
+use gazepick_core::project::{
+    depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage,
+};
 use gazepick_core::session::MIN_FOREGROUND;
 use gazepick_core::trigger::{gaze_at_frame, glasses_crop, trigger_frames, GlassesCropOptions};
 use gazepick_sim::catalog::Catalog;
@@ -37,7 +39,7 @@ fn robot_side(
     let cloud = cloud_from_depth(depth, &l.camera, &l.base_from_camera).expect("cloud");
     let est = estimate_scene(&cloud, est_opts).expect("estimate");
     let camera_from_base = l.base_from_camera.inverse();
-    let d = depth_in_camera(&est, &cloud, &l.camera, &camera_from_base);
+    let d = depth_in_same_camera(&est, &cloud, &l.camera).expect("depth");
     let masks = estimate_masks(&est, &l.camera, &camera_from_base, Some(&d), mask_opts).expect("masks");
     let _model = table_colour_model(rgb, &d, &est, &masks);
     let crops = robot_crops(rgb, &l.camera, &masks).expect("crops");
@@ -71,7 +73,7 @@ fn bench_identify(c: &mut Criterion) {
     let cloud = cloud_from_depth(&depth, &scene.layout.camera, &scene.layout.base_from_camera).expect("cloud");
     let est = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
     let camera_from_base = scene.layout.base_from_camera.inverse();
-    let d = depth_in_camera(&est, &cloud, &scene.layout.camera, &camera_from_base);
+    let d = depth_in_same_camera(&est, &cloud, &scene.layout.camera).expect("depth");
     let masks = estimate_masks(&est, &scene.layout.camera, &camera_from_base, Some(&d), &MaskOptions::default())
         .expect("masks");
     let model = table_colour_model(&rgb, &d, &est, &masks).expect("colour model");

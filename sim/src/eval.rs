@@ -354,7 +354,7 @@ pub fn mask_eval(
         let cloud = scene_cloud(&scene)?;
         let est = estimate_scene(&cloud, &EstimateOptions::default())?;
         let camera_from_base = scene.layout.base_from_camera.inverse();
-        let depth = gazepick_core::project::depth_in_camera(&est, &cloud, &scene.layout.camera, &camera_from_base);
+        let depth = gazepick_core::project::depth_in_same_camera(&est, &cloud, &scene.layout.camera)?;
         for (rule, sum) in rules.iter().zip(out.iter_mut()) {
             let masks = gazepick_core::project::estimate_masks(
                 &est,

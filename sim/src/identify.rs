@@ -12,7 +12,9 @@ use gazepick_core::embed::TableColourModel;
 use gazepick_core::embed::{squared_distance, CropView, Embedder, Embedding};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions, SceneEstimate};
 use gazepick_core::identify::{identify, Identification, IdentifyOptions};
-use gazepick_core::project::{depth_in_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage};
+use gazepick_core::project::{
+    depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage,
+};
 use gazepick_core::rng::SplitMix64;
 use gazepick_core::trigger::{
     gaze_at_frame, glasses_crop_box, trigger_frames, DwellOptions, DwellTrigger, GlassesCropOptions, IntentTrigger,
@@ -255,7 +257,7 @@ pub fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOpt
     let estimate = estimate_scene(&cloud, &opts.estimate)?;
     let camera = &scene.layout.camera;
     let camera_from_base = scene.layout.base_from_camera.inverse();
-    let depth = depth_in_camera(&estimate, &cloud, camera, &camera_from_base);
+    let depth = depth_in_same_camera(&estimate, &cloud, camera)?;
     let masks = estimate_masks(&estimate, camera, &camera_from_base, Some(&depth), &opts.masks)?;
     let rgb = RgbImage::new(scene.frame.width_px, scene.frame.height_px, scene.rgb.clone())?;
     let background = if opts.glasses_background { table_colour_model(&rgb, &depth, &estimate, &masks) } else { None };
