@@ -276,6 +276,22 @@ pub struct MaskScore {
     pub occluder_kept_px: u64,
 }
 
+/// IoU of an estimated visible mask with the pixels of `id` in an id image `width` wide (0 when
+/// both are empty).
+pub fn mask_iou(ids: &[u32], width: u32, id: u32, mask: &gazepick_core::project::ObjectMask) -> f64 {
+    let (mut inter, mut union) = (0u64, 0u64);
+    for (i, &x) in ids.iter().enumerate() {
+        let (t, p) = (x == id, mask.at(i as u32 % width.max(1), i as u32 / width.max(1)));
+        inter += u64::from(t && p);
+        union += u64::from(t || p);
+    }
+    if union == 0 {
+        0.0
+    } else {
+        inter as f64 / union as f64
+    }
+}
+
 /// Score estimated masks against the scene's id image: each visible ground-truth object is matched
 /// to the nearest estimated object (centre within [`MATCH_RADIUS_M`]).
 pub fn score_masks(
@@ -296,19 +312,17 @@ pub fn score_masks(
         };
         let Some(m) = masks.iter().find(|m| m.id == e.id) else { continue };
         s.matched += 1;
-        let (mut inter, mut union) = (0u64, 0u64);
-        for (i, &id) in ids.iter().enumerate() {
-            let (u, v) = ((i as u32) % w, (i as u32) / w);
-            let (t, p) = (id == o.id, m.at(u, v));
-            inter += u64::from(t && p);
-            union += u64::from(t || p);
-            let b = m.crop_box_px;
-            if b.contains(u, v) && id != o.id && id >= 1 && (id as usize) <= scene.truth.objects.len() {
-                s.occluder_px += 1;
-                s.occluder_kept_px += u64::from(p);
+        let b = m.crop_box_px;
+        for v in b.v0..b.v1 {
+            for u in b.u0..b.u1 {
+                let id = ids.get((v * w + u) as usize).copied().unwrap_or(0);
+                if id != o.id && id >= 1 && (id as usize) <= scene.truth.objects.len() {
+                    s.occluder_px += 1;
+                    s.occluder_kept_px += u64::from(m.at(u, v));
+                }
             }
         }
-        s.iou.push(if union == 0 { 0.0 } else { inter as f64 / union as f64 });
+        s.iou.push(mask_iou(ids, w, o.id, m));
     }
     s
 }

@@ -71,7 +71,7 @@ fn masks_map_unregistered_depth_into_another_colour_camera() -> anyhow::Result<(
     use gazepick_core::camera::CameraModel;
     use gazepick_core::estimate::{estimate_scene, EstimateOptions};
     use gazepick_core::project::{depth_in_camera, estimate_masks};
-    use gazepick_sim::eval::{scene_cloud, MATCH_RADIUS_M};
+    use gazepick_sim::eval::{mask_iou, scene_cloud, MATCH_RADIUS_M};
     use gazepick_sim::render::Outputs;
     // A Kinect-class pair: the colour camera 25 mm to the side of the depth camera, with its own
     // intrinsics and resolution (800x600). Depth stays the sim's; masks go to the colour image.
@@ -101,13 +101,7 @@ fn masks_map_unregistered_depth_into_another_colour_camera() -> anyhow::Result<(
                 continue;
             };
             let Some(m) = masks.iter().find(|m| m.id == e.id) else { continue };
-            let (mut inter, mut union) = (0u64, 0u64);
-            for (i, &id) in frame.ids.iter().enumerate() {
-                let (t, p) = (id == o.id, m.at(i as u32 % 800, i as u32 / 800));
-                inter += u64::from(t && p);
-                union += u64::from(t || p);
-            }
-            ious.push(inter as f64 / union.max(1) as f64);
+            ious.push(mask_iou(&frame.ids, 800, o.id, m));
         }
     }
     let mean = ious.iter().sum::<f64>() / ious.len().max(1) as f64;
