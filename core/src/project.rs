@@ -637,14 +637,19 @@ mod tests {
         CameraModel::pinhole(640, 480, 540.0, 540.0, 319.5, 239.5).expect("camera")
     }
 
-    #[test]
-    fn sphere_silhouette_is_a_disc_of_the_right_radius() {
-        let sq = Superquadric {
+    /// A 5 cm sphere 1 m in front of the camera.
+    fn sphere_at_1m() -> Superquadric {
+        Superquadric {
             size_m: [0.05; 3],
             shape: [1.0, 1.0],
             center_m: DVec3::new(0.0, 0.0, 1.0),
             rotation: DQuat::IDENTITY,
-        };
+        }
+    }
+
+    #[test]
+    fn sphere_silhouette_is_a_disc_of_the_right_radius() {
+        let sq = sphere_at_1m();
         let m = object_masks(&[(0, sq)], &camera(), &DAffine3::IDENTITY, None, &MaskOptions::default()).expect("masks");
         // A sphere of radius r at distance d projects to a disc of radius f r / sqrt(d² - r²).
         let r_px = 540.0 * 0.05 / (1.0f64 - 0.0025).sqrt();
@@ -692,12 +697,7 @@ mod tests {
 
     #[test]
     fn crops_black_out_everything_outside_the_mask() {
-        let sq = Superquadric {
-            size_m: [0.05; 3],
-            shape: [1.0, 1.0],
-            center_m: DVec3::new(0.0, 0.0, 1.0),
-            rotation: DQuat::IDENTITY,
-        };
+        let sq = sphere_at_1m();
         let m = object_masks(&[(0, sq)], &camera(), &DAffine3::IDENTITY, None, &MaskOptions::default()).expect("masks");
         let rgb = RgbImage::new(640, 480, vec![200; 640 * 480 * 3]).expect("rgb");
         let c = &robot_crops(&rgb, &camera(), &m).expect("crops")[0];

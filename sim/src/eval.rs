@@ -276,6 +276,14 @@ pub struct MaskScore {
     pub occluder_kept_px: u64,
 }
 
+/// The estimated object nearest to a true centre (`base`), if within [`MATCH_RADIUS_M`].
+pub fn matched_estimate(
+    est: &gazepick_core::estimate::SceneEstimate,
+    centre_m: glam::DVec3,
+) -> Option<&gazepick_core::estimate::ObjectEstimate> {
+    est.nearest(centre_m).filter(|e| e.superquadric.center_m.distance(centre_m) <= MATCH_RADIUS_M)
+}
+
 /// IoU of an estimated visible mask with the pixels of `id` in an id image `width` wide (0 when
 /// both are empty).
 pub fn mask_iou(ids: &[u32], width: u32, id: u32, mask: &gazepick_core::project::ObjectMask) -> f64 {
@@ -304,12 +312,7 @@ pub fn score_masks(
     let mut s = MaskScore::default();
     for o in scene.truth.objects.iter().filter(|o| o.visible_px > 0) {
         s.objects += 1;
-        let Some(e) = est
-            .nearest(o.superquadric.center_m)
-            .filter(|e| e.superquadric.center_m.distance(o.superquadric.center_m) <= MATCH_RADIUS_M)
-        else {
-            continue;
-        };
+        let Some(e) = matched_estimate(est, o.superquadric.center_m) else { continue };
         let Some(m) = masks.iter().find(|m| m.id == e.id) else { continue };
         s.matched += 1;
         let b = m.crop_box_px;

@@ -24,7 +24,7 @@ use serde::Serialize;
 
 use crate::egocam::{EgoOptions, Egocam, Shot};
 use crate::error::{Error, Result};
-use crate::eval::{scene_cloud, MATCH_RADIUS_M};
+use crate::eval::{matched_estimate, scene_cloud};
 use crate::scene::{scene_seed, Scene, World};
 use crate::spec::SceneSpec;
 use crate::wearer::{plan_trial, SceneRays, Trial};
@@ -240,14 +240,10 @@ pub struct RobotSide {
 
 impl RobotSide {
     /// The estimate's object matched to ground-truth object `k` (centre within
-    /// [`MATCH_RADIUS_M`]) that has a crop.
+    /// [`crate::eval::MATCH_RADIUS_M`]) that has a crop.
     pub fn matched(&self, scene: &Scene, k: usize) -> Option<usize> {
         let c = scene.truth.objects.get(k)?.superquadric.center_m;
-        self.estimate
-            .nearest(c)
-            .filter(|e| e.superquadric.center_m.distance(c) <= MATCH_RADIUS_M)
-            .map(|e| e.id)
-            .filter(|id| self.objects.iter().any(|o| o.0 == *id))
+        matched_estimate(&self.estimate, c).map(|e| e.id).filter(|id| self.objects.iter().any(|o| o.0 == *id))
     }
 }
 

@@ -71,7 +71,7 @@ fn masks_map_unregistered_depth_into_another_colour_camera() -> anyhow::Result<(
     use gazepick_core::camera::CameraModel;
     use gazepick_core::estimate::{estimate_scene, EstimateOptions};
     use gazepick_core::project::{depth_in_camera, estimate_masks};
-    use gazepick_sim::eval::{mask_iou, scene_cloud, MATCH_RADIUS_M};
+    use gazepick_sim::eval::{mask_iou, matched_estimate, scene_cloud};
     use gazepick_sim::render::Outputs;
     // A Kinect-class pair: the colour camera 25 mm to the side of the depth camera, with its own
     // intrinsics and resolution (800x600). Depth stays the sim's; masks go to the colour image.
@@ -94,12 +94,7 @@ fn masks_map_unregistered_depth_into_another_colour_camera() -> anyhow::Result<(
         assert_eq!((depth.cloud.width, depth.cloud.height), (800, 600));
         let masks = estimate_masks(&est, &colour, &camera_from_base, Some(&depth), &MaskOptions::default())?;
         for o in scene.truth.objects.iter().filter(|o| o.visible_px > 500) {
-            let Some(e) = est
-                .nearest(o.superquadric.center_m)
-                .filter(|e| e.superquadric.center_m.distance(o.superquadric.center_m) <= MATCH_RADIUS_M)
-            else {
-                continue;
-            };
+            let Some(e) = matched_estimate(&est, o.superquadric.center_m) else { continue };
             let Some(m) = masks.iter().find(|m| m.id == e.id) else { continue };
             ious.push(mask_iou(&frame.ids, 800, o.id, m));
         }
