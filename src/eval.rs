@@ -38,6 +38,25 @@ pub enum EvalCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The paper's Table 3 protocol on a `gazepick dataset` export: each test glasses crop against
+    /// every robot crop of its scene (objects at least `--min-visible` visible), accuracy,
+    /// precision, recall and F1 at the best threshold in [0.1, 2], with and without masks; also
+    /// top-1 within the scene, for trained and held-out objects.
+    Pairs {
+        /// Folder written by `gazepick dataset`.
+        data: std::path::PathBuf,
+        /// Split to score.
+        #[arg(long, default_value = "test")]
+        split: String,
+        /// Smallest visible fraction of the objects scored ("unoccluded").
+        #[arg(long, default_value_t = 0.95)]
+        min_visible: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        matching: crate::run::MatchArgs,
+    },
     /// Our I-VT fixation detector against a recording's own fixations (Pupil Labs' detector):
     /// a native Neon / Invisible folder or a Pupil Cloud export. Event-level F1 (a pair matches
     /// when its overlap covers half of the longer fixation), onset and offset errors.
@@ -77,6 +96,9 @@ pub enum EvalCommand {
         /// glasses crops, then each robot crop masked and plain; file names say right or wrong).
         #[arg(long)]
         crops_out: Option<std::path::PathBuf>,
+        /// Scenes of scenes/unseen.toml (objects held out of training) for `top1_unseen`; 0 skips.
+        #[arg(long, default_value_t = 50)]
+        unseen_count: usize,
         #[command(flatten)]
         matching: crate::run::MatchArgs,
     },
@@ -177,6 +199,7 @@ fn eval_identify(
     sel: &Selection,
     json: bool,
     crops_out: Option<&std::path::Path>,
+    unseen_count: usize,
     matching: &crate::run::MatchArgs,
 ) -> Result<()> {
     let (spec, catalog, trials_per_object) = (sel.spec.as_deref(), sel.catalog.as_deref(), sel.trials_per_object);
@@ -190,14 +213,17 @@ fn eval_identify(
     };
     let seed = sel.seed.unwrap_or(l.spec.seed);
     let count = sel.count.unwrap_or(l.spec.count);
-    let embedder = matching.embedder()?;
+    let chosen = matching.embedder()?;
+    let embedder = &chosen.embedder;
     let opts = gazepick_sim::identify::IdentifyEvalOptions {
         masks: matching.mask_options(),
         dwell: matching.dwell_options(),
         crops: matching.crop_options(),
-        identify: matching.identify_options(),
+        identify: matching.identify_options(&chosen),
+        glasses_background: chosen.glasses_background,
         trials_per_object,
-        keep_crops: if crops_out.is_some() { 40 } else { 0 },
+        // Also the crops the trigger latency is measured on.
+        keep_crops: if crops_out.is_some() { 40 } else { LATENCY_TRIALS },
         ..Default::default()
     };
     let bar = crate::progress(count as u64, "scenes");
@@ -215,6 +241,35 @@ fn eval_identify(
         write_trial_crops(dir, &r)?;
     }
     let (pair, pair_no_mask) = r.pair_metrics();
+    let latency = trigger_latency_ms(&r, embedder.as_ref(), &opts.identify)?;
+    let unseen = if unseen_count > 0 {
+        let mut u =
+            crate::generate::load_text(gazepick_sim::spec::UNSEEN_SPEC, "scenes/unseen.toml (embedded)", catalog)?;
+        let held_out = gazepick_sim::spec::SceneSpec::parse(gazepick_sim::spec::DATASET_SPEC, "scenes/dataset.toml")?
+            .dataset
+            .held_out;
+        let bar = crate::progress(unseen_count as u64, "unseen scenes");
+        let opts = gazepick_sim::identify::IdentifyEvalOptions { keep_crops: 0, ..opts.clone() };
+        let seeds = gazepick_sim::identify::scene_seeds(u.spec.seed, unseen_count);
+        let ru = gazepick_sim::identify::identify_eval(
+            &mut u.world,
+            &u.spec,
+            &u.pool,
+            &seeds,
+            embedder.as_ref(),
+            &opts,
+            |_| bar.inc(1),
+        )?;
+        bar.finish_and_clear();
+        let (top1, trials) = ru.top1_of(&held_out);
+        Some(serde_json::json!({
+            "spec": u.spec.name, "seed": u.spec.seed, "scenes": unseen_count, "held_out": held_out,
+            "trials": trials, "top1": top1, "top1_all_objects": ru.top1(), "trials_all_objects": ru.trials(),
+        }))
+    } else {
+        None
+    };
+    let top1_unseen = unseen.as_ref().and_then(|u| u["top1"].as_f64());
     if json {
         let v = serde_json::json!({
             "spec": l.spec.name,
@@ -235,6 +290,9 @@ fn eval_identify(
             "no_crop": r.no_crop,
             "off_target_triggers": r.off_target_triggers,
             "seconds": r.seconds,
+            "top1_unseen": top1_unseen,
+            "unseen": unseen,
+            "trigger_latency_ms": latency,
             "outcomes": r.outcomes,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -257,6 +315,22 @@ fn eval_identify(
             r.top1_no_mask()
         );
         println!("unsure: {:.3} of answers; sure answers right: {:.3}", r.unsure(), r.sure_precision());
+        if let Some(u) = &unseen {
+            println!(
+                "top-1 on objects never trained on ({}, {} scenes): {:.3} over {} trials ({:.3} over all {} trials there)",
+                u["spec"].as_str().unwrap_or("?"),
+                unseen_count,
+                u["top1"].as_f64().unwrap_or(f64::NAN),
+                u["trials"],
+                u["top1_all_objects"].as_f64().unwrap_or(f64::NAN),
+                u["trials_all_objects"]
+            );
+        }
+        if let Some(l) = latency {
+            println!(
+                "trigger latency (one glasses crop against cached robot embeddings, one thread): median {l:.2} ms"
+            );
+        }
         println!("Table 4 pair metrics at the best-F1 threshold in [0.1, 2]:");
         println!("| crops | threshold | accuracy | precision | recall | F1 |");
         println!("| --- | --- | --- | --- | --- | --- |");
@@ -274,11 +348,174 @@ fn eval_identify(
     Ok(())
 }
 
+#[derive(serde::Deserialize)]
+struct IndexLine {
+    file: String,
+    camera: String,
+    variant: String,
+    held_out: bool,
+    instance_id: u32,
+    scene_index: usize,
+    split: String,
+    visible_fraction: f64,
+}
+
+fn eval_pairs(
+    data: &std::path::Path,
+    split: &str,
+    min_visible: f64,
+    json: bool,
+    matching: &crate::run::MatchArgs,
+) -> Result<()> {
+    use anyhow::Context;
+    use gazepick_core::embed::{squared_distance, CropView};
+    use gazepick_core::project::RgbImage;
+    use gazepick_sim::identify::best_threshold;
+    let index = data.join("index.jsonl");
+    let text = std::fs::read_to_string(&index).with_context(|| format!("reading {}", index.display()))?;
+    let mut lines = Vec::new();
+    for (n, l) in text.lines().enumerate() {
+        let line: IndexLine =
+            serde_json::from_str(l).with_context(|| format!("{}:{}: not a crop record", index.display(), n + 1))?;
+        if line.split == split && line.visible_fraction >= min_visible {
+            lines.push(line);
+        }
+    }
+    if !lines.iter().any(|l| l.camera == "glasses") {
+        anyhow::bail!("{}: no glasses crop in split {split:?} with visible fraction >= {min_visible}", index.display());
+    }
+    let chosen = matching.embedder()?;
+    let e = chosen.embedder.as_ref();
+    let bar = crate::progress(lines.len() as u64, "crops");
+    let mut emb = Vec::with_capacity(lines.len());
+    for chunk in lines.chunks(16) {
+        let mut images = Vec::new();
+        for l in chunk {
+            let path = data.join(&l.file);
+            let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+            let (w, h, px) = gazepick_core::log::rgb_from_compressed(&bytes, "png")
+                .with_context(|| format!("decoding {}", path.display()))?;
+            images.push(RgbImage::new(w, h, px)?);
+        }
+        let views: Vec<CropView<'_>> = images.iter().map(CropView::whole).collect();
+        emb.extend(e.embed_all(&views)?);
+        bar.inc(chunk.len() as u64);
+    }
+    bar.finish_and_clear();
+    let mut out = serde_json::Map::new();
+    for variant in ["masked", "plain"] {
+        let mut pairs = Vec::new();
+        let (mut hits, mut n) = ([0usize; 2], [0usize; 2]);
+        for (i, g) in lines.iter().enumerate().filter(|(_, l)| l.camera == "glasses") {
+            let cands: Vec<(usize, f32)> = lines
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| r.camera == "robot" && r.variant == variant && r.scene_index == g.scene_index)
+                .map(|(j, _)| (j, squared_distance(&emb[i], &emb[j])))
+                .collect();
+            let Some(&(best, _)) = cands.iter().min_by(|a, b| a.1.total_cmp(&b.1)) else { continue };
+            let k = usize::from(g.held_out);
+            n[k] += 1;
+            hits[k] += usize::from(lines[best].instance_id == g.instance_id);
+            pairs.extend(cands.iter().map(|&(j, d)| (d, lines[j].instance_id == g.instance_id)));
+        }
+        let m = best_threshold(&pairs);
+        let rate = |k: usize| if n[k] > 0 { Some(hits[k] as f64 / n[k] as f64) } else { None };
+        out.insert(
+            variant.into(),
+            serde_json::json!({
+                "pairs": pairs.len(), "best": m, "top1_trained": rate(0), "top1_held_out": rate(1),
+                "glasses_trained": n[0], "glasses_held_out": n[1],
+            }),
+        );
+    }
+    let v = serde_json::json!({
+        "data": data.display().to_string(), "split": split, "min_visible": min_visible,
+        "embedder": e.name(), "crops": lines.len(), "results": out,
+    });
+    if json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{} split of {}, objects >= {min_visible} visible, {} crops, embedder {}",
+            split,
+            data.display(),
+            lines.len(),
+            e.name()
+        );
+        println!("Table 3 pair metrics at the best-F1 threshold in [0.1, 2] (paper, ResNet-50: 0.971 / 0.830 / 0.965 / 0.892 at 1.597):");
+        println!(
+            "| robot crops | pairs | threshold | accuracy | precision | recall | F1 | top-1 trained | top-1 held out |"
+        );
+        println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+        for (variant, r) in &out {
+            let b = &r["best"];
+            let f = |x: &serde_json::Value| x.as_f64().map_or("-".into(), |x| format!("{x:.3}"));
+            println!(
+                "| {variant} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                r["pairs"],
+                f(&b["threshold"]),
+                f(&b["accuracy"]),
+                f(&b["precision"]),
+                f(&b["recall"]),
+                f(&b["f1"]),
+                f(&r["top1_trained"]),
+                f(&r["top1_held_out"])
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Trials whose crops are kept for the latency measurement.
+const LATENCY_TRIALS: usize = 20;
+
+/// Median time from a trigger to its answer with the robot embeddings cached: embed one glasses
+/// crop (the trigger frame's) and pick the nearest robot crop. On this thread only (tract runs a
+/// model on one thread). `None` when no trial kept its crops.
+fn trigger_latency_ms(
+    r: &gazepick_sim::identify::IdentifyReport,
+    embedder: &dyn gazepick_core::embed::Embedder,
+    opts: &gazepick_core::identify::IdentifyOptions,
+) -> Result<Option<f64>> {
+    use gazepick_core::embed::CropView;
+    let mut times = Vec::new();
+    for t in r.crops.iter().take(LATENCY_TRIALS) {
+        let Some(glasses) = t.glasses.last() else { continue };
+        let views: Vec<CropView<'_>> =
+            t.robot.iter().map(|(_, masked, _)| CropView { image: masked, mask: None }).collect();
+        let robot: Vec<(usize, Vec<f32>)> =
+            t.robot.iter().map(|(id, _, _)| *id).zip(embedder.embed_all(&views)?).collect();
+        for _ in 0..3 {
+            let t0 = std::time::Instant::now();
+            let g = embedder.embed(CropView::whole(glasses))?;
+            let id = gazepick_core::identify::identify(&[g], &robot, opts)?;
+            std::hint::black_box(id);
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times.get(times.len() / 2).copied())
+}
+
 pub fn run(cmd: EvalCommand) -> Result<()> {
     match cmd {
-        EvalCommand::Identify { spec, catalog, seed, count, trials_per_object, json, crops_out, matching } => {
+        EvalCommand::Identify {
+            spec,
+            catalog,
+            seed,
+            count,
+            trials_per_object,
+            json,
+            crops_out,
+            unseen_count,
+            matching,
+        } => {
             let sel = Selection { spec, catalog, seed, count, trials_per_object };
-            eval_identify(&sel, json, crops_out.as_deref(), &matching)
+            eval_identify(&sel, json, crops_out.as_deref(), unseen_count, &matching)
+        }
+        EvalCommand::Pairs { data, split, min_visible, json, matching } => {
+            eval_pairs(&data, &split, min_visible, json, &matching)
         }
         EvalCommand::Fixations { dir, json, velocity_deg_s } => eval_fixations(&dir, json, velocity_deg_s),
         EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),

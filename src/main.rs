@@ -416,13 +416,15 @@ fn demo_sim(seed: u64, json: bool) -> Result<()> {
 
 /// `demo --gaze`: the paper's protocol on one generated scene, told as it happens.
 fn demo_gaze(seed: u64, json: bool) -> Result<()> {
-    use gazepick_core::embed::{ColourTexture, Embedder};
+    use gazepick_core::embed::Embedder;
     use gazepick_sim::identify::{gaze_trial, robot_side, IdentifyEvalOptions, TrialContext, TrialResult};
     let mut l =
         generate::load_text(gazepick_sim::spec::OCCLUSION200_SPEC, "scenes/occlusion200.toml (embedded)", None)?;
     let scene = l.world.generate(&l.spec, &l.pool, seed)?;
-    let embedder = ColourTexture::default();
-    let opts = IdentifyEvalOptions::default();
+    // The committed Siamese model; it sees glasses crops whole and says "unsure" past its threshold.
+    let embedder = crate::run::committed_model()?;
+    let mut opts = IdentifyEvalOptions { glasses_background: false, ..IdentifyEvalOptions::default() };
+    opts.identify.max_distance = embedder.card().threshold;
     let t0 = Instant::now();
     let robot = robot_side(&scene, &embedder, &opts)?;
     let robot_ms = t0.elapsed().as_secs_f64() * 1e3;

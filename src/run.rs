@@ -17,6 +17,7 @@ use gazepick_core::embed::{ColourTexture, Embedder};
 use gazepick_core::estimate::{EstimateOptions, SceneEstimate};
 use gazepick_core::identify::{Fusion, IdentifyOptions, Unsure};
 use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions};
+use gazepick_core::onnx::{ModelCard, OnnxEmbedder};
 use gazepick_core::project::{
     depth_in_camera, depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask,
     RgbImage,
@@ -43,9 +44,14 @@ pub enum MaskArg {
 /// How crops are matched (shared by `run` and `eval identify`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct MatchArgs {
-    /// Crop embedder: `colour-texture` (the classical baseline, no training).
-    #[arg(long, default_value = "colour-texture")]
+    /// Crop embedder: `onnx` (the Siamese network: the committed model, or `--model`) or
+    /// `colour-texture` (the classical baseline, no training).
+    #[arg(long, default_value = "onnx")]
     pub embedder: String,
+    /// ONNX model for `--embedder onnx` (its card `STEM.json` beside it); default: the committed
+    /// models/siamese-mobilenetv2.onnx, built into the binary.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
     /// Robot crop masks (`eval identify` reports masked and unmasked crops either way; this picks
     /// the mask rule).
     #[arg(long, value_enum, default_value_t = MaskArg::Depth)]
@@ -74,11 +80,29 @@ pub struct MatchArgs {
 }
 
 impl MatchArgs {
-    /// The embedder named by `--embedder`.
-    pub fn embedder(&self) -> Result<Box<dyn Embedder>> {
+    /// The embedder named by `--embedder` (and `--model`).
+    pub fn embedder(&self) -> Result<Chosen> {
         match self.embedder.as_str() {
-            "colour-texture" | "color-texture" => Ok(Box::new(ColourTexture::default())),
-            other => bail!("--embedder {other:?}: unknown (known: colour-texture)"),
+            "colour-texture" | "color-texture" => {
+                if let Some(m) = &self.model {
+                    bail!("--model {}: only with --embedder onnx", m.display());
+                }
+                Ok(Chosen {
+                    embedder: Box::new(ColourTexture::default()),
+                    max_distance: IdentifyOptions::default().max_distance,
+                    glasses_background: true,
+                })
+            }
+            "onnx" | "siamese" => {
+                let e = match &self.model {
+                    Some(path) => {
+                        OnnxEmbedder::open(path).with_context(|| format!("loading --model {}", path.display()))?
+                    }
+                    None => committed_model()?,
+                };
+                Ok(Chosen { max_distance: e.card().threshold, embedder: Box::new(e), glasses_background: false })
+            }
+            other => bail!("--embedder {other:?}: unknown (known: onnx, colour-texture)"),
         }
     }
     /// Mask options.
@@ -109,15 +133,35 @@ impl MatchArgs {
             ..GlassesCropOptions::default()
         }
     }
-    /// Identification options.
-    pub fn identify_options(&self) -> IdentifyOptions {
+    /// Identification options (`--max-distance` defaults to the embedder's).
+    pub fn identify_options(&self, chosen: &Chosen) -> IdentifyOptions {
         let d = IdentifyOptions::default();
         IdentifyOptions {
-            max_distance: self.max_distance.unwrap_or(d.max_distance),
+            max_distance: self.max_distance.unwrap_or(chosen.max_distance),
             min_margin: self.min_margin.unwrap_or(d.min_margin),
             fusion: if self.fuse_min { Fusion::Min } else { Fusion::Mean },
         }
     }
+}
+
+/// The committed Siamese model (models/), built into the binary so that it runs from anywhere.
+const MODEL_ONNX: &[u8] = include_bytes!("../models/siamese-mobilenetv2.onnx");
+const MODEL_CARD: &str = include_str!("../models/siamese-mobilenetv2.json");
+
+/// The committed model.
+pub fn committed_model() -> Result<OnnxEmbedder> {
+    let card = ModelCard::from_json(MODEL_CARD, "models/siamese-mobilenetv2.json (built in)")?;
+    Ok(OnnxEmbedder::from_bytes(MODEL_ONNX, card, "models/siamese-mobilenetv2.onnx (built in)")?)
+}
+
+/// An embedder with what goes with it.
+pub struct Chosen {
+    /// The embedder.
+    pub embedder: Box<dyn Embedder + Sync>,
+    /// Its default unsure distance (the network's: its card's best-F1 threshold).
+    pub max_distance: f32,
+    /// Whether glasses crops get the table colour model's mask (the network sees them whole).
+    pub glasses_background: bool,
 }
 
 /// `gazepick run` arguments.
@@ -501,10 +545,14 @@ pub fn process(args: &RunArgs) -> Result<(RunReport, Vec<RgbImage>, GlassesLog, 
     if glasses.gaze.is_empty() {
         bail!("{input}: {} holds no gaze sample", glasses.gaze_topic);
     }
-    let embedder = args.matching.embedder()?;
+    let chosen = args.matching.embedder()?;
+    let embedder = &chosen.embedder;
+    if !chosen.glasses_background {
+        estimates.iter_mut().for_each(|e| e.background = None);
+    }
     let crop_opts = args.matching.crop_options();
     let mut trigger = DwellTrigger::new(glasses.camera, args.matching.dwell_options())?;
-    let mut session = Session::new(embedder.as_ref(), args.matching.identify_options(), args.matching.variant());
+    let mut session = Session::new(embedder.as_ref(), args.matching.identify_options(&chosen), args.matching.variant());
     let stamps = glasses.frame_stamps_ns();
     let mut order: Vec<usize> = (0..estimates.len()).collect();
     order.sort_by_key(|&i| estimates[i].ready_ns);

@@ -103,7 +103,7 @@ fn run_identifies_the_gazed_object_in_generated_logs() {
     let (mut answered, mut right, mut sure_right, mut sure) = (0, 0, 0, 0);
     for i in 0..SCENES {
         let report = run_json(&[s(&log(i))]);
-        assert_eq!(report["embedder"], "colour-texture");
+        assert_eq!(report["embedder"], "siamese-mobilenetv2", "the committed model is the default");
         assert_eq!(report["estimates"].as_array().map(Vec::len), Some(1));
         for a in report["answers"].as_array().expect("answers") {
             assert!(a["glasses_crops"].as_u64().expect("crops") >= 1);
@@ -396,5 +396,66 @@ fn bad_logs_get_clear_messages_and_documented_exit_codes() {
     fails(&["run", s(&p("trunc.mcap"))], 1, &["trunc.mcap"]);
     fails(&["run", s(&p("missing.mcap"))], 1, &["missing.mcap"]);
     fails(&["run", s(&l), "--embedder", "resnet"], 1, &["--embedder", "resnet", "colour-texture"]);
+    // Model files: missing, garbage, or disagreeing with their card.
+    fails(&["run", s(&l), "--model", s(&p("none.onnx"))], 1, &["--model", "none.json"]);
+    std::fs::write(p("junk.onnx"), b"not a model").expect("w");
+    let card = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/siamese-mobilenetv2.json");
+    let card_text = std::fs::read_to_string(&card).expect("card");
+    std::fs::write(p("junk.json"), &card_text).expect("w");
+    fails(&["run", s(&l), "--model", s(&p("junk.onnx"))], 1, &["junk.onnx: graph:"]);
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/siamese-mobilenetv2.onnx");
+    std::fs::copy(&model, p("wrong.onnx")).expect("copy");
+    let v: Value = serde_json::from_str(&card_text).expect("card json");
+    let wrong = card_text.replacen(&format!("\"dim\": {}", v["dim"]), "\"dim\": 7", 1);
+    assert_ne!(wrong, card_text);
+    std::fs::write(p("wrong.json"), wrong).expect("w");
+    fails(&["run", s(&l), "--model", s(&p("wrong.onnx"))], 1, &["wrong.onnx: output 0:", "[N, 7]"]);
+    fails(&["run", s(&l), "--embedder", "colour-texture", "--model", s(&model)], 1, &["only with --embedder onnx"]);
     fails(&["run", s(&l), "--dwell-ms=-5"], 1, &["dwell_ms", "-5"]);
+}
+
+/// The committed model on scenes it never saw (occlusion200's spec, seeds not used by the
+/// training set or by the benchmark figures): the task metric with estimated superquadrics.
+/// Measured on these 48 trials: 0.833 (the colour-texture baseline: 0.563); over occlusion200's
+/// 800 trials 0.778. The target of 0.90 is not reached yet (docs/BENCHMARKS.md).
+#[test]
+fn the_committed_model_identifies_gazed_objects_on_fresh_scenes() {
+    let out = gazepick(&["eval", "identify", "--seed", "31337", "--count", "12", "--unseen-count", "4", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    assert_eq!(v["embedder"], "siamese-mobilenetv2");
+    let trials = v["trials"].as_u64().expect("trials");
+    let top1 = v["top1"].as_f64().expect("top1");
+    eprintln!(
+        "fresh scenes: top-1 {top1:.3} over {trials} trials, unseen {}, latency {} ms",
+        v["top1_unseen"], v["trigger_latency_ms"]
+    );
+    assert!(trials >= 40, "only {trials} of 48 trials scored");
+    assert!(top1 >= 0.75, "top-1 {top1} < 0.75 with the committed model");
+    assert!(v["top1_unseen"].as_f64().is_some_and(|t| (0.0..=1.0).contains(&t)), "{}", v["top1_unseen"]);
+    assert!(v["trigger_latency_ms"].as_f64().is_some_and(|t| t > 0.0));
+}
+
+/// Table 3's protocol on a dataset export of fresh scenes (not the training seed).
+#[test]
+fn eval_pairs_scores_a_dataset_export() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let data = dir.path().join("ds");
+    let g = gazepick(&["dataset", "--seed", "999", "--count", "10", "--out", s(&data)]);
+    assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+    let out = gazepick(&["eval", "pairs", s(&data), "--split", "train", "--min-visible", "0.5", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["embedder"], "siamese-mobilenetv2");
+    for variant in ["masked", "plain"] {
+        let r = &v["results"][variant];
+        let top1 = r["top1_trained"].as_f64().expect("top1");
+        let f1 = r["best"]["f1"].as_f64().expect("f1");
+        eprintln!("{variant}: top-1 {top1:.3}, best F1 {f1:.3} over {} pairs", r["pairs"]);
+        // Six objects a scene: chance is 1/6.
+        assert!(top1 >= 0.5, "{variant}: top-1 {top1}");
+        assert!((0.0..=1.0).contains(&f1) && r["pairs"].as_u64().is_some_and(|n| n > 20));
+    }
+    fails(&["eval", "pairs", s(&dir.path().join("nothing"))], 1, &["nothing/index.jsonl"]);
+    fails(&["eval", "pairs", s(&data), "--split", "nope"], 1, &["no glasses crop in split \"nope\""]);
 }

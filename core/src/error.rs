@@ -179,6 +179,18 @@ pub enum Error {
         message: String,
     },
 
+    /// A model file (ONNX network or its card) is missing a field, malformed, or does not match
+    /// its card.
+    #[error("{file}: {field}: {message}")]
+    Model {
+        /// The file (as given by the caller).
+        file: String,
+        /// The field or part (`input_px`, `graph`, `output 0`).
+        field: String,
+        /// What is wrong, with the values.
+        message: String,
+    },
+
     /// A file could not be read (native helpers only).
     #[cfg(feature = "native")]
     // Not a `source`: the message already carries the OS error, and `{e:#}` would print it twice.

@@ -56,6 +56,8 @@ mod linalg;
 pub mod log;
 pub mod mcapread;
 pub mod neon;
+#[cfg(feature = "onnx")]
+pub mod onnx;
 pub mod pcd;
 pub mod plane;
 pub mod project;

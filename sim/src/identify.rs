@@ -214,6 +214,12 @@ impl IdentifyReport {
         let right = sure.iter().filter(|o| o.target_estimate.is_some() && o.best_masked == o.target_estimate).count();
         right as f64 / sure.len().max(1) as f64
     }
+    /// Top-1 with masks over the scored trials whose target is one of `names`, and how many.
+    pub fn top1_of(&self, names: &[String]) -> (f64, usize) {
+        let of: Vec<&TrialOutcome> = self.outcomes.iter().filter(|o| names.contains(&o.target)).collect();
+        let right = of.iter().filter(|o| o.target_estimate.is_some() && o.best_masked == o.target_estimate).count();
+        (right as f64 / of.len().max(1) as f64, of.len())
+    }
     fn rate(&self, f: impl Fn(&TrialOutcome) -> bool) -> f64 {
         self.outcomes.iter().filter(|o| f(o)).count() as f64 / self.outcomes.len().max(1) as f64
     }

@@ -221,6 +221,8 @@ pub const DEFAULT_SPEC: &str = include_str!("../../scenes/default.toml");
 pub const DATASET_SPEC: &str = include_str!("../../scenes/dataset.toml");
 /// The paper's §6.1 benchmark, `scenes/occlusion200.toml`.
 pub const OCCLUSION200_SPEC: &str = include_str!("../../scenes/occlusion200.toml");
+/// Held-out objects among trained ones, `scenes/unseen.toml`.
+pub const UNSEEN_SPEC: &str = include_str!("../../scenes/unseen.toml");
 
 impl SceneSpec {
     /// Parse spec TOML; `file` names the source in errors. Checks ranges but not the catalog.
