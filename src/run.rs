@@ -12,23 +12,15 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use gazepick_core::cloud::cloud_from_depth;
-use gazepick_core::embed::{ColourTexture, Embedder};
-use gazepick_core::estimate::{EstimateOptions, SceneEstimate};
+use gazepick_core::embed::{ColourTexture, Embedder, Fused};
 use gazepick_core::identify::{Fusion, IdentifyOptions, Unsure};
-use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions};
+use gazepick_core::log::{GlassesLog, GlassesOptions, LogOptions};
 use gazepick_core::onnx::{ModelCard, OnnxEmbedder};
-use gazepick_core::project::{
-    depth_in_camera, depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask,
-    RgbImage,
-};
-use gazepick_core::session::{Answer, CropVariant, Outcome, Session};
-use gazepick_core::trigger::{
-    gaze_at_frame, glasses_crop, trigger_frames, DwellOptions, DwellTrigger, GlassesCrop, GlassesCropOptions,
-    IntentTrigger, TriggerEvent,
-};
-use glam::DAffine3;
-use serde::Serialize;
+use gazepick_core::pipeline::{run_log, RunOptions};
+pub use gazepick_core::pipeline::{AnswerRecord, EstimateRecord, Run, RunReport};
+use gazepick_core::project::MaskOptions;
+use gazepick_core::session::{CropVariant, Outcome};
+use gazepick_core::trigger::{DwellOptions, GlassesCropOptions};
 
 /// Which masks the robot crops get.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -44,10 +36,14 @@ pub enum MaskArg {
 /// How crops are matched (shared by `run` and `eval identify`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct MatchArgs {
-    /// Crop embedder: `onnx` (the Siamese network: the committed model, or `--model`) or
-    /// `colour-texture` (the classical baseline, no training).
+    /// Crop embedder: `onnx` (the Siamese network: the committed model, or `--model`),
+    /// `colour-texture` (the classical baseline, no training) or `fused` (both: the network's
+    /// distance plus `--fuse-weight` times the baseline's).
     #[arg(long, default_value = "onnx")]
     pub embedder: String,
+    /// Weight of the colour-texture distance in `--embedder fused` (the network's is 1).
+    #[arg(long, default_value_t = 0.5)]
+    pub fuse_weight: f32,
     /// ONNX model for `--embedder onnx` (its card `STEM.json` beside it); default: the committed
     /// models/siamese-mobilenetv2.onnx, built into the binary.
     #[arg(long)]
@@ -94,15 +90,25 @@ impl MatchArgs {
                 })
             }
             "onnx" | "siamese" => {
-                let e = match &self.model {
-                    Some(path) => {
-                        OnnxEmbedder::open(path).with_context(|| format!("loading --model {}", path.display()))?
-                    }
-                    None => committed_model()?,
-                };
+                let e = self.network()?;
                 Ok(Chosen { max_distance: e.card().threshold, embedder: Box::new(e), glasses_background: false })
             }
-            other => bail!("--embedder {other:?}: unknown (known: onnx, colour-texture)"),
+            "fused" => {
+                let (net, w) = (self.network()?, self.fuse_weight);
+                let max_distance = net.card().threshold + w * IdentifyOptions::default().max_distance;
+                let fused = Fused::new(vec![(Box::new(net), 1.0), (Box::new(ColourTexture::default()), w)])
+                    .with_context(|| format!("--fuse-weight {w}"))?;
+                // The network ignores masks, so the glasses crops' table mask reaches only the baseline.
+                Ok(Chosen { max_distance, embedder: Box::new(fused), glasses_background: true })
+            }
+            other => bail!("--embedder {other:?}: unknown (known: onnx, colour-texture, fused)"),
+        }
+    }
+    /// The network: `--model`, or the committed one.
+    fn network(&self) -> Result<OnnxEmbedder> {
+        match &self.model {
+            Some(path) => OnnxEmbedder::open(path).with_context(|| format!("loading --model {}", path.display())),
+            None => committed_model(),
         }
     }
     /// Mask options.
@@ -215,280 +221,6 @@ pub struct RunArgs {
     pub matching: MatchArgs,
 }
 
-/// One robot estimate of the run.
-#[derive(Debug, Clone, Serialize)]
-pub struct EstimateRecord {
-    /// Robot frame stamp, ns.
-    pub stamp_ns: i64,
-    /// When it counted as ready (log time), ns.
-    pub ready_ns: i64,
-    /// Objects found: id, superquadric (shape and pose in `frame`), yaw, fit residual.
-    pub objects: Vec<gazepick_core::estimate::ObjectEstimate>,
-    /// Objects with a crop (visible in the image).
-    pub crops: usize,
-    /// Depth to superquadrics, ms.
-    pub estimate_ms: f64,
-    /// Superquadric masks and crops, ms.
-    pub masks_ms: f64,
-    /// Robot crop embeddings (once per estimate), ms.
-    pub embed_ms: f64,
-    /// Frame the superquadrics are in.
-    pub frame: String,
-    /// The robot camera's (optical) frame.
-    pub camera_frame: String,
-    /// The masks (boxes, pixel counts).
-    pub masks: Vec<ObjectMask>,
-    #[serde(skip)]
-    pub estimate: Option<SceneEstimate>,
-    #[serde(skip)]
-    pub camera: Option<gazepick_core::camera::CameraModel>,
-    #[serde(skip)]
-    pub background: Option<gazepick_core::embed::TableColourModel>,
-}
-
-/// One answered trigger.
-#[derive(Debug, Clone, Serialize)]
-pub struct AnswerRecord {
-    /// The session's answer.
-    #[serde(flatten)]
-    pub answer: Answer,
-    /// The glasses crops (stamp, gaze, box).
-    pub crops: Vec<CropRecord>,
-    /// Wall time of the glasses side (decode, crop, embed, identify), ms.
-    pub compute_ms: f64,
-    /// Log time the trigger waited for frames after it or for the robot estimate, ms.
-    pub waited_ms: f64,
-}
-
-/// Where a glasses crop was cut.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct CropRecord {
-    /// Frame stamp, ns.
-    pub stamp_ns: i64,
-    /// Gaze, px.
-    pub gaze_px: [f32; 2],
-    /// Box `[u0, v0, u1, v1)`.
-    pub box_px: [u32; 4],
-}
-
-/// A trigger that could not be answered.
-#[derive(Debug, Clone, Serialize)]
-pub struct SkippedTrigger {
-    /// The trigger.
-    pub trigger: TriggerEvent,
-    /// Why.
-    pub reason: String,
-}
-
-/// Everything `run` found.
-#[derive(Debug, Clone, Serialize)]
-pub struct RunReport {
-    /// The log.
-    pub log: String,
-    /// Robot estimates.
-    pub estimates: Vec<EstimateRecord>,
-    /// Glasses topics.
-    pub glasses_topic: String,
-    /// Gaze topic.
-    pub gaze_topic: String,
-    /// Scene frames.
-    pub glasses_frames: usize,
-    /// What the trigger saw.
-    pub gaze: gazepick_core::trigger::GazeStats,
-    /// Gaze samples the trigger got the glasses' orientation for (head-motion compensation, from
-    /// the scene camera's pose on /tf).
-    pub head_oriented_samples: u64,
-    /// Embedder.
-    pub embedder: String,
-    /// Answers in the order given.
-    pub answers: Vec<AnswerRecord>,
-    /// Triggers without an answer.
-    pub skipped: Vec<SkippedTrigger>,
-}
-
-fn robot_estimates(
-    bytes: &[u8],
-    args: &RunArgs,
-) -> Result<(Vec<EstimateRecord>, Vec<RgbImage>, gazepick_core::log::TfBuffer)> {
-    let input = args.log.display();
-    if !(args.robot_period_s.is_finite() && args.robot_period_s >= 0.0) {
-        bail!("--robot-period-s {}: must be a number >= 0", args.robot_period_s);
-    }
-    if !(args.robot_delay_ms.is_finite() && args.robot_delay_ms >= 0.0) {
-        bail!("--robot-delay-ms {}: must be a number >= 0", args.robot_delay_ms);
-    }
-    let opts = LogOptions {
-        depth_topic: args.depth_topic.clone(),
-        rgb_topic: args.rgb_topic.clone(),
-        base_frame: args.base_frame.clone(),
-        ..Default::default()
-    };
-    let log = read_robot_log(bytes, &opts).with_context(|| format!("reading the robot side of {input}"))?;
-    let mask_opts = args.matching.mask_options();
-    let estimate_opts = EstimateOptions::default();
-    let (mut out, mut images) = (Vec::new(), Vec::new());
-    let mut last: Option<i64> = None;
-    for f in &log.frames {
-        if last.is_some_and(|l| ((f.stamp_ns - l) as f64) < args.robot_period_s * 1e9) {
-            continue;
-        }
-        last = Some(f.stamp_ns);
-        let rgb = f.rgb.as_ref().with_context(|| {
-            format!(
-                "{input}: no robot colour image to pair with the depth on {} at {} ns: crops need colour",
-                f.topic, f.stamp_ns
-            )
-        })?;
-        let (base_from_camera, frame) = match f.base_from_camera {
-            Some(t) => (t, args.base_frame.clone()),
-            None => {
-                eprintln!(
-                    "warning: {input}: no TF from {:?} to {:?} at {} ns; superquadrics are reported in the camera frame",
-                    f.frame_id, args.base_frame, f.stamp_ns
-                );
-                (DAffine3::IDENTITY, f.frame_id.clone())
-            }
-        };
-        let t0 = Instant::now();
-        let cloud = cloud_from_depth(&f.depth, &f.camera, &base_from_camera)
-            .with_context(|| format!("{input}: depth at {} ns on {}", f.stamp_ns, f.topic))?;
-        let est = crate::timed_estimate(&cloud, &estimate_opts)
-            .with_context(|| format!("{input}: estimating the robot frame at {} ns on {}", f.stamp_ns, f.topic))?;
-        let t1 = Instant::now();
-        let (rgb_camera, base_from_rgb) = rgb_camera(f, rgb, &base_from_camera, &input.to_string())?;
-        let camera_from_input = base_from_rgb.inverse();
-        // Registered (the colour image is the depth camera's): pixel for pixel, no reprojection.
-        let registered = rgb_camera == f.camera && base_from_rgb == base_from_camera;
-        let depth = if registered {
-            depth_in_same_camera(&est, &cloud, &rgb_camera)?
-        } else {
-            depth_in_camera(&est, &cloud, &rgb_camera, &camera_from_input)
-        };
-        let masks = estimate_masks(&est, &rgb_camera, &camera_from_input, Some(&depth), &mask_opts)?;
-        let image = RgbImage::new(rgb.width, rgb.height, rgb.data.clone())?;
-        let background = table_colour_model(&image, &depth, &est, &masks);
-        let t2 = Instant::now();
-        let estimate_ms = (t1 - t0).as_secs_f64() * 1e3;
-        out.push(EstimateRecord {
-            stamp_ns: f.stamp_ns,
-            ready_ns: f.stamp_ns + ((args.robot_delay_ms + estimate_ms) * 1e6) as i64,
-            objects: est.objects.clone(),
-            crops: 0,
-            estimate_ms,
-            masks_ms: (t2 - t1).as_secs_f64() * 1e3,
-            embed_ms: 0.0,
-            frame,
-            camera_frame: rgb.header.frame_id.clone(),
-            masks,
-            estimate: Some(est),
-            camera: Some(rgb_camera),
-            background,
-        });
-        images.push(image);
-    }
-    Ok((out, images, log.tf))
-}
-
-/// The colour camera and its pose (`base_from_rgb`, in the frame `base_from_depth` maps into):
-/// its own camera info and TF when the log has them (depth need not be registered to colour),
-/// else the depth camera's when the sizes agree (registered depth).
-fn rgb_camera(
-    f: &gazepick_core::log::RobotFrame,
-    rgb: &gazepick_core::ros2::Image,
-    base_from_depth: &DAffine3,
-    input: &str,
-) -> Result<(gazepick_core::camera::CameraModel, DAffine3)> {
-    let same_frame = rgb.header.frame_id == f.frame_id;
-    let camera = match f.rgb_camera {
-        Some(c) => c,
-        None if rgb.width == f.camera.width_px && rgb.height == f.camera.height_px => f.camera,
-        None => bail!(
-            "{input}: robot colour image {}x{} but depth {}x{} on {}, and no camera info beside the colour topic: cannot map depth into the colour image",
-            rgb.width,
-            rgb.height,
-            f.camera.width_px,
-            f.camera.height_px,
-            f.topic
-        ),
-    };
-    if camera.width_px != rgb.width || camera.height_px != rgb.height {
-        bail!(
-            "{input}: robot colour image {}x{} but its camera info says {}x{}",
-            rgb.width,
-            rgb.height,
-            camera.width_px,
-            camera.height_px
-        );
-    }
-    let pose = match (f.base_from_rgb, f.base_from_camera) {
-        _ if same_frame => *base_from_depth,
-        // Both on TF: each camera's own pose.
-        (Some(b), Some(_)) => b,
-        // No camera info for the colour image: taken as registered to the depth.
-        _ if f.rgb_camera.is_none() => *base_from_depth,
-        _ => bail!(
-            "{input}: no TF from the colour frame {:?} to the base frame (depth frame {:?}): cannot map depth into the colour image",
-            rgb.header.frame_id,
-            f.frame_id
-        ),
-    };
-    Ok((camera, pose))
-}
-
-/// Deliver a robot estimate to the session; answers of waiting triggers go to `answers`.
-fn deliver(
-    session: &mut Session<'_>,
-    rec: &mut EstimateRecord,
-    image: &RgbImage,
-    waiting: &mut Vec<(TriggerEvent, Vec<CropRecord>, f64)>,
-    answers: &mut Vec<AnswerRecord>,
-) -> Result<()> {
-    let (Some(est), Some(camera)) = (&rec.estimate, &rec.camera) else { return Ok(()) };
-    let t0 = Instant::now();
-    let crops = robot_crops(image, camera, &rec.masks)?;
-    rec.crops = crops.len();
-    let got = session.add_estimate(rec.stamp_ns, &est.objects, &crops, rec.background.clone())?;
-    rec.embed_ms = t0.elapsed().as_secs_f64() * 1e3;
-    for answer in got {
-        let Some(i) = waiting.iter().position(|w| w.0.id == answer.trigger.id) else { continue };
-        let (trigger, crops, compute_ms) = waiting.remove(i);
-        let waited_ms = (rec.ready_ns - trigger.stamp_ns).max(0) as f64 / 1e6;
-        answers.push(AnswerRecord { answer, crops, compute_ms: compute_ms + rec.embed_ms, waited_ms });
-    }
-    Ok(())
-}
-
-fn glasses_crops(
-    glasses: &GlassesLog,
-    stamps: &[i64],
-    event: &TriggerEvent,
-    opts: &GlassesCropOptions,
-) -> Result<(Vec<GlassesCrop>, usize)> {
-    let mut crops = Vec::new();
-    let mut outside = 0;
-    for stamp in trigger_frames(event, stamps, opts) {
-        let Some(gaze) = gaze_at_frame(&glasses.gaze, stamp, opts.gaze_window_ms) else { continue };
-        let Some(frame) = glasses.frame_at(stamp) else { continue };
-        let image = frame.decode(&glasses.image_topic)?;
-        if image.width_px != glasses.camera.width_px || image.height_px != glasses.camera.height_px {
-            bail!(
-                "{}: frame at {stamp} ns is {}x{} px but the scene camera info says {}x{}",
-                glasses.image_topic,
-                image.width_px,
-                image.height_px,
-                glasses.camera.width_px,
-                glasses.camera.height_px
-            );
-        }
-        match glasses_crop(&image, stamp, gaze, opts.side_px) {
-            Ok(c) => crops.push(c),
-            Err(gazepick_core::Error::GazeOutside { .. }) => outside += 1,
-            Err(e) => return Err(e.into()),
-        }
-    }
-    Ok((crops, outside))
-}
-
 /// The glasses side from a recording folder (Pupil Cloud export or native), frames read lazily.
 fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog> {
     if !offset_ms.is_finite() || offset_ms.abs() > 1e12 {
@@ -527,97 +259,38 @@ fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog>
 }
 
 /// Run the method on a log (no printing).
-pub fn process(args: &RunArgs) -> Result<(RunReport, Vec<RgbImage>, GlassesLog, Vec<u8>)> {
+pub fn process(args: &RunArgs) -> Result<(Run, Vec<u8>)> {
     let input = args.log.display().to_string();
     let bytes = std::fs::read(&args.log).with_context(|| format!("reading {input}"))?;
-    let glasses_opts = GlassesOptions {
-        image_topic: args.glasses_topic.clone(),
-        gaze_topic: args.gaze_topic.clone(),
-        ..Default::default()
-    };
-    let (mut estimates, images, tf) = robot_estimates(&bytes, args)?;
-    let glasses = match &args.glasses {
-        None => {
-            read_glasses_log(&bytes, &glasses_opts).with_context(|| format!("reading the glasses side of {input}"))?
-        }
-        Some(dir) => glasses_from_dir(dir, args.glasses_offset_ms)?,
-    };
-    if glasses.gaze.is_empty() {
-        bail!("{input}: {} holds no gaze sample", glasses.gaze_topic);
-    }
     let chosen = args.matching.embedder()?;
-    let embedder = &chosen.embedder;
-    if !chosen.glasses_background {
-        estimates.iter_mut().for_each(|e| e.background = None);
-    }
-    let crop_opts = args.matching.crop_options();
-    let mut trigger = DwellTrigger::new(glasses.camera, args.matching.dwell_options())?;
-    let mut session = Session::new(embedder.as_ref(), args.matching.identify_options(&chosen), args.matching.variant());
-    let stamps = glasses.frame_stamps_ns();
-    let mut order: Vec<usize> = (0..estimates.len()).collect();
-    order.sort_by_key(|&i| estimates[i].ready_ns);
-    let mut next = 0;
-    let mut waiting: Vec<(TriggerEvent, Vec<CropRecord>, f64)> = Vec::new();
-    let (mut answers, mut skipped) = (Vec::new(), Vec::new());
-    let mut oriented = 0u64;
-    for s in &glasses.gaze {
-        while let Some(&i) = order.get(next).filter(|&&i| estimates[i].ready_ns <= s.stamp_ns) {
-            deliver(&mut session, &mut estimates[i], &images[i], &mut waiting, &mut answers)?;
-            next += 1;
-        }
-        let head = (!args.no_head_compensation)
-            .then(|| tf.lookup(&args.base_frame, &glasses.frame_id, s.stamp_ns))
-            .flatten()
-            .map(|t| glam::DQuat::from_mat3(&t.matrix3));
-        oriented += u64::from(head.is_some());
-        let Some(event) = trigger.push_oriented(s, head) else { continue };
-        let t0 = Instant::now();
-        let (crops, outside) = glasses_crops(&glasses, &stamps, &event, &crop_opts)?;
-        if crops.is_empty() {
-            let reason = if outside > 0 {
-                format!("the gaze was outside the scene image in all {outside} frames")
-            } else {
-                "no scene frame during the fixation".to_string()
-            };
-            skipped.push(SkippedTrigger { trigger: event, reason });
-            continue;
-        }
-        let records: Vec<CropRecord> = crops
-            .iter()
-            .map(|c| CropRecord { stamp_ns: c.stamp_ns, gaze_px: c.gaze_px, box_px: c.box_px.to_array() })
-            .collect();
-        let frames_wait = crops.iter().map(|c| c.stamp_ns).max().unwrap_or(event.stamp_ns) - event.stamp_ns;
-        match session.add_trigger(event, &crops) {
-            Ok(Some(answer)) => answers.push(AnswerRecord {
-                answer,
-                crops: records,
-                compute_ms: t0.elapsed().as_secs_f64() * 1e3,
-                waited_ms: frames_wait.max(0) as f64 / 1e6,
-            }),
-            Ok(None) => waiting.push((event, records, t0.elapsed().as_secs_f64() * 1e3)),
-            Err(e) => skipped.push(SkippedTrigger { trigger: event, reason: format!("{e}") }),
-        }
-    }
-    while let Some(&i) = order.get(next) {
-        deliver(&mut session, &mut estimates[i], &images[i], &mut waiting, &mut answers)?;
-        next += 1;
-    }
-    for (trigger, _, _) in waiting {
-        skipped.push(SkippedTrigger { trigger, reason: "no robot estimate (no usable robot frame in the log)".into() });
-    }
-    let report = RunReport {
-        log: input,
-        estimates,
-        glasses_topic: glasses.image_topic.clone(),
-        gaze_topic: glasses.gaze_topic.clone(),
-        glasses_frames: glasses.frames.len(),
-        gaze: trigger.stats(),
-        head_oriented_samples: oriented,
-        embedder: embedder.name().to_string(),
-        answers,
-        skipped,
+    let opts = RunOptions {
+        log: LogOptions {
+            depth_topic: args.depth_topic.clone(),
+            rgb_topic: args.rgb_topic.clone(),
+            base_frame: args.base_frame.clone(),
+            ..Default::default()
+        },
+        glasses: GlassesOptions {
+            image_topic: args.glasses_topic.clone(),
+            gaze_topic: args.gaze_topic.clone(),
+            ..Default::default()
+        },
+        robot_period_s: args.robot_period_s,
+        robot_delay_ms: args.robot_delay_ms,
+        head_compensation: !args.no_head_compensation,
+        masks: args.matching.mask_options(),
+        variant: args.matching.variant(),
+        dwell: args.matching.dwell_options(),
+        crops: args.matching.crop_options(),
+        identify: args.matching.identify_options(&chosen),
+        glasses_background: chosen.glasses_background,
+        ..RunOptions::default()
     };
-    Ok((report, images, glasses, bytes))
+    let glasses = args.glasses.as_ref().map(|dir| glasses_from_dir(dir, args.glasses_offset_ms)).transpose()?;
+    let start = Instant::now();
+    let clock = || start.elapsed().as_secs_f64() * 1e3;
+    let run = run_log(&bytes, &input, glasses, chosen.embedder.as_ref(), &opts, &clock)?;
+    Ok((run, bytes))
 }
 
 fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {
@@ -678,7 +351,10 @@ fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {
 
 /// `gazepick run`: prints the answers; returns the exit code.
 pub fn run(args: &RunArgs) -> Result<i32> {
-    let (report, images, glasses, bytes) = process(args)?;
+    let (Run { report, images, glasses }, bytes) = process(args)?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
     if let Some(out) = &args.annotate {
         crate::annotate::write(out, &bytes, &report, &images)
             .with_context(|| format!("writing annotations to {}", out.display()))?;

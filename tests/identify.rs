@@ -459,3 +459,70 @@ fn eval_pairs_scores_a_dataset_export() {
     fails(&["eval", "pairs", s(&dir.path().join("nothing"))], 1, &["nothing/index.jsonl"]);
     fails(&["eval", "pairs", s(&data), "--split", "nope"], 1, &["no glasses crop in split \"nope\""]);
 }
+
+/// The browser demo's state (`gazepick-web`, here natively) runs the CLI's pipeline: same objects,
+/// same answers on the recorded gaze; the visitor's gaze at the truth pixel gets a ranking of every
+/// robot crop; a pointer held still fires the dwell trigger after the dwell and not before; a bad
+/// drop names the file and keeps the loaded log.
+#[test]
+fn the_browser_demo_runs_the_same_pipeline_as_the_cli() {
+    use gazepick_web::demo::{Demo, Which};
+    let start = std::time::Instant::now();
+    let clock = Box::new(move || start.elapsed().as_secs_f64() * 1e3);
+    let model = gazepick_core::onnx::OnnxEmbedder::open(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/siamese-mobilenetv2.onnx"),
+    )
+    .expect("committed model");
+    let mut demo = Demo::new(Some(model), clock);
+    for i in 0..2 {
+        let path = log(i);
+        let bytes = std::fs::read(&path).expect("log");
+        let name = format!("scene_{i}.mcap");
+        let cli = run_json(&[s(&path)]);
+        let summary = demo.load(&bytes, &name).expect("load").clone();
+        let cli_objects = cli["estimates"][0]["objects"].as_array().expect("objects").len();
+        assert_eq!(summary.objects.len(), cli_objects, "{name}: objects");
+        let chosen = |answers: Vec<Value>| -> Vec<Option<u64>> {
+            answers
+                .iter()
+                .map(|a| a["outcome"]["unsure"].is_null().then(|| a["outcome"]["best"]["id"].as_u64()).flatten())
+                .collect()
+        };
+        let ours = serde_json::to_value(&summary.replay.answers).expect("json");
+        assert_eq!(
+            chosen(ours.as_array().cloned().unwrap_or_default()),
+            chosen(cli["answers"].as_array().cloned().unwrap_or_default()),
+            "{name}: answers on the recorded gaze"
+        );
+        assert!(summary.objects.iter().all(|o| o.outline.len() >= 3), "{name}: outlines");
+        let truth = summary.truth.clone().expect("generated logs carry their truth");
+        let [x, y] = truth.pixel.expect("the target's gaze pixel");
+        demo.show_frame(truth.frame).expect("frame");
+        let a = demo.gaze_at(x, y).expect("gaze");
+        let gazepick_core::session::Outcome::Identified(id) = &a.answer.outcome else { panic!("no objects") };
+        assert_eq!(id.ranking.len(), demo.crop_ids().expect("crops").len(), "{name}: every crop ranked");
+        // The pointer: still for less than the dwell (350 ms) does nothing; past it, one answer.
+        let mut fired = Vec::new();
+        for k in 0..40 {
+            let t_ms = 1000.0 + 16.0 * f64::from(k);
+            if let Some(a) = demo.pointer(t_ms, x + f64::from(k % 2), y).expect("pointer") {
+                fired.push(t_ms - 1000.0);
+                let gazepick_core::session::Outcome::Identified(d) = &a.answer.outcome else { panic!("no objects") };
+                assert_eq!(d.best.id, id.best.id, "{name}: dwell and click agree");
+            }
+        }
+        assert_eq!(fired.len(), 1, "{name}: the dwell fired at {fired:?} ms");
+        assert!(fired[0] >= 350.0, "{name}: fired after {} ms", fired[0]);
+    }
+    demo.set_embedder(Which::Baseline).expect("baseline");
+    assert_eq!(demo.summary().expect("summary").replay.embedder, "colour-texture");
+    let kept = demo.summary().expect("summary").log.clone();
+    let bytes = std::fs::read(log(0)).expect("log");
+    for (name, bad) in [("notes.txt", b"not a log".to_vec()), ("cut.mcap", bytes[..bytes.len() / 3].to_vec())] {
+        let e = demo.load(&bad, name).expect_err("a bad drop");
+        assert!(e.to_string().starts_with(name), "{e}");
+        assert_eq!(demo.summary().expect("kept").log, kept, "{name} replaced the loaded log");
+    }
+    let outside = demo.gaze_at(-50.0, 20.0).expect_err("outside");
+    assert!(outside.to_string().contains("outside"), "{outside}");
+}

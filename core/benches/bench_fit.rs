@@ -20,7 +20,10 @@ fn cluster_of(label: &str) -> (Vec<DVec3>, Vec<DVec3>, DVec3) {
     let w = cloud.width as usize;
     let others: Vec<DVec3> = (0..cloud.points.len())
         .filter(|&i| {
-            (i % w) % 2 == 0 && (i / w) % 2 == 0 && cloud.points[i].is_finite() && !member.contains(&(i as u32))
+            (i % w).is_multiple_of(2)
+                && (i / w).is_multiple_of(2)
+                && cloud.points[i].is_finite()
+                && !member.contains(&(i as u32))
         })
         .map(to_plane)
         .collect();

@@ -253,6 +253,77 @@ impl Embedder for ColourTexture {
     }
 }
 
+/// Several embedders side by side, weighted: the vector is the concatenation of each part's
+/// vector scaled by `sqrt(weight)`, so the squared distance is `sum(weight_i * d_i)`, the weighted
+/// sum of the parts' distances, and vectors from different fusions never mix (the name says which).
+///
+/// Each part sees the same crop and honours or ignores its mask as it does alone (the network
+/// ignores it; the colour-texture baseline uses it), so a fusion of the two sees glasses crops the
+/// way each part was tuned on.
+pub struct Fused {
+    parts: Vec<(Box<dyn Embedder + Sync>, f32)>,
+    name: String,
+    dim: usize,
+}
+
+impl std::fmt::Debug for Fused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Fused").field("name", &self.name).field("dim", &self.dim).finish()
+    }
+}
+
+impl Fused {
+    /// Fuse `parts` (embedder, weight). Weights must be finite, non-negative and not all zero.
+    pub fn new(parts: Vec<(Box<dyn Embedder + Sync>, f32)>) -> Result<Self> {
+        if parts.is_empty() {
+            return Err(Error::BadOption {
+                name: "fused parts",
+                value: "0".into(),
+                message: "needs at least one embedder",
+            });
+        }
+        if let Some((e, w)) = parts.iter().find(|(_, w)| !w.is_finite() || *w < 0.0) {
+            return Err(Error::BadOption {
+                name: "fused weight",
+                value: format!("{w} ({})", e.name()),
+                message: "must be finite and >= 0",
+            });
+        }
+        if parts.iter().all(|(_, w)| *w == 0.0) {
+            return Err(Error::BadOption {
+                name: "fused weight",
+                value: "0".into(),
+                message: "not all weights may be 0",
+            });
+        }
+        let name = parts.iter().map(|(e, w)| format!("{}*{w}", e.name())).collect::<Vec<_>>().join("+");
+        let dim = parts.iter().map(|(e, _)| e.dim()).sum();
+        Ok(Self { parts, name, dim })
+    }
+}
+
+impl Embedder for Fused {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn dim(&self) -> usize {
+        self.dim
+    }
+    fn embed(&self, crop: CropView<'_>) -> Result<Embedding> {
+        Ok(self.embed_all(&[crop])?.pop().unwrap_or_default())
+    }
+    fn embed_all(&self, crops: &[CropView<'_>]) -> Result<Vec<Embedding>> {
+        let mut out: Vec<Embedding> = crops.iter().map(|_| Vec::with_capacity(self.dim)).collect();
+        for (e, w) in &self.parts {
+            let s = w.sqrt();
+            for (o, v) in out.iter_mut().zip(e.embed_all(crops)?) {
+                o.extend(v.into_iter().map(|x| x * s));
+            }
+        }
+        Ok(out)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -262,7 +333,7 @@ mod tests {
     }
 
     fn stripes(w: u32, h: u32, a: [u8; 3], b: [u8; 3], period: u32) -> RgbImage {
-        let data = (0..w * h).flat_map(|i| if (i % w / period) % 2 == 0 { a } else { b }).collect();
+        let data = (0..w * h).flat_map(|i| if (i % w / period).is_multiple_of(2) { a } else { b }).collect();
         RgbImage::new(w, h, data).expect("image")
     }
 
@@ -304,6 +375,29 @@ mod tests {
         assert!(matches!(e.embed(CropView { image: &img, mask: Some(&none[..10]) }), Err(Error::ImageData { .. })));
         let empty = RgbImage::new(0, 0, Vec::new()).expect("empty");
         assert!(matches!(e.embed(CropView::whole(&empty)), Err(Error::EmptyCrop { .. })));
+    }
+
+    #[test]
+    fn a_fusion_sums_the_weighted_distances_of_its_parts() {
+        let (a, b) = (solid(40, 30, [200, 30, 30]), stripes(40, 30, [200, 30, 30], [30, 40, 200], 4));
+        let ct = ColourTexture::default();
+        let d =
+            squared_distance(&ct.embed(CropView::whole(&a)).expect("a"), &ct.embed(CropView::whole(&b)).expect("b"));
+        let narrow = ColourTexture { options: ColourTextureOptions { centre_sigma: 0.0, ..Default::default() } };
+        let dn = squared_distance(
+            &narrow.embed(CropView::whole(&a)).expect("a"),
+            &narrow.embed(CropView::whole(&b)).expect("b"),
+        );
+        let f = Fused::new(vec![(Box::new(ct), 0.3), (Box::new(narrow), 2.0)]).expect("fused");
+        let v = f.embed_all(&[CropView::whole(&a), CropView::whole(&b)]).expect("embed");
+        assert_eq!(v[0].len(), f.dim());
+        let df = squared_distance(&v[0], &v[1]);
+        assert!((df - (0.3 * d + 2.0 * dn)).abs() < 1e-4 * (1.0 + df), "{df} vs {d} {dn}");
+        assert!(d > 0.05, "the parts must see a difference: {d}");
+        assert!(f.name().contains("colour-texture*0.3"), "{}", f.name());
+        assert!(Fused::new(vec![(Box::new(ColourTexture::default()), f32::NAN)]).is_err());
+        assert!(Fused::new(vec![(Box::new(ColourTexture::default()), 0.0)]).is_err());
+        assert!(Fused::new(Vec::new()).is_err());
     }
 
     #[test]

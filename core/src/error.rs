@@ -179,6 +179,25 @@ pub enum Error {
         message: String,
     },
 
+    /// A log cannot be run: a side is missing, or its parts disagree.
+    #[error("{input}: {message}")]
+    Run {
+        /// The log or topic (as named by the caller).
+        input: String,
+        /// What is wrong, with the values.
+        message: String,
+    },
+
+    /// An error of one step, with where it happened (`reading the robot side of LOG`).
+    // Not a `source`: the message carries the inner one, and `{e:#}` would print it twice.
+    #[error("{what}: {inner}")]
+    Context {
+        /// Where.
+        what: String,
+        /// What went wrong there.
+        inner: Box<Error>,
+    },
+
     /// A model file (ONNX network or its card) is missing a field, malformed, or does not match
     /// its card.
     #[error("{file}: {field}: {message}")]

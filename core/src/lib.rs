@@ -59,6 +59,7 @@ pub mod neon;
 #[cfg(feature = "onnx")]
 pub mod onnx;
 pub mod pcd;
+pub mod pipeline;
 pub mod plane;
 pub mod project;
 pub mod pupil;

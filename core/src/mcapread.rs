@@ -84,8 +84,30 @@ pub fn for_each_message(bytes: &[u8], limit: usize, mut f: impl FnMut(Message<'_
     Ok(())
 }
 
-/// A chunk's records, decompressed (`""`, and with the `native` feature `zstd` and `lz4`), with
-/// the declared sizes capped at `limit` and the CRC checked.
+/// `zstd` or `lz4` (frame format) in pure Rust (the browser build), at most `size + 1` bytes out
+/// (one more than declared shows a lying chunk without decoding a bomb).
+#[cfg(feature = "pure-decode")]
+// With `native` too the C decoders win; this stays for the test that checks the two agree.
+#[cfg_attr(feature = "native", allow(dead_code))]
+fn decompress_pure(compression: &str, compressed: &[u8], size: usize) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut out = Vec::with_capacity(size);
+    let cap = size as u64 + 1;
+    match compression {
+        "zstd" => ruzstd::decoding::StreamingDecoder::new(compressed)
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?
+            .take(cap)
+            .read_to_end(&mut out)?,
+        "lz4" => lz4_flex::frame::FrameDecoder::new(compressed).take(cap).read_to_end(&mut out)?,
+        other => {
+            return Err(std::io::Error::new(std::io::ErrorKind::Unsupported, format!("compression {other:?}")));
+        }
+    };
+    Ok(out)
+}
+
+/// A chunk's records, decompressed (`""`, and with the `native` or `pure-decode` feature `zstd`
+/// and `lz4`), with the declared sizes capped at `limit` and the CRC checked.
 fn open_chunk(data: &[u8], limit: usize) -> Result<Vec<u8>> {
     let bad = |message: String| Error::Log { topic: "-".into(), message: format!("MCAP chunk: {message}") };
     let mut r = Fields::new(data, "chunk");
@@ -112,6 +134,10 @@ fn open_chunk(data: &[u8], limit: usize) -> Result<Vec<u8>> {
                 .and_then(|d| d.take(size as u64 + 1).read_to_end(&mut out))
                 .map_err(|e| bad(format!("lz4: {e}")))?;
             out
+        }
+        #[cfg(all(feature = "pure-decode", not(feature = "native")))]
+        "zstd" | "lz4" => {
+            decompress_pure(&compression, compressed, size).map_err(|e| bad(format!("{compression}: {e}")))?
         }
         other => return Err(bad(format!("compression {other:?} is not supported in this build"))),
     };
@@ -338,5 +364,25 @@ mod tests {
         assert_eq!(seen, [("/t".to_string(), "pkg/T".to_string(), 42, vec![9, 9])]);
         // Cut before the end: an error.
         assert!(for_each_message(&file[..file.len() - 9], MAX_RECORD_BYTES, |_| Ok(())).is_err());
+    }
+
+    /// The browser's pure-Rust decoders read what the C libraries (the `mcap` crate's writers)
+    /// compress, and refuse a chunk that decompresses to more than it declares.
+    #[cfg(all(feature = "pure-decode", feature = "native"))]
+    #[test]
+    fn pure_rust_decoders_read_what_the_c_libraries_wrote() {
+        use std::io::Write;
+        let data: Vec<u8> = (0..200_000u32).flat_map(|i| (i % 251 + i / 1000).to_le_bytes()).collect();
+        let z = zstd::bulk::compress(&data, 3).expect("zstd");
+        assert_eq!(decompress_pure("zstd", &z, data.len()).expect("ruzstd"), data);
+        let mut enc = lz4::EncoderBuilder::new().build(Vec::new()).expect("lz4");
+        enc.write_all(&data).expect("lz4 write");
+        let (l, r) = enc.finish();
+        r.expect("lz4 finish");
+        assert_eq!(decompress_pure("lz4", &l, data.len()).expect("lz4_flex"), data);
+        // Declared one byte short: one byte more than declared comes out, so the size check fires.
+        assert_eq!(decompress_pure("zstd", &z, data.len() - 10).expect("capped").len(), data.len() - 9);
+        assert!(decompress_pure("zstd", &z[..z.len() / 2], data.len()).is_err());
+        assert!(decompress_pure("brotli", &z, 10).is_err());
     }
 }

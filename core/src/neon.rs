@@ -128,7 +128,7 @@ impl Dtype {
 
     /// Number of records in `bytes`; an error when the length is not a whole number of records.
     pub fn count(&self, bytes: &[u8], file: &str) -> Result<usize> {
-        if self.size == 0 || bytes.len() % self.size != 0 {
+        if self.size == 0 || !bytes.len().is_multiple_of(self.size) {
             return Err(Error::Table {
                 file: file.into(),
                 line: 0,

@@ -628,6 +628,24 @@ pub fn table_colour_model(
     })
 }
 
+/// The outline of a superquadric in an image: the convex hull of its projected surface samples
+/// (`camera_from_frame` maps the superquadric's frame into `camera`), px, counter-clockwise.
+/// Exact for convex shapes (exponents <= 2, every object the fits produce) up to the sampling
+/// (`n` x `2n` parametric samples); empty when no sample lies in front of the camera.
+pub fn silhouette_outline(
+    sq: &Superquadric,
+    camera: &CameraModel,
+    camera_from_frame: &DAffine3,
+    n: usize,
+) -> Vec<DVec2> {
+    let pts: Vec<DVec2> = sq
+        .sample_parametric(n.max(3), 2 * n.max(3))
+        .into_iter()
+        .filter_map(|p| camera.project(camera_from_frame.transform_point3(p)))
+        .collect();
+    crate::hull::convex_hull(&pts)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -645,6 +663,20 @@ mod tests {
             center_m: DVec3::new(0.0, 0.0, 1.0),
             rotation: DQuat::IDENTITY,
         }
+    }
+
+    #[test]
+    fn a_sphere_outlines_as_a_circle_of_the_silhouette_radius() {
+        let outline = silhouette_outline(&sphere_at_1m(), &camera(), &DAffine3::IDENTITY, 24);
+        let r_px = 540.0 * 0.05 / (1.0f64 - 0.0025).sqrt();
+        assert!(outline.len() > 12, "{} vertices", outline.len());
+        let c = DVec2::new(319.5, 239.5);
+        for p in &outline {
+            let r = p.distance(c);
+            assert!(r <= r_px + 0.5 && r >= r_px * 0.97, "vertex at radius {r}, silhouette {r_px}");
+        }
+        let behind = Superquadric::upright([0.05; 3], [1.0, 1.0], DVec3::new(0.0, 0.0, -1.0), 0.0);
+        assert!(silhouette_outline(&behind, &camera(), &DAffine3::IDENTITY, 24).is_empty());
     }
 
     #[test]

@@ -160,7 +160,7 @@ impl CdrWriter {
         Self { buf: vec![0x00, 0x01, 0x00, 0x00] }
     }
     fn align(&mut self, n: usize) {
-        while (self.buf.len() - 4) % n != 0 {
+        while !(self.buf.len() - 4).is_multiple_of(n) {
             self.buf.push(0);
         }
     }

@@ -133,6 +133,24 @@ impl<'e> Session<'e> {
         Self { embedder, options, variant, view: None, background: None, pending: Vec::new() }
     }
 
+    /// A session that starts from a robot view (and table colour model) kept from an earlier one
+    /// with the same embedder, so the robot crops are not embedded again (the browser demo keeps
+    /// one view per embedder and answers each pointer dwell with a fresh session).
+    pub fn resume(
+        embedder: &'e dyn Embedder,
+        options: IdentifyOptions,
+        variant: CropVariant,
+        view: RobotView,
+        background: Option<TableColourModel>,
+    ) -> Self {
+        Self { embedder, options, variant, view: Some(view), background, pending: Vec::new() }
+    }
+
+    /// The table colour model glasses crops are masked with.
+    pub fn background(&self) -> Option<&TableColourModel> {
+        self.background.as_ref()
+    }
+
     /// Triggers waiting for an estimate.
     pub fn pending(&self) -> usize {
         self.pending.len()

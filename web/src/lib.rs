@@ -1,10 +1,15 @@
 //! gazepick browser glue: wasm-bindgen bindings over `gazepick-core`.
 //!
-//! Glue only: every computation lives in the core. For now it carries the Siamese embedder (the
-//! browser demo of the next issue builds on it); `web/tests/node_embedder.mjs` runs it under
-//! node against the golden outputs of the committed model and times it.
+//! Glue only: every computation lives in the core. [`WebDemo`] is the browser demo (`www/`): a
+//! dropped MCAP log goes through the same pipeline as `gazepick run`, and the visitor's pointer
+//! on the wearer's view is the gaze. [`WebEmbedder`] is the Siamese network alone;
+//! `web/tests/node_embedder.mjs` runs it under node against the golden outputs of the committed
+//! model and times it.
 #![deny(missing_docs)]
 
+pub mod demo;
+
+use demo::{Demo, Which};
 use gazepick_core::embed::{CropView, Embedder};
 use gazepick_core::onnx::{ModelCard, OnnxEmbedder};
 use gazepick_core::project::RgbImage;
@@ -66,5 +71,163 @@ impl WebEmbedder {
     #[wasm_bindgen(js_name = runTensor)]
     pub fn run_tensor(&self, input: &[f32], n: usize) -> Result<Vec<f32>, JsError> {
         self.inner.run_tensor(input, n).map_err(js_err)
+    }
+}
+
+/// Milliseconds on the page's clock (`performance.now()`, in browsers and node).
+#[cfg(target_arch = "wasm32")]
+#[wasm_bindgen]
+extern "C" {
+    #[wasm_bindgen(js_namespace = performance, js_name = now)]
+    fn performance_now() -> f64;
+}
+
+#[cfg(target_arch = "wasm32")]
+fn clock() -> Box<dyn Fn() -> f64> {
+    Box::new(performance_now)
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+fn clock() -> Box<dyn Fn() -> f64> {
+    let start = std::time::Instant::now();
+    Box::new(move || start.elapsed().as_secs_f64() * 1e3)
+}
+
+fn json(v: &impl serde::Serialize) -> Result<String, JsError> {
+    serde_json::to_string(v).map_err(js_err)
+}
+
+/// An image for a canvas: size and RGBA bytes.
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct Rgba {
+    width: u32,
+    height: u32,
+    data: Vec<u8>,
+}
+
+#[wasm_bindgen]
+impl Rgba {
+    /// Width, px.
+    #[wasm_bindgen(getter)]
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+    /// Height, px.
+    #[wasm_bindgen(getter)]
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+    /// RGBA bytes, row-major (for `new ImageData`).
+    #[wasm_bindgen(getter)]
+    pub fn data(&self) -> Vec<u8> {
+        self.data.clone()
+    }
+}
+
+/// The browser demo: load a log, gaze with the pointer, read the answers (JSON strings).
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct WebDemo {
+    inner: Demo,
+}
+
+#[wasm_bindgen]
+impl WebDemo {
+    /// A demo with the network (ONNX bytes and card JSON); empty bytes: the baseline only.
+    #[wasm_bindgen(constructor)]
+    pub fn new(onnx: &[u8], card_json: &str) -> Result<WebDemo, JsError> {
+        let network = if onnx.is_empty() {
+            None
+        } else {
+            let card = ModelCard::from_json(card_json, "model card").map_err(js_err)?;
+            Some(OnnxEmbedder::from_bytes(onnx, card, "model").map_err(js_err)?)
+        };
+        Ok(Self { inner: Demo::new(network, clock()) })
+    }
+
+    /// Load an MCAP log; the summary (estimate, objects, replay of the recorded gaze, truth) as
+    /// JSON. On error the previous log stays loaded.
+    pub fn load(&mut self, bytes: &[u8], name: &str) -> Result<String, JsError> {
+        json(self.inner.load(bytes, name).map_err(js_err)?)
+    }
+
+    /// The last summary, JSON.
+    pub fn summary(&self) -> Result<String, JsError> {
+        json(self.inner.summary().map_err(js_err)?)
+    }
+
+    /// Switch embedder: `network` or `baseline`; the summary's replay is redone.
+    #[wasm_bindgen(js_name = setEmbedder)]
+    pub fn set_embedder(&mut self, name: &str) -> Result<(), JsError> {
+        let which = Which::parse(name).map_err(js_err)?;
+        self.inner.set_embedder(which).map_err(js_err)
+    }
+
+    /// The embedder in use.
+    pub fn embedder(&self) -> String {
+        match self.inner.which() {
+            Which::Network => "network".into(),
+            Which::Baseline => "baseline".into(),
+        }
+    }
+
+    /// Show glasses frame `k`.
+    #[wasm_bindgen(js_name = showFrame)]
+    pub fn show_frame(&mut self, k: usize) -> Result<(), JsError> {
+        self.inner.show_frame(k).map_err(js_err)
+    }
+
+    /// The glasses frame shown.
+    pub fn frame(&self) -> Result<usize, JsError> {
+        self.inner.frame().map_err(js_err)
+    }
+
+    /// Gaze at `(x, y)` px of the shown frame now (a click); the answer as JSON.
+    #[wasm_bindgen(js_name = gazeAt)]
+    pub fn gaze_at(&mut self, x: f64, y: f64) -> Result<String, JsError> {
+        json(&self.inner.gaze_at(x, y).map_err(js_err)?)
+    }
+
+    /// A pointer sample (`t_ms` on the page clock, px of the shown frame); the answer as JSON
+    /// when the dwell trigger fires, else `undefined`.
+    pub fn pointer(&mut self, t_ms: f64, x: f64, y: f64) -> Result<Option<String>, JsError> {
+        self.inner.pointer(t_ms, x, y).map_err(js_err)?.map(|a| json(&a)).transpose()
+    }
+
+    /// The robot colour image, masks tinted when `masks`.
+    #[wasm_bindgen(js_name = robotImage)]
+    pub fn robot_image(&self, masks: bool) -> Result<Rgba, JsError> {
+        let s = self.inner.summary().map_err(js_err)?;
+        let [width, height] = s.robot_px;
+        Ok(Rgba { width, height, data: self.inner.robot_rgba(masks).map_err(js_err)? })
+    }
+
+    /// The robot depth, colour-mapped.
+    #[wasm_bindgen(js_name = depthImage)]
+    pub fn depth_image(&self) -> Result<Rgba, JsError> {
+        let (width, height, data) = self.inner.depth_rgba().map_err(js_err)?;
+        Ok(Rgba { width, height, data })
+    }
+
+    /// The glasses frame shown.
+    #[wasm_bindgen(js_name = glassesImage)]
+    pub fn glasses_image(&self) -> Result<Rgba, JsError> {
+        let s = self.inner.summary().map_err(js_err)?;
+        let [width, height] = s.glasses_px;
+        Ok(Rgba { width, height, data: self.inner.glasses_rgba().map_err(js_err)? })
+    }
+
+    /// Robot crop `i`, masked or plain.
+    #[wasm_bindgen(js_name = cropImage)]
+    pub fn crop_image(&self, i: usize, masked: bool) -> Result<Rgba, JsError> {
+        let (width, height, data) = self.inner.crop_rgba(i, masked).map_err(js_err)?;
+        Ok(Rgba { width, height, data })
+    }
+
+    /// Object ids of the robot crops, in order.
+    #[wasm_bindgen(js_name = cropIds)]
+    pub fn crop_ids(&self) -> Result<Vec<u32>, JsError> {
+        Ok(self.inner.crop_ids().map_err(js_err)?.into_iter().map(|i| i as u32).collect())
     }
 }

@@ -1,0 +1,506 @@
+//! The whole method on one log, in log time: the robot side (depth -> superquadrics -> masked
+//! crops -> embeddings) and the glasses side (gaze -> dwell trigger -> crops around the gaze ->
+//! embeddings) meet in a [`Session`]. A robot estimate counts as ready at its frame's stamp plus
+//! the time it took (plus [`RunOptions::robot_delay_ms`]), a trigger at the gaze sample that fired
+//! it, so whichever comes first waits for the other, as on the robot.
+//!
+//! `gazepick run` and the browser demo both call [`run_log`] (or its two halves,
+//! [`robot_estimates`] and [`replay`]). Wall-clock timings come from a caller's clock (ms), since
+//! `std::time::Instant` does not exist in the browser.
+
+use glam::{DAffine3, DQuat};
+use serde::Serialize;
+
+use crate::camera::CameraModel;
+use crate::cloud::cloud_from_depth;
+use crate::embed::{Embedder, TableColourModel};
+use crate::estimate::{estimate_scene_timed, EstimateOptions, ObjectEstimate, SceneEstimate};
+use crate::identify::IdentifyOptions;
+use crate::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions, RobotFrame, TfBuffer};
+use crate::project::{
+    depth_in_camera, depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask,
+    RgbImage,
+};
+use crate::ros2::Image;
+use crate::session::{Answer, CropVariant, Session};
+use crate::trigger::{
+    gaze_at_frame, glasses_crop, trigger_frames, DwellOptions, DwellTrigger, GazeStats, GlassesCrop,
+    GlassesCropOptions, IntentTrigger, TriggerEvent,
+};
+use crate::{Error, Result};
+
+/// Everything a run needs besides the log and the embedder.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Robot topics and the frame the superquadrics are reported in.
+    pub log: LogOptions,
+    /// Glasses topics.
+    pub glasses: GlassesOptions,
+    /// Estimate a robot frame at most this often, s of log time.
+    pub robot_period_s: f64,
+    /// Extra delay before a robot estimate counts as ready, ms of log time.
+    pub robot_delay_ms: f64,
+    /// Compensate head motion in the fixation detector with the glasses' pose on /tf.
+    pub head_compensation: bool,
+    /// The depth-to-superquadric stage.
+    pub estimate: EstimateOptions,
+    /// Robot crop masks.
+    pub masks: MaskOptions,
+    /// Which robot crop is embedded.
+    pub variant: CropVariant,
+    /// The dwell trigger.
+    pub dwell: DwellOptions,
+    /// The glasses crops around a trigger.
+    pub crops: GlassesCropOptions,
+    /// Matching.
+    pub identify: IdentifyOptions,
+    /// Mask the glasses crops' table background with the robot's table colour model (for
+    /// embedders that honour masks: the colour-texture baseline; the network sees crops whole).
+    pub glasses_background: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            log: LogOptions::default(),
+            glasses: GlassesOptions::default(),
+            robot_period_s: 2.0,
+            robot_delay_ms: 0.0,
+            head_compensation: true,
+            estimate: EstimateOptions::default(),
+            masks: MaskOptions::default(),
+            variant: CropVariant::Masked,
+            dwell: DwellOptions::default(),
+            crops: GlassesCropOptions::default(),
+            identify: IdentifyOptions::default(),
+            glasses_background: false,
+        }
+    }
+}
+
+/// One robot estimate of the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct EstimateRecord {
+    /// Robot frame stamp, ns.
+    pub stamp_ns: i64,
+    /// When it counted as ready (log time), ns.
+    pub ready_ns: i64,
+    /// Objects found: id, superquadric (shape and pose in `frame`), yaw, fit residual.
+    pub objects: Vec<ObjectEstimate>,
+    /// Objects with a crop (visible in the image).
+    pub crops: usize,
+    /// Depth to superquadrics, ms.
+    pub estimate_ms: f64,
+    /// Superquadric masks and crops, ms.
+    pub masks_ms: f64,
+    /// Robot crop embeddings (once per estimate), ms.
+    pub embed_ms: f64,
+    /// Frame the superquadrics are in.
+    pub frame: String,
+    /// The robot camera's (optical) frame.
+    pub camera_frame: String,
+    /// The masks (boxes, pixel counts).
+    pub masks: Vec<ObjectMask>,
+    /// The estimate (planes, clusters, fits).
+    #[serde(skip)]
+    pub estimate: Option<SceneEstimate>,
+    /// The colour camera the masks are in.
+    #[serde(skip)]
+    pub camera: Option<CameraModel>,
+    /// `camera_from_frame`: maps the superquadrics' frame into the colour camera.
+    #[serde(skip)]
+    pub camera_from_frame: DAffine3,
+    /// The table colour model (when the glasses crops get it).
+    #[serde(skip)]
+    pub background: Option<TableColourModel>,
+}
+
+/// One answered trigger.
+#[derive(Debug, Clone, Serialize)]
+pub struct AnswerRecord {
+    /// The session's answer.
+    #[serde(flatten)]
+    pub answer: Answer,
+    /// The glasses crops (stamp, gaze, box).
+    pub crops: Vec<CropRecord>,
+    /// Wall time of the glasses side (decode, crop, embed, identify), ms.
+    pub compute_ms: f64,
+    /// Log time the trigger waited for frames after it or for the robot estimate, ms.
+    pub waited_ms: f64,
+}
+
+/// Where a glasses crop was cut.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct CropRecord {
+    /// Frame stamp, ns.
+    pub stamp_ns: i64,
+    /// Gaze, px.
+    pub gaze_px: [f32; 2],
+    /// Box `[u0, v0, u1, v1)`.
+    pub box_px: [u32; 4],
+}
+
+/// A trigger that could not be answered.
+#[derive(Debug, Clone, Serialize)]
+pub struct SkippedTrigger {
+    /// The trigger.
+    pub trigger: TriggerEvent,
+    /// Why.
+    pub reason: String,
+}
+
+/// Everything a run found.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// The log (as named by the caller).
+    pub log: String,
+    /// Robot estimates.
+    pub estimates: Vec<EstimateRecord>,
+    /// Glasses topics.
+    pub glasses_topic: String,
+    /// Gaze topic.
+    pub gaze_topic: String,
+    /// Scene frames.
+    pub glasses_frames: usize,
+    /// What the trigger saw.
+    pub gaze: GazeStats,
+    /// Gaze samples the trigger got the glasses' orientation for (head-motion compensation, from
+    /// the scene camera's pose on /tf).
+    pub head_oriented_samples: u64,
+    /// Embedder.
+    pub embedder: String,
+    /// Answers in the order given.
+    pub answers: Vec<AnswerRecord>,
+    /// Triggers without an answer.
+    pub skipped: Vec<SkippedTrigger>,
+    /// Things the run worked around (a missing TF: superquadrics in the camera frame).
+    pub warnings: Vec<String>,
+}
+
+/// A whole run: the report, the robot colour images of its estimates, the glasses side.
+#[derive(Debug)]
+pub struct Run {
+    /// The report.
+    pub report: RunReport,
+    /// The robot colour image of each estimate.
+    pub images: Vec<RgbImage>,
+    /// The glasses side that was replayed.
+    pub glasses: GlassesLog,
+}
+
+fn context(what: String) -> impl FnOnce(Error) -> Error {
+    move |e| Error::Context { what, inner: Box::new(e) }
+}
+
+fn run_error(input: &str, message: String) -> Error {
+    Error::Run { input: input.to_string(), message }
+}
+
+/// The robot side of a log: one estimate per kept robot frame (one per
+/// [`RunOptions::robot_period_s`]), with masks, and the table colour model when
+/// `opts.glasses_background`. Also the frames' images, and warnings.
+pub fn robot_estimates(
+    frames: &[RobotFrame],
+    input: &str,
+    opts: &RunOptions,
+    clock: &dyn Fn() -> f64,
+) -> Result<(Vec<EstimateRecord>, Vec<RgbImage>, Vec<String>)> {
+    if !(opts.robot_period_s.is_finite() && opts.robot_period_s >= 0.0) {
+        return Err(Error::BadOption {
+            name: "robot period (s)",
+            value: opts.robot_period_s.to_string(),
+            message: "must be a number >= 0",
+        });
+    }
+    if !(opts.robot_delay_ms.is_finite() && opts.robot_delay_ms >= 0.0) {
+        return Err(Error::BadOption {
+            name: "robot delay (ms)",
+            value: opts.robot_delay_ms.to_string(),
+            message: "must be a number >= 0",
+        });
+    }
+    let base_frame = &opts.log.base_frame;
+    let (mut out, mut images, mut warnings) = (Vec::new(), Vec::new(), Vec::new());
+    let mut last: Option<i64> = None;
+    for f in frames {
+        if last.is_some_and(|l| ((f.stamp_ns - l) as f64) < opts.robot_period_s * 1e9) {
+            continue;
+        }
+        last = Some(f.stamp_ns);
+        let rgb = f.rgb.as_ref().ok_or_else(|| {
+            run_error(
+                input,
+                format!(
+                    "no robot colour image to pair with the depth on {} at {} ns: crops need colour",
+                    f.topic, f.stamp_ns
+                ),
+            )
+        })?;
+        let (base_from_camera, frame) = match f.base_from_camera {
+            Some(t) => (t, base_frame.clone()),
+            None => {
+                warnings.push(format!(
+                    "{input}: no TF from {:?} to {:?} at {} ns; superquadrics are reported in the camera frame",
+                    f.frame_id, base_frame, f.stamp_ns
+                ));
+                (DAffine3::IDENTITY, f.frame_id.clone())
+            }
+        };
+        let t0 = clock();
+        let cloud = cloud_from_depth(&f.depth, &f.camera, &base_from_camera)
+            .map_err(context(format!("{input}: depth at {} ns on {}", f.stamp_ns, f.topic)))?;
+        let est = estimate_scene_timed(&cloud, &opts.estimate, clock)
+            .map_err(context(format!("{input}: estimating the robot frame at {} ns on {}", f.stamp_ns, f.topic)))?;
+        let t1 = clock();
+        let (rgb_camera, base_from_rgb) = rgb_camera(f, rgb, &base_from_camera, input)?;
+        let camera_from_input = base_from_rgb.inverse();
+        // Registered (the colour image is the depth camera's): pixel for pixel, no reprojection.
+        let registered = rgb_camera == f.camera && base_from_rgb == base_from_camera;
+        let depth = if registered {
+            depth_in_same_camera(&est, &cloud, &rgb_camera)?
+        } else {
+            depth_in_camera(&est, &cloud, &rgb_camera, &camera_from_input)
+        };
+        let masks = estimate_masks(&est, &rgb_camera, &camera_from_input, Some(&depth), &opts.masks)?;
+        let image = RgbImage::new(rgb.width, rgb.height, rgb.data.clone())?;
+        let background = if opts.glasses_background { table_colour_model(&image, &depth, &est, &masks) } else { None };
+        let t2 = clock();
+        let estimate_ms = t1 - t0;
+        out.push(EstimateRecord {
+            stamp_ns: f.stamp_ns,
+            ready_ns: f.stamp_ns + ((opts.robot_delay_ms + estimate_ms) * 1e6) as i64,
+            objects: est.objects.clone(),
+            crops: 0,
+            estimate_ms,
+            masks_ms: t2 - t1,
+            embed_ms: 0.0,
+            frame,
+            camera_frame: rgb.header.frame_id.clone(),
+            masks,
+            estimate: Some(est),
+            camera: Some(rgb_camera),
+            camera_from_frame: camera_from_input,
+            background,
+        });
+        images.push(image);
+    }
+    Ok((out, images, warnings))
+}
+
+/// The colour camera and its pose (`base_from_rgb`, in the frame `base_from_depth` maps into):
+/// its own camera info and TF when the log has them (depth need not be registered to colour),
+/// else the depth camera's when the sizes agree (registered depth).
+fn rgb_camera(f: &RobotFrame, rgb: &Image, base_from_depth: &DAffine3, input: &str) -> Result<(CameraModel, DAffine3)> {
+    let same_frame = rgb.header.frame_id == f.frame_id;
+    let camera = match f.rgb_camera {
+        Some(c) => c,
+        None if rgb.width == f.camera.width_px && rgb.height == f.camera.height_px => f.camera,
+        None => {
+            return Err(run_error(
+                input,
+                format!(
+                    "robot colour image {}x{} but depth {}x{} on {}, and no camera info beside the colour topic: cannot map depth into the colour image",
+                    rgb.width, rgb.height, f.camera.width_px, f.camera.height_px, f.topic
+                ),
+            ))
+        }
+    };
+    if camera.width_px != rgb.width || camera.height_px != rgb.height {
+        return Err(run_error(
+            input,
+            format!(
+                "robot colour image {}x{} but its camera info says {}x{}",
+                rgb.width, rgb.height, camera.width_px, camera.height_px
+            ),
+        ));
+    }
+    let pose = match (f.base_from_rgb, f.base_from_camera) {
+        _ if same_frame => *base_from_depth,
+        // Both on TF: each camera's own pose.
+        (Some(b), Some(_)) => b,
+        // No camera info for the colour image: taken as registered to the depth.
+        _ if f.rgb_camera.is_none() => *base_from_depth,
+        _ => {
+            return Err(run_error(
+                input,
+                format!(
+                    "no TF from the colour frame {:?} to the base frame (depth frame {:?}): cannot map depth into the colour image",
+                    rgb.header.frame_id, f.frame_id
+                ),
+            ))
+        }
+    };
+    Ok((camera, pose))
+}
+
+/// A trigger waiting for a robot estimate: the event, its crops, the compute it took so far (ms).
+type Waiting = (TriggerEvent, Vec<CropRecord>, f64);
+
+/// Deliver a robot estimate to the session; answers of waiting triggers go to `answers`.
+fn deliver(
+    session: &mut Session<'_>,
+    rec: &mut EstimateRecord,
+    image: &RgbImage,
+    waiting: &mut Vec<Waiting>,
+    answers: &mut Vec<AnswerRecord>,
+    clock: &dyn Fn() -> f64,
+) -> Result<()> {
+    let (Some(est), Some(camera)) = (&rec.estimate, &rec.camera) else { return Ok(()) };
+    let t0 = clock();
+    let crops = robot_crops(image, camera, &rec.masks)?;
+    rec.crops = crops.len();
+    let got = session.add_estimate(rec.stamp_ns, &est.objects, &crops, rec.background.clone())?;
+    rec.embed_ms = clock() - t0;
+    for answer in got {
+        let Some(i) = waiting.iter().position(|w| w.0.id == answer.trigger.id) else { continue };
+        let (trigger, crops, compute_ms) = waiting.remove(i);
+        let waited_ms = (rec.ready_ns - trigger.stamp_ns).max(0) as f64 / 1e6;
+        answers.push(AnswerRecord { answer, crops, compute_ms: compute_ms + rec.embed_ms, waited_ms });
+    }
+    Ok(())
+}
+
+/// The glasses crops of a trigger (the trigger frame and its neighbours, [`trigger_frames`]), and
+/// how many frames had the gaze outside the image.
+pub fn glasses_crops(
+    glasses: &GlassesLog,
+    stamps: &[i64],
+    event: &TriggerEvent,
+    opts: &GlassesCropOptions,
+) -> Result<(Vec<GlassesCrop>, usize)> {
+    let mut crops = Vec::new();
+    let mut outside = 0;
+    for stamp in trigger_frames(event, stamps, opts) {
+        let Some(gaze) = gaze_at_frame(&glasses.gaze, stamp, opts.gaze_window_ms) else { continue };
+        let Some(frame) = glasses.frame_at(stamp) else { continue };
+        let image = frame.decode(&glasses.image_topic)?;
+        if image.width_px != glasses.camera.width_px || image.height_px != glasses.camera.height_px {
+            return Err(run_error(
+                &glasses.image_topic,
+                format!(
+                    "frame at {stamp} ns is {}x{} px but the scene camera info says {}x{}",
+                    image.width_px, image.height_px, glasses.camera.width_px, glasses.camera.height_px
+                ),
+            ));
+        }
+        match glasses_crop(&image, stamp, gaze, opts.side_px) {
+            Ok(c) => crops.push(c),
+            Err(Error::GazeOutside { .. }) => outside += 1,
+            Err(e) => return Err(e),
+        }
+    }
+    Ok((crops, outside))
+}
+
+/// Replay the glasses side against the robot estimates, in log time (see the module docs).
+#[allow(clippy::too_many_arguments)]
+pub fn replay(
+    input: &str,
+    mut estimates: Vec<EstimateRecord>,
+    images: &[RgbImage],
+    glasses: &GlassesLog,
+    tf: &TfBuffer,
+    embedder: &dyn Embedder,
+    opts: &RunOptions,
+    clock: &dyn Fn() -> f64,
+) -> Result<RunReport> {
+    if glasses.gaze.is_empty() {
+        return Err(run_error(input, format!("{} holds no gaze sample", glasses.gaze_topic)));
+    }
+    if images.len() != estimates.len() {
+        return Err(Error::NoCandidates {
+            message: format!("{} robot images for {} estimates", images.len(), estimates.len()),
+        });
+    }
+    let mut trigger = DwellTrigger::new(glasses.camera, opts.dwell)?;
+    let mut session = Session::new(embedder, opts.identify, opts.variant);
+    let stamps = glasses.frame_stamps_ns();
+    let mut order: Vec<usize> = (0..estimates.len()).collect();
+    order.sort_by_key(|&i| estimates[i].ready_ns);
+    let mut next = 0;
+    let mut waiting: Vec<Waiting> = Vec::new();
+    let (mut answers, mut skipped) = (Vec::new(), Vec::new());
+    let mut oriented = 0u64;
+    for s in &glasses.gaze {
+        while let Some(&i) = order.get(next).filter(|&&i| estimates[i].ready_ns <= s.stamp_ns) {
+            deliver(&mut session, &mut estimates[i], &images[i], &mut waiting, &mut answers, clock)?;
+            next += 1;
+        }
+        let head = opts
+            .head_compensation
+            .then(|| tf.lookup(&opts.log.base_frame, &glasses.frame_id, s.stamp_ns))
+            .flatten()
+            .map(|t| DQuat::from_mat3(&t.matrix3));
+        oriented += u64::from(head.is_some());
+        let Some(event) = trigger.push_oriented(s, head) else { continue };
+        let t0 = clock();
+        let (crops, outside) = glasses_crops(glasses, &stamps, &event, &opts.crops)?;
+        if crops.is_empty() {
+            let reason = if outside > 0 {
+                format!("the gaze was outside the scene image in all {outside} frames")
+            } else {
+                "no scene frame during the fixation".to_string()
+            };
+            skipped.push(SkippedTrigger { trigger: event, reason });
+            continue;
+        }
+        let records: Vec<CropRecord> = crops
+            .iter()
+            .map(|c| CropRecord { stamp_ns: c.stamp_ns, gaze_px: c.gaze_px, box_px: c.box_px.to_array() })
+            .collect();
+        let frames_wait = crops.iter().map(|c| c.stamp_ns).max().unwrap_or(event.stamp_ns) - event.stamp_ns;
+        match session.add_trigger(event, &crops) {
+            Ok(Some(answer)) => answers.push(AnswerRecord {
+                answer,
+                crops: records,
+                compute_ms: clock() - t0,
+                waited_ms: frames_wait.max(0) as f64 / 1e6,
+            }),
+            Ok(None) => waiting.push((event, records, clock() - t0)),
+            Err(e) => skipped.push(SkippedTrigger { trigger: event, reason: format!("{e}") }),
+        }
+    }
+    while let Some(&i) = order.get(next) {
+        deliver(&mut session, &mut estimates[i], &images[i], &mut waiting, &mut answers, clock)?;
+        next += 1;
+    }
+    for (trigger, _, _) in waiting {
+        skipped.push(SkippedTrigger { trigger, reason: "no robot estimate (no usable robot frame in the log)".into() });
+    }
+    Ok(RunReport {
+        log: input.to_string(),
+        estimates,
+        glasses_topic: glasses.image_topic.clone(),
+        gaze_topic: glasses.gaze_topic.clone(),
+        glasses_frames: glasses.frames.len(),
+        gaze: trigger.stats(),
+        head_oriented_samples: oriented,
+        embedder: embedder.name().to_string(),
+        answers,
+        skipped,
+        warnings: Vec::new(),
+    })
+}
+
+/// The whole method on an MCAP log named `input`: its robot side, and its glasses side unless
+/// `glasses` brings one from elsewhere (a Pupil Labs recording).
+pub fn run_log(
+    bytes: &[u8],
+    input: &str,
+    glasses: Option<GlassesLog>,
+    embedder: &dyn Embedder,
+    opts: &RunOptions,
+    clock: &dyn Fn() -> f64,
+) -> Result<Run> {
+    let log = read_robot_log(bytes, &opts.log).map_err(context(format!("reading the robot side of {input}")))?;
+    let (estimates, images, warnings) = robot_estimates(&log.frames, input, opts, clock)?;
+    let glasses = match glasses {
+        Some(g) => g,
+        None => {
+            read_glasses_log(bytes, &opts.glasses).map_err(context(format!("reading the glasses side of {input}")))?
+        }
+    };
+    let mut report = replay(input, estimates, &images, &glasses, &log.tf, embedder, opts, clock)?;
+    report.warnings = warnings;
+    Ok(Run { report, images, glasses })
+}

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Build the browser demo into www/: the wasm (profile web-release, +simd128), its JS bindings
+# (wasm-bindgen-cli at the version pinned in Cargo.toml), the committed model, and pre-generated
+# sample scenes (MCAP logs from `gazepick generate --wearer`; docs/BENCHMARKS.md says why they are
+# not generated live in the page). Serve www/ with any static server, e.g.
+#   python3 -m http.server -d www 8000   (then open http://127.0.0.1:8000/)
+# Env: SCENE_SEEDS (default "11 12 13"), FRAME_STEP (default 3).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SCENE_SEEDS=${SCENE_SEEDS:-"11 12 13"}
+FRAME_STEP=${FRAME_STEP:-3}
+want=$(grep -o 'wasm-bindgen = "=[0-9.]*"' Cargo.toml | grep -o '[0-9][0-9.]*')
+if ! wasm-bindgen --version 2>/dev/null | grep -q "$want"; then
+  echo "wasm-bindgen-cli $want is needed: cargo install wasm-bindgen-cli --version $want --no-default-features" >&2
+  exit 1
+fi
+cargo build -p gazepick-web --profile web-release --target wasm32-unknown-unknown
+rm -rf www/pkg
+wasm-bindgen --target web --no-typescript --out-dir www/pkg target/wasm32-unknown-unknown/web-release/gazepick_web.wasm
+mkdir -p www/models www/scenes
+cp models/siamese-mobilenetv2.onnx models/siamese-mobilenetv2.json www/models/
+cargo build --release -q
+for seed in $SCENE_SEEDS; do
+  out=target/www-scenes/$seed
+  if [ ! -f "$out/scene_00000.mcap" ]; then
+    rm -rf "$out"
+    ./target/release/gazepick generate --wearer --seed "$seed" --count 1 --frame-step "$FRAME_STEP" --out "$out" 2>/dev/null
+  fi
+  cp "$out/scene_00000.mcap" "www/scenes/scene_$seed.mcap"
+done
+# The page's scene list (seeds as given: the generator's own 64-bit scene seeds do not fit a JS number).
+node -e '
+  const fs = require("fs");
+  const list = process.argv.slice(1).map((seed) => {
+    const s = JSON.parse(fs.readFileSync(`target/www-scenes/${seed}/index.json`, "utf8")).scenes[0];
+    return { seed: Number(seed), file: `scene_${seed}.mcap`, objects: s.objects.length,
+      target: s.trial ? s.trial.target_name : null, pose_hash: s.pose_hash };
+  });
+  fs.writeFileSync("www/scenes/index.json", JSON.stringify(list, null, 1) + "\n");
+' $SCENE_SEEDS
+ls -la www/pkg www/scenes | sed 's/^/  /'

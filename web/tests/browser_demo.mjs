@@ -1,0 +1,170 @@
+// End-to-end test of the browser demo in a real headless Chromium (Debian's, driven by
+// playwright-core; no browser download). Run by web/browser-check.sh after scripts/build-web.sh.
+//
+// 1. Loads www/ from a local server on 127.0.0.1 with scene seed SEED, waits for the pipeline.
+// 2. Dwells the pointer on the wearer's view at the true gaze pixel of the trial's target (from
+//    the log's ground truth) and checks that the robot view highlights the object matched to the
+//    target's true centre.
+// 3. Drops another generated MCAP on the page and checks its replay of the recorded gaze against
+//    `gazepick run --json` on the same file (same objects, same answers).
+// 4. Drops a text file and a truncated MCAP: a readable error names the file; the log stays.
+// Prints the timings as JSON (docs/BENCHMARKS.md) and saves screenshots to SCREENSHOTS.
+import { chromium } from 'playwright-core';
+import { createServer } from 'node:http';
+import { execFileSync } from 'node:child_process';
+import { mkdtempSync, mkdirSync, readFileSync, existsSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { extname, join, normalize, resolve } from 'node:path';
+import assert from 'node:assert/strict';
+
+const root = resolve(new URL('../..', import.meta.url).pathname);
+const www = join(root, 'www');
+const seed = process.env.SEED ?? '11';
+const dropLog = process.env.DROP_LOG ?? join(www, 'scenes', `scene_${process.env.DROP_SEED ?? '12'}.mcap`);
+const shots = process.env.SCREENSHOTS ?? join(root, 'web', 'screenshots');
+const gazepick = process.env.GAZEPICK ?? join(root, 'target', 'release', 'gazepick');
+mkdirSync(shots, { recursive: true });
+
+const types = {
+  '.html': 'text/html', '.js': 'text/javascript', '.css': 'text/css', '.wasm': 'application/wasm',
+  '.json': 'application/json', '.onnx': 'application/octet-stream', '.mcap': 'application/octet-stream',
+};
+const server = createServer((req, res) => {
+  const path = normalize(decodeURIComponent(new URL(req.url, 'http://x').pathname)).replace(/^(\.\.[/\\])+/, '');
+  const file = join(www, path.endsWith('/') ? `${path}index.html` : path);
+  if (!file.startsWith(www) || !existsSync(file)) {
+    res.writeHead(404).end('not found');
+    return;
+  }
+  res.writeHead(200, { 'content-type': types[extname(file)] ?? 'application/octet-stream' });
+  res.end(readFileSync(file));
+});
+await new Promise((r) => server.listen(0, '127.0.0.1', r));
+const base = `http://127.0.0.1:${server.address().port}`;
+
+const context = await chromium.launchPersistentContext(mkdtempSync(join(tmpdir(), 'gazepick-chromium-')), {
+  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
+  headless: true,
+  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
+    '--disable-component-update', '--disable-sync'],
+  viewport: { width: 1400, height: 1100 },
+});
+const page = context.pages()[0] ?? (await context.newPage());
+const consoleErrors = [];
+page.on('console', (m) => m.type() === 'error' && consoleErrors.push(m.text()));
+page.on('pageerror', (e) => consoleErrors.push(String(e)));
+
+const results = { seed: Number(seed), chromium: context.browser()?.version() ?? 'persistent context' };
+try {
+  // 1. Page load to first scene.
+  await page.goto(`${base}/?seed=${seed}`);
+  await page.waitForFunction(() => window.gazepick?.ready || window.gazepick?.error, null, { timeout: 300_000 });
+  const started = await page.evaluate(() => ({ error: window.gazepick.error, timings: window.gazepick.timings }));
+  assert.equal(started.error, null, `the page reported: ${started.error}`);
+  const summary = await page.evaluate(() => window.gazepick.summary);
+  assert.ok(summary.objects.length >= 2, `${summary.objects.length} objects estimated`);
+  const truth = summary.truth;
+  assert.ok(truth && truth.pixel && truth.expected_object != null, `truth: ${JSON.stringify(truth)}`);
+  results.first_scene_ms = started.timings.first_scene_ms;
+  results.load_ms = started.timings.load;
+  results.objects = summary.objects.length;
+  results.target = truth.target_name;
+  results.pose_hash = truth.pose_hash;
+  await page.screenshot({ path: join(shots, 'loaded.png'), fullPage: true });
+
+  // 2. Dwell on the target's true gaze pixel in the wearer's view.
+  assert.equal(await page.evaluate(() => window.gazepick.demo.frame()), truth.frame);
+  const box = await page.locator('#wearer').boundingBox();
+  const size = await page.evaluate(() => [document.getElementById('wearer').width, document.getElementById('wearer').height]);
+  const x = box.x + (truth.pixel[0] * box.width) / size[0];
+  const y = box.y + (truth.pixel[1] * box.height) / size[1];
+  await page.mouse.move(x - 40, y - 30);
+  await page.mouse.move(x, y, { steps: 8 });
+  const t0 = Date.now();
+  // Hold still (the page samples the pointer at 60 Hz); a tremor of a pixel, as an eye has.
+  while (Date.now() - t0 < 1500) {
+    const state = await page.locator('#answer').getAttribute('data-state');
+    if (state === 'sure' || state === 'unsure') break;
+    await page.mouse.move(x + ((Date.now() / 50) % 2), y);
+    await page.waitForTimeout(50);
+  }
+  await page.waitForSelector('#answer[data-state="sure"], #answer[data-state="unsure"]', { timeout: 30_000 });
+  const answer = await page.evaluate(() => window.gazepick.answer);
+  const highlighted = await page.locator('#answer').getAttribute('data-object');
+  results.dwell = {
+    pixel: truth.pixel,
+    expected_object: truth.expected_object,
+    highlighted: highlighted === '' ? null : Number(highlighted),
+    best: answer.outcome.best?.id,
+    confidence: answer.outcome.confidence,
+    trigger_to_answer_ms: answer.compute_ms,
+    embedder: answer.embedder,
+  };
+  await page.screenshot({ path: join(shots, 'dwell.png'), fullPage: true });
+  assert.equal(Number(highlighted), truth.expected_object,
+    `gazed at ${truth.target_name} (object ${truth.expected_object}); the page highlighted ${highlighted}: ${await page.locator('#answer').textContent()}`);
+
+  // The baseline, same dwell by click (the embedder switch works; its answer is reported, not asserted).
+  await page.click('#embedder');
+  await page.mouse.click(x, y);
+  const baseline = await page.evaluate(() => window.gazepick.answer);
+  results.baseline_click = { embedder: baseline.embedder, best: baseline.outcome.best?.id, ms: baseline.compute_ms };
+  assert.equal(baseline.embedder, 'baseline');
+  await page.click('#embedder');
+
+  // 3. Drop a generated MCAP; its replay must agree with the CLI on the same file.
+  const drop = async (name, bytes) => {
+    await page.evaluate(async ({ name, b64 }) => {
+      const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+      const dt = new DataTransfer();
+      dt.items.add(new File([bytes], name));
+      document.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, bubbles: true, cancelable: true }));
+      await window.gazepick.loading;
+    }, { name, b64: Buffer.from(bytes).toString('base64') });
+  };
+  const dropped = readFileSync(dropLog);
+  const dropName = dropLog.split('/').pop();
+  const t1 = Date.now();
+  await drop(dropName, dropped);
+  results.drop_ms = Date.now() - t1;
+  const after = await page.evaluate(() => ({ s: window.gazepick.summary, error: window.gazepick.error }));
+  assert.equal(after.error, null, `dropping ${dropName}: ${after.error}`);
+  assert.equal(after.s.log, dropName);
+  const native = JSON.parse(execFileSync(gazepick, ['run', dropLog, '--json', '--robot-period-s', '1000000'],
+    { encoding: 'utf8', stdio: ['ignore', 'pipe', 'ignore'] }));
+  // Per trigger: the best object and whether it was sure.
+  const chosen = (answers) => answers.map((a) => (a.outcome.kind === 'identified' ? [a.outcome.best.id, a.outcome.unsure == null] : null));
+  results.drop = {
+    objects_browser: after.s.objects.length,
+    objects_native: native.estimates[0].objects.length,
+    answers_browser: chosen(after.s.replay.answers),
+    answers_native: chosen(native.answers),
+  };
+  assert.equal(results.drop.objects_browser, results.drop.objects_native, 'objects: browser vs native');
+  assert.ok(results.drop.answers_native.length > 0, 'the native run answered no trigger');
+  assert.deepEqual(results.drop.answers_browser, results.drop.answers_native, 'answers: browser vs native');
+  await page.screenshot({ path: join(shots, 'dropped.png'), fullPage: true });
+
+  // 4. Bad input: readable errors, and the dropped log stays loaded.
+  await drop('notes.txt', Buffer.from('these are not the bytes you are looking for\n'));
+  const textError = await page.locator('#error').textContent();
+  assert.ok(await page.locator('#error').isVisible(), 'no error shown for a text file');
+  assert.match(textError, /notes\.txt/);
+  await drop('truncated.mcap', dropped.subarray(0, Math.floor(dropped.length / 3)));
+  const truncError = await page.locator('#error').textContent();
+  assert.match(truncError, /truncated\.mcap/);
+  assert.equal(await page.evaluate(() => window.gazepick.summary.log), dropName, 'a bad drop replaced the good log');
+  results.errors = { text: textError, truncated: truncError };
+  await page.screenshot({ path: join(shots, 'error.png'), fullPage: true });
+  assert.deepEqual(consoleErrors, [], 'console errors');
+  console.log(JSON.stringify(results, null, 1));
+  console.log('browser demo: ok');
+} catch (e) {
+  await page.screenshot({ path: join(shots, 'failure.png'), fullPage: true }).catch(() => {});
+  console.log(JSON.stringify(results, null, 1));
+  console.error('console:', consoleErrors.join('\n'));
+  throw e;
+} finally {
+  await context.close();
+  server.close();
+}
