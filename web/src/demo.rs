@@ -9,7 +9,7 @@
 use gazepick_core::cloud::DepthImage;
 use gazepick_core::embed::{ColourTexture, Embedder, TableColourModel};
 use gazepick_core::gaze::GazeSample;
-use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog};
+use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, TfBuffer};
 use gazepick_core::mcapread::{for_each_message, MAX_RECORD_BYTES};
 use gazepick_core::onnx::OnnxEmbedder;
 use gazepick_core::pipeline::{replay, robot_estimates, EstimateRecord, RunOptions, RunReport};
@@ -139,6 +139,7 @@ struct Loaded {
     views: [Option<RobotView>; 2],
     background: Option<TableColourModel>,
     glasses: GlassesLog,
+    tf: TfBuffer,
     frame: usize,
     frame_image: RgbImage,
     summary: Summary,
@@ -242,14 +243,13 @@ impl Demo {
             // A log with scene frames but no recorded gaze: only the visitor's gaze.
             return Ok(empty_report(&l.name));
         }
-        let tf = gazepick_core::log::TfBuffer::default();
         let opts = RunOptions { identify: self.identify_options(self.which), ..self.options.clone() };
         replay(
             &l.name,
             vec![l.estimate.clone()],
             std::slice::from_ref(&l.image),
             &l.glasses,
-            &tf,
+            &l.tf,
             self.embedder(self.which)?,
             &opts,
             self.clock.as_ref(),
@@ -308,6 +308,7 @@ impl Demo {
             views: [None, None],
             background,
             glasses,
+            tf: robot.tf,
             frame,
             frame_image,
             summary,
