@@ -24,7 +24,7 @@ for seed in $SCENE_SEEDS; do
   out=target/www-scenes/$seed
   if [ ! -f "$out/scene_00000.mcap" ]; then
     rm -rf "$out"
-    ./target/release/gazepick generate --wearer --seed "$seed" --count 1 --frame-step "$FRAME_STEP" --out "$out" 2>/dev/null
+    ./target/release/gazepick generate --wearer --seed "$seed" --count 1 --frame-step "$FRAME_STEP" --out "$out"
   fi
   cp "$out/scene_00000.mcap" "www/scenes/scene_$seed.mcap"
 done
@@ -34,7 +34,8 @@ node -e '
   const list = process.argv.slice(1).map((seed) => {
     const s = JSON.parse(fs.readFileSync(`target/www-scenes/${seed}/index.json`, "utf8")).scenes[0];
     return { seed: Number(seed), file: `scene_${seed}.mcap`, objects: s.objects.length,
-      target: s.trial ? s.trial.target_name : null, pose_hash: s.pose_hash };
+      target: s.trial ? s.trial.target_name : null, pose_hash: s.pose_hash, attempts: s.attempts,
+      spec: "default", index: 0 };
   });
   fs.writeFileSync("www/scenes/index.json", JSON.stringify(list, null, 1) + "\n");
 ' $SCENE_SEEDS

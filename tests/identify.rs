@@ -526,3 +526,64 @@ fn the_browser_demo_runs_the_same_pipeline_as_the_cli() {
     let outside = demo.gaze_at(-50.0, 20.0).expect_err("outside");
     assert!(outside.to_string().contains("outside"), "{outside}");
 }
+
+/// The browser demo on inputs with the robot side only: a log without its glasses topics, and the
+/// same robot frame as an organized PCD. Both estimate what `gazepick run` estimates on the full
+/// log, a click on the robot view picks the object under it, and gazing is refused with a reason.
+#[test]
+fn the_browser_demo_takes_robot_only_logs_and_pcds() {
+    use gazepick_web::demo::{Demo, Input};
+    let start = std::time::Instant::now();
+    let mut demo = Demo::new(None, Box::new(move || start.elapsed().as_secs_f64() * 1e3));
+    let full_bytes = std::fs::read(log(0)).expect("log");
+    let full = demo.load(&full_bytes, "full.mcap").expect("full log").clone();
+    assert_eq!(full.input, Input::Log);
+
+    let dir = tempfile::tempdir().expect("tmp");
+    let robot_only = dir.path().join("robot_only.mcap");
+    rewrite(&log(0), &robot_only, |topic, d| (!topic.starts_with("/glasses")).then(|| d.to_vec()), None);
+    let bytes = std::fs::read(&robot_only).expect("robot-only log");
+    let summary = demo.load(&bytes, "robot_only.mcap").expect("robot-only log").clone();
+    assert_eq!(summary.input, Input::RobotLog);
+    assert_eq!((summary.glasses_px, summary.glasses_frames), ([0, 0], 0));
+    let centres = |s: &gazepick_web::demo::Summary| -> Vec<[f64; 3]> { s.objects.iter().map(|o| o.center_m).collect() };
+    assert_eq!(centres(&summary), centres(&full), "the robot side does not depend on the glasses");
+    for o in &summary.objects {
+        let [u0, v0, u1, v1] = o.box_px;
+        let picked = demo.pick(f64::from(u0 + u1) / 2.0, f64::from(v0 + v1) / 2.0).expect("pick");
+        assert!(picked.is_some(), "nothing under object {}'s box centre", o.id);
+    }
+    assert_eq!(demo.pick(-5.0, 3.0).expect("off the image"), None);
+    let e = demo.gaze_at(10.0, 10.0).expect_err("no wearer");
+    assert!(e.to_string().contains("no wearer's view"), "{e}");
+    assert!(demo.glasses_rgba().is_err());
+
+    // The same depth + colour as a PCD (camera frame): the same objects (the log's superquadrics
+    // are in base_link, the PCD's in the camera frame: compare through the log's camera pose).
+    let frame = gazepick_core::log::read_robot_log(&full_bytes, &Default::default()).expect("robot log").frames;
+    let f = frame.last().expect("a robot frame");
+    let cloud = gazepick_core::cloud::cloud_from_depth(&f.depth, &f.camera, &glam::DAffine3::IDENTITY).expect("cloud");
+    let colors = f.rgb.as_ref().expect("rgb").data.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+    let cloud = gazepick_core::cloud::PointCloud { colors: Some(colors), ..cloud };
+    let pcd = gazepick_core::pcd::write_pcd(&cloud, gazepick_core::pcd::PcdEncoding::BinaryCompressed);
+    let from_pcd = demo.load(&pcd, "frame.pcd").expect("pcd").clone();
+    assert_eq!(from_pcd.input, Input::Cloud);
+    assert_eq!(from_pcd.objects.len(), full.objects.len(), "objects from the PCD");
+    let base_from_camera = full.estimate.camera_from_frame.inverse();
+    for o in &from_pcd.objects {
+        let c = base_from_camera.transform_point3(glam::DVec3::from_array(o.center_m));
+        let d =
+            full.objects.iter().map(|n| glam::DVec3::from_array(n.center_m).distance(c)).fold(f64::INFINITY, f64::min);
+        assert!(d < 0.005, "PCD object {} is {d} m from the log's nearest", o.id);
+    }
+    // An unorganized PCD cannot be drawn: a clear error, and the loaded input stays.
+    let flat = gazepick_core::cloud::PointCloud::unorganized(
+        cloud.points.iter().copied().filter(|p| p.is_finite()).collect(),
+        glam::Vec3::ZERO,
+    );
+    let e = demo
+        .load(&gazepick_core::pcd::write_pcd(&flat, gazepick_core::pcd::PcdEncoding::Binary), "flat.pcd")
+        .expect_err("unorganized");
+    assert!(e.to_string().contains("flat.pcd") && e.to_string().contains("unorganized"), "{e}");
+    assert_eq!(demo.summary().expect("kept").log, "frame.pcd");
+}

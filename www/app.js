@@ -1,7 +1,7 @@
 // gazepick browser demo: the page around `WebDemo` (web/src/lib.rs). All computing is in wasm;
 // this file draws, feeds the pointer to the dwell trigger and reports errors. `window.gazepick`
 // exposes the state for the end-to-end test (web/tests/browser_demo.mjs).
-import init, { WebDemo } from './pkg/gazepick_web.js';
+import init, { WebDemo, layoutPoseHash } from './pkg/gazepick_web.js';
 
 const t0 = performance.now();
 const $ = (id) => document.getElementById(id);
@@ -19,6 +19,8 @@ const state = {
   error: null,
   ready: false,
   loading: null,
+  picked: null,
+  recording: null,
   timings: {},
 };
 window.gazepick = state;
@@ -43,7 +45,12 @@ function putImage(canvas, img) {
   return ctx;
 }
 
+function hasWearer() {
+  return state.summary?.input === 'log';
+}
+
 function chosenId() {
+  if (!hasWearer()) return state.picked;
   const a = state.answer;
   return a && a.outcome && a.outcome.kind === 'identified' && a.outcome.unsure == null ? a.outcome.best.id : null;
 }
@@ -77,12 +84,26 @@ function drawRobot() {
     ctx.setLineDash([]);
     ctx.font = 'bold 14px system-ui';
     ctx.fillStyle = hit ? '#fff' : colour;
-    ctx.fillText(hit ? `${o.id} ← gazed` : `${o.id}`, u0 + 2, Math.max(14, v0 - 3));
+    const mark = hasWearer() ? '← gazed' : '← picked';
+    ctx.fillText(hit ? `${o.id} ${mark}` : `${o.id}`, u0 + 2, Math.max(14, v0 - 3));
   });
 }
 
 function drawWearer() {
   if (!state.summary) return;
+  if (!hasWearer()) {
+    const c = $('wearer');
+    c.width = 640;
+    c.height = 480;
+    const ctx = c.getContext('2d');
+    ctx.fillStyle = '#333';
+    ctx.fillRect(0, 0, c.width, c.height);
+    ctx.fillStyle = '#ddd';
+    ctx.font = '20px system-ui';
+    ctx.fillText(`${state.summary.log}: robot side only, no wearer's view.`, 20, 40);
+    ctx.fillText('Click an object on the robot\'s view to pick it.', 20, 70);
+    return;
+  }
   const ctx = putImage($('wearer'), state.demo.glassesImage());
   const a = state.answer;
   if (a && a.crop_box_px) {
@@ -122,15 +143,18 @@ function drawCrops() {
   });
 }
 
+function describeObject(obj) {
+  return ` at (${obj.center_m.map((c) => c.toFixed(3)).join(', ')}) m in ${state.summary.estimate.frame}, ` +
+    `size ${obj.size_m.map((c) => (2 * c).toFixed(3)).join(' × ')} m, shape ε = (${obj.shape.map((e) => e.toFixed(2)).join(', ')}), ` +
+    `yaw ${obj.yaw_deg.toFixed(0)}°, ${(100 * obj.visible).toFixed(0)} % visible`;
+}
+
 function describe(a) {
   const o = a.outcome;
   if (o.kind === 'no_objects') return 'The robot sees no object on the table.';
   const best = o.best;
   const obj = state.summary.objects.find((x) => x.id === best.id);
-  const shape = obj
-    ? ` at (${obj.center_m.map((c) => c.toFixed(3)).join(', ')}) m in ${state.summary.estimate.frame}, ` +
-      `size ${obj.size_m.map((c) => (2 * c).toFixed(3)).join(' × ')} m, yaw ${obj.yaw_deg.toFixed(0)}°`
-    : '';
+  const shape = obj ? describeObject(obj) : '';
   const head = o.unsure == null ? `Object ${best.id}` : `Unsure; best object ${best.id}`;
   return `${head}${shape}. Confidence ${o.confidence.toFixed(2)}, distance ${best.distance.toFixed(3)}.`;
 }
@@ -159,7 +183,7 @@ function showReplay() {
   const list = $('replay');
   list.textContent = '';
   if (!r.answers.length && !r.skipped.length) {
-    list.innerHTML = '<li>No trigger fired on the recorded gaze.</li>';
+    list.innerHTML = hasWearer() ? '<li>No trigger fired on the recorded gaze.</li>' : '<li>No recorded gaze in this input.</li>';
   }
   for (const a of r.answers) {
     const li = document.createElement('li');
@@ -177,21 +201,40 @@ function showReplay() {
   }
 }
 
+function pickAt(u, v) {
+  const id = state.demo.pick(u, v);
+  state.picked = id ?? null;
+  const el = $('answer');
+  const obj = state.summary.objects.find((x) => x.id === state.picked);
+  el.dataset.state = obj ? 'picked' : 'none';
+  el.dataset.object = obj ? String(obj.id) : '';
+  el.textContent = obj ? `Picked object ${obj.id}${describeObject(obj)}.` : 'No object there.';
+  drawRobot();
+  drawCrops();
+}
+
 function showSummary() {
   const s = state.summary;
   const [read, est, embed, replay] = s.timings_ms;
   state.timings.load = { read_ms: read, estimate_ms: est, embed_ms: embed, replay_ms: replay };
   const truth = s.truth ? ` Ground truth: the wearer looked at ${s.truth.target_name}.` : '';
+  const embedded = hasWearer() ? `robot crops embedded in ${embed.toFixed(0)} ms (${state.demo.embedder()})` : 'robot side only';
+  const warn = s.warnings.length ? ` ${s.warnings.join(' ')}` : '';
   $('status').textContent = `${s.log}: ${s.objects.length} objects; robot estimate ${est.toFixed(0)} ms, ` +
-    `robot crops embedded in ${embed.toFixed(0)} ms (${state.demo.embedder()}).${truth}`;
+    `${embedded}.${truth}${warn}`;
+  state.picked = null;
+  $('robot').classList.toggle('pickable', !hasWearer());
   const f = $('frame');
-  f.max = String(s.glasses_frames - 1);
+  f.disabled = !hasWearer();
+  f.max = String(Math.max(0, s.glasses_frames - 1));
   f.value = String(state.demo.frame());
   $('frame-no').textContent = f.value;
   state.answer = null;
   $('answer').dataset.state = 'none';
   $('answer').dataset.object = '';
-  $('answer').textContent = 'Rest the pointer on an object in the wearer\'s view.';
+  $('answer').textContent = hasWearer()
+    ? 'Rest the pointer on an object in the wearer\'s view.'
+    : 'Click an object on the robot\'s view.';
   drawRobot();
   drawDepth();
   drawWearer();
@@ -214,15 +257,105 @@ async function loadBytes(bytes, name) {
   }
 }
 
-async function loadFile(file) {
-  const bytes = new Uint8Array(await file.arrayBuffer());
-  const head = new TextDecoder().decode(bytes.slice(0, 64));
-  if (/^# \.PCD|^VERSION/m.test(head)) {
-    showError(`${file.name}: a PCD point cloud. The browser demo runs whole logs (robot RGB-D + glasses video + gaze) ` +
-      'from MCAP; estimate a PCD with the CLI: gazepick estimate FILE.pcd');
+// A glasses recording comes as many files (Neon's native folder, or a Pupil Cloud export).
+const RECORDING_FILE = /^(gaze.*\.(raw|time|csv)|.*\.dtype|calibration\.bin|info\.json|world_timestamps\.csv|fixations\.csv|blinks\.csv|scene_camera\.json)$/;
+
+function drawRecording() {
+  const r = state.recording;
+  const c = $('rec-canvas');
+  const [w, h] = r.camera_px;
+  c.width = w;
+  c.height = h;
+  const ctx = c.getContext('2d');
+  ctx.fillStyle = '#222';
+  ctx.fillRect(0, 0, w, h);
+  ctx.strokeStyle = '#7ab';
+  ctx.lineWidth = 3;
+  ctx.beginPath();
+  r.trace.forEach(([, x, y], i) => (i ? ctx.lineTo(x, y) : ctx.moveTo(x, y)));
+  ctx.stroke();
+  ctx.font = 'bold 28px system-ui';
+  r.triggers.forEach((t, i) => {
+    ctx.beginPath();
+    ctx.arc(t.x_px, t.y_px, 22, 0, 2 * Math.PI);
+    ctx.strokeStyle = '#ff0';
+    ctx.lineWidth = 4;
+    ctx.stroke();
+    ctx.fillStyle = '#ff0';
+    ctx.fillText(String(i + 1), t.x_px + 26, t.y_px - 10);
+  });
+}
+
+async function loadRecording(files) {
+  clearError();
+  const names = files.map((f) => f.name);
+  const blobs = await Promise.all(files.map(async (f) => new Uint8Array(await f.arrayBuffer())));
+  const data = new Uint8Array(blobs.reduce((n, b) => n + b.length, 0));
+  let at = 0;
+  for (const b of blobs) {
+    data.set(b, at);
+    at += b.length;
+  }
+  const t = performance.now();
+  try {
+    state.recording = JSON.parse(state.demo.recording(names, blobs.map((b) => b.length), data));
+  } catch (e) {
+    showError(e.message ?? e);
     return null;
   }
-  return loadBytes(bytes, file.name);
+  state.timings.recording_ms = performance.now() - t;
+  const r = state.recording;
+  const fx = r.fixations
+    ? ` The core's fixations against the device's: ${r.fixations.matched} of ${r.fixations.reference} matched, F1 ${r.fixations.f1.toFixed(2)}.`
+    : '';
+  $('rec').hidden = false;
+  $('rec-text').textContent = `${r.source}: ${r.samples} gaze samples over ${r.duration_s.toFixed(1)} s ` +
+    `(${(100 * r.valid_share).toFixed(0)} % valid), scene camera ${r.camera_px.join('×')} px; the dwell trigger fires ` +
+    `${r.triggers.length} times (yellow).${fx} Read in ${state.timings.recording_ms.toFixed(0)} ms. No robot side: the loaded log stays.`;
+  drawRecording();
+  return r;
+}
+
+async function loadFiles(files) {
+  if (!files.length) return null;
+  if (files.length > 1 || RECORDING_FILE.test(files[0].name)) return loadRecording(files);
+  const bytes = new Uint8Array(await files[0].arrayBuffer());
+  return loadBytes(bytes, files[0].name);
+}
+
+// Files of a drop, folders walked (a Neon recording is dropped as its folder).
+async function droppedFiles(dt) {
+  const entries = [...(dt.items ?? [])].map((i) => i.webkitGetAsEntry?.()).filter(Boolean);
+  if (!entries.length) return [...(dt.files ?? [])];
+  const out = [];
+  const walk = async (e) => {
+    if (e.isFile) out.push(await new Promise((ok, bad) => e.file(ok, bad)));
+    else if (e.isDirectory) {
+      const reader = e.createReader();
+      for (;;) {
+        const batch = await new Promise((ok, bad) => reader.readEntries(ok, bad));
+        if (!batch.length) break;
+        for (const b of batch) await walk(b);
+      }
+    }
+  };
+  for (const e of entries) await walk(e);
+  return out;
+}
+
+// The scene's layout, replayed by rapier3d in wasm, against the native generator's pose hash.
+function checkLayout(entry) {
+  const t = performance.now();
+  try {
+    const browser = layoutPoseHash(entry.spec, entry.seed, entry.index, entry.attempts);
+    state.poseHash = { browser, native: entry.pose_hash, ms: performance.now() - t };
+  } catch (e) {
+    state.poseHash = { browser: null, native: entry.pose_hash, error: String(e.message ?? e) };
+  }
+  const p = state.poseHash;
+  $('layout').textContent = p.browser === p.native
+    ? `Layout replayed here by rapier3d in ${p.ms.toFixed(0)} ms: pose hash ${p.browser}, the same as the native generator's.`
+    : `Layout replayed here: pose hash ${p.browser ?? p.error}, native ${p.native}: they differ.`;
 }
 
 async function loadScene(entry) {
@@ -231,7 +364,9 @@ async function loadScene(entry) {
     showError(`scenes/${entry.file}: HTTP ${r.status}`);
     return null;
   }
-  return loadBytes(new Uint8Array(await r.arrayBuffer()), entry.file);
+  const s = await loadBytes(new Uint8Array(await r.arrayBuffer()), entry.file);
+  checkLayout(entry);
+  return s;
 }
 
 function toImage(ev) {
@@ -285,13 +420,22 @@ function wire(scenes) {
     }
   });
   $('file').addEventListener('change', (ev) => {
-    if (ev.target.files[0]) state.loading = loadFile(ev.target.files[0]);
+    state.loading = loadFiles([...ev.target.files]);
   });
   document.addEventListener('dragover', (ev) => ev.preventDefault());
   document.addEventListener('drop', (ev) => {
     ev.preventDefault();
-    const f = ev.dataTransfer?.files?.[0];
-    if (f) state.loading = loadFile(f);
+    if (ev.dataTransfer) state.loading = droppedFiles(ev.dataTransfer).then(loadFiles);
+  });
+  $('robot').addEventListener('click', (ev) => {
+    if (!state.summary || hasWearer()) return;
+    const c = $('robot');
+    const r = c.getBoundingClientRect();
+    try {
+      pickAt(((ev.clientX - r.left) * c.width) / r.width, ((ev.clientY - r.top) * c.height) / r.height);
+    } catch (e) {
+      showError(e.message ?? e);
+    }
   });
   const wearer = $('wearer');
   wearer.addEventListener('pointermove', (ev) => {
@@ -302,7 +446,7 @@ function wire(scenes) {
     drawWearer();
   });
   wearer.addEventListener('click', (ev) => {
-    if (!state.summary) return;
+    if (!hasWearer()) return;
     const p = toImage(ev);
     try {
       showAnswer(JSON.parse(state.demo.gazeAt(p.x, p.y)));
@@ -311,7 +455,7 @@ function wire(scenes) {
     }
   });
   setInterval(() => {
-    if (!state.summary || !state.pointer) return;
+    if (!hasWearer() || !state.pointer) return;
     try {
       const a = state.demo.pointer(performance.now(), state.pointer.x, state.pointer.y);
       if (a) showAnswer(JSON.parse(a));

@@ -79,6 +79,110 @@ pub struct RobotFrame {
     pub topic: String,
 }
 
+impl RobotFrame {
+    /// A robot frame from an organized point cloud (a PCD saved from an RGB-D camera, in its
+    /// optical frame): depth from the points' z, the pinhole intrinsics fitted to the points
+    /// (`x = (u - cx) z / fx` per pixel, least squares), colour from the cloud's colours or, without
+    /// them, grey shading from depth. No TF: estimates come out in the camera frame.
+    /// `input` names the file in errors. Errors on an unorganized cloud, on fewer than 100 valid
+    /// points, and when the points do not fit one pinhole camera (RMS residual over 0.5 px).
+    pub fn from_organized_cloud(cloud: &crate::cloud::PointCloud, input: &str) -> Result<Self> {
+        let err = |message: String| Error::Run { input: input.to_string(), message };
+        let (w, h) = (cloud.width, cloud.height);
+        if h < 2 || w < 2 || (w as usize) * (h as usize) != cloud.points.len() {
+            return Err(err(format!(
+                "an unorganized cloud ({} points, WIDTH {w}, HEIGHT {h}): no image to draw or crop; `gazepick estimate` runs on it",
+                cloud.points.len()
+            )));
+        }
+        // Per axis: pixel = f * (coordinate / z) + c, fitted over the valid points.
+        let mut sums = [[0.0f64; 5]; 2]; // n, sum a, sum a^2, sum p, sum a*p
+        let valid = |p: glam::Vec3| p.is_finite() && p.z > 0.0;
+        for (i, p) in cloud.points.iter().enumerate() {
+            let p = *p - cloud.sensor_origin;
+            if !valid(p) {
+                continue;
+            }
+            let (u, v) = ((i % w as usize) as f64, (i / w as usize) as f64);
+            for (s, (a, px)) in sums.iter_mut().zip([(f64::from(p.x / p.z), u), (f64::from(p.y / p.z), v)]) {
+                s[0] += 1.0;
+                s[1] += a;
+                s[2] += a * a;
+                s[3] += px;
+                s[4] += a * px;
+            }
+        }
+        let n = sums[0][0];
+        if n < 100.0 {
+            return Err(err(format!("{n} valid points of {}: too few to fit a camera", cloud.points.len())));
+        }
+        let fit = |s: &[f64; 5]| {
+            let det = s[0] * s[2] - s[1] * s[1];
+            let f = (s[0] * s[4] - s[1] * s[3]) / det;
+            (f, (s[3] - f * s[1]) / s[0])
+        };
+        let ((fx, cx), (fy, cy)) = (fit(&sums[0]), fit(&sums[1]));
+        let mut sq = 0.0;
+        for (i, p) in cloud.points.iter().enumerate() {
+            let p = *p - cloud.sensor_origin;
+            if valid(p) {
+                let (u, v) = ((i % w as usize) as f64, (i / w as usize) as f64);
+                let du = fx * f64::from(p.x / p.z) + cx - u;
+                let dv = fy * f64::from(p.y / p.z) + cy - v;
+                sq += du * du + dv * dv;
+            }
+        }
+        let rms = (sq / n).sqrt();
+        if !(rms <= 0.5 && fx.is_finite() && fy.is_finite() && fx > 0.0 && fy > 0.0) {
+            return Err(err(format!(
+                "the points are not one pinhole image in the camera frame (fitted fx {fx:.1}, fy {fy:.1}, cx {cx:.1}, cy {cy:.1}; RMS residual {rms:.2} px, at most 0.5)"
+            )));
+        }
+        let camera = CameraModel::pinhole(w, h, fx, fy, cx, cy)?;
+        let z: Vec<f32> = cloud
+            .points
+            .iter()
+            .map(|p| {
+                let p = *p - cloud.sensor_origin;
+                if valid(p) {
+                    p.z
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let rgb: Vec<u8> = match &cloud.colors {
+            Some(c) => c.iter().flatten().copied().collect(),
+            None => {
+                let (lo, hi) =
+                    z.iter().filter(|&&z| z > 0.0).fold((f32::MAX, 0.0f32), |(l, h), &z| (l.min(z), h.max(z)));
+                let span = (hi - lo).max(1e-3);
+                z.iter()
+                    .flat_map(|&z| {
+                        let g = if z > 0.0 { (230.0 - 180.0 * (z - lo) / span) as u8 } else { 0 };
+                        [g, g, g]
+                    })
+                    .collect()
+            }
+        };
+        let frame_id = "pcd_camera".to_string();
+        let header = Header { stamp: Time::default(), frame_id: frame_id.clone() };
+        let rgb =
+            Image { header, height: h, width: w, encoding: "rgb8".into(), is_bigendian: 0, step: 3 * w, data: rgb };
+        Ok(Self {
+            stamp_ns: 0,
+            depth: DepthImage::new(w, h, DepthData::Metres(z))?,
+            camera,
+            frame_id,
+            base_from_camera: None,
+            rgb: Some(rgb),
+            rgb_camera: None,
+            base_from_rgb: None,
+            topic: input.to_string(),
+        })
+    }
+}
+
 /// A channel of the log.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TopicInfo {
@@ -654,6 +758,35 @@ pub fn messages_on(bytes: &[u8], topic: &str) -> Result<Vec<Vec<u8>>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn organized_clouds_become_frames_and_others_are_refused() {
+        use crate::cloud::PointCloud;
+        use glam::Vec3;
+        let (w, h, f, c) = (40u32, 30u32, 60.0f32, [19.5f32, 14.5]);
+        let pixel = |u: u32, v: u32, z: f32| Vec3::new((u as f32 - c[0]) * z / f, (v as f32 - c[1]) * z / f, z);
+        let mut points: Vec<Vec3> =
+            (0..h).flat_map(|v| (0..w).map(move |u| pixel(u, v, 1.0 + 0.01 * u as f32))).collect();
+        points[5] = Vec3::NAN;
+        let cloud = PointCloud { points: points.clone(), colors: None, width: w, height: h, sensor_origin: Vec3::ZERO };
+        let frame = RobotFrame::from_organized_cloud(&cloud, "t.pcd").expect("frame");
+        assert!((frame.camera.fx - 60.0).abs() < 1e-3 && (frame.camera.cy - 14.5).abs() < 1e-3, "{:?}", frame.camera);
+        assert_eq!(frame.depth.depth_m(5), None);
+        assert!((frame.depth.depth_m(7).expect("valid") - 1.07).abs() < 1e-6);
+        // Grey shading from depth without colours: near bright.
+        let rgb = &frame.rgb.as_ref().expect("rgb").data;
+        assert!(rgb[0] > rgb[3 * 39] && rgb[3 * 5] == 0);
+
+        let err = |c: &PointCloud| RobotFrame::from_organized_cloud(c, "t.pcd").expect_err("refused").to_string();
+        let flat = PointCloud::unorganized(points.clone(), Vec3::ZERO);
+        assert!(err(&flat).contains("unorganized"), "{}", err(&flat));
+        let mut shuffled = cloud.clone();
+        shuffled.points.reverse();
+        assert!(err(&shuffled).contains("pinhole"), "{}", err(&shuffled));
+        let empty = PointCloud { points: vec![Vec3::NAN; (w * h) as usize], ..cloud.clone() };
+        assert!(err(&empty).contains("too few"), "{}", err(&empty));
+        assert!(err(&empty).contains("t.pcd"));
+    }
 
     #[test]
     fn colour_encodings_become_rgb8() {

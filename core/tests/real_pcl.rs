@@ -134,3 +134,38 @@ fn pcl_tabletop_floor_clusters_and_carton() {
         );
     }
 }
+
+/// The organized cloud as a robot frame (what the browser demo does with a dropped PCD): the
+/// fitted camera is the Kinect's (fx = fy = 525, c = (319.5, 239.5)), and the pipeline's robot
+/// side (depth -> cloud -> estimate -> masks) finds the objects `estimate_scene` finds on the
+/// cloud itself, where it finds them.
+#[test]
+fn pcl_cloud_as_a_robot_frame_runs_the_pipeline() {
+    use gazepick_core::log::RobotFrame;
+    use gazepick_core::pipeline::{robot_estimates, RunOptions};
+    let Some(dir) = shared_data() else { return };
+    let scene = load(&dir, "milk_cartoon_all_small_clorox.pcd");
+    let frame = RobotFrame::from_organized_cloud(&scene, "milk_cartoon_all_small_clorox.pcd").expect("frame");
+    let c = frame.camera;
+    eprintln!("fitted camera: fx {} fy {} cx {} cy {}", c.fx, c.fy, c.cx, c.cy);
+    assert!((c.fx - 525.0).abs() < 0.5 && (c.fy - 525.0).abs() < 0.5, "{c:?}");
+    assert!((c.cx - 319.5).abs() < 0.5 && (c.cy - 239.5).abs() < 0.5, "{c:?}");
+    assert_eq!(frame.rgb.as_ref().map(|i| (i.width, i.height)), Some((640, 480)));
+
+    let direct = estimate_scene(&scene, &EstimateOptions::default()).expect("estimate");
+    let (est, images, warnings) =
+        robot_estimates(std::slice::from_ref(&frame), "pcd", &RunOptions::default(), &|| 0.0).expect("pipeline");
+    assert_eq!((est.len(), images.len()), (1, 1));
+    assert!(warnings.iter().any(|w| w.contains("camera frame")), "no-TF warning: {warnings:?}");
+    let e = &est[0];
+    assert_eq!(e.objects.len(), direct.objects.len(), "objects via the frame vs on the cloud");
+    for o in &e.objects {
+        let d = direct
+            .objects
+            .iter()
+            .map(|n| n.superquadric.center_m.distance(o.superquadric.center_m))
+            .fold(f64::INFINITY, f64::min);
+        assert!(d < 0.005, "object {} is {d} m from the nearest direct estimate", o.id);
+    }
+    assert_eq!(e.masks.len(), e.objects.len(), "a mask per object");
+}

@@ -72,6 +72,7 @@ pub enum Error {
     #[error("wgpu: {0}")]
     Gpu(String),
     /// Writing or reading a log.
+    #[cfg(feature = "render")]
     #[error("mcap: {0}")]
     Mcap(#[from] mcap::McapError),
     /// A file could not be read or written.

@@ -172,6 +172,35 @@ fn pick<T: Copy>(rng: &mut SplitMix64, items: &[T]) -> Option<T> {
     items.get(rng.below(items.len().max(1))).copied()
 }
 
+/// The seed of scene `index` of a spec whose first seed is `seed` (what `gazepick generate` uses).
+pub fn scene_seed(seed: u64, index: u64) -> u64 {
+    SplitMix64::new(seed ^ index.wrapping_mul(0xd1b5_4a32_d192_ed03)).next_u64()
+}
+
+/// The settled layout of attempt `attempt` (1-based, as `SceneTruth::attempts` counts) of the
+/// scene with seed `seed`, without the renderer. The renderer's visibility checks decide which
+/// attempt a scene keeps but draw nothing from the seed's stream (only [`propose`] does), so
+/// replaying the proposals up to the kept attempt and settling it reproduces the scene's layout:
+/// its [`pose_hash`] equals the generated scene's on any platform (the browser's check that its
+/// physics is the native one).
+pub fn replay_attempt(
+    spec: &SceneSpec,
+    catalog: &Catalog,
+    assets: &[ObjectAssets],
+    pool: &[usize],
+    seed: u64,
+    attempt: u32,
+) -> Result<Layout, Reject> {
+    let mut rng = SplitMix64::new(seed);
+    for _ in 1..attempt.max(1) {
+        let _ = propose(spec, catalog, assets, pool, &mut rng);
+    }
+    let mut layout = propose(spec, catalog, assets, pool, &mut rng)?;
+    prefilter(&layout, spec, catalog)?;
+    settle(&mut layout, spec, catalog, assets)?;
+    Ok(layout)
+}
+
 /// Draw the camera, table and light, and place the objects (before physics).
 pub fn propose(
     spec: &SceneSpec,

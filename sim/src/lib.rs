@@ -25,21 +25,35 @@
 //! ground truth.
 #![deny(missing_docs)]
 
+// The layout half (catalog, specs, meshes, rapier3d layouts, label textures) builds everywhere,
+// wasm32 included; everything from the renderer on needs the `render` feature (default).
 pub mod appearance;
 pub mod catalog;
+#[cfg(feature = "render")]
 pub mod dataset;
+pub mod dataset_spec;
+#[cfg(feature = "render")]
 pub mod egocam;
 mod error;
+#[cfg(feature = "render")]
 pub mod eval;
+#[cfg(feature = "render")]
 pub mod identify;
 pub mod layout;
 pub mod mesh;
+#[cfg(feature = "render")]
 pub mod preview;
+#[cfg(feature = "render")]
 pub mod record;
+#[cfg(feature = "render")]
 pub mod render;
+#[cfg(feature = "render")]
 pub mod scene;
+#[cfg(feature = "render")]
 pub mod sensor;
 pub mod spec;
+#[cfg(feature = "render")]
 pub mod wearer;
+pub mod wearer_spec;
 
 pub use error::{Error, Result};

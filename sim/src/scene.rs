@@ -137,10 +137,7 @@ fn bbox(ids: &[u32], width: u32, id: u32) -> (u32, Option<BoxPx>) {
     (n, (n > 0).then_some(b))
 }
 
-/// The scene seed of scene `index` of a run started at `seed` (SplitMix64 of both).
-pub fn scene_seed(seed: u64, index: u64) -> u64 {
-    SplitMix64::new(seed ^ index.wrapping_mul(0xd1b5_4a32_d192_ed03)).next_u64()
-}
+pub use crate::layout::scene_seed;
 
 impl World {
     /// Build the assets and a renderer for `catalog`.

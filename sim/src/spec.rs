@@ -192,9 +192,9 @@ pub struct SceneSpec {
     /// The sensor.
     pub sensor: SensorSpec,
     /// The wearer of the glasses (trials, egocentric video, gaze).
-    pub wearer: crate::wearer::WearerSpec,
+    pub wearer: crate::wearer_spec::WearerSpec,
     /// The training dataset export.
-    pub dataset: crate::dataset::DatasetSpec,
+    pub dataset: crate::dataset_spec::DatasetSpec,
 }
 
 impl Default for SceneSpec {
@@ -209,8 +209,8 @@ impl Default for SceneSpec {
             objects: ObjectsSpec::default(),
             lighting: LightingSpec::default(),
             sensor: SensorSpec::default(),
-            wearer: crate::wearer::WearerSpec::default(),
-            dataset: crate::dataset::DatasetSpec::default(),
+            wearer: crate::wearer_spec::WearerSpec::default(),
+            dataset: crate::dataset_spec::DatasetSpec::default(),
         }
     }
 }

@@ -154,3 +154,28 @@ fn empty_tables_and_crowded_tables_generate_and_estimate() -> anyhow::Result<()>
     assert!(found >= 9, "{found} of 10 found on a crowded table");
     Ok(())
 }
+
+/// The layout alone (no renderer: what the browser runs) replays a generated scene's kept attempt
+/// to the same settled poses.
+#[test]
+fn replaying_the_kept_attempt_gives_the_scenes_pose_hash() -> anyhow::Result<()> {
+    let mut w = world()?;
+    for (text, name, seed) in [
+        (DEFAULT_SPEC, "default", 7),
+        (DEFAULT_SPEC, "default", scene_seed(11, 0)),
+        (OCCLUSION200_SPEC, "occlusion200", scene_seed(1, 3)),
+    ] {
+        let spec = SceneSpec::parse(text, name)?;
+        let pool = spec.pool_indices(&w.catalog, name)?;
+        let scene = w.generate(&spec, &pool, seed)?;
+        let layout = layout::replay_attempt(&spec, &w.catalog, &w.assets, &pool, seed, scene.truth.attempts)
+            .map_err(|r| anyhow::anyhow!("{name} seed {seed}: {}", r.name()))?;
+        assert_eq!(
+            format!("{:016x}", layout::pose_hash(&layout)),
+            scene.truth.pose_hash,
+            "{name} seed {seed}, attempt {}",
+            scene.truth.attempts
+        );
+    }
+    Ok(())
+}

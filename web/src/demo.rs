@@ -9,7 +9,7 @@
 use gazepick_core::cloud::DepthImage;
 use gazepick_core::embed::{ColourTexture, Embedder, TableColourModel};
 use gazepick_core::gaze::GazeSample;
-use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, TfBuffer};
+use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, RobotFrame, TfBuffer};
 use gazepick_core::mcapread::{for_each_message, MAX_RECORD_BYTES};
 use gazepick_core::onnx::OnnxEmbedder;
 use gazepick_core::pipeline::{replay, robot_estimates, EstimateRecord, RunOptions, RunReport};
@@ -50,6 +50,18 @@ impl Which {
     }
 }
 
+/// What was loaded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Input {
+    /// An MCAP log with both sides: robot RGB-D and the glasses' scene video with gaze.
+    Log,
+    /// An MCAP log with the robot side only: the visitor picks objects on the robot view.
+    RobotLog,
+    /// An organized PCD point cloud: the robot side only.
+    Cloud,
+}
+
 /// A robot object as the page draws it.
 #[derive(Debug, Clone, Serialize)]
 pub struct ObjectView {
@@ -69,7 +81,7 @@ pub struct ObjectView {
     pub shape: [f64; 2],
     /// Yaw about the table normal, degrees.
     pub yaw_deg: f64,
-    /// Visible share of the silhouette.
+    /// Visible share of the silhouette (at most 1).
     pub visible: f64,
 }
 
@@ -97,18 +109,22 @@ pub struct Truth {
 pub struct Summary {
     /// The log's name.
     pub log: String,
+    /// What it was.
+    pub input: Input,
     /// Robot image size.
     pub robot_px: [u32; 2],
     /// The estimate shown (the log's last).
     pub estimate: EstimateRecord,
     /// Its objects.
     pub objects: Vec<ObjectView>,
-    /// Glasses image size.
+    /// Glasses image size (`[0, 0]` without a wearer's side).
     pub glasses_px: [u32; 2],
     /// Glasses frames.
     pub glasses_frames: usize,
     /// The replay of the log's recorded gaze with the current embedder.
     pub replay: RunReport,
+    /// Warnings of the robot side (no TF: estimates in the camera frame, ...).
+    pub warnings: Vec<String>,
     /// Ground truth, when the log has it.
     pub truth: Option<Truth>,
     /// Load time by step, ms: read, estimate, embed (current embedder), replay.
@@ -129,7 +145,14 @@ pub struct GazeAnswer {
     pub crop_box_px: [u32; 4],
 }
 
-/// A loaded log.
+/// The wearer's side of a loaded log: the glasses frames and the one shown.
+struct Wearer {
+    log: GlassesLog,
+    frame: usize,
+    image: RgbImage,
+}
+
+/// A loaded input.
 struct Loaded {
     name: String,
     estimate: EstimateRecord,
@@ -138,10 +161,8 @@ struct Loaded {
     crops: Vec<RobotCrop>,
     views: [Option<RobotView>; 2],
     background: Option<TableColourModel>,
-    glasses: GlassesLog,
+    wearer: Option<Wearer>,
     tf: TfBuffer,
-    frame: usize,
-    frame_image: RgbImage,
     summary: Summary,
 }
 
@@ -167,8 +188,18 @@ impl std::fmt::Debug for Demo {
 }
 
 fn no_log() -> Error {
-    Error::NoCandidates { message: "no log loaded: drop an MCAP log on the page".into() }
+    Error::NoCandidates { message: "no log loaded: drop an MCAP log or a PCD on the page".into() }
 }
+
+fn no_wearer(name: &str) -> Error {
+    Error::Run {
+        input: name.to_string(),
+        message: "no wearer's view in this input (robot side only): click an object on the robot's view".into(),
+    }
+}
+
+/// The first bytes of an MCAP file.
+const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
 impl Demo {
     /// A demo matching with `network` (`None`: the baseline only); `clock` gives ms.
@@ -199,6 +230,11 @@ impl Demo {
         o
     }
 
+    /// The dwell trigger's options (the pointer's and a dropped recording's).
+    pub fn dwell_options(&self) -> gazepick_core::trigger::DwellOptions {
+        self.options.dwell
+    }
+
     /// The embedder in use.
     pub fn which(&self) -> Which {
         self.which
@@ -209,7 +245,9 @@ impl Demo {
         self.embedder(which)?;
         self.which = which;
         if self.loaded.is_some() {
-            self.ensure_view(which)?;
+            if self.loaded.as_ref().is_some_and(|l| l.wearer.is_some()) {
+                self.ensure_view(which)?;
+            }
             let report = self.replay()?;
             if let Some(l) = self.loaded.as_mut() {
                 l.summary.replay = report;
@@ -239,16 +277,16 @@ impl Demo {
 
     fn replay(&self) -> Result<RunReport> {
         let l = self.loaded.as_ref().ok_or_else(no_log)?;
-        if l.glasses.gaze.is_empty() {
-            // A log with scene frames but no recorded gaze: only the visitor's gaze.
+        let Some(w) = l.wearer.as_ref().filter(|w| !w.log.gaze.is_empty()) else {
+            // Robot side only, or scene frames without recorded gaze: only the visitor's gaze.
             return Ok(empty_report(&l.name));
-        }
+        };
         let opts = RunOptions { identify: self.identify_options(self.which), ..self.options.clone() };
         replay(
             &l.name,
             vec![l.estimate.clone()],
             std::slice::from_ref(&l.image),
-            &l.glasses,
+            &w.log,
             &l.tf,
             self.embedder(self.which)?,
             &opts,
@@ -256,9 +294,27 @@ impl Demo {
         )
     }
 
-    /// Load an MCAP log (robot depth + colour, glasses frames + gaze), replacing the last one.
-    /// The old log stays loaded when the new one fails.
+    /// Load a dropped file: an MCAP log (robot side, with or without the wearer's) or an
+    /// organized PCD, by its first bytes. The old input stays loaded when the new one fails.
     pub fn load(&mut self, bytes: &[u8], name: &str) -> Result<&Summary> {
+        if bytes.starts_with(MCAP_MAGIC) {
+            return self.load_log(bytes, name);
+        }
+        let head = String::from_utf8_lossy(&bytes[..bytes.len().min(512)]);
+        if head.lines().any(|l| l.starts_with("# .PCD") || l.starts_with("VERSION") || l.starts_with("FIELDS")) {
+            return self.load_pcd(bytes, name);
+        }
+        let shown: String = bytes.iter().take(8).map(|b| format!("{b:02x} ")).collect();
+        Err(Error::Run {
+            input: name.to_string(),
+            message: format!(
+                "neither an MCAP log (it starts with {shown}, not 89 4d 43 41 50 30 0d 0a) nor a PCD (no `# .PCD`, `VERSION` or `FIELDS` line); a Pupil Labs recording goes in as its files together"
+            ),
+        })
+    }
+
+    /// Load an MCAP log (robot depth + colour; glasses frames + gaze when it has them).
+    pub fn load_log(&mut self, bytes: &[u8], name: &str) -> Result<&Summary> {
         let clock = &self.clock;
         let t0 = clock();
         let ctx = |what: &str| {
@@ -266,39 +322,83 @@ impl Demo {
             move |e: Error| Error::Context { what, inner: Box::new(e) }
         };
         let robot = read_robot_log(bytes, &self.options.log).map_err(ctx("reading the robot side"))?;
-        let glasses = read_glasses_log(bytes, &self.options.glasses).map_err(ctx("reading the glasses side"))?;
-        if glasses.frames.is_empty() {
-            return Err(Error::Run { input: name.into(), message: "no glasses scene frame in the log".into() });
-        }
+        // The glasses reader's own rule: an image topic with `glasses` in its name (or the named one).
+        let has_glasses = self.options.glasses.image_topic.is_some()
+            || robot.topics.iter().any(|t| t.topic.contains("glasses") && t.schema.contains("Image"));
+        let glasses = if has_glasses {
+            let g = read_glasses_log(bytes, &self.options.glasses).map_err(ctx("reading the glasses side"))?;
+            if g.frames.is_empty() {
+                return Err(Error::Run { input: name.into(), message: "no glasses scene frame in the log".into() });
+            }
+            Some(g)
+        } else {
+            None
+        };
         let t1 = clock();
-        let (mut estimates, mut images, _) = robot_estimates(&robot.frames, name, &self.options, clock.as_ref())?;
+        let input = if glasses.is_some() { Input::Log } else { Input::RobotLog };
+        self.install(name, input, &robot.frames, robot.tf, glasses, Some(bytes), t1 - t0)
+    }
+
+    /// Load an organized PCD (robot side only; see [`RobotFrame::from_organized_cloud`]).
+    pub fn load_pcd(&mut self, bytes: &[u8], name: &str) -> Result<&Summary> {
+        let t0 = (self.clock)();
+        let cloud = gazepick_core::pcd::read_pcd(bytes)
+            .map_err(|e| Error::Context { what: format!("{name}: reading the PCD"), inner: Box::new(e) })?;
+        let frame = RobotFrame::from_organized_cloud(&cloud, name)?;
+        let t1 = (self.clock)();
+        self.install(name, Input::Cloud, std::slice::from_ref(&frame), TfBuffer::default(), None, None, t1 - t0)
+    }
+
+    /// Estimate the robot side, crop, embed and replay; keep the old input on any error.
+    #[allow(clippy::too_many_arguments)]
+    fn install(
+        &mut self,
+        name: &str,
+        input: Input,
+        frames: &[RobotFrame],
+        tf: TfBuffer,
+        glasses: Option<GlassesLog>,
+        log_bytes: Option<&[u8]>,
+        read_ms: f64,
+    ) -> Result<&Summary> {
+        let clock = &self.clock;
+        let t1 = clock();
+        let (mut estimates, mut images, warnings) = robot_estimates(frames, name, &self.options, clock.as_ref())?;
         let (Some(estimate), Some(image)) = (estimates.pop(), images.pop()) else {
             return Err(Error::Run { input: name.into(), message: "no robot depth frame in the log".into() });
         };
         let depth =
-            robot.frames.iter().find(|f| f.stamp_ns == estimate.stamp_ns).map(|f| f.depth.clone()).ok_or_else(
-                || Error::Run { input: name.into(), message: "the estimate's depth frame is gone".into() },
-            )?;
+            frames.iter().find(|f| f.stamp_ns == estimate.stamp_ns).map(|f| f.depth.clone()).ok_or_else(|| {
+                Error::Run { input: name.into(), message: "the estimate's depth frame is gone".into() }
+            })?;
         let camera = estimate.camera.ok_or_else(|| Error::Run { input: name.into(), message: "no camera".into() })?;
         let crops = robot_crops(&image, &camera, &estimate.masks)?;
         let t2 = clock();
         let objects = object_views(&estimate, &camera);
-        let truth = read_truth(bytes, &estimate, &glasses);
-        let frame = truth.as_ref().map_or(0, |t| t.frame);
-        let frame_image = glasses.frames[frame].decode(&glasses.image_topic)?;
+        let (wearer, truth, trigger) = match glasses {
+            Some(g) => {
+                let truth = log_bytes.and_then(|b| read_truth(b, &estimate, &g));
+                let frame = truth.as_ref().map_or(0, |t| t.frame);
+                let image = g.frames[frame].decode(&g.image_topic)?;
+                let trigger = DwellTrigger::new(g.camera, self.options.dwell)?;
+                (Some(Wearer { log: g, frame, image }), truth, Some(trigger))
+            }
+            None => (None, None, None),
+        };
         let background = estimate.background.clone();
         let summary = Summary {
             log: name.to_string(),
+            input,
             robot_px: [image.width_px, image.height_px],
             estimate: estimate.clone(),
             objects,
-            glasses_px: [glasses.camera.width_px, glasses.camera.height_px],
-            glasses_frames: glasses.frames.len(),
+            glasses_px: wearer.as_ref().map_or([0, 0], |w| [w.log.camera.width_px, w.log.camera.height_px]),
+            glasses_frames: wearer.as_ref().map_or(0, |w| w.log.frames.len()),
             replay: empty_report(name),
+            warnings,
             truth,
-            timings_ms: [t1 - t0, t2 - t1, 0.0, 0.0],
+            timings_ms: [read_ms, t2 - t1, 0.0, 0.0],
         };
-        let trigger = DwellTrigger::new(glasses.camera, self.options.dwell)?;
         let old = self.loaded.replace(Loaded {
             name: name.to_string(),
             estimate,
@@ -307,14 +407,14 @@ impl Demo {
             crops,
             views: [None, None],
             background,
-            glasses,
-            tf: robot.tf,
-            frame,
-            frame_image,
+            wearer,
+            tf,
             summary,
         });
         let rest = (|| -> Result<[f64; 2]> {
-            let embed_ms = self.ensure_view(self.which)?;
+            // The robot view is embedded now only when a wearer can gaze at it.
+            let has_wearer = self.loaded.as_ref().is_some_and(|l| l.wearer.is_some());
+            let embed_ms = if has_wearer { self.ensure_view(self.which)? } else { 0.0 };
             let t = (self.clock)();
             let report = self.replay()?;
             let replay_ms = (self.clock)() - t;
@@ -325,7 +425,7 @@ impl Demo {
         })();
         match rest {
             Ok([e, r]) => {
-                self.trigger = Some(trigger);
+                self.trigger = trigger;
                 let l = self.loaded.as_mut().ok_or_else(no_log)?;
                 l.summary.timings_ms[2] = e;
                 l.summary.timings_ms[3] = r;
@@ -338,6 +438,38 @@ impl Demo {
         }
     }
 
+    /// The robot object at pixel `(u, v)` of the robot view: the one whose visible mask holds
+    /// it, else the nearest whose box holds it; `None` off every object.
+    pub fn pick(&self, u: f64, v: f64) -> Result<Option<usize>> {
+        let l = self.loaded.as_ref().ok_or_else(no_log)?;
+        if !(u.is_finite() && v.is_finite()) {
+            return Err(Error::BadOption {
+                name: "robot pixel",
+                value: format!("({u}, {v})"),
+                message: "not a number",
+            });
+        }
+        let (uu, vv) = (u.floor(), v.floor());
+        if uu < 0.0 || vv < 0.0 || uu >= f64::from(l.image.width_px) || vv >= f64::from(l.image.height_px) {
+            return Ok(None);
+        }
+        let (uu, vv) = (uu as u32, vv as u32);
+        let inside = |b: &[u32; 4]| uu >= b[0] && vv >= b[1] && uu < b[2] && vv < b[3];
+        if let Some(m) = l.estimate.masks.iter().find(|m| inside(&m.crop_box_px.to_array()) && m.at(uu, vv)) {
+            return Ok(Some(m.id));
+        }
+        let centre = |b: [u32; 4]| {
+            let (cu, cv) = (f64::from(b[0] + b[2]) / 2.0, f64::from(b[1] + b[3]) / 2.0);
+            (cu - u).hypot(cv - v)
+        };
+        Ok(l.estimate
+            .masks
+            .iter()
+            .filter(|m| inside(&m.box_px.to_array()))
+            .min_by(|a, b| centre(a.box_px.to_array()).total_cmp(&centre(b.box_px.to_array())))
+            .map(|m| m.id))
+    }
+
     /// The last load's summary.
     pub fn summary(&self) -> Result<&Summary> {
         Ok(&self.loaded.as_ref().ok_or_else(no_log)?.summary)
@@ -346,19 +478,20 @@ impl Demo {
     /// Show glasses frame `k` (the wearer's view the pointer gazes on).
     pub fn show_frame(&mut self, k: usize) -> Result<()> {
         let l = self.loaded.as_mut().ok_or_else(no_log)?;
-        let f = l.glasses.frames.get(k).ok_or_else(|| Error::BadOption {
+        let w = l.wearer.as_mut().ok_or_else(|| no_wearer(&l.name))?;
+        let f = w.log.frames.get(k).ok_or_else(|| Error::BadOption {
             name: "glasses frame",
             value: k.to_string(),
             message: "past the last frame",
         })?;
-        l.frame_image = f.decode(&l.glasses.image_topic)?;
-        l.frame = k;
+        w.image = f.decode(&w.log.image_topic)?;
+        w.frame = k;
         Ok(())
     }
 
-    /// The frame shown.
+    /// The glasses frame shown (0 without a wearer's side).
     pub fn frame(&self) -> Result<usize> {
-        Ok(self.loaded.as_ref().ok_or_else(no_log)?.frame)
+        Ok(self.loaded.as_ref().ok_or_else(no_log)?.wearer.as_ref().map_or(0, |w| w.frame))
     }
 
     /// Gaze at `(x, y)` px of the shown glasses frame now: crop, embed, match.
@@ -370,7 +503,11 @@ impl Demo {
     /// A pointer sample at `t_ms` (page clock) on the shown glasses frame; an answer when the
     /// dwell trigger fires (the fixation detector of the glasses, on pointer samples).
     pub fn pointer(&mut self, t_ms: f64, x: f64, y: f64) -> Result<Option<GazeAnswer>> {
-        let trigger = self.trigger.as_mut().ok_or_else(no_log)?;
+        let trigger = match (&self.loaded, self.trigger.as_mut()) {
+            (None, _) => return Err(no_log()),
+            (Some(l), None) => return Err(no_wearer(&l.name)),
+            (Some(_), Some(t)) => t,
+        };
         let sample = GazeSample { stamp_ns: (t_ms * 1e6) as i64, x_px: x as f32, y_px: y as f32, worn: true };
         match trigger.push(&sample) {
             Some(event) => self.answer(event).map(Some),
@@ -383,10 +520,11 @@ impl Demo {
         let t0 = (self.clock)();
         self.ensure_view(which)?;
         let l = self.loaded.as_ref().ok_or_else(no_log)?;
+        let w = l.wearer.as_ref().ok_or_else(|| no_wearer(&l.name))?;
         let view = l.views[which as usize].clone().ok_or_else(no_log)?;
         let crop = glasses_crop(
-            &l.frame_image,
-            l.glasses.frames[l.frame].stamp_ns,
+            &w.image,
+            w.log.frames[w.frame].stamp_ns,
             DVec2::new(f64::from(event.x_px), f64::from(event.y_px)),
             self.options.crops.side_px,
         )?;
@@ -450,7 +588,8 @@ impl Demo {
 
     /// The shown glasses frame as RGBA.
     pub fn glasses_rgba(&self) -> Result<Vec<u8>> {
-        Ok(rgba(&self.loaded.as_ref().ok_or_else(no_log)?.frame_image))
+        let l = self.loaded.as_ref().ok_or_else(no_log)?;
+        Ok(rgba(&l.wearer.as_ref().ok_or_else(|| no_wearer(&l.name))?.image))
     }
 
     /// Robot crop `i` (in mask order) as (width, height, RGBA), masked or plain.
@@ -469,6 +608,91 @@ impl Demo {
     pub fn crop_ids(&self) -> Result<Vec<usize>> {
         Ok(self.loaded.as_ref().ok_or_else(no_log)?.crops.iter().map(|c| c.id).collect())
     }
+}
+
+/// A glasses recording on its own (no robot side), as the page shows it: the gaze trace, the
+/// core's triggers on it, and how the core's fixations agree with the device's.
+#[derive(Debug, Clone, Serialize)]
+pub struct RecordingSummary {
+    /// `neon-native` (the device's own files) or `pupil-cloud` (a Pupil Cloud CSV export).
+    pub source: &'static str,
+    /// Files read.
+    pub files: Vec<String>,
+    /// Gaze samples.
+    pub samples: usize,
+    /// First to last gaze sample, s.
+    pub duration_s: f64,
+    /// Share of samples with the glasses worn and a finite gaze point.
+    pub valid_share: f64,
+    /// The scene camera's size, px.
+    pub camera_px: [u32; 2],
+    /// What the core's dwell trigger fires on the recorded gaze (as in `gazepick run`).
+    pub triggers: Vec<TriggerEvent>,
+    /// The core's I-VT fixations against the device's (`None`: the recording has none).
+    pub fixations: Option<gazepick_core::gaze::FixationAgreement>,
+    /// The gaze trace for drawing: `[t s, x px, y px]`, at most [`TRACE_POINTS`] (evenly
+    /// subsampled), invalid samples left out.
+    pub trace: Vec<[f32; 3]>,
+}
+
+/// Most points of [`RecordingSummary::trace`].
+pub const TRACE_POINTS: usize = 2000;
+
+/// Read a glasses recording dropped as its files (`name -> bytes`): a Pupil Cloud export when
+/// `gaze.csv` is among them, else Neon's native format; run the core's dwell trigger and fixation
+/// detector on it. The scene camera comes from the recording (Neon's `calibration.bin`, the
+/// export's `scene_camera.json`); without one there is nothing to measure angles with.
+pub fn recording_summary(
+    files: &std::collections::BTreeMap<String, &[u8]>,
+    dwell: gazepick_core::trigger::DwellOptions,
+) -> Result<RecordingSummary> {
+    use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
+    let (source, rec, read) = if let Some(gaze_csv) = files.get("gaze.csv") {
+        let get = |n: &str| files.get(n).copied();
+        let export = gazepick_core::pupil::CloudExport {
+            gaze_csv,
+            world_timestamps_csv: get("world_timestamps.csv"),
+            fixations_csv: get("fixations.csv"),
+            blinks_csv: get("blinks.csv"),
+            scene_camera_json: get("scene_camera.json"),
+            size_px: None,
+        };
+        let read = ["gaze.csv", "world_timestamps.csv", "fixations.csv", "blinks.csv", "scene_camera.json"]
+            .iter()
+            .filter(|n| files.contains_key(**n))
+            .map(|n| n.to_string())
+            .collect();
+        ("pupil-cloud", gazepick_core::pupil::read_cloud_export(&export)?, read)
+    } else {
+        let native = gazepick_core::neon::read_native(files)?;
+        ("neon-native", native.recording, native.files_read)
+    };
+    let camera = rec.camera.ok_or_else(|| Error::Run {
+        input: source.to_string(),
+        message: "no scene camera in the recording (Neon: calibration.bin; Pupil Cloud: scene_camera.json)".into(),
+    })?;
+    let mut trigger = DwellTrigger::new(camera, dwell)?;
+    let triggers: Vec<TriggerEvent> = rec.gaze.iter().filter_map(|g| trigger.push(g)).collect();
+    let fixations = (!rec.fixations.is_empty()).then(|| {
+        fixation_agreement(&rec.fixations, &detect_fixations(&rec.gaze, &camera, &FixationOptions::default()))
+    });
+    let valid: Vec<&GazeSample> =
+        rec.gaze.iter().filter(|g| g.worn && g.x_px.is_finite() && g.y_px.is_finite()).collect();
+    let t0 = rec.gaze.first().map_or(0, |g| g.stamp_ns);
+    let step = valid.len().div_ceil(TRACE_POINTS).max(1);
+    let trace =
+        valid.iter().step_by(step).map(|g| [((g.stamp_ns - t0) as f64 * 1e-9) as f32, g.x_px, g.y_px]).collect();
+    Ok(RecordingSummary {
+        source,
+        files: read,
+        samples: rec.gaze.len(),
+        duration_s: rec.gaze.last().map_or(0.0, |g| (g.stamp_ns - t0) as f64 * 1e-9),
+        valid_share: valid.len() as f64 / rec.gaze.len().max(1) as f64,
+        camera_px: [camera.width_px, camera.height_px],
+        triggers,
+        fixations,
+        trace,
+    })
 }
 
 fn empty_report(name: &str) -> RunReport {
@@ -524,7 +748,8 @@ fn object_views(e: &EstimateRecord, camera: &gazepick_core::camera::CameraModel)
                 size_m: sq.size_m,
                 shape: sq.shape,
                 yaw_deg: o.yaw_rad.to_degrees(),
-                visible: m.map_or(0.0, |m| f64::from(m.visible_px) / f64::from(m.silhouette_px.max(1))),
+                // Capped: on real clouds the visible mask can overflow a fit smaller than the points.
+                visible: m.map_or(0.0, |m| (f64::from(m.visible_px) / f64::from(m.silhouette_px.max(1))).min(1.0)),
             }
         })
         .collect()

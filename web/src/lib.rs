@@ -195,6 +195,34 @@ impl WebDemo {
         self.inner.pointer(t_ms, x, y).map_err(js_err)?.map(|a| json(&a)).transpose()
     }
 
+    /// The robot object at pixel `(u, v)` of the robot view (mask, else box), or none.
+    pub fn pick(&self, u: f64, v: f64) -> Result<Option<u32>, JsError> {
+        Ok(self.inner.pick(u, v).map_err(js_err)?.map(|i| i as u32))
+    }
+
+    /// A glasses recording dropped as its files, concatenated in `data` (`names[i]` holds the
+    /// next `sizes[i]` bytes): a Neon native recording or a Pupil Cloud export; JSON
+    /// [`demo::RecordingSummary`]. The loaded log stays.
+    pub fn recording(&self, names: Vec<String>, sizes: Vec<u32>, data: &[u8]) -> Result<String, JsError> {
+        let total: u64 = sizes.iter().map(|&s| u64::from(s)).sum();
+        if names.len() != sizes.len() || total != data.len() as u64 {
+            return Err(JsError::new(&format!(
+                "{} names, {} sizes summing to {total} bytes, {} bytes of data: they must agree",
+                names.len(),
+                sizes.len(),
+                data.len()
+            )));
+        }
+        let mut files = std::collections::BTreeMap::new();
+        let mut at = 0usize;
+        for (name, size) in names.into_iter().zip(sizes) {
+            let end = at + size as usize;
+            files.insert(name, &data[at..end]);
+            at = end;
+        }
+        json(&demo::recording_summary(&files, self.inner.dwell_options()).map_err(js_err)?)
+    }
+
     /// The robot colour image, masks tinted when `masks`.
     #[wasm_bindgen(js_name = robotImage)]
     pub fn robot_image(&self, masks: bool) -> Result<Rgba, JsError> {
@@ -230,4 +258,32 @@ impl WebDemo {
     pub fn crop_ids(&self) -> Result<Vec<u32>, JsError> {
         Ok(self.inner.crop_ids().map_err(js_err)?.into_iter().map(|i| i as u32).collect())
     }
+}
+
+/// The settled layout of scene `index` of an embedded spec (`default`, `occlusion200`, `unseen`,
+/// `dataset`) whose first seed is `seed`, replayed to attempt `attempt` (the scene's
+/// `truth.attempts`) by rapier3d in wasm: its pose hash (hex), to compare with the native scene's
+/// (`gazepick generate`'s `pose_hash`).
+#[wasm_bindgen(js_name = layoutPoseHash)]
+pub fn layout_pose_hash(spec: &str, seed: u32, index: u32, attempt: u32) -> Result<String, JsError> {
+    use gazepick_sim::{catalog::Catalog, layout, spec as specs};
+    let text = match spec {
+        "default" => specs::DEFAULT_SPEC,
+        "occlusion200" => specs::OCCLUSION200_SPEC,
+        "unseen" => specs::UNSEEN_SPEC,
+        "dataset" => specs::DATASET_SPEC,
+        other => {
+            return Err(JsError::new(&format!(
+                "spec {other:?}: unknown (known: default, occlusion200, unseen, dataset)"
+            )))
+        }
+    };
+    let catalog = Catalog::builtin().map_err(js_err)?;
+    let spec = specs::SceneSpec::parse(text, spec).map_err(js_err)?;
+    let pool = spec.pool_indices(&catalog, "spec").map_err(js_err)?;
+    let assets = layout::build_assets(&catalog);
+    let seed = layout::scene_seed(u64::from(seed), u64::from(index));
+    let l = layout::replay_attempt(&spec, &catalog, &assets, &pool, seed, attempt)
+        .map_err(|r| JsError::new(&format!("scene seed {seed}, attempt {attempt}: rejected ({})", r.name())))?;
+    Ok(format!("{:016x}", layout::pose_hash(&l)))
 }

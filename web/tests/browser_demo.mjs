@@ -8,11 +8,15 @@
 // 3. Drops another generated MCAP on the page and checks its replay of the recorded gaze against
 //    `gazepick run --json` on the same file (same objects, same answers).
 // 4. Drops a text file and a truncated MCAP: a readable error names the file; the log stays.
+// 5. Drops the real PCL tabletop cloud (../shared/data/pcl): the robot side runs on it, with the
+//    same objects as `gazepick estimate --json`; a click on an object's centre picks it.
+// 6. Drops the real Neon recording's files (../shared/data/neon-demo): gaze trace, the core's
+//    dwell triggers and its fixations against the device's (as core/tests/neon_demo.rs).
 // Prints the timings as JSON (docs/BENCHMARKS.md) and saves screenshots to SCREENSHOTS.
 import { chromium } from 'playwright-core';
 import { createServer } from 'node:http';
 import { execFileSync } from 'node:child_process';
-import { mkdtempSync, mkdirSync, readFileSync, existsSync } from 'node:fs';
+import { mkdtempSync, mkdirSync, readFileSync, readdirSync, existsSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { extname, join, normalize, resolve } from 'node:path';
 import assert from 'node:assert/strict';
@@ -23,6 +27,7 @@ const seed = process.env.SEED ?? '11';
 const dropLog = process.env.DROP_LOG ?? join(www, 'scenes', `scene_${process.env.DROP_SEED ?? '12'}.mcap`);
 const shots = process.env.SCREENSHOTS ?? join(root, 'web', 'screenshots');
 const gazepick = process.env.GAZEPICK ?? join(root, 'target', 'release', 'gazepick');
+const shared = process.env.GAZEPICK_SHARED_DATA ?? join(root, '..', 'shared', 'data');
 mkdirSync(shots, { recursive: true });
 
 const types = {
@@ -69,7 +74,9 @@ try {
   results.load_ms = started.timings.load;
   results.objects = summary.objects.length;
   results.target = truth.target_name;
-  results.pose_hash = truth.pose_hash;
+  results.pose_hash = await page.evaluate(() => window.gazepick.poseHash);
+  assert.equal(truth.pose_hash, results.pose_hash.native, 'the log and the scene list disagree');
+  assert.equal(results.pose_hash.browser, results.pose_hash.native, 'layout in the browser vs native');
   await page.screenshot({ path: join(shots, 'loaded.png'), fullPage: true });
 
   // 2. Dwell on the target's true gaze pixel in the wearer's view.
@@ -113,15 +120,16 @@ try {
   await page.click('#embedder');
 
   // 3. Drop a generated MCAP; its replay must agree with the CLI on the same file.
-  const drop = async (name, bytes) => {
-    await page.evaluate(async ({ name, b64 }) => {
-      const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+  // Drop files (name, bytes) on the page as a real drag and drop does.
+  const dropMany = async (files) => {
+    await page.evaluate(async (files) => {
       const dt = new DataTransfer();
-      dt.items.add(new File([bytes], name));
+      for (const { name, b64 } of files) dt.items.add(new File([Uint8Array.from(atob(b64), (c) => c.charCodeAt(0))], name));
       document.dispatchEvent(new DragEvent('drop', { dataTransfer: dt, bubbles: true, cancelable: true }));
       await window.gazepick.loading;
-    }, { name, b64: Buffer.from(bytes).toString('base64') });
+    }, files.map(([name, bytes]) => ({ name, b64: Buffer.from(bytes).toString('base64') })));
   };
+  const drop = (name, bytes) => dropMany([[name, bytes]]);
   const dropped = readFileSync(dropLog);
   const dropName = dropLog.split('/').pop();
   const t1 = Date.now();
@@ -156,6 +164,59 @@ try {
   assert.equal(await page.evaluate(() => window.gazepick.summary.log), dropName, 'a bad drop replaced the good log');
   results.errors = { text: textError, truncated: truncError };
   await page.screenshot({ path: join(shots, 'error.png'), fullPage: true });
+
+  // 5 and 6: the real data. Absent data fails under CI and is reported loudly elsewhere.
+  if (!existsSync(join(shared, 'pcl', 'milk_cartoon_all_small_clorox.pcd'))) {
+    const msg = `real-data steps NOT RUN: ${shared} is missing (set GAZEPICK_SHARED_DATA)`;
+    assert.ok(!process.env.CI, msg);
+    console.error(`\n*** ${msg} ***\n`);
+  } else {
+    const pcdPath = join(shared, 'pcl', 'milk_cartoon_all_small_clorox.pcd');
+    const t2 = Date.now();
+    await drop('milk_cartoon_all_small_clorox.pcd', readFileSync(pcdPath));
+    results.pcd_drop_ms = Date.now() - t2;
+    const cloud = await page.evaluate(() => ({ s: window.gazepick.summary, error: window.gazepick.error }));
+    assert.equal(cloud.error, null, `dropping the PCD: ${cloud.error}`);
+    assert.equal(cloud.s.input, 'cloud');
+    const est = JSON.parse(execFileSync(gazepick, ['estimate', pcdPath, '--json'], { encoding: 'utf8', stdio: ['ignore', 'pipe', 'ignore'] }));
+    const centres = (objs) => objs.map((o) => o.center_m);
+    results.pcd = {
+      objects_browser: cloud.s.objects.length,
+      objects_native: est.objects.length,
+      timings_ms: cloud.s.timings_ms,
+    };
+    assert.equal(results.pcd.objects_browser, results.pcd.objects_native, 'PCD objects: browser vs gazepick estimate');
+    // Each object where the CLI put it (the page goes through depth + fitted intrinsics; 5 mm).
+    for (const c of centres(cloud.s.objects)) {
+      const d = Math.min(...centres(est.objects).map((n) => Math.hypot(n[0] - c[0], n[1] - c[1], n[2] - c[2])));
+      assert.ok(d < 0.005, `PCD object at ${c} is ${d} m from the nearest of gazepick estimate's`);
+    }
+    // Click the biggest object's visible centre: it is picked.
+    const big = cloud.s.objects.reduce((a, b) => (b.size_m[0] * b.size_m[1] * b.size_m[2] > a.size_m[0] * a.size_m[1] * a.size_m[2] ? b : a));
+    const [u0, v0, u1, v1] = big.box_px;
+    const rbox = await page.locator('#robot').boundingBox();
+    await page.mouse.click(rbox.x + (((u0 + u1) / 2) * rbox.width) / cloud.s.robot_px[0],
+      rbox.y + (((v0 + v1) / 2) * rbox.height) / cloud.s.robot_px[1]);
+    assert.equal(await page.locator('#answer').getAttribute('data-state'), 'picked');
+    assert.equal(Number(await page.locator('#answer').getAttribute('data-object')), big.id, 'clicked the biggest object');
+    await page.screenshot({ path: join(shots, 'pcd.png'), fullPage: true });
+
+    const neon = join(shared, 'neon-demo');
+    const files = readdirSync(neon).filter((n) => n !== 'LICENSE').map((n) => [n, readFileSync(join(neon, n))]);
+    await dropMany(files);
+    const rec = await page.evaluate(() => ({ r: window.gazepick.recording, error: window.gazepick.error, log: window.gazepick.summary.log }));
+    assert.equal(rec.error, null, `dropping the Neon recording: ${rec.error}`);
+    assert.equal(rec.r.source, 'neon-native');
+    assert.equal(rec.log, 'milk_cartoon_all_small_clorox.pcd', 'a recording replaced the loaded input');
+    assert.ok(rec.r.samples > 1000 && rec.r.triggers.length > 0, `${rec.r.samples} samples, ${rec.r.triggers.length} triggers`);
+    // As core/tests/neon_demo.rs: the core's I-VT against Pupil Labs' 23 fixations.
+    assert.equal(rec.r.fixations.reference, 23);
+    assert.ok(rec.r.fixations.f1 >= 0.8, `fixation F1 ${rec.r.fixations.f1}`);
+    results.neon = { samples: rec.r.samples, duration_s: rec.r.duration_s, triggers: rec.r.triggers.length,
+      fixation_f1: rec.r.fixations.f1, ms: await page.evaluate(() => window.gazepick.timings.recording_ms) };
+    await page.locator('#rec').scrollIntoViewIfNeeded();
+    await page.screenshot({ path: join(shots, 'neon.png'), fullPage: true });
+  }
   assert.deepEqual(consoleErrors, [], 'console errors');
   console.log(JSON.stringify(results, null, 1));
   console.log('browser demo: ok');
