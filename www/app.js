@@ -390,6 +390,13 @@ function wire(scenes) {
     history.replaceState(null, '', url);
     if (entry) state.loading = loadScene(entry);
   });
+  // Scenes are rendered at build time (docs/DECISIONS.md): "random" draws among the shipped seeds.
+  $('random').addEventListener('click', () => {
+    const others = scenes.filter((s) => String(s.seed) !== sel.value);
+    if (!others.length) return;
+    sel.value = String(others[Math.floor(Math.random() * others.length)].seed);
+    sel.dispatchEvent(new Event('change'));
+  });
   $('masks').addEventListener('click', () => {
     state.masks = !state.masks;
     $('masks').textContent = `Masks: ${state.masks ? 'on' : 'off'}`;

@@ -12,6 +12,7 @@
 //    same objects as `gazepick estimate --json`; a click on an object's centre picks it.
 // 6. Drops the real Neon recording's files (../shared/data/neon-demo): gaze trace, the core's
 //    dwell triggers and its fixations against the device's (as core/tests/neon_demo.rs).
+// 7. "New random scene" loads another seed and puts it in the URL.
 // Prints the timings as JSON (docs/BENCHMARKS.md) and saves screenshots to SCREENSHOTS.
 import { chromium } from 'playwright-core';
 import { createServer } from 'node:http';
@@ -217,6 +218,16 @@ try {
     await page.locator('#rec').scrollIntoViewIfNeeded();
     await page.screenshot({ path: join(shots, 'neon.png'), fullPage: true });
   }
+  // 7. "New random scene": another seed, in the URL, loaded, its layout replayed to the same hash.
+  const before = await page.evaluate(() => document.getElementById('scene').value);
+  await page.click('#random');
+  await page.evaluate(() => window.gazepick.loading);
+  const after7 = await page.evaluate(() => ({ url: location.href, s: window.gazepick.summary, p: window.gazepick.poseHash, error: window.gazepick.error }));
+  const newSeed = new URL(after7.url).searchParams.get('seed');
+  assert.notEqual(newSeed, before, 'the random scene is the same seed');
+  assert.equal(after7.s.log, `scene_${newSeed}.mcap`, 'the URL seed and the loaded scene');
+  assert.equal(after7.p.browser, after7.p.native, 'random scene: layout in the browser vs native');
+  results.random_scene = { seed: Number(newSeed), pose_hash: after7.p.browser };
   assert.deepEqual(consoleErrors, [], 'console errors');
   console.log(JSON.stringify(results, null, 1));
   console.log('browser demo: ok');
