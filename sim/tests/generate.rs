@@ -160,11 +160,11 @@ fn empty_tables_and_crowded_tables_generate_and_estimate() -> anyhow::Result<()>
 #[test]
 fn replaying_the_kept_attempt_gives_the_scenes_pose_hash() -> anyhow::Result<()> {
     let mut w = world()?;
-    for (text, name, seed) in [
-        (DEFAULT_SPEC, "default", 7),
-        (DEFAULT_SPEC, "default", scene_seed(11, 0)),
-        (OCCLUSION200_SPEC, "occlusion200", scene_seed(1, 3)),
-    ] {
+    let mut most = 0;
+    let cases = [(DEFAULT_SPEC, "default", 7), (DEFAULT_SPEC, "default", scene_seed(11, 0))]
+        .into_iter()
+        .chain((0..6).map(|i| (OCCLUSION200_SPEC, "occlusion200", scene_seed(1, i))));
+    for (text, name, seed) in cases {
         let spec = SceneSpec::parse(text, name)?;
         let pool = spec.pool_indices(&w.catalog, name)?;
         let scene = w.generate(&spec, &pool, seed)?;
@@ -176,6 +176,9 @@ fn replaying_the_kept_attempt_gives_the_scenes_pose_hash() -> anyhow::Result<()>
             "{name} seed {seed}, attempt {}",
             scene.truth.attempts
         );
+        most = most.max(scene.truth.attempts);
     }
+    // Some scene kept a later attempt: the replay skips rejected proposals, not just the first.
+    assert!(most > 1, "every scene kept its first attempt; pick seeds with a rejection");
     Ok(())
 }
