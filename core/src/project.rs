@@ -342,6 +342,19 @@ pub struct DepthEvidence<'a> {
     pub labels: Option<&'a [u32]>,
 }
 
+/// Distinct colours for drawing objects (Sasha Trubetskoy's list), one per object in turn; the
+/// previews, the browser demo and its page (`www/app.js`) use the same.
+pub const PALETTE: [[u8; 3]; 8] = [
+    [230, 25, 75],
+    [60, 180, 75],
+    [255, 225, 25],
+    [0, 130, 200],
+    [245, 130, 48],
+    [145, 30, 180],
+    [70, 240, 240],
+    [240, 50, 230],
+];
+
 /// Project every superquadric of `objects` (input frame) into `camera` and build its visible mask.
 ///
 /// `depth`, for [`MaskMode::DepthConsistent`], is the measured evidence; without it the projection

@@ -36,16 +36,7 @@ pub fn depth_colors(depth_mm: &[u16], near_mm: u16, far_mm: u16) -> Vec<u8> {
 
 /// Instance ids as distinct colours (table brown, room grey, nothing black).
 pub fn id_colors(ids: &[u32]) -> Vec<u8> {
-    const PALETTE: [[u8; 3]; 8] = [
-        [230, 25, 75],
-        [60, 180, 75],
-        [255, 225, 25],
-        [0, 130, 200],
-        [245, 130, 48],
-        [145, 30, 180],
-        [70, 240, 240],
-        [240, 50, 230],
-    ];
+    use gazepick_core::project::PALETTE;
     ids.iter()
         .flat_map(|&id| match id {
             ID_NONE => [0, 0, 0],

@@ -713,17 +713,8 @@ fn empty_report(name: &str) -> RunReport {
 
 /// A colour per object.
 pub fn palette(k: usize) -> [u8; 3] {
-    const P: [[u8; 3]; 8] = [
-        [230, 25, 75],
-        [60, 180, 75],
-        [255, 225, 25],
-        [0, 130, 200],
-        [245, 130, 48],
-        [145, 30, 180],
-        [70, 240, 240],
-        [240, 50, 230],
-    ];
-    P[k % P.len()]
+    use gazepick_core::project::PALETTE;
+    PALETTE[k % PALETTE.len()]
 }
 
 fn rgba(img: &RgbImage) -> Vec<u8> {
