@@ -64,6 +64,10 @@ pub struct MatchArgs {
     /// Side of the glasses crop around the gaze, px.
     #[arg(long, default_value_t = 192)]
     pub glasses_crop_px: u32,
+    /// Side of a second, tighter glasses crop around the same gaze point, px (0: none); both are
+    /// embedded and their distances averaged.
+    #[arg(long, default_value_t = 0)]
+    pub glasses_zoom_px: u32,
     /// Unsure above this squared embedding distance (default: the embedder's).
     #[arg(long)]
     pub max_distance: Option<f32>,
@@ -134,6 +138,7 @@ impl MatchArgs {
     pub fn crop_options(&self) -> GlassesCropOptions {
         GlassesCropOptions {
             side_px: self.glasses_crop_px,
+            zoom_px: self.glasses_zoom_px,
             frames_before: self.frames_before,
             frames_after: self.frames_after,
             ..GlassesCropOptions::default()

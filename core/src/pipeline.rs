@@ -383,10 +383,15 @@ pub fn glasses_crops(
                 ),
             ));
         }
-        match glasses_crop(&image, stamp, gaze, opts.side_px) {
-            Ok(c) => crops.push(c),
-            Err(Error::GazeOutside { .. }) => outside += 1,
-            Err(e) => return Err(e),
+        for side in opts.sides_px() {
+            match glasses_crop(&image, stamp, gaze, side) {
+                Ok(c) => crops.push(c),
+                Err(Error::GazeOutside { .. }) => {
+                    outside += 1;
+                    break;
+                }
+                Err(e) => return Err(e),
+            }
         }
     }
     Ok((crops, outside))

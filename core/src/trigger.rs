@@ -180,6 +180,10 @@ impl IntentTrigger for DwellTrigger {
 pub struct GlassesCropOptions {
     /// Side of the square crop around the gaze point, px (the dataset's `glasses_crop_px`).
     pub side_px: u32,
+    /// Side of a second, tighter crop around the same gaze point, px (0: none). Both are embedded
+    /// and their distances averaged with the other frames': the tight one shows a small or
+    /// distant object larger and with fewer neighbours.
+    pub zoom_px: u32,
     /// Frames of the fixation before the trigger frame to use as well.
     pub frames_before: usize,
     /// Frames after the trigger to wait for (adds latency; the paper's future work).
@@ -190,7 +194,15 @@ pub struct GlassesCropOptions {
 
 impl Default for GlassesCropOptions {
     fn default() -> Self {
-        Self { side_px: 192, frames_before: 2, frames_after: 0, gaze_window_ms: 1000.0 / 60.0 }
+        Self { side_px: 192, zoom_px: 0, frames_before: 2, frames_after: 0, gaze_window_ms: 1000.0 / 60.0 }
+    }
+}
+
+impl GlassesCropOptions {
+    /// The crop sides cut from each frame: `side_px`, then `zoom_px` when it is set and smaller.
+    pub fn sides_px(&self) -> impl Iterator<Item = u32> {
+        let zoom = (self.zoom_px > 0 && self.zoom_px < self.side_px).then_some(self.zoom_px);
+        std::iter::once(self.side_px).chain(zoom)
     }
 }
 
@@ -362,5 +374,24 @@ mod tests {
         let p = gaze_at_frame(&g, 1_000_000_000, 16.7).expect("gaze");
         assert!((p.x - 11.0).abs() < 1e-6 && (p.y - 21.0).abs() < 1e-6);
         assert!(gaze_at_frame(&g, 2_000_000_000, 16.7).is_none());
+    }
+
+    #[test]
+    fn a_zoom_crop_is_a_second_side_inside_the_first() {
+        let sides = |zoom_px| GlassesCropOptions { zoom_px, ..Default::default() }.sides_px().collect::<Vec<_>>();
+        assert_eq!(sides(0), vec![192]);
+        assert_eq!(sides(160), vec![192, 160]);
+        assert_eq!(sides(192), vec![192], "a zoom as large as the crop adds nothing");
+        // Both are centred on the gaze and shifted into the frame the same way, so the tight one
+        // lies inside the wide one everywhere, the frame's corners included.
+        for (x, y) in [(3.0, 4.0), (1080.0, 1075.0), (500.0, 20.0), (544.0, 540.0), (100.0, 1000.0)] {
+            let g = DVec2::new(x, y);
+            let (a, b) = (
+                glasses_crop_box(1088, 1080, g, 192).expect("wide"),
+                glasses_crop_box(1088, 1080, g, 160).expect("tight"),
+            );
+            assert!(a.u0 <= b.u0 && a.v0 <= b.v0 && b.u1 <= a.u1 && b.v1 <= a.v1, "{a:?} {b:?} at {g}");
+            assert_eq!((b.u1 - b.u0, b.v1 - b.v0), (160, 160));
+        }
     }
 }

@@ -89,6 +89,9 @@ pub struct TrialOutcome {
     pub best_masked: Option<usize>,
     /// Chosen with plain crops.
     pub best_plain: Option<usize>,
+    /// The catalog name of the object the masked answer is (the ground-truth object whose
+    /// estimate it picked; `None` when the pick matches no object), for confusion tables.
+    pub picked_masked: Option<String>,
     /// Whether the masked answer was "unsure".
     pub unsure_masked: bool,
     /// Confidence of the masked answer.
@@ -399,6 +402,20 @@ pub fn gaze_trial(
         let img = RgbImage::new(f.width_px, f.height_px, f.rgb)?;
         let fg = robot.background.as_ref().map(|m| m.foreground(&img, gazepick_core::session::MIN_FOREGROUND));
         glasses.push(embedder.embed(CropView { image: &img, mask: fg.as_deref() })?);
+        // The tighter crop is cut from the rendered region (it lies inside it: both are centred on
+        // the gaze and shifted into the frame the same way).
+        for side in opts.crops.sides_px().skip(1) {
+            let z = glasses_crop_box(w, h, gaze, side)?;
+            let inner = gazepick_core::project::BoxPx {
+                u0: z.u0.saturating_sub(b.u0),
+                v0: z.v0.saturating_sub(b.v0),
+                u1: z.u1.saturating_sub(b.u0),
+                v1: z.v1.saturating_sub(b.v0),
+            };
+            let zoomed = img.cut(inner, |_, _| true);
+            let zfg = robot.background.as_ref().map(|m| m.foreground(&zoomed, gazepick_core::session::MIN_FOREGROUND));
+            glasses.push(embedder.embed(CropView { image: &zoomed, mask: zfg.as_deref() })?);
+        }
         if keep_crops {
             let whole = gazepick_core::project::BoxPx { u0: 0, v0: 0, u1: img.width_px, v1: img.height_px };
             glasses_images.push(match &fg {
@@ -433,6 +450,11 @@ pub fn gaze_trial(
         glasses_crops: glasses.len(),
         best_masked: im.as_ref().map(|x| x.best.id),
         best_plain: ip.as_ref().map(|x| x.best.id),
+        picked_masked: im.as_ref().and_then(|x| {
+            (0..scene.truth.objects.len())
+                .find(|&q| robot.matched(scene, q) == Some(x.best.id))
+                .map(|q| scene.truth.objects[q].name.clone())
+        }),
         unsure_masked: im.as_ref().is_none_or(|x| x.unsure.is_some()),
         confidence_masked: im.as_ref().map_or(0.0, |x| x.confidence),
         trigger_delay_ms: (event.stamp_ns - trial.dwell_ns[0]) as f64 / 1e6,

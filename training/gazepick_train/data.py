@@ -62,11 +62,18 @@ def _blur(x: np.ndarray, sigma: float) -> np.ndarray:
     return sum(k[i] * p[:, :, i:i + x.shape[2]] for i in range(5))
 
 
-def augment(rgb: np.ndarray, side: int, rng: random.Random, masked: bool) -> torch.Tensor:
+def augment(rgb: np.ndarray, side: int, rng: random.Random, masked: bool, zoom: float = 1.0) -> torch.Tensor:
     """Crop jitter, colour jitter (brightness, contrast, saturation) and blur; numpy only (tiny torch
-    ops are slow on two threads). Masked crops keep their black background. Returns (3, side, side)."""
+    ops are slow on two threads). Masked crops keep their black background. Returns (3, side, side).
+
+    `zoom < 1` (glasses crops): a square sub-crop of side `uniform(zoom, 1)` times the crop's, so the
+    gazed object is seen at the scales other crop sides and wearer distances give; otherwise each
+    side is cut independently to 85-100 %."""
     h, w = rgb.shape[:2]
-    sh, sw = rng.uniform(0.85, 1.0), rng.uniform(0.85, 1.0)
+    if zoom < 1.0:
+        sh = sw = rng.uniform(zoom, 1.0)
+    else:
+        sh, sw = rng.uniform(0.85, 1.0), rng.uniform(0.85, 1.0)
     ch, cw = max(1, round(h * sh)), max(1, round(w * sw))
     y0, x0 = rng.randint(0, h - ch), rng.randint(0, w - cw)
     x = crop_tensor(rgb[y0:y0 + ch, x0:x0 + cw], side)
@@ -88,8 +95,9 @@ def plain_input(rgb: np.ndarray, side: int) -> torch.Tensor:
     return torch.from_numpy(crop_tensor(rgb, side))
 
 
-def cache_features(items, branch, side, views, seed, batch=64, progress=None):
-    """Stem features of every item: (len(items), views, C, h, w) float16. View 0 is unaugmented."""
+def cache_features(items, branch, side, views, seed, batch=64, progress=None, glasses_zoom=1.0):
+    """Stem features of every item: (len(items), views, C, h, w) float16. View 0 is unaugmented;
+    glasses crops' other views are zoomed by `augment(..., zoom=glasses_zoom)`."""
     rng = random.Random(seed)
     out = None
     buf, where = [], []
@@ -109,7 +117,8 @@ def cache_features(items, branch, side, views, seed, batch=64, progress=None):
     for i, it in enumerate(items):
         rgb = read_rgb(it.file)
         for v in range(views):
-            buf.append(plain_input(rgb, side) if v == 0 else augment(rgb, side, rng, it.variant == "masked"))
+            buf.append(plain_input(rgb, side) if v == 0 else augment(
+                rgb, side, rng, it.variant == "masked", glasses_zoom if it.camera == "glasses" else 1.0))
             where.append((i, v))
             if len(buf) == batch:
                 flush()

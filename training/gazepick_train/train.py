@@ -39,8 +39,11 @@ def parse(argv=None):
     p.add_argument("--dim", type=int, default=128, help="embedding length")
     p.add_argument("--dropout", type=float, default=0.2)
     p.add_argument("--views", type=int, default=2, help="cached views per training crop (view 0 unaugmented)")
-    p.add_argument("--P", type=int, default=8, help="objects per batch")
-    p.add_argument("--K", type=int, default=4, help="crops per object per camera")
+    p.add_argument("--P", type=int, default=0, help="objects per batch (0: every training object, so the "
+                   "look-alikes always meet)")
+    p.add_argument("--K", type=int, default=3, help="crops per object per camera")
+    p.add_argument("--glasses-zoom", type=float, default=0.65,
+                   help="augmented glasses views are square sub-crops of side uniform(this, 1) (1: off)")
     p.add_argument("--accum", type=int, default=2, help="gradient accumulation steps")
     p.add_argument("--lr", type=float, default=3e-4, help="Adam rate of the new layers")
     p.add_argument("--lr-top", type=float, default=1e-4, help="Adam rate of the pretrained top blocks")
@@ -105,7 +108,7 @@ def batch_hard(eg, er, yg, yr, margin, soft, anchors):
 class Split:
     """One split's crops with their cached features."""
 
-    def __init__(self, name, items, branch, side, views, seed, device, cache: Path | None):
+    def __init__(self, name, items, branch, side, views, seed, device, cache: Path | None, glasses_zoom=1.0):
         self.name = name
         self.glasses = [it for it in items if it.camera == "glasses"]
         self.robot = [it for it in items if it.camera == "robot"]
@@ -119,7 +122,7 @@ class Split:
         else:
             self.feats = D.cache_features(
                 every, branch, side, views, seed,
-                progress=lambda i, n: log(f"  {name}: {i}/{n} crops cached"),
+                progress=lambda i, n: log(f"  {name}: {i}/{n} crops cached"), glasses_zoom=glasses_zoom,
             )
             if cache:
                 torch.save({"files": files, "feats": self.feats}, cache)
@@ -205,14 +208,17 @@ def main(argv=None):
         views = args.views if name == "train" else 1
         # The stem is frozen: its outputs depend only on these settings, so they are kept beside
         # the data and reused by later runs with other head or loss settings.
-        key = f"{args.backbone}-s{args.split}-{args.input_px}px-v{views}-seed{args.seed}"
+        zoom = args.glasses_zoom if views > 1 else 1.0
+        key = f"{args.backbone}-s{args.split}-{args.input_px}px-v{views}-z{zoom:g}-seed{args.seed}"
         cache = None if args.no_cache else args.data / f"features-{name}-{key}.pt"
-        splits[name] = Split(name, its, branch, args.input_px, views, args.seed, device, cache)
+        splits[name] = Split(name, its, branch, args.input_px, views, args.seed, device, cache, zoom)
     train, val, test = splits["train"], splits["val"], splits["test"]
     classes = sorted({it.object for it in train.glasses})
     label = {c: i for i, c in enumerate(classes)}
-    if len(classes) < args.P:
-        raise SystemExit(f"--P {args.P}: the training split has only {len(classes)} objects")
+    if args.P == 0:
+        args.P = len(classes)
+    if not 2 <= args.P <= len(classes):
+        raise SystemExit(f"--P {args.P}: must be in [2, {len(classes)}] (the training split's objects)")
     g_by = {c: [i for i, it in enumerate(train.glasses) if it.object == c] for c in classes}
     r_by = {c: [i for i, it in enumerate(train.robot) if it.object == c] for c in classes}
     log(f"training objects ({len(classes)}): {', '.join(classes)}")

@@ -522,12 +522,13 @@ impl Demo {
         let l = self.loaded.as_ref().ok_or_else(no_log)?;
         let w = l.wearer.as_ref().ok_or_else(|| no_wearer(&l.name))?;
         let view = l.views[which as usize].clone().ok_or_else(no_log)?;
-        let crop = glasses_crop(
-            &w.image,
-            w.log.frames[w.frame].stamp_ns,
-            DVec2::new(f64::from(event.x_px), f64::from(event.y_px)),
-            self.options.crops.side_px,
-        )?;
+        let gaze = DVec2::new(f64::from(event.x_px), f64::from(event.y_px));
+        let crops = self
+            .options
+            .crops
+            .sides_px()
+            .map(|side| glasses_crop(&w.image, w.log.frames[w.frame].stamp_ns, gaze, side))
+            .collect::<Result<Vec<_>>>()?;
         let mut session = Session::resume(
             self.embedder(which)?,
             self.identify_options(which),
@@ -535,8 +536,8 @@ impl Demo {
             view,
             l.background.clone(),
         );
-        let crop_box_px = crop.box_px.to_array();
-        let answer = session.add_trigger(event, &[crop])?.ok_or_else(no_log)?;
+        let crop_box_px = crops[0].box_px.to_array();
+        let answer = session.add_trigger(event, &crops)?.ok_or_else(no_log)?;
         Ok(GazeAnswer { answer, embedder: which, compute_ms: (self.clock)() - t0, crop_box_px })
     }
 
