@@ -241,7 +241,7 @@ fn eval_identify(
         write_trial_crops(dir, &r)?;
     }
     let (pair, pair_no_mask) = r.pair_metrics();
-    let latency = trigger_latency_ms(&r, embedder.as_ref(), &opts.identify)?;
+    let latency = trigger_latency_ms(&r, embedder.as_ref(), &opts.identify, &opts.crops)?;
     let unseen = if unseen_count > 0 {
         let mut u =
             crate::generate::load_text(gazepick_sim::spec::UNSEEN_SPEC, "scenes/unseen.toml (embedded)", catalog)?;
@@ -270,6 +270,12 @@ fn eval_identify(
         None
     };
     let top1_unseen = unseen.as_ref().and_then(|u| u["top1"].as_f64());
+    // The look-alike families (the two cereals, milks, jams) are where the matching is hardest.
+    let split = |some: bool| {
+        let (top1, trials) = r.top1_where(|o| (o.lookalikes > 0) == some);
+        serde_json::json!({ "top1": top1, "trials": trials })
+    };
+    let lookalike_split = (split(false), split(true));
     if json {
         let v = serde_json::json!({
             "spec": l.spec.name,
@@ -290,6 +296,10 @@ fn eval_identify(
             "no_crop": r.no_crop,
             "off_target_triggers": r.off_target_triggers,
             "seconds": r.seconds,
+            "top1_by_lookalikes": {
+                "none_on_table": lookalike_split.0,
+                "some_on_table": lookalike_split.1,
+            },
             "top1_unseen": top1_unseen,
             "unseen": unseen,
             "trigger_latency_ms": latency,
@@ -315,6 +325,13 @@ fn eval_identify(
             r.top1_no_mask()
         );
         println!("unsure: {:.3} of answers; sure answers right: {:.3}", r.unsure(), r.sure_precision());
+        println!(
+            "top-1 with a look-alike of the target on the table: {:.3} over {} trials; without: {:.3} over {}",
+            lookalike_split.1["top1"].as_f64().unwrap_or(f64::NAN),
+            lookalike_split.1["trials"],
+            lookalike_split.0["top1"].as_f64().unwrap_or(f64::NAN),
+            lookalike_split.0["trials"]
+        );
         if let Some(u) = &unseen {
             println!(
                 "top-1 on objects never trained on ({}, {} scenes): {:.3} over {} trials ({:.3} over all {} trials there)",
@@ -473,23 +490,38 @@ const LATENCY_TRIALS: usize = 20;
 /// Median time from a trigger to its answer with the robot embeddings cached: embed one glasses
 /// crop (the trigger frame's) and pick the nearest robot crop. On this thread only (tract runs a
 /// model on one thread). `None` when no trial kept its crops.
+/// Trigger to answer for one glasses frame: its crop (and the tighter one of `--glasses-zoom-px`,
+/// cut from the middle of the kept crop), embedded and matched against cached robot embeddings.
 fn trigger_latency_ms(
     r: &gazepick_sim::identify::IdentifyReport,
     embedder: &dyn gazepick_core::embed::Embedder,
     opts: &gazepick_core::identify::IdentifyOptions,
+    crops: &gazepick_core::trigger::GlassesCropOptions,
 ) -> Result<Option<f64>> {
     use gazepick_core::embed::CropView;
     let mut times = Vec::new();
     for t in r.crops.iter().take(LATENCY_TRIALS) {
         let Some(glasses) = t.glasses.last() else { continue };
+        let zoomed: Vec<gazepick_core::project::RgbImage> = crops
+            .sides_px()
+            .skip(1)
+            .map(|side| {
+                let (u0, v0) = (glasses.width_px.saturating_sub(side) / 2, glasses.height_px.saturating_sub(side) / 2);
+                let b = gazepick_core::project::BoxPx { u0, v0, u1: u0 + side, v1: v0 + side };
+                glasses.cut(b, |_, _| true)
+            })
+            .collect();
         let views: Vec<CropView<'_>> =
             t.robot.iter().map(|(_, masked, _)| CropView { image: masked, mask: None }).collect();
         let robot: Vec<(usize, Vec<f32>)> =
             t.robot.iter().map(|(id, _, _)| *id).zip(embedder.embed_all(&views)?).collect();
         for _ in 0..3 {
             let t0 = std::time::Instant::now();
-            let g = embedder.embed(CropView::whole(glasses))?;
-            let id = gazepick_core::identify::identify(&[g], &robot, opts)?;
+            let mut g = vec![embedder.embed(CropView::whole(glasses))?];
+            for z in &zoomed {
+                g.push(embedder.embed(CropView::whole(z))?);
+            }
+            let id = gazepick_core::identify::identify(&g, &robot, opts)?;
             std::hint::black_box(id);
             times.push(t0.elapsed().as_secs_f64() * 1e3);
         }

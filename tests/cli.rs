@@ -323,10 +323,10 @@ fn dataset_index_matches_the_files_and_is_deterministic() {
     }
     let robot = records.iter().filter(|r| r["camera"] == "robot").count();
     let glasses = records.iter().filter(|r| r["camera"] == "glasses").count();
-    // Six objects per scene (scenes/dataset.toml): a plain and a masked robot crop each, and one
-    // glasses crop per trial unless the gaze left the image.
+    // Six objects per scene (scenes/dataset.toml): a plain and a masked robot crop each, and two
+    // wearer trials of one glasses crop each unless the gaze left the image.
     assert_eq!(robot, 4 * 6 * 2);
-    assert!((20..=24).contains(&glasses), "{glasses} glasses crops");
+    assert!((40..=48).contains(&glasses), "{glasses} glasses crops");
     let summary: Value =
         serde_json::from_slice(&std::fs::read(a.join("dataset.json")).expect("dataset.json")).expect("json");
     let counted: u64 = summary["crops"].as_object().expect("crops").values().filter_map(Value::as_u64).sum();

@@ -81,6 +81,8 @@ pub struct TrialOutcome {
     pub target: String,
     /// Its ground-truth visible fraction in the robot view.
     pub visible_fraction: f64,
+    /// Other objects of its look-alike family on the table.
+    pub lookalikes: usize,
     /// The estimate's object matched to the target (`None`: the robot missed it).
     pub target_estimate: Option<usize>,
     /// Glasses crops used.
@@ -219,7 +221,11 @@ impl IdentifyReport {
     }
     /// Top-1 with masks over the scored trials whose target is one of `names`, and how many.
     pub fn top1_of(&self, names: &[String]) -> (f64, usize) {
-        let of: Vec<&TrialOutcome> = self.outcomes.iter().filter(|o| names.contains(&o.target)).collect();
+        self.top1_where(|o| names.contains(&o.target))
+    }
+    /// Top-1 (masked) over the trials that `keep`, and how many those are.
+    pub fn top1_where(&self, keep: impl Fn(&TrialOutcome) -> bool) -> (f64, usize) {
+        let of: Vec<&TrialOutcome> = self.outcomes.iter().filter(|o| keep(o)).collect();
         let right = of.iter().filter(|o| o.target_estimate.is_some() && o.best_masked == o.target_estimate).count();
         (right as f64 / of.len().max(1) as f64, of.len())
     }
@@ -446,6 +452,12 @@ pub fn gaze_trial(
         trial_seed,
         target: obj.name.clone(),
         visible_fraction: obj.visible_fraction,
+        lookalikes: scene
+            .truth
+            .objects
+            .iter()
+            .filter(|o| o.id != obj.id && o.family.is_some() && o.family == obj.family)
+            .count(),
         target_estimate,
         glasses_crops: glasses.len(),
         best_masked: im.as_ref().map(|x| x.best.id),
