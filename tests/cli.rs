@@ -458,7 +458,8 @@ fn demo_gaze_identifies_objects_of_a_generated_scene() {
         assert!(t["target"].is_string() && t["confidence"].as_f64().is_some_and(|c| (0.0..=1.0).contains(&c)));
         assert!(t["superquadric"]["size_m"].is_array());
     }
-    // The counts agree with the rows; seed 1 is one of the easy scenes (4 of 4 measured).
+    // The counts agree with the rows; seed 1 is one of the easier scenes (3 of 4 measured with
+    // the committed model, 4 of 4 with the first one).
     let right = trials.iter().filter(|t| t["right"] == true).count();
     assert_eq!(v["right"], right);
     assert!(right >= 2, "{v}");
