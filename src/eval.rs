@@ -488,10 +488,9 @@ fn eval_pairs(
 const LATENCY_TRIALS: usize = 20;
 
 /// Median time from a trigger to its answer with the robot embeddings cached: embed one glasses
-/// crop (the trigger frame's) and pick the nearest robot crop. On this thread only (tract runs a
+/// frame's crop (the trigger frame's; with `--glasses-zoom-px` also the tighter one, cut from the
+/// middle of the kept crop) and pick the nearest robot crop. On this thread only (tract runs a
 /// model on one thread). `None` when no trial kept its crops.
-/// Trigger to answer for one glasses frame: its crop (and the tighter one of `--glasses-zoom-px`,
-/// cut from the middle of the kept crop), embedded and matched against cached robot embeddings.
 fn trigger_latency_ms(
     r: &gazepick_sim::identify::IdentifyReport,
     embedder: &dyn gazepick_core::embed::Embedder,
