@@ -286,6 +286,7 @@ fn eval_identify(
             "trials": r.trials(),
             "top1": r.top1(),
             "top1_no_mask": r.top1_no_mask(),
+            "top1_both_crops": r.top1_both(),
             "unsure": r.unsure(),
             "sure_precision": r.sure_precision(),
             "pair": pair,

@@ -20,6 +20,7 @@ use gazepick_core::pipeline::{run_log, RunOptions};
 pub use gazepick_core::pipeline::{AnswerRecord, EstimateRecord, Run, RunReport};
 use gazepick_core::project::MaskOptions;
 use gazepick_core::session::{CropVariant, Outcome};
+use gazepick_core::snap::SnapOptions;
 use gazepick_core::trigger::{DwellOptions, GlassesCropOptions};
 
 /// Which masks the robot crops get.
@@ -68,6 +69,10 @@ pub struct MatchArgs {
     /// embedded and their distances averaged.
     #[arg(long, default_value_t = 0)]
     pub glasses_zoom_px: u32,
+    /// Gaze snapping: a gaze on the table within this of an object blob (the robot's table-colour
+    /// model tells table from not-table in the glasses image) is moved onto it, px (0: off).
+    #[arg(long, default_value_t = 0)]
+    pub snap_px: u32,
     /// Unsure above this squared embedding distance (default: the embedder's).
     #[arg(long)]
     pub max_distance: Option<f32>,
@@ -139,6 +144,7 @@ impl MatchArgs {
         GlassesCropOptions {
             side_px: self.glasses_crop_px,
             zoom_px: self.glasses_zoom_px,
+            snap: SnapOptions { radius_px: self.snap_px, ..SnapOptions::default() },
             frames_before: self.frames_before,
             frames_after: self.frames_after,
             ..GlassesCropOptions::default()

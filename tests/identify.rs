@@ -125,6 +125,35 @@ fn run_identifies_the_gazed_object_in_generated_logs() {
     assert!(right >= 3, "only {right} of {answered} answers chose the gazed object");
 }
 
+/// Gaze snapping on real logs: with `--snap-px` some crops are recentred off the measured gaze
+/// (onto the object beside it), every trigger is still answered, and off (the default) every crop
+/// is centred on the gaze unless the frame's edge shifted it.
+#[test]
+fn snapping_recentres_crops_and_answers_every_trigger() {
+    let centred = |c: &Value| {
+        let g: Vec<f64> = c["gaze_px"].as_array().expect("gaze").iter().filter_map(Value::as_f64).collect();
+        let b: Vec<f64> = c["box_px"].as_array().expect("box").iter().filter_map(Value::as_f64).collect();
+        let inner = b[0] > 0.0 && b[1] > 0.0 && b[2] < 1088.0 && b[3] < 1080.0;
+        !inner || ((b[0] + b[2]) / 2.0 - g[0].round()).abs() <= 1.0 && ((b[1] + b[3]) / 2.0 - g[1].round()).abs() <= 1.0
+    };
+    let (mut moved, mut crops) = (0, 0);
+    for i in 0..SCENES {
+        let plain = run_json(&[s(&log(i))]);
+        let snapped = run_json(&[s(&log(i)), "--snap-px", "40"]);
+        let (a, b) = (plain["answers"].as_array().expect("answers"), snapped["answers"].as_array().expect("answers"));
+        assert_eq!(a.len(), b.len(), "log {i}: snapping must not lose a trigger");
+        for c in a.iter().flat_map(|x| x["crops"].as_array().expect("crops")) {
+            assert!(centred(c), "log {i}: unsnapped crop {c} is not centred on its gaze");
+        }
+        for c in b.iter().flat_map(|x| x["crops"].as_array().expect("crops")) {
+            crops += 1;
+            moved += usize::from(!centred(c));
+        }
+    }
+    eprintln!("snapping moved {moved} of {crops} crops");
+    assert!(moved > 0 && moved < crops, "snapping moved {moved} of {crops} crops");
+}
+
 #[test]
 fn a_trigger_before_the_estimate_waits_and_gets_the_same_answer() {
     let l = log(1);
@@ -416,10 +445,9 @@ fn bad_logs_get_clear_messages_and_documented_exit_codes() {
 
 /// The committed model on scenes it never saw (occlusion200's spec, seeds not used by the
 /// training set or by the benchmark figures): the task metric with estimated superquadrics.
-/// Measured on these 96 trials: 0.740 (on their first 48: 0.750, where the first model had
-/// 0.833 and the colour-texture baseline 0.563); over occlusion200's 800 trials 0.783, on the
-/// held-out seeds 5000 and 6000 (240 trials) 0.800. The floor leaves 3 trials of margin; the
-/// issue's target of 0.90 is not reached yet (docs/BENCHMARKS.md).
+/// Measured on these 96 trials: 0.781 with the third (dilated) model, 0.740 with the second;
+/// over occlusion200's 800 trials 0.795 (second: 0.783). The floor leaves 3 trials of margin;
+/// the target of 0.90 is not reached yet (docs/BENCHMARKS.md).
 #[test]
 fn the_committed_model_identifies_gazed_objects_on_fresh_scenes() {
     let out = gazepick(&["eval", "identify", "--seed", "31337", "--count", "24", "--unseen-count", "4", "--json"]);
@@ -433,7 +461,7 @@ fn the_committed_model_identifies_gazed_objects_on_fresh_scenes() {
         v["top1_unseen"], v["trigger_latency_ms"]
     );
     assert!(trials >= 88, "only {trials} of 96 trials scored");
-    assert!(top1 >= 0.70, "top-1 {top1} < 0.70 with the committed model");
+    assert!(top1 >= 0.75, "top-1 {top1} < 0.75 with the committed model");
     assert!(v["top1_unseen"].as_f64().is_some_and(|t| (0.0..=1.0).contains(&t)), "{}", v["top1_unseen"]);
     assert!(v["trigger_latency_ms"].as_f64().is_some_and(|t| t > 0.0));
 }

@@ -67,6 +67,7 @@ pub mod rng;
 pub mod ros2;
 pub mod rosmsg;
 pub mod session;
+pub mod snap;
 pub mod superquadric;
 pub mod synthetic;
 pub mod trigger;

@@ -23,9 +23,10 @@ use crate::project::{
 };
 use crate::ros2::Image;
 use crate::session::{Answer, CropVariant, Session};
+use crate::snap::snapped_glasses_crop;
 use crate::trigger::{
-    gaze_at_frame, glasses_crop, trigger_frames, DwellOptions, DwellTrigger, GazeStats, GlassesCrop,
-    GlassesCropOptions, IntentTrigger, TriggerEvent,
+    gaze_at_frame, trigger_frames, DwellOptions, DwellTrigger, GazeStats, GlassesCrop, GlassesCropOptions,
+    IntentTrigger, TriggerEvent,
 };
 use crate::{Error, Result};
 
@@ -263,7 +264,12 @@ pub fn robot_estimates(
         };
         let masks = estimate_masks(&est, &rgb_camera, &camera_from_input, Some(&depth), &opts.masks)?;
         let image = RgbImage::new(rgb.width, rgb.height, rgb.data.clone())?;
-        let background = if opts.glasses_background { table_colour_model(&image, &depth, &est, &masks) } else { None };
+        // The table colours mask the glasses crops' background and snap the gaze.
+        let background = if opts.glasses_background || opts.crops.snap.enabled() {
+            table_colour_model(&image, &depth, &est, &masks)
+        } else {
+            None
+        };
         let t2 = clock();
         let estimate_ms = t1 - t0;
         out.push(EstimateRecord {
@@ -361,12 +367,15 @@ fn deliver(
 }
 
 /// The glasses crops of a trigger (the trigger frame and its neighbours, [`trigger_frames`]), and
-/// how many frames had the gaze outside the image.
+/// how many frames had the gaze outside the image. With the robot's table colours (`background`)
+/// and [`GlassesCropOptions::snap`] on, each crop is centred on the object beside the gaze
+/// ([`crate::snap`]); a trigger before the first robot estimate has none, and is cropped as measured.
 pub fn glasses_crops(
     glasses: &GlassesLog,
     stamps: &[i64],
     event: &TriggerEvent,
     opts: &GlassesCropOptions,
+    background: Option<&TableColourModel>,
 ) -> Result<(Vec<GlassesCrop>, usize)> {
     let mut crops = Vec::new();
     let mut outside = 0;
@@ -384,8 +393,8 @@ pub fn glasses_crops(
             ));
         }
         for side in opts.sides_px() {
-            match glasses_crop(&image, stamp, gaze, side) {
-                Ok(c) => crops.push(c),
+            match snapped_glasses_crop(&image, stamp, gaze, side, background, &opts.snap) {
+                Ok((c, _)) => crops.push(c),
                 Err(Error::GazeOutside { .. }) => {
                     outside += 1;
                     break;
@@ -439,7 +448,7 @@ pub fn replay(
         oriented += u64::from(head.is_some());
         let Some(event) = trigger.push_oriented(s, head) else { continue };
         let t0 = clock();
-        let (crops, outside) = glasses_crops(glasses, &stamps, &event, &opts.crops)?;
+        let (crops, outside) = glasses_crops(glasses, &stamps, &event, &opts.crops, session.background())?;
         if crops.is_empty() {
             let reason = if outside > 0 {
                 format!("the gaze was outside the scene image in all {outside} frames")

@@ -14,6 +14,7 @@ use serde::Serialize;
 use crate::camera::CameraModel;
 use crate::gaze::{detect_fixations_in_world, FixationOptions, GazeSample};
 use crate::project::{BoxPx, RgbImage};
+use crate::snap::SnapOptions;
 use crate::{Error, Result};
 
 /// A decision that the wearer means what they are looking at.
@@ -190,11 +191,20 @@ pub struct GlassesCropOptions {
     pub frames_after: usize,
     /// Gaze samples within this of a frame's stamp give its gaze point, ms.
     pub gaze_window_ms: f64,
+    /// Move a gaze that lands on the table beside an object onto it ([`crate::snap`]).
+    pub snap: SnapOptions,
 }
 
 impl Default for GlassesCropOptions {
     fn default() -> Self {
-        Self { side_px: 192, zoom_px: 0, frames_before: 2, frames_after: 0, gaze_window_ms: 1000.0 / 60.0 }
+        Self {
+            side_px: 192,
+            zoom_px: 0,
+            frames_before: 2,
+            frames_after: 0,
+            gaze_window_ms: 1000.0 / 60.0,
+            snap: SnapOptions::default(),
+        }
     }
 }
 

@@ -16,6 +16,7 @@ use gazepick_core::project::{
     depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage,
 };
 use gazepick_core::rng::SplitMix64;
+use gazepick_core::snap::{snap_in_region, Snap};
 use gazepick_core::trigger::{
     gaze_at_frame, glasses_crop_box, trigger_frames, DwellOptions, DwellTrigger, GlassesCropOptions, IntentTrigger,
     TriggerEvent,
@@ -91,6 +92,8 @@ pub struct TrialOutcome {
     pub best_masked: Option<usize>,
     /// Chosen with plain crops.
     pub best_plain: Option<usize>,
+    /// Chosen by the mean of the masked and the plain crop's distances.
+    pub best_both: Option<usize>,
     /// The catalog name of the object the masked answer is (the ground-truth object whose
     /// estimate it picked; `None` when the pick matches no object), for confusion tables.
     pub picked_masked: Option<String>,
@@ -100,6 +103,17 @@ pub struct TrialOutcome {
     pub confidence_masked: f32,
     /// Trigger delay after the dwell began, ms.
     pub trigger_delay_ms: f64,
+    /// What the measured gaze hits in the trigger frame's render: the catalog name of the object
+    /// under it (`None`: table or room). A diagnostic of the gaze error, not used to identify.
+    pub gaze_hit: Option<String>,
+    /// Distance from the measured gaze to the nearest pixel of the target in the trigger frame's
+    /// crop, px (0 when on it; `None` when the target is not in the crop).
+    pub gaze_to_target_px: Option<f32>,
+    /// Whether gaze snapping moved the trigger frame's crop centre.
+    pub snapped: bool,
+    /// With snapping on, what the trigger frame's crop centre hits (the catalog name; `None`:
+    /// table or room).
+    pub snap_hit: Option<String>,
 }
 
 /// The crops of one scored trial, for inspection.
@@ -209,6 +223,10 @@ impl IdentifyReport {
     pub fn top1_no_mask(&self) -> f64 {
         self.rate(|o| o.target_estimate.is_some() && o.best_plain == o.target_estimate)
     }
+    /// Top-1 with the masked and plain crops' distances averaged.
+    pub fn top1_both(&self) -> f64 {
+        self.rate(|o| o.target_estimate.is_some() && o.best_both == o.target_estimate)
+    }
     /// Share of scored trials answered "unsure" (masked).
     pub fn unsure(&self) -> f64 {
         self.rate(|o| o.unsure_masked)
@@ -249,7 +267,7 @@ pub struct RobotSide {
     pub objects: Vec<(usize, Embedding, Embedding)>,
     /// (object id, masked crop, plain crop); kept only with [`IdentifyEvalOptions::keep_crops`].
     pub crops: Vec<(usize, RgbImage, RgbImage)>,
-    /// Table-vs-object colours, for the glasses crops' background.
+    /// Table-vs-object colours, for the glasses crops' background and gaze snapping.
     pub background: Option<TableColourModel>,
 }
 
@@ -271,7 +289,11 @@ pub fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOpt
     let depth = depth_in_same_camera(&estimate, &cloud, camera)?;
     let masks = estimate_masks(&estimate, camera, &camera_from_base, Some(&depth), &opts.masks)?;
     let rgb = RgbImage::new(scene.frame.width_px, scene.frame.height_px, scene.rgb.clone())?;
-    let background = if opts.glasses_background { table_colour_model(&rgb, &depth, &estimate, &masks) } else { None };
+    let background = if opts.glasses_background || opts.crops.snap.enabled() {
+        table_colour_model(&rgb, &depth, &estimate, &masks)
+    } else {
+        None
+    };
     let crops = robot_crops(&rgb, camera, &masks)?;
     let views: Vec<CropView<'_>> = crops
         .iter()
@@ -393,33 +415,54 @@ pub fn gaze_trial(
     let Some(event) = on else { return Ok(TrialResult::NoTrigger { off_target }) };
     let mut glasses: Vec<Embedding> = Vec::new();
     let mut glasses_images = Vec::new();
+    let (mut gaze_hit, mut gaze_to_target_px, mut snapped, mut snap_hit) = (None, None, false, None);
     for stamp in trigger_frames(&event, &trial.frame_stamps_ns, &opts.crops) {
         let Some(gaze) = gaze_at_frame(&trial.samples, stamp, opts.crops.gaze_window_ms) else { continue };
         let (w, h) = (egocam.camera.width_px, egocam.camera.height_px);
-        let Ok(b) = glasses_crop_box(w, h, gaze, opts.crops.side_px) else { continue };
+        // With snapping, a region wide enough for any snapped crop is rendered and the crop cut
+        // from it around the snapped point.
+        let snap = opts.crops.snap.enabled().then_some(robot.background.as_ref()).flatten();
+        let reach = snap.map_or(0, |_| opts.crops.snap.reach_px());
+        let Ok(wide) = glasses_crop_box(w, h, gaze, opts.crops.side_px + 2 * reach) else { continue };
         let shot = Shot {
             layout: &scene.layout,
             trial: &trial,
             stamp_ns: stamp,
-            region: Some(b.to_array()),
+            region: Some(wide.to_array()),
             noise_seed: trial_seed ^ stamp as u64,
         };
         let f = egocam.render(world, &shot, &ego_options)?;
-        let img = RgbImage::new(f.width_px, f.height_px, f.rgb)?;
-        let fg = robot.background.as_ref().map(|m| m.foreground(&img, gazepick_core::session::MIN_FOREGROUND));
+        let name_at = |p: glam::DVec2| {
+            let hit = f.id_at(p.x, p.y);
+            scene.truth.objects.iter().find(|o| Some(o.id) == hit).map(|o| o.name.clone())
+        };
+        let wide_img = RgbImage::new(f.width_px, f.height_px, f.rgb.clone())?;
+        let s = snap.map_or(Snap::Kept, |m| snap_in_region(&wide_img, f.origin_px, gaze, m, &opts.crops.snap));
+        let centre = s.point(gaze);
+        if stamp <= event.stamp_ns {
+            // The last frame at or before the trigger is the trigger frame.
+            gaze_hit = name_at(gaze);
+            gaze_to_target_px = nearest_pixel(&f, obj.id, gaze);
+            snapped = matches!(s, Snap::Moved { .. });
+            snap_hit = snap.and_then(|_| name_at(centre));
+        }
+        let b = glasses_crop_box(w, h, centre, opts.crops.side_px)?;
+        let img = wide_img.cut(relative_box(b, wide), |_, _| true);
+        let fg = robot
+            .background
+            .as_ref()
+            .filter(|_| opts.glasses_background)
+            .map(|m| m.foreground(&img, gazepick_core::session::MIN_FOREGROUND));
         glasses.push(embedder.embed(CropView { image: &img, mask: fg.as_deref() })?);
-        // The tighter crop is cut from the rendered region (it lies inside it: both are centred on
-        // the gaze and shifted into the frame the same way).
+        // The tighter crop is cut from this one (it lies inside it: both are centred on the same
+        // point and shifted into the frame the same way).
         for side in opts.crops.sides_px().skip(1) {
-            let z = glasses_crop_box(w, h, gaze, side)?;
-            let inner = gazepick_core::project::BoxPx {
-                u0: z.u0.saturating_sub(b.u0),
-                v0: z.v0.saturating_sub(b.v0),
-                u1: z.u1.saturating_sub(b.u0),
-                v1: z.v1.saturating_sub(b.v0),
-            };
-            let zoomed = img.cut(inner, |_, _| true);
-            let zfg = robot.background.as_ref().map(|m| m.foreground(&zoomed, gazepick_core::session::MIN_FOREGROUND));
+            let zoomed = img.cut(relative_box(glasses_crop_box(w, h, centre, side)?, b), |_, _| true);
+            let zfg = robot
+                .background
+                .as_ref()
+                .filter(|_| opts.glasses_background)
+                .map(|m| m.foreground(&zoomed, gazepick_core::session::MIN_FOREGROUND));
             glasses.push(embedder.embed(CropView { image: &zoomed, mask: zfg.as_deref() })?);
         }
         if keep_crops {
@@ -435,12 +478,18 @@ pub fn gaze_trial(
     }
     let masked: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.1.clone())).collect();
     let plain: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.2.clone())).collect();
+    let fused = |r: &Embedding| glasses.iter().map(|g| squared_distance(g, r)).sum::<f32>() / glasses.len() as f32;
+    let best_both = robot
+        .objects
+        .iter()
+        .map(|o| (o.0, (fused(&o.1) + fused(&o.2)) / 2.0))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|b| b.0);
     let (im, ip) = if masked.is_empty() {
         (None, None)
     } else {
         (Some(identify(&glasses, &masked, &opts.identify)?), Some(identify(&glasses, &plain, &opts.identify)?))
     };
-    let fused = |r: &Embedding| glasses.iter().map(|g| squared_distance(g, r)).sum::<f32>() / glasses.len() as f32;
     let pairs = robot
         .objects
         .iter()
@@ -462,6 +511,7 @@ pub fn gaze_trial(
         glasses_crops: glasses.len(),
         best_masked: im.as_ref().map(|x| x.best.id),
         best_plain: ip.as_ref().map(|x| x.best.id),
+        best_both,
         picked_masked: im.as_ref().and_then(|x| {
             (0..scene.truth.objects.len())
                 .find(|&q| robot.matched(scene, q) == Some(x.best.id))
@@ -470,6 +520,10 @@ pub fn gaze_trial(
         unsure_masked: im.as_ref().is_none_or(|x| x.unsure.is_some()),
         confidence_masked: im.as_ref().map_or(0.0, |x| x.confidence),
         trigger_delay_ms: (event.stamp_ns - trial.dwell_ns[0]) as f64 / 1e6,
+        gaze_hit,
+        gaze_to_target_px,
+        snapped,
+        snap_hit,
     };
     Ok(TrialResult::Scored(Box::new(ScoredTrial {
         outcome,
@@ -480,6 +534,36 @@ pub fn gaze_trial(
         masked: im,
         off_target,
     })))
+}
+
+/// Box `inner` in the pixel coordinates of box `outer` (both in the full image; clipped at its
+/// top-left corner).
+fn relative_box(
+    inner: gazepick_core::project::BoxPx,
+    outer: gazepick_core::project::BoxPx,
+) -> gazepick_core::project::BoxPx {
+    gazepick_core::project::BoxPx {
+        u0: inner.u0.saturating_sub(outer.u0),
+        v0: inner.v0.saturating_sub(outer.v0),
+        u1: inner.u1.saturating_sub(outer.u0),
+        v1: inner.v1.saturating_sub(outer.v0),
+    }
+}
+
+/// Distance from full-image point `p` to the nearest pixel of renderer id `id` in the frame's
+/// region, px (`None` when the id is not in it).
+fn nearest_pixel(f: &crate::egocam::EgoFrame, id: u32, p: glam::DVec2) -> Option<f32> {
+    let w = f.width_px as usize;
+    f.ids
+        .iter()
+        .enumerate()
+        .filter(|(_, &i)| i == id)
+        .map(|(k, _)| {
+            let u = (k % w) as f64 + f64::from(f.origin_px[0]);
+            let v = (k / w) as f64 + f64::from(f.origin_px[1]);
+            ((u - p.x).powi(2) + (v - p.y).powi(2)).sqrt() as f32
+        })
+        .reduce(f32::min)
 }
 
 /// Run the protocol on the scenes of `spec` with these seeds ([`scene_seeds`]); `progress(done)`

@@ -22,6 +22,7 @@ class Item:
     instance: int
     split: str
     held_out: bool
+    family: str | None = None  # look-alike family (catalog `family`), None when it has none
 
 
 def load_index(root: Path) -> list[Item]:
@@ -35,7 +36,7 @@ def load_index(root: Path) -> list[Item]:
             r = json.loads(line)
             items.append(
                 Item(root / r["file"], r["camera"], r["variant"], r["object"], int(r["scene_index"]),
-                     int(r["instance_id"]), r["split"], bool(r["held_out"]))
+                     int(r["instance_id"]), r["split"], bool(r["held_out"]), r.get("family"))
             )
         except (KeyError, ValueError, TypeError) as e:
             raise SystemExit(f"{index}:{n}: {e!r}") from e

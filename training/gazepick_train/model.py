@@ -32,8 +32,14 @@ def mobilenet_v2_weights() -> Path:
     return path
 
 
-def backbone(name: str, split: int, weights: str | None):
-    """(stem, top, channels of top's output). `split`: index of the first trainable block."""
+def backbone(name: str, split: int, weights: str | None, dilate: bool = False):
+    """(stem, top, channels of top's output). `split`: index of the first trainable block.
+
+    `dilate`: the last stage (MobileNetV2 blocks 14-17) keeps the resolution of the one before it
+    (output stride 16 instead of 32, as in DeepLab): its strided convolution gets stride 1 and the
+    3x3 convolutions after it dilation 2, so the pretrained weights see the same receptive field.
+    At 128 px the pyramid then pools an 8 x 8 map instead of 4 x 4, for the small print that
+    tells look-alikes apart. The stem and its cached features are unchanged."""
     if name == "mobilenet_v2":
         net = torchvision.models.mobilenet_v2()
         path = Path(weights) if weights else mobilenet_v2_weights()
@@ -52,7 +58,26 @@ def backbone(name: str, split: int, weights: str | None):
         raise SystemExit(f"unknown backbone {name!r} (mobilenet_v2, resnet50)")
     if not 0 <= split < len(blocks):
         raise SystemExit(f"--split {split} must be in [0, {len(blocks) - 1}] for {name}")
+    if dilate:
+        if name != "mobilenet_v2" or split > 14:
+            raise SystemExit("--dilate needs mobilenet_v2 and --split <= 14 (it changes blocks 14-17)")
+        dilate_last_stage(blocks[14:])
     return nn.Sequential(*blocks[:split]), nn.Sequential(*blocks[split:]), channels
+
+
+def dilate_last_stage(blocks) -> None:
+    """Output stride 32 -> 16 for MobileNetV2's last stage, in place (see `backbone`)."""
+    strided = False
+    for block in blocks:
+        for m in block.modules():
+            if isinstance(m, nn.Conv2d) and m.kernel_size == (3, 3):
+                if not strided and m.stride == (2, 2):
+                    m.stride = (1, 1)
+                    strided = True
+                elif strided:
+                    m.dilation, m.padding = (2, 2), (2, 2)
+    if not strided:
+        raise SystemExit("--dilate: no strided 3x3 convolution in the last stage")
 
 
 def bins(size: int, n: int):

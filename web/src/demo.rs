@@ -15,7 +15,8 @@ use gazepick_core::onnx::OnnxEmbedder;
 use gazepick_core::pipeline::{replay, robot_estimates, EstimateRecord, RunOptions, RunReport};
 use gazepick_core::project::{robot_crops, silhouette_outline, RgbImage, RobotCrop};
 use gazepick_core::session::{Answer, RobotView, Session};
-use gazepick_core::trigger::{glasses_crop, DwellTrigger, IntentTrigger, TriggerEvent};
+use gazepick_core::snap::snapped_glasses_crop;
+use gazepick_core::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
 use gazepick_core::{Error, Result};
 use glam::{DVec2, DVec3};
 use serde::Serialize;
@@ -527,7 +528,11 @@ impl Demo {
             .options
             .crops
             .sides_px()
-            .map(|side| glasses_crop(&w.image, w.log.frames[w.frame].stamp_ns, gaze, side))
+            .map(|side| {
+                let stamp = w.log.frames[w.frame].stamp_ns;
+                snapped_glasses_crop(&w.image, stamp, gaze, side, l.background.as_ref(), &self.options.crops.snap)
+                    .map(|(c, _)| c)
+            })
             .collect::<Result<Vec<_>>>()?;
         let mut session = Session::resume(
             self.embedder(which)?,
