@@ -431,12 +431,12 @@ pub fn gaze_trial(
             region: Some(wide.to_array()),
             noise_seed: trial_seed ^ stamp as u64,
         };
-        let f = egocam.render(world, &shot, &ego_options)?;
+        let mut f = egocam.render(world, &shot, &ego_options)?;
+        let wide_img = RgbImage::new(f.width_px, f.height_px, std::mem::take(&mut f.rgb))?;
         let name_at = |p: glam::DVec2| {
             let hit = f.id_at(p.x, p.y);
             scene.truth.objects.iter().find(|o| Some(o.id) == hit).map(|o| o.name.clone())
         };
-        let wide_img = RgbImage::new(f.width_px, f.height_px, f.rgb.clone())?;
         let s = snap.map_or(Snap::Kept, |m| snap_in_region(&wide_img, f.origin_px, gaze, m, &opts.crops.snap));
         let centre = s.point(gaze);
         if stamp <= event.stamp_ns {
