@@ -16,7 +16,7 @@ use glam::DVec2;
 
 use crate::embed::TableColourModel;
 use crate::project::RgbImage;
-use crate::trigger::{glasses_crop_box, GlassesCrop};
+use crate::trigger::{glasses_crop, glasses_crop_box, GlassesCrop};
 use crate::Result;
 
 /// Options of [`snap_gaze`].
@@ -175,13 +175,8 @@ pub fn snapped_glasses_crop(
         }
         None => Snap::Kept,
     };
-    let box_px = glasses_crop_box(w, h, snap.point(gaze), side_px)?;
-    let crop = GlassesCrop {
-        stamp_ns,
-        gaze_px: [gaze.x as f32, gaze.y as f32],
-        box_px,
-        image: frame.cut(box_px, |_, _| true),
-    };
+    let mut crop = glasses_crop(frame, stamp_ns, snap.point(gaze), side_px)?;
+    crop.gaze_px = [gaze.x as f32, gaze.y as f32];
     Ok((crop, snap))
 }
 
