@@ -200,6 +200,7 @@ fn eval_identify(
     json: bool,
     crops_out: Option<&std::path::Path>,
     unseen_count: usize,
+    localize: Option<gazepick_sim::identify::LocalizeEval>,
     matching: &crate::run::MatchArgs,
 ) -> Result<()> {
     let (spec, catalog, trials_per_object) = (sel.spec.as_deref(), sel.catalog.as_deref(), sel.trials_per_object);
@@ -224,6 +225,7 @@ fn eval_identify(
         trials_per_object,
         // Also the crops the trigger latency is measured on.
         keep_crops: if crops_out.is_some() { 40 } else { LATENCY_TRIALS },
+        localize,
         ..Default::default()
     };
     let bar = crate::progress(count as u64, "scenes");
@@ -287,6 +289,8 @@ fn eval_identify(
             "top1": r.top1(),
             "top1_no_mask": r.top1_no_mask(),
             "top1_both_crops": r.top1_both(),
+            "top1_localized": r.top1_localized(),
+            "localized_share": r.top1_localized().map(|_| r.localized_share()),
             "unsure": r.unsure(),
             "sure_precision": r.sure_precision(),
             "pair": pair,
@@ -544,7 +548,10 @@ pub fn run(cmd: EvalCommand) -> Result<()> {
             matching,
         } => {
             let sel = Selection { spec, catalog, seed, count, trials_per_object };
-            eval_identify(&sel, json, crops_out.as_deref(), unseen_count, &matching)
+            let localize = matching
+                .locate_options()
+                .map(|locate| gazepick_sim::identify::LocalizeEval { locate, ..Default::default() });
+            eval_identify(&sel, json, crops_out.as_deref(), unseen_count, localize, &matching)
         }
         EvalCommand::Pairs { data, split, min_visible, json, matching } => {
             eval_pairs(&data, &split, min_visible, json, &matching)

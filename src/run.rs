@@ -14,6 +14,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use gazepick_core::embed::{ColourTexture, Embedder, Fused};
 use gazepick_core::identify::{Fusion, IdentifyOptions, Unsure};
+use gazepick_core::localize::LocateOptions;
 use gazepick_core::log::{GlassesLog, GlassesOptions, LogOptions};
 use gazepick_core::onnx::{ModelCard, OnnxEmbedder};
 use gazepick_core::pipeline::{run_log, RunOptions};
@@ -73,6 +74,15 @@ pub struct MatchArgs {
     /// model tells table from not-table in the glasses image) is moved onto it, px (0: off).
     #[arg(long, default_value_t = 0)]
     pub snap_px: u32,
+    /// Localise the glasses against the robot's objects at each trigger (object blobs of the
+    /// glasses frame matched to the robot's objects, gravity from the glasses' orientation) and
+    /// add how far the gaze is from each object's visible part to its appearance distance.
+    /// `eval identify` reports it as `top1_localized` beside the appearance-only figures.
+    #[arg(long)]
+    pub localize: bool,
+    /// Weight of that geometric term (an object 30 px or more from the gaze pays this much).
+    #[arg(long, default_value_t = 0.2)]
+    pub geo_weight: f32,
     /// Unsure above this squared embedding distance (default: the embedder's).
     #[arg(long)]
     pub max_distance: Option<f32>,
@@ -149,6 +159,10 @@ impl MatchArgs {
             frames_after: self.frames_after,
             ..GlassesCropOptions::default()
         }
+    }
+    /// Localisation options (`--localize`, `--geo-weight`), `None` when off.
+    pub fn locate_options(&self) -> Option<LocateOptions> {
+        self.localize.then(|| LocateOptions { weight: self.geo_weight, ..LocateOptions::default() })
     }
     /// Identification options (`--max-distance` defaults to the embedder's).
     pub fn identify_options(&self, chosen: &Chosen) -> IdentifyOptions {
@@ -295,6 +309,7 @@ pub fn process(args: &RunArgs) -> Result<(Run, Vec<u8>)> {
         crops: args.matching.crop_options(),
         identify: args.matching.identify_options(&chosen),
         glasses_background: chosen.glasses_background,
+        localize: args.matching.locate_options(),
         ..RunOptions::default()
     };
     let glasses = args.glasses.as_ref().map(|dir| glasses_from_dir(dir, args.glasses_offset_ms)).transpose()?;

@@ -154,6 +154,44 @@ fn snapping_recentres_crops_and_answers_every_trigger() {
     assert!(moved > 0 && moved < crops, "snapping moved {moved} of {crops} crops");
 }
 
+/// Localising the glasses on real logs (`--localize`): every trigger is still answered and says
+/// what the step found; the poses found are where the log's /tf puts the glasses (the simulator
+/// writes the true head pose there; the step uses only its rotation, for gravity).
+#[test]
+fn localizing_the_glasses_answers_every_trigger_and_finds_where_they_are() {
+    use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesOptions, LogOptions};
+    let (mut answers, mut posed, mut errors) = (0, 0, Vec::new());
+    for i in 0..SCENES {
+        let plain = run_json(&[s(&log(i))]);
+        let located = run_json(&[s(&log(i)), "--localize"]);
+        let (a, b) = (plain["answers"].as_array().expect("answers"), located["answers"].as_array().expect("answers"));
+        assert_eq!(a.len(), b.len(), "log {i}: localising must not lose a trigger");
+        let bytes = std::fs::read(log(i)).expect("read log");
+        let tf = read_robot_log(&bytes, &LogOptions::default()).expect("robot log").tf;
+        let glasses = read_glasses_log(&bytes, &GlassesOptions::default()).expect("glasses log");
+        for x in b {
+            answers += 1;
+            let l = &x["localized"];
+            assert!(l.is_object(), "log {i}: an answer without the localisation step: {x}");
+            let n = l["gaze_px"].as_array().expect("gaze_px").len();
+            assert_eq!(n, located["estimates"][0]["crops"].as_u64().expect("crops") as usize);
+            let Some(p) = l["pose"]["position_m"].as_array() else { continue };
+            posed += 1;
+            let c: Vec<f64> = p.iter().filter_map(Value::as_f64).collect();
+            let p = glam::DVec3::new(c[0], c[1], c[2]);
+            let stamp = x["crops"][0]["stamp_ns"].as_i64().expect("stamp");
+            let truth = tf.lookup("base_link", &glasses.frame_id, stamp).expect("glasses on /tf").translation;
+            errors.push(p.distance(truth));
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    eprintln!("{posed} of {answers} answers localised; position errors (m): {errors:.3?}");
+    assert!(posed >= 2, "only {posed} of {answers} answers localised the glasses");
+    // Measured on these logs: see docs/BENCHMARKS.md ("Localising the glasses").
+    let median = errors[errors.len() / 2];
+    assert!(median < 0.3, "median position error {median:.3} m");
+}
+
 #[test]
 fn a_trigger_before_the_estimate_waits_and_gets_the_same_answer() {
     let l = log(1);

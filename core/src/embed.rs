@@ -91,7 +91,7 @@ pub struct ColourTexture {
 const LBP_BINS: usize = 10;
 const GRAD_BINS: usize = 6;
 
-fn srgb_to_linear(c: u8) -> f32 {
+pub(crate) fn srgb_to_linear(c: u8) -> f32 {
     let c = f32::from(c) / 255.0;
     if c <= 0.04045 {
         c / 12.92

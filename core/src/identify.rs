@@ -88,6 +88,19 @@ impl Identification {
 /// Rank `robot` (object id, embedding) against the glasses embeddings. Errors without glasses or
 /// robot embeddings, or when their lengths differ. NaN distances rank last.
 pub fn identify(glasses: &[Embedding], robot: &[(usize, Embedding)], opts: &IdentifyOptions) -> Result<Identification> {
+    identify_with_prior(glasses, robot, &[], opts)
+}
+
+/// [`identify`] with a per-object term added to the fused distance before ranking (`prior[k]`
+/// for `robot[k]`; missing entries are 0): what other evidence says against each object, on the
+/// distance's scale (the gaze geometry of [`crate::localize`]). The margin and confidence are
+/// those of the sums; "too far" looks at the best object's appearance distance alone.
+pub fn identify_with_prior(
+    glasses: &[Embedding],
+    robot: &[(usize, Embedding)],
+    prior: &[f32],
+    opts: &IdentifyOptions,
+) -> Result<Identification> {
     if glasses.is_empty() {
         return Err(Error::NoCandidates { message: "no glasses crop to match".into() });
     }
@@ -98,7 +111,7 @@ pub fn identify(glasses: &[Embedding], robot: &[(usize, Embedding)], opts: &Iden
     if let Some(bad) = glasses.iter().map(Vec::len).chain(robot.iter().map(|r| r.1.len())).find(|&l| l != dim) {
         return Err(Error::NoCandidates { message: format!("embedding lengths differ ({bad} vs {dim})") });
     }
-    let mut ranking: Vec<Candidate> = robot
+    let appearance: Vec<(usize, f32)> = robot
         .iter()
         .map(|(id, r)| {
             let ds = glasses.iter().map(|g| squared_distance(g, r));
@@ -106,11 +119,20 @@ pub fn identify(glasses: &[Embedding], robot: &[(usize, Embedding)], opts: &Iden
                 Fusion::Mean => ds.sum::<f32>() / glasses.len() as f32,
                 Fusion::Min => ds.fold(f32::INFINITY, f32::min),
             };
-            Candidate { id: *id, distance: if distance.is_nan() { f32::INFINITY } else { distance } }
+            (*id, if distance.is_nan() { f32::INFINITY } else { distance })
+        })
+        .collect();
+    let mut ranking: Vec<Candidate> = appearance
+        .iter()
+        .enumerate()
+        .map(|(k, &(id, d))| {
+            let p = prior.get(k).copied().filter(|p| p.is_finite()).unwrap_or(0.0);
+            Candidate { id, distance: d + p }
         })
         .collect();
     ranking.sort_by(|a, b| a.distance.total_cmp(&b.distance).then(a.id.cmp(&b.id)));
     let best = ranking[0];
+    let best_appearance = appearance.iter().find(|a| a.0 == best.id).map_or(best.distance, |a| a.1);
     let (confidence, margin) = match ranking.get(1) {
         Some(r) if r.distance > 0.0 && r.distance.is_finite() => {
             let m = ((r.distance - best.distance) / r.distance).clamp(0.0, 1.0);
@@ -120,11 +142,11 @@ pub fn identify(glasses: &[Embedding], robot: &[(usize, Embedding)], opts: &Iden
         None => ((1.0 - best.distance / opts.max_distance.max(1e-6)).clamp(0.0, 1.0), None),
     };
     let within = matches!(
-        best.distance.partial_cmp(&opts.max_distance),
+        best_appearance.partial_cmp(&opts.max_distance),
         Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
     );
     let unsure = if !within {
-        Some(Unsure::TooFar { distance: best.distance })
+        Some(Unsure::TooFar { distance: best_appearance })
     } else {
         margin.filter(|m| *m < opts.min_margin).map(|margin| Unsure::TooClose { margin })
     };
@@ -171,5 +193,20 @@ mod tests {
         assert!(identify(&[vec![1.0]], &robot, &IdentifyOptions::default()).is_err());
         let nan = identify(&[vec![f32::NAN, 0.0]], &robot, &IdentifyOptions::default()).expect("nan");
         assert!(matches!(nan.unsure, Some(Unsure::TooFar { .. })));
+    }
+
+    #[test]
+    fn a_prior_breaks_a_look_alike_tie_but_not_the_distance_limit() {
+        // Two look-alikes the crop cannot tell apart; the geometry says the second.
+        let robot = vec![(4, vec![1.0, 0.0]), (5, vec![1.0, 0.01]), (6, vec![0.0, 1.0])];
+        let g = [vec![1.0, 0.005]];
+        let plain = identify(&g, &robot, &IdentifyOptions::default()).expect("plain");
+        assert!(matches!(plain.unsure, Some(Unsure::TooClose { .. })));
+        let with = identify_with_prior(&g, &robot, &[1.0, 0.0, 1.0], &IdentifyOptions::default()).expect("prior");
+        assert_eq!(with.chosen(), Some(5));
+        assert!(with.ranking[0].distance < 1e-3 && (with.ranking[1].distance - 1.0).abs() < 1e-3);
+        // A prior does not make a far match near.
+        let far = identify_with_prior(&[vec![-3.0, -3.0]], &robot, &[0.0, -10.0, 0.0], &IdentifyOptions::default());
+        assert!(matches!(far.expect("far").unsure, Some(Unsure::TooFar { .. })));
     }
 }

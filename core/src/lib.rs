@@ -53,6 +53,7 @@ pub mod gaze;
 pub mod hull;
 pub mod identify;
 mod linalg;
+pub mod localize;
 pub mod log;
 pub mod mcapread;
 pub mod neon;

@@ -16,13 +16,14 @@ use crate::cloud::cloud_from_depth;
 use crate::embed::{Embedder, TableColourModel};
 use crate::estimate::{estimate_scene_timed, EstimateOptions, ObjectEstimate, SceneEstimate};
 use crate::identify::IdentifyOptions;
+use crate::localize::LocateOptions;
 use crate::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions, RobotFrame, TfBuffer};
 use crate::project::{
     depth_in_camera, depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask,
     RgbImage,
 };
 use crate::ros2::Image;
-use crate::session::{Answer, CropVariant, Session};
+use crate::session::{Answer, CropVariant, Session, TriggerScene};
 use crate::snap::snapped_glasses_crop;
 use crate::trigger::{
     gaze_at_frame, trigger_frames, DwellOptions, DwellTrigger, GazeStats, GlassesCrop, GlassesCropOptions,
@@ -58,6 +59,10 @@ pub struct RunOptions {
     /// Mask the glasses crops' table background with the robot's table colour model (for
     /// embedders that honour masks: the colour-texture baseline; the network sees crops whole).
     pub glasses_background: bool,
+    /// Localise the glasses against the robot's objects at each trigger (gravity from the
+    /// glasses' orientation on /tf) and add the gaze geometry to the appearance distances
+    /// ([`crate::localize`]); `None`: off.
+    pub localize: Option<LocateOptions>,
 }
 
 impl Default for RunOptions {
@@ -75,6 +80,7 @@ impl Default for RunOptions {
             crops: GlassesCropOptions::default(),
             identify: IdentifyOptions::default(),
             glasses_background: false,
+            localize: None,
         }
     }
 }
@@ -406,6 +412,35 @@ pub fn glasses_crops(
     Ok((crops, outside))
 }
 
+/// The trigger frame (the last of the trigger's frames at or before it), its gaze and gravity
+/// (from the glasses' orientation in `base_frame` on /tf) for localising the glasses; `None`
+/// when any of them is missing.
+fn trigger_scene(
+    glasses: &GlassesLog,
+    stamps: &[i64],
+    event: &TriggerEvent,
+    opts: &GlassesCropOptions,
+    tf: &TfBuffer,
+    base_frame: &str,
+) -> Result<Option<TriggerScene>> {
+    let Some(stamp) = trigger_frames(event, stamps, opts).into_iter().filter(|&s| s <= event.stamp_ns).max() else {
+        return Ok(None);
+    };
+    let (Some(gaze), Some(frame), Some(pose)) = (
+        gaze_at_frame(&glasses.gaze, stamp, opts.gaze_window_ms),
+        glasses.frame_at(stamp),
+        tf.lookup(base_frame, &glasses.frame_id, stamp),
+    ) else {
+        return Ok(None);
+    };
+    let frame = frame.decode(&glasses.image_topic)?;
+    if frame.width_px != glasses.camera.width_px || frame.height_px != glasses.camera.height_px {
+        return Ok(None);
+    }
+    let Some(gravity) = (pose.matrix3.transpose() * glam::DVec3::NEG_Z).try_normalize() else { return Ok(None) };
+    Ok(Some(TriggerScene { frame, gaze_px: [gaze.x, gaze.y], gravity_in_camera: gravity, camera: glasses.camera }))
+}
+
 /// Replay the glasses side against the robot estimates, in log time (see the module docs).
 #[allow(clippy::too_many_arguments)]
 pub fn replay(
@@ -428,6 +463,9 @@ pub fn replay(
     }
     let mut trigger = DwellTrigger::new(glasses.camera, opts.dwell)?;
     let mut session = Session::new(embedder, opts.identify, opts.variant);
+    if let Some(l) = opts.localize {
+        session = session.with_localize(LocateOptions { crop_side_px: opts.crops.side_px, ..l });
+    }
     let stamps = glasses.frame_stamps_ns();
     let mut order: Vec<usize> = (0..estimates.len()).collect();
     order.sort_by_key(|&i| estimates[i].ready_ns);
@@ -463,7 +501,11 @@ pub fn replay(
             .map(|c| CropRecord { stamp_ns: c.stamp_ns, gaze_px: c.gaze_px, box_px: c.box_px.to_array() })
             .collect();
         let frames_wait = crops.iter().map(|c| c.stamp_ns).max().unwrap_or(event.stamp_ns) - event.stamp_ns;
-        match session.add_trigger(event, &crops) {
+        let scene = match opts.localize {
+            Some(_) => trigger_scene(glasses, &stamps, &event, &opts.crops, tf, &opts.log.base_frame)?,
+            None => None,
+        };
+        match session.add_trigger_in_scene(event, &crops, scene) {
             Ok(Some(answer)) => answers.push(AnswerRecord {
                 answer,
                 crops: records,

@@ -16,10 +16,12 @@
 
 use serde::Serialize;
 
+use crate::camera::CameraModel;
 use crate::embed::{CropView, Embedder, Embedding, TableColourModel};
 use crate::estimate::ObjectEstimate;
-use crate::identify::{identify, Identification, IdentifyOptions};
-use crate::project::{BoxPx, RobotCrop};
+use crate::identify::{identify_with_prior, Identification, IdentifyOptions};
+use crate::localize::{locate_gaze, GazeScene, LocateOptions, Located};
+use crate::project::{BoxPx, RgbImage, RobotCrop};
 use crate::superquadric::Superquadric;
 use crate::trigger::{GlassesCrop, TriggerEvent};
 use crate::{Error, Result};
@@ -84,6 +86,10 @@ pub struct Answer {
     pub outcome: Outcome,
     /// The chosen object (shape and pose), when sure.
     pub object: Option<RobotObject>,
+    /// The glasses localised against the robot's objects ([`Session::with_localize`]), when the
+    /// trigger came with its frame.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub localized: Option<Located>,
 }
 
 impl Answer {
@@ -100,6 +106,22 @@ impl Answer {
 struct Pending {
     trigger: TriggerEvent,
     crops: Vec<GlassesCrop>,
+    scene: Option<TriggerScene>,
+}
+
+/// The whole glasses frame at a trigger, with what localising the glasses needs
+/// ([`crate::localize::locate_gaze`]).
+#[derive(Debug, Clone)]
+pub struct TriggerScene {
+    /// The scene-camera frame at (or just before) the trigger.
+    pub frame: RgbImage,
+    /// The gaze in it, px.
+    pub gaze_px: [f64; 2],
+    /// Gravity in the scene camera's frame, unit, down (the IMU; or the rotation of a tracked
+    /// head pose: `camera_from_base * -z`).
+    pub gravity_in_camera: glam::DVec3,
+    /// The scene camera.
+    pub camera: CameraModel,
 }
 
 /// Glasses crops with less than this share of object-coloured pixels are embedded whole.
@@ -113,6 +135,7 @@ pub struct Session<'e> {
     view: Option<RobotView>,
     background: Option<TableColourModel>,
     pending: Vec<Pending>,
+    locate: Option<LocateOptions>,
 }
 
 impl std::fmt::Debug for Session<'_> {
@@ -130,7 +153,7 @@ impl std::fmt::Debug for Session<'_> {
 impl<'e> Session<'e> {
     /// A session matching with `embedder`, robot crops of `variant`.
     pub fn new(embedder: &'e dyn Embedder, options: IdentifyOptions, variant: CropVariant) -> Self {
-        Self { embedder, options, variant, view: None, background: None, pending: Vec::new() }
+        Self { embedder, options, variant, view: None, background: None, pending: Vec::new(), locate: None }
     }
 
     /// A session that starts from a robot view (and table colour model) kept from an earlier one
@@ -143,7 +166,15 @@ impl<'e> Session<'e> {
         view: RobotView,
         background: Option<TableColourModel>,
     ) -> Self {
-        Self { embedder, options, variant, view: Some(view), background, pending: Vec::new() }
+        Self { embedder, options, variant, view: Some(view), background, pending: Vec::new(), locate: None }
+    }
+
+    /// Localise the glasses at every trigger that brings its frame
+    /// ([`Session::add_trigger_in_scene`]) and add the gaze geometry to the appearance distances
+    /// ([`crate::localize`]).
+    pub fn with_localize(mut self, opts: LocateOptions) -> Self {
+        self.locate = Some(opts);
+        self
     }
 
     /// The table colour model glasses crops are masked with.
@@ -201,7 +232,7 @@ impl<'e> Session<'e> {
             .into_iter()
             .map(|p| {
                 let e = self.embed_glasses(&p.trigger, &p.crops)?;
-                self.answer(p.trigger, e, true)
+                self.answer(p.trigger, e, true, p.scene.as_ref())
             })
             .collect()
     }
@@ -230,6 +261,19 @@ impl<'e> Session<'e> {
     /// (`Ok(None)`) until one lands. Errors when no crop can be embedded (checked at once, also for
     /// a trigger that has to wait).
     pub fn add_trigger(&mut self, trigger: TriggerEvent, crops: &[GlassesCrop]) -> Result<Option<Answer>> {
+        self.add_trigger_in_scene(trigger, crops, None)
+    }
+
+    /// [`Session::add_trigger`] with the trigger's whole frame, for localising the glasses when
+    /// the session does ([`Session::with_localize`]; ignored otherwise). A waiting trigger keeps
+    /// its frame until the estimate lands.
+    pub fn add_trigger_in_scene(
+        &mut self,
+        trigger: TriggerEvent,
+        crops: &[GlassesCrop],
+        scene: Option<TriggerScene>,
+    ) -> Result<Option<Answer>> {
+        let scene = scene.filter(|_| self.locate.is_some());
         if self.view.is_none() {
             if crops.iter().all(|c| c.image.width_px == 0 || c.image.height_px == 0) {
                 return Err(crops.first().map_or_else(
@@ -239,20 +283,43 @@ impl<'e> Session<'e> {
                     |c| Error::EmptyCrop { what: "glasses crop", width: c.image.width_px, height: c.image.height_px },
                 ));
             }
-            self.pending.push(Pending { trigger, crops: crops.to_vec() });
+            self.pending.push(Pending { trigger, crops: crops.to_vec(), scene });
             return Ok(None);
         }
         let embeddings = self.embed_glasses(&trigger, crops)?;
-        self.answer(trigger, embeddings, false).map(Some)
+        self.answer(trigger, embeddings, false, scene.as_ref()).map(Some)
     }
 
-    fn answer(&self, trigger: TriggerEvent, glasses: Vec<Embedding>, waited: bool) -> Result<Answer> {
+    fn answer(
+        &self,
+        trigger: TriggerEvent,
+        glasses: Vec<Embedding>,
+        waited: bool,
+        scene: Option<&TriggerScene>,
+    ) -> Result<Answer> {
         let view = self.view.as_ref().ok_or_else(|| Error::NoCandidates { message: "no robot estimate yet".into() })?;
         let robot: Vec<(usize, Embedding)> = view.objects.iter().map(|o| (o.id, o.embedding.clone())).collect();
+        let localized = match (self.locate.as_ref(), scene) {
+            (Some(opts), Some(sc)) if !robot.is_empty() => {
+                let objects: Vec<_> = view.objects.iter().map(|o| (o.superquadric, &o.embedding)).collect();
+                let g = GazeScene {
+                    frame: &sc.frame,
+                    gaze_px: glam::DVec2::from(sc.gaze_px),
+                    gravity_in_camera: sc.gravity_in_camera,
+                    camera: &sc.camera,
+                };
+                Some(locate_gaze(&g, &objects, self.embedder, self.background.as_ref(), opts)?)
+            }
+            _ => None,
+        };
+        let prior: Vec<f32> = match (&localized, self.locate.as_ref()) {
+            (Some(l), Some(opts)) if l.pose.is_some() => l.gaze_px.iter().map(|d| opts.penalty(*d)).collect(),
+            _ => Vec::new(),
+        };
         let (outcome, object) = if robot.is_empty() {
             (Outcome::NoObjects, None)
         } else {
-            let id = identify(&glasses, &robot, &self.options)?;
+            let id = identify_with_prior(&glasses, &robot, &prior, &self.options)?;
             let object = id.chosen().and_then(|c| view.objects.iter().find(|o| o.id == c)).cloned();
             (Outcome::Identified(id), object)
         };
@@ -263,6 +330,7 @@ impl<'e> Session<'e> {
             waited_for_estimate: waited,
             outcome,
             object,
+            localized,
         })
     }
 }
@@ -338,6 +406,93 @@ mod tests {
         assert!(!a.waited_for_estimate);
         assert_eq!(a.glasses_crops, 2);
         assert_eq!(a.object.as_ref().map(|o| o.superquadric.center_m), Some(objects[1].superquadric.center_m));
+    }
+
+    /// A glasses frame of a brown table seen from a known pose, with a disc of each object's
+    /// colour where its centre projects; two objects are look-alikes (both red).
+    #[test]
+    fn localizing_the_glasses_tells_look_alikes_apart_by_where_the_gaze_is() {
+        const TABLE: [u8; 3] = [150, 100, 60];
+        let e = ColourTexture::default();
+        let camera = CameraModel::pupil_invisible();
+        let eye = DVec3::new(-0.1, 0.9, 1.55);
+        let forward = (DVec3::new(0.6, 0.1, 0.8) - eye).normalize();
+        let right = forward.cross(DVec3::Z).normalize();
+        let pose =
+            glam::DAffine3::from_mat3_translation(glam::DMat3::from_cols(right, forward.cross(right), forward), eye);
+        let centres = [
+            DVec3::new(0.5, 0.0, 0.8),
+            DVec3::new(0.7, 0.2, 0.82),
+            DVec3::new(0.55, 0.3, 0.78),
+            DVec3::new(0.8, -0.1, 0.85),
+        ];
+        let colours = [RED, BLUE, GREEN, RED];
+        let inv = pose.inverse();
+        let px: Vec<glam::DVec2> =
+            centres.iter().map(|c| camera.project(inv.transform_point3(*c)).expect("in view")).collect();
+        let (w, h) = (camera.width_px, camera.height_px);
+        let frame = RgbImage::new(
+            w,
+            h,
+            (0..w * h)
+                .flat_map(|i| {
+                    let p = glam::DVec2::new(f64::from(i % w), f64::from(i / w));
+                    px.iter().position(|q| q.distance(p) < 24.0).map_or(TABLE, |k| colours[k])
+                })
+                .collect(),
+        )
+        .expect("frame");
+        let objects: Vec<ObjectEstimate> = centres
+            .iter()
+            .enumerate()
+            .map(|(k, c)| ObjectEstimate {
+                superquadric: Superquadric::upright([0.03, 0.03, 0.05], [0.5, 0.5], *c, 0.0),
+                ..object(k)
+            })
+            .collect();
+        let crops: Vec<RobotCrop> = colours.iter().enumerate().map(|(k, c)| crop(k, *c)).collect();
+        let robot = RgbImage::new(
+            40,
+            10,
+            (0..400)
+                .flat_map(|i| if i % 40 < 20 { TABLE } else { [RED, BLUE, GREEN, RED][(i % 40 - 20) / 5] })
+                .collect(),
+        )
+        .expect("robot");
+        let model = TableColourModel::learn(&robot, |i| Some(i % 40 < 20)).expect("model");
+        // The wearer looks at the second red object (3).
+        let gaze = px[3];
+        let crop_box = crate::trigger::glasses_crop_box(w, h, gaze, 192).expect("crop box");
+        let g = GlassesCrop {
+            stamp_ns: 0,
+            gaze_px: [gaze.x as f32, gaze.y as f32],
+            box_px: crop_box,
+            image: frame.cut(crop_box, |_, _| true),
+        };
+        let scene = TriggerScene {
+            frame: frame.clone(),
+            gaze_px: gaze.to_array(),
+            gravity_in_camera: pose.matrix3.transpose() * DVec3::NEG_Z,
+            camera,
+        };
+        // Appearance alone cannot tell 0 from 3.
+        let mut plain = Session::new(&e, IdentifyOptions::default(), CropVariant::Masked);
+        plain.add_estimate(1, &objects, &crops, Some(model.clone())).expect("estimate");
+        let a = plain.add_trigger_in_scene(trigger(1), std::slice::from_ref(&g), Some(scene.clone())).expect("a");
+        let a = a.expect("answer");
+        assert!(a.localized.is_none(), "a session without localisation ignores the frame");
+        assert!(a.chosen().is_none(), "the look-alikes tie: {:?}", a.outcome);
+        // With it, the trigger waits for the estimate (keeping its frame) and gets object 3.
+        let mut s =
+            Session::new(&e, IdentifyOptions::default(), CropVariant::Masked).with_localize(LocateOptions::default());
+        assert!(s.add_trigger_in_scene(trigger(2), &[g], Some(scene)).expect("trigger").is_none());
+        let answers = s.add_estimate(1, &objects, &crops, Some(model)).expect("estimate");
+        let l = answers[0].localized.as_ref().expect("localised");
+        let found = l.pose.as_ref().expect("pose");
+        assert!(DVec3::from(found.position_m).distance(eye) < 0.02, "{found:?}");
+        assert_eq!(l.gaze_px.len(), 4);
+        assert!(l.gaze_px[3].is_some_and(|d| d < 1.0) && l.gaze_px[0].is_some_and(|d| d > 30.0), "{l:?}");
+        assert_eq!(answers[0].chosen(), Some(3), "{:?}", answers[0].outcome);
     }
 
     #[test]

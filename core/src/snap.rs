@@ -180,10 +180,10 @@ pub fn snapped_glasses_crop(
     Ok((crop, snap))
 }
 
-const NONE: u32 = u32::MAX;
+pub(crate) const NONE: u32 = u32::MAX;
 
 /// 4-connected components of `mask`: (label per pixel, [`NONE`] off the mask; area per label).
-fn components(mask: &[bool], w: usize, h: usize) -> (Vec<u32>, Vec<usize>) {
+pub(crate) fn components(mask: &[bool], w: usize, h: usize) -> (Vec<u32>, Vec<usize>) {
     let mut labels = vec![NONE; mask.len()];
     let mut areas = Vec::new();
     let mut stack = Vec::new();

@@ -12,6 +12,7 @@ use gazepick_core::embed::TableColourModel;
 use gazepick_core::embed::{squared_distance, CropView, Embedder, Embedding};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions, SceneEstimate};
 use gazepick_core::identify::{identify, Identification, IdentifyOptions};
+use gazepick_core::localize::{locate_gaze, GazeScene, GlassesPose, LocateOptions};
 use gazepick_core::project::{
     depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage,
 };
@@ -21,6 +22,7 @@ use gazepick_core::trigger::{
     gaze_at_frame, glasses_crop_box, trigger_frames, DwellOptions, DwellTrigger, GlassesCropOptions, IntentTrigger,
     TriggerEvent,
 };
+use glam::DVec2;
 use serde::Serialize;
 
 use crate::egocam::{EgoOptions, Egocam, Shot};
@@ -51,6 +53,54 @@ pub struct IdentifyEvalOptions {
     pub glasses_background: bool,
     /// Give the trigger the glasses' orientation (head-motion compensation).
     pub head_compensation: bool,
+    /// Localise the glasses against the robot's objects in the trigger frame and weigh how far
+    /// the gaze is from each object's outline ([`gazepick_core::localize`]); `None`: off.
+    pub localize: Option<LocalizeEval>,
+}
+
+/// Options of the localisation step of the protocol.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalizeEval {
+    /// The step ([`gazepick_core::localize::locate_gaze`]); its crop side is the protocol's.
+    pub locate: LocateOptions,
+    /// The IMU's gravity error, standard deviation per axis, degrees.
+    pub gravity_noise_deg: f64,
+}
+
+impl Default for LocalizeEval {
+    fn default() -> Self {
+        Self { locate: LocateOptions::default(), gravity_noise_deg: 0.5 }
+    }
+}
+
+/// One robot object as the localisation step saw it.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Candidate {
+    /// Estimate id.
+    pub id: usize,
+    /// Fused distance with the masked robot crop.
+    pub masked: f32,
+    /// With the plain robot crop.
+    pub plain: f32,
+    /// Distance from the gaze to its projected outline, px (`None`: not localised or not in view).
+    pub gaze_px: Option<f64>,
+}
+
+/// What the localisation step did in one trial.
+#[derive(Debug, Clone, Serialize)]
+pub struct LocalizeOutcome {
+    /// Object blobs found in the trigger frame.
+    pub blobs: usize,
+    /// The pose, when one was found.
+    pub pose: Option<GlassesPose>,
+    /// Its position error against the true eye position, m.
+    pub position_error_m: Option<f64>,
+    /// Its viewing-direction error, degrees.
+    pub direction_error_deg: Option<f64>,
+    /// Each robot object's distances.
+    pub candidates: Vec<Candidate>,
+    /// The answer with the geometric term.
+    pub best: Option<usize>,
 }
 
 impl Default for IdentifyEvalOptions {
@@ -65,6 +115,7 @@ impl Default for IdentifyEvalOptions {
             keep_crops: 0,
             glasses_background: true,
             head_compensation: true,
+            localize: None,
         }
     }
 }
@@ -114,6 +165,9 @@ pub struct TrialOutcome {
     /// With snapping on, what the trigger frame's crop centre hits (the catalog name; `None`:
     /// table or room).
     pub snap_hit: Option<String>,
+    /// The localisation step ([`IdentifyEvalOptions::localize`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub localized: Option<LocalizeOutcome>,
 }
 
 /// The crops of one scored trial, for inspection.
@@ -227,6 +281,16 @@ impl IdentifyReport {
     pub fn top1_both(&self) -> f64 {
         self.rate(|o| o.target_estimate.is_some() && o.best_both == o.target_estimate)
     }
+    /// Top-1 with the localisation step's geometric term (`None` when it was off).
+    pub fn top1_localized(&self) -> Option<f64> {
+        self.outcomes.iter().any(|o| o.localized.is_some()).then(|| {
+            self.rate(|o| o.target_estimate.is_some() && o.localized.as_ref().and_then(|l| l.best) == o.target_estimate)
+        })
+    }
+    /// Share of scored trials whose glasses were localised.
+    pub fn localized_share(&self) -> f64 {
+        self.rate(|o| o.localized.as_ref().is_some_and(|l| l.pose.is_some()))
+    }
     /// Share of scored trials answered "unsure" (masked).
     pub fn unsure(&self) -> f64 {
         self.rate(|o| o.unsure_masked)
@@ -289,7 +353,7 @@ pub fn robot_side(scene: &Scene, embedder: &dyn Embedder, opts: &IdentifyEvalOpt
     let depth = depth_in_same_camera(&estimate, &cloud, camera)?;
     let masks = estimate_masks(&estimate, camera, &camera_from_base, Some(&depth), &opts.masks)?;
     let rgb = RgbImage::new(scene.frame.width_px, scene.frame.height_px, scene.rgb.clone())?;
-    let background = if opts.glasses_background || opts.crops.snap.enabled() {
+    let background = if opts.glasses_background || opts.crops.snap.enabled() || opts.localize.is_some() {
         table_colour_model(&rgb, &depth, &estimate, &masks)
     } else {
         None
@@ -416,7 +480,11 @@ pub fn gaze_trial(
     let mut glasses: Vec<Embedding> = Vec::new();
     let mut glasses_images = Vec::new();
     let (mut gaze_hit, mut gaze_to_target_px, mut snapped, mut snap_hit) = (None, None, false, None);
-    for stamp in trigger_frames(&event, &trial.frame_stamps_ns, &opts.crops) {
+    let frames = trigger_frames(&event, &trial.frame_stamps_ns, &opts.crops);
+    let trigger_stamp = frames.iter().copied().filter(|&s| s <= event.stamp_ns).max();
+    // The whole trigger frame and its gaze, for the localisation step.
+    let mut whole: Option<(i64, DVec2, RgbImage)> = None;
+    for stamp in frames {
         let Some(gaze) = gaze_at_frame(&trial.samples, stamp, opts.crops.gaze_window_ms) else { continue };
         let (w, h) = (egocam.camera.width_px, egocam.camera.height_px);
         // With snapping, a region wide enough for any snapped crop is rendered and the crop cut
@@ -424,20 +492,27 @@ pub fn gaze_trial(
         let snap = opts.crops.snap.enabled().then_some(robot.background.as_ref()).flatten();
         let reach = snap.map_or(0, |_| opts.crops.snap.reach_px());
         let Ok(wide) = glasses_crop_box(w, h, gaze, opts.crops.side_px + 2 * reach) else { continue };
+        let full = opts.localize.is_some() && robot.background.is_some() && Some(stamp) == trigger_stamp;
         let shot = Shot {
             layout: &scene.layout,
             trial: &trial,
             stamp_ns: stamp,
-            region: Some(wide.to_array()),
+            region: if full { None } else { Some(wide.to_array()) },
             noise_seed: trial_seed ^ stamp as u64,
         };
         let mut f = egocam.render(world, &shot, &ego_options)?;
-        let wide_img = RgbImage::new(f.width_px, f.height_px, std::mem::take(&mut f.rgb))?;
+        let mut wide_img = RgbImage::new(f.width_px, f.height_px, std::mem::take(&mut f.rgb))?;
+        if full {
+            let frame = std::mem::replace(&mut wide_img, RgbImage::new(0, 0, Vec::new())?);
+            wide_img = frame.cut(wide, |_, _| true);
+            whole = Some((stamp, gaze, frame));
+        }
+        let origin = [wide.u0, wide.v0];
         let name_at = |p: glam::DVec2| {
             let hit = f.id_at(p.x, p.y);
             scene.truth.objects.iter().find(|o| Some(o.id) == hit).map(|o| o.name.clone())
         };
-        let s = snap.map_or(Snap::Kept, |m| snap_in_region(&wide_img, f.origin_px, gaze, m, &opts.crops.snap));
+        let s = snap.map_or(Snap::Kept, |m| snap_in_region(&wide_img, origin, gaze, m, &opts.crops.snap));
         let centre = s.point(gaze);
         if stamp <= event.stamp_ns {
             // The last frame at or before the trigger is the trigger frame.
@@ -479,6 +554,14 @@ pub fn gaze_trial(
     let masked: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.1.clone())).collect();
     let plain: Vec<(usize, Embedding)> = robot.objects.iter().map(|o| (o.0, o.2.clone())).collect();
     let fused = |r: &Embedding| glasses.iter().map(|g| squared_distance(g, r)).sum::<f32>() / glasses.len() as f32;
+    let localized = match (opts.localize.as_ref(), whole.as_ref(), robot.background.as_ref()) {
+        (Some(lo), Some((stamp, gaze, frame)), Some(model)) => {
+            let appearance: Vec<(f32, f32)> = robot.objects.iter().map(|o| (fused(&o.1), fused(&o.2))).collect();
+            let ctx = LocalizeContext { robot, egocam, trial: &trial, model, trial_seed };
+            Some(localize_trial(&ctx, lo, *stamp, *gaze, frame, &appearance, embedder, opts)?)
+        }
+        _ => None,
+    };
     let best_both = robot
         .objects
         .iter()
@@ -524,6 +607,7 @@ pub fn gaze_trial(
         gaze_to_target_px,
         snapped,
         snap_hit,
+        localized,
     };
     Ok(TrialResult::Scored(Box::new(ScoredTrial {
         outcome,
@@ -534,6 +618,85 @@ pub fn gaze_trial(
         masked: im,
         off_target,
     })))
+}
+
+/// What the localisation step of one trial works with.
+struct LocalizeContext<'a> {
+    robot: &'a RobotSide,
+    egocam: &'a Egocam,
+    trial: &'a Trial,
+    model: &'a TableColourModel,
+    trial_seed: u64,
+}
+
+/// The localisation step of one trial: blobs of the whole trigger frame, each embedded like a
+/// glasses crop centred on it and compared with the robot's masked crops; the glasses' pose from
+/// those matches and the IMU's gravity (the true head orientation turned by the IMU's error);
+/// the gaze's distance to every object's outline; the answer with the geometric term.
+#[allow(clippy::too_many_arguments)]
+fn localize_trial(
+    ctx: &LocalizeContext<'_>,
+    lo: &LocalizeEval,
+    stamp: i64,
+    gaze: DVec2,
+    frame: &RgbImage,
+    appearance: &[(f32, f32)],
+    embedder: &dyn Embedder,
+    opts: &IdentifyEvalOptions,
+) -> Result<LocalizeOutcome> {
+    let LocalizeContext { robot, egocam, trial, model, trial_seed } = *ctx;
+    let truth = trial.head.base_from_glasses(trial.t_of(stamp));
+    // The IMU: gravity from the true orientation, turned by a small random rotation.
+    let mut rng = SplitMix64::new(trial_seed ^ 0x6a7);
+    let noise = glam::DVec3::new(rng.normal(), rng.normal(), rng.normal()) * lo.gravity_noise_deg.to_radians();
+    let imu = glam::DMat3::from_axis_angle(noise.try_normalize().unwrap_or(glam::DVec3::X), noise.length());
+    let gravity = imu * (truth.matrix3.transpose() * glam::DVec3::NEG_Z);
+    let objects: Vec<(gazepick_core::superquadric::Superquadric, &Embedding)> = robot
+        .objects
+        .iter()
+        .filter_map(|o| robot.estimate.objects.iter().find(|e| e.id == o.0).map(|e| (e.superquadric, &o.1)))
+        .collect();
+    let scene = GazeScene { frame, gaze_px: gaze, gravity_in_camera: gravity, camera: &egocam.camera };
+    let locate = LocateOptions { crop_side_px: opts.crops.side_px, ..lo.locate };
+    let mask = opts.glasses_background.then_some(model);
+    let located = if objects.len() == robot.objects.len() {
+        locate_gaze(&scene, &objects, embedder, mask, &locate)?
+    } else {
+        gazepick_core::localize::Located { blobs: 0, pose: None, gaze_px: vec![None; robot.objects.len()] }
+    };
+    let pose = located.pose.clone();
+    let candidates: Vec<Candidate> = robot
+        .objects
+        .iter()
+        .zip(appearance)
+        .enumerate()
+        .map(|(k, (o, &(masked, plain)))| Candidate {
+            id: o.0,
+            masked,
+            plain,
+            gaze_px: located.gaze_px.get(k).copied().flatten(),
+        })
+        .collect();
+    let best = if pose.is_some() {
+        candidates
+            .iter()
+            .map(|c| (c.id, c.masked + locate.penalty(c.gaze_px)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|b| b.0)
+    } else {
+        candidates.iter().min_by(|a, b| a.masked.total_cmp(&b.masked)).map(|c| c.id)
+    };
+    let (position_error_m, direction_error_deg) = match &pose {
+        Some(p) => {
+            let f = (p.base_from_camera.matrix3 * glam::DVec3::Z).dot(truth.matrix3 * glam::DVec3::Z);
+            (
+                Some(p.base_from_camera.translation.distance(truth.translation)),
+                Some(f.clamp(-1.0, 1.0).acos().to_degrees()),
+            )
+        }
+        None => (None, None),
+    };
+    Ok(LocalizeOutcome { blobs: located.blobs, pose, position_error_m, direction_error_deg, candidates, best })
 }
 
 /// Box `inner` in the pixel coordinates of box `outer` (both in the full image; clipped at its
