@@ -267,6 +267,7 @@ fn eval_identify(
         Some(serde_json::json!({
             "spec": u.spec.name, "seed": u.spec.seed, "scenes": unseen_count, "held_out": held_out,
             "trials": trials, "top1": top1, "top1_all_objects": ru.top1(), "trials_all_objects": ru.trials(),
+            "top1_localized": ru.top1_localized_of(&held_out),
         }))
     } else {
         None
@@ -291,6 +292,7 @@ fn eval_identify(
             "top1_both_crops": r.top1_both(),
             "top1_localized": r.top1_localized(),
             "localized_share": r.top1_localized().map(|_| r.localized_share()),
+            "localize_ms_median": r.localize_ms_median(),
             "unsure": r.unsure(),
             "sure_precision": r.sure_precision(),
             "pair": pair,
@@ -329,6 +331,13 @@ fn eval_identify(
             r.top1(),
             r.top1_no_mask()
         );
+        if let Some(t) = r.top1_localized() {
+            println!(
+                "top-1 with the glasses localised (--localize): {t:.3}; {:.3} of trials localised, median {:.1} ms per trigger",
+                r.localized_share(),
+                r.localize_ms_median().unwrap_or(f64::NAN)
+            );
+        }
         println!("unsure: {:.3} of answers; sure answers right: {:.3}", r.unsure(), r.sure_precision());
         println!(
             "top-1 with a look-alike of the target on the table: {:.3} over {} trials; without: {:.3} over {}",

@@ -155,41 +155,50 @@ fn snapping_recentres_crops_and_answers_every_trigger() {
 }
 
 /// Localising the glasses on real logs (`--localize`): every trigger is still answered and says
-/// what the step found; the poses found are where the log's /tf puts the glasses (the simulator
-/// writes the true head pose there; the step uses only its rotation, for gravity).
+/// what the step found; for the triggers during the wearer's dwell, the poses found are where
+/// the log's /tf puts the glasses (the simulator writes the true head pose there; the step uses
+/// only its rotation, for gravity). Triggers on room points while walking see no table.
 #[test]
 fn localizing_the_glasses_answers_every_trigger_and_finds_where_they_are() {
     use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesOptions, LogOptions};
-    let (mut answers, mut posed, mut errors) = (0, 0, Vec::new());
+    let (mut dwell, mut posed, mut errors) = (0, 0, Vec::new());
     for i in 0..SCENES {
         let plain = run_json(&[s(&log(i))]);
         let located = run_json(&[s(&log(i)), "--localize"]);
         let (a, b) = (plain["answers"].as_array().expect("answers"), located["answers"].as_array().expect("answers"));
         assert_eq!(a.len(), b.len(), "log {i}: localising must not lose a trigger");
+        let objects = located["estimates"][0]["crops"].as_u64().expect("crops") as usize;
+        for x in b {
+            let l = &x["localized"];
+            assert!(l.is_object(), "log {i}: an answer without the localisation step: {x}");
+            assert_eq!(l["gaze_px"].as_array().expect("gaze_px").len(), objects);
+        }
+        let trial = &json_on(&log(i), "/gazepick/trial")[0];
+        let span: Vec<i64> = trial["dwell_ns"].as_array().expect("dwell").iter().filter_map(Value::as_i64).collect();
+        let Some(x) = b.iter().find(|x| (span[0]..=span[1]).contains(&x["trigger"]["stamp_ns"].as_i64().unwrap_or(-1)))
+        else {
+            continue;
+        };
+        dwell += 1;
+        let Some(p) = x["localized"]["pose"]["position_m"].as_array() else { continue };
+        posed += 1;
+        let c: Vec<f64> = p.iter().filter_map(Value::as_f64).collect();
         let bytes = std::fs::read(log(i)).expect("read log");
         let tf = read_robot_log(&bytes, &LogOptions::default()).expect("robot log").tf;
         let glasses = read_glasses_log(&bytes, &GlassesOptions::default()).expect("glasses log");
-        for x in b {
-            answers += 1;
-            let l = &x["localized"];
-            assert!(l.is_object(), "log {i}: an answer without the localisation step: {x}");
-            let n = l["gaze_px"].as_array().expect("gaze_px").len();
-            assert_eq!(n, located["estimates"][0]["crops"].as_u64().expect("crops") as usize);
-            let Some(p) = l["pose"]["position_m"].as_array() else { continue };
-            posed += 1;
-            let c: Vec<f64> = p.iter().filter_map(Value::as_f64).collect();
-            let p = glam::DVec3::new(c[0], c[1], c[2]);
-            let stamp = x["crops"][0]["stamp_ns"].as_i64().expect("stamp");
-            let truth = tf.lookup("base_link", &glasses.frame_id, stamp).expect("glasses on /tf").translation;
-            errors.push(p.distance(truth));
-        }
+        // The trigger frame: the last crop's frame at or before the trigger.
+        let stamp =
+            x["crops"].as_array().expect("crops").iter().filter_map(|c| c["stamp_ns"].as_i64()).max().expect("stamp");
+        let truth = tf.lookup("base_link", &glasses.frame_id, stamp).expect("glasses on /tf").translation;
+        errors.push(glam::DVec3::new(c[0], c[1], c[2]).distance(truth));
     }
     errors.sort_by(f64::total_cmp);
-    eprintln!("{posed} of {answers} answers localised; position errors (m): {errors:.3?}");
-    assert!(posed >= 2, "only {posed} of {answers} answers localised the glasses");
-    // Measured on these logs: see docs/BENCHMARKS.md ("Localising the glasses").
-    let median = errors[errors.len() / 2];
-    assert!(median < 0.3, "median position error {median:.3} m");
+    eprintln!("{posed} of {dwell} dwell answers localised the glasses; position errors (m): {errors:.3?}");
+    // Measured on these logs: 4 of 8 localised, two of them within 10 cm (docs/BENCHMARKS.md,
+    // "Localising the glasses"). A pose from a broken solver lands within 15 cm of the truth by
+    // chance about never.
+    let close = errors.iter().filter(|&&e| e < 0.15).count();
+    assert!(close >= 2, "{close} of {posed} poses ({dwell} dwell answers) within 15 cm: {errors:.3?}");
 }
 
 #[test]
@@ -488,18 +497,23 @@ fn bad_logs_get_clear_messages_and_documented_exit_codes() {
 /// the target of 0.90 is not reached yet (docs/BENCHMARKS.md).
 #[test]
 fn the_committed_model_identifies_gazed_objects_on_fresh_scenes() {
-    let out = gazepick(&["eval", "identify", "--seed", "31337", "--count", "24", "--unseen-count", "4", "--json"]);
+    let args = ["eval", "identify", "--seed", "31337", "--count", "24", "--unseen-count", "4", "--localize", "--json"];
+    let out = gazepick(&args);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
     assert_eq!(v["embedder"], "siamese-mobilenetv2");
     let trials = v["trials"].as_u64().expect("trials");
     let top1 = v["top1"].as_f64().expect("top1");
+    let localized = v["top1_localized"].as_f64().expect("top1_localized");
     eprintln!(
-        "fresh scenes: top-1 {top1:.3} over {trials} trials, unseen {}, latency {} ms",
-        v["top1_unseen"], v["trigger_latency_ms"]
+        "fresh scenes: top-1 {top1:.3} (with the glasses localised {localized:.3}, {} of trials) over {trials} trials, unseen {}, latency {} ms",
+        v["localized_share"], v["top1_unseen"], v["trigger_latency_ms"]
     );
     assert!(trials >= 88, "only {trials} of 96 trials scored");
+    // Measured on these 96 trials (docs/BENCHMARKS.md): 0.781 by appearance, 0.813 localised.
     assert!(top1 >= 0.75, "top-1 {top1} < 0.75 with the committed model");
+    assert!(localized >= 0.78, "top-1 with the glasses localised {localized} < 0.78");
+    assert!(v["localized_share"].as_f64().is_some_and(|s| s > 0.5), "{}", v["localized_share"]);
     assert!(v["top1_unseen"].as_f64().is_some_and(|t| (0.0..=1.0).contains(&t)), "{}", v["top1_unseen"]);
     assert!(v["trigger_latency_ms"].as_f64().is_some_and(|t| t > 0.0));
 }

@@ -19,6 +19,7 @@
 //! | [`project`] | superquadrics seen by the robot camera: boxes, silhouettes, depth order, masked crops |
 //! | [`embed`] | crop embeddings behind a trait: the Siamese network (ONNX) or a classical colour/texture baseline |
 //! | [`identify`] | nearest robot crop, margin confidence, "unsure", multi-crop fusion |
+//! | [`localize`] | the glasses' pose from the objects they see and gravity; how far the gaze is from each object (ours) |
 //! | [`session`] | the asynchronous join: estimates and triggers in any order, answered when both exist |
 //! | [`ros2`] | ROS 2 messages (CDR): images, camera info, TF |
 //! | [`rosmsg`] | ROS 1 / ROS 2 messages decoded from the schema in the log (`ros1msg`, `ros2msg`) |

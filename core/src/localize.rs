@@ -54,6 +54,10 @@ pub struct BlobOptions {
     pub max_blobs: usize,
     /// Opening radius on the `step` grid, cells.
     pub open_cells: u32,
+    /// Closing radius after the opening (rare-colour mode), cells; 0: none. (2, with an opening
+    /// of 1 and 800 px blobs, localised fewer trials more precisely and lost top-1 on seeds
+    /// 6000: docs/BENCHMARKS.md.)
+    pub close_cells: u32,
     /// Over 0: objects are the colours rarer than this share of the frame (the robot's
     /// table-colour model is not used); 0: what that model calls not table, inside the table.
     pub rare_fraction: f32,
@@ -68,6 +72,7 @@ impl Default for BlobOptions {
             drop_border: true,
             max_blobs: 12,
             open_cells: 2,
+            close_cells: 0,
             rare_fraction: 0.004,
         }
     }
@@ -95,7 +100,10 @@ pub fn object_mask(frame: &RgbImage, model: Option<&TableColourModel>, opts: &Bl
     if opts.rare_fraction > 0.0 {
         let fg = rare_colours(&small, opts.rare_fraction);
         let r = opts.open_cells as usize;
-        return (dilate(&erode(&fg, wu, hu, r), wu, hu, r), w, h);
+        let opened = dilate(&erode(&fg, wu, hu, r), wu, hu, r);
+        // Closing: the rare parts of one object (a jar's lid and label) join up.
+        let c = opts.close_cells as usize;
+        return if c == 0 { (opened, w, h) } else { (erode(&dilate(&opened, wu, hu, c), wu, hu, c), w, h) };
     }
     let Some(model) = model else { return (Vec::new(), 0, 0) };
     let fg = model.foreground(&small, 0.0);
@@ -439,7 +447,9 @@ pub struct LocalizeOptions {
     /// Appearance distance scale: a blob-object pair weighs `exp(-d / scale)`.
     pub distance_scale: f32,
     /// The camera must be this far above the highest matched object centre, and at most this
-    /// far, m.
+    /// far, m. (A seated wearer's eyes are some 0.4 m above a table's objects, a standing one's
+    /// about 0.9 m; most wrong poses on generated scenes are outside 0.6-1.1 m, but a tighter
+    /// default is not measured yet.)
     pub height_range_m: [f64; 2],
 }
 

@@ -101,6 +101,8 @@ pub struct LocalizeOutcome {
     pub candidates: Vec<Candidate>,
     /// The answer with the geometric term.
     pub best: Option<usize>,
+    /// Wall time of the step (blobs, their embeddings, the pose, the gaze geometry), ms.
+    pub compute_ms: f64,
 }
 
 impl Default for IdentifyEvalOptions {
@@ -285,6 +287,26 @@ impl IdentifyReport {
     pub fn top1_localized(&self) -> Option<f64> {
         self.outcomes.iter().any(|o| o.localized.is_some()).then(|| {
             self.rate(|o| o.target_estimate.is_some() && o.localized.as_ref().and_then(|l| l.best) == o.target_estimate)
+        })
+    }
+    /// Median wall time of the localisation step per trial, ms (`None` when it was off).
+    pub fn localize_ms_median(&self) -> Option<f64> {
+        let mut t: Vec<f64> = self.outcomes.iter().filter_map(|o| o.localized.as_ref().map(|l| l.compute_ms)).collect();
+        t.sort_by(f64::total_cmp);
+        t.get(t.len() / 2).copied()
+    }
+    /// [`IdentifyReport::top1_localized`] over the trials whose target is one of `names`.
+    pub fn top1_localized_of(&self, names: &[String]) -> Option<f64> {
+        let of: Vec<&TrialOutcome> = self.outcomes.iter().filter(|o| names.contains(&o.target)).collect();
+        let localized: Vec<&LocalizeOutcome> = of.iter().filter_map(|o| o.localized.as_ref()).collect();
+        (!localized.is_empty()).then(|| {
+            let right = of
+                .iter()
+                .filter(|o| {
+                    o.target_estimate.is_some() && o.localized.as_ref().and_then(|l| l.best) == o.target_estimate
+                })
+                .count();
+            right as f64 / of.len().max(1) as f64
         })
     }
     /// Share of scored trials whose glasses were localised.
@@ -659,11 +681,13 @@ fn localize_trial(
     let scene = GazeScene { frame, gaze_px: gaze, gravity_in_camera: gravity, camera: &egocam.camera };
     let locate = LocateOptions { crop_side_px: opts.crops.side_px, ..lo.locate };
     let mask = opts.glasses_background.then_some(model);
+    let t0 = std::time::Instant::now();
     let located = if objects.len() == robot.objects.len() {
         locate_gaze(&scene, &objects, embedder, mask, &locate)?
     } else {
         gazepick_core::localize::Located { blobs: 0, pose: None, gaze_px: vec![None; robot.objects.len()] }
     };
+    let compute_ms = t0.elapsed().as_secs_f64() * 1e3;
     let pose = located.pose.clone();
     let candidates: Vec<Candidate> = robot
         .objects
@@ -696,7 +720,15 @@ fn localize_trial(
         }
         None => (None, None),
     };
-    Ok(LocalizeOutcome { blobs: located.blobs, pose, position_error_m, direction_error_deg, candidates, best })
+    Ok(LocalizeOutcome {
+        blobs: located.blobs,
+        pose,
+        position_error_m,
+        direction_error_deg,
+        candidates,
+        best,
+        compute_ms,
+    })
 }
 
 /// Box `inner` in the pixel coordinates of box `outer` (both in the full image; clipped at its
