@@ -383,8 +383,26 @@ pub fn glasses_crops(
     opts: &GlassesCropOptions,
     background: Option<&TableColourModel>,
 ) -> Result<(Vec<GlassesCrop>, usize)> {
+    glasses_crops_and_frame(glasses, stamps, event, opts, background, false).map(|(c, o, _)| (c, o))
+}
+
+/// The decoded trigger frame (the last of the trigger's frames at or before it) with its stamp
+/// and gaze.
+type TriggerFrame = (i64, glam::DVec2, RgbImage);
+
+/// [`glasses_crops`], and with `keep` the decoded trigger frame, so that localising the glasses
+/// does not decode it again.
+fn glasses_crops_and_frame(
+    glasses: &GlassesLog,
+    stamps: &[i64],
+    event: &TriggerEvent,
+    opts: &GlassesCropOptions,
+    background: Option<&TableColourModel>,
+    keep: bool,
+) -> Result<(Vec<GlassesCrop>, usize, Option<TriggerFrame>)> {
     let mut crops = Vec::new();
     let mut outside = 0;
+    let mut kept: Option<TriggerFrame> = None;
     for stamp in trigger_frames(event, stamps, opts) {
         let Some(gaze) = gaze_at_frame(&glasses.gaze, stamp, opts.gaze_window_ms) else { continue };
         let Some(frame) = glasses.frame_at(stamp) else { continue };
@@ -408,37 +426,26 @@ pub fn glasses_crops(
                 Err(e) => return Err(e),
             }
         }
+        let inside = glasses.camera.contains(gaze);
+        if keep && inside && stamp <= event.stamp_ns && kept.as_ref().is_none_or(|k| k.0 < stamp) {
+            kept = Some((stamp, gaze, image));
+        }
     }
-    Ok((crops, outside))
+    Ok((crops, outside, kept))
 }
 
-/// The trigger frame (the last of the trigger's frames at or before it), its gaze and gravity
-/// (from the glasses' orientation in `base_frame` on /tf) for localising the glasses; `None`
-/// when any of them is missing.
+/// The trigger frame with gravity (from the glasses' orientation in `base_frame` on /tf at its
+/// stamp), for localising the glasses; `None` without the frame or the orientation.
 fn trigger_scene(
     glasses: &GlassesLog,
-    stamps: &[i64],
-    event: &TriggerEvent,
-    opts: &GlassesCropOptions,
+    frame: Option<TriggerFrame>,
     tf: &TfBuffer,
     base_frame: &str,
-) -> Result<Option<TriggerScene>> {
-    let Some(stamp) = trigger_frames(event, stamps, opts).into_iter().filter(|&s| s <= event.stamp_ns).max() else {
-        return Ok(None);
-    };
-    let (Some(gaze), Some(frame), Some(pose)) = (
-        gaze_at_frame(&glasses.gaze, stamp, opts.gaze_window_ms),
-        glasses.frame_at(stamp),
-        tf.lookup(base_frame, &glasses.frame_id, stamp),
-    ) else {
-        return Ok(None);
-    };
-    let frame = frame.decode(&glasses.image_topic)?;
-    if frame.width_px != glasses.camera.width_px || frame.height_px != glasses.camera.height_px {
-        return Ok(None);
-    }
-    let Some(gravity) = (pose.matrix3.transpose() * glam::DVec3::NEG_Z).try_normalize() else { return Ok(None) };
-    Ok(Some(TriggerScene { frame, gaze_px: [gaze.x, gaze.y], gravity_in_camera: gravity, camera: glasses.camera }))
+) -> Option<TriggerScene> {
+    let (stamp, gaze, frame) = frame?;
+    let pose = tf.lookup(base_frame, &glasses.frame_id, stamp)?;
+    let gravity = (pose.matrix3.transpose() * glam::DVec3::NEG_Z).try_normalize()?;
+    Some(TriggerScene { frame, gaze_px: [gaze.x, gaze.y], gravity_in_camera: gravity, camera: glasses.camera })
 }
 
 /// Replay the glasses side against the robot estimates, in log time (see the module docs).
@@ -486,7 +493,14 @@ pub fn replay(
         oriented += u64::from(head.is_some());
         let Some(event) = trigger.push_oriented(s, head) else { continue };
         let t0 = clock();
-        let (crops, outside) = glasses_crops(glasses, &stamps, &event, &opts.crops, session.background())?;
+        let (crops, outside, frame) = glasses_crops_and_frame(
+            glasses,
+            &stamps,
+            &event,
+            &opts.crops,
+            session.background(),
+            opts.localize.is_some(),
+        )?;
         if crops.is_empty() {
             let reason = if outside > 0 {
                 format!("the gaze was outside the scene image in all {outside} frames")
@@ -501,10 +515,7 @@ pub fn replay(
             .map(|c| CropRecord { stamp_ns: c.stamp_ns, gaze_px: c.gaze_px, box_px: c.box_px.to_array() })
             .collect();
         let frames_wait = crops.iter().map(|c| c.stamp_ns).max().unwrap_or(event.stamp_ns) - event.stamp_ns;
-        let scene = match opts.localize {
-            Some(_) => trigger_scene(glasses, &stamps, &event, &opts.crops, tf, &opts.log.base_frame)?,
-            None => None,
-        };
+        let scene = trigger_scene(glasses, frame, tf, &opts.log.base_frame);
         match session.add_trigger_in_scene(event, &crops, scene) {
             Ok(Some(answer)) => answers.push(AnswerRecord {
                 answer,
