@@ -293,6 +293,7 @@ fn eval_identify(
             "top1_localized": r.top1_localized(),
             "localized_share": r.top1_localized().map(|_| r.localized_share()),
             "localize_ms_median": r.localize_ms_median(),
+            "gaze_nearest_target": r.gaze_nearest_target(),
             "unsure": r.unsure(),
             "sure_precision": r.sure_precision(),
             "pair": pair,
@@ -338,6 +339,10 @@ fn eval_identify(
                 r.localize_ms_median().unwrap_or(f64::NAN)
             );
         }
+        println!(
+            "the measured gaze is nearest to the target (true render) in {:.3} of trials: the ceiling of a pick by gaze position alone",
+            r.gaze_nearest_target()
+        );
         println!("unsure: {:.3} of answers; sure answers right: {:.3}", r.unsure(), r.sure_precision());
         println!(
             "top-1 with a look-alike of the target on the table: {:.3} over {} trials; without: {:.3} over {}",

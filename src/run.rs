@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use gazepick_core::embed::{ColourTexture, Embedder, Fused};
+use gazepick_core::embed::{ColourTexture, Embedder, Fused, Mirrored};
 use gazepick_core::identify::{Fusion, IdentifyOptions, Unsure};
 use gazepick_core::localize::LocateOptions;
 use gazepick_core::log::{GlassesLog, GlassesOptions, LogOptions};
@@ -92,11 +92,22 @@ pub struct MatchArgs {
     /// Fuse the glasses crops by the best frame instead of the mean distance.
     #[arg(long)]
     pub fuse_min: bool,
+    /// Test-time mirroring: embed every crop (robot and glasses) as it is and mirrored left to
+    /// right and average the two (twice the network's work per crop).
+    #[arg(long)]
+    pub mirror: bool,
 }
 
 impl MatchArgs {
     /// The embedder named by `--embedder` (and `--model`).
     pub fn embedder(&self) -> Result<Chosen> {
+        let mut chosen = self.unmirrored()?;
+        if self.mirror {
+            chosen.embedder = Box::new(Mirrored::new(chosen.embedder));
+        }
+        Ok(chosen)
+    }
+    fn unmirrored(&self) -> Result<Chosen> {
         match self.embedder.as_str() {
             "colour-texture" | "color-texture" => {
                 if let Some(m) = &self.model {

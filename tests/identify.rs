@@ -171,7 +171,19 @@ fn localizing_the_glasses_answers_every_trigger_and_finds_where_they_are() {
         for x in b {
             let l = &x["localized"];
             assert!(l.is_object(), "log {i}: an answer without the localisation step: {x}");
-            assert_eq!(l["gaze_px"].as_array().expect("gaze_px").len(), objects);
+            let gaze = l["gaze"].as_array().expect("gaze");
+            assert_eq!(gaze.len(), objects);
+            // With a pose, every object in view says how far the gaze is from its visible part.
+            for g in gaze.iter().filter(|g| !g.is_null()) {
+                assert!(l["pose"].is_object(), "log {i}: gaze geometry without a pose: {l}");
+                assert!(g["distance_px"].as_f64().is_some_and(|d| d >= 0.0), "log {i}: {g}");
+                assert!(
+                    g["centre_distance_px"]
+                        .as_f64()
+                        .is_some_and(|d| d >= g["distance_px"].as_f64().unwrap_or(0.0) - 1.0),
+                    "log {i}: {g}"
+                );
+            }
         }
         let trial = &json_on(&log(i), "/gazepick/trial")[0];
         let span: Vec<i64> = trial["dwell_ns"].as_array().expect("dwell").iter().filter_map(Value::as_i64).collect();

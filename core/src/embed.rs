@@ -52,6 +52,21 @@ pub trait Embedder {
     }
 }
 
+impl<T: Embedder + ?Sized> Embedder for Box<T> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn dim(&self) -> usize {
+        (**self).dim()
+    }
+    fn embed(&self, crop: CropView<'_>) -> Result<Embedding> {
+        (**self).embed(crop)
+    }
+    fn embed_all(&self, crops: &[CropView<'_>]) -> Result<Vec<Embedding>> {
+        (**self).embed_all(crops)
+    }
+}
+
 /// Options of [`ColourTexture`].
 #[derive(Debug, Clone, Copy)]
 pub struct ColourTextureOptions {
@@ -100,7 +115,12 @@ pub(crate) fn srgb_to_linear(c: u8) -> f32 {
     }
 }
 
-/// CIELAB (D65) of an sRGB pixel.
+/// [`srgb_to_linear`] of every 8-bit value, the table [`lab_from_srgb`] takes.
+pub fn srgb_lut() -> [f32; 256] {
+    std::array::from_fn(|c| srgb_to_linear(c as u8))
+}
+
+/// CIELAB (D65) of an sRGB pixel (`lut`: [`srgb_lut`]).
 pub fn lab_from_srgb(p: [u8; 3], lut: &[f32; 256]) -> [f32; 3] {
     let [r, g, b] = p.map(|c| lut[c as usize]);
     let x = (0.412_456_4 * r + 0.357_576_1 * g + 0.180_437_5 * b) / 0.950_47;
@@ -160,10 +180,7 @@ impl Embedder for ColourTexture {
             }
         }
         let inside = |u: usize, v: usize| crop.mask.is_none_or(|m| m.get(v * w + u).copied().unwrap_or(false));
-        let mut lut = [0f32; 256];
-        for (c, l) in lut.iter_mut().enumerate() {
-            *l = srgb_to_linear(c as u8);
-        }
+        let lut = srgb_lut();
         let lab: Vec<[f32; 3]> =
             (0..w * h).map(|i| lab_from_srgb(img.pixel((i % w) as u32, (i / w) as u32), &lut)).collect();
         let sigma = o.centre_sigma * w.max(h) as f32;
@@ -324,6 +341,74 @@ impl Embedder for Fused {
     }
 }
 
+/// Test-time mirroring (ours): each crop is embedded as it is and mirrored left to right, and the
+/// two vectors averaged. The wearer and the robot see an object from different sides, and a label
+/// or handle off the object's axis sits on opposite sides of their crops; the mean of the two
+/// views depends less on which. Unit-length inner vectors stay unit length (the mean is
+/// renormalised), so the inner embedder's distance scale and thresholds still apply.
+pub struct Mirrored<E> {
+    inner: E,
+    name: String,
+}
+
+impl<E: Embedder> Mirrored<E> {
+    /// Mirror `inner`'s crops.
+    pub fn new(inner: E) -> Self {
+        let name = format!("{}+mirror", inner.name());
+        Self { inner, name }
+    }
+}
+
+impl<E> std::fmt::Debug for Mirrored<E> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Mirrored").field("name", &self.name).finish()
+    }
+}
+
+/// `image` (and `mask`) mirrored left to right.
+pub fn mirror(image: &RgbImage, mask: Option<&[bool]>) -> (RgbImage, Option<Vec<bool>>) {
+    let (w, h) = (image.width_px as usize, image.height_px as usize);
+    let mut data = Vec::with_capacity(image.data.len());
+    for row in image.data.chunks_exact(3 * w.max(1)).take(h) {
+        for px in row.chunks_exact(3).rev() {
+            data.extend_from_slice(px);
+        }
+    }
+    let mask = mask.map(|m| m.chunks_exact(w.max(1)).take(h).flat_map(|row| row.iter().rev().copied()).collect());
+    (RgbImage { width_px: image.width_px, height_px: image.height_px, data }, mask)
+}
+
+impl<E: Embedder> Embedder for Mirrored<E> {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn dim(&self) -> usize {
+        self.inner.dim()
+    }
+    fn embed(&self, crop: CropView<'_>) -> Result<Embedding> {
+        Ok(self.embed_all(&[crop])?.pop().unwrap_or_default())
+    }
+    fn embed_all(&self, crops: &[CropView<'_>]) -> Result<Vec<Embedding>> {
+        let mirrored: Vec<(RgbImage, Option<Vec<bool>>)> = crops.iter().map(|c| mirror(c.image, c.mask)).collect();
+        let mut all: Vec<CropView<'_>> = crops.to_vec();
+        all.extend(mirrored.iter().map(|(image, mask)| CropView { image, mask: mask.as_deref() }));
+        let vectors = self.inner.embed_all(&all)?;
+        let (plain, flipped) = vectors.split_at(crops.len());
+        Ok(plain
+            .iter()
+            .zip(flipped)
+            .map(|(a, b)| {
+                let norm_in = a.iter().map(|v| v * v).sum::<f32>().sqrt();
+                let mean: Vec<f32> = a.iter().zip(b).map(|(x, y)| 0.5 * (x + y)).collect();
+                let norm = mean.iter().map(|v| v * v).sum::<f32>().sqrt();
+                // Keep the inner vectors' length (unit for the network), so thresholds carry over.
+                let s = if norm > 0.0 { norm_in / norm } else { 1.0 };
+                mean.into_iter().map(|v| v * s).collect()
+            })
+            .collect())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -377,6 +462,57 @@ mod tests {
         assert!(matches!(e.embed(CropView::whole(&empty)), Err(Error::EmptyCrop { .. })));
     }
 
+    /// A left-right asymmetric embedder: the share of red in the left and in the right half of
+    /// the masked pixels, unit length.
+    struct Halves;
+    impl Embedder for Halves {
+        fn name(&self) -> &str {
+            "halves"
+        }
+        fn dim(&self) -> usize {
+            2
+        }
+        fn embed(&self, crop: CropView<'_>) -> Result<Embedding> {
+            let w = crop.image.width_px as usize;
+            let mut v = [0.0f32; 2];
+            for (i, px) in crop.image.data.chunks_exact(3).enumerate() {
+                if crop.mask.is_none_or(|m| m[i]) {
+                    v[usize::from(i % w >= w / 2)] += f32::from(px[0]);
+                }
+            }
+            let n = (v[0] * v[0] + v[1] * v[1]).sqrt().max(1e-6);
+            Ok(vec![v[0] / n, v[1] / n])
+        }
+    }
+
+    #[test]
+    fn mirroring_averages_a_crop_and_its_mirror_image() {
+        // Red on the left, black on the right; the mask drops the image's first column.
+        let img = stripes(8, 2, [200, 0, 0], [0, 0, 0], 4);
+        let mask: Vec<bool> = (0..16).map(|i| i % 8 != 0).collect();
+        let (flipped, flipped_mask) = mirror(&img, Some(&mask));
+        assert_eq!(&flipped.data[..3], &[0, 0, 0]);
+        assert_eq!(&flipped.data[21..24], &[200, 0, 0]);
+        assert_eq!(flipped_mask.as_deref().map(|m| (m[0], m[7], m[8], m[15])), Some((true, false, true, false)));
+        let (back, back_mask) = mirror(&flipped, flipped_mask.as_deref());
+        assert_eq!((back, back_mask), (img.clone(), Some(mask.clone())));
+
+        let plain = Halves.embed(CropView::whole(&img)).expect("plain");
+        assert!(plain[0] > 0.99 && plain[1] < 0.01, "{plain:?}");
+        let m = Mirrored::new(Halves);
+        assert_eq!((m.name(), m.dim()), ("halves+mirror", 2));
+        let a = m.embed(CropView::whole(&img)).expect("mirrored");
+        let b = m.embed(CropView::whole(&flipped)).expect("mirrored of the mirror image");
+        // Both halves count alike, and the vector keeps unit length.
+        assert!((a[0] - a[1]).abs() < 1e-6 && (a[0] * a[0] + a[1] * a[1] - 1.0).abs() < 1e-5, "{a:?}");
+        assert!(squared_distance(&a, &b) < 1e-10);
+        // A masked crop goes through the batch path alike.
+        let masked = m.embed_all(&[CropView { image: &img, mask: Some(&mask) }]).expect("masked");
+        assert!((masked[0][0] - masked[0][1]).abs() < 1e-6);
+        let boxed: Box<dyn Embedder + Sync> = Box::new(Halves);
+        assert_eq!(Mirrored::new(boxed).embed(CropView::whole(&img)).expect("boxed"), a);
+    }
+
     #[test]
     fn a_fusion_sums_the_weighted_distances_of_its_parts() {
         let (a, b) = (solid(40, 30, [200, 30, 30]), stripes(40, 30, [200, 30, 30], [30, 40, 200], 4));
@@ -402,10 +538,7 @@ mod tests {
 
     #[test]
     fn lab_of_known_colours() {
-        let mut lut = [0f32; 256];
-        for (c, l) in lut.iter_mut().enumerate() {
-            *l = srgb_to_linear(c as u8);
-        }
+        let lut = srgb_lut();
         let white = lab_from_srgb([255, 255, 255], &lut);
         assert!((white[0] - 100.0).abs() < 0.1 && white[1].abs() < 0.1 && white[2].abs() < 0.1, "{white:?}");
         let red = lab_from_srgb([255, 0, 0], &lut);
@@ -443,10 +576,7 @@ impl TableColourModel {
     /// Learn from `rgb` (the robot image) and a per-pixel label: `Some(true)` table, `Some(false)`
     /// object, `None` neither. `None` when either class has fewer than 50 pixels.
     pub fn learn(rgb: &RgbImage, label: impl Fn(usize) -> Option<bool>) -> Option<Self> {
-        let mut lut = Box::new([0f32; 256]);
-        for (c, l) in lut.iter_mut().enumerate() {
-            *l = srgb_to_linear(c as u8);
-        }
+        let lut = Box::new(srgb_lut());
         let n = TM_L * TM_AB * TM_AB;
         let (mut table, mut objects) = (vec![0f32; n], vec![0f32; n]);
         let (mut nt, mut no) = (0usize, 0usize);

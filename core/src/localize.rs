@@ -195,10 +195,7 @@ pub fn find_blobs(frame: &RgbImage, model: Option<&TableColourModel>, opts: &Blo
 /// face on a white-checked cloth).
 fn rare_colours(image: &RgbImage, fraction: f32) -> Vec<bool> {
     let (w, h) = (image.width_px as usize, image.height_px as usize);
-    let mut lut = [0f32; 256];
-    for (c, l) in lut.iter_mut().enumerate() {
-        *l = crate::embed::srgb_to_linear(c as u8);
-    }
+    let lut = crate::embed::srgb_lut();
     const NL: usize = 20;
     const NAB: usize = 32;
     let bin = |lab: [f32; 3]| {
@@ -701,6 +698,10 @@ pub struct GazeGeometry {
     pub object: usize,
     /// Distance from the gaze to the projected outline of the superquadric, px (0 inside it).
     pub distance_px: f64,
+    /// Distance from the gaze to the centroid of the object's visible part, px.
+    pub centre_distance_px: f64,
+    /// RMS distance of the visible part's pixels from their centroid, px (its size in the image).
+    pub spread_px: f64,
     /// Distance from the camera to the object's centre, m.
     pub range_m: f64,
 }
@@ -733,19 +734,20 @@ pub fn gaze_geometry(
         .map(|m| {
             let b = m.crop_box_px;
             let bw = (b.u1 - b.u0) as usize;
-            let d2 = m
-                .mask
-                .iter()
-                .enumerate()
-                .filter(|(_, &on)| on)
-                .map(|(i, _)| {
-                    let p = DVec2::new((b.u0 as usize + i % bw) as f64, (b.v0 as usize + i / bw) as f64);
-                    p.distance_squared(gaze_px)
-                })
-                .fold(f64::INFINITY, f64::min);
+            let (mut d2, mut sum, mut sum_sq, mut n) = (f64::INFINITY, DVec2::ZERO, 0.0, 0.0);
+            for (i, _) in m.mask.iter().enumerate().filter(|(_, &on)| on) {
+                let p = DVec2::new((b.u0 as usize + i % bw) as f64, (b.v0 as usize + i / bw) as f64);
+                d2 = d2.min(p.distance_squared(gaze_px));
+                sum += p;
+                sum_sq += p.length_squared();
+                n += 1.0;
+            }
+            let centroid = sum / n;
             GazeGeometry {
                 object: m.id,
                 distance_px: d2.sqrt(),
+                centre_distance_px: centroid.distance(gaze_px),
+                spread_px: (sum_sq / n - centroid.length_squared()).max(0.0).sqrt(),
                 range_m: camera_from_base.transform_point3(objects[m.id].center_m).length(),
             }
         })
@@ -788,9 +790,10 @@ impl Default for LocateOptions {
 }
 
 impl LocateOptions {
-    /// The geometric penalty of an object `distance_px` from the gaze (`None`: not seen, the cap).
-    pub fn penalty(&self, distance_px: Option<f64>) -> f32 {
-        let d = distance_px.map_or(self.cap_px, |d| (d as f32).min(self.cap_px));
+    /// The geometric penalty of an object whose visible part is as `gaze` says (`None`: not
+    /// seen, the cap).
+    pub fn penalty(&self, gaze: Option<&GazeGeometry>) -> f32 {
+        let d = gaze.map_or(self.cap_px, |g| (g.distance_px as f32).min(self.cap_px));
         self.weight * (d / self.scale_px.max(1e-6)).powi(2)
     }
 }
@@ -815,9 +818,9 @@ pub struct Located {
     pub blobs: usize,
     /// The glasses' pose, when found.
     pub pose: Option<GlassesPose>,
-    /// Per object (input order), the gaze's distance to its visible part, px (`None`: no pose,
-    /// or the object is out of view or hidden).
-    pub gaze_px: Vec<Option<f64>>,
+    /// Per object (input order), how the gaze relates to its visible part (`None`: no pose, or
+    /// the object is out of view or hidden).
+    pub gaze: Vec<Option<GazeGeometry>>,
 }
 
 /// Where the gaze is among the robot's objects: blobs of the glasses frame, each cropped like a
@@ -853,14 +856,15 @@ pub fn locate_gaze(
         embeddings.iter().map(|g| objects.iter().map(|(_, r)| squared_distance(g, r)).collect()).collect();
     let landmarks: Vec<Landmark> = objects.iter().map(|(q, _)| Landmark::of(q)).collect();
     let pose = localize(scene.camera, scene.gravity_in_camera, &kept, &distances, &landmarks, &opts.localize);
-    let mut gaze_px = vec![None; objects.len()];
+    let mut gaze = vec![None; objects.len()];
     if let Some(p) = &pose {
         let quadrics: Vec<Superquadric> = objects.iter().map(|(q, _)| *q).collect();
         for g in gaze_geometry(scene.camera, &p.base_from_camera, scene.gaze_px, &quadrics) {
-            gaze_px[g.object] = Some(g.distance_px);
+            let object = g.object;
+            gaze[object] = Some(g);
         }
     }
-    Ok(Located { blobs: kept.len(), pose, gaze_px })
+    Ok(Located { blobs: kept.len(), pose, gaze })
 }
 
 #[cfg(test)]
@@ -1000,6 +1004,13 @@ mod tests {
         let off = gaze_geometry(&cam, &pose, on + DVec2::new(0.0, -150.0), &[sq]);
         assert!(off[0].distance_px > 50.0 && off[0].distance_px < 150.0, "{:?}", off[0]);
         assert!((g[0].range_m - sq.center_m.distance(pose.translation)).abs() < 1e-9);
+        // The visible part's centroid is near the projected centre (the top and side it shows pull
+        // it a little), and its spread is of the object's projected size: 3 cm by 5 cm at ~1 m.
+        let size_px = 0.05 * cam.fx / g[0].range_m;
+        assert!(g[0].centre_distance_px < 0.5 * size_px, "{:?}, size {size_px}", g[0]);
+        assert!(g[0].spread_px > 0.2 * size_px && g[0].spread_px < size_px, "{:?}, size {size_px}", g[0]);
+        assert!((off[0].centre_distance_px - 150.0).abs() < 0.5 * size_px, "{:?}", off[0]);
+        assert!(off[0].centre_distance_px > off[0].distance_px);
     }
 
     /// A `w x h` image: `room` colour above row `horizon`, `table` below, and filled rectangles.

@@ -313,7 +313,7 @@ impl<'e> Session<'e> {
             _ => None,
         };
         let prior: Vec<f32> = match (&localized, self.locate.as_ref()) {
-            (Some(l), Some(opts)) if l.pose.is_some() => l.gaze_px.iter().map(|d| opts.penalty(*d)).collect(),
+            (Some(l), Some(opts)) if l.pose.is_some() => l.gaze.iter().map(|g| opts.penalty(g.as_ref())).collect(),
             _ => Vec::new(),
         };
         let (outcome, object) = if robot.is_empty() {
@@ -490,8 +490,9 @@ mod tests {
         let l = answers[0].localized.as_ref().expect("localised");
         let found = l.pose.as_ref().expect("pose");
         assert!(DVec3::from(found.position_m).distance(eye) < 0.02, "{found:?}");
-        assert_eq!(l.gaze_px.len(), 4);
-        assert!(l.gaze_px[3].is_some_and(|d| d < 1.0) && l.gaze_px[0].is_some_and(|d| d > 30.0), "{l:?}");
+        assert_eq!(l.gaze.len(), 4);
+        let d = |k: usize| l.gaze[k].map(|g| g.distance_px);
+        assert!(d(3).is_some_and(|d| d < 1.0) && d(0).is_some_and(|d| d > 30.0), "{l:?}");
         assert_eq!(answers[0].chosen(), Some(3), "{:?}", answers[0].outcome);
     }
 

@@ -12,7 +12,7 @@ use gazepick_core::embed::TableColourModel;
 use gazepick_core::embed::{squared_distance, CropView, Embedder, Embedding};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions, SceneEstimate};
 use gazepick_core::identify::{identify, Identification, IdentifyOptions};
-use gazepick_core::localize::{locate_gaze, GazeScene, GlassesPose, LocateOptions};
+use gazepick_core::localize::{locate_gaze, GazeGeometry, GazeScene, GlassesPose, LocateOptions};
 use gazepick_core::project::{
     depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage,
 };
@@ -84,6 +84,12 @@ pub struct Candidate {
     pub plain: f32,
     /// Distance from the gaze to its projected outline, px (`None`: not localised or not in view).
     pub gaze_px: Option<f64>,
+    /// Distance from the gaze to the centroid of its projected visible part, px.
+    pub centre_px: Option<f64>,
+    /// Size of that visible part (RMS radius), px.
+    pub spread_px: Option<f64>,
+    #[serde(skip)]
+    geometry: Option<GazeGeometry>,
 }
 
 /// What the localisation step did in one trial.
@@ -162,6 +168,10 @@ pub struct TrialOutcome {
     /// Distance from the measured gaze to the nearest pixel of the target in the trigger frame's
     /// crop, px (0 when on it; `None` when the target is not in the crop).
     pub gaze_to_target_px: Option<f32>,
+    /// The object whose pixels in the trigger frame's render are nearest to the measured gaze (the
+    /// catalog name; `None`: no object in the rendered region). How often this is the target is
+    /// the ceiling of any pick by where the gaze lands alone; a diagnostic, not used to identify.
+    pub gaze_nearest: Option<String>,
     /// Whether gaze snapping moved the trigger frame's crop centre.
     pub snapped: bool,
     /// With snapping on, what the trigger frame's crop centre hits (the catalog name; `None`:
@@ -312,6 +322,13 @@ impl IdentifyReport {
     /// Share of scored trials whose glasses were localised.
     pub fn localized_share(&self) -> f64 {
         self.rate(|o| o.localized.as_ref().is_some_and(|l| l.pose.is_some()))
+    }
+    /// Share of scored trials whose measured gaze is nearest to the target in the trigger frame's
+    /// render ([`TrialOutcome::gaze_nearest`]): what a pick by the gaze's position alone, with a
+    /// perfect view of the scene, would score. Over the rendered region: the whole frame with
+    /// localisation on, the crop's surroundings otherwise (then only the objects there compete).
+    pub fn gaze_nearest_target(&self) -> f64 {
+        self.rate(|o| o.gaze_nearest.as_deref() == Some(o.target.as_str()))
     }
     /// Share of scored trials answered "unsure" (masked).
     pub fn unsure(&self) -> f64 {
@@ -502,6 +519,7 @@ pub fn gaze_trial(
     let mut glasses: Vec<Embedding> = Vec::new();
     let mut glasses_images = Vec::new();
     let (mut gaze_hit, mut gaze_to_target_px, mut snapped, mut snap_hit) = (None, None, false, None);
+    let mut gaze_nearest = None;
     let frames = trigger_frames(&event, &trial.frame_stamps_ns, &opts.crops);
     let trigger_stamp = frames.iter().copied().filter(|&s| s <= event.stamp_ns).max();
     // The whole trigger frame and its gaze, for the localisation step.
@@ -540,6 +558,10 @@ pub fn gaze_trial(
             // The last frame at or before the trigger is the trigger frame.
             gaze_hit = name_at(gaze);
             gaze_to_target_px = nearest_pixel(&f, obj.id, gaze);
+            let ids: Vec<u32> = scene.truth.objects.iter().map(|o| o.id).collect();
+            gaze_nearest = nearest_object(&f, gaze, &ids)
+                .and_then(|id| scene.truth.objects.iter().find(|o| o.id == id))
+                .map(|o| o.name.clone());
             snapped = matches!(s, Snap::Moved { .. });
             snap_hit = snap.and_then(|_| name_at(centre));
         }
@@ -627,6 +649,7 @@ pub fn gaze_trial(
         trigger_delay_ms: (event.stamp_ns - trial.dwell_ns[0]) as f64 / 1e6,
         gaze_hit,
         gaze_to_target_px,
+        gaze_nearest,
         snapped,
         snap_hit,
         localized,
@@ -685,7 +708,7 @@ fn localize_trial(
     let located = if objects.len() == robot.objects.len() {
         locate_gaze(&scene, &objects, embedder, mask, &locate)?
     } else {
-        gazepick_core::localize::Located { blobs: 0, pose: None, gaze_px: vec![None; robot.objects.len()] }
+        gazepick_core::localize::Located { blobs: 0, pose: None, gaze: vec![None; robot.objects.len()] }
     };
     let compute_ms = t0.elapsed().as_secs_f64() * 1e3;
     let pose = located.pose.clone();
@@ -694,17 +717,23 @@ fn localize_trial(
         .iter()
         .zip(appearance)
         .enumerate()
-        .map(|(k, (o, &(masked, plain)))| Candidate {
-            id: o.0,
-            masked,
-            plain,
-            gaze_px: located.gaze_px.get(k).copied().flatten(),
+        .map(|(k, (o, &(masked, plain)))| {
+            let g = located.gaze.get(k).copied().flatten();
+            Candidate {
+                id: o.0,
+                masked,
+                plain,
+                gaze_px: g.map(|g| g.distance_px),
+                centre_px: g.map(|g| g.centre_distance_px),
+                spread_px: g.map(|g| g.spread_px),
+                geometry: g,
+            }
         })
         .collect();
     let best = if pose.is_some() {
         candidates
             .iter()
-            .map(|c| (c.id, c.masked + locate.penalty(c.gaze_px)))
+            .map(|c| (c.id, c.masked + locate.penalty(c.geometry.as_ref())))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|b| b.0)
     } else {
@@ -759,6 +788,24 @@ fn nearest_pixel(f: &crate::egocam::EgoFrame, id: u32, p: glam::DVec2) -> Option
             ((u - p.x).powi(2) + (v - p.y).powi(2)).sqrt() as f32
         })
         .reduce(f32::min)
+}
+
+/// The instance id of `objects` with a pixel nearest to `p` in `f`.
+fn nearest_object(f: &crate::egocam::EgoFrame, p: glam::DVec2, objects: &[u32]) -> Option<u32> {
+    let w = f.width_px as usize;
+    let mut best: Option<(f64, u32)> = None;
+    for (k, &id) in f.ids.iter().enumerate() {
+        if !objects.contains(&id) {
+            continue;
+        }
+        let u = (k % w) as f64 + f64::from(f.origin_px[0]);
+        let v = (k / w) as f64 + f64::from(f.origin_px[1]);
+        let d = (u - p.x).powi(2) + (v - p.y).powi(2);
+        if best.is_none_or(|b| d < b.0) {
+            best = Some((d, id));
+        }
+    }
+    best.map(|b| b.1)
 }
 
 /// Run the protocol on the scenes of `spec` with these seeds ([`scene_seeds`]); `progress(done)`
@@ -829,6 +876,19 @@ pub fn identify_eval(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_nearest_object_to_the_gaze_skips_table_and_room() {
+        // A 6 x 2 region at (10, 20): object 3 at its left end, the table (0xffff) next to the
+        // gaze, object 5 at the right end.
+        let ids = vec![3, 0xffff, 0xffff, 0xffff, 0, 5, 3, 0xffff, 0xffff, 0xffff, 0, 5];
+        let f = crate::egocam::EgoFrame { origin_px: [10, 20], width_px: 6, height_px: 2, ids, ..Default::default() };
+        let objects = [3, 5];
+        assert_eq!(nearest_object(&f, glam::DVec2::new(12.0, 20.0), &objects), Some(3));
+        assert_eq!(nearest_object(&f, glam::DVec2::new(14.0, 21.0), &objects), Some(5));
+        assert_eq!(nearest_object(&f, glam::DVec2::new(14.0, 21.0), &[7]), None);
+        assert_eq!(nearest_pixel(&f, 5, glam::DVec2::new(13.0, 21.0)), Some(2.0));
+    }
 
     #[test]
     fn pair_metrics_count_what_they_should() {
