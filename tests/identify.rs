@@ -528,6 +528,29 @@ fn the_committed_model_identifies_gazed_objects_on_fresh_scenes() {
     assert!(v["localized_share"].as_f64().is_some_and(|s| s > 0.5), "{}", v["localized_share"]);
     assert!(v["top1_unseen"].as_f64().is_some_and(|t| (0.0..=1.0).contains(&t)), "{}", v["top1_unseen"]);
     assert!(v["trigger_latency_ms"].as_f64().is_some_and(|t| t > 0.0));
+    // The gaze ceiling diagnostic: a share, and at least one outcome names what the gaze is nearest.
+    assert!(
+        v["gaze_nearest_target"].as_f64().is_some_and(|t| (0.5..=1.0).contains(&t)),
+        "{}",
+        v["gaze_nearest_target"]
+    );
+    let outcomes = v["outcomes"].as_array().expect("outcomes");
+    assert!(outcomes.iter().any(|o| o["gaze_nearest"] == o["target"]));
+}
+
+/// `--mirror` embeds every crop and its mirror image: the embedder says so, and the run still
+/// identifies (2 scenes, a smoke test; docs/BENCHMARKS.md has its figures).
+#[test]
+fn eval_identify_with_mirrored_crops() {
+    let out =
+        gazepick(&["eval", "identify", "--seed", "4242", "--count", "2", "--unseen-count", "0", "--mirror", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    assert_eq!(v["embedder"], "siamese-mobilenetv2+mirror");
+    let trials = v["trials"].as_u64().expect("trials");
+    assert!(trials >= 4, "{trials} trials");
+    // Measured: 7 of 8 right.
+    assert!(v["top1"].as_f64().is_some_and(|t| t >= 0.6), "{}", v["top1"]);
 }
 
 /// Table 3's protocol on a dataset export of fresh scenes (not the training seed).
