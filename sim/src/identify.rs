@@ -12,7 +12,7 @@ use gazepick_core::embed::TableColourModel;
 use gazepick_core::embed::{squared_distance, CropView, Embedder, Embedding};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions, SceneEstimate};
 use gazepick_core::identify::{identify, Identification, IdentifyOptions};
-use gazepick_core::localize::{locate_gaze, GazeGeometry, GazeScene, GlassesPose, LocateOptions};
+use gazepick_core::localize::{locate_gaze, GazeScene, GlassesPose, LocateOptions};
 use gazepick_core::project::{
     depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, RgbImage,
 };
@@ -88,8 +88,6 @@ pub struct Candidate {
     pub centre_px: Option<f64>,
     /// Size of that visible part (RMS radius), px.
     pub spread_px: Option<f64>,
-    #[serde(skip)]
-    geometry: Option<GazeGeometry>,
 }
 
 /// What the localisation step did in one trial.
@@ -726,14 +724,14 @@ fn localize_trial(
                 gaze_px: g.map(|g| g.distance_px),
                 centre_px: g.map(|g| g.centre_distance_px),
                 spread_px: g.map(|g| g.spread_px),
-                geometry: g,
             }
         })
         .collect();
     let best = if pose.is_some() {
         candidates
             .iter()
-            .map(|c| (c.id, c.masked + locate.penalty(c.geometry.as_ref())))
+            .zip(&located.gaze)
+            .map(|(c, g)| (c.id, c.masked + locate.penalty(g.as_ref())))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|b| b.0)
     } else {
