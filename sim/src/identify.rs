@@ -790,20 +790,11 @@ fn nearest_pixel(f: &crate::egocam::EgoFrame, id: u32, p: glam::DVec2) -> Option
 
 /// The instance id of `objects` with a pixel nearest to `p` in `f`.
 fn nearest_object(f: &crate::egocam::EgoFrame, p: glam::DVec2, objects: &[u32]) -> Option<u32> {
-    let w = f.width_px as usize;
-    let mut best: Option<(f64, u32)> = None;
-    for (k, &id) in f.ids.iter().enumerate() {
-        if !objects.contains(&id) {
-            continue;
-        }
-        let u = (k % w) as f64 + f64::from(f.origin_px[0]);
-        let v = (k / w) as f64 + f64::from(f.origin_px[1]);
-        let d = (u - p.x).powi(2) + (v - p.y).powi(2);
-        if best.is_none_or(|b| d < b.0) {
-            best = Some((d, id));
-        }
-    }
-    best.map(|b| b.1)
+    objects
+        .iter()
+        .filter_map(|&id| nearest_pixel(f, id, p).map(|d| (d, id)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, id)| id)
 }
 
 /// Run the protocol on the scenes of `spec` with these seeds ([`scene_seeds`]); `progress(done)`
