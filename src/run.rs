@@ -83,6 +83,14 @@ pub struct MatchArgs {
     /// Weight of that geometric term (an object 30 px or more from the gaze pays this much).
     #[arg(long, default_value_t = 0.2)]
     pub geo_weight: f32,
+    /// With `--localize`, take the best pose by appearance agreement alone instead of choosing
+    /// among the best three by how their objects' outlines cover the frame (before 2026-12-17).
+    #[arg(long)]
+    pub no_silhouette: bool,
+    /// With `--localize`, also report this many of the pose search's best hypotheses, each with
+    /// how its objects' outlines cover the frame (diagnostics: `localized.alternatives`).
+    #[arg(long, default_value_t = 0)]
+    pub alternatives: usize,
     /// Unsure above this squared embedding distance (default: the embedder's).
     #[arg(long)]
     pub max_distance: Option<f32>,
@@ -173,7 +181,12 @@ impl MatchArgs {
     }
     /// Localisation options (`--localize`, `--geo-weight`), `None` when off.
     pub fn locate_options(&self) -> Option<LocateOptions> {
-        self.localize.then(|| LocateOptions { weight: self.geo_weight, ..LocateOptions::default() })
+        self.localize.then(|| LocateOptions {
+            weight: self.geo_weight,
+            alternatives: self.alternatives,
+            silhouette: if self.no_silhouette { None } else { LocateOptions::default().silhouette },
+            ..LocateOptions::default()
+        })
     }
     /// Identification options (`--max-distance` defaults to the embedder's).
     pub fn identify_options(&self, chosen: &Chosen) -> IdentifyOptions {

@@ -206,8 +206,34 @@ fn localizing_the_glasses_answers_every_trigger_and_finds_where_they_are() {
     }
     errors.sort_by(f64::total_cmp);
     eprintln!("{posed} of {dwell} dwell answers localised the glasses; position errors (m): {errors:.3?}");
-    // Measured on these logs: 4 of 8 localised, two of them within 10 cm (docs/BENCHMARKS.md,
-    // "Localising the glasses"). A pose from a broken solver lands within 15 cm of the truth by
+    // `--alternatives 3` writes the three hypotheses the pose was chosen among, with their fits.
+    let (mut chosen, mut listed) = (0, 0);
+    for i in 0..SCENES {
+        let v = run_json(&[s(&log(i)), "--localize", "--alternatives", "3"]);
+        for x in v["answers"].as_array().expect("answers") {
+            let l = &x["localized"];
+            let alts = l["alternatives"].as_array().map_or(&[][..], |a| a.as_slice());
+            assert!(alts.len() <= 3, "log {i}: {} alternatives", alts.len());
+            for a in alts {
+                let f = &a["fit"];
+                for k in ["precision", "recall", "f1"] {
+                    assert!(f[k].as_f64().is_some_and(|x| (0.0..=1.0).contains(&x)), "log {i}: {f}");
+                }
+                assert!(a["gaze"].is_array() && a["pose"]["position_m"].is_array(), "log {i}: {a}");
+            }
+            listed += alts.len();
+            if l["pose"].is_object() {
+                assert!(alts.iter().any(|a| a["pose"] == l["pose"]), "log {i}: the pose is not among {alts:?}");
+                chosen += 1;
+            }
+        }
+        if chosen > 0 && listed > chosen {
+            break;
+        }
+    }
+    assert!(chosen > 0 && listed > chosen, "{chosen} poses among {listed} alternatives");
+    // Measured on these logs: 5 of 8 localised (4 before the pose was chosen by its
+    // silhouettes), three of them within 15 cm (docs/BENCHMARKS.md, "Localising the glasses"). A pose from a broken solver lands within 15 cm of the truth by
     // chance about never.
     let close = errors.iter().filter(|&&e| e < 0.15).count();
     assert!(close >= 2, "{close} of {posed} poses ({dwell} dwell answers) within 15 cm: {errors:.3?}");
@@ -522,10 +548,11 @@ fn the_committed_model_identifies_gazed_objects_on_fresh_scenes() {
         v["localized_share"], v["top1_unseen"], v["trigger_latency_ms"]
     );
     assert!(trials >= 88, "only {trials} of 96 trials scored");
-    // Measured on these 96 trials (docs/BENCHMARKS.md): 0.781 by appearance, 0.813 localised.
+    // Measured on these 96 trials (docs/BENCHMARKS.md): 0.781 by appearance, 0.8125 localised;
+    // 0.927 of the trials localised (0.719 before the pose was chosen by its silhouettes).
     assert!(top1 >= 0.75, "top-1 {top1} < 0.75 with the committed model");
     assert!(localized >= 0.78, "top-1 with the glasses localised {localized} < 0.78");
-    assert!(v["localized_share"].as_f64().is_some_and(|s| s > 0.5), "{}", v["localized_share"]);
+    assert!(v["localized_share"].as_f64().is_some_and(|s| s > 0.8), "{}", v["localized_share"]);
     assert!(v["top1_unseen"].as_f64().is_some_and(|t| (0.0..=1.0).contains(&t)), "{}", v["top1_unseen"]);
     assert!(v["trigger_latency_ms"].as_f64().is_some_and(|t| t > 0.0));
     // The gaze ceiling diagnostic: a share, and at least one outcome names what the gaze is nearest.

@@ -130,13 +130,38 @@ pub fn object_mask(frame: &RgbImage, model: Option<&TableColourModel>, opts: &Bl
     (fg, w, h)
 }
 
+/// The cells [`find_blobs`] worked on: the object mask on the `step` grid (cell `(u, v)` is pixel
+/// `(u * step, v * step)`) and which of its cells belong to a returned blob.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BlobMap {
+    /// [`object_mask`].
+    pub mask: Vec<bool>,
+    /// Cells of the returned blobs.
+    pub blob_cells: Vec<bool>,
+    /// Grid width, cells.
+    pub width: u32,
+    /// Grid height, cells.
+    pub height: u32,
+    /// Pixels per cell in each direction.
+    pub step: u32,
+}
+
 /// Object blobs of a glasses frame: 4-connected components of [`object_mask`], without specks,
 /// the room (too large) and blobs cut by the frame's edge. Largest first.
 pub fn find_blobs(frame: &RgbImage, model: Option<&TableColourModel>, opts: &BlobOptions) -> Vec<Blob> {
+    find_blobs_with_map(frame, model, opts).0
+}
+
+/// [`find_blobs`], with the cells it found them in.
+pub fn find_blobs_with_map(
+    frame: &RgbImage,
+    model: Option<&TableColourModel>,
+    opts: &BlobOptions,
+) -> (Vec<Blob>, BlobMap) {
     let step = opts.step.max(1);
     let (fg, w, h) = object_mask(frame, model, opts);
     if fg.is_empty() {
-        return Vec::new();
+        return (Vec::new(), BlobMap { step, ..BlobMap::default() });
     }
     let (labels, areas) = crate::snap::components(&fg, w as usize, h as usize);
     let n = areas.len();
@@ -162,7 +187,7 @@ pub fn find_blobs(frame: &RgbImage, model: Option<&TableColourModel>, opts: &Blo
     }
     let cell = u64::from(step) * u64::from(step);
     let max_area = (f64::from(opts.max_area_fraction) * f64::from(frame.width_px) * f64::from(frame.height_px)) as u64;
-    let mut blobs: Vec<Blob> = (0..n)
+    let mut blobs: Vec<(u32, Blob)> = (0..n)
         .filter(|&l| {
             let a = areas[l] as u64 * cell;
             a >= u64::from(opts.min_area_px) && a <= max_area && !(opts.drop_border && border[l])
@@ -170,7 +195,7 @@ pub fn find_blobs(frame: &RgbImage, model: Option<&TableColourModel>, opts: &Blo
         .map(|l| {
             let a = areas[l] as f64;
             let s = f64::from(step);
-            Blob {
+            let blob = Blob {
                 centroid_px: [su[l] / a * s, sv[l] / a * s],
                 area_px: (areas[l] as u64 * cell).min(u64::from(u32::MAX)) as u32,
                 box_px: [
@@ -179,12 +204,19 @@ pub fn find_blobs(frame: &RgbImage, model: Option<&TableColourModel>, opts: &Blo
                     (boxes[l][2] * step).min(frame.width_px),
                     (boxes[l][3] * step).min(frame.height_px),
                 ],
-            }
+            };
+            (l as u32, blob)
         })
         .collect();
-    blobs.sort_by_key(|b| std::cmp::Reverse(b.area_px));
+    blobs.sort_by_key(|b| std::cmp::Reverse(b.1.area_px));
     blobs.truncate(opts.max_blobs);
-    blobs
+    let mut kept = vec![false; n];
+    for (l, _) in &blobs {
+        kept[*l as usize] = true;
+    }
+    let blob_cells = labels.iter().map(|&l| l != crate::snap::NONE && kept[l as usize]).collect();
+    let map = BlobMap { mask: fg, blob_cells, width: w, height: h, step };
+    (blobs.into_iter().map(|b| b.1).collect(), map)
 }
 
 /// Pixels of a colour that is rare in the frame: the table (and the room) fill most of it, each
@@ -497,12 +529,30 @@ pub fn localize(
     objects: &[Landmark],
     opts: &LocalizeOptions,
 ) -> Option<GlassesPose> {
-    let level = levelling(gravity_in_camera)?;
+    localize_ranked(camera, gravity_in_camera, blobs, distances, objects, opts, 1)
+        .into_iter()
+        .next()
+        .filter(|p| p.matches.len() >= opts.min_inliers)
+}
+
+/// The `keep` best hypotheses of [`localize`]'s RANSAC with distinct matches, best first, each
+/// refined, whatever their number of matches. Empty where [`localize`] gives `None` for want of
+/// gravity, blobs or objects.
+pub fn localize_ranked(
+    camera: &CameraModel,
+    gravity_in_camera: DVec3,
+    blobs: &[Blob],
+    distances: &[Vec<f32>],
+    objects: &[Landmark],
+    opts: &LocalizeOptions,
+    keep: usize,
+) -> Vec<GlassesPose> {
+    let Some(level) = levelling(gravity_in_camera) else { return Vec::new() };
     if blobs.len() < 2 || objects.len() < 2 || distances.len() != blobs.len() {
-        return None;
+        return Vec::new();
     }
     if distances.iter().any(|d| d.len() != objects.len()) {
-        return None;
+        return Vec::new();
     }
     let rays: Vec<Option<DVec3>> = blobs
         .iter()
@@ -518,7 +568,7 @@ pub fn localize(
         })
         .collect();
     let weight = |b: usize, o: usize| f64::from((-distances[b][o] / opts.distance_scale.max(1e-6)).exp());
-    let mut best: Option<Hypothesis> = None;
+    let mut all: Vec<Hypothesis> = Vec::new();
     for i in 0..blobs.len() {
         for j in i + 1..blobs.len() {
             let (Some(ri), Some(rj)) = (rays[i], rays[j]) else { continue };
@@ -534,36 +584,57 @@ pub fn localize(
                         }
                         let pose = pose_from(psi, &level, t);
                         let (score, matches) = agreement(camera, &pose, blobs, objects, opts, &weight);
-                        if best.as_ref().is_none_or(|b| score > b.0) {
-                            best = Some((score, pose, matches));
-                        }
+                        all.push((score, pose, matches));
                     }
                 }
             }
         }
     }
-    let (_, pose, matches) = best?;
-    // Refine on the inliers, then take the inliers of the refined pose.
-    let refined = refine(camera, &level, &pose, blobs, objects, &matches).unwrap_or(pose);
-    let (score, matches) = agreement(camera, &refined, blobs, objects, opts, &weight);
-    if matches.len() < opts.min_inliers {
-        return None;
+    // Best first; of equal scores the first found (as a running maximum would keep it).
+    all.sort_by(|a, b| b.0.total_cmp(&a.0));
+    // Distinct in their matches before refinement (the same pose found from other pairs) and
+    // after it (two poses that refine to the same).
+    let key = |m: &[(usize, usize)]| {
+        let mut k = m.to_vec();
+        k.sort_unstable();
+        k
+    };
+    let (mut tried, mut kept) = (Vec::new(), Vec::new());
+    let mut out = Vec::new();
+    for (_, pose, matches) in all {
+        if out.len() >= keep.max(1) {
+            break;
+        }
+        let k = key(&matches);
+        if tried.contains(&k) {
+            continue;
+        }
+        tried.push(k);
+        // Refine on the inliers, then take the inliers of the refined pose.
+        let refined = refine(camera, &level, &pose, blobs, objects, &matches).unwrap_or(pose);
+        let (score, matches) = agreement(camera, &refined, blobs, objects, opts, &weight);
+        let k = key(&matches);
+        if kept.contains(&k) {
+            continue;
+        }
+        kept.push(k);
+        let camera_from_base = refined.inverse();
+        let sq: f64 = matches
+            .iter()
+            .filter_map(|&(b, o)| {
+                let p = camera.project(camera_from_base.transform_point3(objects[o].center_m))?;
+                Some((p - DVec2::from(blobs[b].centroid_px)).length_squared())
+            })
+            .sum();
+        out.push(GlassesPose {
+            base_from_camera: refined,
+            position_m: refined.translation.to_array(),
+            rms_px: if matches.is_empty() { 0.0 } else { (sq / matches.len() as f64).sqrt() },
+            matches,
+            score,
+        });
     }
-    let camera_from_base = refined.inverse();
-    let sq: f64 = matches
-        .iter()
-        .filter_map(|&(b, o)| {
-            let p = camera.project(camera_from_base.transform_point3(objects[o].center_m))?;
-            Some((p - DVec2::from(blobs[b].centroid_px)).length_squared())
-        })
-        .sum();
-    Some(GlassesPose {
-        base_from_camera: refined,
-        position_m: refined.translation.to_array(),
-        rms_px: (sq / matches.len() as f64).sqrt(),
-        matches,
-        score,
-    })
+    out
 }
 
 /// The appearance-weighted agreement of `pose` with the blobs: each object projected into the
@@ -754,6 +825,88 @@ pub fn gaze_geometry(
         .collect()
 }
 
+/// How well the robot's objects, seen from a pose, cover the objects of the glasses frame:
+/// the convex outlines of the projected superquadrics ([`crate::project::silhouette_outline`])
+/// against the cells of a [`BlobMap`]. A pose that lands every object's centre on a blob can
+/// still put a box where only its lid is seen; this measures the whole shapes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct SilhouetteFit {
+    /// Share of the outlines' cells in the frame that the object mask holds (0 without any).
+    pub precision: f64,
+    /// Share of the blobs' cells inside some outline (0 without blobs).
+    pub recall: f64,
+    /// Their harmonic mean.
+    pub f1: f64,
+}
+
+/// [`SilhouetteFit`] of the superquadrics `objects` (`base`) seen by `camera` at
+/// `base_from_camera`. All zero for an empty map or no object in view.
+pub fn silhouette_fit(
+    camera: &CameraModel,
+    base_from_camera: &DAffine3,
+    objects: &[Superquadric],
+    map: &BlobMap,
+) -> SilhouetteFit {
+    let (w, h) = (map.width as usize, map.height as usize);
+    if w == 0 || h == 0 || map.mask.len() != w * h || map.blob_cells.len() != w * h {
+        return SilhouetteFit::default();
+    }
+    let camera_from_base = base_from_camera.inverse();
+    let step = f64::from(map.step.max(1));
+    let mut covered = vec![false; w * h];
+    for sq in objects {
+        let hull: Vec<DVec2> =
+            crate::project::silhouette_outline(sq, camera, &camera_from_base, 8).iter().map(|p| *p / step).collect();
+        fill_convex(&hull, w, h, &mut covered);
+    }
+    let (mut outline, mut on_mask, mut blob, mut blob_hit) = (0usize, 0usize, 0usize, 0usize);
+    for ((&c, &m), &b) in covered.iter().zip(&map.mask).zip(&map.blob_cells) {
+        outline += usize::from(c);
+        on_mask += usize::from(c && m);
+        blob += usize::from(b);
+        blob_hit += usize::from(b && c);
+    }
+    let share = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+    let (precision, recall) = (share(on_mask, outline), share(blob_hit, blob));
+    let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
+    SilhouetteFit { precision, recall, f1 }
+}
+
+/// Set the cells (centres at integer coordinates) inside the convex polygon `hull` (cells).
+fn fill_convex(hull: &[DVec2], w: usize, h: usize, cells: &mut [bool]) {
+    if hull.len() < 3 || hull.iter().any(|p| !p.is_finite()) {
+        return;
+    }
+    let (lo, hi) = hull.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.y), b.max(p.y)));
+    let (v0, v1) = (lo.ceil().max(0.0), hi.floor().min(h as f64 - 1.0));
+    if v0 > v1 {
+        return;
+    }
+    for v in v0 as usize..=v1 as usize {
+        let y = v as f64;
+        let (mut a, mut b) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (k, p) in hull.iter().enumerate() {
+            let q = hull[(k + 1) % hull.len()];
+            if (p.y - y) * (q.y - y) > 0.0 {
+                continue;
+            }
+            let x = if (q.y - p.y).abs() < 1e-12 {
+                a = a.min(p.x.min(q.x));
+                p.x.max(q.x)
+            } else {
+                p.x + (y - p.y) / (q.y - p.y) * (q.x - p.x)
+            };
+            a = a.min(x);
+            b = b.max(x);
+        }
+        let (u0, u1) = (a.ceil().max(0.0), b.floor().min(w as f64 - 1.0));
+        if u0 > u1 {
+            continue;
+        }
+        cells[v * w + u0 as usize..=v * w + u1 as usize].fill(true);
+    }
+}
+
 /// Options of [`locate_gaze`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocateOptions {
@@ -770,6 +923,12 @@ pub struct LocateOptions {
     pub cap_px: f32,
     /// Scale of the term, px.
     pub scale_px: f32,
+    /// Choose the pose among the RANSAC's best hypotheses by how their objects' outlines cover
+    /// the frame (`None`: the best by appearance agreement, checked by its matches alone).
+    pub silhouette: Option<SilhouetteChoice>,
+    /// Report this many of the RANSAC's best hypotheses, each with its [`SilhouetteFit`] and
+    /// gaze geometry, in [`Located::alternatives`] (0: none; diagnostics and tuning).
+    pub alternatives: usize,
 }
 
 impl Default for LocateOptions {
@@ -785,7 +944,51 @@ impl Default for LocateOptions {
             weight: 0.2,
             cap_px: 30.0,
             scale_px: 30.0,
+            silhouette: Some(SilhouetteChoice::default()),
+            alternatives: 0,
         }
+    }
+}
+
+/// How [`locate_gaze`] chooses the glasses' pose among the RANSAC's best hypotheses
+/// ([`localize_ranked`]) by their [`SilhouetteFit`]: the centroids the RANSAC fits say little
+/// about where a box is when only its lid is seen, the whole outlines do.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SilhouetteChoice {
+    /// The best this many hypotheses by appearance agreement are considered.
+    pub hypotheses: usize,
+    /// A hypothesis ranks by its agreement score plus this times its silhouette F1.
+    pub weight: f64,
+    /// A hypothesis that explains fewer blobs than [`LocalizeOptions::min_inliers`] but two
+    /// (which [`solve_two`] fits exactly, so they check nothing) is admitted at this F1.
+    pub two_blob_f1: f64,
+}
+
+impl Default for SilhouetteChoice {
+    /// Chosen on seeds 5000 / 6000 / 7000 of occlusion200's spec (docs/BENCHMARKS.md, "Choosing
+    /// the pose by its silhouettes"). Of hypotheses with an F1 of 0.7 or more 90 % are within
+    /// 0.15 m of the true eye, of those under 0.4 3 %.
+    fn default() -> Self {
+        Self { hypotheses: 3, weight: 2.0, two_blob_f1: 0.5 }
+    }
+}
+
+impl SilhouetteChoice {
+    /// The chosen one of `ranked` (best first) with their `fits`: index, or `None` when none is
+    /// admitted.
+    pub fn choose(&self, ranked: &[GlassesPose], fits: &[SilhouetteFit], min_inliers: usize) -> Option<usize> {
+        ranked
+            .iter()
+            .zip(fits)
+            .enumerate()
+            .take(self.hypotheses.max(1))
+            .filter(|(_, (p, f))| p.matches.len() >= min_inliers || (p.matches.len() >= 2 && f.f1 >= self.two_blob_f1))
+            .max_by(|a, b| {
+                let key = |(p, f): (&GlassesPose, &SilhouetteFit)| p.score + self.weight * f.f1;
+                // Of equal keys the earlier (better by agreement) one.
+                key(a.1).total_cmp(&key(b.1)).then(b.0.cmp(&a.0))
+            })
+            .map(|(i, _)| i)
     }
 }
 
@@ -821,12 +1024,27 @@ pub struct Located {
     /// Per object (input order), how the gaze relates to its visible part (`None`: no pose, or
     /// the object is out of view or hidden).
     pub gaze: Vec<Option<GazeGeometry>>,
+    /// The RANSAC's best hypotheses ([`LocateOptions::alternatives`]; best first, whatever their
+    /// matches).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub alternatives: Vec<Alternative>,
+}
+
+/// One of the RANSAC's hypotheses, with how it explains the frame.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Alternative {
+    /// The pose and its matches.
+    pub pose: GlassesPose,
+    /// How the objects' outlines cover the frame's objects from it.
+    pub fit: SilhouetteFit,
+    /// The gaze's geometry from it, per object (as [`Located::gaze`]).
+    pub gaze: Vec<Option<GazeGeometry>>,
 }
 
 /// Where the gaze is among the robot's objects: blobs of the glasses frame, each cropped like a
 /// glasses crop and embedded, matched by appearance to the robot's objects (`objects`:
 /// superquadric in `base` and the cached robot embedding); the glasses' pose from those matches
-/// and gravity ([`localize`]); the gaze's distance to each object's visible part
+/// and gravity ([`localize_ranked`], chosen among its best by [`LocateOptions::silhouette`]); the gaze's distance to each object's visible part
 /// ([`gaze_geometry`]). `mask` is the table-colour model the glasses crops are masked with (the
 /// embedder's choice, as for the gaze crops). Errors only when the embedder fails.
 pub fn locate_gaze(
@@ -837,7 +1055,7 @@ pub fn locate_gaze(
     opts: &LocateOptions,
 ) -> Result<Located> {
     let frame = scene.frame;
-    let blobs = find_blobs(frame, mask, &opts.blobs);
+    let (blobs, map) = find_blobs_with_map(frame, mask, &opts.blobs);
     let mut kept = Vec::with_capacity(blobs.len());
     let mut crops = Vec::with_capacity(blobs.len());
     for b in &blobs {
@@ -855,16 +1073,44 @@ pub fn locate_gaze(
     let distances: Vec<Vec<f32>> =
         embeddings.iter().map(|g| objects.iter().map(|(_, r)| squared_distance(g, r)).collect()).collect();
     let landmarks: Vec<Landmark> = objects.iter().map(|(q, _)| Landmark::of(q)).collect();
-    let pose = localize(scene.camera, scene.gravity_in_camera, &kept, &distances, &landmarks, &opts.localize);
-    let mut gaze = vec![None; objects.len()];
-    if let Some(p) = &pose {
-        let quadrics: Vec<Superquadric> = objects.iter().map(|(q, _)| *q).collect();
-        for g in gaze_geometry(scene.camera, &p.base_from_camera, scene.gaze_px, &quadrics) {
+    let quadrics: Vec<Superquadric> = objects.iter().map(|(q, _)| *q).collect();
+    let gaze_of = |pose: &GlassesPose| {
+        let mut gaze = vec![None; objects.len()];
+        for g in gaze_geometry(scene.camera, &pose.base_from_camera, scene.gaze_px, &quadrics) {
             let object = g.object;
             gaze[object] = Some(g);
         }
-    }
-    Ok(Located { blobs: kept.len(), pose, gaze })
+        gaze
+    };
+    let considered = opts.silhouette.map_or(1, |c| c.hypotheses.max(1));
+    let ranked = localize_ranked(
+        scene.camera,
+        scene.gravity_in_camera,
+        &kept,
+        &distances,
+        &landmarks,
+        &opts.localize,
+        opts.alternatives.max(considered),
+    );
+    let fits: Vec<SilhouetteFit> = if opts.silhouette.is_some() || opts.alternatives > 0 {
+        ranked.iter().map(|p| silhouette_fit(scene.camera, &p.base_from_camera, &quadrics, &map)).collect()
+    } else {
+        Vec::new()
+    };
+    let min_inliers = opts.localize.min_inliers;
+    let chosen = match &opts.silhouette {
+        Some(c) => c.choose(&ranked, &fits, min_inliers),
+        None => ranked.first().filter(|p| p.matches.len() >= min_inliers).map(|_| 0),
+    };
+    let pose = chosen.map(|i| ranked[i].clone());
+    let gaze = pose.as_ref().map_or_else(|| vec![None; objects.len()], gaze_of);
+    let alternatives = ranked
+        .iter()
+        .zip(&fits)
+        .take(opts.alternatives)
+        .map(|(p, f)| Alternative { fit: *f, gaze: gaze_of(p), pose: p.clone() })
+        .collect();
+    Ok(Located { blobs: kept.len(), pose, gaze, alternatives })
 }
 
 #[cfg(test)]
@@ -965,6 +1211,132 @@ mod tests {
         m.sort_unstable();
         assert_eq!(m, vec![(0, 0), (1, 1), (2, 2), (3, 3), (4, 4)]);
         assert!(found.rms_px < 6.0, "{}", found.rms_px);
+    }
+
+    fn boxes() -> Vec<Superquadric> {
+        centres()
+            .into_iter()
+            .map(|c| Superquadric {
+                size_m: [0.04, 0.03, 0.06],
+                shape: [0.2, 0.2],
+                center_m: c,
+                rotation: glam::DQuat::from_rotation_z(0.3),
+            })
+            .collect()
+    }
+
+    /// The map of a frame whose objects are exactly `objects` seen from `pose`.
+    fn map_of(cam: &CameraModel, pose: &DAffine3, objects: &[Superquadric], step: u32) -> BlobMap {
+        let (w, h) = (cam.width_px.div_ceil(step) as usize, cam.height_px.div_ceil(step) as usize);
+        let mut cells = vec![false; w * h];
+        let inv = pose.inverse();
+        for sq in objects {
+            let hull: Vec<DVec2> =
+                crate::project::silhouette_outline(sq, cam, &inv, 8).iter().map(|p| *p / f64::from(step)).collect();
+            fill_convex(&hull, w, h, &mut cells);
+        }
+        BlobMap { mask: cells.clone(), blob_cells: cells, width: w as u32, height: h as u32, step }
+    }
+
+    #[test]
+    fn a_convex_fill_covers_the_cells_inside_and_no_others() {
+        let (w, h) = (20, 10);
+        let mut cells = vec![false; w * h];
+        // A diamond around (10, 5) with half-diagonals 4 (x) and 3 (y), one corner off the grid.
+        let hull = [DVec2::new(14.0, 5.0), DVec2::new(10.0, 8.0), DVec2::new(6.0, 5.0), DVec2::new(10.0, 2.0)];
+        fill_convex(&hull, w, h, &mut cells);
+        for v in 0..h {
+            for u in 0..w {
+                let inside = (u as f64 - 10.0).abs() / 4.0 + (v as f64 - 5.0).abs() / 3.0 <= 1.0 + 1e-9;
+                assert_eq!(cells[v * w + u], inside, "cell ({u}, {v})");
+            }
+        }
+        let mut off = vec![false; w * h];
+        fill_convex(&[DVec2::new(-5.0, -5.0), DVec2::new(-1.0, -5.0), DVec2::new(-1.0, -1.0)], w, h, &mut off);
+        fill_convex(&[DVec2::new(0.0, 0.0), DVec2::new(f64::NAN, 1.0), DVec2::new(1.0, 1.0)], w, h, &mut off);
+        assert!(off.iter().all(|c| !c), "a polygon off the grid or with a NaN corner fills nothing");
+    }
+
+    #[test]
+    fn the_silhouettes_fit_the_true_pose_and_not_a_shifted_one() {
+        let cam = camera();
+        let pose = truth();
+        let sq = boxes();
+        let map = map_of(&cam, &pose, &sq, 2);
+        let at_truth = silhouette_fit(&cam, &pose, &sq, &map);
+        assert!(at_truth.f1 > 0.999, "{at_truth:?}");
+        // 6 cm to the side, as the centroid-only search can be when it fits a box's lid.
+        let mut moved = pose;
+        moved.translation += pose.matrix3.x_axis * 0.06;
+        let off = silhouette_fit(&cam, &moved, &sq, &map);
+        assert!(off.f1 < 0.8 && off.f1 > 0.0, "{off:?}");
+        // Only a part of each object seen (a lid, a label): recall stays full, precision drops.
+        let mut partial = map.clone();
+        let w = partial.width as usize;
+        for (i, c) in partial.mask.iter_mut().enumerate() {
+            *c &= (i / w).is_multiple_of(2);
+        }
+        partial.blob_cells = partial.mask.clone();
+        let half = silhouette_fit(&cam, &pose, &sq, &partial);
+        assert!((half.recall - 1.0).abs() < 1e-12 && (half.precision - 0.5).abs() < 0.05, "{half:?}");
+        assert_eq!(silhouette_fit(&cam, &pose, &sq, &BlobMap::default()), SilhouetteFit::default());
+    }
+
+    #[test]
+    fn ranked_hypotheses_start_with_localize_and_differ_in_their_matches() {
+        let cam = camera();
+        let pose = truth();
+        let inv = pose.inverse();
+        let obj = objects();
+        let blobs: Vec<Blob> =
+            obj.iter().map(|p| blob_at(cam.project(inv.transform_point3(p.center_m)).expect("test value"))).collect();
+        let mut d = vec![vec![1.0f32; obj.len()]; blobs.len()];
+        for (k, row) in d.iter_mut().enumerate() {
+            row[k] = 0.1;
+        }
+        let opts = LocalizeOptions::default();
+        let best = localize(&cam, gravity(&pose), &blobs, &d, &obj, &opts).expect("test value");
+        let ranked = localize_ranked(&cam, gravity(&pose), &blobs, &d, &obj, &opts, 5);
+        assert!(ranked.len() > 1 && ranked.len() <= 5, "{}", ranked.len());
+        assert_eq!(ranked[0], best);
+        let keys: Vec<Vec<(usize, usize)>> = ranked
+            .iter()
+            .map(|p| {
+                let mut m = p.matches.clone();
+                m.sort_unstable();
+                m
+            })
+            .collect();
+        for (i, a) in keys.iter().enumerate() {
+            assert!(keys[i + 1..].iter().all(|b| b != a), "hypothesis {i} repeats");
+        }
+        assert!(localize_ranked(&cam, DVec3::ZERO, &blobs, &d, &obj, &opts, 5).is_empty());
+    }
+
+    #[test]
+    fn the_silhouette_choice_weighs_outlines_and_checks_two_blob_poses() {
+        let hyp = |score: f64, n: usize| GlassesPose {
+            base_from_camera: DAffine3::IDENTITY,
+            position_m: [0.0; 3],
+            matches: (0..n).map(|k| (k, k)).collect(),
+            rms_px: 1.0,
+            score,
+        };
+        let fit = |f1: f64| SilhouetteFit { precision: f1, recall: f1, f1 };
+        let c = SilhouetteChoice::default();
+        // The outlines outweigh a little agreement: 2.0 + 2 x 0.3 < 1.8 + 2 x 0.7.
+        let ranked = [hyp(2.0, 3), hyp(1.8, 3), hyp(1.0, 4)];
+        assert_eq!(c.choose(&ranked, &[fit(0.3), fit(0.7), fit(0.9)], 3), Some(1));
+        // Only the first `hypotheses` count.
+        assert_eq!(c.choose(&ranked, &[fit(0.3), fit(0.3), fit(1.0)], 3), Some(2));
+        let none = SilhouetteChoice { hypotheses: 2, ..c };
+        assert_eq!(none.choose(&ranked, &[fit(0.3), fit(0.3), fit(1.0)], 3), Some(0));
+        // Two blobs check nothing by themselves: admitted only on their outlines.
+        let two = [hyp(1.5, 2), hyp(1.2, 2)];
+        assert_eq!(c.choose(&two, &[fit(0.45), fit(0.6)], 3), Some(1));
+        assert_eq!(c.choose(&two, &[fit(0.45), fit(0.3)], 3), None);
+        assert_eq!(c.choose(&[hyp(3.0, 1)], &[fit(1.0)], 3), None, "one blob is no pose");
+        assert_eq!(c.choose(&[], &[], 3), None);
     }
 
     #[test]

@@ -90,6 +90,23 @@ pub struct Candidate {
     pub spread_px: Option<f64>,
 }
 
+/// One of the pose search's hypotheses in one trial, against the truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct AlternativeOutcome {
+    /// Its appearance agreement score.
+    pub score: f64,
+    /// Blobs it explains.
+    pub matches: usize,
+    /// RMS reprojection error of those, px.
+    pub rms_px: f64,
+    /// How its objects' outlines cover the frame's objects.
+    pub fit: gazepick_core::localize::SilhouetteFit,
+    /// Its position error against the true eye position, m.
+    pub position_error_m: f64,
+    /// Per robot object (as `candidates`), the gaze's distance to its visible part, px.
+    pub gaze_px: Vec<Option<f64>>,
+}
+
 /// What the localisation step did in one trial.
 #[derive(Debug, Clone, Serialize)]
 pub struct LocalizeOutcome {
@@ -105,6 +122,9 @@ pub struct LocalizeOutcome {
     pub candidates: Vec<Candidate>,
     /// The answer with the geometric term.
     pub best: Option<usize>,
+    /// The pose search's best hypotheses ([`LocateOptions::alternatives`]), best first.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub alternatives: Vec<AlternativeOutcome>,
     /// Wall time of the step (blobs, their embeddings, the pose, the gaze geometry), ms.
     pub compute_ms: f64,
 }
@@ -706,7 +726,12 @@ fn localize_trial(
     let located = if objects.len() == robot.objects.len() {
         locate_gaze(&scene, &objects, embedder, mask, &locate)?
     } else {
-        gazepick_core::localize::Located { blobs: 0, pose: None, gaze: vec![None; robot.objects.len()] }
+        gazepick_core::localize::Located {
+            blobs: 0,
+            pose: None,
+            gaze: vec![None; robot.objects.len()],
+            alternatives: Vec::new(),
+        }
     };
     let compute_ms = t0.elapsed().as_secs_f64() * 1e3;
     let pose = located.pose.clone();
@@ -747,7 +772,20 @@ fn localize_trial(
         }
         None => (None, None),
     };
+    let alternatives = located
+        .alternatives
+        .iter()
+        .map(|a| AlternativeOutcome {
+            score: a.pose.score,
+            matches: a.pose.matches.len(),
+            rms_px: a.pose.rms_px,
+            fit: a.fit,
+            position_error_m: a.pose.base_from_camera.translation.distance(truth.translation),
+            gaze_px: a.gaze.iter().map(|g| g.map(|g| g.distance_px)).collect(),
+        })
+        .collect();
     Ok(LocalizeOutcome {
+        alternatives,
         blobs: located.blobs,
         pose,
         position_error_m,
