@@ -1108,7 +1108,12 @@ pub fn locate_gaze(
         .iter()
         .zip(&fits)
         .take(opts.alternatives)
-        .map(|(p, f)| Alternative { fit: *f, gaze: gaze_of(p), pose: p.clone() })
+        .enumerate()
+        .map(|(i, (p, f))| Alternative {
+            fit: *f,
+            gaze: if chosen == Some(i) { gaze.clone() } else { gaze_of(p) },
+            pose: p.clone(),
+        })
         .collect();
     Ok(Located { blobs: kept.len(), pose, gaze, alternatives })
 }
