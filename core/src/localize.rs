@@ -967,7 +967,7 @@ pub struct SilhouetteChoice {
 impl Default for SilhouetteChoice {
     /// Chosen on seeds 5000 / 6000 / 7000 of occlusion200's spec (docs/BENCHMARKS.md, "Choosing
     /// the pose by its silhouettes"). Of hypotheses with an F1 of 0.7 or more 90 % are within
-    /// 0.15 m of the true eye, of those under 0.4 3 %.
+    /// 0.15 m of the true eye, of those under 0.4 2 %.
     fn default() -> Self {
         Self { hypotheses: 3, weight: 2.0, two_blob_f1: 0.5 }
     }
