@@ -293,6 +293,7 @@ fn eval_identify(
             "top1_localized": r.top1_localized(),
             "localized_share": r.top1_localized().map(|_| r.localized_share()),
             "localize_ms_median": r.localize_ms_median(),
+            "localize_reprojection_px_median": r.reprojection_px_median(),
             "gaze_nearest_target": r.gaze_nearest_target(),
             "unsure": r.unsure(),
             "sure_precision": r.sure_precision(),
@@ -334,8 +335,9 @@ fn eval_identify(
         );
         if let Some(t) = r.top1_localized() {
             println!(
-                "top-1 with the glasses localised (--localize): {t:.3}; {:.3} of trials localised, median {:.1} ms per trigger",
+                "top-1 with the glasses localised (--localize): {t:.3}; {:.3} of trials localised (median image-space error {:.1} px), median {:.1} ms per trigger",
                 r.localized_share(),
+                r.reprojection_px_median().unwrap_or(f64::NAN),
                 r.localize_ms_median().unwrap_or(f64::NAN)
             );
         }

@@ -64,7 +64,7 @@ pub struct MatchArgs {
     #[arg(long, default_value_t = 0)]
     pub frames_after: usize,
     /// Side of the glasses crop around the gaze, px.
-    #[arg(long, default_value_t = 192)]
+    #[arg(long, default_value_t = gazepick_core::trigger::GLASSES_CROP_PX)]
     pub glasses_crop_px: u32,
     /// Side of a second, tighter glasses crop around the same gaze point, px (0: none); both are
     /// embedded and their distances averaged.

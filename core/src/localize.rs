@@ -940,7 +940,7 @@ impl Default for LocateOptions {
         Self {
             blobs: BlobOptions::default(),
             localize: LocalizeOptions::default(),
-            crop_side_px: 192,
+            crop_side_px: crate::trigger::GLASSES_CROP_PX,
             weight: 0.2,
             cap_px: 30.0,
             scale_px: 30.0,

@@ -176,10 +176,17 @@ impl IntentTrigger for DwellTrigger {
     }
 }
 
+/// Side of the glasses crop around the gaze point at a trigger, px: on Pupil Invisible's scene
+/// camera about 12 degrees. The network is trained on 192 px crops with zoomed ones mixed in;
+/// at the trigger 160 px picks better (docs/BENCHMARKS.md, "The glasses crop's size": chosen on
+/// seeds 5000 / 6000 / 7000 among 128 to 224 px).
+pub const GLASSES_CROP_PX: u32 = 160;
+
 /// Options of the glasses crops around a trigger.
 #[derive(Debug, Clone, Copy)]
 pub struct GlassesCropOptions {
-    /// Side of the square crop around the gaze point, px (the dataset's `glasses_crop_px`).
+    /// Side of the square crop around the gaze point, px ([`GLASSES_CROP_PX`]; the dataset's
+    /// `glasses_crop_px` is 192).
     pub side_px: u32,
     /// Side of a second, tighter crop around the same gaze point, px (0: none). Both are embedded
     /// and their distances averaged with the other frames': the tight one shows a small or
@@ -198,7 +205,7 @@ pub struct GlassesCropOptions {
 impl Default for GlassesCropOptions {
     fn default() -> Self {
         Self {
-            side_px: 192,
+            side_px: GLASSES_CROP_PX,
             zoom_px: 0,
             frames_before: 2,
             frames_after: 0,
@@ -388,7 +395,8 @@ mod tests {
 
     #[test]
     fn a_zoom_crop_is_a_second_side_inside_the_first() {
-        let sides = |zoom_px| GlassesCropOptions { zoom_px, ..Default::default() }.sides_px().collect::<Vec<_>>();
+        let sides =
+            |zoom_px| GlassesCropOptions { side_px: 192, zoom_px, ..Default::default() }.sides_px().collect::<Vec<_>>();
         assert_eq!(sides(0), vec![192]);
         assert_eq!(sides(160), vec![192, 160]);
         assert_eq!(sides(192), vec![192], "a zoom as large as the crop adds nothing");

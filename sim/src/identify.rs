@@ -8,6 +8,7 @@
 //! it; triggers on room points while walking are counted, not scored (the paper's intention
 //! module is external and would not fire there).
 
+use gazepick_core::camera::CameraModel;
 use gazepick_core::embed::TableColourModel;
 use gazepick_core::embed::{squared_distance, CropView, Embedder, Embedding};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions, SceneEstimate};
@@ -103,6 +104,8 @@ pub struct AlternativeOutcome {
     pub fit: gazepick_core::localize::SilhouetteFit,
     /// Its position error against the true eye position, m.
     pub position_error_m: f64,
+    /// Its image-space error ([`reprojection_px`]), px.
+    pub reprojection_px: Option<f64>,
     /// Per robot object (as `candidates`), the gaze's distance to its visible part, px.
     pub gaze_px: Vec<Option<f64>>,
 }
@@ -118,6 +121,9 @@ pub struct LocalizeOutcome {
     pub position_error_m: Option<f64>,
     /// Its viewing-direction error, degrees.
     pub direction_error_deg: Option<f64>,
+    /// Its image-space error ([`reprojection_px`]): how far the objects' centres land from where
+    /// the true pose puts them, median over the objects in view, px.
+    pub reprojection_px: Option<f64>,
     /// Each robot object's distances.
     pub candidates: Vec<Candidate>,
     /// The answer with the geometric term.
@@ -322,6 +328,14 @@ impl IdentifyReport {
         let mut t: Vec<f64> = self.outcomes.iter().filter_map(|o| o.localized.as_ref().map(|l| l.compute_ms)).collect();
         t.sort_by(f64::total_cmp);
         t.get(t.len() / 2).copied()
+    }
+    /// Median image-space error of the chosen glasses poses ([`LocalizeOutcome::reprojection_px`]),
+    /// px (`None` when no pose was found or the step was off).
+    pub fn reprojection_px_median(&self) -> Option<f64> {
+        let mut r: Vec<f64> =
+            self.outcomes.iter().filter_map(|o| o.localized.as_ref().and_then(|l| l.reprojection_px)).collect();
+        r.sort_by(f64::total_cmp);
+        r.get(r.len() / 2).copied()
     }
     /// [`IdentifyReport::top1_localized`] over the trials whose target is one of `names`.
     pub fn top1_localized_of(&self, names: &[String]) -> Option<f64> {
@@ -762,6 +776,8 @@ fn localize_trial(
     } else {
         candidates.iter().min_by(|a, b| a.masked.total_cmp(&b.masked)).map(|c| c.id)
     };
+    let centres: Vec<glam::DVec3> = objects.iter().map(|o| o.0.center_m).collect();
+    let reprojection = |p: &GlassesPose| reprojection_px(&p.base_from_camera, &truth, &centres, &egocam.camera);
     let (position_error_m, direction_error_deg) = match &pose {
         Some(p) => {
             let f = (p.base_from_camera.matrix3 * glam::DVec3::Z).dot(truth.matrix3 * glam::DVec3::Z);
@@ -781,12 +797,14 @@ fn localize_trial(
             rms_px: a.pose.rms_px,
             fit: a.fit,
             position_error_m: a.pose.base_from_camera.translation.distance(truth.translation),
+            reprojection_px: reprojection(&a.pose),
             gaze_px: a.gaze.iter().map(|g| g.map(|g| g.distance_px)).collect(),
         })
         .collect();
     Ok(LocalizeOutcome {
         alternatives,
         blobs: located.blobs,
+        reprojection_px: pose.as_ref().and_then(reprojection),
         pose,
         position_error_m,
         direction_error_deg,
@@ -794,6 +812,33 @@ fn localize_trial(
         best,
         compute_ms,
     })
+}
+
+/// The image-space error of an estimated camera pose `est` against the true one (both
+/// `base_from_camera`): each point of `points_base` projected through both, the median distance
+/// between the two pixels over the points the true pose puts inside the image, px. `None` when no
+/// point is in view under both poses. It is what a pose has to get right for the gaze geometry: a
+/// position error along the viewing ray costs little, a small turn costs a lot.
+pub fn reprojection_px(
+    est: &glam::DAffine3,
+    truth: &glam::DAffine3,
+    points_base: &[glam::DVec3],
+    camera: &CameraModel,
+) -> Option<f64> {
+    let (est_inv, truth_inv) = (est.inverse(), truth.inverse());
+    let mut d: Vec<f64> = points_base
+        .iter()
+        .filter_map(|&p| {
+            let t = camera.project(truth_inv.transform_point3(p)).filter(|t| camera.contains(*t))?;
+            let e = camera.project(est_inv.transform_point3(p))?;
+            Some(t.distance(e))
+        })
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    d.sort_by(f64::total_cmp);
+    Some(d[d.len() / 2])
 }
 
 /// Box `inner` in the pixel coordinates of box `outer` (both in the full image; clipped at its
@@ -926,5 +971,33 @@ mod tests {
         assert!((m.accuracy - 4.0 / 6.0).abs() < 1e-12);
         let best = best_threshold(&pairs);
         assert!(best.f1 >= m.f1 && (0.1..=2.0).contains(&best.threshold));
+    }
+
+    #[test]
+    fn the_image_space_error_is_zero_at_the_truth_and_grows_with_a_turn_more_than_a_slide() {
+        use glam::{DAffine3, DVec3};
+        let camera = CameraModel::pinhole(640, 480, 500.0, 500.0, 319.5, 239.5).expect("camera");
+        // Looking along +x of `base` (optical z = base x, optical x = -base y, optical y = -base z).
+        let truth = DAffine3::from_mat3_translation(
+            glam::DMat3::from_cols(DVec3::NEG_Y, DVec3::NEG_Z, DVec3::X),
+            DVec3::new(0.0, 0.0, 1.5),
+        );
+        let points = [DVec3::new(1.0, 0.0, 1.5), DVec3::new(1.2, 0.1, 1.4), DVec3::new(0.9, -0.2, 1.5)];
+        assert_eq!(reprojection_px(&truth, &truth, &points, &camera), Some(0.0));
+        // 5 cm along the viewing ray moves the points a few pixels; a 2 degree turn moves them
+        // about 500 * tan(2 deg) = 17.5 px.
+        let slide = DAffine3::from_translation(DVec3::new(0.05, 0.0, 0.0)) * truth;
+        let turn = DAffine3::from_translation(truth.translation)
+            * DAffine3::from_rotation_z(2f64.to_radians())
+            * DAffine3::from_translation(-truth.translation)
+            * truth;
+        let (s, t) = (
+            reprojection_px(&slide, &truth, &points, &camera).expect("slide"),
+            reprojection_px(&turn, &truth, &points, &camera).expect("turn"),
+        );
+        assert!(s > 0.0 && s < 6.0, "slide {s}");
+        assert!((t - 17.5).abs() < 1.5, "turn {t}");
+        // Points the true pose does not see, or behind the camera, are not counted.
+        assert_eq!(reprojection_px(&turn, &truth, &[DVec3::new(-1.0, 0.0, 1.5)], &camera), None);
     }
 }
