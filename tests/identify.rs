@@ -548,8 +548,9 @@ fn the_committed_model_identifies_gazed_objects_on_fresh_scenes() {
         v["localized_share"], v["top1_unseen"], v["trigger_latency_ms"]
     );
     assert!(trials >= 88, "only {trials} of 96 trials scored");
-    // Measured on these 96 trials (docs/BENCHMARKS.md): 0.781 by appearance, 0.8125 localised;
-    // 0.927 of the trials localised (0.719 before the pose was chosen by its silhouettes).
+    // Measured on these 96 trials (docs/BENCHMARKS.md): 0.802 by appearance, 0.854 localised,
+    // 0.948 of the trials localised, with the 160 px glasses crop (192 px: 0.781, 0.8125, 0.927;
+    // 0.719 localised before the pose was chosen by its silhouettes).
     assert!(top1 >= 0.75, "top-1 {top1} < 0.75 with the committed model");
     assert!(localized >= 0.78, "top-1 with the glasses localised {localized} < 0.78");
     assert!(v["localized_share"].as_f64().is_some_and(|s| s > 0.8), "{}", v["localized_share"]);
