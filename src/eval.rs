@@ -100,8 +100,25 @@ pub enum EvalCommand {
         #[arg(long, default_value_t = 50)]
         unseen_count: usize,
         #[command(flatten)]
+        frames: FrameArgs,
+        #[command(flatten)]
         matching: crate::run::MatchArgs,
     },
+}
+
+/// How the evaluation makes the wearer's glasses frames and IMU.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct FrameArgs {
+    /// Keep every N-th glasses frame (as `generate --frame-step`).
+    #[arg(long, default_value_t = 1)]
+    pub frame_step: usize,
+    /// Pass the glasses frames through the logs' JPEG codec at this quality (as `generate`
+    /// writes them: 90), rendering them whole. Default: the renders as they are.
+    #[arg(long)]
+    pub jpeg_quality: Option<u8>,
+    /// The glasses IMU's gravity error (localisation), standard deviation per axis, degrees.
+    #[arg(long, default_value_t = 0.5)]
+    pub gravity_noise_deg: f64,
 }
 
 /// Read a glasses recording folder, native or Pupil Cloud export.
@@ -165,7 +182,7 @@ struct Selection {
     trials_per_object: u32,
 }
 
-fn write_trial_crops(dir: &std::path::Path, r: &gazepick_sim::identify::IdentifyReport) -> Result<()> {
+fn write_trial_crops(dir: &std::path::Path, r: &gazepick_eval::identify::IdentifyReport) -> Result<()> {
     use anyhow::Context;
     use gazepick_sim::preview::{strip, Image};
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -200,7 +217,7 @@ fn eval_identify(
     json: bool,
     crops_out: Option<&std::path::Path>,
     unseen_count: usize,
-    localize: Option<gazepick_sim::identify::LocalizeEval>,
+    frames: &FrameArgs,
     matching: &crate::run::MatchArgs,
 ) -> Result<()> {
     let (spec, catalog, trials_per_object) = (sel.spec.as_deref(), sel.catalog.as_deref(), sel.trials_per_object);
@@ -216,24 +233,20 @@ fn eval_identify(
     let count = sel.count.unwrap_or(l.spec.count);
     let chosen = matching.embedder()?;
     let embedder = &chosen.embedder;
-    let opts = gazepick_sim::identify::IdentifyEvalOptions {
-        masks: matching.mask_options(),
-        dwell: matching.dwell_options(),
-        crops: matching.crop_options(),
-        identify: matching.identify_options(&chosen),
-        glasses_background: chosen.glasses_background,
+    let opts = gazepick_eval::identify::IdentifyEvalOptions {
+        run: matching.run_options(&chosen),
         trials_per_object,
         // Also the crops the trigger latency is measured on.
         keep_crops: if crops_out.is_some() { 40 } else { LATENCY_TRIALS },
-        localize,
-        ..Default::default()
+        gravity_noise_deg: frames.gravity_noise_deg,
+        frames: gazepick_eval::identify::FrameOptions { step: frames.frame_step, jpeg_quality: frames.jpeg_quality },
     };
     let bar = crate::progress(count as u64, "scenes");
-    let r = gazepick_sim::identify::identify_eval(
+    let r = gazepick_eval::identify::identify_eval(
         &mut l.world,
         &l.spec,
         &l.pool,
-        &gazepick_sim::identify::scene_seeds(seed, count),
+        &gazepick_eval::identify::scene_seeds(seed, count),
         embedder.as_ref(),
         &opts,
         |_| bar.inc(1),
@@ -243,7 +256,7 @@ fn eval_identify(
         write_trial_crops(dir, &r)?;
     }
     let (pair, pair_no_mask) = r.pair_metrics();
-    let latency = trigger_latency_ms(&r, embedder.as_ref(), &opts.identify, &opts.crops)?;
+    let latency = trigger_latency_ms(&r, embedder.as_ref(), &opts.run.identify, &opts.run.crops)?;
     let unseen = if unseen_count > 0 {
         let mut u =
             crate::generate::load_text(gazepick_sim::spec::UNSEEN_SPEC, "scenes/unseen.toml (embedded)", catalog)?;
@@ -251,9 +264,9 @@ fn eval_identify(
             .dataset
             .held_out;
         let bar = crate::progress(unseen_count as u64, "unseen scenes");
-        let opts = gazepick_sim::identify::IdentifyEvalOptions { keep_crops: 0, ..opts.clone() };
-        let seeds = gazepick_sim::identify::scene_seeds(u.spec.seed, unseen_count);
-        let ru = gazepick_sim::identify::identify_eval(
+        let opts = gazepick_eval::identify::IdentifyEvalOptions { keep_crops: 0, ..opts.clone() };
+        let seeds = gazepick_eval::identify::scene_seeds(u.spec.seed, unseen_count);
+        let ru = gazepick_eval::identify::identify_eval(
             &mut u.world,
             &u.spec,
             &u.pool,
@@ -285,7 +298,7 @@ fn eval_identify(
             "seed": seed,
             "scenes": r.scenes,
             "embedder": embedder.name(),
-            "masks": opts.masks.mode,
+            "masks": opts.run.masks.mode,
             "trials": r.trials(),
             "top1": r.top1(),
             "top1_no_mask": r.top1_no_mask(),
@@ -322,7 +335,7 @@ fn eval_identify(
             l.spec_file,
             r.scenes,
             embedder.name(),
-            opts.masks.mode
+            opts.run.masks.mode
         );
         println!(
             "trials: {} planned, {} target not visible to the wearer, {} no trigger in the dwell, {} no glasses crop -> {} scored ({} triggers off target)",
@@ -408,7 +421,7 @@ fn eval_pairs(
     use anyhow::Context;
     use gazepick_core::embed::{squared_distance, CropView};
     use gazepick_core::project::RgbImage;
-    use gazepick_sim::identify::best_threshold;
+    use gazepick_eval::identify::best_threshold;
     let index = data.join("index.jsonl");
     let text = std::fs::read_to_string(&index).with_context(|| format!("reading {}", index.display()))?;
     let mut lines = Vec::new();
@@ -513,7 +526,7 @@ const LATENCY_TRIALS: usize = 20;
 /// middle of the kept crop) and pick the nearest robot crop. On this thread only (tract runs a
 /// model on one thread). `None` when no trial kept its crops.
 fn trigger_latency_ms(
-    r: &gazepick_sim::identify::IdentifyReport,
+    r: &gazepick_eval::identify::IdentifyReport,
     embedder: &dyn gazepick_core::embed::Embedder,
     opts: &gazepick_core::identify::IdentifyOptions,
     crops: &gazepick_core::trigger::GlassesCropOptions,
@@ -561,13 +574,11 @@ pub fn run(cmd: EvalCommand) -> Result<()> {
             json,
             crops_out,
             unseen_count,
+            frames,
             matching,
         } => {
             let sel = Selection { spec, catalog, seed, count, trials_per_object };
-            let localize = matching
-                .locate_options()
-                .map(|locate| gazepick_sim::identify::LocalizeEval { locate, ..Default::default() });
-            eval_identify(&sel, json, crops_out.as_deref(), unseen_count, localize, &matching)
+            eval_identify(&sel, json, crops_out.as_deref(), unseen_count, &frames, &matching)
         }
         EvalCommand::Pairs { data, split, min_visible, json, matching } => {
             eval_pairs(&data, &split, min_visible, json, &matching)
@@ -581,7 +592,7 @@ pub fn run(cmd: EvalCommand) -> Result<()> {
             let opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             let bar = crate::progress(count as u64, "scenes");
             let report =
-                gazepick_sim::eval::shape_eval(&mut l.world, &l.spec, &l.pool, seed, count, &opts, |_| bar.inc(1))?;
+                gazepick_eval::shape::shape_eval(&mut l.world, &l.spec, &l.pool, seed, count, &opts, |_| bar.inc(1))?;
             bar.finish_and_clear();
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);

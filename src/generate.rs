@@ -241,6 +241,9 @@ fn trial(
         Some(t) => t,
         None => gazepick_core::rng::SplitMix64::new(seed).below(n),
     };
+    // The evaluation's first trial at this target (`gazepick eval identify` replays it in memory).
+    let object_id = scene.truth.objects.get(target).map_or(0, |o| o.id);
+    let seed = gazepick_sim::wearer::trial_seed(scene.truth.seed, object_id, 0);
     let rays = SceneRays::new(&scene.layout, &l.world.assets)?;
     let trial = plan_trial(&scene.layout, &l.world.catalog, &rays, target, &l.spec.wearer, seed, stamp_ns)?;
     let options = EgoOptions {
@@ -255,7 +258,13 @@ fn trial(
         }
         let f = ego.render(
             &mut l.world,
-            &Shot { layout: &scene.layout, trial: &trial, stamp_ns: stamp, region: None, noise_seed: seed ^ j as u64 },
+            &Shot {
+                layout: &scene.layout,
+                trial: &trial,
+                stamp_ns: stamp,
+                region: None,
+                noise_seed: gazepick_sim::wearer::frame_noise_seed(seed, j),
+            },
             &options,
         )?;
         frames.push((stamp, f));

@@ -373,7 +373,7 @@ fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>, log
 fn demo_sim(seed: u64, json: bool) -> Result<()> {
     let mut l = generate::load(None, None)?;
     let scene = l.world.generate(&l.spec, &l.pool, seed)?;
-    let cloud = gazepick_sim::eval::scene_cloud(&scene)?;
+    let cloud = scene.cloud()?;
     let est = timed_estimate(&cloud, &EstimateOptions::default())?;
     if json {
         println!("{}", serde_json::to_string_pretty(&report::scene_json(&est))?);
@@ -417,20 +417,23 @@ fn demo_sim(seed: u64, json: bool) -> Result<()> {
 /// `demo --gaze`: the paper's protocol on one generated scene, told as it happens.
 fn demo_gaze(seed: u64, json: bool) -> Result<()> {
     use gazepick_core::embed::Embedder;
-    use gazepick_sim::identify::{gaze_trial, robot_side, IdentifyEvalOptions, TrialContext, TrialResult};
+    use gazepick_eval::identify::{gaze_trial, robot_side, IdentifyEvalOptions, TrialContext, TrialResult};
     let mut l =
         generate::load_text(gazepick_sim::spec::OCCLUSION200_SPEC, "scenes/occlusion200.toml (embedded)", None)?;
     let scene = l.world.generate(&l.spec, &l.pool, seed)?;
     // The committed Siamese model; it sees glasses crops whole and says "unsure" past its threshold.
     let embedder = crate::run::committed_model()?;
-    let mut opts = IdentifyEvalOptions { glasses_background: false, ..IdentifyEvalOptions::default() };
-    opts.identify.max_distance = embedder.card().threshold;
+    let mut opts = IdentifyEvalOptions::default();
+    opts.run.glasses_background = false;
+    opts.run.identify.max_distance = embedder.card().threshold;
     let t0 = Instant::now();
-    let robot = robot_side(&scene, &embedder, &opts)?;
+    let stamp_ns = gazepick_eval::identify::scene_stamp_ns(0);
+    let mut robot = robot_side(&scene, &embedder, &opts, stamp_ns)?;
     let robot_ms = t0.elapsed().as_secs_f64() * 1e3;
     let rays = gazepick_sim::wearer::SceneRays::new(&scene.layout, &l.world.assets)?;
     let egocam = gazepick_sim::egocam::Egocam::new(l.spec.wearer.profile.camera());
-    let ctx = TrialContext { scene: &scene, rays: &rays, robot: &robot, egocam: &egocam, wearer: &l.spec.wearer };
+    let ctx = TrialContext { scene: &scene, stamp_ns, rays: &rays, egocam: &egocam, wearer: &l.spec.wearer };
+    let estimated = robot.record.objects.clone();
     let t = &scene.truth;
     if !json {
         println!(
@@ -442,12 +445,12 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
         );
         println!(
             "Robot: {} objects estimated, masked crops embedded in {robot_ms:.0} ms ({} embedder)",
-            robot.estimate.objects.len(),
+            estimated.len(),
             embedder.name()
         );
     }
     let name_of = |id: Option<usize>| -> String {
-        let Some(e) = id.and_then(|id| robot.estimate.objects.iter().find(|o| o.id == id)) else {
+        let Some(e) = id.and_then(|id| estimated.iter().find(|o| o.id == id)) else {
             return "-".into();
         };
         t.objects
@@ -462,7 +465,7 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
     let (mut right, mut scored) = (0, 0);
     let mut rows = Vec::new();
     for (k, obj) in t.objects.iter().enumerate() {
-        let r = gaze_trial(&mut l.world, &ctx, k, 0, &embedder, &opts, false)?;
+        let r = gaze_trial(&mut l.world, &ctx, &mut robot, k, 0, &opts, false)?;
         let line = match &r {
             TrialResult::NotVisible => format!("{}: no standing point shows it to the wearer", obj.name),
             TrialResult::NoTrigger { .. } => format!("{}: no trigger fired during the dwell", obj.name),
@@ -472,7 +475,7 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
                 let o = &s.outcome;
                 let ok = o.target_estimate.is_some() && o.best_masked == o.target_estimate;
                 right += usize::from(ok);
-                let est = o.best_masked.and_then(|id| robot.estimate.objects.iter().find(|e| e.id == id));
+                let est = o.best_masked.and_then(|id| estimated.iter().find(|e| e.id == id));
                 let pose = est.map_or(String::new(), |e| {
                     let c = e.superquadric.center_m;
                     let a = e.superquadric.size_m;

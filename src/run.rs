@@ -188,6 +188,20 @@ impl MatchArgs {
             ..LocateOptions::default()
         })
     }
+    /// The pipeline's options these arguments and the embedder `chosen` set (the rest default):
+    /// what `gazepick run` and `gazepick eval identify` both run with.
+    pub fn run_options(&self, chosen: &Chosen) -> RunOptions {
+        RunOptions {
+            masks: self.mask_options(),
+            variant: self.variant(),
+            dwell: self.dwell_options(),
+            crops: self.crop_options(),
+            identify: self.identify_options(chosen),
+            glasses_background: chosen.glasses_background,
+            localize: self.locate_options(),
+            ..RunOptions::default()
+        }
+    }
     /// Identification options (`--max-distance` defaults to the embedder's).
     pub fn identify_options(&self, chosen: &Chosen) -> IdentifyOptions {
         let d = IdentifyOptions::default();
@@ -327,14 +341,7 @@ pub fn process(args: &RunArgs) -> Result<(Run, Vec<u8>)> {
         robot_period_s: args.robot_period_s,
         robot_delay_ms: args.robot_delay_ms,
         head_compensation: !args.no_head_compensation,
-        masks: args.matching.mask_options(),
-        variant: args.matching.variant(),
-        dwell: args.matching.dwell_options(),
-        crops: args.matching.crop_options(),
-        identify: args.matching.identify_options(&chosen),
-        glasses_background: chosen.glasses_background,
-        localize: args.matching.locate_options(),
-        ..RunOptions::default()
+        ..args.matching.run_options(&chosen)
     };
     let glasses = args.glasses.as_ref().map(|dir| glasses_from_dir(dir, args.glasses_offset_ms)).transpose()?;
     let start = Instant::now();

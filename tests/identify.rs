@@ -732,3 +732,75 @@ fn the_browser_demo_takes_robot_only_logs_and_pcds() {
     assert!(e.to_string().contains("flat.pcd") && e.to_string().contains("unorganized"), "{e}");
     assert_eq!(demo.summary().expect("kept").log, "frame.pcd");
 }
+
+/// One pipeline: the evaluation's trials, run in memory by `gazepick eval identify`, and the same
+/// trials written by `gazepick generate --wearer --target k` as logs and answered by `gazepick
+/// run`, choose the same object trial by trial (the ranking's best, localised). Both see the same
+/// pixels: the evaluation keeps every third frame and passes each through the logs' JPEG codec at
+/// the logs' quality (`--frame-step 3 --jpeg-quality 90`), and takes gravity without the IMU's
+/// noise, as the logs' `/tf` carries the true pose (`--gravity-noise-deg 0`).
+#[test]
+fn the_evaluation_and_run_on_logs_choose_the_same_object_per_trial() {
+    const SEED: &str = "4711";
+    const COUNT: usize = 2;
+    let flags = ["--frame-step", "3"];
+    let eval = gazepick(
+        &[
+            &["eval", "identify", "--seed", SEED, "--count", "2", "--unseen-count", "0", "--json", "--localize"][..],
+            &flags,
+            &["--jpeg-quality", "90", "--gravity-noise-deg", "0"],
+        ]
+        .concat(),
+    );
+    assert!(eval.status.success(), "eval failed: {}", String::from_utf8_lossy(&eval.stderr));
+    let eval: Value = serde_json::from_slice(&eval.stdout).expect("eval JSON");
+    let outcomes = eval["outcomes"].as_array().expect("outcomes");
+    let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("both_ways");
+    let _ = std::fs::remove_dir_all(&root);
+    let (mut compared, mut same) = (0, 0);
+    let mut differ = Vec::new();
+    for k in 0..4usize {
+        let dir = root.join(format!("target_{k}"));
+        let target = k.to_string();
+        let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/occlusion200.toml");
+        let args = [
+            &["generate", "--spec", s(&spec), "--seed", SEED, "--count", "2", "--wearer", "--target", &target][..],
+            &flags,
+        ];
+        let out = gazepick(&[&args.concat()[..], &["--out", s(&dir)]].concat());
+        if !out.status.success() {
+            // The target seen from no standing point: the evaluation has no trial for it either.
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(err.contains("not visible"), "generate --target {k}: {err}");
+            continue;
+        }
+        for i in 0..COUNT {
+            let path = dir.join(format!("scene_{i:05}.mcap"));
+            let trial = &json_on(&path, "/gazepick/trial")[0];
+            let name = trial["target_name"].as_str().expect("target name");
+            let Some(o) = outcomes.iter().find(|o| o["scene_index"] == i && o["target"] == name) else {
+                differ.push(format!("scene {i} target {name}: the evaluation scored no trial"));
+                continue;
+            };
+            assert_eq!(o["trial_seed"], trial["seed"], "scene {i} target {name}: another trial");
+            let report = run_json(&[s(&path), "--localize"]);
+            let dwell: Vec<i64> =
+                trial["dwell_ns"].as_array().expect("dwell").iter().filter_map(Value::as_i64).collect();
+            let answer = report["answers"].as_array().expect("answers").iter().find(|a| {
+                let t = a["trigger"]["stamp_ns"].as_i64().unwrap_or(-1);
+                t >= dwell[0] && t <= dwell[1]
+            });
+            let by_run = answer.and_then(|a| a["outcome"]["best"]["id"].as_u64());
+            let by_eval = o["localized"]["best"].as_u64();
+            compared += 1;
+            if by_run == by_eval && by_run.is_some() {
+                same += 1;
+            } else {
+                differ.push(format!("scene {i} target {name}: run {by_run:?}, eval {by_eval:?}"));
+            }
+        }
+    }
+    eprintln!("{same} of {compared} trials chose the same object both ways; {differ:?}");
+    assert!(compared >= 6, "only {compared} trials compared");
+    assert!(differ.is_empty(), "the two paths differ: {differ:?}");
+}

@@ -10,8 +10,8 @@ use std::io::Cursor;
 use gazepick_core::cloud::cloud_from_depth;
 use gazepick_core::estimate::{estimate_scene, EstimateOptions};
 use gazepick_core::log::{read_robot_log, LogOptions};
+use gazepick_eval::shape::{score_scene, CategoryStats};
 use gazepick_sim::catalog::Catalog;
-use gazepick_sim::eval::{score_scene, CategoryStats};
 use gazepick_sim::scene::{scene_seed, World};
 use gazepick_sim::spec::{SceneSpec, OCCLUSION200_SPEC};
 
@@ -39,7 +39,7 @@ fn table1_shape_errors_on_50_occluded_scenes_through_mcap() -> anyhow::Result<()
     }
     let mut lines = Vec::new();
     for (name, c) in &per_category {
-        let e = gazepick_sim::eval::mean_errors(c);
+        let e = gazepick_eval::shape::mean_errors(c);
         lines.push(format!("{name:<13} n {:>2}/{:>2} shape error {:.2} mm", c.found, c.objects, e * 1e3));
         errors.push((name.clone(), e, c.found));
     }

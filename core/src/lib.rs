@@ -27,6 +27,7 @@
 //! | [`log`] | MCAP robot logs -> depth frames with camera and `base_from_camera` |
 //! | [`gaze`] | gaze samples, fixations, blinks: the glasses side |
 //! | [`trigger`] | the intent trigger (dwell on an online fixation) and the glasses crops around it |
+//! | [`frames`] | a trigger's glasses crops from any source of scene frames (a log, a renderer) |
 //! | [`neon`] | native Neon / Pupil Invisible recordings (`gaze ps1.raw`, `.dtype`, `calibration.bin`) |
 //! | [`pupil`] | Pupil Cloud exports (`gaze.csv`, `fixations.csv`, `scene_camera.json`, ...) |
 //!
@@ -50,6 +51,7 @@ pub mod embed;
 mod error;
 pub mod estimate;
 pub mod fit;
+pub mod frames;
 pub mod gaze;
 pub mod hull;
 pub mod identify;

@@ -281,6 +281,16 @@ impl TfBuffer {
         }
     }
 
+    /// Add the transforms of a `tf2_msgs/TFMessage` as a log's reader does (rotation as a
+    /// quaternion; transforms that do not make a rotation are left out).
+    pub fn insert_message(&mut self, msg: &crate::ros2::TfMessage, is_static: bool) {
+        for t in &msg.transforms {
+            if let Some(a) = affine(t.translation, t.rotation) {
+                self.insert(&t.header.frame_id, &t.child_frame_id, t.header.stamp.to_ns(), a, is_static);
+            }
+        }
+    }
+
     /// `target_from_frame` at `stamp_ns`, walking up from `frame` to `target` (at most 32 hops).
     pub fn lookup(&self, target: &str, frame: &str, stamp_ns: i64) -> Option<DAffine3> {
         let mut t = DAffine3::IDENTITY;

@@ -15,6 +15,8 @@ use crate::camera::CameraModel;
 use crate::cloud::cloud_from_depth;
 use crate::embed::{Embedder, TableColourModel};
 use crate::estimate::{estimate_scene_timed, EstimateOptions, ObjectEstimate, SceneEstimate};
+use crate::frames::{trigger_crops, LogFrames, SceneFrames, TriggerCrops};
+use crate::gaze::GazeSample;
 use crate::identify::IdentifyOptions;
 use crate::localize::LocateOptions;
 use crate::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions, RobotFrame, TfBuffer};
@@ -24,11 +26,7 @@ use crate::project::{
 };
 use crate::ros2::Image;
 use crate::session::{Answer, CropVariant, Session, TriggerScene};
-use crate::snap::snapped_glasses_crop;
-use crate::trigger::{
-    gaze_at_frame, trigger_frames, DwellOptions, DwellTrigger, GazeStats, GlassesCrop, GlassesCropOptions,
-    IntentTrigger, TriggerEvent,
-};
+use crate::trigger::{DwellOptions, DwellTrigger, GazeStats, GlassesCropOptions, IntentTrigger, TriggerEvent};
 use crate::{Error, Result};
 
 /// Everything a run needs besides the log and the embedder.
@@ -345,121 +343,151 @@ fn rgb_camera(f: &RobotFrame, rgb: &Image, base_from_depth: &DAffine3, input: &s
     Ok((camera, pose))
 }
 
-/// A trigger waiting for a robot estimate: the event, its crops, the compute it took so far (ms).
-type Waiting = (TriggerEvent, Vec<CropRecord>, f64);
+/// A session for `opts`: its crop variant and identification options, and localisation (with the
+/// glasses crops' side) when `opts.localize` asks for it. `gazepick run`, the page and the
+/// evaluation all start theirs here.
+pub fn session<'e>(embedder: &'e dyn Embedder, opts: &RunOptions) -> Session<'e> {
+    let session = Session::new(embedder, opts.identify, opts.variant);
+    match opts.localize {
+        Some(l) => session.with_localize(LocateOptions { crop_side_px: opts.crops.side_px, ..l }),
+        None => session,
+    }
+}
 
-/// Deliver a robot estimate to the session; answers of waiting triggers go to `answers`.
-fn deliver(
+/// Deliver a robot estimate to `session`: cut its crops from `image` (the robot colour image
+/// `rec` was estimated on), embed them and answer every waiting trigger. Fills `rec.crops` and
+/// `rec.embed_ms`.
+pub fn deliver_estimate(
     session: &mut Session<'_>,
     rec: &mut EstimateRecord,
     image: &RgbImage,
-    waiting: &mut Vec<Waiting>,
-    answers: &mut Vec<AnswerRecord>,
     clock: &dyn Fn() -> f64,
-) -> Result<()> {
-    let (Some(est), Some(camera)) = (&rec.estimate, &rec.camera) else { return Ok(()) };
+) -> Result<Vec<Answer>> {
+    let (Some(est), Some(camera)) = (&rec.estimate, &rec.camera) else { return Ok(Vec::new()) };
     let t0 = clock();
     let crops = robot_crops(image, camera, &rec.masks)?;
     rec.crops = crops.len();
     let got = session.add_estimate(rec.stamp_ns, &est.objects, &crops, rec.background.clone())?;
     rec.embed_ms = clock() - t0;
-    for answer in got {
-        let Some(i) = waiting.iter().position(|w| w.0.id == answer.trigger.id) else { continue };
-        let (trigger, crops, compute_ms) = waiting.remove(i);
-        let waited_ms = (rec.ready_ns - trigger.stamp_ns).max(0) as f64 / 1e6;
-        answers.push(AnswerRecord { answer, crops, compute_ms: compute_ms + rec.embed_ms, waited_ms });
+    Ok(got)
+}
+
+/// Gravity in a camera's frame (unit, down) from its pose `base_from_camera` (`base` z up).
+pub fn gravity_in_camera(base_from_camera: &DAffine3) -> Option<glam::DVec3> {
+    (base_from_camera.matrix3.transpose() * glam::DVec3::NEG_Z).try_normalize()
+}
+
+/// The glasses side a trigger is answered from.
+pub struct GlassesInput<'a> {
+    /// The scene frames.
+    pub frames: &'a mut dyn SceneFrames,
+    /// The gaze samples, by stamp.
+    pub gaze: &'a [GazeSample],
+    /// Gravity in the scene camera's frame at a stamp (from TF, or an IMU), for localisation.
+    pub gravity_at: &'a dyn Fn(i64) -> Option<glam::DVec3>,
+}
+
+impl std::fmt::Debug for GlassesInput<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GlassesInput").field("gaze", &self.gaze.len()).finish_non_exhaustive()
     }
-    Ok(())
 }
 
-/// The glasses crops of a trigger (the trigger frame and its neighbours, [`trigger_frames`]), and
-/// how many frames had the gaze outside the image. With the robot's table colours (`background`)
-/// and [`GlassesCropOptions::snap`] on, each crop is centred on the object beside the gaze
-/// ([`crate::snap`]); a trigger before the first robot estimate has none, and is cropped as measured.
-pub fn glasses_crops(
-    glasses: &GlassesLog,
-    stamps: &[i64],
-    event: &TriggerEvent,
-    opts: &GlassesCropOptions,
-    background: Option<&TableColourModel>,
-) -> Result<(Vec<GlassesCrop>, usize)> {
-    glasses_crops_and_frame(glasses, stamps, event, opts, background, false).map(|(c, o, _)| (c, o))
+/// What a trigger came to.
+#[derive(Debug, Clone)]
+pub enum TriggerOutcome {
+    /// Answered at once (an estimate was there).
+    Answered(Box<AnswerRecord>),
+    /// Waiting for the first estimate: its crop records and the compute it took so far, ms.
+    Waiting(Vec<CropRecord>, f64),
+    /// No answer, and why.
+    Skipped(SkippedTrigger),
 }
 
-/// The decoded trigger frame (the last of the trigger's frames at or before it) with its stamp
-/// and gaze.
-type TriggerFrame = (i64, glam::DVec2, RgbImage);
+/// A trigger's outcome with the crops it was answered from.
+#[derive(Debug, Clone)]
+pub struct Triggered {
+    /// What it came to.
+    pub outcome: TriggerOutcome,
+    /// Its crops ([`TriggerCrops::whole`] moved into the session's localisation).
+    pub crops: TriggerCrops,
+}
 
-/// [`glasses_crops`], and with `keep` the decoded trigger frame, so that localising the glasses
-/// does not decode it again.
-fn glasses_crops_and_frame(
-    glasses: &GlassesLog,
-    stamps: &[i64],
-    event: &TriggerEvent,
-    opts: &GlassesCropOptions,
-    background: Option<&TableColourModel>,
-    keep: bool,
-) -> Result<(Vec<GlassesCrop>, usize, Option<TriggerFrame>)> {
-    let mut crops = Vec::new();
-    let mut outside = 0;
-    let mut kept: Option<TriggerFrame> = None;
-    for stamp in trigger_frames(event, stamps, opts) {
-        let Some(gaze) = gaze_at_frame(&glasses.gaze, stamp, opts.gaze_window_ms) else { continue };
-        let Some(frame) = glasses.frame_at(stamp) else { continue };
-        let image = frame.decode(&glasses.image_topic)?;
-        if image.width_px != glasses.camera.width_px || image.height_px != glasses.camera.height_px {
-            return Err(run_error(
-                &glasses.image_topic,
-                format!(
-                    "frame at {stamp} ns is {}x{} px but the scene camera info says {}x{}",
-                    image.width_px, image.height_px, glasses.camera.width_px, glasses.camera.height_px
-                ),
-            ));
-        }
-        for side in opts.sides_px() {
-            match snapped_glasses_crop(&image, stamp, gaze, side, background, &opts.snap) {
-                Ok((c, _)) => crops.push(c),
-                Err(Error::GazeOutside { .. }) => {
-                    outside += 1;
-                    break;
-                }
-                Err(e) => return Err(e),
-            }
-        }
-        let inside = glasses.camera.contains(gaze);
-        if keep && inside && stamp <= event.stamp_ns && kept.as_ref().is_none_or(|k| k.0 < stamp) {
-            kept = Some((stamp, gaze, image));
-        }
+/// Answer trigger `event`: cut its glasses crops ([`trigger_crops`], with the whole trigger frame
+/// when the session localises) and hand them to `session`. Errors only on broken frames; a
+/// trigger that cannot be answered is [`TriggerOutcome::Skipped`] with the reason.
+pub fn answer_trigger(
+    session: &mut Session<'_>,
+    glasses: &mut GlassesInput<'_>,
+    event: TriggerEvent,
+    opts: &RunOptions,
+    clock: &dyn Fn() -> f64,
+) -> Result<Triggered> {
+    let t0 = clock();
+    let camera = *glasses.frames.camera();
+    let mut crops = trigger_crops(
+        glasses.frames,
+        glasses.gaze,
+        &event,
+        &opts.crops,
+        session.background(),
+        opts.localize.is_some(),
+    )?;
+    if crops.crops.is_empty() {
+        let reason = if crops.outside > 0 {
+            format!("the gaze was outside the scene image in all {} frames", crops.outside)
+        } else {
+            "no scene frame during the fixation".to_string()
+        };
+        return Ok(Triggered { outcome: TriggerOutcome::Skipped(SkippedTrigger { trigger: event, reason }), crops });
     }
-    Ok((crops, outside, kept))
+    let records: Vec<CropRecord> = crops
+        .crops
+        .iter()
+        .map(|c| CropRecord { stamp_ns: c.stamp_ns, gaze_px: c.gaze_px, box_px: c.box_px.to_array() })
+        .collect();
+    let frames_wait = crops.crops.iter().map(|c| c.stamp_ns).max().unwrap_or(event.stamp_ns) - event.stamp_ns;
+    let scene = crops.whole.take().and_then(|w| {
+        let gravity = (glasses.gravity_at)(w.stamp_ns)?;
+        Some(TriggerScene { frame: w.image, gaze_px: w.gaze_px.to_array(), gravity_in_camera: gravity, camera })
+    });
+    let outcome = match session.add_trigger_in_scene(event, &crops.crops, scene) {
+        Ok(Some(answer)) => TriggerOutcome::Answered(Box::new(AnswerRecord {
+            answer,
+            crops: records,
+            compute_ms: clock() - t0,
+            waited_ms: frames_wait.max(0) as f64 / 1e6,
+        })),
+        Ok(None) => TriggerOutcome::Waiting(records, clock() - t0),
+        Err(e) => TriggerOutcome::Skipped(SkippedTrigger { trigger: event, reason: format!("{e}") }),
+    };
+    Ok(Triggered { outcome, crops })
 }
 
-/// The trigger frame with gravity (from the glasses' orientation in `base_frame` on /tf at its
-/// stamp), for localising the glasses; `None` without the frame or the orientation.
-fn trigger_scene(
-    glasses: &GlassesLog,
-    frame: Option<TriggerFrame>,
-    tf: &TfBuffer,
-    base_frame: &str,
-) -> Option<TriggerScene> {
-    let (stamp, gaze, frame) = frame?;
-    let pose = tf.lookup(base_frame, &glasses.frame_id, stamp)?;
-    let gravity = (pose.matrix3.transpose() * glam::DVec3::NEG_Z).try_normalize()?;
-    Some(TriggerScene { frame, gaze_px: [gaze.x, gaze.y], gravity_in_camera: gravity, camera: glasses.camera })
+/// What [`replay`] replays: the robot estimates (from [`robot_estimates`]) with their images, the
+/// glasses side and the log's transforms.
+#[derive(Debug)]
+pub struct ReplayInput<'a> {
+    /// Names the log in errors and the report.
+    pub input: &'a str,
+    /// The robot estimates.
+    pub estimates: Vec<EstimateRecord>,
+    /// Their robot colour images, one per estimate.
+    pub images: &'a [RgbImage],
+    /// The glasses side.
+    pub glasses: &'a GlassesLog,
+    /// The transforms (the glasses' pose for head compensation and gravity).
+    pub tf: &'a TfBuffer,
 }
 
 /// Replay the glasses side against the robot estimates, in log time (see the module docs).
-#[allow(clippy::too_many_arguments)]
 pub fn replay(
-    input: &str,
-    mut estimates: Vec<EstimateRecord>,
-    images: &[RgbImage],
-    glasses: &GlassesLog,
-    tf: &TfBuffer,
+    replay: ReplayInput<'_>,
     embedder: &dyn Embedder,
     opts: &RunOptions,
     clock: &dyn Fn() -> f64,
 ) -> Result<RunReport> {
+    let ReplayInput { input, mut estimates, images, glasses, tf } = replay;
     if glasses.gaze.is_empty() {
         return Err(run_error(input, format!("{} holds no gaze sample", glasses.gaze_topic)));
     }
@@ -468,67 +496,55 @@ pub fn replay(
             message: format!("{} robot images for {} estimates", images.len(), estimates.len()),
         });
     }
+    let base_frame = opts.log.base_frame.as_str();
     let mut trigger = DwellTrigger::new(glasses.camera, opts.dwell)?;
-    let mut session = Session::new(embedder, opts.identify, opts.variant);
-    if let Some(l) = opts.localize {
-        session = session.with_localize(LocateOptions { crop_side_px: opts.crops.side_px, ..l });
-    }
-    let stamps = glasses.frame_stamps_ns();
+    let mut session = session(embedder, opts);
+    let mut frames = LogFrames::new(glasses);
+    let gravity_at = |stamp: i64| tf.lookup(base_frame, &glasses.frame_id, stamp).and_then(|p| gravity_in_camera(&p));
+    let mut input_glasses = GlassesInput { frames: &mut frames, gaze: &glasses.gaze, gravity_at: &gravity_at };
     let mut order: Vec<usize> = (0..estimates.len()).collect();
     order.sort_by_key(|&i| estimates[i].ready_ns);
+    let ready_ns: Vec<i64> = estimates.iter().map(|e| e.ready_ns).collect();
     let mut next = 0;
-    let mut waiting: Vec<Waiting> = Vec::new();
+    // Triggers waiting for the first estimate: the event, its crops, the compute so far (ms).
+    let mut waiting: Vec<(TriggerEvent, Vec<CropRecord>, f64)> = Vec::new();
     let (mut answers, mut skipped) = (Vec::new(), Vec::new());
+    let mut deliver = |session: &mut Session<'_>,
+                       i: usize,
+                       waiting: &mut Vec<(TriggerEvent, Vec<CropRecord>, f64)>,
+                       answers: &mut Vec<AnswerRecord>|
+     -> Result<()> {
+        let rec = &mut estimates[i];
+        let images_i = images.get(i).ok_or_else(|| Error::NoCandidates { message: format!("no robot image {i}") })?;
+        for answer in deliver_estimate(session, rec, images_i, clock)? {
+            let Some(k) = waiting.iter().position(|w| w.0.id == answer.trigger.id) else { continue };
+            let (trigger, crops, compute_ms) = waiting.remove(k);
+            let waited_ms = (rec.ready_ns - trigger.stamp_ns).max(0) as f64 / 1e6;
+            answers.push(AnswerRecord { answer, crops, compute_ms: compute_ms + rec.embed_ms, waited_ms });
+        }
+        Ok(())
+    };
     let mut oriented = 0u64;
     for s in &glasses.gaze {
-        while let Some(&i) = order.get(next).filter(|&&i| estimates[i].ready_ns <= s.stamp_ns) {
-            deliver(&mut session, &mut estimates[i], &images[i], &mut waiting, &mut answers, clock)?;
+        while let Some(&i) = order.get(next).filter(|&&i| ready_ns[i] <= s.stamp_ns) {
+            deliver(&mut session, i, &mut waiting, &mut answers)?;
             next += 1;
         }
         let head = opts
             .head_compensation
-            .then(|| tf.lookup(&opts.log.base_frame, &glasses.frame_id, s.stamp_ns))
+            .then(|| tf.lookup(base_frame, &glasses.frame_id, s.stamp_ns))
             .flatten()
             .map(|t| DQuat::from_mat3(&t.matrix3));
         oriented += u64::from(head.is_some());
         let Some(event) = trigger.push_oriented(s, head) else { continue };
-        let t0 = clock();
-        let (crops, outside, frame) = glasses_crops_and_frame(
-            glasses,
-            &stamps,
-            &event,
-            &opts.crops,
-            session.background(),
-            opts.localize.is_some(),
-        )?;
-        if crops.is_empty() {
-            let reason = if outside > 0 {
-                format!("the gaze was outside the scene image in all {outside} frames")
-            } else {
-                "no scene frame during the fixation".to_string()
-            };
-            skipped.push(SkippedTrigger { trigger: event, reason });
-            continue;
-        }
-        let records: Vec<CropRecord> = crops
-            .iter()
-            .map(|c| CropRecord { stamp_ns: c.stamp_ns, gaze_px: c.gaze_px, box_px: c.box_px.to_array() })
-            .collect();
-        let frames_wait = crops.iter().map(|c| c.stamp_ns).max().unwrap_or(event.stamp_ns) - event.stamp_ns;
-        let scene = trigger_scene(glasses, frame, tf, &opts.log.base_frame);
-        match session.add_trigger_in_scene(event, &crops, scene) {
-            Ok(Some(answer)) => answers.push(AnswerRecord {
-                answer,
-                crops: records,
-                compute_ms: clock() - t0,
-                waited_ms: frames_wait.max(0) as f64 / 1e6,
-            }),
-            Ok(None) => waiting.push((event, records, clock() - t0)),
-            Err(e) => skipped.push(SkippedTrigger { trigger: event, reason: format!("{e}") }),
+        match answer_trigger(&mut session, &mut input_glasses, event, opts, clock)?.outcome {
+            TriggerOutcome::Answered(a) => answers.push(*a),
+            TriggerOutcome::Waiting(records, ms) => waiting.push((event, records, ms)),
+            TriggerOutcome::Skipped(s) => skipped.push(s),
         }
     }
     while let Some(&i) = order.get(next) {
-        deliver(&mut session, &mut estimates[i], &images[i], &mut waiting, &mut answers, clock)?;
+        deliver(&mut session, i, &mut waiting, &mut answers)?;
         next += 1;
     }
     for (trigger, _, _) in waiting {
@@ -567,7 +583,8 @@ pub fn run_log(
             read_glasses_log(bytes, &opts.glasses).map_err(context(format!("reading the glasses side of {input}")))?
         }
     };
-    let mut report = replay(input, estimates, &images, &glasses, &log.tf, embedder, opts, clock)?;
+    let replayed = ReplayInput { input, estimates, images: &images, glasses: &glasses, tf: &log.tf };
+    let mut report = replay(replayed, embedder, opts, clock)?;
     report.warnings = warnings;
     Ok(Run { report, images, glasses })
 }

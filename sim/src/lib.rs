@@ -12,8 +12,6 @@
 //! | [`appearance`] | label textures painted from the catalog's appearance data |
 //! | [`render`] | the wgpu renderer: RGB, linear depth, incidence, instance ids |
 //! | [`sensor`] | Xtion depth noise and dropouts, RGB noise and exposure |
-//! | [`eval`] | shape accuracy of the core on generated scenes (Table 1) |
-//! | [`identify`] | the paper's identification protocol end to end on generated scenes (Table 4 + top-1) |
 //! | [`scene`] | one scene end to end: layout, renders, visibility constraints, ground truth |
 //! | [`preview`] | PNG contact sheets (RGB, depth, ids) |
 //! | [`wearer`] | the glasses wearer: standing point, head path, gaze samples with truth |
@@ -21,8 +19,9 @@
 //! | [`dataset`] | the matching network's crop dataset (robot + glasses crops, splits) |
 //! | [`record`] | the MCAP writer: ROS 2 images, camera info, static TF, ground truth (JSON) |
 //!
-//! `core` knows nothing of this crate; this crate uses `core`'s cameras and superquadrics for
-//! ground truth.
+//! `core` knows nothing of this crate; this crate uses `core`'s cameras, images, messages and
+//! superquadrics for its truth and logs, never its matching or session. The protocols that run
+//! the pipeline on these scenes live in `gazepick-eval`.
 #![deny(missing_docs)]
 
 // The layout half (catalog, specs, meshes, rapier3d layouts, label textures) builds everywhere,
@@ -35,10 +34,6 @@ pub mod dataset_spec;
 #[cfg(feature = "render")]
 pub mod egocam;
 mod error;
-#[cfg(feature = "render")]
-pub mod eval;
-#[cfg(feature = "render")]
-pub mod identify;
 pub mod layout;
 pub mod mesh;
 #[cfg(feature = "render")]

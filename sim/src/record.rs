@@ -135,6 +135,26 @@ fn transform(parent: &str, child: &str, stamp: Time, t: &DAffine3) -> TransformS
     }
 }
 
+/// The robot camera's static transforms as the log writes them on `/tf_static`: `base_link ->
+/// xtion_rgb_frame -> xtion_rgb_optical_frame`.
+pub fn robot_tf(scene: &Scene, stamp_ns: i64) -> TfMessage {
+    let stamp = Time::from_ns(stamp_ns);
+    let base_from_body = scene.layout.base_from_camera * body_from_optical().inverse();
+    TfMessage {
+        transforms: vec![
+            transform(BASE_FRAME, CAMERA_FRAME, stamp, &base_from_body),
+            transform(CAMERA_FRAME, OPTICAL_FRAME, stamp, &body_from_optical()),
+        ],
+    }
+}
+
+/// The glasses' pose at a frame stamp as the log writes it on `/tf`: `base_link ->
+/// glasses_scene_optical_frame`.
+pub fn glasses_tf(trial: &crate::wearer::Trial, stamp_ns: i64) -> TfMessage {
+    let pose = trial.head.base_from_glasses(trial.t_of(stamp_ns));
+    TfMessage { transforms: vec![transform(BASE_FRAME, GLASSES_FRAME, Time::from_ns(stamp_ns), &pose)] }
+}
+
 /// `camera_from_optical`: the fixed rotation from a ROS optical frame (z forward, x right, y down)
 /// to its body frame (x forward, y left, z up).
 pub fn body_from_optical() -> DAffine3 {
@@ -188,14 +208,7 @@ pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses:
 
     let stamp = Time::from_ns(stamp_ns);
     let t = stamp_ns.max(0) as u64;
-    let base_from_optical = scene.layout.base_from_camera;
-    let base_from_body = base_from_optical * body_from_optical().inverse();
-    let tf = TfMessage {
-        transforms: vec![
-            transform(BASE_FRAME, CAMERA_FRAME, stamp, &base_from_body),
-            transform(CAMERA_FRAME, OPTICAL_FRAME, stamp, &body_from_optical()),
-        ],
-    };
+    let tf = robot_tf(scene, stamp_ns);
     let info = camera_info(scene, stamp);
     let (wpx, hpx) = (scene.frame.width_px, scene.frame.height_px);
     let image = |encoding: &str, bytes_per_px: u32, data: Vec<u8>| Image {
@@ -267,9 +280,7 @@ pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses:
             };
             let at = (*stamp).max(0) as u64;
             messages.push((at, image_ch, msg.encode()));
-            let pose = trial.head.base_from_glasses(trial.t_of(*stamp));
-            let tf = TfMessage { transforms: vec![transform(BASE_FRAME, GLASSES_FRAME, st, &pose)] };
-            messages.push((at, pose_ch, tf.encode()));
+            messages.push((at, pose_ch, glasses_tf(trial, *stamp).encode()));
         }
     }
     messages.sort_by_key(|m| m.0);

@@ -119,6 +119,16 @@ pub struct Scene {
     pub truth: SceneTruth,
 }
 
+impl Scene {
+    /// The robot's depth as a point cloud in `base` (the scene's true camera pose).
+    pub fn cloud(&self) -> Result<gazepick_core::cloud::PointCloud> {
+        use gazepick_core::cloud::{cloud_from_depth, DepthData, DepthImage};
+        let depth =
+            DepthImage::new(self.frame.width_px, self.frame.height_px, DepthData::Millimetres(self.depth_mm.clone()))?;
+        Ok(cloud_from_depth(&depth, &self.layout.camera, &self.layout.base_from_camera)?)
+    }
+}
+
 /// FNV-1a of `u32` values (little-endian bytes).
 pub fn hash_u32s(values: &[u32]) -> u64 {
     layout::fnv1a(values.iter().flat_map(|v| v.to_le_bytes()))

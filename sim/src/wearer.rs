@@ -378,6 +378,20 @@ struct PlanFix {
     micro: Vec<(f64, [f64; 2])>,
 }
 
+/// The seed of trial `trial` at the object with renderer id `object_id` in the scene seeded
+/// `scene_seed`: the evaluation's trials and `generate --wearer` logs use the same one, so a log
+/// replays an evaluation trial.
+pub fn trial_seed(scene_seed: u64, object_id: u32, trial: u32) -> u64 {
+    gazepick_core::rng::SplitMix64::new(scene_seed ^ (u64::from(object_id) << 32) ^ (u64::from(trial) << 48) ^ 0x1d)
+        .next_u64()
+}
+
+/// The sensor-noise seed of frame `frame_index` (its index in [`Trial::frame_stamps_ns`]) of the
+/// trial seeded `trial_seed`.
+pub fn frame_noise_seed(trial_seed: u64, frame_index: usize) -> u64 {
+    trial_seed ^ frame_index as u64
+}
+
 /// Plan trial `seed` on `layout`: the wearer looks at object `target`. Fails with
 /// [`Error::TargetNotVisible`] when no standing point tried shows the target, and with
 /// [`Error::ImpossibleSpec`] when the geometry rules out every standing point.

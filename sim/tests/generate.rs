@@ -127,7 +127,7 @@ fn empty_tables_and_crowded_tables_generate_and_estimate() -> anyhow::Result<()>
     let s = w.generate(&empty, &pool, 1)?;
     assert!(s.truth.objects.is_empty());
     assert!(s.frame.ids.iter().all(|&id| id == 0 || id >= gazepick_sim::render::ID_ROOM));
-    let est = estimate_scene(&gazepick_sim::eval::scene_cloud(&s)?, &EstimateOptions::default())?;
+    let est = estimate_scene(&s.cloud()?, &EstimateOptions::default())?;
     assert!(est.objects.is_empty(), "{} objects on an empty table", est.objects.len());
 
     let crowded = SceneSpec::parse(
@@ -141,7 +141,7 @@ fn empty_tables_and_crowded_tables_generate_and_estimate() -> anyhow::Result<()>
     assert_eq!(s.truth.objects.len(), 10);
     let ids: std::collections::BTreeSet<u32> = s.truth.objects.iter().map(|o| o.id).collect();
     assert_eq!(ids, (1..=10).collect());
-    let est = estimate_scene(&gazepick_sim::eval::scene_cloud(&s)?, &EstimateOptions::default())?;
+    let est = estimate_scene(&s.cloud()?, &EstimateOptions::default())?;
     let found = s
         .truth
         .objects

@@ -12,7 +12,7 @@ use gazepick_core::gaze::GazeSample;
 use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, RobotFrame, TfBuffer};
 use gazepick_core::mcapread::{for_each_message, MAX_RECORD_BYTES};
 use gazepick_core::onnx::OnnxEmbedder;
-use gazepick_core::pipeline::{replay, robot_estimates, EstimateRecord, RunOptions, RunReport};
+use gazepick_core::pipeline::{replay, robot_estimates, EstimateRecord, ReplayInput, RunOptions, RunReport};
 use gazepick_core::project::{robot_crops, silhouette_outline, RgbImage, RobotCrop};
 use gazepick_core::session::{Answer, RobotView, Session};
 use gazepick_core::snap::snapped_glasses_crop;
@@ -23,7 +23,7 @@ use serde::Serialize;
 use serde_json::Value;
 
 /// An estimate farther than this from an object's true centre is not that object, m (the
-/// evaluation's rule, `gazepick_sim::eval::MATCH_RADIUS_M`).
+/// evaluation's rule, `gazepick_eval::shape::MATCH_RADIUS_M`).
 pub const MATCH_RADIUS_M: f64 = 0.05;
 
 /// Which embedder matches crops.
@@ -283,16 +283,14 @@ impl Demo {
             return Ok(empty_report(&l.name));
         };
         let opts = RunOptions { identify: self.identify_options(self.which), ..self.options.clone() };
-        replay(
-            &l.name,
-            vec![l.estimate.clone()],
-            std::slice::from_ref(&l.image),
-            &w.log,
-            &l.tf,
-            self.embedder(self.which)?,
-            &opts,
-            self.clock.as_ref(),
-        )
+        let input = ReplayInput {
+            input: &l.name,
+            estimates: vec![l.estimate.clone()],
+            images: std::slice::from_ref(&l.image),
+            glasses: &w.log,
+            tf: &l.tf,
+        };
+        replay(input, self.embedder(self.which)?, &opts, self.clock.as_ref())
     }
 
     /// Load a dropped file: an MCAP log (robot side, with or without the wearer's) or an

@@ -1,10 +1,10 @@
 //! Mask IoU of the core's superquadric masks against the rendered ids, ours and the paper's rule:
-//! `cargo run --release -p gazepick-sim --example mask_iou -- [SCENES] [SPEC]`.
+//! `cargo run --release -p gazepick-eval --example mask_iou -- [SCENES] [SPEC]`.
 
 use gazepick_core::project::MaskOptions;
+use gazepick_eval::identify::scene_seeds;
+use gazepick_eval::shape::mask_eval;
 use gazepick_sim::catalog::Catalog;
-use gazepick_sim::eval::mask_eval;
-use gazepick_sim::identify::scene_seeds;
 use gazepick_sim::scene::World;
 use gazepick_sim::spec::SceneSpec;
 

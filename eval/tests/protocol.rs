@@ -4,9 +4,9 @@
 
 use gazepick_core::embed::ColourTexture;
 use gazepick_core::project::MaskOptions;
+use gazepick_eval::identify::{identify_eval, scene_seeds, IdentifyEvalOptions};
+use gazepick_eval::shape::mask_eval;
 use gazepick_sim::catalog::Catalog;
-use gazepick_sim::eval::mask_eval;
-use gazepick_sim::identify::{identify_eval, scene_seeds, IdentifyEvalOptions};
 use gazepick_sim::scene::World;
 use gazepick_sim::spec::{SceneSpec, OCCLUSION200_SPEC};
 
@@ -71,7 +71,7 @@ fn masks_map_unregistered_depth_into_another_colour_camera() -> anyhow::Result<(
     use gazepick_core::camera::CameraModel;
     use gazepick_core::estimate::{estimate_scene, EstimateOptions};
     use gazepick_core::project::{depth_in_camera, estimate_masks};
-    use gazepick_sim::eval::{mask_iou, matched_estimate, scene_cloud};
+    use gazepick_eval::shape::{mask_iou, matched_estimate};
     use gazepick_sim::render::Outputs;
     // A Kinect-class pair: the colour camera 25 mm to the side of the depth camera, with its own
     // intrinsics and resolution (800x600). Depth stays the sim's; masks go to the colour image.
@@ -82,7 +82,7 @@ fn masks_map_unregistered_depth_into_another_colour_camera() -> anyhow::Result<(
     let mut ious = Vec::new();
     for seed in scene_seeds(11, 8) {
         let scene = world.generate(&spec, &pool, seed)?;
-        let cloud = scene_cloud(&scene)?;
+        let cloud = scene.cloud()?;
         let est = estimate_scene(&cloud, &EstimateOptions::default())?;
         let mut l = scene.layout.clone();
         l.camera = colour;

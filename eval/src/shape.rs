@@ -8,14 +8,14 @@
 
 use std::collections::BTreeMap;
 
-use gazepick_core::cloud::{cloud_from_depth, DepthData, DepthImage};
 use gazepick_core::estimate::{estimate_scene, EstimateOptions};
 use gazepick_core::superquadric::{surface_distance, Superquadric};
 use serde::Serialize;
 
-use crate::error::Result;
-use crate::scene::{Scene, World};
-use crate::spec::SceneSpec;
+use gazepick_sim::scene::{scene_seed, Scene, World};
+use gazepick_sim::spec::SceneSpec;
+
+use crate::Result;
 
 /// An estimate farther than this from the true centre does not count as found, m.
 pub const MATCH_RADIUS_M: f64 = 0.05;
@@ -96,13 +96,6 @@ fn params(sq: &Superquadric) -> [f64; 5] {
     [sq.size_m[0], sq.size_m[1], sq.size_m[2], sq.shape[0], sq.shape[1]]
 }
 
-/// The depth of a scene as a point cloud in `base`.
-pub fn scene_cloud(scene: &Scene) -> Result<gazepick_core::cloud::PointCloud> {
-    let depth =
-        DepthImage::new(scene.frame.width_px, scene.frame.height_px, DepthData::Millimetres(scene.depth_mm.clone()))?;
-    Ok(cloud_from_depth(&depth, &scene.layout.camera, &scene.layout.base_from_camera)?)
-}
-
 /// Match estimates to ground truth and add the errors to `per_category`; returns (missed, spurious).
 pub fn score_scene(
     scene: &Scene,
@@ -155,9 +148,9 @@ pub fn shape_eval(
     let mut seconds = [0.0; 2];
     for i in 0..count {
         let t0 = std::time::Instant::now();
-        let scene = world.generate(spec, pool, crate::scene::scene_seed(seed, i as u64))?;
+        let scene = world.generate(spec, pool, scene_seed(seed, i as u64))?;
         let t1 = std::time::Instant::now();
-        let cloud = scene_cloud(&scene)?;
+        let cloud = scene.cloud()?;
         let est = estimate_scene(&cloud, opts)?;
         seconds[0] += (t1 - t0).as_secs_f64();
         seconds[1] += t1.elapsed().as_secs_f64();
@@ -368,7 +361,7 @@ pub fn mask_eval(
     let mut out = vec![MaskSummary::default(); rules.len()];
     for &seed in seeds {
         let scene = world.generate(spec, pool, seed)?;
-        let cloud = scene_cloud(&scene)?;
+        let cloud = scene.cloud()?;
         let est = estimate_scene(&cloud, &EstimateOptions::default())?;
         let camera_from_base = scene.layout.base_from_camera.inverse();
         let depth = gazepick_core::project::depth_in_same_camera(&est, &cloud, &scene.layout.camera)?;
