@@ -18,10 +18,10 @@ use std::io::BufWriter;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use gazepick_core::mcapread::{for_each_message, MAX_RECORD_BYTES};
-use gazepick_core::project::RgbImage;
-use gazepick_core::ros2::{Header, Image, Time};
-use gazepick_core::superquadric::Superquadric;
+use gazepick_core::base::image::RgbImage;
+use gazepick_core::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use gazepick_core::io::ros2::{Header, Image, Time};
+use gazepick_core::robot::superquadric::Superquadric;
 use serde_json::{json, Value};
 
 use crate::run::{EstimateRecord, RunReport};
@@ -251,7 +251,7 @@ pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) 
         &schema("gazepick/Answer", &["trigger", "outcome", "object", "crops"]),
     )?;
     let image_schema =
-        w.add_schema("sensor_msgs/msg/Image", "ros2msg", gazepick_core::ros2::image_schema().as_bytes())?;
+        w.add_schema("sensor_msgs/msg/Image", "ros2msg", gazepick_core::io::ros2::image_schema().as_bytes())?;
     let robot_ann = w.add_channel(ann_schema, "/gazepick/robot/annotations", "json", &none)?;
     let masks_ch = w.add_channel(image_schema, "/gazepick/robot/masks", "cdr", &none)?;
     let scene_ch = w.add_channel(scene_schema, "/gazepick/scene", "json", &none)?;

@@ -2,8 +2,8 @@
 
 use anyhow::Result;
 use clap::Subcommand;
-use gazepick_core::estimate::EstimateOptions;
-use gazepick_core::synthetic::{fit_errors, fit_views, render_cloud, FitErrors};
+use gazepick_core::robot::estimate::EstimateOptions;
+use gazepick_core::robot::synthetic::{fit_errors, fit_views, render_cloud, FitErrors};
 
 #[derive(Subcommand)]
 pub enum EvalCommand {
@@ -122,19 +122,21 @@ pub struct FrameArgs {
 }
 
 /// Read a glasses recording folder, native or Pupil Cloud export.
-pub fn read_recording(dir: &std::path::Path) -> Result<(gazepick_core::gaze::GazeRecording, &'static str)> {
+pub fn read_recording(dir: &std::path::Path) -> Result<(gazepick_core::base::gaze::GazeRecording, &'static str)> {
     use anyhow::Context;
     if dir.join("gaze.csv").is_file() {
-        let rec = gazepick_core::pupil::read_cloud_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+        let rec =
+            gazepick_core::io::pupil::read_cloud_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
         Ok((rec, "Pupil Cloud export"))
     } else {
-        let rec = gazepick_core::neon::read_native_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+        let rec =
+            gazepick_core::io::neon::read_native_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
         Ok((rec.recording, "native recording"))
     }
 }
 
 fn eval_fixations(dir: &std::path::Path, json: bool, velocity: Option<f64>) -> Result<()> {
-    use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
+    use gazepick_core::glasses::fixations::{detect_fixations, fixation_agreement, FixationOptions};
     let (rec, kind) = read_recording(dir)?;
     let camera = rec.camera.ok_or_else(|| {
         anyhow::anyhow!(
@@ -419,8 +421,8 @@ fn eval_pairs(
     matching: &crate::run::MatchArgs,
 ) -> Result<()> {
     use anyhow::Context;
-    use gazepick_core::embed::{squared_distance, CropView};
-    use gazepick_core::project::RgbImage;
+    use gazepick_core::base::image::RgbImage;
+    use gazepick_core::matching::embed::{squared_distance, CropView};
     use gazepick_eval::identify::best_threshold;
     let index = data.join("index.jsonl");
     let text = std::fs::read_to_string(&index).with_context(|| format!("reading {}", index.display()))?;
@@ -444,7 +446,7 @@ fn eval_pairs(
         for l in chunk {
             let path = data.join(&l.file);
             let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-            let (w, h, px) = gazepick_core::log::rgb_from_compressed(&bytes, "png")
+            let (w, h, px) = gazepick_core::io::log::rgb_from_compressed(&bytes, "png")
                 .with_context(|| format!("decoding {}", path.display()))?;
             images.push(RgbImage::new(w, h, px)?);
         }
@@ -527,20 +529,20 @@ const LATENCY_TRIALS: usize = 20;
 /// model on one thread). `None` when no trial kept its crops.
 fn trigger_latency_ms(
     r: &gazepick_eval::identify::IdentifyReport,
-    embedder: &dyn gazepick_core::embed::Embedder,
-    opts: &gazepick_core::identify::IdentifyOptions,
-    crops: &gazepick_core::trigger::GlassesCropOptions,
+    embedder: &dyn gazepick_core::matching::embed::Embedder,
+    opts: &gazepick_core::matching::identify::IdentifyOptions,
+    crops: &gazepick_core::glasses::crop::GlassesCropOptions,
 ) -> Result<Option<f64>> {
-    use gazepick_core::embed::CropView;
+    use gazepick_core::matching::embed::CropView;
     let mut times = Vec::new();
     for t in r.crops.iter().take(LATENCY_TRIALS) {
         let Some(glasses) = t.glasses.last() else { continue };
-        let zoomed: Vec<gazepick_core::project::RgbImage> = crops
+        let zoomed: Vec<gazepick_core::base::image::RgbImage> = crops
             .sides_px()
             .skip(1)
             .map(|side| {
                 let (u0, v0) = (glasses.width_px.saturating_sub(side) / 2, glasses.height_px.saturating_sub(side) / 2);
-                let b = gazepick_core::project::BoxPx { u0, v0, u1: u0 + side, v1: v0 + side };
+                let b = gazepick_core::base::image::BoxPx { u0, v0, u1: u0 + side, v1: v0 + side };
                 glasses.cut(b, |_, _| true)
             })
             .collect();
@@ -554,7 +556,7 @@ fn trigger_latency_ms(
             for z in &zoomed {
                 g.push(embedder.embed(CropView::whole(z))?);
             }
-            let id = gazepick_core::identify::identify(&g, &robot, opts)?;
+            let id = gazepick_core::matching::identify::identify(&g, &robot, opts)?;
             std::hint::black_box(id);
             times.push(t0.elapsed().as_secs_f64() * 1e3);
         }

@@ -239,7 +239,7 @@ fn trial(
     let target = match args.target {
         Some(t) if t >= n => bail!("--target {t}: the scene holds {n} objects (0..{n})"),
         Some(t) => t,
-        None => gazepick_core::rng::SplitMix64::new(seed).below(n),
+        None => gazepick_core::base::rng::SplitMix64::new(seed).below(n),
     };
     // The evaluation's first trial at this target (`gazepick eval identify` replays it in memory).
     let object_id = scene.truth.objects.get(target).map_or(0, |o| o.id);

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use gazepick_core::rosmsg::{Schema, Wire};
+use gazepick_core::io::rosmsg::{Schema, Wire};
 use serde_json::{json, Value};
 
 /// Summarise `path` (MCAP, PCD, or a Pupil Labs folder) as JSON.
@@ -17,7 +17,8 @@ pub fn inspect(path: &Path) -> Result<Value> {
     match ext.as_str() {
         "mcap" => mcap_info(&bytes).with_context(|| format!("reading {}", path.display())),
         "pcd" => {
-            let c = gazepick_core::pcd::read_pcd(&bytes).with_context(|| format!("reading PCD {}", path.display()))?;
+            let c =
+                gazepick_core::io::pcd::read_pcd(&bytes).with_context(|| format!("reading PCD {}", path.display()))?;
             let valid = c.points.iter().filter(|p| p.is_finite()).count();
             let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
             for p in c.points.iter().filter(|p| p.is_finite()) {
@@ -75,7 +76,7 @@ fn mcap_info(bytes: &[u8]) -> Result<Value> {
     let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
     let mut schemas: BTreeMap<u16, Option<(Schema, Wire)>> = BTreeMap::new();
     let mut frames = std::collections::BTreeSet::new();
-    gazepick_core::mcapread::for_each_message(bytes, gazepick_core::mcapread::MAX_RECORD_BYTES, |msg| {
+    gazepick_core::io::mcapread::for_each_message(bytes, gazepick_core::io::mcapread::MAX_RECORD_BYTES, |msg| {
         let ch = msg.channel;
         let t = topics.entry(ch.topic.clone()).or_insert_with(|| Topic {
             schema: ch.schema_name.clone(),
@@ -107,15 +108,15 @@ fn mcap_info(bytes: &[u8]) -> Result<Value> {
         let topic = ch.topic.as_str();
         match schema.name.as_str() {
             "sensor_msgs/CameraInfo" => {
-                if let Ok(c) = gazepick_core::log::camera_info_from_value(&v, topic)
-                    .and_then(|(_, info)| gazepick_core::camera::CameraModel::from_camera_info(&info))
+                if let Ok(c) = gazepick_core::io::log::camera_info_from_value(&v, topic)
+                    .and_then(|(_, info)| gazepick_core::base::camera::CameraModel::from_camera_info(&info))
                 {
                     t.detail = Some(json!({"width": c.width_px, "height": c.height_px, "fx": c.fx, "fy": c.fy,
                         "cx": c.cx, "cy": c.cy, "distortion": c.distortion_coefficients()}));
                 }
             }
             "sensor_msgs/Image" => {
-                if let Ok(i) = gazepick_core::log::image_from_value(&v, topic) {
+                if let Ok(i) = gazepick_core::io::log::image_from_value(&v, topic) {
                     t.detail = Some(
                         json!({"width": i.width, "height": i.height, "encoding": i.encoding, "frame_id": i.header.frame_id}),
                     );
@@ -125,7 +126,7 @@ fn mcap_info(bytes: &[u8]) -> Result<Value> {
                 t.detail = Some(json!({"format": v.get("format").and_then(|f| f.as_str()).unwrap_or("")}));
             }
             _ if is_tf => {
-                if let Ok(list) = gazepick_core::log::transforms_from_value(&v, topic) {
+                if let Ok(list) = gazepick_core::io::log::transforms_from_value(&v, topic) {
                     for (parent, child, _, _) in list {
                         frames.insert(format!("{parent} -> {child}"));
                     }

@@ -9,11 +9,11 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use gazepick_core::camera::CameraModel;
-use gazepick_core::cloud::{cloud_from_depth, DepthImage, PointCloud};
-use gazepick_core::estimate::{estimate_scene_timed, EstimateOptions, SceneEstimate};
-use gazepick_core::pcd::read_pcd;
-use gazepick_core::synthetic;
+use gazepick_core::base::camera::CameraModel;
+use gazepick_core::base::cloud::{cloud_from_depth, DepthImage, PointCloud};
+use gazepick_core::io::pcd::read_pcd;
+use gazepick_core::robot::estimate::{estimate_scene_timed, EstimateOptions, SceneEstimate};
+use gazepick_core::robot::synthetic;
 use glam::{DAffine3, DQuat, DVec3};
 
 mod annotate;
@@ -180,7 +180,7 @@ fn run(cli: Cli) -> Result<()> {
             for _ in 0..repeat.max(1) {
                 runs.push(timed_estimate(&cloud, &opts)?.timing);
             }
-            let median = |f: fn(&gazepick_core::estimate::Timing) -> f64| {
+            let median = |f: fn(&gazepick_core::robot::estimate::Timing) -> f64| {
                 let mut v: Vec<f64> = runs.iter().map(f).collect();
                 v.sort_by(f64::total_cmp);
                 v[v.len() / 2]
@@ -280,7 +280,7 @@ fn load_camera_info(path: &Path) -> Result<CameraModel> {
                 cal.camera_matrix.data.len()
             )
         })?;
-        gazepick_core::camera::CameraInfo {
+        gazepick_core::base::camera::CameraInfo {
             width: cal.image_width,
             height: cal.image_height,
             distortion_model: cal.distortion_model,
@@ -288,7 +288,7 @@ fn load_camera_info(path: &Path) -> Result<CameraModel> {
             k,
         }
     } else {
-        serde_yaml_ng::from_slice::<gazepick_core::camera::CameraInfo>(&bytes)
+        serde_yaml_ng::from_slice::<gazepick_core::base::camera::CameraInfo>(&bytes)
             .with_context(|| format!("{}: neither a ROS calibration file nor a CameraInfo message", path.display()))?
     };
     CameraModel::from_camera_info(&info).with_context(ctx)
@@ -304,14 +304,14 @@ struct LogSelect {
 
 /// The robot frame of an MCAP log as a cloud in the base frame (or `pose`'s frame).
 fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Result<PointCloud> {
-    let opts = gazepick_core::log::LogOptions {
+    let opts = gazepick_core::io::log::LogOptions {
         depth_topic: sel.depth_topic.clone(),
         base_frame: sel.base_frame.clone(),
         ..Default::default()
     };
     let bytes = read(input)?;
-    let log =
-        gazepick_core::log::read_robot_log(&bytes, &opts).with_context(|| format!("reading {}", input.display()))?;
+    let log = gazepick_core::io::log::read_robot_log(&bytes, &opts)
+        .with_context(|| format!("reading {}", input.display()))?;
     let first = log.frames.first().map_or(0, |f| f.stamp_ns);
     let frame = match sel.at_s {
         Some(at) => {
@@ -416,7 +416,7 @@ fn demo_sim(seed: u64, json: bool) -> Result<()> {
 
 /// `demo --gaze`: the paper's protocol on one generated scene, told as it happens.
 fn demo_gaze(seed: u64, json: bool) -> Result<()> {
-    use gazepick_core::embed::Embedder;
+    use gazepick_core::matching::embed::Embedder;
     use gazepick_eval::identify::{gaze_trial, robot_side, IdentifyEvalOptions, TrialContext, TrialResult};
     let mut l =
         generate::load_text(gazepick_sim::spec::OCCLUSION200_SPEC, "scenes/occlusion200.toml (embedded)", None)?;

@@ -1,7 +1,7 @@
 //! Human and machine output of an estimate. The JSON layout is the stable interface documented in
 //! docs/FORMATS.md.
 
-use gazepick_core::estimate::SceneEstimate;
+use gazepick_core::robot::estimate::SceneEstimate;
 use serde_json::{json, Value};
 
 fn r(x: f64, digits: i32) -> f64 {

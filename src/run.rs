@@ -12,17 +12,18 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use gazepick_core::embed::{ColourTexture, Embedder, Fused, Mirrored};
-use gazepick_core::identify::{Fusion, IdentifyOptions, Unsure};
-use gazepick_core::localize::LocateOptions;
-use gazepick_core::log::{GlassesLog, GlassesOptions, LogOptions};
-use gazepick_core::onnx::{ModelCard, OnnxEmbedder};
+use gazepick_core::glasses::crop::GlassesCropOptions;
+use gazepick_core::glasses::localize::LocateOptions;
+use gazepick_core::glasses::snap::SnapOptions;
+use gazepick_core::glasses::trigger::DwellOptions;
+use gazepick_core::io::log::{GlassesLog, GlassesOptions, LogOptions};
+use gazepick_core::matching::embed::{ColourTexture, Embedder, Fused, Mirrored};
+use gazepick_core::matching::identify::{Fusion, IdentifyOptions, Unsure};
+use gazepick_core::matching::onnx::{ModelCard, OnnxEmbedder};
 use gazepick_core::pipeline::{run_log, RunOptions};
 pub use gazepick_core::pipeline::{AnswerRecord, EstimateRecord, Run, RunReport};
-use gazepick_core::project::MaskOptions;
+use gazepick_core::robot::project::MaskOptions;
 use gazepick_core::session::{CropVariant, Outcome};
-use gazepick_core::snap::SnapOptions;
-use gazepick_core::trigger::{DwellOptions, GlassesCropOptions};
 
 /// Which masks the robot crops get.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -64,7 +65,7 @@ pub struct MatchArgs {
     #[arg(long, default_value_t = 0)]
     pub frames_after: usize,
     /// Side of the glasses crop around the gaze, px.
-    #[arg(long, default_value_t = gazepick_core::trigger::GLASSES_CROP_PX)]
+    #[arg(long, default_value_t = gazepick_core::glasses::crop::GLASSES_CROP_PX)]
     pub glasses_crop_px: u32,
     /// Side of a second, tighter glasses crop around the same gaze point, px (0: none); both are
     /// embedded and their distances averaged.
@@ -294,7 +295,8 @@ fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog>
     let camera = rec.camera.with_context(|| {
         format!("{}: no scene camera (scene_camera.json or calibration.bin) in the {kind}", dir.display())
     })?;
-    let paths = gazepick_core::pupil::frame_paths(dir).with_context(|| format!("listing {}/frames", dir.display()))?;
+    let paths =
+        gazepick_core::io::pupil::frame_paths(dir).with_context(|| format!("listing {}/frames", dir.display()))?;
     if paths.is_empty() {
         bail!(
             "{}: no frames/ folder of scene images; extract the scene video with ffmpeg (docs/FORMATS.md)",
@@ -310,7 +312,7 @@ fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog>
         );
     }
     let frames =
-        rec.world_stamps_ns.iter().zip(paths).map(|(&t, p)| gazepick_core::log::GlassesFrame::file(t, p)).collect();
+        rec.world_stamps_ns.iter().zip(paths).map(|(&t, p)| gazepick_core::io::log::GlassesFrame::file(t, p)).collect();
     Ok(GlassesLog {
         image_topic: format!("{}/frames", dir.display()),
         gaze_topic: format!("{} ({kind})", dir.display()),

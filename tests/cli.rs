@@ -4,9 +4,9 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-use gazepick_core::cloud::{DepthData, DepthImage};
-use gazepick_core::pcd::{write_pcd, PcdEncoding};
-use gazepick_core::synthetic::{demo_scene, render_cloud};
+use gazepick_core::base::cloud::{DepthData, DepthImage};
+use gazepick_core::io::pcd::{write_pcd, PcdEncoding};
+use gazepick_core::robot::synthetic::{demo_scene, render_cloud};
 use serde_json::Value;
 
 fn gazepick(args: &[&str]) -> Output {
@@ -193,7 +193,7 @@ fn bad_inputs_fail_with_clear_errors() {
         DepthImage::new(640, 480, DepthData::Millimetres(vec![0; 640 * 480])).expect("img").to_png_mm().expect("png");
     std::fs::write(p("zero.png"), zero).expect("w");
     fails_with(&["estimate", &p("zero.png"), "--camera-info", &p("ci.json")], &["no valid point"]);
-    let one = gazepick_core::cloud::PointCloud::unorganized(vec![glam::Vec3::ONE], glam::Vec3::ZERO);
+    let one = gazepick_core::base::cloud::PointCloud::unorganized(vec![glam::Vec3::ONE], glam::Vec3::ZERO);
     std::fs::write(p("one.pcd"), write_pcd(&one, PcdEncoding::Ascii)).expect("w");
     fails_with(&["estimate", &p("one.pcd")], &["at least 3 points"]);
     std::fs::write(p("pose.json"), r#"{"translation_m":[0,0,1],"rotation_xyzw":[0,0,0,2]}"#).expect("w");

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-use gazepick_core::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use gazepick_core::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
 use serde_json::Value;
 
 const SCENES: usize = 8;
@@ -55,7 +55,7 @@ fn log(i: usize) -> PathBuf {
 /// The JSON payloads of a topic.
 fn json_on(path: &Path, topic: &str) -> Vec<Value> {
     let bytes = std::fs::read(path).expect("read log");
-    gazepick_core::log::messages_on(&bytes, topic)
+    gazepick_core::io::log::messages_on(&bytes, topic)
         .expect("messages")
         .iter()
         .map(|m| serde_json::from_slice(m).expect("json"))
@@ -160,7 +160,7 @@ fn snapping_recentres_crops_and_answers_every_trigger() {
 /// only its rotation, for gravity). Triggers on room points while walking see no table.
 #[test]
 fn localizing_the_glasses_answers_every_trigger_and_finds_where_they_are() {
-    use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesOptions, LogOptions};
+    use gazepick_core::io::log::{read_glasses_log, read_robot_log, GlassesOptions, LogOptions};
     let (mut dwell, mut posed, mut errors) = (0, 0, Vec::new());
     for i in 0..SCENES {
         let plain = run_json(&[s(&log(i))]);
@@ -288,7 +288,7 @@ fn the_glasses_side_can_come_from_a_pupil_cloud_export() {
 
 #[test]
 fn colour_at_another_resolution_than_depth_is_mapped_through_its_own_camera_info() {
-    use gazepick_core::ros2::{CameraInfo, Image};
+    use gazepick_core::io::ros2::{CameraInfo, Image};
     // The log's colour image halved (2x2 mean) with its camera info to match: depth is no longer
     // registered to colour, and masks must land on the colour pixels through its own intrinsics.
     let dir = tempfile::tempdir().expect("tmp");
@@ -441,12 +441,12 @@ fn rewrite(input: &Path, out: &Path, mut f: impl FnMut(&str, &[u8]) -> Option<Ve
     w.finish().expect("finish");
 }
 
-fn gaze_map(f: impl Fn(&mut gazepick_core::ros2::Gaze)) -> impl FnMut(&str, &[u8]) -> Option<Vec<u8>> {
+fn gaze_map(f: impl Fn(&mut gazepick_core::io::ros2::Gaze)) -> impl FnMut(&str, &[u8]) -> Option<Vec<u8>> {
     move |topic, data| {
         if topic != "/glasses/gaze" {
             return Some(data.to_vec());
         }
-        let mut g = gazepick_core::ros2::Gaze::decode(data).expect("gaze");
+        let mut g = gazepick_core::io::ros2::Gaze::decode(data).expect("gaze");
         f(&mut g);
         Some(g.encode())
     }
@@ -614,7 +614,7 @@ fn the_browser_demo_runs_the_same_pipeline_as_the_cli() {
     use gazepick_web::demo::{Demo, Which};
     let start = std::time::Instant::now();
     let clock = Box::new(move || start.elapsed().as_secs_f64() * 1e3);
-    let model = gazepick_core::onnx::OnnxEmbedder::open(
+    let model = gazepick_core::matching::onnx::OnnxEmbedder::open(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/siamese-mobilenetv2.onnx"),
     )
     .expect("committed model");
@@ -705,12 +705,13 @@ fn the_browser_demo_takes_robot_only_logs_and_pcds() {
 
     // The same depth + colour as a PCD (camera frame): the same objects (the log's superquadrics
     // are in base_link, the PCD's in the camera frame: compare through the log's camera pose).
-    let frame = gazepick_core::log::read_robot_log(&full_bytes, &Default::default()).expect("robot log").frames;
+    let frame = gazepick_core::io::log::read_robot_log(&full_bytes, &Default::default()).expect("robot log").frames;
     let f = frame.last().expect("a robot frame");
-    let cloud = gazepick_core::cloud::cloud_from_depth(&f.depth, &f.camera, &glam::DAffine3::IDENTITY).expect("cloud");
+    let cloud =
+        gazepick_core::base::cloud::cloud_from_depth(&f.depth, &f.camera, &glam::DAffine3::IDENTITY).expect("cloud");
     let colors = f.rgb.as_ref().expect("rgb").data.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
-    let cloud = gazepick_core::cloud::PointCloud { colors: Some(colors), ..cloud };
-    let pcd = gazepick_core::pcd::write_pcd(&cloud, gazepick_core::pcd::PcdEncoding::BinaryCompressed);
+    let cloud = gazepick_core::base::cloud::PointCloud { colors: Some(colors), ..cloud };
+    let pcd = gazepick_core::io::pcd::write_pcd(&cloud, gazepick_core::io::pcd::PcdEncoding::BinaryCompressed);
     let from_pcd = demo.load(&pcd, "frame.pcd").expect("pcd").clone();
     assert_eq!(from_pcd.input, Input::Cloud);
     assert_eq!(from_pcd.objects.len(), full.objects.len(), "objects from the PCD");
@@ -722,12 +723,12 @@ fn the_browser_demo_takes_robot_only_logs_and_pcds() {
         assert!(d < 0.005, "PCD object {} is {d} m from the log's nearest", o.id);
     }
     // An unorganized PCD cannot be drawn: a clear error, and the loaded input stays.
-    let flat = gazepick_core::cloud::PointCloud::unorganized(
+    let flat = gazepick_core::base::cloud::PointCloud::unorganized(
         cloud.points.iter().copied().filter(|p| p.is_finite()).collect(),
         glam::Vec3::ZERO,
     );
     let e = demo
-        .load(&gazepick_core::pcd::write_pcd(&flat, gazepick_core::pcd::PcdEncoding::Binary), "flat.pcd")
+        .load(&gazepick_core::io::pcd::write_pcd(&flat, gazepick_core::io::pcd::PcdEncoding::Binary), "flat.pcd")
         .expect_err("unorganized");
     assert!(e.to_string().contains("flat.pcd") && e.to_string().contains("unorganized"), "{e}");
     assert_eq!(demo.summary().expect("kept").log, "frame.pcd");

@@ -7,9 +7,9 @@
 use std::collections::BTreeMap;
 use std::io::Cursor;
 
-use gazepick_core::cloud::cloud_from_depth;
-use gazepick_core::estimate::{estimate_scene, EstimateOptions};
-use gazepick_core::log::{read_robot_log, LogOptions};
+use gazepick_core::base::cloud::cloud_from_depth;
+use gazepick_core::io::log::{read_robot_log, LogOptions};
+use gazepick_core::robot::estimate::{estimate_scene, EstimateOptions};
 use gazepick_eval::shape::{score_scene, CategoryStats};
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::scene::{scene_seed, World};

@@ -2,9 +2,9 @@
 //! in the same run, on generated partial views (one core: the `parallel` feature is off here).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use gazepick_core::estimate::{estimate_scene, fit_cluster, EstimateOptions};
-use gazepick_core::fit::probe_rays;
-use gazepick_core::synthetic::{fit_views, render_cloud};
+use gazepick_core::robot::estimate::{estimate_scene, fit_cluster, EstimateOptions};
+use gazepick_core::robot::fit::probe_rays;
+use gazepick_core::robot::synthetic::{fit_views, render_cloud};
 use glam::DVec3;
 
 /// The object's points and every other point in the plane frame, and the sensor there.

@@ -3,9 +3,9 @@
 //! pipeline in the same run.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use gazepick_core::estimate::{estimate_scene, EstimateOptions};
-use gazepick_core::pcd::read_pcd;
-use gazepick_core::synthetic::{demo_scene, render_cloud};
+use gazepick_core::io::pcd::read_pcd;
+use gazepick_core::robot::estimate::{estimate_scene, EstimateOptions};
+use gazepick_core::robot::synthetic::{demo_scene, render_cloud};
 
 fn bench_scene(c: &mut Criterion) {
     let mut group = c.benchmark_group("scene");

@@ -3,8 +3,8 @@
 //! ```sh
 //! cargo run --release -p gazepick-core --example estimate_pcd -- ../shared/data/pcl/milk_cartoon_all_small_clorox.pcd
 //! ```
-use gazepick_core::estimate::{estimate_scene, EstimateOptions};
-use gazepick_core::pcd::read_pcd;
+use gazepick_core::io::pcd::read_pcd;
+use gazepick_core::robot::estimate::{estimate_scene, EstimateOptions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args().nth(1).ok_or("usage: estimate_pcd FILE.pcd")?;

@@ -3,11 +3,11 @@
 //! (docs/DECISIONS.md).
 //!
 //! `cargo run --release -p gazepick-core --features native --example sweep_fixations -- DIR`
-use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
+use gazepick_core::glasses::fixations::{detect_fixations, fixation_agreement, FixationOptions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = std::env::args().nth(1).ok_or("usage: sweep_fixations DIR")?;
-    let rec = gazepick_core::neon::read_native_dir(std::path::Path::new(&dir))?;
+    let rec = gazepick_core::io::neon::read_native_dir(std::path::Path::new(&dir))?;
     let cam = rec.recording.camera.ok_or("no scene camera (calibration.bin)")?;
     let mut results = Vec::new();
     for velocity in [50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 120.0, 140.0] {

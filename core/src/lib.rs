@@ -3,39 +3,23 @@
 //! The perception core of gazepick: everything between a robot's RGB-D frame and the shape and pose
 //! of each object on the table, following Menendez et al. 2024 (§4.1-§4.2) and going beyond it.
 //!
-//! Data flow (one module per step, in this order):
+//! The crate is layered by stage; imports point one way (a test, `tests/layers.rs`, holds this):
 //!
-//! | module | step |
-//! | --- | --- |
-//! | [`camera`] | pinhole cameras with plumb_bob / rational distortion, project and unproject |
-//! | [`cloud`] | depth images (`16UC1` mm, `32FC1` m) to point clouds in the robot frame |
-//! | [`pcd`] | PCL's PCD files (ascii, binary, binary_compressed) to point clouds |
-//! | [`plane`] | RANSAC table plane with least-squares refinement and an oriented normal |
-//! | [`cluster`] | Euclidean clustering of the points above the table, on the plane's 2D coordinates |
-//! | [`hull`] | convex hulls, minimum-area rectangles and the paper's hull extrusion |
-//! | [`superquadric`] | the superquadric: inside-outside function, surface sampling, surface distance |
-//! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
-//! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
-//! | [`project`] | superquadrics seen by the robot camera: boxes, silhouettes, depth order, masked crops |
-//! | [`embed`] | crop embeddings behind a trait: the Siamese network (ONNX) or a classical colour/texture baseline |
-//! | [`identify`] | nearest robot crop, margin confidence, "unsure", multi-crop fusion |
-//! | [`localize`] | the glasses' pose from the objects they see and gravity; how far the gaze is from each object (ours) |
-//! | [`session`] | the asynchronous join: estimates and triggers in any order, answered when both exist |
-//! | [`ros2`] | ROS 2 messages (CDR): images, camera info, TF |
-//! | [`rosmsg`] | ROS 1 / ROS 2 messages decoded from the schema in the log (`ros1msg`, `ros2msg`) |
-//! | [`mcapread`] | MCAP messages with chunk CRCs checked and a record size cap |
-//! | [`log`] | MCAP robot logs -> depth frames with camera and `base_from_camera` |
-//! | [`gaze`] | gaze samples, fixations, blinks: the glasses side |
-//! | [`trigger`] | the intent trigger (dwell on an online fixation) and the glasses crops around it |
-//! | [`frames`] | a trigger's glasses crops from any source of scene frames (a log, a renderer) |
-//! | [`neon`] | native Neon / Pupil Invisible recordings (`gaze ps1.raw`, `.dtype`, `calibration.bin`) |
-//! | [`pupil`] | Pupil Cloud exports (`gaze.csv`, `fixations.csv`, `scene_camera.json`, ...) |
+//! | layer | holds | may import |
+//! | --- | --- | --- |
+//! | [`base`] | cameras, images, clouds, gaze samples, linear algebra, the seeded RNG | nothing of core |
+//! | [`io`] | MCAP, ROS messages, TF, robot and glasses logs, PCD, Pupil Cloud, Neon | `base` |
+//! | [`robot`] | table plane, clusters, superquadrics and their fit, the estimate, masks, crops, table colours | `base` |
+//! | [`matching`] | embedders (baseline, ONNX network), identification | `base` |
+//! | [`glasses`] | fixations, dwell trigger, glasses crops, snapping, localisation | `base`, `io`, `robot`, `matching` |
+//! | [`session`] | the asynchronous join of estimates and triggers | all above |
+//! | [`pipeline`] | the whole method on a stream: `gazepick run`, the page and the evaluation call it | all above |
 //!
 //! The required API is wasm-safe: bytes in, structs out, no threads, files or clocks. Fits run one
 //! object per rayon task with the `parallel` feature; `native` adds `std::fs` helpers.
 //!
 //! ```
-//! use gazepick_core::{estimate::{estimate_scene, EstimateOptions}, synthetic};
+//! use gazepick_core::{robot::estimate::{estimate_scene, EstimateOptions}, robot::synthetic};
 //! // A tabletop seen by an Xtion-like camera, built in code (see `synthetic`).
 //! let scene = synthetic::demo_scene();
 //! let cloud = synthetic::render_cloud(&scene, 1).expect("render");
@@ -44,37 +28,14 @@
 //! ```
 #![deny(missing_docs)]
 
-pub mod camera;
-pub mod cloud;
-pub mod cluster;
-pub mod embed;
+pub mod base;
 mod error;
-pub mod estimate;
-pub mod fit;
-pub mod frames;
-pub mod gaze;
-pub mod hull;
-pub mod identify;
-mod linalg;
-pub mod localize;
-pub mod log;
-pub mod mcapread;
-pub mod neon;
-#[cfg(feature = "onnx")]
-pub mod onnx;
-pub mod pcd;
+pub mod glasses;
+pub mod io;
+pub mod matching;
 pub mod pipeline;
-pub mod plane;
-pub mod project;
-pub mod pupil;
-pub mod rng;
-pub mod ros2;
-pub mod rosmsg;
+pub mod robot;
 pub mod session;
-pub mod snap;
-pub mod superquadric;
-pub mod synthetic;
-pub mod trigger;
 
 pub use error::Error;
 

@@ -11,22 +11,25 @@
 use glam::{DAffine3, DQuat};
 use serde::Serialize;
 
-use crate::camera::CameraModel;
-use crate::cloud::cloud_from_depth;
-use crate::embed::{Embedder, TableColourModel};
-use crate::estimate::{estimate_scene_timed, EstimateOptions, ObjectEstimate, SceneEstimate};
-use crate::frames::{trigger_crops, LogFrames, SceneFrames, TriggerCrops};
-use crate::gaze::GazeSample;
-use crate::identify::IdentifyOptions;
-use crate::localize::LocateOptions;
-use crate::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions, RobotFrame, TfBuffer};
-use crate::project::{
-    depth_in_camera, depth_in_same_camera, estimate_masks, robot_crops, table_colour_model, MaskOptions, ObjectMask,
-    RgbImage,
+use crate::base::camera::CameraModel;
+use crate::base::cloud::cloud_from_depth;
+use crate::base::gaze::GazeSample;
+use crate::base::image::RgbImage;
+use crate::glasses::crop::GlassesCropOptions;
+use crate::glasses::frames::{trigger_crops, LogFrames, SceneFrames, TriggerCrops};
+use crate::glasses::localize::LocateOptions;
+use crate::glasses::trigger::{DwellOptions, DwellTrigger, GazeStats, IntentTrigger, TriggerEvent};
+use crate::io::log::{read_glasses_log, read_robot_log, GlassesLog, GlassesOptions, LogOptions, RobotFrame, TfBuffer};
+use crate::io::ros2::Image;
+use crate::matching::embed::Embedder;
+use crate::matching::identify::IdentifyOptions;
+use crate::robot::background::table_colour_model;
+use crate::robot::background::TableColourModel;
+use crate::robot::estimate::{estimate_scene_timed, EstimateOptions, ObjectEstimate, SceneEstimate};
+use crate::robot::project::{
+    depth_in_camera, depth_in_same_camera, estimate_masks, robot_crops, MaskOptions, ObjectMask,
 };
-use crate::ros2::Image;
 use crate::session::{Answer, CropVariant, Session, TriggerScene};
-use crate::trigger::{DwellOptions, DwellTrigger, GazeStats, GlassesCropOptions, IntentTrigger, TriggerEvent};
 use crate::{Error, Result};
 
 /// Everything a run needs besides the log and the embedder.
@@ -59,7 +62,7 @@ pub struct RunOptions {
     pub glasses_background: bool,
     /// Localise the glasses against the robot's objects at each trigger (gravity from the
     /// glasses' orientation on /tf) and add the gaze geometry to the appearance distances
-    /// ([`crate::localize`]); `None`: off.
+    /// ([`crate::glasses::localize`]); `None`: off.
     pub localize: Option<LocateOptions>,
 }
 

@@ -16,14 +16,18 @@
 
 use serde::Serialize;
 
-use crate::camera::CameraModel;
-use crate::embed::{CropView, Embedder, Embedding, TableColourModel};
-use crate::estimate::ObjectEstimate;
-use crate::identify::{identify_with_prior, Identification, IdentifyOptions};
-use crate::localize::{locate_gaze, GazeScene, LocateOptions, Located};
-use crate::project::{BoxPx, RgbImage, RobotCrop};
-use crate::superquadric::Superquadric;
-use crate::trigger::{GlassesCrop, TriggerEvent};
+use crate::base::camera::CameraModel;
+use crate::base::image::{BoxPx, RgbImage};
+use crate::glasses::crop::GlassesCrop;
+use crate::glasses::localize::{locate_gaze, GazeScene, LocateOptions, Located};
+use crate::glasses::trigger::TriggerEvent;
+use crate::matching::embed::{CropView, Embedder, Embedding};
+use crate::matching::identify::{identify_with_prior, Identification, IdentifyOptions};
+use crate::robot::background::TableColourModel;
+use crate::robot::background::MIN_FOREGROUND;
+use crate::robot::estimate::ObjectEstimate;
+use crate::robot::project::RobotCrop;
+use crate::robot::superquadric::Superquadric;
 use crate::{Error, Result};
 
 /// Which robot crop is embedded.
@@ -110,7 +114,7 @@ struct Pending {
 }
 
 /// The whole glasses frame at a trigger, with what localising the glasses needs
-/// ([`crate::localize::locate_gaze`]).
+/// ([`crate::glasses::localize::locate_gaze`]).
 #[derive(Debug, Clone)]
 pub struct TriggerScene {
     /// The scene-camera frame at (or just before) the trigger.
@@ -123,9 +127,6 @@ pub struct TriggerScene {
     /// The scene camera.
     pub camera: CameraModel,
 }
-
-/// Glasses crops with less than this share of object-coloured pixels are embedded whole.
-pub const MIN_FOREGROUND: f32 = 0.05;
 
 /// The join of robot estimates and gaze triggers.
 pub struct Session<'e> {
@@ -171,7 +172,7 @@ impl<'e> Session<'e> {
 
     /// Localise the glasses at every trigger that brings its frame
     /// ([`Session::add_trigger_in_scene`]) and add the gaze geometry to the appearance distances
-    /// ([`crate::localize`]).
+    /// ([`crate::glasses::localize`]).
     pub fn with_localize(mut self, opts: LocateOptions) -> Self {
         self.locate = Some(opts);
         self
@@ -193,8 +194,8 @@ impl<'e> Session<'e> {
     }
 
     /// A robot estimate landed: embed its crops (`objects` are the estimate's objects, `crops` their
-    /// crops from [`crate::project::robot_crops`]; `background` the table colour model from
-    /// [`crate::project::table_colour_model`], or `None` to embed glasses crops whole) and answer
+    /// crops from [`crate::robot::project::robot_crops`]; `background` the table colour model from
+    /// [`crate::robot::background::table_colour_model`], or `None` to embed glasses crops whole) and answer
     /// every waiting trigger. Objects without a crop are left out of matching.
     pub fn add_estimate(
         &mut self,
@@ -338,8 +339,8 @@ impl<'e> Session<'e> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::embed::ColourTexture;
-    use crate::project::RgbImage;
+    use crate::base::image::RgbImage;
+    use crate::matching::embed::ColourTexture;
     use glam::DVec3;
 
     fn solid(w: u32, h: u32, rgb: [u8; 3]) -> RgbImage {
@@ -462,7 +463,7 @@ mod tests {
         let model = TableColourModel::learn(&robot, |i| Some(i % 40 < 20)).expect("model");
         // The wearer looks at the second red object (3).
         let gaze = px[3];
-        let crop_box = crate::trigger::glasses_crop_box(w, h, gaze, 192).expect("crop box");
+        let crop_box = crate::glasses::crop::glasses_crop_box(w, h, gaze, 192).expect("crop box");
         let g = GlassesCrop {
             stamp_ns: 0,
             gaze_px: [gaze.x as f32, gaze.y as f32],

@@ -4,8 +4,8 @@
 
 use std::path::PathBuf;
 
-use gazepick_core::pcd::read_pcd;
-use gazepick_core::rng::SplitMix64;
+use gazepick_core::base::rng::SplitMix64;
+use gazepick_core::io::pcd::read_pcd;
 
 mod common;
 

@@ -5,8 +5,8 @@
 //! Targets (issue 2): mean semi-axis error <= 2 mm, mean centre error <= 5 mm, mean yaw error
 //! <= 1.5 deg modulo symmetry, and no fit worse than 20 mm mean surface distance.
 
-use gazepick_core::estimate::{estimate_scene, EstimateOptions};
-use gazepick_core::synthetic::{fit_errors, fit_views, render_cloud};
+use gazepick_core::robot::estimate::{estimate_scene, EstimateOptions};
+use gazepick_core::robot::synthetic::{fit_errors, fit_views, render_cloud};
 
 #[test]
 fn partial_views_meet_the_accuracy_targets() {

@@ -5,8 +5,8 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
-use gazepick_core::neon::{read_native, read_native_dir};
+use gazepick_core::glasses::fixations::{detect_fixations, fixation_agreement, FixationOptions};
+use gazepick_core::io::neon::{read_native, read_native_dir};
 
 mod common;
 
@@ -172,7 +172,7 @@ fn invisible_style_recording_in_parts() {
     assert_eq!(r.gaze.iter().map(|g| g.worn).collect::<Vec<_>>(), [true, false, true]);
     assert_eq!(r.gaze[2].x_px, 30.0);
     assert_eq!(r.world_stamps_ns, [1_500, 35_000_000]);
-    assert_eq!(r.camera, Some(gazepick_core::camera::CameraModel::pupil_invisible()));
+    assert_eq!(r.camera, Some(gazepick_core::base::camera::CameraModel::pupil_invisible()));
     // Parts out of order in time are an error naming the stream.
     let mut bad = owned.clone();
     bad.insert("gaze ps2.time".into(), time(&[500]));

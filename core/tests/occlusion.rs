@@ -4,10 +4,10 @@
 //! sugar1 48 % hidden behind a milk carton with part of its top cut off, ends 16 mm off in the
 //! centre (nothing sees its far half); the mean stays under 3 mm.
 
-use gazepick_core::camera::CameraModel;
-use gazepick_core::estimate::{estimate_scene, EstimateOptions};
-use gazepick_core::superquadric::Superquadric;
-use gazepick_core::synthetic::{fit_errors, ids, look_at, render_cloud, table1, Room, SyntheticScene};
+use gazepick_core::base::camera::CameraModel;
+use gazepick_core::robot::estimate::{estimate_scene, EstimateOptions};
+use gazepick_core::robot::superquadric::Superquadric;
+use gazepick_core::robot::synthetic::{fit_errors, ids, look_at, render_cloud, table1, Room, SyntheticScene};
 use glam::{DAffine3, DVec2, DVec3};
 
 fn scene(rear: &str, front: &str, offset_m: f64, yaw_rad: f64) -> SyntheticScene {

@@ -5,9 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
-use gazepick_core::embed::{CropView, Embedder};
-use gazepick_core::onnx::{crop_tensor, OnnxEmbedder};
-use gazepick_core::project::RgbImage;
+use gazepick_core::base::image::RgbImage;
+use gazepick_core::matching::embed::{CropView, Embedder};
+use gazepick_core::matching::onnx::{crop_tensor, OnnxEmbedder};
 
 fn model_path() -> PathBuf {
     std::env::var_os("GAZEPICK_MODEL")
@@ -90,7 +90,7 @@ fn a_model_that_disagrees_with_its_card_is_refused() {
     let model = model_path();
     let bytes = std::fs::read(&model).expect("model");
     let card_text = std::fs::read_to_string(model.with_extension("json")).expect("card");
-    let mut card = gazepick_core::onnx::ModelCard::from_json(&card_text, "card.json").expect("card");
+    let mut card = gazepick_core::matching::onnx::ModelCard::from_json(&card_text, "card.json").expect("card");
     card.dim += 1;
     let e = OnnxEmbedder::from_bytes(&bytes, card.clone(), "m.onnx").expect_err("wrong dim");
     assert!(e.to_string().starts_with("m.onnx: output 0:"), "{e}");

@@ -4,9 +4,9 @@
 
 use std::path::PathBuf;
 
-use gazepick_core::estimate::{estimate_scene, plane_frame, EstimateOptions, ObjectEstimate};
-use gazepick_core::hull::{convex_hull, min_area_rect};
-use gazepick_core::pcd::read_pcd;
+use gazepick_core::io::pcd::read_pcd;
+use gazepick_core::robot::estimate::{estimate_scene, plane_frame, EstimateOptions, ObjectEstimate};
+use gazepick_core::robot::hull::{convex_hull, min_area_rect};
 use glam::{DVec2, Vec3};
 
 /// `../shared/data`, or `GAZEPICK_SHARED_DATA`. Absent data fails under CI and is reported loudly
@@ -24,7 +24,7 @@ fn shared_data() -> Option<PathBuf> {
     None
 }
 
-fn load(dir: &std::path::Path, name: &str) -> gazepick_core::cloud::PointCloud {
+fn load(dir: &std::path::Path, name: &str) -> gazepick_core::base::cloud::PointCloud {
     let path = dir.join("pcl").join(name);
     let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     read_pcd(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -141,7 +141,7 @@ fn pcl_tabletop_floor_clusters_and_carton() {
 /// cloud itself, where it finds them.
 #[test]
 fn pcl_cloud_as_a_robot_frame_runs_the_pipeline() {
-    use gazepick_core::log::RobotFrame;
+    use gazepick_core::io::log::RobotFrame;
     use gazepick_core::pipeline::{robot_estimates, RunOptions};
     let Some(dir) = shared_data() else { return };
     let scene = load(&dir, "milk_cartoon_all_small_clorox.pcd");

@@ -12,15 +12,16 @@
 //! One core: `RAYON_NUM_THREADS=1 cargo bench -p gazepick-eval --bench bench_identify`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use gazepick_core::camera::CameraModel;
-use gazepick_core::embed::ColourTexture;
-use gazepick_core::estimate::EstimateOptions;
-use gazepick_core::frames::{FramePart, SceneFrames};
-use gazepick_core::log::rgb_from_compressed;
+use gazepick_core::base::camera::CameraModel;
+use gazepick_core::base::image::{BoxPx, RgbImage};
+use gazepick_core::glasses::frames::{FramePart, SceneFrames};
+use gazepick_core::io::log::rgb_from_compressed;
+use gazepick_core::matching::embed::ColourTexture;
 use gazepick_core::pipeline::{
     answer_trigger, deliver_estimate, robot_estimates, session, GlassesInput, RunOptions, TriggerOutcome,
 };
-use gazepick_core::project::{BoxPx, MaskOptions, RgbImage};
+use gazepick_core::robot::estimate::EstimateOptions;
+use gazepick_core::robot::project::MaskOptions;
 use gazepick_eval::identify::trial::dwell_trigger;
 use gazepick_eval::identify::world::{glasses_tf, robot_frame};
 use gazepick_sim::catalog::Catalog;
@@ -84,8 +85,8 @@ fn bench_identify(c: &mut Criterion) {
     let event = event.expect("a trigger during the dwell");
     let egocam = Egocam::new(spec.wearer.profile.camera());
     let frames_for = |frames_before: usize, world: &mut World| {
-        let opts = gazepick_core::trigger::GlassesCropOptions { frames_before, ..ours.crops };
-        let stamps = gazepick_core::trigger::trigger_frames(&event, &trial.frame_stamps_ns, &opts);
+        let opts = gazepick_core::glasses::crop::GlassesCropOptions { frames_before, ..ours.crops };
+        let stamps = gazepick_core::glasses::crop::trigger_frames(&event, &trial.frame_stamps_ns, &opts);
         let jpegs = stamps
             .iter()
             .map(|&stamp| {

@@ -1,7 +1,7 @@
 //! Mask IoU of the core's superquadric masks against the rendered ids, ours and the paper's rule:
 //! `cargo run --release -p gazepick-eval --example mask_iou -- [SCENES] [SPEC]`.
 
-use gazepick_core::project::MaskOptions;
+use gazepick_core::robot::project::MaskOptions;
 use gazepick_eval::identify::scene_seeds;
 use gazepick_eval::shape::mask_eval;
 use gazepick_sim::catalog::Catalog;

@@ -4,7 +4,7 @@
 //! functions as `gazepick run`, the browser page and the live node: the robot side through
 //! [`gazepick_core::pipeline::robot_estimates`] and a [`gazepick_core::session::Session`], each
 //! trigger through [`gazepick_core::pipeline::answer_trigger`] with the glasses frames rendered on
-//! demand behind [`gazepick_core::frames::SceneFrames`]. Nothing here re-implements a step of the
+//! demand behind [`gazepick_core::glasses::frames::SceneFrames`]. Nothing here re-implements a step of the
 //! pipeline; what it adds is the truth the answers are scored against.
 //!
 //! | module | protocol |

@@ -8,8 +8,8 @@
 
 use std::collections::BTreeMap;
 
-use gazepick_core::estimate::{estimate_scene, EstimateOptions};
-use gazepick_core::superquadric::{surface_distance, Superquadric};
+use gazepick_core::robot::estimate::{estimate_scene, EstimateOptions};
+use gazepick_core::robot::superquadric::{surface_distance, Superquadric};
 use serde::Serialize;
 
 use gazepick_sim::scene::{scene_seed, Scene, World};
@@ -99,7 +99,7 @@ fn params(sq: &Superquadric) -> [f64; 5] {
 /// Match estimates to ground truth and add the errors to `per_category`; returns (missed, spurious).
 pub fn score_scene(
     scene: &Scene,
-    est: &gazepick_core::estimate::SceneEstimate,
+    est: &gazepick_core::robot::estimate::SceneEstimate,
     per_category: &mut BTreeMap<String, CategoryStats>,
 ) -> (usize, usize) {
     let mut used = vec![false; est.objects.len()];
@@ -271,15 +271,15 @@ pub struct MaskScore {
 
 /// The estimated object nearest to a true centre (`base`), if within [`MATCH_RADIUS_M`].
 pub fn matched_estimate(
-    est: &gazepick_core::estimate::SceneEstimate,
+    est: &gazepick_core::robot::estimate::SceneEstimate,
     centre_m: glam::DVec3,
-) -> Option<&gazepick_core::estimate::ObjectEstimate> {
+) -> Option<&gazepick_core::robot::estimate::ObjectEstimate> {
     est.nearest(centre_m).filter(|e| e.superquadric.center_m.distance(centre_m) <= MATCH_RADIUS_M)
 }
 
 /// IoU of an estimated visible mask with the pixels of `id` in an id image `width` wide (0 when
 /// both are empty).
-pub fn mask_iou(ids: &[u32], width: u32, id: u32, mask: &gazepick_core::project::ObjectMask) -> f64 {
+pub fn mask_iou(ids: &[u32], width: u32, id: u32, mask: &gazepick_core::robot::project::ObjectMask) -> f64 {
     let (mut inter, mut union) = (0u64, 0u64);
     for (i, &x) in ids.iter().enumerate() {
         let (t, p) = (x == id, mask.at(i as u32 % width.max(1), i as u32 / width.max(1)));
@@ -297,8 +297,8 @@ pub fn mask_iou(ids: &[u32], width: u32, id: u32, mask: &gazepick_core::project:
 /// to the nearest estimated object (centre within [`MATCH_RADIUS_M`]).
 pub fn score_masks(
     scene: &Scene,
-    est: &gazepick_core::estimate::SceneEstimate,
-    masks: &[gazepick_core::project::ObjectMask],
+    est: &gazepick_core::robot::estimate::SceneEstimate,
+    masks: &[gazepick_core::robot::project::ObjectMask],
 ) -> MaskScore {
     let w = scene.frame.width_px;
     let ids = &scene.frame.ids;
@@ -356,7 +356,7 @@ pub fn mask_eval(
     spec: &SceneSpec,
     pool: &[usize],
     seeds: &[u64],
-    rules: &[gazepick_core::project::MaskOptions],
+    rules: &[gazepick_core::robot::project::MaskOptions],
 ) -> Result<Vec<MaskSummary>> {
     let mut out = vec![MaskSummary::default(); rules.len()];
     for &seed in seeds {
@@ -364,9 +364,9 @@ pub fn mask_eval(
         let cloud = scene.cloud()?;
         let est = estimate_scene(&cloud, &EstimateOptions::default())?;
         let camera_from_base = scene.layout.base_from_camera.inverse();
-        let depth = gazepick_core::project::depth_in_same_camera(&est, &cloud, &scene.layout.camera)?;
+        let depth = gazepick_core::robot::project::depth_in_same_camera(&est, &cloud, &scene.layout.camera)?;
         for (rule, sum) in rules.iter().zip(out.iter_mut()) {
-            let masks = gazepick_core::project::estimate_masks(
+            let masks = gazepick_core::robot::project::estimate_masks(
                 &est,
                 &scene.layout.camera,
                 &camera_from_base,

@@ -2,8 +2,8 @@
 //! superquadric masks against the rendered ids, and the paper's protocol end to end with the
 //! classical baseline embedder.
 
-use gazepick_core::embed::ColourTexture;
-use gazepick_core::project::MaskOptions;
+use gazepick_core::matching::embed::ColourTexture;
+use gazepick_core::robot::project::MaskOptions;
 use gazepick_eval::identify::{identify_eval, scene_seeds, IdentifyEvalOptions};
 use gazepick_eval::shape::mask_eval;
 use gazepick_sim::catalog::Catalog;
@@ -68,9 +68,9 @@ fn the_paper_protocol_identifies_the_gazed_object_well_above_chance() -> anyhow:
 
 #[test]
 fn masks_map_unregistered_depth_into_another_colour_camera() -> anyhow::Result<()> {
-    use gazepick_core::camera::CameraModel;
-    use gazepick_core::estimate::{estimate_scene, EstimateOptions};
-    use gazepick_core::project::{depth_in_camera, estimate_masks};
+    use gazepick_core::base::camera::CameraModel;
+    use gazepick_core::robot::estimate::{estimate_scene, EstimateOptions};
+    use gazepick_core::robot::project::{depth_in_camera, estimate_masks};
     use gazepick_eval::shape::{mask_iou, matched_estimate};
     use gazepick_sim::render::Outputs;
     // A Kinect-class pair: the colour camera 25 mm to the side of the depth camera, with its own

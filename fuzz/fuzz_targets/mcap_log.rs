@@ -3,5 +3,5 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let _ = gazepick_core::log::read_robot_log(data, &gazepick_core::log::LogOptions::default());
+    let _ = gazepick_core::io::log::read_robot_log(data, &gazepick_core::io::log::LogOptions::default());
 });

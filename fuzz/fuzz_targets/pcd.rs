@@ -3,5 +3,5 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let _ = gazepick_core::pcd::read_pcd(data);
+    let _ = gazepick_core::io::pcd::read_pcd(data);
 });

@@ -8,7 +8,7 @@
 use std::io::Cursor;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use gazepick_core::synthetic::{Room, SyntheticScene};
+use gazepick_core::robot::synthetic::{Room, SyntheticScene};
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::render::Outputs;
 use gazepick_sim::scene::{scene_seed, World};

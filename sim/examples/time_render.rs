@@ -6,7 +6,7 @@ fn main() -> anyhow::Result<()> {
     let spec = SceneSpec::parse(gazepick_sim::spec::OCCLUSION200_SPEC, "occ")?;
     let mut world = World::new(Catalog::builtin()?)?;
     let pool = spec.pool_indices(&world.catalog, "occ")?;
-    let mut rng = gazepick_core::rng::SplitMix64::new(5);
+    let mut rng = gazepick_core::base::rng::SplitMix64::new(5);
     let (mut tp, mut ts, mut n) = (0.0, 0.0, 0);
     let mut ok = None;
     for _ in 0..50 {
@@ -39,7 +39,7 @@ fn main() -> anyhow::Result<()> {
     }
     println!("render solo ids: {:.2} ms", t.elapsed().as_secs_f64() * 100.0);
     let mut small = view;
-    small.camera = gazepick_core::camera::CameraModel::pinhole(
+    small.camera = gazepick_core::base::camera::CameraModel::pinhole(
         160,
         120,
         l.camera.fx / 4.0,

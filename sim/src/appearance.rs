@@ -4,7 +4,7 @@
 //! the right half the back; row 0 is the top of the side (`v = 1`). The renderer maps an
 //! object-frame point to it by `omega = atan2(y / a2, x / a1)` and `v = (z / a3 + 1) / 2`.
 
-use gazepick_core::rng::SplitMix64;
+use gazepick_core::base::rng::SplitMix64;
 
 use crate::catalog::{Appearance, PanelShape, Rgb, Side};
 

@@ -371,8 +371,8 @@ impl ObjectDef {
         &self,
         center_m: glam::DVec3,
         rotation: glam::DQuat,
-    ) -> gazepick_core::superquadric::Superquadric {
-        gazepick_core::superquadric::Superquadric { size_m: self.size_m, shape: self.shape, center_m, rotation }
+    ) -> gazepick_core::robot::superquadric::Superquadric {
+        gazepick_core::robot::superquadric::Superquadric { size_m: self.size_m, shape: self.shape, center_m, rotation }
     }
 
     /// Radius of the footprint's bounding circle, m.

@@ -6,7 +6,7 @@
 //! held-out objects never appears in training or validation scenes: they are the "new objects
 //! without retraining" of the evaluation. Everything is a function of the spec and the seed.
 
-use gazepick_core::rng::SplitMix64;
+use gazepick_core::base::rng::SplitMix64;
 use serde::Serialize;
 
 use crate::catalog::Catalog;

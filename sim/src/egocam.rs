@@ -12,8 +12,8 @@
 //! image motion needs (one per two pixels of motion, at most `max_subframes`), which gives motion
 //! blur as in the paper's Figure 11a. The id image (ground truth) is the one at the stamp.
 
-use gazepick_core::camera::CameraModel;
-use gazepick_core::rng::SplitMix64;
+use gazepick_core::base::camera::CameraModel;
+use gazepick_core::base::rng::SplitMix64;
 use glam::DVec2;
 use rayon::prelude::*;
 

@@ -4,7 +4,7 @@
 //! Deterministic: the seeded [`SplitMix64`] stream, `libm` trigonometry and rapier's
 //! `enhanced-determinism` give bit-identical poses on every platform for the same seed.
 
-use gazepick_core::{camera::CameraModel, rng::SplitMix64, superquadric::Superquadric};
+use gazepick_core::{base::camera::CameraModel, base::rng::SplitMix64, robot::superquadric::Superquadric};
 use glam::{DAffine3, DQuat, DVec2, DVec3, Vec3};
 use rapier3d::prelude::*;
 
@@ -227,7 +227,7 @@ pub fn propose(
     let center = DVec2::new(dist, 0.0);
     let pan = rng.uniform(-spec.camera.pan_jitter_deg, spec.camera.pan_jitter_deg) * deg;
     let target = DVec3::new(center.x, center.x * libm::tan(pan), table_h + 0.06);
-    let base_from_camera = gazepick_core::synthetic::look_at(eye, target).ok_or(Reject::Camera)?;
+    let base_from_camera = gazepick_core::robot::synthetic::look_at(eye, target).ok_or(Reject::Camera)?;
     let [fx, fy, cx, cy] = spec.camera.intrinsics;
     let camera = CameraModel::pinhole(spec.camera.size_px[0], spec.camera.size_px[1], fx, fy, cx, cy)
         .map_err(|_| Reject::Camera)?;

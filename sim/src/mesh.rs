@@ -111,7 +111,7 @@ pub fn box_mesh(half_m: Vec3) -> Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gazepick_core::superquadric::Superquadric;
+    use gazepick_core::robot::superquadric::Superquadric;
 
     #[test]
     fn mesh_vertices_lie_on_the_surface_and_normals_point_out() {

@@ -36,7 +36,7 @@ pub fn depth_colors(depth_mm: &[u16], near_mm: u16, far_mm: u16) -> Vec<u8> {
 
 /// Instance ids as distinct colours (table brown, room grey, nothing black).
 pub fn id_colors(ids: &[u32]) -> Vec<u8> {
-    use gazepick_core::project::PALETTE;
+    use gazepick_core::robot::project::PALETTE;
     ids.iter()
         .flat_map(|&id| match id {
             ID_NONE => [0, 0, 0],

@@ -1,6 +1,6 @@
 //! The MCAP writer: one log per scene, ROS 2 messages in CDR with `ros2msg` schemas (profile
 //! `ros2`, zstd chunks), readable by Foxglove, the Python `mcap-ros2-support` package and
-//! [`gazepick_core::log`].
+//! [`gazepick_core::io::log`].
 //!
 //! | topic | type | content |
 //! | --- | --- | --- |
@@ -24,7 +24,7 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
-use gazepick_core::ros2::{self, CameraInfo, Header, Image, TfMessage, Time, TransformStamped};
+use gazepick_core::io::ros2::{self, CameraInfo, Header, Image, TfMessage, Time, TransformStamped};
 use glam::{DAffine3, DMat3, DQuat, DVec3};
 
 use crate::error::{Error, Result};
@@ -296,8 +296,8 @@ pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses:
 
 /// A trial as Pupil Labs would export it: measured gaze, scene frame stamps, fixations (the
 /// planned ones, at the mean measured gaze over each), blinks and the scene camera.
-pub fn pupil_recording(trial: &crate::wearer::Trial) -> gazepick_core::gaze::GazeRecording {
-    use gazepick_core::gaze::{Blink, Fixation, GazeRecording};
+pub fn pupil_recording(trial: &crate::wearer::Trial) -> gazepick_core::base::gaze::GazeRecording {
+    use gazepick_core::base::gaze::{Blink, Fixation, GazeRecording};
     let fixations = trial
         .events
         .iter()
@@ -355,7 +355,7 @@ pub fn write_pupil_export(
         rec.world_stamps_ns.retain(|t| frames.iter().any(|(s, _)| s == t));
     }
     let id = format!("gazepick-{:016x}", trial.seed);
-    for (name, bytes) in gazepick_core::pupil::cloud_export_files(&rec, &id) {
+    for (name, bytes) in gazepick_core::io::pupil::cloud_export_files(&rec, &id) {
         let p = dir.join(name);
         std::fs::write(&p, bytes).map_err(io(&p))?;
     }

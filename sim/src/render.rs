@@ -6,7 +6,7 @@
 //! projection `u = fx x / z + cx` of an optical-frame point, as in `core::camera`.
 
 use bytemuck::{Pod, Zeroable};
-use gazepick_core::camera::CameraModel;
+use gazepick_core::base::camera::CameraModel;
 use glam::{DAffine3, Mat4, Vec3};
 use wgpu::util::DeviceExt;
 

@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use gazepick_core::{rng::SplitMix64, superquadric::Superquadric};
+use gazepick_core::{base::rng::SplitMix64, robot::superquadric::Superquadric};
 use glam::{DAffine3, DQuat, DVec3, Mat4, Quat, Vec3};
 use serde::Serialize;
 
@@ -121,8 +121,8 @@ pub struct Scene {
 
 impl Scene {
     /// The robot's depth as a point cloud in `base` (the scene's true camera pose).
-    pub fn cloud(&self) -> Result<gazepick_core::cloud::PointCloud> {
-        use gazepick_core::cloud::{cloud_from_depth, DepthData, DepthImage};
+    pub fn cloud(&self) -> Result<gazepick_core::base::cloud::PointCloud> {
+        use gazepick_core::base::cloud::{cloud_from_depth, DepthData, DepthImage};
         let depth =
             DepthImage::new(self.frame.width_px, self.frame.height_px, DepthData::Millimetres(self.depth_mm.clone()))?;
         Ok(cloud_from_depth(&depth, &self.layout.camera, &self.layout.base_from_camera)?)

@@ -5,7 +5,7 @@
 //! camera baseline, missing depth at depth discontinuities and at grazing angles, out-of-range
 //! depth, all written as `16UC1` millimetres with 0 = invalid.
 
-use gazepick_core::{rng::SplitMix64, synthetic::xtion_axial_sigma_m};
+use gazepick_core::{base::rng::SplitMix64, robot::synthetic::xtion_axial_sigma_m};
 
 use crate::render::Frame;
 

@@ -13,9 +13,9 @@
 //! vectors in `base` (truth) or in the scene camera frame (measurements). Angles in degrees only
 //! in specs, radians in code.
 
-use gazepick_core::camera::CameraModel;
-use gazepick_core::gaze::GazeSample;
-use gazepick_core::rng::SplitMix64;
+use gazepick_core::base::camera::CameraModel;
+use gazepick_core::base::gaze::GazeSample;
+use gazepick_core::base::rng::SplitMix64;
 use glam::{DAffine3, DMat3, DVec2, DVec3, Vec3};
 use parry3d::math::Pose;
 use parry3d::query::{Ray, RayCast};
@@ -382,8 +382,10 @@ struct PlanFix {
 /// `scene_seed`: the evaluation's trials and `generate --wearer` logs use the same one, so a log
 /// replays an evaluation trial.
 pub fn trial_seed(scene_seed: u64, object_id: u32, trial: u32) -> u64 {
-    gazepick_core::rng::SplitMix64::new(scene_seed ^ (u64::from(object_id) << 32) ^ (u64::from(trial) << 48) ^ 0x1d)
-        .next_u64()
+    gazepick_core::base::rng::SplitMix64::new(
+        scene_seed ^ (u64::from(object_id) << 32) ^ (u64::from(trial) << 48) ^ 0x1d,
+    )
+    .next_u64()
 }
 
 /// The sensor-noise seed of frame `frame_index` (its index in [`Trial::frame_stamps_ns`]) of the

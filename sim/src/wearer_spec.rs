@@ -1,7 +1,7 @@
 //! `[wearer]` of a scene spec: the glasses profile and the wearer's ranges. Apart from the
 //! wearer itself so that specs parse where the renderer does not build (the browser).
 
-use gazepick_core::camera::{CameraModel, Distortion};
+use gazepick_core::base::camera::{CameraModel, Distortion};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};

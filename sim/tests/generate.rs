@@ -1,6 +1,6 @@
 //! Scene generation: determinism, the spec's constraints on 100 seeds, bounded failure.
 
-use gazepick_core::rng::SplitMix64;
+use gazepick_core::base::rng::SplitMix64;
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::layout::{self, TIPPED_RAD};
 use gazepick_sim::scene::{scene_seed, World};
@@ -120,7 +120,7 @@ fn unmeetable_visibility_ends_after_the_attempt_budget() -> anyhow::Result<()> {
 
 #[test]
 fn empty_tables_and_crowded_tables_generate_and_estimate() -> anyhow::Result<()> {
-    use gazepick_core::estimate::{estimate_scene, EstimateOptions};
+    use gazepick_core::robot::estimate::{estimate_scene, EstimateOptions};
     let mut w = world()?;
     let empty = SceneSpec::parse("name = \"empty\"\n[objects]\ncount = 0\nmin_occluded = 0\n", "empty.toml")?;
     let pool = empty.pool_indices(&w.catalog, "empty.toml")?;

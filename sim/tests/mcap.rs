@@ -2,8 +2,8 @@
 
 use std::io::Cursor;
 
-use gazepick_core::cloud::DepthData;
-use gazepick_core::log::{messages_on, read_robot_log, LogOptions};
+use gazepick_core::base::cloud::DepthData;
+use gazepick_core::io::log::{messages_on, read_robot_log, LogOptions};
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::record::{topics, write_scene};
 use gazepick_sim::scene::{Scene, World};
@@ -116,7 +116,7 @@ fn python_mcap_ros2_support_decodes_the_log() -> anyhow::Result<()> {
 /// A scene with a wearer trial: the glasses topics decode (ours and Python's) to what was written.
 #[test]
 fn glasses_topics_round_trip() -> anyhow::Result<()> {
-    use gazepick_core::ros2::{CameraInfo as Info, CompressedImage, Gaze};
+    use gazepick_core::io::ros2::{CameraInfo as Info, CompressedImage, Gaze};
     use gazepick_sim::egocam::{EgoOptions, Egocam, Shot};
     use gazepick_sim::record::{write_log, GlassesLog};
     use gazepick_sim::wearer::{plan_trial, SceneRays};
@@ -356,7 +356,7 @@ fn log_written_by_python_mcap_ros2_support_decodes() -> anyhow::Result<()> {
         want["rgb"].as_array().into_iter().flatten().filter_map(|v| v.as_u64()).map(|v| v as u8).collect();
     assert_eq!(f.rgb.as_ref().map(|r| r.data.clone()), Some(rgb));
     assert_eq!((f.camera.fx, f.camera.fy, f.camera.cx, f.camera.cy), (525.0, 524.0, 3.5, 2.5));
-    assert_eq!(f.camera.distortion, gazepick_core::camera::Distortion::PlumbBob([0.01, -0.02, 0.0, 0.0, 0.001]));
+    assert_eq!(f.camera.distortion, gazepick_core::base::camera::Distortion::PlumbBob([0.01, -0.02, 0.0, 0.0, 0.001]));
     // base_from_optical = base_from_body (interpolated: x 0.11) * body_from_optical.
     let t = f.base_from_camera.ok_or_else(|| anyhow::anyhow!("no TF"))?;
     let q = |v: &serde_json::Value| {
@@ -374,7 +374,7 @@ fn log_written_by_python_mcap_ros2_support_decodes() -> anyhow::Result<()> {
     // huge allocation (a flipped record length once asked mcap::MessageStream for 144 PB; the
     // core's reader caps records at 256 MiB); truncated ones are errors.
     let bytes = std::fs::read(&path)?;
-    let mut rng = gazepick_core::rng::SplitMix64::new(9);
+    let mut rng = gazepick_core::base::rng::SplitMix64::new(9);
     for _ in 0..300 {
         let mut b = bytes.clone();
         let at = rng.below(b.len());

@@ -1,10 +1,10 @@
 //! The wgpu renderer against an independent reference: the core's analytic ray caster
-//! (`gazepick_core::synthetic`) on the same superquadrics, table and camera. Agreement checks the
+//! (`gazepick_core::robot::synthetic`) on the same superquadrics, table and camera. Agreement checks the
 //! projection conventions (pixel centres, intrinsics, optical frame), the linear depth and the
 //! meshes at once.
 
-use gazepick_core::cloud::DepthData;
-use gazepick_core::synthetic::{ids, SyntheticScene};
+use gazepick_core::base::cloud::DepthData;
+use gazepick_core::robot::synthetic::{ids, SyntheticScene};
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::render::Outputs;
 use gazepick_sim::scene::World;

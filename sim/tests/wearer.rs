@@ -1,7 +1,7 @@
 //! The wearer: gaze truth against the rendered id image, lens model round trip, Pupil Cloud
 //! export round trip, determinism, and the bad-input cases (target hidden, impossible spec).
 
-use gazepick_core::camera::CameraModel;
+use gazepick_core::base::camera::CameraModel;
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::egocam::{square_region, EgoOptions, Egocam, Shot};
 use gazepick_sim::layout::Layout;
@@ -131,7 +131,7 @@ fn pupil_cloud_export_reads_back_identically() -> anyhow::Result<()> {
     )?;
     let dir = tempfile::tempdir()?;
     write_pupil_export(dir.path(), &t, &[(stamp, frame)])?;
-    let back = gazepick_core::pupil::read_cloud_dir(dir.path())?;
+    let back = gazepick_core::io::pupil::read_cloud_dir(dir.path())?;
     let want = pupil_recording(&t);
     assert_eq!(back.gaze.len(), t.samples.len());
     for (a, b) in back.gaze.iter().zip(&t.samples) {
@@ -149,11 +149,11 @@ fn pupil_cloud_export_reads_back_identically() -> anyhow::Result<()> {
     let index = stamp_index(&t, stamp);
     assert!(dir.path().join(format!("frames/{index:06}.png")).is_file());
     // The frames folder reads back: the one frame written, at its size.
-    let paths = gazepick_core::pupil::frame_paths(dir.path())?;
+    let paths = gazepick_core::io::pupil::frame_paths(dir.path())?;
     assert_eq!(paths.len(), 1);
-    let (w, h, rgb) = gazepick_core::pupil::read_frame(dir.path(), 0)?;
+    let (w, h, rgb) = gazepick_core::io::pupil::read_frame(dir.path(), 0)?;
     assert_eq!((w, h, rgb.len()), (1088, 1080, 1088 * 1080 * 3));
-    assert!(gazepick_core::pupil::read_frame(dir.path(), 1).is_err());
+    assert!(gazepick_core::io::pupil::read_frame(dir.path(), 1).is_err());
     Ok(())
 }
 
@@ -265,7 +265,7 @@ fn impossible_wearer_specs_fail_up_front() -> anyhow::Result<()> {
 /// F1 0.76 over 9 trials). Pupil Labs' detector compensates head motion; ours does not yet.
 #[test]
 fn fixation_detector_finds_the_planned_fixations() -> anyhow::Result<()> {
-    use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
+    use gazepick_core::glasses::fixations::{detect_fixations, fixation_agreement, FixationOptions};
     let (mut matched, mut reference, mut detected, mut dwells_found, mut trials) = (0, 0, 0, 0, 0);
     for seed in [1u64, 2, 3] {
         let (world, spec, scene) = setup(seed)?;
@@ -275,7 +275,7 @@ fn fixation_detector_finds_the_planned_fixations() -> anyhow::Result<()> {
             let ours = detect_fixations(&t.samples, &t.camera, &FixationOptions::default());
             let a = fixation_agreement(&planned, &ours);
             if std::env::var_os("FIX_DEBUG").is_some() {
-                let ms = |f: &gazepick_core::gaze::Fixation| {
+                let ms = |f: &gazepick_core::base::gaze::Fixation| {
                     ((f.start_ns - t.start_ns) / 1_000_000, (f.end_ns - t.start_ns) / 1_000_000)
                 };
                 eprintln!(

@@ -6,17 +6,19 @@
 //! pixels and JSON for the page. It is plain Rust (no wasm-bindgen types), so native tests can
 //! drive it; `lib.rs` exports it.
 
-use gazepick_core::cloud::DepthImage;
-use gazepick_core::embed::{ColourTexture, Embedder, TableColourModel};
-use gazepick_core::gaze::GazeSample;
-use gazepick_core::log::{read_glasses_log, read_robot_log, GlassesLog, RobotFrame, TfBuffer};
-use gazepick_core::mcapread::{for_each_message, MAX_RECORD_BYTES};
-use gazepick_core::onnx::OnnxEmbedder;
+use gazepick_core::base::cloud::DepthImage;
+use gazepick_core::base::gaze::GazeSample;
+use gazepick_core::base::image::RgbImage;
+use gazepick_core::glasses::crop::snapped_glasses_crop;
+use gazepick_core::glasses::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
+use gazepick_core::io::log::{read_glasses_log, read_robot_log, GlassesLog, RobotFrame, TfBuffer};
+use gazepick_core::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use gazepick_core::matching::embed::{ColourTexture, Embedder};
+use gazepick_core::matching::onnx::OnnxEmbedder;
 use gazepick_core::pipeline::{replay, robot_estimates, EstimateRecord, ReplayInput, RunOptions, RunReport};
-use gazepick_core::project::{robot_crops, silhouette_outline, RgbImage, RobotCrop};
+use gazepick_core::robot::background::TableColourModel;
+use gazepick_core::robot::project::{robot_crops, silhouette_outline, RobotCrop};
 use gazepick_core::session::{Answer, RobotView, Session};
-use gazepick_core::snap::snapped_glasses_crop;
-use gazepick_core::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
 use gazepick_core::{Error, Result};
 use glam::{DVec2, DVec3};
 use serde::Serialize;
@@ -223,7 +225,7 @@ impl Demo {
         }
     }
 
-    fn identify_options(&self, which: Which) -> gazepick_core::identify::IdentifyOptions {
+    fn identify_options(&self, which: Which) -> gazepick_core::matching::identify::IdentifyOptions {
         let mut o = self.options.identify;
         if let (Which::Network, Some(n)) = (which, &self.network) {
             o.max_distance = n.card().threshold;
@@ -232,7 +234,7 @@ impl Demo {
     }
 
     /// The dwell trigger's options (the pointer's and a dropped recording's).
-    pub fn dwell_options(&self) -> gazepick_core::trigger::DwellOptions {
+    pub fn dwell_options(&self) -> gazepick_core::glasses::trigger::DwellOptions {
         self.options.dwell
     }
 
@@ -341,7 +343,7 @@ impl Demo {
     /// Load an organized PCD (robot side only; see [`RobotFrame::from_organized_cloud`]).
     pub fn load_pcd(&mut self, bytes: &[u8], name: &str) -> Result<&Summary> {
         let t0 = (self.clock)();
-        let cloud = gazepick_core::pcd::read_pcd(bytes)
+        let cloud = gazepick_core::io::pcd::read_pcd(bytes)
             .map_err(|e| Error::Context { what: format!("{name}: reading the PCD"), inner: Box::new(e) })?;
         let frame = RobotFrame::from_organized_cloud(&cloud, name)?;
         let t1 = (self.clock)();
@@ -633,7 +635,7 @@ pub struct RecordingSummary {
     /// What the core's dwell trigger fires on the recorded gaze (as in `gazepick run`).
     pub triggers: Vec<TriggerEvent>,
     /// The core's I-VT fixations against the device's (`None`: the recording has none).
-    pub fixations: Option<gazepick_core::gaze::FixationAgreement>,
+    pub fixations: Option<gazepick_core::glasses::fixations::FixationAgreement>,
     /// The gaze trace for drawing: `[t s, x px, y px]`, at most [`TRACE_POINTS`] (evenly
     /// subsampled), invalid samples left out.
     pub trace: Vec<[f32; 3]>,
@@ -648,12 +650,12 @@ pub const TRACE_POINTS: usize = 2000;
 /// export's `scene_camera.json`); without one there is nothing to measure angles with.
 pub fn recording_summary(
     files: &std::collections::BTreeMap<String, &[u8]>,
-    dwell: gazepick_core::trigger::DwellOptions,
+    dwell: gazepick_core::glasses::trigger::DwellOptions,
 ) -> Result<RecordingSummary> {
-    use gazepick_core::gaze::{detect_fixations, fixation_agreement, FixationOptions};
+    use gazepick_core::glasses::fixations::{detect_fixations, fixation_agreement, FixationOptions};
     let (source, rec, read) = if let Some(gaze_csv) = files.get("gaze.csv") {
         let get = |n: &str| files.get(n).copied();
-        let export = gazepick_core::pupil::CloudExport {
+        let export = gazepick_core::io::pupil::CloudExport {
             gaze_csv,
             world_timestamps_csv: get("world_timestamps.csv"),
             fixations_csv: get("fixations.csv"),
@@ -666,9 +668,9 @@ pub fn recording_summary(
             .filter(|n| files.contains_key(**n))
             .map(|n| n.to_string())
             .collect();
-        ("pupil-cloud", gazepick_core::pupil::read_cloud_export(&export)?, read)
+        ("pupil-cloud", gazepick_core::io::pupil::read_cloud_export(&export)?, read)
     } else {
-        let native = gazepick_core::neon::read_native(files)?;
+        let native = gazepick_core::io::neon::read_native(files)?;
         ("neon-native", native.recording, native.files_read)
     };
     let camera = rec.camera.ok_or_else(|| Error::Run {
@@ -717,7 +719,7 @@ fn empty_report(name: &str) -> RunReport {
 
 /// A colour per object.
 pub fn palette(k: usize) -> [u8; 3] {
-    use gazepick_core::project::PALETTE;
+    use gazepick_core::robot::project::PALETTE;
     PALETTE[k % PALETTE.len()]
 }
 
@@ -725,7 +727,7 @@ fn rgba(img: &RgbImage) -> Vec<u8> {
     img.data.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect()
 }
 
-fn object_views(e: &EstimateRecord, camera: &gazepick_core::camera::CameraModel) -> Vec<ObjectView> {
+fn object_views(e: &EstimateRecord, camera: &gazepick_core::base::camera::CameraModel) -> Vec<ObjectView> {
     e.objects
         .iter()
         .map(|o| {

@@ -10,9 +10,9 @@
 pub mod demo;
 
 use demo::{Demo, Which};
-use gazepick_core::embed::{CropView, Embedder};
-use gazepick_core::onnx::{ModelCard, OnnxEmbedder};
-use gazepick_core::project::RgbImage;
+use gazepick_core::base::image::RgbImage;
+use gazepick_core::matching::embed::{CropView, Embedder};
+use gazepick_core::matching::onnx::{ModelCard, OnnxEmbedder};
 use wasm_bindgen::prelude::*;
 
 pub use gazepick_core::VERSION;
@@ -63,7 +63,7 @@ impl WebEmbedder {
     /// Embed a PNG crop.
     #[wasm_bindgen(js_name = embedPng)]
     pub fn embed_png(&self, png: &[u8]) -> Result<Vec<f32>, JsError> {
-        let (w, h, rgb) = gazepick_core::log::rgb_from_compressed(png, "png").map_err(js_err)?;
+        let (w, h, rgb) = gazepick_core::io::log::rgb_from_compressed(png, "png").map_err(js_err)?;
         self.embed_rgb(w, h, rgb)
     }
 

@@ -14,7 +14,7 @@ pub mod report;
 pub mod trial;
 pub mod world;
 
-use gazepick_core::embed::Embedder;
+use gazepick_core::matching::embed::Embedder;
 use gazepick_core::pipeline::RunOptions;
 use gazepick_sim::egocam::Egocam;
 use gazepick_sim::scene::{scene_seed, World};

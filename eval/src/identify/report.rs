@@ -1,8 +1,8 @@
 //! What the identification protocol reports: per trial, what the shipped pipeline answered and
 //! why, against the truth; pooled, the paper's Table 4 pair metrics and the top-1 figures.
 
-use gazepick_core::localize::GlassesPose;
-use gazepick_core::project::RgbImage;
+use gazepick_core::base::image::RgbImage;
+use gazepick_core::glasses::localize::GlassesPose;
 use serde::Serialize;
 
 /// One robot object as the localisation step saw it.
@@ -32,7 +32,7 @@ pub struct AlternativeOutcome {
     /// RMS reprojection error of those, px.
     pub rms_px: f64,
     /// How its objects' outlines cover the frame's objects.
-    pub fit: gazepick_core::localize::SilhouetteFit,
+    pub fit: gazepick_core::glasses::localize::SilhouetteFit,
     /// Its position error against the true eye position, m.
     pub position_error_m: f64,
     /// Its image-space error ([`super::world::reprojection_px`]), px.
@@ -59,7 +59,7 @@ pub struct LocalizeOutcome {
     pub candidates: Vec<Candidate>,
     /// The answer with the geometric term.
     pub best: Option<usize>,
-    /// The pose search's best hypotheses ([`gazepick_core::localize::LocateOptions::alternatives`]), best first.
+    /// The pose search's best hypotheses ([`gazepick_core::glasses::localize::LocateOptions::alternatives`]), best first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub alternatives: Vec<AlternativeOutcome>,
     /// Wall time of the step (blobs, their embeddings, the pose, the gaze geometry), ms.

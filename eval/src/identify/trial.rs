@@ -7,18 +7,20 @@
 //! log carries), the trigger in the dwell through [`answer_trigger`] with the frames rendered on
 //! demand, and the same crops answered by the comparison sessions.
 
-use gazepick_core::embed::Embedder;
-use gazepick_core::estimate::SceneEstimate;
-use gazepick_core::identify::Identification;
-use gazepick_core::localize::{GlassesPose, Located};
+use gazepick_core::base::image::{BoxPx, RgbImage};
+use gazepick_core::base::rng::SplitMix64;
+use gazepick_core::glasses::localize::{GlassesPose, Located};
+use gazepick_core::glasses::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
+use gazepick_core::matching::embed::Embedder;
+use gazepick_core::matching::identify::Identification;
 use gazepick_core::pipeline::{
     answer_trigger, deliver_estimate, gravity_in_camera, robot_estimates, session, EstimateRecord, GlassesInput,
     RunOptions, TriggerOutcome,
 };
-use gazepick_core::project::{robot_crops, BoxPx, RgbImage};
-use gazepick_core::rng::SplitMix64;
-use gazepick_core::session::{Answer, CropVariant, Outcome, Session, MIN_FOREGROUND};
-use gazepick_core::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
+use gazepick_core::robot::background::MIN_FOREGROUND;
+use gazepick_core::robot::estimate::SceneEstimate;
+use gazepick_core::robot::project::robot_crops;
+use gazepick_core::session::{Answer, CropVariant, Outcome, Session};
 use gazepick_sim::egocam::{EgoOptions, Egocam};
 use gazepick_sim::record::GLASSES_FRAME;
 use gazepick_sim::scene::{Scene, World};
@@ -171,7 +173,7 @@ pub struct TrialContext<'a> {
 /// the log's `/tf`).
 pub fn dwell_trigger(
     trial: &Trial,
-    tf: &gazepick_core::log::TfBuffer,
+    tf: &gazepick_core::io::log::TfBuffer,
     opts: &RunOptions,
 ) -> Result<(Option<TriggerEvent>, usize)> {
     let mut trigger = DwellTrigger::new(trial.camera, opts.dwell)?;
@@ -207,7 +209,7 @@ fn distance_of(id: Option<&Identification>, object: usize) -> f32 {
 fn answered(
     session: &mut Session<'_>,
     event: TriggerEvent,
-    crops: &[gazepick_core::trigger::GlassesCrop],
+    crops: &[gazepick_core::glasses::crop::GlassesCrop],
 ) -> Result<Answer> {
     session.add_trigger(event, crops)?.ok_or_else(|| {
         Error::Core(gazepick_core::Error::NoCandidates { message: "the robot estimate was not delivered".into() })
@@ -298,7 +300,7 @@ pub fn gaze_trial(
             name_of(r.id_at(f.gaze_px.x, f.gaze_px.y)),
             nearest_pixel(r, obj.id, f.gaze_px),
             name_of(nearest_object(r, f.gaze_px, &truth_ids)),
-            matches!(f.snap, gazepick_core::snap::Snap::Moved { .. }),
+            matches!(f.snap, gazepick_core::glasses::snap::Snap::Moved { .. }),
             snapping.then(|| f.snap.point(f.gaze_px)).and_then(|p| name_of(r.id_at(p.x, p.y))),
         ),
         None => (None, None, None, false, None),
@@ -360,7 +362,7 @@ pub fn gaze_trial(
 
 /// The glasses crops as the matching saw them: the table masked out when the protocol masks it.
 fn kept_glasses(
-    crops: &[gazepick_core::trigger::GlassesCrop],
+    crops: &[gazepick_core::glasses::crop::GlassesCrop],
     robot: &RobotSide<'_>,
     opts: &IdentifyEvalOptions,
 ) -> Vec<RgbImage> {
@@ -387,7 +389,7 @@ struct LocalizeView<'a> {
     robot: &'a RobotSide<'a>,
     ids: &'a [usize],
     pairs: &'a [Pair],
-    camera: &'a gazepick_core::camera::CameraModel,
+    camera: &'a gazepick_core::base::camera::CameraModel,
 }
 
 /// The session's localisation against the truth (`truth`: the glasses' true pose at the trigger

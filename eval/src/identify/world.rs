@@ -2,12 +2,12 @@
 //! would give, the wearer's glasses frames rendered on demand ([`SimFrames`]), the transforms as
 //! the log carries them, and the truth read off the renders (which object the gaze is on).
 
-use gazepick_core::camera::{CameraInfo, CameraModel};
-use gazepick_core::cloud::{DepthData, DepthImage};
-use gazepick_core::frames::{FramePart, SceneFrames};
-use gazepick_core::log::{RobotFrame, TfBuffer};
-use gazepick_core::project::{BoxPx, RgbImage};
-use gazepick_core::ros2::{Header, Image, Time};
+use gazepick_core::base::camera::{CameraInfo, CameraModel};
+use gazepick_core::base::cloud::{DepthData, DepthImage};
+use gazepick_core::base::image::{BoxPx, RgbImage};
+use gazepick_core::glasses::frames::{FramePart, SceneFrames};
+use gazepick_core::io::log::{RobotFrame, TfBuffer};
+use gazepick_core::io::ros2::{Header, Image, Time};
 use gazepick_sim::egocam::{EgoFrame, EgoOptions, Egocam, Shot};
 use gazepick_sim::record::{self, BASE_FRAME, OPTICAL_FRAME};
 use gazepick_sim::scene::{Scene, World};
@@ -168,7 +168,7 @@ impl<'a> SimFrames<'a> {
         let image = match self.frames.jpeg_quality {
             Some(q) => {
                 let jpeg = record::jpeg_rgb(f.width_px, f.height_px, &rgb, q)?;
-                let (w, h, rgb) = gazepick_core::log::rgb_from_compressed(&jpeg, "jpeg")?;
+                let (w, h, rgb) = gazepick_core::io::log::rgb_from_compressed(&jpeg, "jpeg")?;
                 RgbImage::new(w, h, rgb)?
             }
             None => RgbImage::new(f.width_px, f.height_px, rgb)?,

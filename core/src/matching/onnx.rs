@@ -17,8 +17,8 @@ use serde::Deserialize;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
-use crate::embed::{CropView, Embedder, Embedding};
-use crate::project::RgbImage;
+use crate::base::image::RgbImage;
+use crate::matching::embed::{CropView, Embedder, Embedding};
 use crate::{Error, Result};
 
 /// The card format this reader understands.

@@ -478,7 +478,7 @@ impl<'a> Reader<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ros2;
+    use crate::io::ros2;
 
     #[test]
     fn decodes_our_cdr_messages_from_their_schemas() {

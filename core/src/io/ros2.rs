@@ -448,9 +448,9 @@ impl CameraInfo {
         Ok(Self { header, height, width, distortion_model, d, k, r: rr, p, binning_x, binning_y, roi: (roi, rect) })
     }
 
-    /// As the core's JSON-facing camera info, for [`crate::camera::CameraModel::from_camera_info`].
-    pub fn to_camera_info(&self) -> crate::camera::CameraInfo {
-        crate::camera::CameraInfo {
+    /// As the core's JSON-facing camera info, for [`crate::base::camera::CameraModel::from_camera_info`].
+    pub fn to_camera_info(&self) -> crate::base::camera::CameraInfo {
+        crate::base::camera::CameraInfo {
             width: self.width,
             height: self.height,
             distortion_model: self.distortion_model.clone(),

@@ -7,7 +7,7 @@
 
 use serde::Serialize;
 
-use crate::embed::{squared_distance, Embedding};
+use crate::matching::embed::{squared_distance, Embedding};
 use crate::{Error, Result};
 
 /// How distances over several glasses crops are combined per robot object.
@@ -93,7 +93,7 @@ pub fn identify(glasses: &[Embedding], robot: &[(usize, Embedding)], opts: &Iden
 
 /// [`identify`] with a per-object term added to the fused distance before ranking (`prior[k]`
 /// for `robot[k]`; missing entries are 0): what other evidence says against each object, on the
-/// distance's scale (the gaze geometry of [`crate::localize`]). The margin and confidence are
+/// distance's scale (the gaze geometry of [`crate::glasses::localize`]). The margin and confidence are
 /// those of the sums; "too far" looks at the best object's appearance distance alone.
 pub fn identify_with_prior(
     glasses: &[Embedding],

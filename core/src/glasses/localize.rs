@@ -22,10 +22,11 @@
 use glam::{DAffine3, DMat3, DVec2, DVec3, Vec3Swizzles};
 use serde::Serialize;
 
-use crate::camera::CameraModel;
-use crate::embed::{squared_distance, CropView, Embedder, Embedding, TableColourModel};
-use crate::project::RgbImage;
-use crate::superquadric::Superquadric;
+use crate::base::camera::CameraModel;
+use crate::base::image::RgbImage;
+use crate::matching::embed::{squared_distance, CropView, Embedder, Embedding};
+use crate::robot::background::TableColourModel;
+use crate::robot::superquadric::Superquadric;
 use crate::Result;
 
 /// A not-table blob of the glasses frame.
@@ -163,7 +164,7 @@ pub fn find_blobs_with_map(
     if fg.is_empty() {
         return (Vec::new(), BlobMap { step, ..BlobMap::default() });
     }
-    let (labels, areas) = crate::snap::components(&fg, w as usize, h as usize);
+    let (labels, areas) = crate::base::image::components(&fg, w as usize, h as usize);
     let n = areas.len();
     let (mut su, mut sv) = (vec![0.0f64; n], vec![0.0f64; n]);
     let mut boxes = vec![[u32::MAX, u32::MAX, 0, 0]; n];
@@ -171,7 +172,7 @@ pub fn find_blobs_with_map(
     for v in 0..h {
         for u in 0..w {
             let l = labels[(v * w + u) as usize];
-            if l == crate::snap::NONE {
+            if l == crate::base::image::NONE {
                 continue;
             }
             let l = l as usize;
@@ -214,7 +215,7 @@ pub fn find_blobs_with_map(
     for (l, _) in &blobs {
         kept[*l as usize] = true;
     }
-    let blob_cells = labels.iter().map(|&l| l != crate::snap::NONE && kept[l as usize]).collect();
+    let blob_cells = labels.iter().map(|&l| l != crate::base::image::NONE && kept[l as usize]).collect();
     let map = BlobMap { mask: fg, blob_cells, width: w, height: h, step };
     (blobs.into_iter().map(|b| b.1).collect(), map)
 }
@@ -227,7 +228,7 @@ pub fn find_blobs_with_map(
 /// face on a white-checked cloth).
 fn rare_colours(image: &RgbImage, fraction: f32) -> Vec<bool> {
     let (w, h) = (image.width_px as usize, image.height_px as usize);
-    let lut = crate::embed::srgb_lut();
+    let lut = crate::base::image::srgb_lut();
     const NL: usize = 20;
     const NAB: usize = 32;
     let bin = |lab: [f32; 3]| {
@@ -248,7 +249,7 @@ fn rare_colours(image: &RgbImage, fraction: f32) -> Vec<bool> {
                     n += 1;
                 }
             }
-            bin(crate::embed::lab_from_srgb(acc.map(|a| (a / n) as u8), &lut))
+            bin(crate::base::image::lab_from_srgb(acc.map(|a| (a / n) as u8), &lut))
         })
         .collect();
     let mut count = vec![0u32; NL * NAB * NAB];
@@ -302,7 +303,7 @@ fn table_hull_rows(table: &[bool], w: usize, h: usize) -> Vec<(f64, f64)> {
     }
     let points: Vec<DVec2> =
         (0..table.len()).filter(|&i| labels[i] == label).map(|i| DVec2::new((i % w) as f64, (i / w) as f64)).collect();
-    let hull = crate::hull::convex_hull(&points);
+    let hull = crate::robot::hull::convex_hull(&points);
     if hull.len() < 3 {
         return empty;
     }
@@ -742,7 +743,7 @@ fn refine(
             for (a, row) in m.iter_mut().enumerate() {
                 row[a] *= 1.0 + lambda;
             }
-            let Some(dx) = crate::linalg::cholesky_solve(&m, &jtr.map(|v| -v)) else { break };
+            let Some(dx) = crate::base::linalg::cholesky_solve(&m, &jtr.map(|v| -v)) else { break };
             let xn = [x[0] + dx[0], x[1] + dx[1], x[2] + dx[2], x[3] + dx[3]];
             if let Some(rn) = residuals(&xn) {
                 if cost(&rn) < cost(&r) {
@@ -788,15 +789,15 @@ pub fn gaze_geometry(
 ) -> Vec<GazeGeometry> {
     let camera_from_base = base_from_camera.inverse();
     let listed: Vec<(usize, Superquadric)> = objects.iter().copied().enumerate().collect();
-    let opts = crate::project::MaskOptions {
-        mode: crate::project::MaskMode::Projection,
-        order: crate::project::DepthOrder::PerPixel,
+    let opts = crate::robot::project::MaskOptions {
+        mode: crate::robot::project::MaskMode::Projection,
+        order: crate::robot::project::DepthOrder::PerPixel,
         eta_steps: 12,
         omega_steps: 24,
         margin_px: 0,
-        ..crate::project::MaskOptions::default()
+        ..crate::robot::project::MaskOptions::default()
     };
-    let Ok(masks) = crate::project::object_masks(&listed, camera, &camera_from_base, None, &opts) else {
+    let Ok(masks) = crate::robot::project::object_masks(&listed, camera, &camera_from_base, None, &opts) else {
         return Vec::new();
     };
     masks
@@ -826,7 +827,7 @@ pub fn gaze_geometry(
 }
 
 /// How well the robot's objects, seen from a pose, cover the objects of the glasses frame:
-/// the convex outlines of the projected superquadrics ([`crate::project::silhouette_outline`])
+/// the convex outlines of the projected superquadrics ([`crate::robot::project::silhouette_outline`])
 /// against the cells of a [`BlobMap`]. A pose that lands every object's centre on a blob can
 /// still put a box where only its lid is seen; this measures the whole shapes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
@@ -855,8 +856,10 @@ pub fn silhouette_fit(
     let step = f64::from(map.step.max(1));
     let mut covered = vec![false; w * h];
     for sq in objects {
-        let hull: Vec<DVec2> =
-            crate::project::silhouette_outline(sq, camera, &camera_from_base, 8).iter().map(|p| *p / step).collect();
+        let hull: Vec<DVec2> = crate::robot::project::silhouette_outline(sq, camera, &camera_from_base, 8)
+            .iter()
+            .map(|p| *p / step)
+            .collect();
         fill_convex(&hull, w, h, &mut covered);
     }
     let (mut outline, mut on_mask, mut blob, mut blob_hit) = (0usize, 0usize, 0usize, 0usize);
@@ -940,7 +943,7 @@ impl Default for LocateOptions {
         Self {
             blobs: BlobOptions::default(),
             localize: LocalizeOptions::default(),
-            crop_side_px: crate::trigger::GLASSES_CROP_PX,
+            crop_side_px: crate::glasses::crop::GLASSES_CROP_PX,
             weight: 0.2,
             cap_px: 30.0,
             scale_px: 30.0,
@@ -1060,13 +1063,13 @@ pub fn locate_gaze(
     let mut crops = Vec::with_capacity(blobs.len());
     for b in &blobs {
         let c = DVec2::from(b.centroid_px);
-        if let Ok(bx) = crate::trigger::glasses_crop_box(frame.width_px, frame.height_px, c, opts.crop_side_px) {
+        if let Ok(bx) = crate::glasses::crop::glasses_crop_box(frame.width_px, frame.height_px, c, opts.crop_side_px) {
             kept.push(*b);
             crops.push(frame.cut(bx, |_, _| true));
         }
     }
     let masks: Vec<Option<Vec<bool>>> =
-        crops.iter().map(|c| mask.map(|m| m.foreground(c, crate::session::MIN_FOREGROUND))).collect();
+        crops.iter().map(|c| mask.map(|m| m.foreground(c, crate::robot::background::MIN_FOREGROUND))).collect();
     let views: Vec<CropView<'_>> =
         crops.iter().zip(&masks).map(|(image, m)| CropView { image, mask: m.as_deref() }).collect();
     let embeddings = if views.is_empty() { Vec::new() } else { embedder.embed_all(&views)? };
@@ -1236,8 +1239,10 @@ mod tests {
         let mut cells = vec![false; w * h];
         let inv = pose.inverse();
         for sq in objects {
-            let hull: Vec<DVec2> =
-                crate::project::silhouette_outline(sq, cam, &inv, 8).iter().map(|p| *p / f64::from(step)).collect();
+            let hull: Vec<DVec2> = crate::robot::project::silhouette_outline(sq, cam, &inv, 8)
+                .iter()
+                .map(|p| *p / f64::from(step))
+                .collect();
             fill_convex(&hull, w, h, &mut cells);
         }
         BlobMap { mask: cells.clone(), blob_cells: cells, width: w as u32, height: h as u32, step }

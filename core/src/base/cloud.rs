@@ -7,7 +7,7 @@
 
 use glam::{DAffine3, DVec2, DVec3, Vec3};
 
-use crate::camera::CameraModel;
+use crate::base::camera::CameraModel;
 use crate::{Error, Result};
 
 /// Largest image side accepted from files (pixels).
@@ -145,7 +145,7 @@ pub fn cloud_from_depth(depth: &DepthImage, camera: &CameraModel, out_from_camer
         });
     }
     let n = depth.width_px as usize * depth.height_px as usize;
-    let distorted = !matches!(camera.distortion, crate::camera::Distortion::None);
+    let distorted = !matches!(camera.distortion, crate::base::camera::Distortion::None);
     let rays = if distorted { camera.ray_table() } else { Vec::new() };
     let mut points = Vec::with_capacity(n);
     let mut valid = 0usize;

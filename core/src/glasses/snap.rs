@@ -5,7 +5,7 @@
 //! plus a per-fixation error), which at arm's length is a jam jar's width. On generated
 //! occlusion200 scenes about four trials in ten have the measured gaze on the table, not on the
 //! target; the crop then sits off-centre and the match is worse. The robot's table-colour model
-//! ([`crate::embed::TableColourModel::foreground`]) says which pixels of the glasses image are
+//! ([`crate::robot::background::TableColourModel::foreground`]) says which pixels of the glasses image are
 //! not table; the nearest such blob within a radius of the gaze is what the wearer looked at.
 //!
 //! The snap is geometric only: it never moves a gaze that is already on an object blob, and it
@@ -14,10 +14,9 @@
 
 use glam::DVec2;
 
-use crate::embed::TableColourModel;
-use crate::project::RgbImage;
-use crate::trigger::{glasses_crop, glasses_crop_box, GlassesCrop};
-use crate::Result;
+use crate::base::image::RgbImage;
+use crate::base::image::{components, NONE};
+use crate::robot::background::TableColourModel;
 
 /// Options of [`snap_gaze`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -155,73 +154,6 @@ pub fn snap_in_region(
     }
 }
 
-/// The `side_px` glasses crop of `frame` around `gaze`, snapped onto the nearest object when
-/// snapping is on and the robot's table colours are known (`model`); the crop keeps the measured
-/// gaze in [`GlassesCrop::gaze_px`] and says where it was cut in its box. Errors as
-/// [`glasses_crop_box`] (gaze outside the frame).
-pub fn snapped_glasses_crop(
-    frame: &RgbImage,
-    stamp_ns: i64,
-    gaze: DVec2,
-    side_px: u32,
-    model: Option<&TableColourModel>,
-    opts: &SnapOptions,
-) -> Result<(GlassesCrop, Snap)> {
-    let (w, h) = (frame.width_px, frame.height_px);
-    let snap = match model.filter(|_| opts.enabled()) {
-        Some(m) => {
-            let wide = glasses_crop_box(w, h, gaze, side_px + 2 * opts.reach_px())?;
-            snap_in_region(&frame.cut(wide, |_, _| true), [wide.u0, wide.v0], gaze, m, opts)
-        }
-        None => Snap::Kept,
-    };
-    let mut crop = glasses_crop(frame, stamp_ns, snap.point(gaze), side_px)?;
-    crop.gaze_px = [gaze.x as f32, gaze.y as f32];
-    Ok((crop, snap))
-}
-
-pub(crate) const NONE: u32 = u32::MAX;
-
-/// 4-connected components of `mask`: (label per pixel, [`NONE`] off the mask; area per label).
-pub(crate) fn components(mask: &[bool], w: usize, h: usize) -> (Vec<u32>, Vec<usize>) {
-    let mut labels = vec![NONE; mask.len()];
-    let mut areas = Vec::new();
-    let mut stack = Vec::new();
-    for start in 0..mask.len() {
-        if !mask[start] || labels[start] != NONE {
-            continue;
-        }
-        let label = areas.len() as u32;
-        let mut area = 0;
-        labels[start] = label;
-        stack.push(start);
-        while let Some(i) = stack.pop() {
-            area += 1;
-            let (u, v) = (i % w, i / w);
-            let mut visit = |j: usize| {
-                if mask[j] && labels[j] == NONE {
-                    labels[j] = label;
-                    stack.push(j);
-                }
-            };
-            if u > 0 {
-                visit(i - 1);
-            }
-            if u + 1 < w {
-                visit(i + 1);
-            }
-            if v > 0 {
-                visit(i - w);
-            }
-            if v + 1 < h {
-                visit(i + w);
-            }
-        }
-        areas.push(area);
-    }
-    (labels, areas)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -283,48 +215,6 @@ mod tests {
         let s = snap_gaze(&m, 200, 200, DVec2::new(92.0, 142.0), &on());
         assert!(matches!(s, Snap::Moved { to, .. } if to.x >= 100.0 && to.y >= 150.0), "{s:?}");
         assert_eq!(snap_gaze(&m, 200, 200, DVec2::new(20.0, 20.0), &on()), Snap::NothingNear);
-    }
-
-    #[test]
-    fn a_frame_crop_is_recentred_on_the_object_beside_the_gaze() {
-        const TABLE: [u8; 3] = [150, 100, 60];
-        const RED: [u8; 3] = [200, 30, 30];
-        let robot = RgbImage::new(40, 10, (0..400).flat_map(|i| if i % 40 < 20 { TABLE } else { RED }).collect())
-            .expect("robot");
-        let model = TableColourModel::learn(&robot, |i| Some(i % 40 < 20)).expect("model");
-        // A 400 x 300 frame of table with a 30 x 30 red object at u 200..230, v 100..130.
-        let frame = RgbImage::new(
-            400,
-            300,
-            (0..400 * 300)
-                .flat_map(|i| {
-                    let (u, v) = (i % 400, i / 400);
-                    if (200..230).contains(&u) && (100..130).contains(&v) {
-                        RED
-                    } else {
-                        TABLE
-                    }
-                })
-                .collect(),
-        )
-        .expect("frame");
-        let gaze = DVec2::new(185.0, 115.0);
-        let opts = SnapOptions { radius_px: 30, ..SnapOptions::default() };
-        let (crop, snap) = snapped_glasses_crop(&frame, 7, gaze, 64, Some(&model), &opts).expect("crop");
-        let Snap::Moved { to, distance_px } = snap else { panic!("{snap:?}") };
-        assert!((distance_px - 15.0).abs() < 1e-3 && (200.0..230.0).contains(&to.x), "{snap:?}");
-        // Centred on the snapped point, not the gaze; the measured gaze is kept.
-        assert_eq!((crop.box_px.u1 - crop.box_px.u0, crop.box_px.v1 - crop.box_px.v0), (64, 64));
-        assert!((f64::from(crop.box_px.u0 + 32) - to.x).abs() <= 1.0, "{:?}", crop.box_px);
-        assert_eq!(crop.gaze_px, [185.0, 115.0]);
-        assert_eq!((crop.image.width_px, crop.stamp_ns), (64, 7));
-        // Without a model, or off, the plain crop around the gaze.
-        let (plain, kept) = snapped_glasses_crop(&frame, 7, gaze, 64, None, &opts).expect("plain");
-        assert_eq!((kept, plain.box_px.u0), (Snap::Kept, 185 - 32));
-        let off = SnapOptions::default();
-        assert_eq!(snapped_glasses_crop(&frame, 7, gaze, 64, Some(&model), &off).expect("off").1, Snap::Kept);
-        // Outside the frame: the crop's own error.
-        assert!(snapped_glasses_crop(&frame, 7, DVec2::new(500.0, 5.0), 64, Some(&model), &opts).is_err());
     }
 
     #[test]

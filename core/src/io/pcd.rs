@@ -7,7 +7,7 @@
 
 use glam::{Quat, Vec3};
 
-use crate::cloud::PointCloud;
+use crate::base::cloud::PointCloud;
 use crate::{Error, Result};
 
 /// Limits for untrusted PCD input.

@@ -7,10 +7,10 @@
 
 use glam::{DAffine3, DMat3, DVec2, DVec3};
 
-use crate::camera::CameraModel;
-use crate::cloud::{cloud_from_depth, DepthData, DepthImage, PointCloud};
-use crate::rng::SplitMix64;
-use crate::superquadric::{ln_inside_outside_grad, Superquadric};
+use crate::base::camera::CameraModel;
+use crate::base::cloud::{cloud_from_depth, DepthData, DepthImage, PointCloud};
+use crate::base::rng::SplitMix64;
+use crate::robot::superquadric::{ln_inside_outside_grad, Superquadric};
 use crate::Result;
 
 /// A table with superquadric objects and a depth camera, all in `base`.
@@ -412,6 +412,6 @@ pub fn fit_errors(est: &Superquadric, gt: &Superquadric) -> FitErrors {
         axes_m: axes,
         center_m: est.center_m.distance(gt.center_m),
         yaw_rad: yaw,
-        surface_m: crate::superquadric::surface_distance(est, gt, 1500),
+        surface_m: crate::robot::superquadric::surface_distance(est, gt, 1500),
     }
 }

@@ -14,13 +14,13 @@
 //!   observed top. A partial view alone lets a box grow into the unseen space behind it; the
 //!   free-space terms stop exactly that, without the convex hull's bias toward the camera.
 //! * [`FitCost::Paper`]: the paper's Eq. 2, `sum a1 a2 a3 (F^e1 - 1)^2`, meant for the hull
-//!   extrusion of [`crate::hull::extrude_hull`]. Kept as the baseline we compare against.
+//!   extrusion of [`crate::robot::hull::extrude_hull`]. Kept as the baseline we compare against.
 
 use glam::{DMat3, DQuat, DVec2, DVec3};
 
-use crate::hull::Rect;
-use crate::linalg::cholesky_solve;
-use crate::superquadric::{ln_inside_outside_grad, Superquadric};
+use crate::base::linalg::cholesky_solve;
+use crate::robot::hull::Rect;
+use crate::robot::superquadric::{ln_inside_outside_grad, Superquadric};
 
 const N: usize = 11;
 
@@ -789,10 +789,10 @@ pub fn free_space_probes_from_rays(
         // shoulders) the cross-section 3 mm down is still narrower than the band 6 mm down, so the
         // probes stay outside the true shape.
         let top_face: Vec<DVec2> = object.iter().filter(|p| p.z > top_m - 0.006).map(|p| p.truncate()).collect();
-        let hull = crate::hull::convex_hull(&top_face);
+        let hull = crate::robot::hull::convex_hull(&top_face);
         // Only flat tops: a gable (a milk carton's roof) or a dome has a top band much narrower
         // than the footprint, and its rim says nothing about the body below.
-        let top_area = crate::hull::polygon_area(&hull);
+        let top_area = crate::robot::hull::polygon_area(&hull);
         let flat = top_area >= opts.flat_top_fraction * foot_area;
         // The seen top reaches to within about one point spacing of the true rim: keep the probes
         // at least two spacings out, so a far or sparsely sampled top is not shrunk.

@@ -1,81 +1,7 @@
-//! Gaze data as the core sees it, whatever the source (Pupil Cloud export, Neon native, MCAP).
-//!
-//! Gaze points are in scene-camera pixels (distorted image, `u` right, `v` down, pixel centres
-//! at integers), time stamps in ns on the glasses' clock (UTC in practice).
+//! Fixations: the I-VT detector (offline and online, in the world frame when the head's
+//! orientation is known) and its agreement with a reference detector's fixations.
 
-/// One gaze sample.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GazeSample {
-    /// Time stamp, ns.
-    pub stamp_ns: i64,
-    /// Gaze point, scene-camera pixels (NaN where the tracker gave none).
-    pub x_px: f32,
-    /// See `x_px`.
-    pub y_px: f32,
-    /// The glasses were on the head.
-    pub worn: bool,
-}
-
-/// A fixation: a stretch of samples on one spot.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Fixation {
-    /// Id (1-based in Pupil Labs' exports).
-    pub id: u32,
-    /// Start, ns.
-    pub start_ns: i64,
-    /// End, ns.
-    pub end_ns: i64,
-    /// Mean gaze point, scene-camera pixels.
-    pub x_px: f32,
-    /// See `x_px`.
-    pub y_px: f32,
-}
-
-/// A blink.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Blink {
-    /// Id (1-based in Pupil Labs' exports).
-    pub id: u32,
-    /// Start, ns.
-    pub start_ns: i64,
-    /// End, ns.
-    pub end_ns: i64,
-}
-
-/// A glasses recording: gaze, scene-frame stamps, events and the scene camera.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct GazeRecording {
-    /// Gaze samples in time order.
-    pub gaze: Vec<GazeSample>,
-    /// Scene video frame stamps, ns.
-    pub world_stamps_ns: Vec<i64>,
-    /// Fixations (as the source computed them), in time order.
-    pub fixations: Vec<Fixation>,
-    /// Blinks, in time order.
-    pub blinks: Vec<Blink>,
-    /// The scene camera, where the source has one.
-    pub camera: Option<crate::camera::CameraModel>,
-}
-
-impl GazeRecording {
-    /// The recording on another clock: every stamp plus `offset_ns` (robot time = glasses time +
-    /// offset). Both Pupil devices and ROS stamp in UTC ns, so the offset is usually 0 or the
-    /// measured clock difference of the two machines. Saturates instead of overflowing.
-    pub fn shifted(&self, offset_ns: i64) -> Self {
-        let s = |t: i64| t.saturating_add(offset_ns);
-        Self {
-            gaze: self.gaze.iter().map(|g| GazeSample { stamp_ns: s(g.stamp_ns), ..*g }).collect(),
-            world_stamps_ns: self.world_stamps_ns.iter().map(|&t| s(t)).collect(),
-            fixations: self
-                .fixations
-                .iter()
-                .map(|f| Fixation { start_ns: s(f.start_ns), end_ns: s(f.end_ns), ..*f })
-                .collect(),
-            blinks: self.blinks.iter().map(|b| Blink { start_ns: s(b.start_ns), end_ns: s(b.end_ns), ..*b }).collect(),
-            camera: self.camera,
-        }
-    }
-}
+use crate::base::gaze::{Fixation, GazeSample};
 
 /// Options of the I-VT fixation detector ([`detect_fixations`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -118,7 +44,7 @@ impl Default for FixationOptions {
 /// fixation's point is the mean gaze pixel. Empty input gives no fixations.
 pub fn detect_fixations(
     gaze: &[GazeSample],
-    camera: &crate::camera::CameraModel,
+    camera: &crate::base::camera::CameraModel,
     options: &FixationOptions,
 ) -> Vec<Fixation> {
     detect_fixations_in_world(gaze, camera, options, |_| Some(glam::DQuat::IDENTITY))
@@ -132,7 +58,7 @@ pub fn detect_fixations(
 /// orientation is `None` are skipped like invalid ones.
 pub fn detect_fixations_in_world(
     gaze: &[GazeSample],
-    camera: &crate::camera::CameraModel,
+    camera: &crate::base::camera::CameraModel,
     options: &FixationOptions,
     world_from_camera: impl Fn(usize) -> Option<glam::DQuat>,
 ) -> Vec<Fixation> {
@@ -286,6 +212,7 @@ pub fn fixation_agreement(reference: &[Fixation], detected: &[Fixation]) -> Fixa
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::base::gaze::GazeRecording;
 
     fn samples(points: &[(i64, f32, f32)]) -> Vec<GazeSample> {
         points.iter().map(|&(t, x, y)| GazeSample { stamp_ns: t, x_px: x, y_px: y, worn: true }).collect()
@@ -293,7 +220,7 @@ mod tests {
 
     #[test]
     fn detects_two_fixations_around_a_saccade_and_ignores_gaps() {
-        let cam = crate::camera::CameraModel::pupil_invisible();
+        let cam = crate::base::camera::CameraModel::pupil_invisible();
         // 200 Hz: 300 ms still, a 10-sample saccade of 300 px, 300 ms still elsewhere.
         let mut pts = Vec::new();
         for i in 0..60 {
@@ -324,7 +251,7 @@ mod tests {
         // The head turns about the camera's y axis at 120 deg/s while the eyes counter-rotate to
         // keep looking at one world point: in the image the gaze sweeps (a saccade to I-VT), in
         // the world it stands still (one fixation).
-        let cam = crate::camera::CameraModel::pupil_invisible();
+        let cam = crate::base::camera::CameraModel::pupil_invisible();
         let rate = 120f64.to_radians();
         let world_ray = glam::DVec3::new(0.0, 0.0, 1.0);
         let n = 100; // 0.5 s at 200 Hz

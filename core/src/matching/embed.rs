@@ -7,7 +7,8 @@
 //! Both sides of a match go through the same embedder: the robot's masked crops (once per robot
 //! estimate; [`crate::session`] caches them) and the glasses crops around the gaze point.
 
-use crate::project::RgbImage;
+use crate::base::image::RgbImage;
+use crate::base::image::{lab_from_srgb, srgb_lut};
 use crate::{Error, Result};
 
 /// A crop to embed: an image and, for robot crops, which of its pixels belong to the object.
@@ -105,31 +106,6 @@ pub struct ColourTexture {
 
 const LBP_BINS: usize = 10;
 const GRAD_BINS: usize = 6;
-
-pub(crate) fn srgb_to_linear(c: u8) -> f32 {
-    let c = f32::from(c) / 255.0;
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-/// [`srgb_to_linear`] of every 8-bit value, the table [`lab_from_srgb`] takes.
-pub fn srgb_lut() -> [f32; 256] {
-    std::array::from_fn(|c| srgb_to_linear(c as u8))
-}
-
-/// CIELAB (D65) of an sRGB pixel (`lut`: [`srgb_lut`]).
-pub fn lab_from_srgb(p: [u8; 3], lut: &[f32; 256]) -> [f32; 3] {
-    let [r, g, b] = p.map(|c| lut[c as usize]);
-    let x = (0.412_456_4 * r + 0.357_576_1 * g + 0.180_437_5 * b) / 0.950_47;
-    let y = 0.212_672_9 * r + 0.715_152_2 * g + 0.072_175 * b;
-    let z = (0.019_333_9 * r + 0.119_192 * g + 0.950_304_1 * b) / 1.088_83;
-    let f = |t: f32| if t > 0.008_856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
-    let (fx, fy, fz) = (f(x), f(y), f(z));
-    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
-}
 
 /// Linear soft binning of `x` over `n` bins spanning `[lo, hi]`: (lower bin, weight of the upper).
 fn soft_bin(x: f32, lo: f32, hi: f32, n: usize) -> (usize, f32) {
@@ -547,84 +523,5 @@ mod tests {
             (red[0] - 53.24).abs() < 0.1 && (red[1] - 80.09).abs() < 0.2 && (red[2] - 67.20).abs() < 0.2,
             "{red:?}"
         );
-    }
-}
-
-/// A per-scene colour classifier, table against objects, learnt from the robot's own
-/// segmentation (plane inliers vs. object masks) and applied to glasses crops, so their table
-/// background can be masked out like the robot crops' is. Bins over CIELAB (`L*` coarse, `a*`
-/// `b*` fine), Laplace-smoothed.
-#[derive(Debug, Clone)]
-pub struct TableColourModel {
-    table: Vec<f32>,
-    objects: Vec<f32>,
-    lut: Box<[f32; 256]>,
-}
-
-const TM_L: usize = 6;
-const TM_AB: usize = 16;
-const TM_RANGE: f32 = 64.0;
-
-fn tm_bin(lab: [f32; 3]) -> usize {
-    let q =
-        |x: f32, lo: f32, hi: f32, n: usize| (((x - lo) / (hi - lo) * n as f32).floor().max(0.0) as usize).min(n - 1);
-    (q(lab[0], 0.0, 100.0, TM_L) * TM_AB + q(lab[1], -TM_RANGE, TM_RANGE, TM_AB)) * TM_AB
-        + q(lab[2], -TM_RANGE, TM_RANGE, TM_AB)
-}
-
-impl TableColourModel {
-    /// Learn from `rgb` (the robot image) and a per-pixel label: `Some(true)` table, `Some(false)`
-    /// object, `None` neither. `None` when either class has fewer than 50 pixels.
-    pub fn learn(rgb: &RgbImage, label: impl Fn(usize) -> Option<bool>) -> Option<Self> {
-        let lut = Box::new(srgb_lut());
-        let n = TM_L * TM_AB * TM_AB;
-        let (mut table, mut objects) = (vec![0f32; n], vec![0f32; n]);
-        let (mut nt, mut no) = (0usize, 0usize);
-        let w = rgb.width_px as usize;
-        for i in 0..w * rgb.height_px as usize {
-            let Some(is_table) = label(i) else { continue };
-            // The table is most of the image and uniform in colour statistics: one pixel in four
-            // gives the same histogram at a quarter of the CIELAB conversions.
-            if is_table && i % 4 != 0 {
-                continue;
-            }
-            let b = tm_bin(lab_from_srgb(rgb.pixel((i % w) as u32, (i / w) as u32), &lut));
-            if is_table {
-                table[b] += 1.0;
-                nt += 1;
-            } else {
-                objects[b] += 1.0;
-                no += 1;
-            }
-        }
-        if nt < 50 || no < 50 {
-            return None;
-        }
-        // Densities with add-half smoothing, so an unseen colour is a tie (kept as foreground).
-        let norm = |h: &mut Vec<f32>, total: usize| {
-            h.iter_mut().for_each(|x| *x = (*x + 0.5) / (total as f32 + 0.5 * n as f32))
-        };
-        norm(&mut table, nt);
-        norm(&mut objects, no);
-        Some(Self { table, objects, lut })
-    }
-
-    /// Per pixel of `image`, whether it looks like an object rather than the table (ties count as
-    /// object). When fewer than `min_fraction` of the pixels would stay, every pixel is kept.
-    pub fn foreground(&self, image: &RgbImage, min_fraction: f32) -> Vec<bool> {
-        let w = image.width_px as usize;
-        let n = w * image.height_px as usize;
-        let mask: Vec<bool> = (0..n)
-            .map(|i| {
-                let b = tm_bin(lab_from_srgb(image.pixel((i % w) as u32, (i / w) as u32), &self.lut));
-                self.objects[b] >= self.table[b]
-            })
-            .collect();
-        let kept = mask.iter().filter(|&&m| m).count();
-        if (kept as f32) < min_fraction * n as f32 {
-            vec![true; n]
-        } else {
-            mask
-        }
     }
 }

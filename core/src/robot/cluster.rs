@@ -141,7 +141,7 @@ pub(crate) fn floor_i32(x: f32) -> i32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::SplitMix64;
+    use crate::base::rng::SplitMix64;
 
     fn blob(rng: &mut SplitMix64, c: Vec2, r: f32, n: usize) -> Vec<Vec2> {
         (0..n).map(|_| c + Vec2::new(rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32) * r).collect()

@@ -7,8 +7,8 @@
 use glam::{DMat3, DVec3, Vec3};
 use serde::Serialize;
 
-use crate::linalg::sym_eigen3;
-use crate::rng::SplitMix64;
+use crate::base::linalg::sym_eigen3;
+use crate::base::rng::SplitMix64;
 use crate::{Error, Result};
 
 /// An oriented plane `normal · p + offset_m = 0`, in the cloud's frame.

@@ -8,15 +8,15 @@
 use glam::{DAffine3, DMat3, DVec2, DVec3, Vec2, Vec3};
 use serde::Serialize;
 
-use crate::cloud::PointCloud;
-use crate::cluster::{euclidean_clusters, floor_i32, ClusterOptions};
-use crate::fit::{
+use crate::base::cloud::PointCloud;
+use crate::robot::cluster::{euclidean_clusters, floor_i32, ClusterOptions};
+use crate::robot::fit::{
     fit_superquadric, free_space_probes_from_rays, probe_rays, FitInit, FitOptions, FitReport, Occluder, ProbeOptions,
     ProbeRay,
 };
-use crate::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOptions};
-use crate::plane::{fit_plane, PlaneFit, PlaneOptions};
-use crate::superquadric::Superquadric;
+use crate::robot::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOptions};
+use crate::robot::plane::{fit_plane, PlaneFit, PlaneOptions};
+use crate::robot::superquadric::Superquadric;
 use crate::{Error, Result};
 
 /// How occluded and unseen parts are handled before fitting.
@@ -149,7 +149,7 @@ impl SceneEstimate {
 }
 
 /// The plane frame for `plane`, seen from `sensor` (both in the input frame).
-pub fn plane_frame(plane: &crate::plane::Plane, sensor: Vec3) -> DAffine3 {
+pub fn plane_frame(plane: &crate::robot::plane::Plane, sensor: Vec3) -> DAffine3 {
     let n = plane.normal.as_dvec3();
     let s = sensor.as_dvec3();
     let foot = s - n * (n.dot(s) + plane.offset_m as f64);
@@ -202,7 +202,7 @@ pub fn fit_cluster(
                 foot.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
                     (lo.min(*p), hi.max(*p))
                 });
-            let area = crate::hull::polygon_area(&hull);
+            let area = crate::robot::hull::polygon_area(&hull);
             let probes =
                 free_space_probes_from_rays(sensor, rays, label, occluders, points, lo, hi, area, top, &opts.probes);
             fit_superquadric(points, &probes, &init, &opts.fit)
@@ -476,7 +476,7 @@ pub fn estimate_scene_timed(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synthetic::{demo_scene, render_cloud};
+    use crate::robot::synthetic::{demo_scene, render_cloud};
 
     #[test]
     fn demo_scene_objects_are_found_and_fitted() {
@@ -504,7 +504,7 @@ mod tests {
         assert!(matches!(estimate_scene(&nan, &EstimateOptions::default()), Err(Error::NoValidPoints { .. })));
         let one = PointCloud::unorganized(vec![Vec3::ONE], Vec3::ZERO);
         assert!(matches!(estimate_scene(&one, &EstimateOptions::default()), Err(Error::TooFewPoints { .. })));
-        let mut rng = crate::rng::SplitMix64::new(2);
+        let mut rng = crate::base::rng::SplitMix64::new(2);
         let blob: Vec<Vec3> =
             (0..5000).map(|_| Vec3::new(rng.normal() as f32, rng.normal() as f32, rng.normal() as f32 + 3.0)).collect();
         let blob = PointCloud::unorganized(blob, Vec3::ZERO);

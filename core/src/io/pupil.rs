@@ -13,8 +13,8 @@
 //! Columns are found by name, so extra columns (`section id`, `azimuth [deg]`, ...) and any
 //! order are fine. [`cloud_export_files`] writes the same layout (what the simulator exports).
 
-use crate::camera::CameraModel;
-use crate::gaze::{Blink, Fixation, GazeRecording, GazeSample};
+use crate::base::camera::CameraModel;
+use crate::base::gaze::{Blink, Fixation, GazeRecording, GazeSample};
 use crate::{Error, Result};
 
 /// The files of one export, as bytes (`None`: not in the export).
@@ -277,7 +277,7 @@ pub fn read_frame(dir: &std::path::Path, index: usize) -> Result<(u32, u32, Vec<
     })?;
     let bytes = std::fs::read(path).map_err(|error| Error::Io { path: path.display().to_string(), error })?;
     let hint = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    crate::log::rgb_from_compressed(&bytes, hint).map_err(|e| Error::Table {
+    crate::io::log::rgb_from_compressed(&bytes, hint).map_err(|e| Error::Table {
         file: path.display().to_string(),
         line: 0,
         column: "-".into(),

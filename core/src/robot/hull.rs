@@ -1,6 +1,6 @@
 //! 2D convex hulls, minimum-area rectangles and the paper's hull extrusion (§4.1).
 //!
-//! 2D points are table-plane coordinates (metres) in the plane frame of [`crate::estimate`].
+//! 2D points are table-plane coordinates (metres) in the plane frame of [`crate::robot::estimate`].
 
 use glam::{DVec2, DVec3};
 

@@ -7,13 +7,14 @@
 
 use glam::DVec2;
 
-use crate::camera::CameraModel;
-use crate::embed::TableColourModel;
-use crate::gaze::GazeSample;
-use crate::log::GlassesLog;
-use crate::project::{BoxPx, RgbImage};
-use crate::snap::{snap_in_region, Snap};
-use crate::trigger::{gaze_at_frame, glasses_crop_box, trigger_frames, GlassesCrop, GlassesCropOptions, TriggerEvent};
+use crate::base::camera::CameraModel;
+use crate::base::gaze::GazeSample;
+use crate::base::image::{BoxPx, RgbImage};
+use crate::glasses::crop::{gaze_at_frame, glasses_crop_box, trigger_frames, GlassesCrop, GlassesCropOptions};
+use crate::glasses::snap::{snap_in_region, Snap};
+use crate::glasses::trigger::TriggerEvent;
+use crate::io::log::GlassesLog;
+use crate::robot::background::TableColourModel;
 use crate::{Error, Result};
 
 /// A scene frame, or the part of it that was asked for.

@@ -26,114 +26,12 @@
 use glam::{DAffine3, DVec2, DVec3};
 use serde::Serialize;
 
-use crate::camera::CameraModel;
-use crate::cloud::PointCloud;
-use crate::estimate::SceneEstimate;
-use crate::superquadric::Superquadric;
+use crate::base::camera::CameraModel;
+use crate::base::cloud::PointCloud;
+use crate::base::image::{BoxPx, RgbImage};
+use crate::robot::estimate::SceneEstimate;
+use crate::robot::superquadric::Superquadric;
 use crate::{Error, Result};
-
-/// An 8-bit RGB image that knows its size.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RgbImage {
-    /// Columns.
-    pub width_px: u32,
-    /// Rows.
-    pub height_px: u32,
-    /// `width * height * 3` bytes, row-major, RGB.
-    pub data: Vec<u8>,
-}
-
-impl RgbImage {
-    /// An image from its bytes; errors when the length is not `width * height * 3`.
-    pub fn new(width_px: u32, height_px: u32, data: Vec<u8>) -> Result<Self> {
-        let expected = width_px as usize * height_px as usize * 3;
-        if data.len() != expected {
-            return Err(Error::ImageData {
-                what: "RGB image",
-                width: width_px,
-                height: height_px,
-                expected,
-                got: data.len(),
-            });
-        }
-        Ok(Self { width_px, height_px, data })
-    }
-
-    /// The pixel at `(u, v)`; black outside the image.
-    pub fn pixel(&self, u: u32, v: u32) -> [u8; 3] {
-        if u >= self.width_px || v >= self.height_px {
-            return [0; 3];
-        }
-        let i = (v as usize * self.width_px as usize + u as usize) * 3;
-        match self.data.get(i..i + 3) {
-            Some(p) => [p[0], p[1], p[2]],
-            None => [0; 3],
-        }
-    }
-
-    /// The pixels of `b` (clamped to the image), those where `keep(u, v)` is false black.
-    pub fn cut(&self, b: BoxPx, keep: impl Fn(u32, u32) -> bool) -> RgbImage {
-        let b = b.clamped(self.width_px, self.height_px);
-        let mut data = Vec::with_capacity(b.area() as usize * 3);
-        for v in b.v0..b.v1 {
-            for u in b.u0..b.u1 {
-                data.extend_from_slice(&if keep(u, v) { self.pixel(u, v) } else { [0; 3] });
-            }
-        }
-        RgbImage { width_px: b.width(), height_px: b.height(), data }
-    }
-}
-
-/// A pixel rectangle `[u0, u1) x [v0, v1)`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub struct BoxPx {
-    /// First column.
-    pub u0: u32,
-    /// First row.
-    pub v0: u32,
-    /// One past the last column.
-    pub u1: u32,
-    /// One past the last row.
-    pub v1: u32,
-}
-
-impl BoxPx {
-    /// Columns (0 when empty).
-    pub fn width(&self) -> u32 {
-        self.u1.saturating_sub(self.u0)
-    }
-    /// Rows (0 when empty).
-    pub fn height(&self) -> u32 {
-        self.v1.saturating_sub(self.v0)
-    }
-    /// Pixels.
-    pub fn area(&self) -> u64 {
-        u64::from(self.width()) * u64::from(self.height())
-    }
-    /// Whether `(u, v)` lies inside.
-    pub fn contains(&self, u: u32, v: u32) -> bool {
-        u >= self.u0 && u < self.u1 && v >= self.v0 && v < self.v1
-    }
-    /// The box grown by `m` px on each side, clamped to a `width x height` image.
-    pub fn grown(&self, m: u32, width: u32, height: u32) -> BoxPx {
-        BoxPx {
-            u0: self.u0.saturating_sub(m),
-            v0: self.v0.saturating_sub(m),
-            u1: self.u1.saturating_add(m).min(width),
-            v1: self.v1.saturating_add(m).min(height),
-        }
-    }
-    /// The box clamped to a `width x height` image.
-    pub fn clamped(&self, width: u32, height: u32) -> BoxPx {
-        let u1 = self.u1.min(width);
-        let v1 = self.v1.min(height);
-        BoxPx { u0: self.u0.min(u1), v0: self.v0.min(v1), u1, v1 }
-    }
-    /// As `[u0, v0, u1, v1]`.
-    pub fn to_array(&self) -> [u32; 4] {
-        [self.u0, self.v0, self.u1, self.v1]
-    }
-}
 
 /// How masks decide which pixels belong to an object.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -607,40 +505,6 @@ pub fn robot_crops(rgb: &RgbImage, camera: &CameraModel, masks: &[ObjectMask]) -
         .collect())
 }
 
-/// The robot's own table-vs-object colours ([`crate::embed::TableColourModel`]): table = points
-/// within 1 cm of the plane, objects = the visible masks. `None` when either is too small or
-/// `depth` is not the image's size.
-pub fn table_colour_model(
-    rgb: &RgbImage,
-    depth: &DepthInCamera,
-    estimate: &SceneEstimate,
-    masks: &[ObjectMask],
-) -> Option<crate::embed::TableColourModel> {
-    let cloud = &depth.cloud;
-    let w = rgb.width_px as usize;
-    if cloud.points.len() != w * rgb.height_px as usize {
-        return None;
-    }
-    let mut object = vec![false; cloud.points.len()];
-    for m in masks {
-        let b = m.crop_box_px;
-        for v in b.v0..b.v1 {
-            for u in b.u0..b.u1 {
-                if m.at(u, v) {
-                    object[v as usize * w + u as usize] = true;
-                }
-            }
-        }
-    }
-    crate::embed::TableColourModel::learn(rgb, |i| {
-        if object.get(i).copied().unwrap_or(false) {
-            return Some(false);
-        }
-        let p = cloud.points.get(i)?;
-        (p.is_finite() && estimate.plane_from_input.transform_point3(p.as_dvec3()).z.abs() < 0.01).then_some(true)
-    })
-}
-
 /// The outline of a superquadric in an image: the convex hull of its projected surface samples
 /// (`camera_from_frame` maps the superquadric's frame into `camera`), px, counter-clockwise.
 /// Exact for convex shapes (exponents <= 2, every object the fits produce) up to the sampling
@@ -656,7 +520,7 @@ pub fn silhouette_outline(
         .into_iter()
         .filter_map(|p| camera.project(camera_from_frame.transform_point3(p)))
         .collect();
-    crate::hull::convex_hull(&pts)
+    crate::robot::hull::convex_hull(&pts)
 }
 
 #[cfg(test)]

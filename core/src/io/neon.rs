@@ -23,8 +23,8 @@ use std::collections::BTreeMap;
 
 use serde::Deserialize;
 
-use crate::camera::{CameraModel, Distortion};
-use crate::gaze::{Blink, Fixation, GazeRecording, GazeSample};
+use crate::base::camera::{CameraModel, Distortion};
+use crate::base::gaze::{Blink, Fixation, GazeRecording, GazeSample};
 use crate::{Error, Result};
 
 /// Largest file read from a recording folder (a Neon gaze stream is ~1.6 MB per 20 min).

@@ -1,7 +1,7 @@
 //! Robot logs in MCAP (ROS 1 bags converted with `mcap convert`, or ROS 2): depth, RGB, camera
 //! info and TF, as robot frames.
 //!
-//! Messages are decoded from the schemas embedded in the log ([`crate::rosmsg`]): `ros1msg` +
+//! Messages are decoded from the schemas embedded in the log ([`crate::io::rosmsg`]): `ros1msg` +
 //! `ros1` and `ros2msg` + `cdr`, so ROS 1 upper-case `K`/`D` and ROS 2 `k`/`d` both work. Reads
 //! bytes, not files, so it runs in the browser too (compressed chunks need the `native` feature's
 //! zstd / lz4). The depth topic is the one named in [`LogOptions`], else Tiago's
@@ -17,12 +17,12 @@ use std::collections::BTreeMap;
 
 use glam::{DAffine3, DQuat, DVec3};
 
-use crate::camera::CameraModel;
-use crate::cloud::{DepthData, DepthImage};
+use crate::base::camera::CameraModel;
+use crate::base::cloud::{DepthData, DepthImage};
 use crate::error::Error;
-use crate::mcapread::{for_each_message, ChannelInfo, MAX_RECORD_BYTES};
-use crate::ros2::{Header, Image, Time};
-use crate::rosmsg::{Schema, Value, Wire};
+use crate::io::mcapread::{for_each_message, ChannelInfo, MAX_RECORD_BYTES};
+use crate::io::ros2::{Header, Image, Time};
+use crate::io::rosmsg::{Schema, Value, Wire};
 use crate::Result;
 
 /// Which topics and frames to use; `None` = find by schema.
@@ -86,7 +86,7 @@ impl RobotFrame {
     /// them, grey shading from depth. No TF: estimates come out in the camera frame.
     /// `input` names the file in errors. Errors on an unorganized cloud, on fewer than 100 valid
     /// points, and when the points do not fit one pinhole camera (RMS residual over 0.5 px).
-    pub fn from_organized_cloud(cloud: &crate::cloud::PointCloud, input: &str) -> Result<Self> {
+    pub fn from_organized_cloud(cloud: &crate::base::cloud::PointCloud, input: &str) -> Result<Self> {
         let err = |message: String| Error::Run { input: input.to_string(), message };
         let (w, h) = (cloud.width, cloud.height);
         if h < 2 || w < 2 || (w as usize) * (h as usize) != cloud.points.len() {
@@ -283,7 +283,7 @@ impl TfBuffer {
 
     /// Add the transforms of a `tf2_msgs/TFMessage` as a log's reader does (rotation as a
     /// quaternion; transforms that do not make a rotation are left out).
-    pub fn insert_message(&mut self, msg: &crate::ros2::TfMessage, is_static: bool) {
+    pub fn insert_message(&mut self, msg: &crate::io::ros2::TfMessage, is_static: bool) {
         for t in &msg.transforms {
             if let Some(a) = affine(t.translation, t.rotation) {
                 self.insert(&t.header.frame_id, &t.child_frame_id, t.header.stamp.to_ns(), a, is_static);
@@ -479,7 +479,7 @@ pub fn rgb8_from_image(img: &Image, topic: &str) -> Result<Image> {
 }
 
 /// `sensor_msgs/CameraInfo` (ROS 1 `K D R P`, ROS 2 `k d r p`) as the camera module's struct.
-pub fn camera_info_from_value(v: &Value, topic: &str) -> Result<(Header, crate::camera::CameraInfo)> {
+pub fn camera_info_from_value(v: &Value, topic: &str) -> Result<(Header, crate::base::camera::CameraInfo)> {
     let k = field(v, &["k", "K"], topic, CAMERA_INFO)?.as_f64s().unwrap_or_default();
     let k: [f64; 9] = k.try_into().map_err(|k: Vec<f64>| Error::Log {
         topic: topic.into(),
@@ -487,7 +487,7 @@ pub fn camera_info_from_value(v: &Value, topic: &str) -> Result<(Header, crate::
     })?;
     Ok((
         header_of(v),
-        crate::camera::CameraInfo {
+        crate::base::camera::CameraInfo {
             width: num(v, &["width"], topic, CAMERA_INFO)? as u32,
             height: num(v, &["height"], topic, CAMERA_INFO)? as u32,
             distortion_model: field(v, &["distortion_model"], topic, CAMERA_INFO)?.as_str().unwrap_or("").to_string(),
@@ -562,7 +562,7 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
     // Compressed images stay compressed until one is paired with a depth frame: a log with a
     // glasses video holds hundreds of them.
     let mut rgb_msgs: BTreeMap<String, Vec<RgbMsg>> = BTreeMap::new();
-    let mut infos: BTreeMap<String, Vec<(Header, crate::camera::CameraInfo)>> = BTreeMap::new();
+    let mut infos: BTreeMap<String, Vec<(Header, crate::base::camera::CameraInfo)>> = BTreeMap::new();
     let mut tf = TfBuffer::default();
     let mut schemas = Schemas::default();
     for_each_message(bytes, opts.record_length_limit, |msg| {
@@ -771,7 +771,7 @@ mod tests {
 
     #[test]
     fn organized_clouds_become_frames_and_others_are_refused() {
-        use crate::cloud::PointCloud;
+        use crate::base::cloud::PointCloud;
         use glam::Vec3;
         let (w, h, f, c) = (40u32, 30u32, 60.0f32, [19.5f32, 14.5]);
         let pixel = |u: u32, v: u32, z: f32| Vec3::new((u as f32 - c[0]) * z / f, (v as f32 - c[1]) * z / f, z);
@@ -883,14 +883,14 @@ impl GlassesFrame {
     }
 
     /// Decode to RGB8; `topic` names it in errors.
-    pub fn decode(&self, topic: &str) -> Result<crate::project::RgbImage> {
+    pub fn decode(&self, topic: &str) -> Result<crate::base::image::RgbImage> {
         let img = match &self.data {
             RgbData::Compressed { format, data } => {
                 let (w, h, rgb) = rgb_from_compressed(data, format).map_err(|e| match e {
                     Error::Log { message, .. } => Error::Log { topic: topic.into(), message },
                     other => other,
                 })?;
-                return crate::project::RgbImage::new(w, h, rgb);
+                return crate::base::image::RgbImage::new(w, h, rgb);
             }
             RgbData::Raw(img) => rgb8_from_image(img, topic)?,
             #[cfg(feature = "native")]
@@ -900,10 +900,10 @@ impl GlassesFrame {
                 let hint = path.extension().and_then(|e| e.to_str()).unwrap_or("");
                 let (w, h, rgb) = rgb_from_compressed(&bytes, hint)
                     .map_err(|e| Error::Log { topic: path.display().to_string(), message: e.to_string() })?;
-                return crate::project::RgbImage::new(w, h, rgb);
+                return crate::base::image::RgbImage::new(w, h, rgb);
             }
         };
-        crate::project::RgbImage::new(img.width, img.height, img.data)
+        crate::base::image::RgbImage::new(img.width, img.height, img.data)
     }
 }
 
@@ -921,7 +921,7 @@ pub struct GlassesLog {
     /// Frames by stamp.
     pub frames: Vec<GlassesFrame>,
     /// Gaze by stamp.
-    pub gaze: Vec<crate::gaze::GazeSample>,
+    pub gaze: Vec<crate::base::gaze::GazeSample>,
 }
 
 impl GlassesLog {
@@ -946,8 +946,8 @@ pub fn read_glasses_log(bytes: &[u8], opts: &GlassesOptions) -> Result<GlassesLo
     let mut seen: BTreeMap<String, String> = BTreeMap::new();
     let mut frames: BTreeMap<String, Vec<GlassesFrame>> = BTreeMap::new();
     let mut frame_ids: BTreeMap<String, String> = BTreeMap::new();
-    let mut infos: BTreeMap<String, Vec<crate::camera::CameraInfo>> = BTreeMap::new();
-    let mut gaze: BTreeMap<String, Vec<crate::gaze::GazeSample>> = BTreeMap::new();
+    let mut infos: BTreeMap<String, Vec<crate::base::camera::CameraInfo>> = BTreeMap::new();
+    let mut gaze: BTreeMap<String, Vec<crate::base::gaze::GazeSample>> = BTreeMap::new();
     for_each_message(bytes, opts.record_length_limit, |msg| {
         let ch = msg.channel;
         let topic = ch.topic.as_str();
@@ -993,7 +993,7 @@ pub fn read_glasses_log(bytes: &[u8], opts: &GlassesOptions) -> Result<GlassesLo
             GAZE => {
                 let f = |n: &str| v.get(n).and_then(Value::as_f64).unwrap_or(f64::NAN) as f32;
                 let worn = v.get("worn").and_then(Value::as_f64).is_none_or(|w| w != 0.0);
-                gaze.entry(topic.into()).or_default().push(crate::gaze::GazeSample {
+                gaze.entry(topic.into()).or_default().push(crate::base::gaze::GazeSample {
                     stamp_ns: stamp,
                     x_px: f("x_px"),
                     y_px: f("y_px"),
@@ -1003,7 +1003,7 @@ pub fn read_glasses_log(bytes: &[u8], opts: &GlassesOptions) -> Result<GlassesLo
             POINT_STAMPED => {
                 let p = v.get("point");
                 let f = |n: &str| p.and_then(|p| p.get(n)).and_then(Value::as_f64).unwrap_or(f64::NAN) as f32;
-                gaze.entry(topic.into()).or_default().push(crate::gaze::GazeSample {
+                gaze.entry(topic.into()).or_default().push(crate::base::gaze::GazeSample {
                     stamp_ns: stamp,
                     x_px: f("x"),
                     y_px: f("y"),

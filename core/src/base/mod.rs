@@ -1,0 +1,17 @@
+//! The base layer: what every stage shares, importing nothing else of the crate.
+//!
+//! | module | holds |
+//! | --- | --- |
+//! | [`camera`] | pinhole cameras with plumb_bob / rational distortion, project and unproject |
+//! | [`image`] | the 8-bit RGB image, pixel boxes, sRGB -> CIELAB, connected components |
+//! | [`cloud`] | depth images (`16UC1` mm, `32FC1` m) and point clouds; depth -> cloud in any frame |
+//! | [`gaze`] | gaze samples, fixations, blinks and recordings as every source gives them |
+//! | [`linalg`] | small dense solves (Cholesky, least squares) |
+//! | [`rng`] | the seeded generator (SplitMix64) every random choice draws from |
+
+pub mod camera;
+pub mod cloud;
+pub mod gaze;
+pub mod image;
+pub(crate) mod linalg;
+pub mod rng;

@@ -1,0 +1,12 @@
+//! The matching layer: crops to embeddings to the nearest object (may import `base`).
+//!
+//! | module | holds |
+//! | --- | --- |
+//! | [`embed`] | crop embeddings behind a trait: a classical colour/texture baseline, fusion, mirroring |
+//! | [`onnx`] | the Siamese network (ONNX, run by tract) behind the same trait (feature `onnx`) |
+//! | [`identify`] | nearest robot crop, margin confidence, "unsure", multi-crop fusion |
+
+pub mod embed;
+pub mod identify;
+#[cfg(feature = "onnx")]
+pub mod onnx;

@@ -1,0 +1,24 @@
+//! The robot layer: one RGB-D frame to the objects on the table, their superquadrics, masks and
+//! crops (may import `base`).
+//!
+//! | module | step |
+//! | --- | --- |
+//! | [`plane`] | RANSAC table plane with least-squares refinement and an oriented normal |
+//! | [`cluster`] | Euclidean clustering of the points above the table, on the plane's 2D coordinates |
+//! | [`hull`] | convex hulls, minimum-area rectangles and the paper's hull extrusion |
+//! | [`superquadric`] | the superquadric: inside-outside function, surface sampling, surface distance |
+//! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
+//! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
+//! | [`project`] | superquadrics seen by the robot camera: boxes, silhouettes, depth order, masked crops |
+//! | [`background`] | the table's colours learnt from the segmentation, to mask glasses crops |
+//! | [`synthetic`] | tabletops of superquadrics rendered to clouds in code (tests, examples, the demo) |
+
+pub mod background;
+pub mod cluster;
+pub mod estimate;
+pub mod fit;
+pub mod hull;
+pub mod plane;
+pub mod project;
+pub mod superquadric;
+pub mod synthetic;
