@@ -123,7 +123,30 @@ enum Command {
     },
 }
 
+/// Mesa's Vulkan drivers (lavapipe, where there is no GPU) print "XDG_RUNTIME_DIR is invalid or
+/// not set" on stderr for every device when the variable does not name a private directory of
+/// ours, as in containers and CI. Give the process one (`$TMPDIR/gazepick-runtime-UID`, mode
+/// 0700), before any thread starts.
+#[cfg(target_os = "linux")]
+fn private_runtime_dir() {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    let Ok(me) = std::fs::metadata("/proc/self").map(|m| m.uid()) else { return };
+    let private = |p: &std::path::Path| {
+        std::fs::metadata(p).is_ok_and(|m| m.is_dir() && m.uid() == me && m.permissions().mode() & 0o077 == 0)
+    };
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| private(std::path::Path::new(&d))) {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("gazepick-runtime-{me}"));
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    if private(&dir) {
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
+}
+
 fn main() {
+    #[cfg(target_os = "linux")]
+    private_runtime_dir();
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
         eprintln!("Error: {e:#}");

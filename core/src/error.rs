@@ -127,9 +127,31 @@ pub enum Error {
         /// What is wrong, with the value.
         message: String,
     },
-    /// An MCAP file could not be read (truncated, bad CRC, unsupported compression, ...).
-    #[error("MCAP: {0}")]
-    Mcap(#[from] mcap::McapError),
+    /// An MCAP file could not be read (truncated, bad magic, bad record framing, ...); the
+    /// framing reader's own words.
+    #[error("MCAP: {message}")]
+    Mcap {
+        /// What the MCAP framing reader said.
+        message: String,
+    },
+    /// A chunk of an MCAP file does not hold what its CRC says (corrupt).
+    #[error("MCAP chunk: CRC {saved:08x} saved, {calculated:08x} calculated (corrupt)")]
+    BadChunkCrc {
+        /// The CRC-32 the chunk record carries.
+        saved: u32,
+        /// The CRC-32 of its records as read.
+        calculated: u32,
+    },
+    /// A file of a recording does not hold what its manifest's CRC says (corrupt or truncated).
+    #[error("{file}: CRC-32 {calculated:08x}, but {saved:08x} was saved for it (corrupt or truncated)")]
+    BadFileCrc {
+        /// The file.
+        file: String,
+        /// The CRC-32 the recording saved for it (in its manifest, or its own last bytes).
+        saved: u32,
+        /// The CRC-32 of the file as read.
+        calculated: u32,
+    },
     /// An MCAP log lacks something or holds a message that cannot be used.
     #[error("log topic {topic}: {message}")]
     Log {

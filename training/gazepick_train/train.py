@@ -2,10 +2,13 @@
 
     python -m gazepick_train.train --data DIR --out ../models/siamese-mobilenetv2
 
-Batch-hard triplet loss (paper Eq. 7): P objects x K crops per object from each camera; for each
-glasses anchor the farthest robot positive and the nearest robot negative in the batch (and, by
-default, the same with robot anchors against glasses crops). Adam, gradient accumulation, early
-stopping on the validation loss. Only the top of the backbone trains; the frozen stem's outputs
+P objects x K crops per object from each camera per batch. The default loss (`--loss nce`, the
+committed model's) is a supervised contrastive loss across the cameras: each glasses crop's
+softmax over the batch's robot crops (and each robot crop's over the glasses crops), with an
+optional term over its own look-alike family (`--family-weight`). The paper's batch-hard triplet
+loss (Eq. 7: for each glasses anchor the farthest robot positive and the nearest robot negative
+in the batch) is `--loss hard` (`soft`: its soft-margin form). Adam, gradient accumulation,
+early stopping on the validation loss. Only the top of the backbone trains; the frozen stem's outputs
 are cached once per augmented view.
 """
 

@@ -60,7 +60,7 @@ pub fn for_each_message(bytes: &[u8], limit: usize, mut f: impl FnMut(Message<'_
     let mut state = State::default();
     let mut pos = 0usize;
     while let Some(event) = reader.next_event() {
-        match event? {
+        match event.map_err(|e| Error::Mcap { message: e.to_string() })? {
             LinearReadEvent::ReadRequest(n) => {
                 let n = n.min(bytes.len() - pos);
                 let dst = reader.insert(n);
@@ -147,7 +147,7 @@ fn open_chunk(data: &[u8], limit: usize) -> Result<Vec<u8>> {
     if crc != 0 {
         let calculated = crc32fast::hash(&records);
         if calculated != crc {
-            return Err(bad(format!("CRC {crc:08x} saved, {calculated:08x} calculated (corrupt)")));
+            return Err(Error::BadChunkCrc { saved: crc, calculated });
         }
     }
     Ok(records)

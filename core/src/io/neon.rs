@@ -295,29 +295,13 @@ fn dtype_of(files: &BTreeMap<String, &[u8]>, crcs: &BTreeMap<String, u32>, name:
 /// Check `bytes` against the CRC-32 that `manifest.json` lists for `name` (if any).
 fn verify(crcs: &BTreeMap<String, u32>, name: &str, bytes: &[u8]) -> Result<()> {
     if let Some(&want) = crcs.get(name) {
-        let got = crc32(bytes);
-        if got != want {
-            return Err(Error::Table {
-                file: name.into(),
-                line: 0,
-                column: "-".into(),
-                message: format!("CRC-32 {got:08x} but manifest.json lists {want:08x} (corrupt or truncated)"),
-            });
+        // Pupil Labs' CRC-32 is IEEE's, as zlib's.
+        let calculated = crc32fast::hash(bytes);
+        if calculated != want {
+            return Err(Error::BadFileCrc { file: name.into(), saved: want, calculated });
         }
     }
     Ok(())
-}
-
-/// Pupil Labs' CRC-32 (IEEE, as zlib).
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = 0xffff_ffffu32;
-    for &b in bytes {
-        crc ^= u32::from(b);
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xedb8_8320 } else { crc >> 1 };
-        }
-    }
-    !crc
 }
 
 /// Neon's `calibration.bin`: version, serial, then the scene camera's 3x3 matrix, 8 distortion
@@ -331,9 +315,9 @@ pub fn neon_scene_camera(bytes: &[u8]) -> Result<CameraModel> {
     }
     let (body, tail) = bytes.split_at(SIZE - 4);
     let saved = u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]);
-    let calculated = crc32(body);
+    let calculated = crc32fast::hash(body);
     if saved != calculated {
-        return Err(bad(format!("CRC-32 {saved:08x} saved, {calculated:08x} calculated (corrupt file)")));
+        return Err(Error::BadFileCrc { file: "calibration.bin".into(), saved, calculated });
     }
     let f = |i: usize| read_scalar(body, 7 + 8 * i, Scalar::F64).0;
     let mut d = [0.0; 8];
@@ -657,8 +641,9 @@ mod tests {
     }
 
     #[test]
-    fn crc32_matches_zlib() {
-        assert_eq!(crc32(b"123456789"), 0xcbf4_3926);
+    fn the_crc_is_zlibs() {
+        // Pupil Labs' files carry IEEE CRC-32s, as zlib computes them.
+        assert_eq!(crc32fast::hash(b"123456789"), 0xcbf4_3926);
     }
 
     #[test]
