@@ -294,8 +294,8 @@ fn eval_identify(
         serde_json::json!({ "top1": top1, "trials": trials })
     };
     let lookalike_split = (split(false), split(true));
-    if json {
-        let v = serde_json::json!({
+    let v = {
+        serde_json::json!({
             "spec": l.spec.name,
             "seed": seed,
             "scenes": r.scenes,
@@ -328,75 +328,12 @@ fn eval_identify(
             "unseen": unseen,
             "trigger_latency_ms": latency,
             "outcomes": r.outcomes,
-        });
+        })
+    };
+    if json {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!(
-            "spec {} ({}), seed {seed}, {} scenes, embedder {}, masks {:?}",
-            l.spec.name,
-            l.spec_file,
-            r.scenes,
-            embedder.name(),
-            opts.run.masks.mode
-        );
-        println!(
-            "trials: {} planned, {} target not visible to the wearer, {} no trigger in the dwell, {} no glasses crop -> {} scored ({} triggers off target)",
-            r.planned, r.not_visible, r.no_trigger, r.no_crop, r.trials(), r.off_target_triggers
-        );
-        println!(
-            "top-1 among the objects on the table: {:.3} with superquadric masks, {:.3} without",
-            r.top1(),
-            r.top1_no_mask()
-        );
-        if let Some(t) = r.top1_localized() {
-            println!(
-                "top-1 with the glasses localised (--localize): {t:.3}; {:.3} of trials localised (median image-space error {:.1} px), median {:.1} ms per trigger",
-                r.localized_share(),
-                r.reprojection_px_median().unwrap_or(f64::NAN),
-                r.localize_ms_median().unwrap_or(f64::NAN)
-            );
-        }
-        println!(
-            "the measured gaze is nearest to the target (true render) in {:.3} of trials: the ceiling of a pick by gaze position alone",
-            r.gaze_nearest_target()
-        );
-        println!("unsure: {:.3} of answers; sure answers right: {:.3}", r.unsure(), r.sure_precision());
-        println!(
-            "top-1 with a look-alike of the target on the table: {:.3} over {} trials; without: {:.3} over {}",
-            lookalike_split.1["top1"].as_f64().unwrap_or(f64::NAN),
-            lookalike_split.1["trials"],
-            lookalike_split.0["top1"].as_f64().unwrap_or(f64::NAN),
-            lookalike_split.0["trials"]
-        );
-        if let Some(u) = &unseen {
-            println!(
-                "top-1 on objects never trained on ({}, {} scenes): {:.3} over {} trials ({:.3} over all {} trials there)",
-                u["spec"].as_str().unwrap_or("?"),
-                unseen_count,
-                u["top1"].as_f64().unwrap_or(f64::NAN),
-                u["trials"],
-                u["top1_all_objects"].as_f64().unwrap_or(f64::NAN),
-                u["trials_all_objects"]
-            );
-        }
-        if let Some(l) = latency {
-            println!(
-                "trigger latency (one glasses crop against cached robot embeddings, one thread): median {l:.2} ms"
-            );
-        }
-        println!("Table 4 pair metrics at the best-F1 threshold in [0.1, 2]:");
-        println!("| crops | threshold | accuracy | precision | recall | F1 |");
-        println!("| --- | --- | --- | --- | --- | --- |");
-        for (name, m) in [("with masks", pair), ("without masks", pair_no_mask)] {
-            println!(
-                "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
-                m.threshold, m.accuracy, m.precision, m.recall, m.f1
-            );
-        }
-        println!(
-            "time: {:.1} s generating, {:.1} s robot side, {:.1} s glasses side ({})",
-            r.seconds[0], r.seconds[1], r.seconds[2], l.world.renderer.adapter
-        );
+        print_identify(&v, &l.spec_file, &l.world.renderer.adapter);
     }
     Ok(())
 }
@@ -421,7 +358,6 @@ fn eval_pairs(
     matching: &crate::run::MatchArgs,
 ) -> Result<()> {
     use anyhow::Context;
-    use gazepick_core::base::image::RgbImage;
     use gazepick_core::matching::embed::{squared_distance, CropView};
     use gazepick_eval::identify::best_threshold;
     let index = data.join("index.jsonl");
@@ -446,9 +382,10 @@ fn eval_pairs(
         for l in chunk {
             let path = data.join(&l.file);
             let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-            let (w, h, px) = gazepick_core::io::log::rgb_from_compressed(&bytes, "png")
-                .with_context(|| format!("decoding {}", path.display()))?;
-            images.push(RgbImage::new(w, h, px)?);
+            images.push(
+                gazepick_core::io::log::rgb_from_compressed(&bytes, "png")
+                    .with_context(|| format!("decoding {}", path.display()))?,
+            );
         }
         let views: Vec<CropView<'_>> = images.iter().map(CropView::whole).collect();
         emb.extend(e.embed_all(&views)?);
@@ -703,4 +640,79 @@ fn eval_fit(seed: u64, verbose: bool) -> Result<()> {
         println!("{}", s.line(name));
     }
     Ok(())
+}
+
+/// The text report of `eval identify` from its JSON report `v`.
+fn print_identify(v: &serde_json::Value, spec_file: &str, adapter: &str) {
+    let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    let n = |k: &str| v[k].as_u64().unwrap_or(0);
+    println!(
+        "spec {} ({spec_file}), seed {}, {} scenes, embedder {}, masks {}",
+        v["spec"].as_str().unwrap_or("?"),
+        v["seed"],
+        v["scenes"],
+        v["embedder"].as_str().unwrap_or("?"),
+        v["masks"]
+    );
+    println!(
+        "trials: {} planned, {} target not visible to the wearer, {} no trigger in the dwell, {} no glasses crop -> {} scored ({} triggers off target)",
+        n("planned"), n("not_visible"), n("no_trigger"), n("no_crop"), n("trials"), n("off_target_triggers")
+    );
+    println!(
+        "top-1 among the objects on the table: {:.3} with superquadric masks, {:.3} without",
+        f("top1"),
+        f("top1_no_mask")
+    );
+    if let Some(t) = v["top1_localized"].as_f64() {
+        println!(
+            "top-1 with the glasses localised (--localize): {t:.3}; {:.3} of trials localised (median image-space error {:.1} px), median {:.1} ms per trigger",
+            f("localized_share"),
+            f("localize_reprojection_px_median"),
+            f("localize_ms_median")
+        );
+    }
+    println!(
+        "the measured gaze is nearest to the target (true render) in {:.3} of trials: the ceiling of a pick by gaze position alone",
+        f("gaze_nearest_target")
+    );
+    println!("unsure: {:.3} of answers; sure answers right: {:.3}", f("unsure"), f("sure_precision"));
+    let split = &v["top1_by_lookalikes"];
+    println!(
+        "top-1 with a look-alike of the target on the table: {:.3} over {} trials; without: {:.3} over {}",
+        split["some_on_table"]["top1"].as_f64().unwrap_or(f64::NAN),
+        split["some_on_table"]["trials"],
+        split["none_on_table"]["top1"].as_f64().unwrap_or(f64::NAN),
+        split["none_on_table"]["trials"]
+    );
+    let u = &v["unseen"];
+    if !u.is_null() {
+        println!(
+            "top-1 on objects never trained on ({}, {} scenes): {:.3} over {} trials ({:.3} over all {} trials there)",
+            u["spec"].as_str().unwrap_or("?"),
+            u["scenes"],
+            u["top1"].as_f64().unwrap_or(f64::NAN),
+            u["trials"],
+            u["top1_all_objects"].as_f64().unwrap_or(f64::NAN),
+            u["trials_all_objects"]
+        );
+    }
+    if let Some(l) = v["trigger_latency_ms"].as_f64() {
+        println!("trigger latency (one glasses crop against cached robot embeddings, one thread): median {l:.2} ms");
+    }
+    println!("Table 4 pair metrics at the best-F1 threshold in [0.1, 2]:");
+    println!("| crops | threshold | accuracy | precision | recall | F1 |");
+    println!("| --- | --- | --- | --- | --- | --- |");
+    for (name, key) in [("with masks", "pair"), ("without masks", "pair_no_mask")] {
+        let m = |k: &str| v[key][k].as_f64().unwrap_or(f64::NAN);
+        println!(
+            "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            m("threshold"),
+            m("accuracy"),
+            m("precision"),
+            m("recall"),
+            m("f1")
+        );
+    }
+    let s = |i: usize| v["seconds"][i].as_f64().unwrap_or(f64::NAN);
+    println!("time: {:.1} s generating, {:.1} s robot side, {:.1} s glasses side ({adapter})", s(0), s(1), s(2));
 }

@@ -64,8 +64,9 @@ fn place(src: &Path, file: &Path) -> Option<(String, String)> {
     match parts.as_slice() {
         [one] if one == "lib" || one == "error" => None,
         [one] => Some((one.clone(), one.clone())),
-        [layer, module] => Some((layer.clone(), module.clone())),
-        _ => panic!("{}: deeper than layer/module.rs", rel.display()),
+        // `layer/module.rs`, or a module in a folder of its own (`layer/module/part.rs`).
+        [layer, module, ..] => Some((layer.clone(), module.clone())),
+        _ => None,
     }
 }
 

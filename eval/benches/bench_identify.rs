@@ -13,7 +13,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gazepick_core::base::camera::CameraModel;
-use gazepick_core::base::image::{BoxPx, RgbImage};
+use gazepick_core::base::image::BoxPx;
 use gazepick_core::glasses::frames::{FramePart, SceneFrames};
 use gazepick_core::io::log::rgb_from_compressed;
 use gazepick_core::matching::embed::ColourTexture;
@@ -47,8 +47,7 @@ impl SceneFrames for Jpegs {
     }
     fn frame(&mut self, stamp_ns: i64, _region: Option<BoxPx>) -> gazepick_core::Result<Option<FramePart>> {
         let Some(k) = self.stamps.iter().position(|&s| s == stamp_ns) else { return Ok(None) };
-        let (w, h, px) = rgb_from_compressed(&self.jpegs[k], "jpeg")?;
-        Ok(Some(FramePart::whole(RgbImage::new(w, h, px)?)))
+        Ok(Some(FramePart::whole(rgb_from_compressed(&self.jpegs[k], "jpeg")?)))
     }
 }
 

@@ -17,8 +17,9 @@ use gazepick_sim::spec::SceneSpec;
 
 use crate::Result;
 
-/// An estimate farther than this from the true centre does not count as found, m.
-pub const MATCH_RADIUS_M: f64 = 0.05;
+/// An estimate farther than this from the true centre does not count as found, m (the world's
+/// one rule, shared with the page).
+pub use gazepick_sim::layout::MATCH_RADIUS_M;
 /// Surface samples of the shape error.
 const SURFACE_SAMPLES: usize = 1500;
 

@@ -360,6 +360,10 @@ pub fn gap_m(assets: &[ObjectAssets], a: &Placed, b: &Placed) -> Option<f64> {
     parry3d::query::distance(&iso(a), sa.shape.as_ref(), &iso(b), sb.shape.as_ref()).ok().map(|d| f64::from(d.distance))
 }
 
+/// An estimate whose centre is within this of a true object's centre is that object, when the
+/// evaluation and the page score an answer against the truth, m.
+pub const MATCH_RADIUS_M: f64 = 0.05;
+
 /// Tilt beyond which an object counts as tipped over, radians.
 pub const TIPPED_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 

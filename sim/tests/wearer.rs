@@ -151,8 +151,8 @@ fn pupil_cloud_export_reads_back_identically() -> anyhow::Result<()> {
     // The frames folder reads back: the one frame written, at its size.
     let paths = gazepick_core::io::pupil::frame_paths(dir.path())?;
     assert_eq!(paths.len(), 1);
-    let (w, h, rgb) = gazepick_core::io::pupil::read_frame(dir.path(), 0)?;
-    assert_eq!((w, h, rgb.len()), (1088, 1080, 1088 * 1080 * 3));
+    let frame = gazepick_core::io::pupil::read_frame(dir.path(), 0)?;
+    assert_eq!((frame.width_px, frame.height_px, frame.data.len()), (1088, 1080, 1088 * 1080 * 3));
     assert!(gazepick_core::io::pupil::read_frame(dir.path(), 1).is_err());
     Ok(())
 }

@@ -25,8 +25,8 @@ use serde::Serialize;
 use serde_json::Value;
 
 /// An estimate farther than this from an object's true centre is not that object, m (the
-/// evaluation's rule, `gazepick_eval::shape::MATCH_RADIUS_M`).
-pub const MATCH_RADIUS_M: f64 = 0.05;
+/// evaluation's rule too).
+pub use gazepick_sim::layout::MATCH_RADIUS_M;
 
 /// Which embedder matches crops.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -63,8 +63,8 @@ impl WebEmbedder {
     /// Embed a PNG crop.
     #[wasm_bindgen(js_name = embedPng)]
     pub fn embed_png(&self, png: &[u8]) -> Result<Vec<f32>, JsError> {
-        let (w, h, rgb) = gazepick_core::io::log::rgb_from_compressed(png, "png").map_err(js_err)?;
-        self.embed_rgb(w, h, rgb)
+        let image = gazepick_core::io::log::rgb_from_compressed(png, "png").map_err(js_err)?;
+        self.embed_rgb(image.width_px, image.height_px, image.data)
     }
 
     /// Run the graph on prepared inputs (`n x 3 x S x S`, as `crop_tensor` makes them).

@@ -267,7 +267,7 @@ pub fn frame_paths(dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>> {
 
 /// Read scene frame `index` of a recording folder as RGB8 `(width, height, pixels)`.
 #[cfg(feature = "native")]
-pub fn read_frame(dir: &std::path::Path, index: usize) -> Result<(u32, u32, Vec<u8>)> {
+pub fn read_frame(dir: &std::path::Path, index: usize) -> Result<crate::base::image::RgbImage> {
     let paths = frame_paths(dir)?;
     let path = paths.get(index).ok_or_else(|| Error::Table {
         file: dir.join("frames").display().to_string(),

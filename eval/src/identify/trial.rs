@@ -9,8 +9,10 @@
 
 use gazepick_core::base::image::{BoxPx, RgbImage};
 use gazepick_core::base::rng::SplitMix64;
+use gazepick_core::glasses::frames::{FrameCrop, TriggerCrops};
 use gazepick_core::glasses::localize::{GlassesPose, Located};
 use gazepick_core::glasses::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
+use gazepick_core::io::log::TfBuffer;
 use gazepick_core::matching::embed::Embedder;
 use gazepick_core::matching::identify::Identification;
 use gazepick_core::pipeline::{
@@ -28,7 +30,9 @@ use gazepick_sim::wearer::{plan_trial, trial_seed, SceneRays, Trial};
 use gazepick_sim::wearer_spec::WearerSpec;
 
 use super::report::{AlternativeOutcome, Candidate, LocalizeOutcome, Pair, TrialOutcome};
-use super::world::{glasses_tf, kept_stamps, nearest_object, nearest_pixel, reprojection_px, robot_frame, SimFrames};
+use super::world::{
+    glasses_tf, kept_stamps, nearest_object, nearest_pixel, reprojection_px, robot_frame, RenderedIds, SimFrames,
+};
 use super::IdentifyEvalOptions;
 use crate::shape::matched_estimate;
 use crate::{Error, Result};
@@ -241,36 +245,10 @@ pub fn gaze_trial(
     let tf = glasses_tf(&trial, &kept_stamps(&trial, &opts.frames));
     let (on, off_target) = dwell_trigger(&trial, &tf, &opts.run)?;
     let Some(event) = on else { return Ok(TrialResult::NoTrigger { off_target }) };
-    let ego = EgoOptions { max_subframes: wearer.max_subframes, rgb_noise: wearer.rgb_noise, ..EgoOptions::default() };
-    let mut frames = SimFrames::new(world, egocam, scene, &trial, seed, opts.frames, ego);
-    // The IMU: gravity from the pose on TF, turned by a small random rotation.
-    let mut rng = SplitMix64::new(seed ^ 0x6a7);
-    let noise = glam::DVec3::new(rng.normal(), rng.normal(), rng.normal()) * opts.gravity_noise_deg.to_radians();
-    let imu = glam::DMat3::from_axis_angle(noise.try_normalize().unwrap_or(glam::DVec3::X), noise.length());
-    let base_frame = opts.run.log.base_frame.as_str();
-    let gravity_at = |stamp: i64| {
-        let g = gravity_in_camera(&tf.lookup(base_frame, GLASSES_FRAME, stamp)?)?;
-        Some(if opts.gravity_noise_deg == 0.0 { g } else { imu * g })
-    };
-    let clock = clock_ms();
-    let t0 = clock();
-    let mut input = GlassesInput { frames: &mut frames, gaze: &trial.samples, gravity_at: &gravity_at };
-    let triggered = answer_trigger(&mut robot.main, &mut input, event, &opts.run, &clock);
-    let compute_ms = clock() - t0 - frames.render_ms;
-    if let Some(e) = frames.error.take() {
-        return Err(e.into());
-    }
-    let triggered = triggered?;
-    let crops = triggered.crops;
-    let answer = match triggered.outcome {
-        TriggerOutcome::Answered(a) => a.answer,
-        TriggerOutcome::Skipped(_) if crops.crops.is_empty() => return Ok(TrialResult::NoCrop { off_target }),
-        TriggerOutcome::Skipped(s) => {
-            return Err(Error::Core(gazepick_core::Error::NoCandidates { message: s.reason }));
-        }
-        TriggerOutcome::Waiting(..) => {
-            return Err(Error::Core(gazepick_core::Error::NoCandidates { message: "trigger left waiting".into() }))
-        }
+    let Some(Answered { answer, crops, compute_ms, rendered }) =
+        answer_in_memory(world, ctx, robot, &Planned { trial: &trial, seed, tf: &tf }, event, opts)?
+    else {
+        return Ok(TrialResult::NoCrop { off_target });
     };
     let by_appearance = match robot.appearance.as_mut() {
         Some(s) => answered(s, event, &crops.crops)?,
@@ -289,22 +267,9 @@ pub fn gaze_trial(
         .map(|(&id, p)| (id, (p.masked + p.plain) / 2.0))
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|b| b.0);
-    // The truth at the trigger frame: what the gaze is on, and what snapping moved it onto.
-    let name_of = |id: Option<u32>| scene.truth.objects.iter().find(|o| Some(o.id) == id).map(|o| o.name.clone());
     let trigger_frame = crops.frames.iter().rev().find(|f| f.stamp_ns <= event.stamp_ns);
-    let rendered = trigger_frame.and_then(|f| frames.ids_at(f.stamp_ns).map(|r| (f, r)));
-    let truth_ids: Vec<u32> = scene.truth.objects.iter().map(|o| o.id).collect();
     let snapping = opts.run.crops.snap.enabled() && robot.main.background().is_some();
-    let (gaze_hit, gaze_to_target_px, gaze_nearest, snapped, snap_hit) = match rendered {
-        Some((f, r)) => (
-            name_of(r.id_at(f.gaze_px.x, f.gaze_px.y)),
-            nearest_pixel(r, obj.id, f.gaze_px),
-            name_of(nearest_object(r, f.gaze_px, &truth_ids)),
-            matches!(f.snap, gazepick_core::glasses::snap::Snap::Moved { .. }),
-            snapping.then(|| f.snap.point(f.gaze_px)).and_then(|p| name_of(r.id_at(p.x, p.y))),
-        ),
-        None => (None, None, None, false, None),
-    };
+    let truth = trigger_frame.map(|f| gaze_truth(scene, obj.id, f, &rendered, snapping)).unwrap_or_default();
     let localized = match (&opts.run.localize, &answer.localized, trigger_frame) {
         (Some(_), Some(l), Some(f)) => {
             let truth = trial.head.base_from_glasses(trial.t_of(f.stamp_ns));
@@ -340,11 +305,11 @@ pub fn gaze_trial(
         unsure_masked: im.is_none_or(|x| x.unsure.is_some()),
         confidence_masked: im.map_or(0.0, |x| x.confidence),
         trigger_delay_ms: (event.stamp_ns - trial.dwell_ns[0]) as f64 / 1e6,
-        gaze_hit,
-        gaze_to_target_px,
-        gaze_nearest,
-        snapped,
-        snap_hit,
+        gaze_hit: truth.hit,
+        gaze_to_target_px: truth.to_target_px,
+        gaze_nearest: truth.nearest,
+        snapped: truth.snapped,
+        snap_hit: truth.snap_hit,
         localized,
     };
     let masked = im.cloned();
@@ -358,6 +323,92 @@ pub fn gaze_trial(
         masked,
         off_target,
     })))
+}
+
+/// A planned trial: the wearer's, its seed, the glasses' poses as a log's `/tf` carries them.
+#[derive(Clone, Copy)]
+struct Planned<'a> {
+    trial: &'a Trial,
+    seed: u64,
+    tf: &'a TfBuffer,
+}
+
+/// A trigger answered through the shipped path.
+struct Answered {
+    answer: Answer,
+    crops: TriggerCrops,
+    /// Wall time of answering, less the rendering, ms.
+    compute_ms: f64,
+    /// The renders' instance ids.
+    rendered: Vec<RenderedIds>,
+}
+
+/// Answer `event` of `trial` with the main session, the glasses frames rendered on demand and
+/// gravity from `tf` turned by the IMU's error. `None` when the trigger's frames gave no crop.
+fn answer_in_memory(
+    world: &mut World,
+    ctx: &TrialContext<'_>,
+    robot: &mut RobotSide<'_>,
+    planned: &Planned<'_>,
+    event: TriggerEvent,
+    opts: &IdentifyEvalOptions,
+) -> Result<Option<Answered>> {
+    let Planned { trial, seed, tf } = *planned;
+    let wearer = ctx.wearer;
+    let ego = EgoOptions { max_subframes: wearer.max_subframes, rgb_noise: wearer.rgb_noise, ..EgoOptions::default() };
+    let mut frames = SimFrames::new(world, ctx.egocam, ctx.scene, trial, seed, opts.frames, ego);
+    // The IMU: gravity from the pose on TF, turned by a small random rotation.
+    let mut rng = SplitMix64::new(seed ^ 0x6a7);
+    let noise = glam::DVec3::new(rng.normal(), rng.normal(), rng.normal()) * opts.gravity_noise_deg.to_radians();
+    let imu = glam::DMat3::from_axis_angle(noise.try_normalize().unwrap_or(glam::DVec3::X), noise.length());
+    let base_frame = opts.run.log.base_frame.as_str();
+    let gravity_at = |stamp: i64| {
+        let g = gravity_in_camera(&tf.lookup(base_frame, GLASSES_FRAME, stamp)?)?;
+        Some(if opts.gravity_noise_deg == 0.0 { g } else { imu * g })
+    };
+    let clock = clock_ms();
+    let t0 = clock();
+    let mut input = GlassesInput { frames: &mut frames, gaze: &trial.samples, gravity_at: &gravity_at };
+    let triggered = answer_trigger(&mut robot.main, &mut input, event, &opts.run, &clock);
+    let compute_ms = clock() - t0 - frames.render_ms;
+    if let Some(e) = frames.error.take() {
+        return Err(e.into());
+    }
+    let rendered = std::mem::take(&mut frames.rendered);
+    let triggered = triggered?;
+    let crops = triggered.crops;
+    let unanswered = |message: String| Error::Core(gazepick_core::Error::NoCandidates { message });
+    match triggered.outcome {
+        TriggerOutcome::Answered(a) => Ok(Some(Answered { answer: a.answer, crops, compute_ms, rendered })),
+        TriggerOutcome::Skipped(_) if crops.crops.is_empty() => Ok(None),
+        TriggerOutcome::Skipped(s) => Err(unanswered(s.reason)),
+        TriggerOutcome::Waiting(..) => Err(unanswered("trigger left waiting for an estimate".into())),
+    }
+}
+
+/// What the gaze was on at the trigger frame, read off its render.
+#[derive(Debug, Default)]
+struct GazeTruth {
+    hit: Option<String>,
+    to_target_px: Option<f32>,
+    nearest: Option<String>,
+    snapped: bool,
+    snap_hit: Option<String>,
+}
+
+fn gaze_truth(scene: &Scene, target_id: u32, f: &FrameCrop, rendered: &[RenderedIds], snapping: bool) -> GazeTruth {
+    let Some(r) = rendered.iter().rev().find(|r| r.stamp_ns == f.stamp_ns).map(|r| &r.frame) else {
+        return GazeTruth::default();
+    };
+    let name_of = |id: Option<u32>| scene.truth.objects.iter().find(|o| Some(o.id) == id).map(|o| o.name.clone());
+    let truth_ids: Vec<u32> = scene.truth.objects.iter().map(|o| o.id).collect();
+    GazeTruth {
+        hit: name_of(r.id_at(f.gaze_px.x, f.gaze_px.y)),
+        to_target_px: nearest_pixel(r, target_id, f.gaze_px),
+        nearest: name_of(nearest_object(r, f.gaze_px, &truth_ids)),
+        snapped: matches!(f.snap, gazepick_core::glasses::snap::Snap::Moved { .. }),
+        snap_hit: snapping.then(|| f.snap.point(f.gaze_px)).and_then(|p| name_of(r.id_at(p.x, p.y))),
+    }
 }
 
 /// The glasses crops as the matching saw them: the table masked out when the protocol masks it.

@@ -168,8 +168,7 @@ impl<'a> SimFrames<'a> {
         let image = match self.frames.jpeg_quality {
             Some(q) => {
                 let jpeg = record::jpeg_rgb(f.width_px, f.height_px, &rgb, q)?;
-                let (w, h, rgb) = gazepick_core::io::log::rgb_from_compressed(&jpeg, "jpeg")?;
-                RgbImage::new(w, h, rgb)?
+                gazepick_core::io::log::rgb_from_compressed(&jpeg, "jpeg")?
             }
             None => RgbImage::new(f.width_px, f.height_px, rgb)?,
         };

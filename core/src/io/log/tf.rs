@@ -1,0 +1,98 @@
+//! The transform buffer: `/tf` and `/tf_static` looked up at a stamp, interpolated.
+
+use std::collections::BTreeMap;
+
+use glam::{DAffine3, DQuat, DVec3};
+
+/// A transform buffer: static transforms (timeless) and stamped ones per child frame, looked up
+/// at a time stamp with linear / spherical interpolation between the neighbouring samples.
+#[derive(Debug, Clone, Default)]
+pub struct TfBuffer {
+    statics: BTreeMap<String, (String, DAffine3)>,
+    dynamic: BTreeMap<String, Vec<(i64, String, DAffine3)>>,
+}
+
+/// How far outside its samples a dynamic transform is still used, ns (beyond: no transform).
+pub const TF_EXTRAPOLATION_NS: i64 = 500_000_000;
+
+impl TfBuffer {
+    /// Add `parent_from_child` (static: valid at all times).
+    pub fn insert(&mut self, parent: &str, child: &str, stamp_ns: i64, parent_from_child: DAffine3, is_static: bool) {
+        if is_static {
+            self.statics.insert(child.to_string(), (parent.to_string(), parent_from_child));
+        } else {
+            let v = self.dynamic.entry(child.to_string()).or_default();
+            let at = v.partition_point(|s| s.0 <= stamp_ns);
+            v.insert(at, (stamp_ns, parent.to_string(), parent_from_child));
+        }
+    }
+
+    fn hop(&self, child: &str, stamp_ns: i64) -> Option<(String, DAffine3)> {
+        if let Some((p, t)) = self.statics.get(child) {
+            return Some((p.clone(), *t));
+        }
+        let v = self.dynamic.get(child)?;
+        let i = v.partition_point(|s| s.0 <= stamp_ns);
+        match (i.checked_sub(1).and_then(|j| v.get(j)), v.get(i)) {
+            (Some(a), Some(b)) if a.1 == b.1 && b.0 > a.0 => {
+                let s = (stamp_ns - a.0) as f64 / (b.0 - a.0) as f64;
+                let (qa, qb) = (DQuat::from_mat3(&a.2.matrix3), DQuat::from_mat3(&b.2.matrix3));
+                let t = a.2.translation.lerp(b.2.translation, s);
+                Some((a.1.clone(), DAffine3::from_rotation_translation(qa.slerp(qb, s).normalize(), t)))
+            }
+            (Some(a), _) if stamp_ns - a.0 <= TF_EXTRAPOLATION_NS => Some((a.1.clone(), a.2)),
+            (None, Some(b)) if b.0 - stamp_ns <= TF_EXTRAPOLATION_NS => Some((b.1.clone(), b.2)),
+            _ => None,
+        }
+    }
+
+    /// Add the transforms of a `tf2_msgs/TFMessage` as a log's reader does (rotation as a
+    /// quaternion; transforms that do not make a rotation are left out).
+    pub fn insert_message(&mut self, msg: &crate::io::ros2::TfMessage, is_static: bool) {
+        for t in &msg.transforms {
+            if let Some(a) = affine(t.translation, t.rotation) {
+                self.insert(&t.header.frame_id, &t.child_frame_id, t.header.stamp.to_ns(), a, is_static);
+            }
+        }
+    }
+
+    /// `target_from_frame` at `stamp_ns`, walking up from `frame` to `target` (at most 32 hops).
+    pub fn lookup(&self, target: &str, frame: &str, stamp_ns: i64) -> Option<DAffine3> {
+        let mut t = DAffine3::IDENTITY;
+        let mut f = frame.to_string();
+        for _ in 0..32 {
+            if f == target {
+                return Some(t);
+            }
+            let (parent, a) = self.hop(&f, stamp_ns)?;
+            t = a * t;
+            f = parent;
+        }
+        None
+    }
+
+    /// Every frame the buffer knows, sorted.
+    pub fn frames(&self) -> Vec<String> {
+        let mut f: Vec<String> = self
+            .statics
+            .iter()
+            .flat_map(|(c, (p, _))| [c.clone(), p.clone()])
+            .chain(
+                self.dynamic.iter().flat_map(|(c, v)| std::iter::once(c.clone()).chain(v.iter().map(|s| s.1.clone()))),
+            )
+            .collect();
+        f.sort();
+        f.dedup();
+        f
+    }
+}
+
+pub(super) fn affine(translation: [f64; 3], rotation_xyzw: [f64; 4]) -> Option<DAffine3> {
+    let [x, y, z, w] = rotation_xyzw;
+    let q = DQuat::from_xyzw(x, y, z, w);
+    let n = q.length();
+    if !n.is_finite() || n < 1e-6 || !translation.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some(DAffine3::from_rotation_translation(q / n, DVec3::from(translation)))
+}
