@@ -56,24 +56,24 @@ pub struct MatchArgs {
     #[arg(long, value_enum, default_value_t = MaskArg::Depth)]
     pub masks: MaskArg,
     /// Dwell before the trigger fires, ms.
-    #[arg(long, default_value_t = 350.0)]
+    #[arg(long, default_value_t = DwellOptions::default().dwell_ms)]
     pub dwell_ms: f64,
     /// Fixation frames before the trigger frame to crop as well.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = GlassesCropOptions::default().frames_before)]
     pub frames_before: usize,
     /// Frames after the trigger to crop as well (waits for them).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = GlassesCropOptions::default().frames_after)]
     pub frames_after: usize,
     /// Side of the glasses crop around the gaze, px.
-    #[arg(long, default_value_t = gazepick_core::glasses::crop::GLASSES_CROP_PX)]
+    #[arg(long, default_value_t = GlassesCropOptions::default().side_px)]
     pub glasses_crop_px: u32,
     /// Side of a second, tighter glasses crop around the same gaze point, px (0: none); both are
     /// embedded and their distances averaged.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = GlassesCropOptions::default().zoom_px)]
     pub glasses_zoom_px: u32,
     /// Gaze snapping: a gaze on the table within this of an object blob (the robot's table-colour
     /// model tells table from not-table in the glasses image) is moved onto it, px (0: off).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = SnapOptions::default().radius_px)]
     pub snap_px: u32,
     /// Localise the glasses against the robot's objects at each trigger (object blobs of the
     /// glasses frame matched to the robot's objects, gravity from the glasses' orientation) and
@@ -82,7 +82,7 @@ pub struct MatchArgs {
     #[arg(long)]
     pub localize: bool,
     /// Weight of that geometric term (an object 30 px or more from the gaze pays this much).
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = LocateOptions::default().weight)]
     pub geo_weight: f32,
     /// With `--localize`, take the best pose by appearance agreement alone instead of choosing
     /// among the best three by how their objects' outlines cover the frame (before 2026-12-17).
@@ -90,7 +90,7 @@ pub struct MatchArgs {
     pub no_silhouette: bool,
     /// With `--localize`, also report this many of the pose search's best hypotheses, each with
     /// how its objects' outlines cover the frame (diagnostics: `localized.alternatives`).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = LocateOptions::default().alternatives)]
     pub alternatives: usize,
     /// Unsure above this squared embedding distance (default: the embedder's).
     #[arg(long)]
@@ -271,7 +271,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub glasses_offset_ms: f64,
     /// Estimate a robot frame at most this often, s of log time.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = RunOptions::default().robot_period_s)]
     pub robot_period_s: f64,
     /// Run the fixation detector in scene-camera pixels even when the log has the glasses' pose
     /// on /tf (by default the head motion is compensated with it).
@@ -279,7 +279,7 @@ pub struct RunArgs {
     pub no_head_compensation: bool,
     /// Extra delay before a robot estimate counts as ready, ms of log time (e.g. to replay a slow
     /// robot: with a large value the triggers come first and wait).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = RunOptions::default().robot_delay_ms)]
     pub robot_delay_ms: f64,
     #[command(flatten)]
     pub matching: MatchArgs,

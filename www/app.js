@@ -1,11 +1,12 @@
 // gazepick browser demo: the page around `WebDemo` (web/src/lib.rs). All computing is in wasm;
 // this file draws, feeds the pointer to the dwell trigger and reports errors. `window.gazepick`
 // exposes the state for the end-to-end test (web/tests/browser_demo.mjs).
-import init, { WebDemo, layoutPoseHash } from './pkg/gazepick_web.js';
+import init, { WebDemo, layoutPoseHash, palette } from './pkg/gazepick_web.js';
 
 const t0 = performance.now();
 const $ = (id) => document.getElementById(id);
-const PALETTE = ['#e6194b', '#3cb44b', '#ffe119', '#0082c8', '#f58230', '#911eb4', '#46f0f0', '#f032e6'];
+// The object colours, from the core (set once the wasm module is up).
+let PALETTE = [];
 // The pointer is sampled like a gaze stream, at a fixed rate, so a resting pointer keeps the
 // fixation going (pointermove alone fires only on motion).
 const POINTER_HZ = 60;
@@ -16,6 +17,8 @@ const state = {
   masks: true,
   answer: null,
   pointer: null,
+  // The shown glasses frame as ImageData: copied out of wasm once per frame, not per pointer tick.
+  wearerFrame: null,
   error: null,
   ready: false,
   loading: null,
@@ -37,12 +40,25 @@ function clearError() {
   $('error').hidden = true;
 }
 
-function putImage(canvas, img) {
-  canvas.width = img.width;
-  canvas.height = img.height;
+// An `Rgba` from wasm as ImageData; the wasm object is freed.
+function imageData(img) {
+  const data = new ImageData(new Uint8ClampedArray(img.data), img.width, img.height);
+  img.free();
+  return data;
+}
+
+function putData(canvas, data) {
+  if (canvas.width !== data.width || canvas.height !== data.height) {
+    canvas.width = data.width;
+    canvas.height = data.height;
+  }
   const ctx = canvas.getContext('2d');
-  ctx.putImageData(new ImageData(new Uint8ClampedArray(img.data), img.width, img.height), 0, 0);
+  ctx.putImageData(data, 0, 0);
   return ctx;
+}
+
+function putImage(canvas, img) {
+  return putData(canvas, imageData(img));
 }
 
 function hasWearer() {
@@ -104,7 +120,8 @@ function drawWearer() {
     ctx.fillText('Click an object on the robot\'s view to pick it.', 20, 70);
     return;
   }
-  const ctx = putImage($('wearer'), state.demo.glassesImage());
+  state.wearerFrame ??= imageData(state.demo.glassesImage());
+  const ctx = putData($('wearer'), state.wearerFrame);
   const a = state.answer;
   if (a && a.crop_box_px) {
     const [u0, v0, u1, v1] = a.crop_box_px;
@@ -223,6 +240,7 @@ function showSummary() {
   $('status').textContent = `${s.log}: ${s.objects.length} objects; robot estimate ${est.toFixed(0)} ms, ` +
     `${embedded}.${truth}${warn}`;
   state.picked = null;
+  state.wearerFrame = null;
   $('robot').classList.toggle('pickable', !hasWearer());
   const f = $('frame');
   f.disabled = !hasWearer();
@@ -420,6 +438,7 @@ function wire(scenes) {
   $('frame').addEventListener('input', (ev) => {
     try {
       state.demo.showFrame(Number(ev.target.value));
+      state.wearerFrame = null;
       $('frame-no').textContent = ev.target.value;
       drawWearer();
     } catch (e) {
@@ -476,6 +495,7 @@ function wire(scenes) {
 
 async function main() {
   await init();
+  PALETTE = palette();
   const [onnx, card, scenes] = await Promise.all([
     fetch('models/siamese-mobilenetv2.onnx').then((r) => r.arrayBuffer()),
     fetch('models/siamese-mobilenetv2.json').then((r) => r.text()),

@@ -344,6 +344,7 @@ impl Catalog {
     }
 
     /// Read and parse a catalog file.
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|error| Error::Io { path: path.into(), error })?;
         Self::parse(&text, &path.display().to_string())

@@ -234,6 +234,7 @@ impl SceneSpec {
     }
 
     /// Read and parse a spec file.
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|error| Error::Io { path: path.into(), error })?;
         Self::parse(&text, &path.display().to_string())

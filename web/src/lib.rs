@@ -287,3 +287,9 @@ pub fn layout_pose_hash(spec: &str, seed: u32, index: u32, attempt: u32) -> Resu
         .map_err(|r| JsError::new(&format!("scene seed {seed}, attempt {attempt}: rejected ({})", r.name())))?;
     Ok(format!("{:016x}", layout::pose_hash(&l)))
 }
+
+/// The object colours of the page (`#rrggbb`), the core's palette (the masks' tints use it too).
+#[wasm_bindgen]
+pub fn palette() -> Vec<String> {
+    gazepick_core::robot::project::PALETTE.iter().map(|[r, g, b]| format!("#{r:02x}{g:02x}{b:02x}")).collect()
+}
