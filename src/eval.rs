@@ -18,19 +18,10 @@ pub enum EvalCommand {
     },
     /// Shape accuracy on generated scenes, per category (the paper's Table 1): the core's estimate
     /// from the simulated Xtion depth against the exact ground truth.
+    /// (`--spec` default: the embedded scenes/default.toml.)
     Shape {
-        /// Scene spec TOML (default: the embedded scenes/default.toml).
-        #[arg(long)]
-        spec: Option<std::path::PathBuf>,
-        /// Object catalog TOML (default: the embedded scenes/catalog.toml).
-        #[arg(long)]
-        catalog: Option<std::path::PathBuf>,
-        /// First seed (default: the spec's `seed`).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Scenes: the first N of the spec (default: the spec's `count`).
-        #[arg(long)]
-        count: Option<usize>,
+        #[command(flatten)]
+        scenes: SceneSelection,
         /// Use the paper's pipeline (hull extrusion + Eq. 2) instead of ours.
         #[arg(long)]
         paper: bool,
@@ -73,19 +64,10 @@ pub enum EvalCommand {
     /// The paper's identification protocol (§6.2.2) end to end on generated scenes: each object
     /// gazed at in turn from a random standing point, dwell trigger, glasses crops, matching.
     /// Top-1 with and without superquadric masks and the Table 4 pair metrics.
+    /// (`--spec` default: scenes/occlusion200.toml, embedded.)
     Identify {
-        /// Scene spec TOML (default: scenes/occlusion200.toml, embedded).
-        #[arg(long)]
-        spec: Option<std::path::PathBuf>,
-        /// Object catalog TOML (default: the embedded scenes/catalog.toml).
-        #[arg(long)]
-        catalog: Option<std::path::PathBuf>,
-        /// First seed (default: the spec's; another seed draws held-out scenes of the same spec).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Scenes: the first N (default: the spec's `count`).
-        #[arg(long)]
-        count: Option<usize>,
+        #[command(flatten)]
+        scenes: SceneSelection,
         /// Trials per object, each from another standing point.
         #[arg(long, default_value_t = 1)]
         trials_per_object: u32,
@@ -104,6 +86,23 @@ pub enum EvalCommand {
         #[command(flatten)]
         matching: crate::run::MatchArgs,
     },
+}
+
+/// Which generated scenes an evaluation runs on.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SceneSelection {
+    /// Scene spec TOML (default: the subcommand's, embedded).
+    #[arg(long)]
+    pub spec: Option<std::path::PathBuf>,
+    /// Object catalog TOML (default: the embedded scenes/catalog.toml).
+    #[arg(long)]
+    pub catalog: Option<std::path::PathBuf>,
+    /// First seed (default: the spec's; another seed draws held-out scenes of the same spec).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Scenes: the first N (default: the spec's `count`).
+    #[arg(long)]
+    pub count: Option<usize>,
 }
 
 /// How the evaluation makes the wearer's glasses frames and IMU.
@@ -176,14 +175,6 @@ fn eval_fixations(dir: &std::path::Path, json: bool, velocity: Option<f64>) -> R
     Ok(())
 }
 
-struct Selection {
-    spec: Option<std::path::PathBuf>,
-    catalog: Option<std::path::PathBuf>,
-    seed: Option<u64>,
-    count: Option<usize>,
-    trials_per_object: u32,
-}
-
 fn write_trial_crops(dir: &std::path::Path, r: &gazepick_eval::identify::IdentifyReport) -> Result<()> {
     use anyhow::Context;
     use gazepick_sim::preview::{strip, Image};
@@ -214,15 +205,22 @@ fn write_trial_crops(dir: &std::path::Path, r: &gazepick_eval::identify::Identif
     Ok(())
 }
 
-fn eval_identify(
-    sel: &Selection,
+/// What `eval identify` writes besides its report.
+struct IdentifyOutput<'a> {
     json: bool,
-    crops_out: Option<&std::path::Path>,
+    crops_out: Option<&'a std::path::Path>,
     unseen_count: usize,
+}
+
+fn eval_identify(
+    sel: &SceneSelection,
+    trials_per_object: u32,
+    out: &IdentifyOutput<'_>,
     frames: &FrameArgs,
     matching: &crate::run::MatchArgs,
 ) -> Result<()> {
-    let (spec, catalog, trials_per_object) = (sel.spec.as_deref(), sel.catalog.as_deref(), sel.trials_per_object);
+    let IdentifyOutput { json, crops_out, unseen_count } = *out;
+    let (spec, catalog) = (sel.spec.as_deref(), sel.catalog.as_deref());
     let mut l = match spec {
         Some(_) => crate::generate::load(spec, catalog)?,
         None => crate::generate::load_text(
@@ -504,30 +502,19 @@ fn trigger_latency_ms(
 
 pub fn run(cmd: EvalCommand) -> Result<()> {
     match cmd {
-        EvalCommand::Identify {
-            spec,
-            catalog,
-            seed,
-            count,
-            trials_per_object,
-            json,
-            crops_out,
-            unseen_count,
-            frames,
-            matching,
-        } => {
-            let sel = Selection { spec, catalog, seed, count, trials_per_object };
-            eval_identify(&sel, json, crops_out.as_deref(), unseen_count, &frames, &matching)
+        EvalCommand::Identify { scenes, trials_per_object, json, crops_out, unseen_count, frames, matching } => {
+            let out = IdentifyOutput { json, crops_out: crops_out.as_deref(), unseen_count };
+            eval_identify(&scenes, trials_per_object, &out, &frames, &matching)
         }
         EvalCommand::Pairs { data, split, min_visible, json, matching } => {
             eval_pairs(&data, &split, min_visible, json, &matching)
         }
         EvalCommand::Fixations { dir, json, velocity_deg_s } => eval_fixations(&dir, json, velocity_deg_s),
         EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),
-        EvalCommand::Shape { spec, catalog, seed, count, paper, json } => {
-            let mut l = crate::generate::load(spec.as_deref(), catalog.as_deref())?;
-            let seed = seed.unwrap_or(l.spec.seed);
-            let count = count.unwrap_or(l.spec.count);
+        EvalCommand::Shape { scenes, paper, json } => {
+            let mut l = crate::generate::load(scenes.spec.as_deref(), scenes.catalog.as_deref())?;
+            let seed = scenes.seed.unwrap_or(l.spec.seed);
+            let count = scenes.count.unwrap_or(l.spec.count);
             let opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             let bar = crate::progress(count as u64, "scenes");
             let report =

@@ -232,8 +232,8 @@ function pickAt(u, v) {
 
 function showSummary() {
   const s = state.summary;
-  const [read, est, embed, replay] = s.timings_ms;
-  state.timings.load = { read_ms: read, estimate_ms: est, embed_ms: embed, replay_ms: replay };
+  const { estimate_ms: est, embed_ms: embed } = s.timings_ms;
+  state.timings.load = { ...s.timings_ms };
   const truth = s.truth ? ` Ground truth: the wearer looked at ${s.truth.target_name}.` : '';
   const embedded = hasWearer() ? `robot crops embedded in ${embed.toFixed(0)} ms (${state.demo.embedder()})` : 'robot side only';
   const warn = s.warnings.length ? ` ${s.warnings.join(' ')}` : '';

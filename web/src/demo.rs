@@ -130,8 +130,21 @@ pub struct Summary {
     pub warnings: Vec<String>,
     /// Ground truth, when the log has it.
     pub truth: Option<Truth>,
-    /// Load time by step, ms: read, estimate, embed (current embedder), replay.
-    pub timings_ms: [f64; 4],
+    /// Load time by step.
+    pub timings_ms: LoadTimings,
+}
+
+/// How long loading an input took, by step, ms (the page's clock).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct LoadTimings {
+    /// Reading the input (robot side, wearer side).
+    pub read_ms: f64,
+    /// The robot estimate (masks and table colours included).
+    pub estimate_ms: f64,
+    /// Embedding the robot crops with the current embedder.
+    pub embed_ms: f64,
+    /// Replaying the recorded gaze through the pipeline.
+    pub replay_ms: f64,
 }
 
 /// An answer to the visitor's gaze.
@@ -398,7 +411,7 @@ impl Demo {
             replay: empty_report(name),
             warnings,
             truth,
-            timings_ms: [read_ms, t2 - t1, 0.0, 0.0],
+            timings_ms: LoadTimings { read_ms, estimate_ms: t2 - t1, ..LoadTimings::default() },
         };
         let old = self.loaded.replace(Loaded {
             name: name.to_string(),
@@ -428,8 +441,8 @@ impl Demo {
             Ok([e, r]) => {
                 self.trigger = trigger;
                 let l = self.loaded.as_mut().ok_or_else(no_log)?;
-                l.summary.timings_ms[2] = e;
-                l.summary.timings_ms[3] = r;
+                l.summary.timings_ms.embed_ms = e;
+                l.summary.timings_ms.replay_ms = r;
                 Ok(&l.summary)
             }
             Err(e) => {

@@ -57,15 +57,26 @@ impl Default for BlobOptions {
     }
 }
 
+/// A mask over the cells of a frame (`BlobOptions::step` pixels a side), row-major.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CellMask {
+    /// One flag per cell: not table.
+    pub cells: Vec<bool>,
+    /// Cells per row.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+}
+
 /// The object mask [`find_blobs`] works on, on the `step` grid, opened: the colours rare in the
 /// frame ([`BlobOptions::rare_fraction`]), or what the robot's table-colour model calls not table
 /// inside the hull of the table. `(mask, width, height)`; empty for a bad frame, or without a
 /// model when one is needed.
-pub fn object_mask(frame: &RgbImage, model: Option<&TableColourModel>, opts: &BlobOptions) -> (Vec<bool>, u32, u32) {
+pub fn object_mask(frame: &RgbImage, model: Option<&TableColourModel>, opts: &BlobOptions) -> CellMask {
     let step = opts.step.max(1);
     let (w, h) = (frame.width_px.div_ceil(step), frame.height_px.div_ceil(step));
     if w == 0 || h == 0 || frame.data.len() < (frame.width_px * frame.height_px * 3) as usize {
-        return (Vec::new(), 0, 0);
+        return CellMask::default();
     }
     let mut small = Vec::with_capacity((w * h * 3) as usize);
     for v in 0..h {
@@ -74,7 +85,7 @@ pub fn object_mask(frame: &RgbImage, model: Option<&TableColourModel>, opts: &Bl
             small.extend_from_slice(&frame.data[i..i + 3]);
         }
     }
-    let Ok(small) = RgbImage::new(w, h, small) else { return (Vec::new(), 0, 0) };
+    let Ok(small) = RgbImage::new(w, h, small) else { return CellMask::default() };
     let (wu, hu) = (w as usize, h as usize);
     if opts.rare_fraction > 0.0 {
         let fg = rare_colours(&small, opts.rare_fraction);
@@ -82,9 +93,10 @@ pub fn object_mask(frame: &RgbImage, model: Option<&TableColourModel>, opts: &Bl
         let opened = dilate(&erode(&fg, wu, hu, r), wu, hu, r);
         // Closing: the rare parts of one object (a jar's lid and label) join up.
         let c = opts.close_cells as usize;
-        return if c == 0 { (opened, w, h) } else { (erode(&dilate(&opened, wu, hu, c), wu, hu, c), w, h) };
+        let cells = if c == 0 { opened } else { erode(&dilate(&opened, wu, hu, c), wu, hu, c) };
+        return CellMask { cells, width: w, height: h };
     }
-    let Some(model) = model else { return (Vec::new(), 0, 0) };
+    let Some(model) = model else { return CellMask::default() };
     let fg = model.foreground(&small, 0.0);
     // Objects only inside the table: the convex hull of the largest 8-connected table region
     // (the room behind it is not table either, and objects at the far edge would join it).
@@ -106,7 +118,7 @@ pub fn object_mask(frame: &RgbImage, model: Option<&TableColourModel>, opts: &Bl
         .collect();
     // Opening: specks and thin lines (a checked cloth's far squares, edges) are not objects.
     let fg = dilate(&erode(&fg, wu, hu, r), wu, hu, r);
-    (fg, w, h)
+    CellMask { cells: fg, width: w, height: h }
 }
 
 /// The cells [`find_blobs`] worked on: the object mask on the `step` grid (cell `(u, v)` is pixel
@@ -138,7 +150,7 @@ pub fn find_blobs_with_map(
     opts: &BlobOptions,
 ) -> (Vec<Blob>, BlobMap) {
     let step = opts.step.max(1);
-    let (fg, w, h) = object_mask(frame, model, opts);
+    let CellMask { cells: fg, width: w, height: h } = object_mask(frame, model, opts);
     if fg.is_empty() {
         return (Vec::new(), BlobMap { step, ..BlobMap::default() });
     }

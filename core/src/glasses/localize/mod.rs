@@ -23,7 +23,7 @@ mod blobs;
 mod pose;
 mod silhouettes;
 
-pub use blobs::{find_blobs, find_blobs_with_map, object_mask, Blob, BlobMap, BlobOptions};
+pub use blobs::{find_blobs, find_blobs_with_map, object_mask, Blob, BlobMap, BlobOptions, CellMask};
 pub use pose::{levelling, localize, localize_ranked, solve_two, GlassesPose, Landmark, LocalizeOptions};
 pub use silhouettes::{gaze_geometry, silhouette_fit, GazeGeometry, SilhouetteFit};
 
