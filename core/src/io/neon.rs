@@ -346,6 +346,18 @@ pub fn neon_scene_camera(bytes: &[u8]) -> Result<CameraModel> {
 /// against their CRC-32. Errors name the file and what is wrong.
 pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
     let mut out = NativeRecording::default();
+    let crcs = manifest_crcs(files)?;
+    let mut taken = Taken { crcs: &crcs, read: Vec::new() };
+    read_gaze(files, &mut taken, &mut out)?;
+    read_events_of_the_eyes(files, &mut taken, &mut out)?;
+    read_streams(files, &mut taken, &mut out)?;
+    read_extras(files, &mut taken, &mut out)?;
+    out.files_read = taken.read;
+    Ok(out)
+}
+
+/// The CRC-32s `manifest.json` lists, by file name (none without a manifest).
+fn manifest_crcs(files: &BTreeMap<String, &[u8]>) -> Result<BTreeMap<String, u32>> {
     // Integrity first: a listed file whose CRC differs is corrupt.
     let mut crcs = BTreeMap::new();
     if let Some(m) = files.get("manifest.json") {
@@ -362,15 +374,27 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
             }
         }
     }
-    let mut read = Vec::new();
-    let mut take = |name: &str, bytes: &[u8]| -> Result<()> {
-        verify(&crcs, name, bytes)?;
-        read.push(name.to_string());
-        Ok(())
-    };
+    Ok(crcs)
+}
 
+/// The files a read checked (against the manifest's CRC-32) and took, in order.
+struct Taken<'c> {
+    crcs: &'c BTreeMap<String, u32>,
+    read: Vec<String>,
+}
+
+impl Taken<'_> {
+    fn take(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
+        verify(self.crcs, name, bytes)?;
+        self.read.push(name.to_string());
+        Ok(())
+    }
+}
+
+/// Gaze (with `worn`): the real-time parts, else the 200 Hz post-hoc stream. Required.
+fn read_gaze(files: &BTreeMap<String, &[u8]>, taken: &mut Taken<'_>, out: &mut NativeRecording) -> Result<()> {
     // Gaze: the real-time parts, else the 200 Hz post-hoc stream.
-    let gaze_dt = dtype_of(files, &crcs, "gaze.dtype", r#"[("x", "float32"), ("y", "float32")]"#)?;
+    let gaze_dt = dtype_of(files, taken.crcs, "gaze.dtype", r#"[("x", "float32"), ("y", "float32")]"#)?;
     let mut gaze_parts: Vec<(String, &[u8], String, &[u8])> = Vec::new();
     for (name, raw) in parts(files, "gaze", ".raw") {
         let tname = name.replace(".raw", ".time");
@@ -395,11 +419,11 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
             message: format!("no gaze stream (files: {:?})", files.keys().collect::<Vec<_>>()),
         });
     }
-    let worn_dt = dtype_of(files, &crcs, "worn.dtype", r#"[("worn", "uint8")]"#)?;
+    let worn_dt = dtype_of(files, taken.crcs, "worn.dtype", r#"[("worn", "uint8")]"#)?;
     let worn_parts = parts(files, "worn", ".raw");
     for (k, (name, raw, tname, time)) in gaze_parts.iter().enumerate() {
-        take(name, raw)?;
-        take(tname, time)?;
+        taken.take(name, raw)?;
+        taken.take(tname, time)?;
         let x = gaze_dt.column_f64(raw, "x", name)?;
         let y = gaze_dt.column_f64(raw, "y", name)?;
         let t = stamps(time, tname)?;
@@ -419,7 +443,7 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
         };
         let worn = match worn_bytes {
             Some((wname, w)) => {
-                take(&wname, w)?;
+                taken.take(&wname, w)?;
                 let v = worn_dt.column_i64(w, "worn", &wname)?;
                 if v.len() != x.len() {
                     return Err(Error::Table {
@@ -450,13 +474,21 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
             ),
         });
     }
+    Ok(())
+}
 
+/// Fixations and saccades, blinks, and the scene frames' stamps.
+fn read_events_of_the_eyes(
+    files: &BTreeMap<String, &[u8]>,
+    taken: &mut Taken<'_>,
+    out: &mut NativeRecording,
+) -> Result<()> {
     // Fixations and saccades.
     let fix_parts = parts(files, "fixations", ".raw");
     if !fix_parts.is_empty() {
         let dt = dtype_of(
             files,
-            &crcs,
+            taken.crcs,
             "fixations.dtype",
             r#"[("event_type", "int32"), ("start_timestamp_ns", "int64"), ("end_timestamp_ns", "int64"),
                ("start_gaze_x", "float32"), ("start_gaze_y", "float32"), ("end_gaze_x", "float32"),
@@ -466,7 +498,7 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
         )?;
         let mut id = 0;
         for (name, raw) in fix_parts {
-            take(name, raw)?;
+            taken.take(name, raw)?;
             let kind = dt.column_i64(raw, "event_type", name)?;
             let s = dt.column_i64(raw, "start_timestamp_ns", name)?;
             let e = dt.column_i64(raw, "end_timestamp_ns", name)?;
@@ -511,12 +543,12 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
     if !blink_parts.is_empty() {
         let dt = dtype_of(
             files,
-            &crcs,
+            taken.crcs,
             "blinks.dtype",
             r#"[("event_type", "int32"), ("start_timestamp_ns", "int64"), ("end_timestamp_ns", "int64")]"#,
         )?;
         for (name, raw) in blink_parts {
-            take(name, raw)?;
+            taken.take(name, raw)?;
             let s = dt.column_i64(raw, "start_timestamp_ns", name)?;
             let e = dt.column_i64(raw, "end_timestamp_ns", name)?;
             for (a, b) in s.into_iter().zip(e) {
@@ -529,11 +561,15 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
     // Scene frame stamps.
     for stem in ["Neon Scene Camera v1", "PI world v1"] {
         for (name, time) in parts(files, stem, ".time") {
-            take(name, time)?;
+            taken.take(name, time)?;
             out.recording.world_stamps_ns.extend(stamps(time, name)?);
         }
     }
+    Ok(())
+}
 
+/// Every other dtype-described stream, generically.
+fn read_streams(files: &BTreeMap<String, &[u8]>, taken: &mut Taken<'_>, out: &mut NativeRecording) -> Result<()> {
     // Every other dtype-described stream, generically. `gaze_right` shares `gaze.dtype`.
     let known = ["gaze", "worn", "fixations", "blinks"];
     let mut stems: Vec<(String, String)> = files
@@ -549,17 +585,17 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
         if raw_parts.is_empty() {
             continue;
         }
-        let dt = dtype_of(files, &crcs, &dtype_name, "")?;
+        let dt = dtype_of(files, taken.crcs, &dtype_name, "")?;
         let mut stream = Stream { columns: dt.fields.iter().map(|f| f.0.clone()).collect(), ..Stream::default() };
         for (name, raw) in raw_parts {
-            take(name, raw)?;
+            taken.take(name, raw)?;
             let cols: Vec<Vec<f64>> =
                 dt.fields.iter().map(|f| dt.column_f64(raw, &f.0, name)).collect::<Result<_>>()?;
             let n = cols.first().map_or(0, Vec::len);
             stream.rows.extend((0..n).map(|i| cols.iter().map(|c| c[i]).collect()));
             let tname = name.replace(".raw", ".time");
             if let Some(t) = files.get(&tname) {
-                take(&tname, t)?;
+                taken.take(&tname, t)?;
                 let st = stamps(t, &tname)?;
                 if st.len() != n {
                     return Err(Error::Table {
@@ -574,9 +610,14 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
         }
         out.streams.insert(stem, stream);
     }
+    Ok(())
+}
+
+/// Events, `info.json` and the scene camera's calibration.
+fn read_extras(files: &BTreeMap<String, &[u8]>, taken: &mut Taken<'_>, out: &mut NativeRecording) -> Result<()> {
     if let (Some(txt), Some(time)) = (files.get("event.txt"), files.get("event.time")) {
-        take("event.txt", txt)?;
-        take("event.time", time)?;
+        taken.take("event.txt", txt)?;
+        taken.take("event.time", time)?;
         let names: Vec<String> = String::from_utf8_lossy(txt).lines().map(str::to_string).collect();
         let st = stamps(time, "event.time")?;
         if names.len() != st.len() {
@@ -591,18 +632,17 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
     }
 
     if let Some(b) = files.get("info.json") {
-        take("info.json", b)?;
+        taken.take("info.json", b)?;
         out.info = serde_json::from_slice(b).map_err(|source| Error::Json { what: "info.json", source })?;
     }
     if let Some(b) = files.get("calibration.bin") {
-        take("calibration.bin", b)?;
+        taken.take("calibration.bin", b)?;
         out.recording.camera = Some(neon_scene_camera(b)?);
     } else if out.info.glasses_serial_number.is_some() {
         // Pupil Invisible ships no calibration file here: its nominal scene camera.
         out.recording.camera = Some(CameraModel::pupil_invisible());
     }
-    out.files_read = read;
-    Ok(out)
+    Ok(())
 }
 
 /// Read a native recording folder: every file up to [`MAX_FILE_BYTES`] except videos.
