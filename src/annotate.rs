@@ -24,7 +24,7 @@ use gazepick_core::io::ros2::{Header, Image, Time};
 use gazepick_core::robot::superquadric::Superquadric;
 use serde_json::{json, Value};
 
-use crate::run::{EstimateRecord, RunReport};
+use gazepick_core::pipeline::{EstimateRecord, RunReport};
 
 const PALETTE: [[f64; 3]; 8] = [
     [0.90, 0.35, 0.20],

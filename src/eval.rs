@@ -120,23 +120,11 @@ pub struct FrameArgs {
     pub gravity_noise_deg: f64,
 }
 
-/// Read a glasses recording folder, native or Pupil Cloud export.
-pub fn read_recording(dir: &std::path::Path) -> Result<(gazepick_core::base::gaze::GazeRecording, &'static str)> {
-    use anyhow::Context;
-    if dir.join("gaze.csv").is_file() {
-        let rec =
-            gazepick_core::io::pupil::read_cloud_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
-        Ok((rec, "Pupil Cloud export"))
-    } else {
-        let rec =
-            gazepick_core::io::neon::read_native_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
-        Ok((rec.recording, "native recording"))
-    }
-}
-
 fn eval_fixations(dir: &std::path::Path, json: bool, velocity: Option<f64>) -> Result<()> {
+    use anyhow::Context;
     use gazepick_core::glasses::fixations::{detect_fixations, fixation_agreement, FixationOptions};
-    let (rec, kind) = read_recording(dir)?;
+    let r = gazepick_core::io::pupil::read_recording_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    let (rec, kind) = (r.recording, r.kind);
     let camera = rec.camera.ok_or_else(|| {
         anyhow::anyhow!(
             "{}: no scene camera (calibration.bin or scene_camera.json) to turn pixels into angles",

@@ -40,7 +40,8 @@ pub fn inspect(path: &Path) -> Result<Value> {
 }
 
 fn recording(dir: &Path) -> Result<Value> {
-    let (rec, kind) = crate::eval::read_recording(dir)?;
+    let r = gazepick_core::io::pupil::read_recording_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    let (rec, kind) = (r.recording, r.kind);
     let span = |s: &[i64]| match (s.first(), s.last()) {
         (Some(a), Some(b)) if b > a => {
             json!({"start_ns": a, "end_ns": b, "rate_hz": (s.len() - 1) as f64 / ((b - a) as f64 * 1e-9)})

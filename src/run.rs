@@ -21,7 +21,7 @@ use gazepick_core::matching::embed::{ColourTexture, Embedder, Fused, Mirrored};
 use gazepick_core::matching::identify::{Fusion, IdentifyOptions, Unsure};
 use gazepick_core::matching::onnx::{ModelCard, OnnxEmbedder};
 use gazepick_core::pipeline::{run_log, RunOptions};
-pub use gazepick_core::pipeline::{AnswerRecord, EstimateRecord, Run, RunReport};
+pub use gazepick_core::pipeline::{AnswerRecord, Run, RunReport};
 use gazepick_core::robot::project::MaskOptions;
 use gazepick_core::session::{CropVariant, Outcome};
 
@@ -290,7 +290,8 @@ fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog>
     if !offset_ms.is_finite() || offset_ms.abs() > 1e12 {
         bail!("--glasses-offset-ms {offset_ms}: not a usable offset");
     }
-    let (rec, kind) = crate::eval::read_recording(dir)?;
+    let r = gazepick_core::io::pupil::read_recording_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    let (rec, kind) = (r.recording, r.kind);
     let rec = rec.shifted((offset_ms * 1e6).round() as i64);
     let camera = rec.camera.with_context(|| {
         format!("{}: no scene camera (scene_camera.json or calibration.bin) in the {kind}", dir.display())

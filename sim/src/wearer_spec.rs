@@ -5,7 +5,10 @@ use gazepick_core::base::camera::{CameraModel, Distortion};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::spec::Range;
+
+/// A closed range `[lo, hi]` (as `spec::Range`; named here so the two files need not import each
+/// other).
+pub type Range = [f64; 2];
 
 /// Which eye tracker the wearer has on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]

@@ -372,6 +372,29 @@ pub fn cloud_export_files(rec: &GazeRecording, recording_id: &str) -> Vec<(&'sta
     files
 }
 
+/// A glasses recording folder read whole, and which kind it was.
+#[cfg(feature = "native")]
+#[derive(Debug, Clone)]
+pub struct RecordingDir {
+    /// The gaze, fixations, blinks, frame stamps and camera.
+    pub recording: GazeRecording,
+    /// `"Pupil Cloud export"` or `"native recording"`.
+    pub kind: &'static str,
+}
+
+/// Read a glasses recording folder: a Pupil Cloud export when it holds `gaze.csv`, else a
+/// native Neon / Pupil Invisible folder ([`crate::io::neon::read_native_dir`]). The one place
+/// that tells the two apart.
+#[cfg(feature = "native")]
+pub fn read_recording_dir(dir: &std::path::Path) -> Result<RecordingDir> {
+    if dir.join("gaze.csv").is_file() {
+        Ok(RecordingDir { recording: read_cloud_dir(dir)?, kind: "Pupil Cloud export" })
+    } else {
+        let native = crate::io::neon::read_native_dir(dir)?;
+        Ok(RecordingDir { recording: native.recording, kind: "native recording" })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
