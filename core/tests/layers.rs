@@ -100,6 +100,46 @@ fn crate_paths(code: &str) -> Vec<(String, String)> {
     out
 }
 
+/// Depth-first search for a back edge: the loop of files, if any.
+fn visit(
+    n: &str,
+    graph: &BTreeMap<String, BTreeSet<String>>,
+    state: &mut BTreeMap<String, u8>,
+    stack: &mut Vec<String>,
+) -> Option<Vec<String>> {
+    state.insert(n.to_string(), 1);
+    stack.push(n.to_string());
+    for m in graph.get(n).into_iter().flatten() {
+        match state.get(m.as_str()).copied().unwrap_or(0) {
+            1 => {
+                let from = stack.iter().position(|s| s == m).unwrap_or(0);
+                let mut cycle = stack[from..].to_vec();
+                cycle.push(m.clone());
+                return Some(cycle);
+            }
+            0 => {
+                if let Some(c) = visit(m, graph, state, stack) {
+                    return Some(c);
+                }
+            }
+            _ => {}
+        }
+    }
+    stack.pop();
+    state.insert(n.to_string(), 2);
+    None
+}
+
+fn assert_no_cycle(graph: &BTreeMap<String, BTreeSet<String>>) {
+    let mut state = BTreeMap::new();
+    for n in graph.keys() {
+        if state.get(n.as_str()).copied().unwrap_or(0) == 0 {
+            let cycle = visit(n, graph, &mut state, &mut Vec::new());
+            assert!(cycle.is_none(), "files import each other: {}", cycle.unwrap_or_default().join(" -> "));
+        }
+    }
+}
+
 #[test]
 fn imports_point_one_way_and_no_files_import_each_other() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
@@ -133,42 +173,8 @@ fn imports_point_one_way_and_no_files_import_each_other() {
         }
     }
     assert!(wrong.is_empty(), "imports against the layer table:\n{}", wrong.join("\n"));
-    // No cycles between files: depth-first search for a back edge.
-    fn visit(
-        n: &str,
-        graph: &BTreeMap<String, BTreeSet<String>>,
-        state: &mut BTreeMap<String, u8>,
-        stack: &mut Vec<String>,
-    ) -> Option<Vec<String>> {
-        state.insert(n.to_string(), 1);
-        stack.push(n.to_string());
-        for m in graph.get(n).into_iter().flatten() {
-            match state.get(m.as_str()).copied().unwrap_or(0) {
-                1 => {
-                    let from = stack.iter().position(|s| s == m).unwrap_or(0);
-                    let mut cycle = stack[from..].to_vec();
-                    cycle.push(m.clone());
-                    return Some(cycle);
-                }
-                0 => {
-                    if let Some(c) = visit(m, graph, state, stack) {
-                        return Some(c);
-                    }
-                }
-                _ => {}
-            }
-        }
-        stack.pop();
-        state.insert(n.to_string(), 2);
-        None
-    }
-    let mut state = BTreeMap::new();
-    for n in graph.keys() {
-        if state.get(n.as_str()).copied().unwrap_or(0) == 0 {
-            let cycle = visit(n, &graph, &mut state, &mut Vec::new());
-            assert!(cycle.is_none(), "files import each other: {}", cycle.unwrap_or_default().join(" -> "));
-        }
-    }
+    // No cycles between files.
+    assert_no_cycle(&graph);
     assert!(graph.len() >= 25, "only {} modules import anything: is the scan reading the code?", graph.len());
 }
 
@@ -203,4 +209,26 @@ fn the_simulation_uses_no_part_of_the_pipeline() {
         }
     }
     assert!(wrong.is_empty(), "sim uses the pipeline:\n{}", wrong.join("\n"));
+}
+
+/// The simulation's and the CLI's files (flat crates) import no file that imports them back.
+#[test]
+fn no_files_of_sim_or_the_cli_import_each_other() {
+    // The least number of files that import another, so a scan that reads nothing fails.
+    for (dir, least) in [("../sim/src", 10), ("../src", 3)] {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+        let mut files = Vec::new();
+        rust_files(&src, &mut files);
+        let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+        for file in &files {
+            let me = file.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+            for (a, _) in crate_paths(&code_of(&std::fs::read_to_string(file).expect("read"))) {
+                if a != me && files.iter().any(|f| f.file_stem().is_some_and(|s| s.to_string_lossy() == a)) {
+                    graph.entry(me.clone()).or_default().insert(a);
+                }
+            }
+        }
+        assert!(graph.len() >= least, "{dir}: only {} files import another", graph.len());
+        assert_no_cycle(&graph);
+    }
 }
