@@ -380,6 +380,21 @@ pub fn gravity_in_camera(base_from_camera: &DAffine3) -> Option<glam::DVec3> {
     (base_from_camera.matrix3.transpose() * glam::DVec3::NEG_Z).try_normalize()
 }
 
+/// The glasses' orientation in `base` at `stamp_ns` from TF (`opts.log.base_frame` ->
+/// `glasses_frame`), for the trigger's head-motion compensation; `None` when it is off or TF has
+/// no pose there.
+pub fn head_orientation(tf: &TfBuffer, opts: &RunOptions, glasses_frame: &str, stamp_ns: i64) -> Option<DQuat> {
+    opts.head_compensation
+        .then(|| tf.lookup(&opts.log.base_frame, glasses_frame, stamp_ns))
+        .flatten()
+        .map(|t| DQuat::from_mat3(&t.matrix3))
+}
+
+/// Gravity in the glasses' scene camera at `stamp_ns` from its pose on TF ([`gravity_in_camera`]).
+pub fn gravity_from_tf(tf: &TfBuffer, base_frame: &str, glasses_frame: &str, stamp_ns: i64) -> Option<glam::DVec3> {
+    gravity_in_camera(&tf.lookup(base_frame, glasses_frame, stamp_ns)?)
+}
+
 /// The glasses side a trigger is answered from.
 pub struct GlassesInput<'a> {
     /// The scene frames.
@@ -503,7 +518,7 @@ pub fn replay(
     let mut trigger = DwellTrigger::new(glasses.camera, opts.dwell)?;
     let mut session = session(embedder, opts);
     let mut frames = LogFrames::new(glasses);
-    let gravity_at = |stamp: i64| tf.lookup(base_frame, &glasses.frame_id, stamp).and_then(|p| gravity_in_camera(&p));
+    let gravity_at = |stamp: i64| gravity_from_tf(tf, base_frame, &glasses.frame_id, stamp);
     let mut input_glasses = GlassesInput { frames: &mut frames, gaze: &glasses.gaze, gravity_at: &gravity_at };
     let mut order: Vec<usize> = (0..estimates.len()).collect();
     order.sort_by_key(|&i| estimates[i].ready_ns);
@@ -533,11 +548,7 @@ pub fn replay(
             deliver(&mut session, i, &mut waiting, &mut answers)?;
             next += 1;
         }
-        let head = opts
-            .head_compensation
-            .then(|| tf.lookup(base_frame, &glasses.frame_id, s.stamp_ns))
-            .flatten()
-            .map(|t| DQuat::from_mat3(&t.matrix3));
+        let head = head_orientation(tf, opts, &glasses.frame_id, s.stamp_ns);
         oriented += u64::from(head.is_some());
         let Some(event) = trigger.push_oriented(s, head) else { continue };
         match answer_trigger(&mut session, &mut input_glasses, event, opts, clock)?.outcome {

@@ -16,8 +16,8 @@ use gazepick_core::io::log::TfBuffer;
 use gazepick_core::matching::embed::Embedder;
 use gazepick_core::matching::identify::Identification;
 use gazepick_core::pipeline::{
-    answer_trigger, deliver_estimate, gravity_in_camera, robot_estimates, session, EstimateRecord, GlassesInput,
-    RunOptions, TriggerOutcome,
+    answer_trigger, deliver_estimate, gravity_from_tf, head_orientation, robot_estimates, session, EstimateRecord,
+    GlassesInput, RunOptions, TriggerOutcome,
 };
 use gazepick_core::robot::background::MIN_FOREGROUND;
 use gazepick_core::robot::estimate::SceneEstimate;
@@ -183,11 +183,7 @@ pub fn dwell_trigger(
     let mut trigger = DwellTrigger::new(trial.camera, opts.dwell)?;
     let (mut on, mut off) = (None, 0);
     for s in &trial.samples {
-        let head = opts
-            .head_compensation
-            .then(|| tf.lookup(&opts.log.base_frame, GLASSES_FRAME, s.stamp_ns))
-            .flatten()
-            .map(|t| glam::DQuat::from_mat3(&t.matrix3));
+        let head = head_orientation(tf, opts, GLASSES_FRAME, s.stamp_ns);
         if let Some(e) = trigger.push_oriented(s, head) {
             if on.is_none() && e.stamp_ns >= trial.dwell_ns[0] && e.stamp_ns <= trial.dwell_ns[1] {
                 on = Some(e);
@@ -363,7 +359,7 @@ fn answer_in_memory(
     let imu = glam::DMat3::from_axis_angle(noise.try_normalize().unwrap_or(glam::DVec3::X), noise.length());
     let base_frame = opts.run.log.base_frame.as_str();
     let gravity_at = |stamp: i64| {
-        let g = gravity_in_camera(&tf.lookup(base_frame, GLASSES_FRAME, stamp)?)?;
+        let g = gravity_from_tf(tf, base_frame, GLASSES_FRAME, stamp)?;
         Some(if opts.gravity_noise_deg == 0.0 { g } else { imu * g })
     };
     let clock = clock_ms();

@@ -146,11 +146,6 @@ impl<'a> SimFrames<'a> {
         }
     }
 
-    /// The ids of the frame rendered at `stamp_ns`, if it was.
-    pub fn ids_at(&self, stamp_ns: i64) -> Option<&EgoFrame> {
-        self.rendered.iter().rev().find(|r| r.stamp_ns == stamp_ns).map(|r| &r.frame)
-    }
-
     fn render(&mut self, stamp_ns: i64, region: Option<BoxPx>) -> Result<Option<FramePart>> {
         let Some(index) = self.trial.frame_stamps_ns.iter().position(|&s| s == stamp_ns) else { return Ok(None) };
         let region = if self.frames.jpeg_quality.is_some() { None } else { region.map(|b| b.to_array()) };
