@@ -3,7 +3,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gazepick_core::robot::estimate::{estimate_scene, fit_cluster, EstimateOptions};
-use gazepick_core::robot::fit::probe_rays;
+use gazepick_core::robot::probes::{probe_rays, Seen};
 use gazepick_core::robot::synthetic::{fit_views, render_cloud};
 use glam::DVec3;
 
@@ -51,7 +51,7 @@ fn bench_fit(c: &mut Criterion) {
         for (name, opts) in [("ours", EstimateOptions::default()), ("paper", EstimateOptions::paper())] {
             let id = BenchmarkId::new(name, format!("{label} ({} pts)", pts.len()));
             group.bench_with_input(id, &pts, |b, pts| {
-                b.iter(|| fit_cluster(pts, &rays, 0, sensor, &[], &opts).expect("fit"))
+                b.iter(|| fit_cluster(pts, &Seen { sensor, rays: &rays, occluders: &[] }, 0, &opts).expect("fit"))
             });
         }
     }

@@ -49,6 +49,9 @@ pub mod sensor;
 pub mod spec;
 #[cfg(feature = "render")]
 pub mod wearer;
+mod wearer_gaze;
+mod wearer_head;
+mod wearer_rays;
 pub mod wearer_spec;
 
 pub use error::{Error, Result};

@@ -9,13 +9,12 @@ use glam::{DAffine3, DMat3, DVec2, DVec3, Vec2, Vec3};
 use serde::Serialize;
 
 use crate::base::cloud::PointCloud;
-use crate::robot::cluster::{euclidean_clusters, floor_i32, ClusterOptions};
-use crate::robot::fit::{
-    fit_superquadric, free_space_probes_from_rays, probe_rays, FitInit, FitOptions, FitReport, Occluder, ProbeOptions,
-    ProbeRay,
-};
+use crate::robot::cluster::{euclidean_clusters, ClusterOptions};
+use crate::robot::fit::{fit_superquadric, FitInit, FitOptions, FitReport};
 use crate::robot::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOptions};
+use crate::robot::membership::ClusterIndex;
 use crate::robot::plane::{fit_plane, PlaneFit, PlaneOptions};
+use crate::robot::probes::{free_space_probes_from_rays, probe_rays, Occluder, ProbeObject, ProbeOptions, Seen};
 use crate::robot::superquadric::Superquadric;
 use crate::{Error, Result};
 
@@ -163,18 +162,11 @@ pub fn plane_frame(plane: &crate::robot::plane::Plane, sensor: Vec3) -> DAffine3
     input_from_plane.inverse()
 }
 
-/// Fit one object: `points` are its points in the plane frame, `rays` the observed points' rays
-/// there ([`probe_rays`]; those labelled `label` are the object's own and skipped), `sensor` the
-/// sensor origin there, `occluders` every object's box and top (its own, `label`, is skipped). `None` when the cluster is degenerate (fewer than 10 finite points or no
-/// footprint).
-pub fn fit_cluster(
-    points: &[DVec3],
-    rays: &[ProbeRay],
-    label: u32,
-    sensor: DVec3,
-    occluders: &[Occluder],
-    opts: &EstimateOptions,
-) -> Option<FitReport> {
+/// Fit one object: `points` are its points in the plane frame, `seen` what the camera saw there
+/// (the rays of the observed points, those labelled `label` are the object's own and skipped; the
+/// objects' boxes, its own skipped too). `None` when the cluster is degenerate (fewer than 10
+/// finite points or no footprint).
+pub fn fit_cluster(points: &[DVec3], seen: &Seen<'_>, label: u32, opts: &EstimateOptions) -> Option<FitReport> {
     let foot: Vec<DVec2> = points.iter().map(|p| p.truncate()).collect();
     // The starting rectangle and the flat-top test need the footprint only roughly: above 3000
     // points, every k-th point's hull (the paper's extrusion keeps the exact hull).
@@ -203,8 +195,8 @@ pub fn fit_cluster(
                     (lo.min(*p), hi.max(*p))
                 });
             let area = crate::robot::hull::polygon_area(&hull);
-            let probes =
-                free_space_probes_from_rays(sensor, rays, label, occluders, points, lo, hi, area, top, &opts.probes);
+            let object = ProbeObject { points, footprint_min: lo, footprint_max: hi, foot_area_m2: area, top_m: top };
+            let probes = free_space_probes_from_rays(seen, label, &object, &opts.probes);
             fit_superquadric(points, &probes, &init, &opts.fit)
         }
         Reconstruction::PaperHull => {
@@ -227,28 +219,8 @@ pub fn estimate_scene_timed(
     now_ms: &dyn Fn() -> f64,
 ) -> Result<SceneEstimate> {
     let t0 = now_ms();
-    if opts.decimate == 0 || opts.decimate > 64 {
-        return Err(Error::BadOption { name: "decimate", value: opts.decimate.to_string(), message: "must be 1..=64" });
-    }
-    if opts.min_height_m.partial_cmp(&opts.max_height_m) != Some(std::cmp::Ordering::Less) {
-        return Err(Error::BadOption {
-            name: "min_height_m",
-            value: format!("{} (max {})", opts.min_height_m, opts.max_height_m),
-            message: "must be below max_height_m",
-        });
-    }
-    let organized = cloud.height > 1 && (cloud.width as usize * cloud.height as usize) == cloud.points.len();
-    let step = if organized { opts.decimate as usize } else { 1 };
-    let width = cloud.width as usize;
-    let work: Vec<u32> = if organized {
-        (0..cloud.height as usize)
-            .step_by(step)
-            .flat_map(|row| (0..width).step_by(step).map(move |col| (row * width + col) as u32))
-            .filter(|&i| cloud.points[i as usize].is_finite())
-            .collect()
-    } else {
-        (0..cloud.points.len() as u32).filter(|&i| cloud.points[i as usize].is_finite()).collect()
-    };
+    check_options(opts)?;
+    let work = decimated_valid(cloud, opts.decimate);
     if work.is_empty() {
         return Err(Error::NoValidPoints { what: "point cloud", total: cloud.points.len() });
     }
@@ -272,131 +244,26 @@ pub fn estimate_scene_timed(
             obj_z.push(q.z);
         }
     }
-    let table_hull: Vec<DVec2> = if opts.within_table_hull {
-        // The table is the union of the large connected patches of plane inliers: walls that cut
-        // the plane's height elsewhere leave thin strips that must not widen its hull, while a
-        // tall object in front can split the visible table in two (its occlusion shadow reaches
-        // past the far edge), and both halves are the table.
-        let stride = (table2d.len() / 2500).max(1);
-        let sub: Vec<Vec2> = table2d.iter().step_by(stride).copied().collect();
-        let patch_opts = ClusterOptions { tolerance_m: 0.06, min_points: 1, max_points: usize::MAX };
-        let patches = euclidean_clusters(&sub, &patch_opts);
-        let largest = patches.iter().map(Vec::len).max().unwrap_or(0);
-        let keep = (largest / 5).max(20);
-        let pts: Vec<DVec2> = patches
-            .iter()
-            .filter(|p| p.len() >= keep)
-            .flat_map(|p| p.iter().map(|&i| sub[i as usize].as_dvec2()))
-            .collect();
-        convex_hull(&pts)
-    } else {
-        Vec::new()
-    };
-    let in_table = |p: Vec2| -> bool {
-        if table_hull.len() < 3 {
-            return true;
-        }
-        let p = p.as_dvec2();
-        let n = table_hull.len();
-        let inside = (0..n).all(|i| (table_hull[(i + 1) % n] - table_hull[i]).perp_dot(p - table_hull[i]) >= 0.0);
-        inside || {
-            let margin = f64::from(opts.table_hull_margin_m);
-            (0..n).any(|i| {
-                let (a, b) = (table_hull[i], table_hull[(i + 1) % n]);
-                let ab = b - a;
-                let t = if ab.length_squared() > 0.0 {
-                    ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                (a + ab * t).distance(p) <= margin
-            })
-        }
-    };
     let mut clusters = euclidean_clusters(&obj2d, &opts.cluster);
     if opts.within_table_hull {
+        let hull = table_hull(&table2d);
+        let margin_m = f64::from(opts.table_hull_margin_m);
         clusters.retain(|c| {
             let centroid = c.iter().map(|&i| obj2d[i as usize]).sum::<Vec2>() / c.len().max(1) as f32;
-            in_table(centroid)
+            on_table(&hull, centroid.as_dvec2(), margin_m)
         });
     }
     // Full-resolution membership: every valid point in the height band joins the cluster of the
-    // nearest decimated cluster point within tolerance (grid lookup).
-    let tol = opts.cluster.tolerance_m;
-    let cell = tol;
-    let key = |p: Vec2| (floor_i32(p.x / cell), floor_i32(p.y / cell));
-    // Side walls stack hundreds of points on one footprint cell: keep one point per 3 mm sub-cell
-    // and cluster, which changes the tolerance test by at most 4 mm and keeps lookups short.
-    let fine = |p: Vec2| (floor_i32(p.x / 0.003), floor_i32(p.y / 0.003));
-    type Keyed = ((i32, i32), (i32, i32), u32, Vec2); // (cell, sub-cell, cluster, point)
-    let mut keyed: Vec<Keyed> = Vec::new();
-    for (cid, c) in clusters.iter().enumerate() {
-        for &i in c {
-            let p = obj2d[i as usize];
-            keyed.push((key(p), fine(p), cid as u32, p));
-        }
-    }
-    keyed.sort_unstable_by_key(|k| (k.0, k.1, k.2));
-    keyed.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1 && a.2 == b.2);
-    let mut grid: Vec<((i32, i32), u32, Vec2)> = keyed.into_iter().map(|(k, _, c, p)| (k, c, p)).collect();
-    // A dense cell index over the clusters' bounding box (cells of side `tol`), so each lookup is
-    // an array access rather than a binary search.
-    let (kmin, kmax) = grid.iter().fold(((i32::MAX, i32::MAX), (i32::MIN, i32::MIN)), |(lo, hi), g| {
-        ((lo.0.min(g.0 .0), lo.1.min(g.0 .1)), (hi.0.max(g.0 .0), hi.1.max(g.0 .1)))
-    });
-    let nx = (kmax.0 as i64 - kmin.0 as i64 + 1).max(0);
-    let ny = (kmax.1 as i64 - kmin.1 as i64 + 1).max(0);
-    // Past 16 M cells (objects spread over 80 m at 2 cm) fall back to binary search.
-    let dense = !grid.is_empty() && nx * ny <= 16_000_000;
-    let linear = |k: (i32, i32)| -> Option<usize> {
-        let (x, y) = (k.0 as i64 - kmin.0 as i64, k.1 as i64 - kmin.1 as i64);
-        (x >= 0 && y >= 0 && x < nx && y < ny).then(|| (y * nx + x) as usize)
-    };
-    let mut cell_start: Vec<u32> = Vec::new();
-    if dense {
-        grid.sort_by_key(|g| linear(g.0).unwrap_or(usize::MAX));
-        cell_start = vec![0; (nx * ny) as usize + 1];
-        for g in &grid {
-            if let Some(l) = linear(g.0) {
-                cell_start[l + 1] += 1;
-            }
-        }
-        for l in 0..(nx * ny) as usize {
-            cell_start[l + 1] += cell_start[l];
-        }
-    }
-    let cell_range = |k: (i32, i32)| -> std::ops::Range<usize> {
-        if dense {
-            linear(k).map_or(0..0, |l| cell_start[l] as usize..cell_start[l + 1] as usize)
-        } else {
-            let start = grid.partition_point(|g| g.0 < k);
-            start..start + grid[start..].iter().take_while(|g| g.0 == k).count()
-        }
-    };
+    // nearest decimated cluster point within tolerance.
+    let index = ClusterIndex::new(&clusters, &obj2d, opts.cluster.tolerance_m);
     let mut members: Vec<Vec<u32>> = vec![Vec::new(); clusters.len()];
     for (i, p) in cloud.points.iter().enumerate() {
-        if !p.is_finite() {
-            continue;
-        }
         // Height first (three multiply-adds); the full transform only for points in the band.
         let h = plane.plane.height_m(*p);
-        if !(h >= opts.min_height_m && h <= opts.max_height_m) {
+        if !p.is_finite() || !(h >= opts.min_height_m && h <= opts.max_height_m) {
             continue;
         }
-        let p2 = to_plane(*p).truncate();
-        let k = key(p2);
-        // Different clusters hold no pair within tolerance, so the first cluster point found
-        // within tolerance decides; the point's own cell is searched first.
-        let mut found: Option<u32> = None;
-        'cells: for (dx, dy) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)] {
-            for g in &grid[cell_range((k.0 + dx, k.1 + dy))] {
-                if g.2.distance_squared(p2) <= tol * tol {
-                    found = Some(g.1);
-                    break 'cells;
-                }
-            }
-        }
-        if let Some(cid) = found {
+        if let Some(cid) = index.cluster_of(to_plane(*p).truncate()) {
             members[cid as usize].push(i as u32);
         }
     }
@@ -409,43 +276,13 @@ pub fn estimate_scene_timed(
     }
     let sensor = to_plane(cloud.sensor_origin).as_dvec3();
     let rays = probe_rays(sensor, work.iter().zip(&work_plane).map(|(&i, q)| (label[i as usize], q.as_dvec3())));
-    // Each object's footprint box and top, for the visibility of the others' rim probes.
-    let occluders: Vec<Occluder> = clusters
-        .iter()
-        .enumerate()
-        .map(|(cid, c)| {
-            let (lo, hi, top) = c
-                .iter()
-                .fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY), 0.0f32), |(lo, hi, top), &i| {
-                    (lo.min(obj2d[i as usize]), hi.max(obj2d[i as usize]), top.max(obj_z[i as usize]))
-                });
-            Occluder { label: cid as u32, lo: lo.as_dvec2(), hi: hi.as_dvec2(), top_m: top as f64 }
-        })
-        .collect();
+    let occluders = cluster_occluders(&clusters, &obj2d, &obj_z);
     let t3 = now_ms();
     let fit_one = |(id, idx): (usize, &Vec<u32>)| -> Option<ObjectEstimate> {
         let pts: Vec<DVec3> = idx.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3()).collect();
-        let report = fit_cluster(&pts, &rays, id as u32, sensor, &occluders, opts)?;
-        let sq_p = report.superquadric;
-        let ifp = pfi.inverse();
-        let sq_in = Superquadric {
-            size_m: sq_p.size_m,
-            shape: sq_p.shape,
-            center_m: ifp.transform_point3(sq_p.center_m),
-            rotation: glam::DQuat::from_mat3(&ifp.matrix3) * sq_p.rotation,
-        };
-        let top_fit = sq_p.center_m.z + (sq_p.rotation * DVec3::Z).z.abs() * sq_p.size_m[2];
-        Some(ObjectEstimate {
-            id,
-            superquadric: sq_in,
-            superquadric_in_plane: sq_p,
-            yaw_rad: report.yaw_rad,
-            height_m: top_fit,
-            points: idx.len(),
-            indices: idx.clone(),
-            rms_m: report.rms_m,
-            iterations: report.iterations,
-        })
+        let seen = Seen { sensor, rays: &rays, occluders: &occluders };
+        let report = fit_cluster(&pts, &seen, id as u32, opts)?;
+        Some(object_estimate(id, idx, &report, &pfi))
     };
     #[cfg(feature = "parallel")]
     let fitted: Vec<Option<ObjectEstimate>> = {
@@ -471,6 +308,117 @@ pub fn estimate_scene_timed(
             total_ms: t4 - t0,
         },
     })
+}
+
+/// The options' ranges: `decimate` in 1..=64, the height band not empty.
+fn check_options(opts: &EstimateOptions) -> Result<()> {
+    if opts.decimate == 0 || opts.decimate > 64 {
+        return Err(Error::BadOption { name: "decimate", value: opts.decimate.to_string(), message: "must be 1..=64" });
+    }
+    if opts.min_height_m.partial_cmp(&opts.max_height_m) != Some(std::cmp::Ordering::Less) {
+        return Err(Error::BadOption {
+            name: "min_height_m",
+            value: format!("{} (max {})", opts.min_height_m, opts.max_height_m),
+            message: "must be below max_height_m",
+        });
+    }
+    Ok(())
+}
+
+/// Indices of the finite points the plane and the clusters are found on: every `decimate`-th row
+/// and column of an organised cloud, every point of an unorganised one.
+fn decimated_valid(cloud: &PointCloud, decimate: u32) -> Vec<u32> {
+    let organized = cloud.height > 1 && (cloud.width as usize * cloud.height as usize) == cloud.points.len();
+    let width = cloud.width as usize;
+    if organized {
+        let step = decimate as usize;
+        (0..cloud.height as usize)
+            .step_by(step)
+            .flat_map(|row| (0..width).step_by(step).map(move |col| (row * width + col) as u32))
+            .filter(|&i| cloud.points[i as usize].is_finite())
+            .collect()
+    } else {
+        (0..cloud.points.len() as u32).filter(|&i| cloud.points[i as usize].is_finite()).collect()
+    }
+}
+
+/// The table's outline (plane frame, counter-clockwise): the convex hull of the large connected
+/// patches of plane inliers. Walls that cut the plane's height elsewhere leave thin strips that
+/// must not widen it, while a tall object in front can split the visible table in two (its
+/// occlusion shadow reaches past the far edge), and both halves are the table.
+fn table_hull(table_2d: &[Vec2]) -> Vec<DVec2> {
+    let stride = (table_2d.len() / 2500).max(1);
+    let sub: Vec<Vec2> = table_2d.iter().step_by(stride).copied().collect();
+    let patch_opts = ClusterOptions { tolerance_m: 0.06, min_points: 1, max_points: usize::MAX };
+    let patches = euclidean_clusters(&sub, &patch_opts);
+    let largest = patches.iter().map(Vec::len).max().unwrap_or(0);
+    let keep = (largest / 5).max(20);
+    let pts: Vec<DVec2> = patches
+        .iter()
+        .filter(|p| p.len() >= keep)
+        .flat_map(|p| p.iter().map(|&i| sub[i as usize].as_dvec2()))
+        .collect();
+    convex_hull(&pts)
+}
+
+/// Whether `p` lies inside `hull` or within `margin_m` of its outline (always, without a hull).
+fn on_table(hull: &[DVec2], p: DVec2, margin_m: f64) -> bool {
+    let n = hull.len();
+    if n < 3 {
+        return true;
+    }
+    let inside = (0..n).all(|i| (hull[(i + 1) % n] - hull[i]).perp_dot(p - hull[i]) >= 0.0);
+    inside
+        || (0..n).any(|i| {
+            let (a, b) = (hull[i], hull[(i + 1) % n]);
+            let ab = b - a;
+            let t =
+                if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+            (a + ab * t).distance(p) <= margin_m
+        })
+}
+
+/// Each cluster's footprint box and top (plane frame), for the visibility of the others' rim
+/// probes.
+fn cluster_occluders(clusters: &[Vec<u32>], points_2d: &[Vec2], heights_m: &[f32]) -> Vec<Occluder> {
+    clusters
+        .iter()
+        .enumerate()
+        .map(|(cid, c)| {
+            let (lo, hi, top) = c.iter().fold(
+                (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY), 0.0f32),
+                |(lo, hi, top), &i| {
+                    (lo.min(points_2d[i as usize]), hi.max(points_2d[i as usize]), top.max(heights_m[i as usize]))
+                },
+            );
+            Occluder { label: cid as u32, lo: lo.as_dvec2(), hi: hi.as_dvec2(), top_m: top as f64 }
+        })
+        .collect()
+}
+
+/// The estimate of cluster `id` (points `indices`) from its fit in the plane frame, with the
+/// superquadric also in the input frame (`plane_from_input` inverted).
+fn object_estimate(id: usize, indices: &[u32], report: &FitReport, plane_from_input: &DAffine3) -> ObjectEstimate {
+    let sq_p = report.superquadric;
+    let input_from_plane = plane_from_input.inverse();
+    let sq_in = Superquadric {
+        size_m: sq_p.size_m,
+        shape: sq_p.shape,
+        center_m: input_from_plane.transform_point3(sq_p.center_m),
+        rotation: glam::DQuat::from_mat3(&input_from_plane.matrix3) * sq_p.rotation,
+    };
+    let top_fit = sq_p.center_m.z + (sq_p.rotation * DVec3::Z).z.abs() * sq_p.size_m[2];
+    ObjectEstimate {
+        id,
+        superquadric: sq_in,
+        superquadric_in_plane: sq_p,
+        yaw_rad: report.yaw_rad,
+        height_m: top_fit,
+        points: indices.len(),
+        indices: indices.to_vec(),
+        rms_m: report.rms_m,
+        iterations: report.iterations,
+    }
 }
 
 #[cfg(test)]

@@ -8,6 +8,8 @@
 //! | [`hull`] | convex hulls, minimum-area rectangles and the paper's hull extrusion |
 //! | [`superquadric`] | the superquadric: inside-outside function, surface sampling, surface distance |
 //! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
+//! | [`probes`] | the free-space probes: points the camera saw through, from the rays of one frame |
+//! | `membership` | full-resolution cluster membership through a grid over the table plane |
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
 //! | [`project`] | superquadrics seen by the robot camera: boxes, silhouettes, depth order, masked crops |
 //! | [`background`] | the table's colours learnt from the segmentation, to mask glasses crops |
@@ -18,7 +20,9 @@ pub mod cluster;
 pub mod estimate;
 pub mod fit;
 pub mod hull;
+mod membership;
 pub mod plane;
+pub mod probes;
 pub mod project;
 pub mod superquadric;
 pub mod synthetic;

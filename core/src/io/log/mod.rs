@@ -223,73 +223,10 @@ pub struct RobotLog {
 /// schemas). Errors name the topic and what is wrong; a log without depth images is an error,
 /// not an empty result.
 pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
-    let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
-    let mut depth_msgs: BTreeMap<String, Vec<Image>> = BTreeMap::new();
-    // Compressed images stay compressed until one is paired with a depth frame: a log with a
-    // glasses video holds hundreds of them.
-    let mut rgb_msgs: BTreeMap<String, Vec<RgbMsg>> = BTreeMap::new();
-    let mut infos: BTreeMap<String, Vec<(Header, crate::base::camera::CameraInfo)>> = BTreeMap::new();
-    let mut tf = TfBuffer::default();
+    let mut seen = Collected::default();
     let mut schemas = Schemas::default();
-    for_each_message(bytes, opts.record_length_limit, |msg| {
-        let ch = msg.channel;
-        let schema_name = ch.schema_name.clone();
-        let entry = topics.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
-            topic: ch.topic.clone(),
-            schema: schema_name.clone(),
-            encoding: ch.message_encoding.clone(),
-            messages: 0,
-        });
-        entry.messages += 1;
-        let topic = ch.topic.as_str();
-        let wanted = matches!(normalise_name(&schema_name).as_str(), IMAGE | COMPRESSED | CAMERA_INFO | TF_MESSAGE);
-        if !wanted {
-            return Ok(());
-        }
-        let Some((schema, wire)) = schemas.of(ch)? else {
-            return Err(Error::Log {
-                topic: topic.into(),
-                message: format!(
-                    "{schema_name} in message encoding {:?} with schema encoding {:?}: only ros1/ros1msg and cdr/ros2msg are read",
-                    ch.message_encoding,
-                    ch.schema_encoding
-                ),
-            });
-        };
-        let v =
-            schema.decode(msg.data, *wire).map_err(|e| Error::Log { topic: topic.into(), message: e.to_string() })?;
-        match schema.name.as_str() {
-            IMAGE => {
-                let img = image_from_value(&v, topic)?;
-                let is_depth = match &opts.depth_topic {
-                    Some(t) => t == topic,
-                    None => matches!(img.encoding.as_str(), "16UC1" | "32FC1" | "mono16"),
-                };
-                if is_depth {
-                    let list = depth_msgs.entry(topic.to_string()).or_default();
-                    if list.len() < opts.max_frames {
-                        list.push(img);
-                    }
-                } else if opts.rgb_topic.as_deref().is_none_or(|t| t == topic)
-                    && matches!(img.encoding.as_str(), "rgb8" | "bgr8" | "rgba8" | "bgra8" | "mono8")
-                {
-                    rgb_msgs.entry(topic.to_string()).or_default().push(RgbMsg::Raw(rgb8_from_image(&img, topic)?));
-                }
-            }
-            COMPRESSED if opts.rgb_topic.as_deref().is_none_or(|t| t == topic) => {
-                rgb_msgs.entry(topic.to_string()).or_default().push(RgbMsg::Compressed(v));
-            }
-            CAMERA_INFO => infos.entry(topic.to_string()).or_default().push(camera_info_from_value(&v, topic)?),
-            TF_MESSAGE => {
-                let is_static = topic.ends_with("tf_static");
-                for (parent, child, stamp, a) in transforms_from_value(&v, topic)? {
-                    tf.insert(&parent, &child, stamp, a, is_static);
-                }
-            }
-            _ => {}
-        }
-        Ok(())
-    })?;
+    for_each_message(bytes, opts.record_length_limit, |msg| seen.add(&msg, &mut schemas, opts))?;
+    let Collected { topics, mut depth_msgs, mut rgb_msgs, infos, tf } = seen;
     let topics: Vec<TopicInfo> = topics.into_values().collect();
     // The depth topic: as asked, else Tiago's registered depth, else the first depth topic.
     let depth_topic = match &opts.depth_topic {
@@ -316,23 +253,130 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
             .or_else(|| rgb_msgs.keys().find(|t| !t.contains("glasses")).cloned())
             .unwrap_or_default(),
     };
-    let rgb_list: Vec<RgbMsg> = rgb_msgs.remove(&rgb_topic).unwrap_or_default();
-    let mut frames = Vec::new();
-    for img in depth_msgs.remove(&depth_topic).unwrap_or_default() {
+    let pairing = Pairing {
+        rgb: rgb_msgs.remove(&rgb_topic).unwrap_or_default(),
         // camera_info beside the image topic: /ns/depth/image_raw -> /ns/depth/camera_info.
-        let info_topic = match &opts.camera_info_topic {
+        info_topic: match &opts.camera_info_topic {
             Some(t) => t.clone(),
             None => depth_topic.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default(),
+        },
+        rgb_info_topic: {
+            let base = rgb_topic.strip_suffix("/compressed").unwrap_or(&rgb_topic);
+            base.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default()
+        },
+        depth_topic,
+        rgb_topic,
+        infos,
+        tf,
+    };
+    let frames = (depth_msgs.remove(&pairing.depth_topic).unwrap_or_default().into_iter())
+        .map(|img| pairing.frame(img, opts))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(RobotLog { frames, topics, tf: pairing.tf })
+}
+
+/// What one pass over the log keeps: every topic's count, the depth and colour images (colour
+/// still compressed), the camera infos and the transforms.
+#[derive(Default)]
+struct Collected {
+    topics: BTreeMap<String, TopicInfo>,
+    depth_msgs: BTreeMap<String, Vec<Image>>,
+    // Compressed images stay compressed until one is paired with a depth frame: a log with a
+    // glasses video holds hundreds of them.
+    rgb_msgs: BTreeMap<String, Vec<RgbMsg>>,
+    infos: BTreeMap<String, Vec<(Header, crate::base::camera::CameraInfo)>>,
+    tf: TfBuffer,
+}
+
+impl Collected {
+    /// Count `msg` and keep it when it is an image, camera info or transform.
+    fn add(&mut self, msg: &crate::io::mcapread::Message<'_>, schemas: &mut Schemas, opts: &LogOptions) -> Result<()> {
+        let ch = msg.channel;
+        let schema_name = ch.schema_name.clone();
+        let entry = self.topics.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
+            topic: ch.topic.clone(),
+            schema: schema_name.clone(),
+            encoding: ch.message_encoding.clone(),
+            messages: 0,
+        });
+        entry.messages += 1;
+        let topic = ch.topic.as_str();
+        let wanted = matches!(normalise_name(&schema_name).as_str(), IMAGE | COMPRESSED | CAMERA_INFO | TF_MESSAGE);
+        if !wanted {
+            return Ok(());
+        }
+        let Some((schema, wire)) = schemas.of(ch)? else {
+            return Err(Error::Log {
+                topic: topic.into(),
+                message: format!(
+                    "{schema_name} in message encoding {:?} with schema encoding {:?}: only ros1/ros1msg and cdr/ros2msg are read",
+                    ch.message_encoding,
+                    ch.schema_encoding
+                ),
+            });
         };
+        let v =
+            schema.decode(msg.data, *wire).map_err(|e| Error::Log { topic: topic.into(), message: e.to_string() })?;
+        let rgb_wanted = opts.rgb_topic.as_deref().is_none_or(|t| t == topic);
+        match schema.name.as_str() {
+            IMAGE => {
+                let img = image_from_value(&v, topic)?;
+                let is_depth = match &opts.depth_topic {
+                    Some(t) => t == topic,
+                    None => matches!(img.encoding.as_str(), "16UC1" | "32FC1" | "mono16"),
+                };
+                if is_depth {
+                    let list = self.depth_msgs.entry(topic.to_string()).or_default();
+                    if list.len() < opts.max_frames {
+                        list.push(img);
+                    }
+                } else if rgb_wanted && matches!(img.encoding.as_str(), "rgb8" | "bgr8" | "rgba8" | "bgra8" | "mono8") {
+                    let raw = RgbMsg::Raw(rgb8_from_image(&img, topic)?);
+                    self.rgb_msgs.entry(topic.to_string()).or_default().push(raw);
+                }
+            }
+            COMPRESSED if rgb_wanted => {
+                self.rgb_msgs.entry(topic.to_string()).or_default().push(RgbMsg::Compressed(v));
+            }
+            CAMERA_INFO => self.infos.entry(topic.to_string()).or_default().push(camera_info_from_value(&v, topic)?),
+            TF_MESSAGE => {
+                let is_static = topic.ends_with("tf_static");
+                for (parent, child, stamp, a) in transforms_from_value(&v, topic)? {
+                    self.tf.insert(&parent, &child, stamp, a, is_static);
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// What a depth image is paired with: the chosen topics, the colour images, camera infos and TF.
+struct Pairing {
+    depth_topic: String,
+    info_topic: String,
+    rgb_topic: String,
+    rgb_info_topic: String,
+    rgb: Vec<RgbMsg>,
+    infos: BTreeMap<String, Vec<(Header, crate::base::camera::CameraInfo)>>,
+    tf: TfBuffer,
+}
+
+impl Pairing {
+    /// The robot frame of depth image `img`: its camera info (the latest at or before it, else
+    /// the first), the colour image nearest in time with its own camera and frame, and the poses.
+    fn frame(&self, img: Image, opts: &LogOptions) -> Result<RobotFrame> {
+        let (depth_topic, info_topic) = (&self.depth_topic, &self.info_topic);
         let stamp = img.header.stamp.to_ns();
-        let candidates = infos
-            .get(&info_topic)
-            .or_else(|| if opts.camera_info_topic.is_none() { infos.values().next() } else { None })
+        let candidates = self
+            .infos
+            .get(info_topic)
+            .or_else(|| if opts.camera_info_topic.is_none() { self.infos.values().next() } else { None })
             .ok_or_else(|| Error::Log {
                 topic: depth_topic.clone(),
                 message: format!(
                     "no sensor_msgs/CameraInfo on {info_topic} (camera info topics: {:?})",
-                    infos.keys().collect::<Vec<_>>()
+                    self.infos.keys().collect::<Vec<_>>()
                 ),
             })?;
         let (_, info) = candidates
@@ -352,34 +396,29 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
                 ),
             });
         }
-        let depth = depth_from_image(&img, &depth_topic)?;
-        let rgb = match rgb_list.iter().min_by_key(|r| (r.stamp_ns() - stamp).unsigned_abs()) {
+        let depth = depth_from_image(&img, depth_topic)?;
+        let rgb = match self.rgb.iter().min_by_key(|r| (r.stamp_ns() - stamp).unsigned_abs()) {
             Some(RgbMsg::Raw(img)) => Some(img.clone()),
-            Some(RgbMsg::Compressed(v)) => Some(image_from_compressed(v, &rgb_topic)?),
+            Some(RgbMsg::Compressed(v)) => Some(image_from_compressed(v, &self.rgb_topic)?),
             None => None,
         };
         // The RGB camera: its own camera info (beside its topic), its own frame on TF.
-        let rgb_info_topic = {
-            let base = rgb_topic.strip_suffix("/compressed").unwrap_or(&rgb_topic);
-            base.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default()
-        };
         let (rgb_camera, base_from_rgb) = match &rgb {
             Some(r) => {
                 let rs = r.header.stamp.to_ns();
-                let info = infos
-                    .get(&rgb_info_topic)
+                let info = (self.infos.get(&self.rgb_info_topic))
                     .and_then(|c| c.iter().rev().find(|c| c.0.stamp.to_ns() <= rs).or_else(|| c.first()));
                 let cam = info
                     .map(|(_, i)| CameraModel::from_camera_info(i))
                     .transpose()
-                    .map_err(|e| Error::Log { topic: rgb_info_topic.clone(), message: e.to_string() })?;
-                (cam, tf.lookup(&opts.base_frame, &r.header.frame_id, rs))
+                    .map_err(|e| Error::Log { topic: self.rgb_info_topic.clone(), message: e.to_string() })?;
+                (cam, self.tf.lookup(&opts.base_frame, &r.header.frame_id, rs))
             }
             None => (None, None),
         };
-        frames.push(RobotFrame {
+        Ok(RobotFrame {
             stamp_ns: stamp,
-            base_from_camera: tf.lookup(&opts.base_frame, &img.header.frame_id, stamp),
+            base_from_camera: self.tf.lookup(&opts.base_frame, &img.header.frame_id, stamp),
             frame_id: img.header.frame_id,
             depth,
             camera,
@@ -387,9 +426,8 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
             rgb_camera,
             base_from_rgb,
             topic: depth_topic.clone(),
-        });
+        })
     }
-    Ok(RobotLog { frames, topics, tf })
 }
 
 /// A colour image of the robot log, decoded only when paired with a depth frame.
