@@ -12,9 +12,10 @@ use serde::Serialize;
 use crate::catalog::Catalog;
 use crate::egocam::{square_region, EgoOptions, Egocam, Shot};
 use crate::error::{Error, Result};
-use crate::scene::{Scene, World};
+use crate::layout::Layout;
+use crate::scene::{ObjectTruth, Scene, World};
 use crate::spec::SceneSpec;
-use crate::wearer::{plan_trial, SceneRays};
+use crate::wearer::{plan_trial, SceneRays, Trial};
 
 pub use crate::dataset_spec::DatasetSpec;
 
@@ -167,8 +168,8 @@ fn cut(rgb: &[u8], width: u32, b: [u32; 4], keep: impl Fn(usize) -> bool) -> Vec
     out
 }
 
-/// The crops of one generated scene.
-#[allow(clippy::too_many_arguments)]
+/// The crops of one generated scene: per object, the robot's (plain and masked) and the glasses'
+/// from `trials_per_object` wearer trials looking at it.
 pub fn scene_crops(
     world: &mut World,
     egocam: &Egocam,
@@ -181,26 +182,24 @@ pub fn scene_crops(
     let ds = &spec.dataset;
     let seed = scene.truth.seed;
     let layout = &scene.layout;
-    let (w, h) = (scene.frame.width_px, scene.frame.height_px);
     let rays = SceneRays::new(layout, &world.assets)?;
     let mut crops = Vec::new();
     let mut stats = SceneStats::default();
     let stem = format!("crops/{scene_index:06}");
     for (k, obj) in scene.truth.objects.iter().enumerate() {
-        let held_out = ds.held_out.contains(&obj.name);
-        let record = |file: String, camera, variant, crop_box_px| CropRecord {
-            file,
-            camera,
-            variant,
+        let base = CropRecord {
+            file: String::new(),
+            camera: CropCamera::Robot,
+            variant: "plain",
             object: obj.name.clone(),
             family: obj.family.clone(),
-            held_out,
+            held_out: ds.held_out.contains(&obj.name),
             instance_id: obj.id,
             scene_index,
             scene_seed: seed,
             split,
             visible_fraction: obj.visible_fraction,
-            crop_box_px,
+            crop_box_px: [0; 4],
             trial_seed: None,
             stamp_ns: None,
             gaze_px: None,
@@ -208,30 +207,7 @@ pub fn scene_crops(
             gaze_truth_id: None,
             subframes: None,
         };
-        // Robot: the object's unoccluded box (what a projected superquadric gives), plus margin.
-        if let Some(b) = obj.unoccluded_bbox_px {
-            let m = ds.robot_margin_px;
-            let b = [b[0].saturating_sub(m), b[1].saturating_sub(m), (b[2] + m).min(w), (b[3] + m).min(h)];
-            if b[2] > b[0] && b[3] > b[1] {
-                let (cw, ch) = (b[2] - b[0], b[3] - b[1]);
-                let plain = cut(&scene.rgb, w, b, |_| true);
-                let masked = cut(&scene.rgb, w, b, |i| scene.frame.ids.get(i) == Some(&obj.id));
-                for (variant, rgb) in [("plain", plain), ("masked", masked)] {
-                    crops.push(Crop {
-                        record: record(
-                            format!("{stem}_{:02}_robot_{variant}.png", obj.id),
-                            CropCamera::Robot,
-                            variant,
-                            b,
-                        ),
-                        width_px: cw,
-                        height_px: ch,
-                        rgb,
-                    });
-                }
-            }
-        }
-        // Glasses: trials looking at this object.
+        crops.extend(robot_crops(scene, obj, ds.robot_margin_px, &base, &stem));
         for j in 0..ds.trials_per_object {
             let trial_seed = SplitMix64::new(seed ^ (u64::from(obj.id) << 32) ^ u64::from(j)).next_u64();
             stats.trials += 1;
@@ -243,69 +219,123 @@ pub fn scene_crops(
                 }
                 Err(e) => return Err(e),
             };
-            let mut rng = SplitMix64::new(trial_seed ^ 0x9e37_79b9_7f4a_7c15);
-            let frames: Vec<i64> = trial
-                .frame_stamps_ns
-                .iter()
-                .copied()
-                .filter(|&t| t >= trial.dwell_ns[0] + 100_000_000 && t < trial.dwell_ns[1])
-                .collect();
-            for c in 0..ds.crops_per_trial {
-                let Some(&stamp) = frames.get(rng.below(frames.len())) else { break };
-                // The measured gaze over the frame's interval (what a real trigger module sees).
-                let half = (0.5e9 / spec.wearer.fps) as i64;
-                let near: Vec<[f32; 2]> = trial
-                    .samples
-                    .iter()
-                    .filter(|s| (s.stamp_ns - stamp).abs() <= half && s.x_px.is_finite() && s.y_px.is_finite())
-                    .map(|s| [s.x_px, s.y_px])
-                    .collect();
-                if near.is_empty() {
-                    stats.gaze_outside += 1;
-                    continue;
-                }
-                let n = near.len() as f32;
-                let gaze = [near.iter().map(|p| p[0]).sum::<f32>() / n, near.iter().map(|p| p[1]).sum::<f32>() / n];
-                if !egocam.camera.contains(glam::DVec2::new(f64::from(gaze[0]), f64::from(gaze[1]))) {
-                    stats.gaze_outside += 1;
-                    continue;
-                }
-                let (ju, jv) = (rng.uniform(-ds.jitter_px, ds.jitter_px), rng.uniform(-ds.jitter_px, ds.jitter_px));
-                let Some(region) =
-                    square_region(&egocam.camera, f64::from(gaze[0]) + ju, f64::from(gaze[1]) + jv, ds.glasses_crop_px)
-                else {
-                    stats.gaze_outside += 1;
-                    continue;
-                };
-                let options = EgoOptions {
-                    max_subframes: spec.wearer.max_subframes,
-                    rgb_noise: spec.wearer.rgb_noise,
-                    ..EgoOptions::default()
-                };
-                let frame = egocam.render(
-                    world,
-                    &Shot {
-                        layout,
-                        trial: &trial,
-                        stamp_ns: stamp,
-                        region: Some(region),
-                        noise_seed: trial_seed ^ stamp as u64,
-                    },
-                    &options,
-                )?;
-                let on = frame.ids.iter().filter(|&&i| i == obj.id).count();
-                let truth_id = trial.sample_at(stamp).and_then(|i| trial.truth.get(i)).map(|t| t.id);
-                let mut r =
-                    record(format!("{stem}_{:02}_glasses_{j}_{c}.png", obj.id), CropCamera::Glasses, "plain", region);
-                r.trial_seed = Some(trial_seed);
-                r.stamp_ns = Some(stamp);
-                r.gaze_px = Some(gaze);
-                r.target_fraction = Some(on as f64 / frame.ids.len().max(1) as f64);
-                r.gaze_truth_id = truth_id;
-                r.subframes = Some(frame.subframes);
-                crops.push(Crop { record: r, width_px: frame.width_px, height_px: frame.height_px, rgb: frame.rgb });
-            }
+            let named = TrialCrops { trial: &trial, index: j, base: &base, stem: &stem };
+            crops.extend(glasses_crops(world, egocam, spec, layout, &named, &mut stats)?);
         }
     }
     Ok((crops, stats))
+}
+
+/// The robot's crops of `obj`: its unoccluded box (what a projected superquadric gives) plus
+/// `margin_px`, plain and masked to its own pixels.
+fn robot_crops(scene: &Scene, obj: &ObjectTruth, margin_px: u32, base: &CropRecord, stem: &str) -> Vec<Crop> {
+    let (w, h) = (scene.frame.width_px, scene.frame.height_px);
+    let Some(b) = obj.unoccluded_bbox_px else { return Vec::new() };
+    let m = margin_px;
+    let b = [b[0].saturating_sub(m), b[1].saturating_sub(m), (b[2] + m).min(w), (b[3] + m).min(h)];
+    if b[2] <= b[0] || b[3] <= b[1] {
+        return Vec::new();
+    }
+    let plain = cut(&scene.rgb, w, b, |_| true);
+    let masked = cut(&scene.rgb, w, b, |i| scene.frame.ids.get(i) == Some(&obj.id));
+    [("plain", plain), ("masked", masked)]
+        .into_iter()
+        .map(|(variant, rgb)| Crop {
+            record: CropRecord {
+                file: format!("{stem}_{:02}_robot_{variant}.png", obj.id),
+                camera: CropCamera::Robot,
+                variant,
+                crop_box_px: b,
+                ..base.clone()
+            },
+            width_px: b[2] - b[0],
+            height_px: b[3] - b[1],
+            rgb,
+        })
+        .collect()
+}
+
+/// One wearer trial at an object, and how its crops are named.
+struct TrialCrops<'a> {
+    trial: &'a Trial,
+    /// The trial's index at its object.
+    index: u32,
+    /// The object's record.
+    base: &'a CropRecord,
+    stem: &'a str,
+}
+
+/// The glasses' crops of one trial: `crops_per_trial` frames drawn inside the dwell (after its
+/// first 100 ms), each cut around the measured gaze of that frame, jittered.
+fn glasses_crops(
+    world: &mut World,
+    egocam: &Egocam,
+    spec: &SceneSpec,
+    layout: &Layout,
+    named: &TrialCrops<'_>,
+    stats: &mut SceneStats,
+) -> Result<Vec<Crop>> {
+    let (ds, trial, base) = (&spec.dataset, named.trial, named.base);
+    let mut rng = SplitMix64::new(trial.seed ^ 0x9e37_79b9_7f4a_7c15);
+    let frames: Vec<i64> = (trial.frame_stamps_ns.iter().copied())
+        .filter(|&t| t >= trial.dwell_ns[0] + 100_000_000 && t < trial.dwell_ns[1])
+        .collect();
+    let options = EgoOptions {
+        max_subframes: spec.wearer.max_subframes,
+        rgb_noise: spec.wearer.rgb_noise,
+        ..EgoOptions::default()
+    };
+    let mut crops = Vec::new();
+    for c in 0..ds.crops_per_trial {
+        let Some(&stamp) = frames.get(rng.below(frames.len())) else { break };
+        // The measured gaze over the frame's interval (what a real trigger module sees).
+        let half_ns = (0.5e9 / spec.wearer.fps) as i64;
+        let Some(gaze) = mean_gaze(trial, stamp, half_ns) else {
+            stats.gaze_outside += 1;
+            continue;
+        };
+        if !egocam.camera.contains(glam::DVec2::new(f64::from(gaze[0]), f64::from(gaze[1]))) {
+            stats.gaze_outside += 1;
+            continue;
+        }
+        let (ju, jv) = (rng.uniform(-ds.jitter_px, ds.jitter_px), rng.uniform(-ds.jitter_px, ds.jitter_px));
+        let Some(region) =
+            square_region(&egocam.camera, f64::from(gaze[0]) + ju, f64::from(gaze[1]) + jv, ds.glasses_crop_px)
+        else {
+            stats.gaze_outside += 1;
+            continue;
+        };
+        let shot = Shot { layout, trial, stamp_ns: stamp, region: Some(region), noise_seed: trial.seed ^ stamp as u64 };
+        let frame = egocam.render(world, &shot, &options)?;
+        let on = frame.ids.iter().filter(|&&i| i == base.instance_id).count();
+        let record = CropRecord {
+            file: format!("{}_{:02}_glasses_{}_{c}.png", named.stem, base.instance_id, named.index),
+            camera: CropCamera::Glasses,
+            variant: "plain",
+            crop_box_px: region,
+            trial_seed: Some(trial.seed),
+            stamp_ns: Some(stamp),
+            gaze_px: Some(gaze),
+            target_fraction: Some(on as f64 / frame.ids.len().max(1) as f64),
+            gaze_truth_id: trial.sample_at(stamp).and_then(|i| trial.truth.get(i)).map(|t| t.id),
+            subframes: Some(frame.subframes),
+            ..base.clone()
+        };
+        crops.push(Crop { record, width_px: frame.width_px, height_px: frame.height_px, rgb: frame.rgb });
+    }
+    Ok(crops)
+}
+
+/// The mean of the finite measured gaze samples within `half_ns` of `stamp_ns`, pixels (`None`
+/// without one).
+fn mean_gaze(trial: &Trial, stamp_ns: i64, half_ns: i64) -> Option<[f32; 2]> {
+    let near: Vec<[f32; 2]> = (trial.samples.iter())
+        .filter(|s| (s.stamp_ns - stamp_ns).abs() <= half_ns && s.x_px.is_finite() && s.y_px.is_finite())
+        .map(|s| [s.x_px, s.y_px])
+        .collect();
+    if near.is_empty() {
+        return None;
+    }
+    let n = near.len() as f32;
+    Some([near.iter().map(|p| p[0]).sum::<f32>() / n, near.iter().map(|p| p[1]).sum::<f32>() / n])
 }

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::layout::Layout;
-use crate::render::{Outputs, View};
+use crate::render::{Frame, Outputs, View};
 use crate::scene::World;
 use crate::wearer::Trial;
 
@@ -118,10 +118,66 @@ impl Egocam {
         if u0 >= u1 || v0 >= v1 || u1 > w || v1 > h {
             return Err(Error::Gpu(format!("region {:?} outside the {w}x{h} scene camera", [u0, v0, u1, v1])));
         }
-        let (rw, rh) = (u1 - u0, v1 - v0);
+        let (lo, hi) = self.ray_bounds([u0, v0, u1, v1])?;
+        // Row times, image motion over the exposure span and the sub-frames it needs: one per
+        // two pixels of motion. Long blurs (16 px and more) hide detail at half resolution, so
+        // their sub-frames are rendered at half the focal length.
+        let ex = Exposure::new(trial, stamp_ns, h, [v0, v1], options);
+        let full_f = self.camera.fx.min(self.camera.fy);
+        let motion_px = if options.motion {
+            let a = trial.head.base_from_glasses(ex.span[0]).matrix3.z_axis;
+            let b = trial.head.base_from_glasses(ex.span[1]).matrix3.z_axis;
+            libm::acos(a.dot(b).clamp(-1.0, 1.0)) * full_f
+        } else {
+            0.0
+        };
+        let n = ((motion_px / 2.0).ceil() as u32).clamp(1, options.max_subframes.max(1));
+        let ex = Exposure { subframes: n, ..ex };
+        let f = if motion_px >= 16.0 { 0.5 * full_f } else { full_f };
+        // The pinhole window covering the region's rays (margin for bilinear).
+        let pw = ((f64::from(hi[0] - lo[0]) * f).ceil() as u32 + 4).min(8192);
+        let ph = ((f64::from(hi[1] - lo[1]) * f).ceil() as u32 + 4).min(8192);
+        let win = Window {
+            u0,
+            v0,
+            rw: u1 - u0,
+            rh: v1 - v0,
+            f,
+            pcx: -f64::from(lo[0]) * f + 1.5,
+            pcy: -f64::from(lo[1]) * f + 1.5,
+        };
+        let pinhole = CameraModel::pinhole(pw, ph, f, f, win.pcx, win.pcy)?;
+        let base_view = World::view(layout);
+        let items = world.draw_items(layout, None);
+        let (rw, rh) = (win.rw, win.rh);
+        let mut acc = vec![0f32; rw as usize * rh as usize * 3];
+        let mut ids = vec![0u32; rw as usize * rh as usize];
+        for j in 0..n {
+            let tj = ex.span[0] + (f64::from(j) + 0.5) * ex.slice();
+            let view = View { camera: pinhole, base_from_camera: trial.head.base_from_glasses(tj), ..base_view };
+            // Ids (ground truth) are those at the stamp: from this render when it is at the stamp,
+            // else from an id-only render below.
+            let with_ids = n == 1 && (tj - ex.t).abs() < 1e-9;
+            let sub = world.renderer.render(&view, &items, Outputs { color: true, geometry: false, ids: with_ids })?;
+            let weights: Vec<f64> = (v0..v1).map(|v| ex.row_weight(v, j)).collect();
+            self.accumulate(&sub, &win, &weights, with_ids, &mut acc, &mut ids);
+        }
+        if !(n == 1 && (ex.span[0] + 0.5 * ex.slice() - ex.t).abs() < 1e-9) {
+            let view = View { camera: pinhole, base_from_camera: trial.head.base_from_glasses(ex.t), ..base_view };
+            let sub = world.renderer.render(&view, &items, Outputs::IDS)?;
+            self.stamp_ids(&sub, &win, &mut ids);
+        }
+        let rgb = self.sensor_response(&acc, &win, trial, ex.t, options, noise_seed);
+        Ok(EgoFrame { origin_px: [u0, v0], width_px: rw, height_px: rh, rgb, ids, subframes: n })
+    }
+
+    /// The box of the undistorted rays of `region` (`[u0, v0, u1, v1)`), normalised coordinates.
+    fn ray_bounds(&self, region: [u32; 4]) -> Result<([f32; 2], [f32; 2])> {
+        let [u0, v0, u1, v1] = region;
+        let w = self.camera.width_px as usize;
         let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
         for v in v0..v1 {
-            let row = v as usize * w as usize;
+            let row = v as usize * w;
             for r in self.rays.get(row + u0 as usize..row + u1 as usize).unwrap_or(&[]) {
                 if r[0].is_finite() {
                     lo = [lo[0].min(r[0]), lo[1].min(r[1])];
@@ -130,126 +186,91 @@ impl Egocam {
             }
         }
         if !(lo[0].is_finite() && hi[0].is_finite()) {
-            return Err(Error::Gpu(format!("region {:?} holds no ray of the camera model", [u0, v0, u1, v1])));
+            return Err(Error::Gpu(format!("region {region:?} holds no ray of the camera model")));
         }
-        // Row times, image motion over the exposure span and the sub-frames it needs: one per
-        // two pixels of motion. Long blurs (16 px and more) hide detail at half resolution, so
-        // their sub-frames are rendered at half the focal length.
-        let t = trial.t_of(stamp_ns);
-        let (exp, readout) = if options.motion { (trial.exposure_s, trial.readout_s) } else { (0.0, 0.0) };
-        let row_t = |v: u32| t + (f64::from(v) / f64::from(h) - 0.5) * readout;
-        let span = [row_t(v0) - 0.5 * exp, row_t(v1 - 1) + 0.5 * exp];
-        let full_f = self.camera.fx.min(self.camera.fy);
-        let motion_px = if options.motion {
-            let a = trial.head.base_from_glasses(span[0]).matrix3.z_axis;
-            let b = trial.head.base_from_glasses(span[1]).matrix3.z_axis;
-            libm::acos(a.dot(b).clamp(-1.0, 1.0)) * full_f
-        } else {
-            0.0
-        };
-        let n = ((motion_px / 2.0).ceil() as u32).clamp(1, options.max_subframes.max(1));
-        let f = if motion_px >= 16.0 { 0.5 * full_f } else { full_f };
-        // The pinhole window covering the region's rays (margin for bilinear).
-        let pw = ((f64::from(hi[0] - lo[0]) * f).ceil() as u32 + 4).min(8192);
-        let ph = ((f64::from(hi[1] - lo[1]) * f).ceil() as u32 + 4).min(8192);
-        let (pcx, pcy) = (-f64::from(lo[0]) * f + 1.5, -f64::from(lo[1]) * f + 1.5);
-        let pinhole = CameraModel::pinhole(pw, ph, f, f, pcx, pcy)?;
-        let slice = (span[1] - span[0]) / f64::from(n);
-        let base_view = World::view(layout);
-        let items = world.draw_items(layout, None);
-        let mut acc = vec![0f32; rw as usize * rh as usize * 3];
-        let mut ids = vec![0u32; rw as usize * rh as usize];
-        for j in 0..n {
-            let tj = span[0] + (f64::from(j) + 0.5) * slice;
-            let view = View { camera: pinhole, base_from_camera: trial.head.base_from_glasses(tj), ..base_view };
-            // Ids (ground truth) are those at the stamp: from this render when it is at the stamp,
-            // else from an id-only render below.
-            let with_ids = n == 1 && (tj - t).abs() < 1e-9;
-            let sub = world.renderer.render(&view, &items, Outputs { color: true, geometry: false, ids: with_ids })?;
-            // Row weights: overlap of this sub-frame's time slice with each row's exposure.
-            let weights: Vec<f64> = (v0..v1)
-                .map(|v| {
-                    if n == 1 {
-                        return 1.0;
-                    }
-                    let (a, b) = (row_t(v) - 0.5 * exp, row_t(v) + 0.5 * exp);
-                    let (s0, s1) = (span[0] + f64::from(j) * slice, span[0] + f64::from(j + 1) * slice);
-                    let overlap = (b.min(s1) - a.max(s0)).max(0.0);
-                    if exp > 0.0 {
-                        overlap / exp
-                    } else {
-                        f64::from(u8::from(row_t(v) >= s0 && row_t(v) < s1))
-                    }
-                })
-                .collect();
-            let (sw, sh) = (sub.width_px as usize, sub.height_px as usize);
-            acc.par_chunks_mut(rw as usize * 3).zip(ids.par_chunks_mut(rw as usize)).enumerate().for_each(
-                |(y, (acc_row, id_row))| {
-                    let wt = weights.get(y).copied().unwrap_or(0.0) as f32;
-                    let take = with_ids;
-                    let v = v0 as usize + y;
-                    for x in 0..rw as usize {
-                        let Some(r) = self.rays.get(v * w as usize + u0 as usize + x) else { continue };
-                        if !r[0].is_finite() {
-                            continue;
-                        }
-                        let px = f64::from(r[0]) * f + pcx;
-                        let py = f64::from(r[1]) * f + pcy;
-                        if take {
-                            copy_id(id_row, x, &sub.ids, sw, sh, px, py);
-                        }
-                        if wt <= 0.0 {
-                            continue;
-                        }
-                        let (fx0, fy0) = (px.floor(), py.floor());
-                        let (ax, ay) = ((px - fx0) as f32, (py - fy0) as f32);
-                        let (x0, y0) = (fx0 as usize, fy0 as usize);
-                        if x0 + 1 >= sw || y0 + 1 >= sh {
-                            continue;
-                        }
-                        for c in 0..3 {
-                            let at = |xx: usize, yy: usize| {
-                                f32::from(sub.rgb.get((yy * sw + xx) * 3 + c).copied().unwrap_or(0))
-                            };
-                            let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1, y0) * ax;
-                            let bottom = at(x0, y0 + 1) * (1.0 - ax) + at(x0 + 1, y0 + 1) * ax;
-                            if let Some(o) = acc_row.get_mut(x * 3 + c) {
-                                *o += wt * (top * (1.0 - ay) + bottom * ay);
-                            }
-                        }
-                    }
-                },
-            );
-        }
+        Ok((lo, hi))
+    }
 
-        if !(n == 1 && (span[0] + 0.5 * slice - t).abs() < 1e-9) {
-            let view = View { camera: pinhole, base_from_camera: trial.head.base_from_glasses(t), ..base_view };
-            let sub = world.renderer.render(&view, &items, Outputs::IDS)?;
-            let (sw, sh) = (sub.width_px as usize, sub.height_px as usize);
-            ids.par_chunks_mut(rw as usize).enumerate().for_each(|(y, id_row)| {
-                let v = v0 as usize + y;
-                for x in 0..rw as usize {
-                    let Some(r) = self.rays.get(v * w as usize + u0 as usize + x) else { continue };
-                    if r[0].is_finite() {
-                        copy_id(id_row, x, &sub.ids, sw, sh, f64::from(r[0]) * f + pcx, f64::from(r[1]) * f + pcy);
+    /// Add sub-frame `sub`, weighted per row, into `acc` (bilinear in the pinhole image), and
+    /// with `take_ids` copy its ids (nearest) into `ids`.
+    fn accumulate(&self, sub: &Frame, win: &Window, weights: &[f64], take_ids: bool, acc: &mut [f32], ids: &mut [u32]) {
+        let (sw, sh) = (sub.width_px as usize, sub.height_px as usize);
+        let w = self.camera.width_px as usize;
+        let rw = win.rw as usize;
+        acc.par_chunks_mut(rw * 3).zip(ids.par_chunks_mut(rw)).enumerate().for_each(|(y, (acc_row, id_row))| {
+            let wt = weights.get(y).copied().unwrap_or(0.0) as f32;
+            let v = win.v0 as usize + y;
+            for x in 0..rw {
+                let Some(r) = self.rays.get(v * w + win.u0 as usize + x) else { continue };
+                if !r[0].is_finite() {
+                    continue;
+                }
+                let (px, py) = win.pinhole_px(r);
+                if take_ids {
+                    copy_id(id_row, x, &sub.ids, sw, sh, px, py);
+                }
+                if wt <= 0.0 {
+                    continue;
+                }
+                let (fx0, fy0) = (px.floor(), py.floor());
+                let (ax, ay) = ((px - fx0) as f32, (py - fy0) as f32);
+                let (x0, y0) = (fx0 as usize, fy0 as usize);
+                if x0 + 1 >= sw || y0 + 1 >= sh {
+                    continue;
+                }
+                for c in 0..3 {
+                    let at =
+                        |xx: usize, yy: usize| f32::from(sub.rgb.get((yy * sw + xx) * 3 + c).copied().unwrap_or(0));
+                    let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1, y0) * ax;
+                    let bottom = at(x0, y0 + 1) * (1.0 - ax) + at(x0 + 1, y0 + 1) * ax;
+                    if let Some(o) = acc_row.get_mut(x * 3 + c) {
+                        *o += wt * (top * (1.0 - ay) + bottom * ay);
                     }
                 }
-            });
-        }
+            }
+        });
+    }
 
-        // The camera's colour response: white balance, auto-exposure drift, vignetting, noise.
+    /// Copy the id image `sub` (rendered at the stamp) into `ids` (nearest).
+    fn stamp_ids(&self, sub: &Frame, win: &Window, ids: &mut [u32]) {
+        let (sw, sh) = (sub.width_px as usize, sub.height_px as usize);
+        let w = self.camera.width_px as usize;
+        ids.par_chunks_mut(win.rw as usize).enumerate().for_each(|(y, id_row)| {
+            let v = win.v0 as usize + y;
+            for x in 0..win.rw as usize {
+                let Some(r) = self.rays.get(v * w + win.u0 as usize + x) else { continue };
+                if r[0].is_finite() {
+                    let (px, py) = win.pinhole_px(r);
+                    copy_id(id_row, x, &sub.ids, sw, sh, px, py);
+                }
+            }
+        });
+    }
+
+    /// The camera's colour response on the accumulated linear image `acc`: white balance,
+    /// auto-exposure drift, vignetting, noise (all off without `options.sensor`); 8-bit RGB.
+    fn sensor_response(
+        &self,
+        acc: &[f32],
+        win: &Window,
+        trial: &Trial,
+        t: f64,
+        options: &EgoOptions,
+        noise_seed: u64,
+    ) -> Vec<u8> {
         let gain = if options.sensor { trial.exposure_gain(t) } else { 1.0 };
         let wb = if options.sensor { trial.white_balance } else { [1.0; 3] };
         let (cx, cy) = (self.camera.cx, self.camera.cy);
         let r_max2 = cx * cx + cy * cy;
         let mut rng = SplitMix64::new(noise_seed);
         let mut rgb = vec![0u8; acc.len()];
-        for y in 0..rh as usize {
-            for x in 0..rw as usize {
-                let (du, dv) = (f64::from(u0) + x as f64 - cx, f64::from(v0) + y as f64 - cy);
+        let rw = win.rw as usize;
+        for y in 0..win.rh as usize {
+            for x in 0..rw {
+                let (du, dv) = (f64::from(win.u0) + x as f64 - cx, f64::from(win.v0) + y as f64 - cy);
                 let vignette = if options.sensor { 1.0 - 0.3 * (du * du + dv * dv) / r_max2 } else { 1.0 };
                 for c in 0..3 {
-                    let i = (y * rw as usize + x) * 3 + c;
+                    let i = (y * rw + x) * 3 + c;
                     let value = f64::from(acc.get(i).copied().unwrap_or(0.0));
                     let noise =
                         if options.sensor && options.rgb_noise > 0.0 { options.rgb_noise * rng.normal() } else { 0.0 };
@@ -260,7 +281,85 @@ impl Egocam {
                 }
             }
         }
-        Ok(EgoFrame { origin_px: [u0, v0], width_px: rw, height_px: rh, rgb, ids, subframes: n })
+        rgb
+    }
+}
+
+/// A region of the scene camera and the pinhole window rendered to cover its rays.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    /// The region's top-left pixel and size in the scene camera, px.
+    u0: u32,
+    v0: u32,
+    rw: u32,
+    rh: u32,
+    /// The pinhole's focal length and principal point, px.
+    f: f64,
+    pcx: f64,
+    pcy: f64,
+}
+
+impl Window {
+    /// Where the undistorted ray `r` (normalised coordinates) lands in the pinhole image.
+    fn pinhole_px(&self, r: &[f32; 2]) -> (f64, f64) {
+        (f64::from(r[0]) * self.f + self.pcx, f64::from(r[1]) * self.f + self.pcy)
+    }
+}
+
+/// The exposure of a frame region under a rolling shutter: the stamp's time, the span of time
+/// its rows see, and the sub-frames spread over it.
+#[derive(Debug, Clone, Copy)]
+struct Exposure {
+    /// The stamp, s since the trial start.
+    t: f64,
+    /// Exposure and readout, s (0 without motion).
+    exposure_s: f64,
+    readout_s: f64,
+    /// Image height, px (rows are read out over `readout_s`).
+    height_px: u32,
+    /// First and last moment any row of the region is exposed, s.
+    span: [f64; 2],
+    /// Sub-frames over the span.
+    subframes: u32,
+}
+
+impl Exposure {
+    /// The exposure of rows `rows` (`[v0, v1)`) of the frame stamped `stamp_ns` (one sub-frame
+    /// until the caller sets more).
+    fn new(trial: &Trial, stamp_ns: i64, height_px: u32, rows: [u32; 2], options: &EgoOptions) -> Self {
+        let t = trial.t_of(stamp_ns);
+        let (exposure_s, readout_s) = if options.motion { (trial.exposure_s, trial.readout_s) } else { (0.0, 0.0) };
+        let mut ex = Self { t, exposure_s, readout_s, height_px, span: [0.0; 2], subframes: 1 };
+        ex.span = [ex.row_t(rows[0]) - 0.5 * exposure_s, ex.row_t(rows[1] - 1) + 0.5 * exposure_s];
+        ex
+    }
+
+    /// The middle of row `v`'s exposure, s.
+    fn row_t(&self, v: u32) -> f64 {
+        self.t + (f64::from(v) / f64::from(self.height_px) - 0.5) * self.readout_s
+    }
+
+    /// Each sub-frame's time slice, s.
+    fn slice(&self) -> f64 {
+        (self.span[1] - self.span[0]) / f64::from(self.subframes)
+    }
+
+    /// The weight of sub-frame `j` in row `v`: the overlap of its time slice with the row's
+    /// exposure.
+    fn row_weight(&self, v: u32, j: u32) -> f64 {
+        if self.subframes == 1 {
+            return 1.0;
+        }
+        let exp = self.exposure_s;
+        let (a, b) = (self.row_t(v) - 0.5 * exp, self.row_t(v) + 0.5 * exp);
+        let slice = self.slice();
+        let (s0, s1) = (self.span[0] + f64::from(j) * slice, self.span[0] + f64::from(j + 1) * slice);
+        let overlap = (b.min(s1) - a.max(s0)).max(0.0);
+        if exp > 0.0 {
+            overlap / exp
+        } else {
+            f64::from(u8::from(self.row_t(v) >= s0 && self.row_t(v) < s1))
+        }
     }
 }
 

@@ -43,14 +43,19 @@ pub mod record;
 #[cfg(feature = "render")]
 pub mod render;
 #[cfg(feature = "render")]
+mod render_readback;
+#[cfg(feature = "render")]
 pub mod scene;
 #[cfg(feature = "render")]
 pub mod sensor;
 pub mod spec;
 #[cfg(feature = "render")]
 pub mod wearer;
+#[cfg(feature = "render")]
 mod wearer_gaze;
+#[cfg(feature = "render")]
 mod wearer_head;
+#[cfg(feature = "render")]
 mod wearer_rays;
 pub mod wearer_spec;
 

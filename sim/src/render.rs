@@ -12,6 +12,9 @@ use wgpu::util::DeviceExt;
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
+use crate::render_readback::Readback;
+
+pub use crate::render_readback::Frame;
 
 /// The WGSL source of the scene shader (validated by naga in the tests).
 pub const SCENE_WGSL: &str = include_str!("shaders/scene.wgsl");
@@ -130,23 +133,6 @@ impl Outputs {
     pub const IDS: Self = Self { color: false, geometry: false, ids: true };
 }
 
-/// A rendered frame; images are row-major, top row first; empty where not requested.
-#[derive(Debug, Clone, Default)]
-pub struct Frame {
-    /// Width, pixels.
-    pub width_px: u32,
-    /// Height, pixels.
-    pub height_px: u32,
-    /// RGB8, 3 bytes per pixel.
-    pub rgb: Vec<u8>,
-    /// Depth along the optical axis, m; 0 where nothing was drawn.
-    pub depth_m: Vec<f32>,
-    /// `|cos|` of the angle between the surface normal and the viewing ray; 0 where nothing.
-    pub cos_incidence: Vec<f32>,
-    /// Instance ids ([`ID_NONE`], object ids, [`ID_TABLE`], [`ID_ROOM`]).
-    pub ids: Vec<u32>,
-}
-
 struct GpuMesh {
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
@@ -229,6 +215,47 @@ pub fn clip_from_optical(camera: &CameraModel) -> Mat4 {
         -f * n / (f - n),
         0.0,
     ])
+}
+
+/// The frame's uniform: projection, eye, light and table of `view`.
+fn camera_uniform(view: &View) -> CameraUniform {
+    let optical_from_base = view.base_from_camera.inverse();
+    let clip_from_base = clip_from_optical(&view.camera) * Mat4::from(optical_from_base.as_affine3a());
+    let eye = view.base_from_camera.translation.as_vec3();
+    let forward = view.base_from_camera.matrix3.z_axis.as_vec3();
+    CameraUniform {
+        clip_from_base: clip_from_base.to_cols_array_2d(),
+        eye: eye.extend(1.0).to_array(),
+        forward: forward.extend(0.0).to_array(),
+        light: view.light_dir.extend(view.light_intensity).to_array(),
+        params: [view.ambient, view.table_texture as f32, 0.0, 0.0],
+        table_color: [view.table_color[0], view.table_color[1], view.table_color[2], 1.0],
+    }
+}
+
+/// Every item's uniform, each at a `UNIFORM_STRIDE` offset (dynamic offsets; at least one slot).
+fn object_uniforms(items: &[DrawItem]) -> Vec<u8> {
+    let mut object_bytes = vec![0u8; (items.len().max(1) as u64 * UNIFORM_STRIDE) as usize];
+    for (k, item) in items.iter().enumerate() {
+        let (material, layer, lid, bottom, gloss, color) = match item.material {
+            Material::Label { layer, lid, bottom, gloss } => (0u32, layer, lid, bottom, gloss, [0.0; 3]),
+            Material::Table => (1, 0, [0.0; 3], [0.0; 3], 0.15, [0.0; 3]),
+            Material::Flat(c) => (2, 0, [0.0; 3], [0.0; 3], 0.0, c),
+        };
+        let u = ObjectUniform {
+            base_from_object: item.base_from_object.to_cols_array_2d(),
+            size: item.size_m.extend(gloss).to_array(),
+            lid: [lid[0], lid[1], lid[2], 1.0],
+            bottom: [bottom[0], bottom[1], bottom[2], 1.0],
+            color: [color[0], color[1], color[2], 1.0],
+            ids: [item.id, material, layer, 0],
+        };
+        let off = k * UNIFORM_STRIDE as usize;
+        if let Some(slot) = object_bytes.get_mut(off..off + std::mem::size_of::<ObjectUniform>()) {
+            slot.copy_from_slice(bytemuck::bytes_of(&u));
+        }
+    }
+    object_bytes
 }
 
 impl Renderer {
@@ -441,6 +468,63 @@ impl Renderer {
         });
     }
 
+    /// Record the scene pass: every item into the colour, geometry and id targets (`ids_only`:
+    /// the unshaded pipeline into the id target alone, for visibility checks). `groups`: the
+    /// frame's and the objects' bind groups.
+    fn draw(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        t: &Targets,
+        items: &[DrawItem],
+        ids_only: bool,
+        groups: [&wgpu::BindGroup; 2],
+    ) -> Result<()> {
+        let views = [&t.color, &t.geometry, &t.ids].map(|x| x.create_view(&Default::default()));
+        let depth_view = t.depth.create_view(&Default::default());
+        fn clear(v: &wgpu::TextureView, c: wgpu::Color) -> Option<wgpu::RenderPassColorAttachment<'_>> {
+            Some(wgpu::RenderPassColorAttachment {
+                view: v,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations { load: wgpu::LoadOp::Clear(c), store: wgpu::StoreOp::Store },
+            })
+        }
+        let grey = wgpu::Color { r: 0.5, g: 0.5, b: 0.5, a: 1.0 };
+        // Id images alone (visibility checks) take the unshaded pipeline and one target.
+        let full = [
+            clear(&views[0], grey),
+            clear(&views[1], wgpu::Color::TRANSPARENT),
+            clear(&views[2], wgpu::Color::TRANSPARENT),
+        ];
+        let single = [clear(&views[2], wgpu::Color::TRANSPARENT)];
+        let attachments: &[Option<wgpu::RenderPassColorAttachment<'_>>] = if ids_only { &single } else { &full };
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("scene"),
+            color_attachments: attachments,
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &depth_view,
+                depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(if ids_only { &self.ids_pipeline } else { &self.pipeline });
+        pass.set_bind_group(0, groups[0], &[]);
+        for (k, item) in items.iter().enumerate() {
+            let mesh = match item.mesh {
+                MeshRef::Object(i) => self.meshes.get(i).ok_or_else(|| Error::Gpu(format!("no mesh {i} uploaded")))?,
+                MeshRef::UnitBox => &self.unit_box,
+            };
+            pass.set_bind_group(1, groups[1], &[(k as u64 * UNIFORM_STRIDE) as u32]);
+            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+            pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..mesh.count, 0, 0..1);
+        }
+        Ok(())
+    }
+
     /// Render `items` from `view` and read back the requested images.
     pub fn render(&mut self, view: &View, items: &[DrawItem], outputs: Outputs) -> Result<Frame> {
         let (width, height) = (view.camera.width_px, view.camera.height_px);
@@ -450,43 +534,13 @@ impl Renderer {
         let Some(labels) = self.labels.as_ref() else {
             return Err(Error::Gpu("render before upload_labels".into()));
         };
-        let optical_from_base = view.base_from_camera.inverse();
-        let clip_from_base = clip_from_optical(&view.camera) * Mat4::from(optical_from_base.as_affine3a());
-        let eye = view.base_from_camera.translation.as_vec3();
-        let forward = view.base_from_camera.matrix3.z_axis.as_vec3();
-        let cam = CameraUniform {
-            clip_from_base: clip_from_base.to_cols_array_2d(),
-            eye: eye.extend(1.0).to_array(),
-            forward: forward.extend(0.0).to_array(),
-            light: view.light_dir.extend(view.light_intensity).to_array(),
-            params: [view.ambient, view.table_texture as f32, 0.0, 0.0],
-            table_color: [view.table_color[0], view.table_color[1], view.table_color[2], 1.0],
-        };
+        let cam = camera_uniform(view);
         let cam_buf = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("camera"),
             contents: bytemuck::bytes_of(&cam),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let mut object_bytes = vec![0u8; (items.len().max(1) as u64 * UNIFORM_STRIDE) as usize];
-        for (k, item) in items.iter().enumerate() {
-            let (material, layer, lid, bottom, gloss, color) = match item.material {
-                Material::Label { layer, lid, bottom, gloss } => (0u32, layer, lid, bottom, gloss, [0.0; 3]),
-                Material::Table => (1, 0, [0.0; 3], [0.0; 3], 0.15, [0.0; 3]),
-                Material::Flat(c) => (2, 0, [0.0; 3], [0.0; 3], 0.0, c),
-            };
-            let u = ObjectUniform {
-                base_from_object: item.base_from_object.to_cols_array_2d(),
-                size: item.size_m.extend(gloss).to_array(),
-                lid: [lid[0], lid[1], lid[2], 1.0],
-                bottom: [bottom[0], bottom[1], bottom[2], 1.0],
-                color: [color[0], color[1], color[2], 1.0],
-                ids: [item.id, material, layer, 0],
-            };
-            let off = k * UNIFORM_STRIDE as usize;
-            if let Some(slot) = object_bytes.get_mut(off..off + std::mem::size_of::<ObjectUniform>()) {
-                slot.copy_from_slice(bytemuck::bytes_of(&u));
-            }
-        }
+        let object_bytes = object_uniforms(items);
         let obj_buf = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("objects"),
             contents: &object_bytes,
@@ -517,133 +571,16 @@ impl Renderer {
         let Some(t) = self.targets.as_ref() else {
             return Err(Error::Gpu("render targets".into()));
         };
-        let views = [&t.color, &t.geometry, &t.ids].map(|x| x.create_view(&Default::default()));
-        let depth_view = t.depth.create_view(&Default::default());
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("scene") });
-        {
-            fn clear(v: &wgpu::TextureView, c: wgpu::Color) -> Option<wgpu::RenderPassColorAttachment<'_>> {
-                Some(wgpu::RenderPassColorAttachment {
-                    view: v,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(c), store: wgpu::StoreOp::Store },
-                })
-            }
-            let grey = wgpu::Color { r: 0.5, g: 0.5, b: 0.5, a: 1.0 };
-            // Id images alone (visibility checks) take the unshaded pipeline and one target.
-            let ids_only = outputs == Outputs::IDS;
-            let full = [
-                clear(&views[0], grey),
-                clear(&views[1], wgpu::Color::TRANSPARENT),
-                clear(&views[2], wgpu::Color::TRANSPARENT),
-            ];
-            let single = [clear(&views[2], wgpu::Color::TRANSPARENT)];
-            let attachments: &[Option<wgpu::RenderPassColorAttachment<'_>>] = if ids_only { &single } else { &full };
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("scene"),
-                color_attachments: attachments,
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &depth_view,
-                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_pipeline(if ids_only { &self.ids_pipeline } else { &self.pipeline });
-            pass.set_bind_group(0, &frame_group, &[]);
-            for (k, item) in items.iter().enumerate() {
-                let mesh = match item.mesh {
-                    MeshRef::Object(i) => {
-                        self.meshes.get(i).ok_or_else(|| Error::Gpu(format!("no mesh {i} uploaded")))?
-                    }
-                    MeshRef::UnitBox => &self.unit_box,
-                };
-                pass.set_bind_group(1, &object_group, &[(k as u64 * UNIFORM_STRIDE) as u32]);
-                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..mesh.count, 0, 0..1);
-            }
-        }
-        let mut reads = Vec::new();
-        for (want, tex, bpp) in
-            [(outputs.color, &t.color, 4u32), (outputs.geometry, &t.geometry, 8), (outputs.ids, &t.ids, 4)]
-        {
-            if !want {
-                reads.push(None);
-                continue;
-            }
-            let row = (width * bpp).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-            let buf = self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("readback"),
-                size: u64::from(row) * u64::from(height),
-                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                mapped_at_creation: false,
-            });
-            encoder.copy_texture_to_buffer(
-                wgpu::TexelCopyTextureInfo {
-                    texture: tex,
-                    mip_level: 0,
-                    origin: wgpu::Origin3d::ZERO,
-                    aspect: wgpu::TextureAspect::All,
-                },
-                wgpu::TexelCopyBufferInfo {
-                    buffer: &buf,
-                    layout: wgpu::TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(row),
-                        rows_per_image: Some(height),
-                    },
-                },
-                wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
-            );
-            reads.push(Some((buf, row, bpp)));
-        }
+        self.draw(&mut encoder, t, items, outputs == Outputs::IDS, [&frame_group, &object_group])?;
+        let readback = Readback::copy(
+            &self.device,
+            &mut encoder,
+            [(outputs.color, &t.color, 4), (outputs.geometry, &t.geometry, 8), (outputs.ids, &t.ids, 4)],
+            width,
+            height,
+        );
         self.queue.submit([encoder.finish()]);
-        for (buf, _, _) in reads.iter().flatten() {
-            buf.slice(..).map_async(wgpu::MapMode::Read, |_| {});
-        }
-        self.device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-            .map_err(|e| Error::Gpu(format!("poll: {e}")))?;
-        let mut frame = Frame { width_px: width, height_px: height, ..Default::default() };
-        let n = (width * height) as usize;
-        for (slot, read) in reads.into_iter().enumerate() {
-            let Some((buf, row, bpp)) = read else { continue };
-            let data = buf.slice(..).get_mapped_range().map_err(|e| Error::Gpu(format!("map: {e:?}")))?;
-            let tight = (width * bpp) as usize;
-            let rows = data.chunks_exact(row as usize).map(|r| r.get(..tight).unwrap_or(&[]));
-            match slot {
-                0 => {
-                    frame.rgb.reserve(n * 3);
-                    for r in rows {
-                        for px in r.chunks_exact(4) {
-                            frame.rgb.extend_from_slice(px.get(..3).unwrap_or(&[0, 0, 0]));
-                        }
-                    }
-                }
-                1 => {
-                    frame.depth_m.reserve(n);
-                    frame.cos_incidence.reserve(n);
-                    for r in rows {
-                        for px in r.chunks_exact(8) {
-                            let f: [f32; 2] = bytemuck::pod_read_unaligned(px);
-                            frame.depth_m.push(f[0]);
-                            frame.cos_incidence.push(f[1]);
-                        }
-                    }
-                }
-                _ => {
-                    frame.ids.reserve(n);
-                    for r in rows {
-                        for px in r.chunks_exact(4) {
-                            frame.ids.push(bytemuck::pod_read_unaligned::<u32>(px));
-                        }
-                    }
-                }
-            }
-        }
-        Ok(frame)
+        readback.finish(&self.device)
     }
 }

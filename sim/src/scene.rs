@@ -15,6 +15,21 @@ use crate::render::{DrawItem, Frame, Material, MeshRef, Outputs, Renderer, View,
 use crate::sensor::{rgb_sensor, xtion_depth_mm, DepthModel};
 use crate::spec::{SceneSpec, TableTexture};
 
+/// A layout that met every constraint, with its full render and each object's visibility.
+struct Accepted {
+    layout: Layout,
+    frame: Frame,
+    objects: Vec<Seen>,
+}
+
+/// How much of one object the camera sees: pixels and boxes in the full render and alone.
+struct Seen {
+    seen_px: u32,
+    alone_px: u32,
+    seen_box: Option<BoxPx>,
+    alone_box: Option<BoxPx>,
+}
+
 /// The catalog, its meshes and colliders, and a renderer with them uploaded.
 #[derive(Debug)]
 pub struct World {
@@ -249,8 +264,8 @@ impl World {
         let mut rejected: BTreeMap<Reject, u32> = BTreeMap::new();
         for attempt in 1..=spec.max_attempts {
             match self.attempt(spec, pool, &mut rng)? {
-                Ok((layout, frame, objects)) => {
-                    let mut scene = self.finish(spec, seed, attempt, layout, frame, objects, &mut rng);
+                Ok(accepted) => {
+                    let mut scene = self.finish(spec, seed, attempt, accepted, &mut rng);
                     scene.truth.rejections = rejected.iter().map(|(r, n)| (r.name().to_string(), *n)).collect();
                     return Ok(scene);
                 }
@@ -265,13 +280,8 @@ impl World {
         })
     }
 
-    #[allow(clippy::type_complexity)]
-    fn attempt(
-        &mut self,
-        spec: &SceneSpec,
-        pool: &[usize],
-        rng: &mut SplitMix64,
-    ) -> Result<Result<(Layout, Frame, Vec<(u32, u32, Option<BoxPx>, Option<BoxPx>)>), Reject>> {
+    /// One layout drawn, settled and rendered: accepted when every constraint holds.
+    fn attempt(&mut self, spec: &SceneSpec, pool: &[usize], rng: &mut SplitMix64) -> Result<Result<Accepted, Reject>> {
         let mut layout = match layout::propose(spec, &self.catalog, &self.assets, pool, rng) {
             Ok(l) => l,
             Err(r) => return Ok(Err(r)),
@@ -307,12 +317,12 @@ impl World {
                 return Ok(Err(Reject::Visibility));
             }
             occluded += usize::from(fraction < spec.objects.occluded_below);
-            objects.push((seen, alone, seen_box, alone_box));
+            objects.push(Seen { seen_px: seen, alone_px: alone, seen_box, alone_box });
         }
         if occluded < spec.objects.min_occluded {
             return Ok(Err(Reject::TooFewOccluded));
         }
-        Ok(Ok((layout, frame, objects)))
+        Ok(Ok(Accepted { layout, frame, objects }))
     }
 
     /// Check the visibility constraints on the objects alone (id images only), each bound
@@ -354,17 +364,9 @@ impl World {
         Ok(Ok(lone))
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn finish(
-        &self,
-        spec: &SceneSpec,
-        seed: u64,
-        attempts: u32,
-        layout: Layout,
-        frame: Frame,
-        objects: Vec<(u32, u32, Option<BoxPx>, Option<BoxPx>)>,
-        rng: &mut SplitMix64,
-    ) -> Scene {
+    /// The scene of an accepted layout: sensor images and ground truth.
+    fn finish(&self, spec: &SceneSpec, seed: u64, attempts: u32, accepted: Accepted, rng: &mut SplitMix64) -> Scene {
+        let Accepted { layout, frame, objects } = accepted;
         let depth_mm = xtion_depth_mm(&frame, DepthModel { scale: spec.sensor.depth_noise }, rng);
         let rgb = rgb_sensor(&frame.rgb, layout.exposure, spec.sensor.rgb_noise, rng);
         let camera_from_base = layout.base_from_camera.inverse();
@@ -373,7 +375,7 @@ impl World {
             .iter()
             .zip(objects)
             .enumerate()
-            .filter_map(|(k, (p, (seen, alone, seen_box, alone_box)))| {
+            .filter_map(|(k, (p, Seen { seen_px: seen, alone_px: alone, seen_box, alone_box }))| {
                 let def = self.catalog.objects.get(p.catalog_index)?;
                 let sq = def.superquadric(p.position_m, p.rotation);
                 let in_cam = Superquadric {
