@@ -17,7 +17,7 @@ use gazepick_core::glasses::localize::LocateOptions;
 use gazepick_core::glasses::snap::SnapOptions;
 use gazepick_core::glasses::trigger::DwellOptions;
 use gazepick_core::io::log::{GlassesLog, GlassesOptions, LogOptions};
-use gazepick_core::matching::embed::{ColourTexture, Embedder, Fused, Mirrored};
+use gazepick_core::matching::choice::{ChosenEmbedder, EmbedderKind};
 use gazepick_core::matching::identify::{Fusion, IdentifyOptions, Unsure};
 use gazepick_core::matching::onnx::{ModelCard, OnnxEmbedder};
 use gazepick_core::pipeline::{run_log, RunOptions};
@@ -108,40 +108,19 @@ pub struct MatchArgs {
 }
 
 impl MatchArgs {
-    /// The embedder named by `--embedder` (and `--model`).
-    pub fn embedder(&self) -> Result<Chosen> {
-        let mut chosen = self.unmirrored()?;
-        if self.mirror {
-            chosen.embedder = Box::new(Mirrored::new(chosen.embedder));
-        }
-        Ok(chosen)
-    }
-    fn unmirrored(&self) -> Result<Chosen> {
-        match self.embedder.as_str() {
-            "colour-texture" | "color-texture" => {
-                if let Some(m) = &self.model {
-                    bail!("--model {}: only with --embedder onnx", m.display());
-                }
-                Ok(Chosen {
-                    embedder: Box::new(ColourTexture::default()),
-                    max_distance: IdentifyOptions::default().max_distance,
-                    glasses_background: true,
-                })
-            }
-            "onnx" | "siamese" => {
-                let e = self.network()?;
-                Ok(Chosen { max_distance: e.card().threshold, embedder: Box::new(e), glasses_background: false })
-            }
-            "fused" => {
-                let (net, w) = (self.network()?, self.fuse_weight);
-                let max_distance = net.card().threshold + w * IdentifyOptions::default().max_distance;
-                let fused = Fused::new(vec![(Box::new(net), 1.0), (Box::new(ColourTexture::default()), w)])
-                    .with_context(|| format!("--fuse-weight {w}"))?;
-                // The network ignores masks, so the glasses crops' table mask reaches only the baseline.
-                Ok(Chosen { max_distance, embedder: Box::new(fused), glasses_background: true })
-            }
-            other => bail!("--embedder {other:?}: unknown (known: onnx, colour-texture, fused)"),
-        }
+    /// The embedder named by `--embedder` (and `--model`, `--fuse-weight`, `--mirror`), chosen by
+    /// the core's rules (the page's too).
+    pub fn embedder(&self) -> Result<ChosenEmbedder> {
+        let kind = EmbedderKind::parse(&self.embedder)?;
+        let network = if kind.needs_network() {
+            Some(self.network()?)
+        } else if let Some(m) = &self.model {
+            bail!("--model {}: only with --embedder onnx or fused", m.display());
+        } else {
+            None
+        };
+        ChosenEmbedder::new(kind, network, self.fuse_weight, self.mirror)
+            .with_context(|| format!("--embedder {kind} --fuse-weight {}", self.fuse_weight))
     }
     /// The network: `--model`, or the committed one.
     fn network(&self) -> Result<OnnxEmbedder> {
@@ -191,7 +170,7 @@ impl MatchArgs {
     }
     /// The pipeline's options these arguments and the embedder `chosen` set (the rest default):
     /// what `gazepick run` and `gazepick eval identify` both run with.
-    pub fn run_options(&self, chosen: &Chosen) -> RunOptions {
+    pub fn run_options(&self, chosen: &ChosenEmbedder) -> RunOptions {
         RunOptions {
             masks: self.mask_options(),
             variant: self.variant(),
@@ -204,7 +183,7 @@ impl MatchArgs {
         }
     }
     /// Identification options (`--max-distance` defaults to the embedder's).
-    pub fn identify_options(&self, chosen: &Chosen) -> IdentifyOptions {
+    pub fn identify_options(&self, chosen: &ChosenEmbedder) -> IdentifyOptions {
         let d = IdentifyOptions::default();
         IdentifyOptions {
             max_distance: self.max_distance.unwrap_or(chosen.max_distance),
@@ -222,16 +201,6 @@ const MODEL_CARD: &str = include_str!("../models/siamese-mobilenetv2.json");
 pub fn committed_model() -> Result<OnnxEmbedder> {
     let card = ModelCard::from_json(MODEL_CARD, "models/siamese-mobilenetv2.json (built in)")?;
     Ok(OnnxEmbedder::from_bytes(MODEL_ONNX, card, "models/siamese-mobilenetv2.onnx (built in)")?)
-}
-
-/// An embedder with what goes with it.
-pub struct Chosen {
-    /// The embedder.
-    pub embedder: Box<dyn Embedder + Sync>,
-    /// Its default unsure distance (the network's: its card's best-F1 threshold).
-    pub max_distance: f32,
-    /// Whether glasses crops get the table colour model's mask (the network sees them whole).
-    pub glasses_background: bool,
 }
 
 /// `gazepick run` arguments.

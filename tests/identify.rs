@@ -288,7 +288,7 @@ fn the_glasses_side_can_come_from_a_pupil_cloud_export() {
 
 #[test]
 fn colour_at_another_resolution_than_depth_is_mapped_through_its_own_camera_info() {
-    use gazepick_core::io::ros2::{CameraInfo, Image};
+    use gazepick_core::io::ros2::Image;
     // The log's colour image halved (2x2 mean) with its camera info to match: depth is no longer
     // registered to colour, and masks must land on the colour pixels through its own intrinsics.
     let dir = tempfile::tempdir().expect("tmp");
@@ -298,7 +298,7 @@ fn colour_at_another_resolution_than_depth_is_mapped_through_its_own_camera_info
         &half,
         |topic, data| match topic {
             "/xtion/rgb/image_raw" => {
-                let img = Image::decode(data).expect("image");
+                let img = gazepick_core::io::log::image_from_cdr(data).expect("image");
                 let (w, h) = (img.width / 2, img.height / 2);
                 let px = |x: u32, y: u32, c: u32| u32::from(img.data[((y * img.width + x) * 3 + c) as usize]);
                 let mut out = Vec::with_capacity((w * h * 3) as usize);
@@ -316,7 +316,7 @@ fn colour_at_another_resolution_than_depth_is_mapped_through_its_own_camera_info
                 Some(Image { width: w, height: h, step: 3 * w, data: out, ..img }.encode())
             }
             "/xtion/rgb/camera_info" => {
-                let mut c = CameraInfo::decode(data).expect("info");
+                let mut c = gazepick_core::io::log::camera_info_from_cdr(data).expect("info");
                 let [fx, _, cx, _, fy, cy, ..] = c.k;
                 let (cx, cy) = ((cx + 0.5) / 2.0 - 0.5, (cy + 0.5) / 2.0 - 0.5);
                 c.k = [fx / 2.0, 0.0, cx, 0.0, fy / 2.0, cy, 0.0, 0.0, 1.0];
@@ -446,7 +446,7 @@ fn gaze_map(f: impl Fn(&mut gazepick_core::io::ros2::Gaze)) -> impl FnMut(&str, 
         if topic != "/glasses/gaze" {
             return Some(data.to_vec());
         }
-        let mut g = gazepick_core::io::ros2::Gaze::decode(data).expect("gaze");
+        let mut g = gazepick_core::io::log::gaze_from_cdr(data).expect("gaze");
         f(&mut g);
         Some(g.encode())
     }
@@ -611,7 +611,8 @@ fn eval_pairs_scores_a_dataset_export() {
 /// drop names the file and keeps the loaded log.
 #[test]
 fn the_browser_demo_runs_the_same_pipeline_as_the_cli() {
-    use gazepick_web::demo::{Demo, Which};
+    use gazepick_core::matching::choice::EmbedderKind;
+    use gazepick_web::demo::Demo;
     let start = std::time::Instant::now();
     let clock = Box::new(move || start.elapsed().as_secs_f64() * 1e3);
     let model = gazepick_core::matching::onnx::OnnxEmbedder::open(
@@ -659,7 +660,7 @@ fn the_browser_demo_runs_the_same_pipeline_as_the_cli() {
         assert_eq!(fired.len(), 1, "{name}: the dwell fired at {fired:?} ms");
         assert!(fired[0] >= 350.0, "{name}: fired after {} ms", fired[0]);
     }
-    demo.set_embedder(Which::Baseline).expect("baseline");
+    demo.set_embedder(EmbedderKind::ColourTexture).expect("baseline");
     assert_eq!(demo.summary().expect("summary").replay.embedder, "colour-texture");
     let kept = demo.summary().expect("summary").log.clone();
     let bytes = std::fs::read(log(0)).expect("log");
@@ -677,7 +678,8 @@ fn the_browser_demo_runs_the_same_pipeline_as_the_cli() {
 /// log, a click on the robot view picks the object under it, and gazing is refused with a reason.
 #[test]
 fn the_browser_demo_takes_robot_only_logs_and_pcds() {
-    use gazepick_web::demo::{Demo, Input};
+    use gazepick_web::demo::Demo;
+    use gazepick_web::page::Input;
     let start = std::time::Instant::now();
     let mut demo = Demo::new(None, Box::new(move || start.elapsed().as_secs_f64() * 1e3));
     let full_bytes = std::fs::read(log(0)).expect("log");
@@ -691,7 +693,7 @@ fn the_browser_demo_takes_robot_only_logs_and_pcds() {
     let summary = demo.load(&bytes, "robot_only.mcap").expect("robot-only log").clone();
     assert_eq!(summary.input, Input::RobotLog);
     assert_eq!((summary.glasses_px, summary.glasses_frames), ([0, 0], 0));
-    let centres = |s: &gazepick_web::demo::Summary| -> Vec<[f64; 3]> { s.objects.iter().map(|o| o.center_m).collect() };
+    let centres = |s: &gazepick_web::page::Summary| -> Vec<[f64; 3]> { s.objects.iter().map(|o| o.center_m).collect() };
     assert_eq!(centres(&summary), centres(&full), "the robot side does not depend on the glasses");
     for o in &summary.objects {
         let [u0, v0, u1, v1] = o.box_px;

@@ -423,7 +423,7 @@ function wire(scenes) {
     drawCrops();
   });
   $('embedder').addEventListener('click', () => {
-    const next = state.demo.embedder() === 'network' ? 'baseline' : 'network';
+    const next = state.demo.embedder() === 'onnx' ? 'colour-texture' : 'onnx';
     try {
       state.demo.setEmbedder(next);
       $('embedder').textContent = `Embedder: ${next}`;

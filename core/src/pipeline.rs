@@ -66,6 +66,14 @@ pub struct RunOptions {
     pub localize: Option<LocateOptions>,
 }
 
+impl RunOptions {
+    /// Whether the table colour model is used: to mask the glasses crops' background
+    /// (`glasses_background`) or to snap the gaze (`crops.snap`).
+    pub fn uses_table_colours(&self) -> bool {
+        self.glasses_background || self.crops.snap.enabled()
+    }
+}
+
 impl Default for RunOptions {
     fn default() -> Self {
         Self {
@@ -272,11 +280,8 @@ pub fn robot_estimates(
         let masks = estimate_masks(&est, &rgb_camera, &camera_from_input, Some(&depth), &opts.masks)?;
         let image = RgbImage::new(rgb.width, rgb.height, rgb.data.clone())?;
         // The table colours mask the glasses crops' background and snap the gaze.
-        let background = if opts.glasses_background || opts.crops.snap.enabled() {
-            table_colour_model(&image, &depth, &est, &masks)
-        } else {
-            None
-        };
+        let background =
+            if opts.uses_table_colours() { table_colour_model(&image, &depth, &est, &masks) } else { None };
         let t2 = clock();
         let estimate_ms = t1 - t0;
         out.push(EstimateRecord {

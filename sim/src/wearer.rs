@@ -131,8 +131,6 @@ pub fn frame_noise_seed(trial_seed: u64, frame_index: usize) -> u64 {
 }
 
 /// Plan trial `seed` on `layout`: the wearer looks at object `target`. Fails with
-
-/// Plan trial `seed` on `layout`: the wearer looks at object `target`. Fails with
 /// [`Error::TargetNotVisible`] when no standing point tried shows the target, and with
 /// [`Error::ImpossibleSpec`] when the geometry rules out every standing point.
 ///

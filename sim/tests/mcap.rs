@@ -116,7 +116,8 @@ fn python_mcap_ros2_support_decodes_the_log() -> anyhow::Result<()> {
 /// A scene with a wearer trial: the glasses topics decode (ours and Python's) to what was written.
 #[test]
 fn glasses_topics_round_trip() -> anyhow::Result<()> {
-    use gazepick_core::io::ros2::{CameraInfo as Info, CompressedImage, Gaze};
+    use gazepick_core::io::log::{camera_info_from_cdr, compressed_image_from_cdr, gaze_from_cdr};
+    use gazepick_core::io::ros2::Gaze;
     use gazepick_sim::egocam::{EgoOptions, Egocam, Shot};
     use gazepick_sim::record::{write_log, GlassesLog};
     use gazepick_sim::wearer::{plan_trial, SceneRays};
@@ -144,7 +145,7 @@ fn glasses_topics_round_trip() -> anyhow::Result<()> {
     // The robot side still reads.
     assert_eq!(read_robot_log(&bytes, &LogOptions::default())?.frames.len(), 1);
     let gaze: Vec<Gaze> =
-        messages_on(&bytes, topics::GAZE)?.iter().map(|m| Gaze::decode(m)).collect::<Result<_, _>>()?;
+        messages_on(&bytes, topics::GAZE)?.iter().map(|m| gaze_from_cdr(m)).collect::<Result<_, _>>()?;
     assert_eq!(gaze.len(), trial.samples.len());
     for (g, s) in gaze.iter().zip(&trial.samples) {
         assert_eq!(g.header.stamp.to_ns(), s.stamp_ns);
@@ -153,7 +154,7 @@ fn glasses_topics_round_trip() -> anyhow::Result<()> {
     let images = messages_on(&bytes, topics::GLASSES_IMAGE)?;
     assert_eq!(images.len(), frames.len());
     for (m, (stamp, f)) in images.iter().zip(&frames) {
-        let img = CompressedImage::decode(m)?;
+        let img = compressed_image_from_cdr(m)?;
         assert_eq!((img.format.as_str(), img.header.stamp.to_ns()), ("jpeg", *stamp));
         let mut dec = zune_jpeg::JpegDecoder::new(zune_core::bytestream::ZCursor::new(&img.data));
         let px = dec.decode()?;
@@ -162,7 +163,7 @@ fn glasses_topics_round_trip() -> anyhow::Result<()> {
         let mae = px.iter().zip(&f.rgb).map(|(a, b)| f64::from(a.abs_diff(*b))).sum::<f64>() / px.len() as f64;
         assert!(mae < 4.0, "JPEG mean abs error {mae} levels");
     }
-    let info = Info::decode(&messages_on(&bytes, topics::GLASSES_INFO)?[0])?;
+    let info = camera_info_from_cdr(&messages_on(&bytes, topics::GLASSES_INFO)?[0])?;
     assert_eq!(info.distortion_model, "rational_polynomial");
     assert_eq!(info.d, trial.camera.distortion_coefficients());
     assert_eq!((info.width, info.height), (1088, 1080));

@@ -9,157 +9,23 @@
 use gazepick_core::base::cloud::DepthImage;
 use gazepick_core::base::gaze::GazeSample;
 use gazepick_core::base::image::RgbImage;
-use gazepick_core::glasses::crop::snapped_glasses_crop;
+use gazepick_core::glasses::frames::{trigger_crops, StillFrame};
 use gazepick_core::glasses::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
 use gazepick_core::io::log::{read_glasses_log, read_robot_log, GlassesLog, RobotFrame, TfBuffer};
-use gazepick_core::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use gazepick_core::matching::choice::EmbedderKind;
 use gazepick_core::matching::embed::{ColourTexture, Embedder};
 use gazepick_core::matching::onnx::OnnxEmbedder;
 use gazepick_core::pipeline::{replay, robot_estimates, EstimateRecord, ReplayInput, RunOptions, RunReport};
 use gazepick_core::robot::background::TableColourModel;
-use gazepick_core::robot::project::{robot_crops, silhouette_outline, RobotCrop};
-use gazepick_core::session::{Answer, RobotView, Session};
+use gazepick_core::robot::project::{robot_crops, RobotCrop};
+use gazepick_core::session::{RobotView, Session};
 use gazepick_core::{Error, Result};
-use glam::{DVec2, DVec3};
-use serde::Serialize;
-use serde_json::Value;
 
-/// An estimate farther than this from an object's true centre is not that object, m (the
-/// evaluation's rule too).
-pub use gazepick_sim::layout::MATCH_RADIUS_M;
+use crate::page::{empty_report, object_views, palette, read_truth, rgba, GazeAnswer, Input, LoadTimings, Summary};
 
-/// Which embedder matches crops.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Which {
-    /// The Siamese network (the committed model).
-    Network,
-    /// The colour-texture baseline.
-    Baseline,
-}
-
-impl Which {
-    /// From the page's name.
-    pub fn parse(name: &str) -> Result<Self> {
-        match name {
-            "network" | "onnx" => Ok(Self::Network),
-            "baseline" | "colour-texture" => Ok(Self::Baseline),
-            other => Err(Error::BadOption {
-                name: "embedder",
-                value: other.to_string(),
-                message: "known: network, baseline",
-            }),
-        }
-    }
-}
-
-/// What was loaded.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Input {
-    /// An MCAP log with both sides: robot RGB-D and the glasses' scene video with gaze.
-    Log,
-    /// An MCAP log with the robot side only: the visitor picks objects on the robot view.
-    RobotLog,
-    /// An organized PCD point cloud: the robot side only.
-    Cloud,
-}
-
-/// A robot object as the page draws it.
-#[derive(Debug, Clone, Serialize)]
-pub struct ObjectView {
-    /// Id in the estimate.
-    pub id: usize,
-    /// Superquadric outline in the robot image, px.
-    pub outline: Vec<[f32; 2]>,
-    /// Box of the projected superquadric `[u0, v0, u1, v1)`.
-    pub box_px: [u32; 4],
-    /// Crop box.
-    pub crop_box_px: [u32; 4],
-    /// Centre in `frame`, m.
-    pub center_m: [f64; 3],
-    /// Semi-axes, m.
-    pub size_m: [f64; 3],
-    /// Shape exponents.
-    pub shape: [f64; 2],
-    /// Yaw about the table normal, degrees.
-    pub yaw_deg: f64,
-    /// Visible share of the silhouette (at most 1).
-    pub visible: f64,
-}
-
-/// The ground truth a generated log carries (`/gazepick/ground_truth`, `/gazepick/trial`).
-#[derive(Debug, Clone, Serialize)]
-pub struct Truth {
-    /// Target object name.
-    pub target_name: String,
-    /// Target index in the layout (instance id `target + 1`).
-    pub target: usize,
-    /// The estimated object nearest the target's true centre (within [`MATCH_RADIUS_M`]).
-    pub expected_object: Option<usize>,
-    /// A glasses frame in the middle of the wearer's dwell on the target.
-    pub frame: usize,
-    /// Where the wearer's true (un-offset) gaze hit the target in that frame, px.
-    pub pixel: Option<[f64; 2]>,
-    /// Every object: name and estimated id (if found).
-    pub objects: Vec<(String, Option<usize>)>,
-    /// The settled-pose fingerprint of the scene.
-    pub pose_hash: String,
-}
-
-/// What the page shows after a load.
-#[derive(Debug, Clone, Serialize)]
-pub struct Summary {
-    /// The log's name.
-    pub log: String,
-    /// What it was.
-    pub input: Input,
-    /// Robot image size.
-    pub robot_px: [u32; 2],
-    /// The estimate shown (the log's last).
-    pub estimate: EstimateRecord,
-    /// Its objects.
-    pub objects: Vec<ObjectView>,
-    /// Glasses image size (`[0, 0]` without a wearer's side).
-    pub glasses_px: [u32; 2],
-    /// Glasses frames.
-    pub glasses_frames: usize,
-    /// The replay of the log's recorded gaze with the current embedder.
-    pub replay: RunReport,
-    /// Warnings of the robot side (no TF: estimates in the camera frame, ...).
-    pub warnings: Vec<String>,
-    /// Ground truth, when the log has it.
-    pub truth: Option<Truth>,
-    /// Load time by step.
-    pub timings_ms: LoadTimings,
-}
-
-/// How long loading an input took, by step, ms (the page's clock).
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct LoadTimings {
-    /// Reading the input (robot side, wearer side).
-    pub read_ms: f64,
-    /// The robot estimate (masks and table colours included).
-    pub estimate_ms: f64,
-    /// Embedding the robot crops with the current embedder.
-    pub embed_ms: f64,
-    /// Replaying the recorded gaze through the pipeline.
-    pub replay_ms: f64,
-}
-
-/// An answer to the visitor's gaze.
-#[derive(Debug, Clone, Serialize)]
-pub struct GazeAnswer {
-    /// The session's answer.
-    #[serde(flatten)]
-    pub answer: Answer,
-    /// Embedder used.
-    pub embedder: Which,
-    /// Crop, embed and match, ms.
-    pub compute_ms: f64,
-    /// The glasses crop box.
-    pub crop_box_px: [u32; 4],
-}
+/// The embedders the page offers (the fused one needs two networks' worth of work per crop and
+/// is left to the CLI).
+pub const PAGE_EMBEDDERS: [EmbedderKind; 2] = [EmbedderKind::Network, EmbedderKind::ColourTexture];
 
 /// The wearer's side of a loaded log: the glasses frames and the one shown.
 struct Wearer {
@@ -182,11 +48,23 @@ struct Loaded {
     summary: Summary,
 }
 
+/// An input read and about to be installed: its robot frames, TF and glasses side.
+struct Incoming<'a> {
+    name: &'a str,
+    input: Input,
+    frames: &'a [RobotFrame],
+    tf: TfBuffer,
+    glasses: Option<GlassesLog>,
+    /// The log's bytes, for its ground truth (generated logs).
+    log_bytes: Option<&'a [u8]>,
+    read_ms: f64,
+}
+
 /// The demo.
 pub struct Demo {
     network: Option<OnnxEmbedder>,
     baseline: ColourTexture,
-    which: Which,
+    which: EmbedderKind,
     options: RunOptions,
     loaded: Option<Loaded>,
     trigger: Option<DwellTrigger>,
@@ -220,30 +98,42 @@ const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 impl Demo {
     /// A demo matching with `network` (`None`: the baseline only); `clock` gives ms.
     pub fn new(network: Option<OnnxEmbedder>, clock: Box<dyn Fn() -> f64>) -> Self {
-        let which = if network.is_some() { Which::Network } else { Which::Baseline };
+        let which = if network.is_some() { EmbedderKind::Network } else { EmbedderKind::ColourTexture };
+        // The table colours are learnt at load whatever the embedder (the baseline needs them);
+        // each embedder then uses them by its own rule (`options_for`).
         let mut options = RunOptions { glasses_background: true, ..RunOptions::default() };
         // One estimate per log: the demo shows one robot view.
         options.robot_period_s = f64::MAX;
         Self { network, baseline: ColourTexture::default(), which, options, loaded: None, trigger: None, clock }
     }
 
-    fn embedder(&self, which: Which) -> Result<&dyn Embedder> {
+    fn embedder(&self, which: EmbedderKind) -> Result<&dyn Embedder> {
         match which {
-            Which::Network => self
+            EmbedderKind::Network => self
                 .network
                 .as_ref()
                 .map(|n| n as &dyn Embedder)
                 .ok_or_else(|| Error::NoCandidates { message: "no network loaded: only the baseline".into() }),
-            Which::Baseline => Ok(&self.baseline),
+            EmbedderKind::ColourTexture => Ok(&self.baseline),
+            EmbedderKind::Fused => Err(Error::BadOption {
+                name: "embedder",
+                value: which.name().into(),
+                message: "the page offers onnx and colour-texture (fused: the CLI's --embedder fused)",
+            }),
         }
     }
 
-    fn identify_options(&self, which: Which) -> gazepick_core::matching::identify::IdentifyOptions {
-        let mut o = self.options.identify;
-        if let (Which::Network, Some(n)) = (which, &self.network) {
-            o.max_distance = n.card().threshold;
-        }
-        o
+    /// The pipeline's options with `which`: its unsure distance and glasses mask rule.
+    fn options_for(&self, which: EmbedderKind) -> Result<RunOptions> {
+        let mut o = self.options.clone();
+        o.identify.max_distance = which.max_distance(self.network.as_ref(), 0.0)?;
+        o.glasses_background = which.glasses_background();
+        Ok(o)
+    }
+
+    /// The slot of `which`'s robot view.
+    fn slot(which: EmbedderKind) -> usize {
+        PAGE_EMBEDDERS.iter().position(|&k| k == which).unwrap_or(0)
     }
 
     /// The dwell trigger's options (the pointer's and a dropped recording's).
@@ -252,12 +142,12 @@ impl Demo {
     }
 
     /// The embedder in use.
-    pub fn which(&self) -> Which {
+    pub fn which(&self) -> EmbedderKind {
         self.which
     }
 
     /// Switch embedder (the robot view is embedded once per embedder).
-    pub fn set_embedder(&mut self, which: Which) -> Result<()> {
+    pub fn set_embedder(&mut self, which: EmbedderKind) -> Result<()> {
         self.embedder(which)?;
         self.which = which;
         if self.loaded.is_some() {
@@ -272,17 +162,19 @@ impl Demo {
         Ok(())
     }
 
-    fn ensure_view(&mut self, which: Which) -> Result<f64> {
-        let slot = which as usize;
+    fn ensure_view(&mut self, which: EmbedderKind) -> Result<f64> {
+        let slot = Self::slot(which);
         let embedder = self.embedder(which)?;
         let l = self.loaded.as_ref().ok_or_else(no_log)?;
         if l.views[slot].is_some() {
             return Ok(0.0);
         }
         let t0 = (self.clock)();
-        let mut session = Session::new(embedder, self.identify_options(which), self.options.variant);
+        let opts = self.options_for(which)?;
+        let mut session = Session::new(embedder, opts.identify, opts.variant);
         let objects = l.estimate.objects.clone();
-        session.add_estimate(l.estimate.stamp_ns, &objects, &l.crops, l.background.clone())?;
+        let background = l.background.clone().filter(|_| opts.uses_table_colours());
+        session.add_estimate(l.estimate.stamp_ns, &objects, &l.crops, background)?;
         let view = session.view().cloned();
         let ms = (self.clock)() - t0;
         if let Some(l) = self.loaded.as_mut() {
@@ -297,10 +189,13 @@ impl Demo {
             // Robot side only, or scene frames without recorded gaze: only the visitor's gaze.
             return Ok(empty_report(&l.name));
         };
-        let opts = RunOptions { identify: self.identify_options(self.which), ..self.options.clone() };
+        let opts = self.options_for(self.which)?;
         let input = ReplayInput {
             input: &l.name,
-            estimates: vec![l.estimate.clone()],
+            estimates: vec![EstimateRecord {
+                background: l.estimate.background.clone().filter(|_| opts.uses_table_colours()),
+                ..l.estimate.clone()
+            }],
             images: std::slice::from_ref(&l.image),
             glasses: &w.log,
             tf: &l.tf,
@@ -350,7 +245,16 @@ impl Demo {
         };
         let t1 = clock();
         let input = if glasses.is_some() { Input::Log } else { Input::RobotLog };
-        self.install(name, input, &robot.frames, robot.tf, glasses, Some(bytes), t1 - t0)
+        let incoming = Incoming {
+            name,
+            input,
+            frames: &robot.frames,
+            tf: robot.tf,
+            glasses,
+            log_bytes: Some(bytes),
+            read_ms: t1 - t0,
+        };
+        self.install(incoming)
     }
 
     /// Load an organized PCD (robot side only; see [`RobotFrame::from_organized_cloud`]).
@@ -360,21 +264,20 @@ impl Demo {
             .map_err(|e| Error::Context { what: format!("{name}: reading the PCD"), inner: Box::new(e) })?;
         let frame = RobotFrame::from_organized_cloud(&cloud, name)?;
         let t1 = (self.clock)();
-        self.install(name, Input::Cloud, std::slice::from_ref(&frame), TfBuffer::default(), None, None, t1 - t0)
+        self.install(Incoming {
+            name,
+            input: Input::Cloud,
+            frames: std::slice::from_ref(&frame),
+            tf: TfBuffer::default(),
+            glasses: None,
+            log_bytes: None,
+            read_ms: t1 - t0,
+        })
     }
 
     /// Estimate the robot side, crop, embed and replay; keep the old input on any error.
-    #[allow(clippy::too_many_arguments)]
-    fn install(
-        &mut self,
-        name: &str,
-        input: Input,
-        frames: &[RobotFrame],
-        tf: TfBuffer,
-        glasses: Option<GlassesLog>,
-        log_bytes: Option<&[u8]>,
-        read_ms: f64,
-    ) -> Result<&Summary> {
+    fn install(&mut self, incoming: Incoming<'_>) -> Result<&Summary> {
+        let Incoming { name, input, frames, tf, glasses, log_bytes, read_ms } = incoming;
         let clock = &self.clock;
         let t1 = clock();
         let (mut estimates, mut images, warnings) = robot_estimates(frames, name, &self.options, clock.as_ref())?;
@@ -529,33 +432,32 @@ impl Demo {
         }
     }
 
+    /// Answer `event` on the shown frame: its crops cut by the pipeline's [`trigger_crops`] (the
+    /// shown frame is the only one, the event's gaze the only sample), embedded and matched.
     fn answer(&mut self, event: TriggerEvent) -> Result<GazeAnswer> {
         let which = self.which;
         let t0 = (self.clock)();
         self.ensure_view(which)?;
+        let opts = self.options_for(which)?;
         let l = self.loaded.as_ref().ok_or_else(no_log)?;
         let w = l.wearer.as_ref().ok_or_else(|| no_wearer(&l.name))?;
-        let view = l.views[which as usize].clone().ok_or_else(no_log)?;
-        let gaze = DVec2::new(f64::from(event.x_px), f64::from(event.y_px));
-        let crops = self
-            .options
-            .crops
-            .sides_px()
-            .map(|side| {
-                let stamp = w.log.frames[w.frame].stamp_ns;
-                snapped_glasses_crop(&w.image, stamp, gaze, side, l.background.as_ref(), &self.options.crops.snap)
-                    .map(|(c, _)| c)
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let mut session = Session::resume(
-            self.embedder(which)?,
-            self.identify_options(which),
-            self.options.variant,
-            view,
-            l.background.clone(),
-        );
-        let crop_box_px = crops[0].box_px.to_array();
-        let answer = session.add_trigger(event, &crops)?.ok_or_else(no_log)?;
+        let view = l.views[Self::slot(which)].clone().ok_or_else(no_log)?;
+        let background = l.background.clone().filter(|_| opts.uses_table_colours());
+        let stamp_ns = w.log.frames[w.frame].stamp_ns;
+        let mut still = StillFrame::new(w.log.camera, stamp_ns, &w.image);
+        let at_frame = TriggerEvent { stamp_ns, fixation_start_ns: stamp_ns, ..event };
+        let gaze = [GazeSample { stamp_ns, x_px: event.x_px, y_px: event.y_px, worn: true }];
+        let crops = trigger_crops(&mut still, &gaze, &at_frame, &opts.crops, background.as_ref(), false)?;
+        let Some(first) = crops.crops.first() else {
+            let (cw, ch) = (w.log.camera.width_px, w.log.camera.height_px);
+            return Err(Error::Run {
+                input: l.name.clone(),
+                message: format!("the gaze ({}, {}) px is outside the {cw}x{ch} scene image", event.x_px, event.y_px),
+            });
+        };
+        let crop_box_px = first.box_px.to_array();
+        let mut session = Session::resume(self.embedder(which)?, opts.identify, opts.variant, view, background);
+        let answer = session.add_trigger(event, &crops.crops)?.ok_or_else(no_log)?;
         Ok(GazeAnswer { answer, embedder: which, compute_ms: (self.clock)() - t0, crop_box_px })
     }
 
@@ -627,201 +529,4 @@ impl Demo {
     pub fn crop_ids(&self) -> Result<Vec<usize>> {
         Ok(self.loaded.as_ref().ok_or_else(no_log)?.crops.iter().map(|c| c.id).collect())
     }
-}
-
-/// A glasses recording on its own (no robot side), as the page shows it: the gaze trace, the
-/// core's triggers on it, and how the core's fixations agree with the device's.
-#[derive(Debug, Clone, Serialize)]
-pub struct RecordingSummary {
-    /// `neon-native` (the device's own files) or `pupil-cloud` (a Pupil Cloud CSV export).
-    pub source: &'static str,
-    /// Files read.
-    pub files: Vec<String>,
-    /// Gaze samples.
-    pub samples: usize,
-    /// First to last gaze sample, s.
-    pub duration_s: f64,
-    /// Share of samples with the glasses worn and a finite gaze point.
-    pub valid_share: f64,
-    /// The scene camera's size, px.
-    pub camera_px: [u32; 2],
-    /// What the core's dwell trigger fires on the recorded gaze (as in `gazepick run`).
-    pub triggers: Vec<TriggerEvent>,
-    /// The core's I-VT fixations against the device's (`None`: the recording has none).
-    pub fixations: Option<gazepick_core::glasses::fixations::FixationAgreement>,
-    /// The gaze trace for drawing: `[t s, x px, y px]`, at most [`TRACE_POINTS`] (evenly
-    /// subsampled), invalid samples left out.
-    pub trace: Vec<[f32; 3]>,
-}
-
-/// Most points of [`RecordingSummary::trace`].
-pub const TRACE_POINTS: usize = 2000;
-
-/// Read a glasses recording dropped as its files (`name -> bytes`): a Pupil Cloud export when
-/// `gaze.csv` is among them, else Neon's native format; run the core's dwell trigger and fixation
-/// detector on it. The scene camera comes from the recording (Neon's `calibration.bin`, the
-/// export's `scene_camera.json`); without one there is nothing to measure angles with.
-pub fn recording_summary(
-    files: &std::collections::BTreeMap<String, &[u8]>,
-    dwell: gazepick_core::glasses::trigger::DwellOptions,
-) -> Result<RecordingSummary> {
-    use gazepick_core::glasses::fixations::{detect_fixations, fixation_agreement, FixationOptions};
-    let (source, rec, read) = if let Some(gaze_csv) = files.get("gaze.csv") {
-        let get = |n: &str| files.get(n).copied();
-        let export = gazepick_core::io::pupil::CloudExport {
-            gaze_csv,
-            world_timestamps_csv: get("world_timestamps.csv"),
-            fixations_csv: get("fixations.csv"),
-            blinks_csv: get("blinks.csv"),
-            scene_camera_json: get("scene_camera.json"),
-            size_px: None,
-        };
-        let read = ["gaze.csv", "world_timestamps.csv", "fixations.csv", "blinks.csv", "scene_camera.json"]
-            .iter()
-            .filter(|n| files.contains_key(**n))
-            .map(|n| n.to_string())
-            .collect();
-        ("pupil-cloud", gazepick_core::io::pupil::read_cloud_export(&export)?, read)
-    } else {
-        let native = gazepick_core::io::neon::read_native(files)?;
-        ("neon-native", native.recording, native.files_read)
-    };
-    let camera = rec.camera.ok_or_else(|| Error::Run {
-        input: source.to_string(),
-        message: "no scene camera in the recording (Neon: calibration.bin; Pupil Cloud: scene_camera.json)".into(),
-    })?;
-    let mut trigger = DwellTrigger::new(camera, dwell)?;
-    let triggers: Vec<TriggerEvent> = rec.gaze.iter().filter_map(|g| trigger.push(g)).collect();
-    let fixations = (!rec.fixations.is_empty()).then(|| {
-        fixation_agreement(&rec.fixations, &detect_fixations(&rec.gaze, &camera, &FixationOptions::default()))
-    });
-    let valid: Vec<&GazeSample> =
-        rec.gaze.iter().filter(|g| g.worn && g.x_px.is_finite() && g.y_px.is_finite()).collect();
-    let t0 = rec.gaze.first().map_or(0, |g| g.stamp_ns);
-    let step = valid.len().div_ceil(TRACE_POINTS).max(1);
-    let trace =
-        valid.iter().step_by(step).map(|g| [((g.stamp_ns - t0) as f64 * 1e-9) as f32, g.x_px, g.y_px]).collect();
-    Ok(RecordingSummary {
-        source,
-        files: read,
-        samples: rec.gaze.len(),
-        duration_s: rec.gaze.last().map_or(0.0, |g| (g.stamp_ns - t0) as f64 * 1e-9),
-        valid_share: valid.len() as f64 / rec.gaze.len().max(1) as f64,
-        camera_px: [camera.width_px, camera.height_px],
-        triggers,
-        fixations,
-        trace,
-    })
-}
-
-fn empty_report(name: &str) -> RunReport {
-    RunReport {
-        log: name.to_string(),
-        estimates: Vec::new(),
-        glasses_topic: String::new(),
-        gaze_topic: String::new(),
-        glasses_frames: 0,
-        gaze: Default::default(),
-        head_oriented_samples: 0,
-        embedder: String::new(),
-        answers: Vec::new(),
-        skipped: Vec::new(),
-        warnings: Vec::new(),
-    }
-}
-
-/// A colour per object.
-pub fn palette(k: usize) -> [u8; 3] {
-    use gazepick_core::robot::project::PALETTE;
-    PALETTE[k % PALETTE.len()]
-}
-
-fn rgba(img: &RgbImage) -> Vec<u8> {
-    img.data.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect()
-}
-
-fn object_views(e: &EstimateRecord, camera: &gazepick_core::base::camera::CameraModel) -> Vec<ObjectView> {
-    e.objects
-        .iter()
-        .map(|o| {
-            let sq = &o.superquadric;
-            let m = e.masks.iter().find(|m| m.id == o.id);
-            ObjectView {
-                id: o.id,
-                outline: silhouette_outline(sq, camera, &e.camera_from_frame, 16)
-                    .iter()
-                    .map(|p| [p.x as f32, p.y as f32])
-                    .collect(),
-                box_px: m.map_or([0; 4], |m| m.box_px.to_array()),
-                crop_box_px: m.map_or([0; 4], |m| m.crop_box_px.to_array()),
-                center_m: sq.center_m.to_array(),
-                size_m: sq.size_m,
-                shape: sq.shape,
-                yaw_deg: o.yaw_rad.to_degrees(),
-                // Capped: on real clouds the visible mask can overflow a fit smaller than the points.
-                visible: m.map_or(0.0, |m| (f64::from(m.visible_px) / f64::from(m.silhouette_px.max(1))).min(1.0)),
-            }
-        })
-        .collect()
-}
-
-/// The truth of a generated log, if it has `/gazepick/ground_truth` and `/gazepick/trial`. A log
-/// without them (a real recording) has none; a malformed one is ignored too (truth is only shown).
-fn read_truth(bytes: &[u8], estimate: &EstimateRecord, glasses: &GlassesLog) -> Option<Truth> {
-    let (mut scene, mut trial): (Option<Value>, Option<Value>) = (None, None);
-    for_each_message(bytes, MAX_RECORD_BYTES, |m| {
-        match m.channel.topic.as_str() {
-            "/gazepick/ground_truth" => scene = serde_json::from_slice(m.data).ok(),
-            "/gazepick/trial" => trial = serde_json::from_slice(m.data).ok(),
-            _ => {}
-        }
-        Ok(())
-    })
-    .ok()?;
-    let (scene, trial) = (scene?, trial?);
-    let objects: Vec<(String, DVec3)> = scene["objects"]
-        .as_array()?
-        .iter()
-        .filter_map(|o| {
-            let c = o["superquadric"]["center_m"].as_array()?;
-            let c: Vec<f64> = c.iter().filter_map(Value::as_f64).collect();
-            Some((o["name"].as_str()?.to_string(), DVec3::new(*c.first()?, *c.get(1)?, *c.get(2)?)))
-        })
-        .collect();
-    let found = |c: DVec3| {
-        estimate
-            .objects
-            .iter()
-            .map(|o| (o.id, o.superquadric.center_m.distance(c)))
-            .filter(|&(_, d)| d <= MATCH_RADIUS_M)
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(id, _)| id)
-    };
-    let target = usize::try_from(trial["target"].as_u64()?).ok()?;
-    let dwell: Vec<i64> = trial["dwell_ns"].as_array()?.iter().filter_map(Value::as_i64).collect();
-    let mid = (*dwell.first()? + *dwell.get(1)?) / 2;
-    let stamps = glasses.frame_stamps_ns();
-    let frame = (0..stamps.len()).min_by_key(|&k| (stamps[k] - mid).abs())?;
-    // The true gaze pixel on the target at the sample nearest that frame.
-    let truth = trial["truth"].as_array()?;
-    let id = target as u64 + 1;
-    let pixel = glasses
-        .gaze
-        .iter()
-        .zip(truth)
-        .filter(|(_, t)| t["id"].as_u64() == Some(id) && !t["blink"].as_bool().unwrap_or(false))
-        .min_by_key(|(s, _)| (s.stamp_ns - stamps[frame]).abs())
-        .and_then(|(_, t)| {
-            let p = t["pixel"].as_array()?;
-            Some([p.first()?.as_f64()?, p.get(1)?.as_f64()?])
-        });
-    Some(Truth {
-        target_name: trial["target_name"].as_str()?.to_string(),
-        target,
-        expected_object: found(objects.get(target)?.1),
-        frame,
-        pixel,
-        objects: objects.iter().map(|(n, c)| (n.clone(), found(*c))).collect(),
-        pose_hash: scene["pose_hash"].as_str().unwrap_or_default().to_string(),
-    })
 }

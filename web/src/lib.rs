@@ -8,9 +8,12 @@
 #![deny(missing_docs)]
 
 pub mod demo;
+pub mod page;
+pub mod recording;
 
-use demo::{Demo, Which};
+use demo::Demo;
 use gazepick_core::base::image::RgbImage;
+use gazepick_core::matching::choice::EmbedderKind;
 use gazepick_core::matching::embed::{CropView, Embedder};
 use gazepick_core::matching::onnx::{ModelCard, OnnxEmbedder};
 use wasm_bindgen::prelude::*;
@@ -157,19 +160,17 @@ impl WebDemo {
         json(self.inner.summary().map_err(js_err)?)
     }
 
-    /// Switch embedder: `network` or `baseline`; the summary's replay is redone.
+    /// Switch embedder, by the CLI's `--embedder` names (`onnx` or `colour-texture`); the
+    /// summary's replay is redone.
     #[wasm_bindgen(js_name = setEmbedder)]
     pub fn set_embedder(&mut self, name: &str) -> Result<(), JsError> {
-        let which = Which::parse(name).map_err(js_err)?;
+        let which = EmbedderKind::parse(name).map_err(js_err)?;
         self.inner.set_embedder(which).map_err(js_err)
     }
 
-    /// The embedder in use.
+    /// The embedder in use (`onnx` or `colour-texture`).
     pub fn embedder(&self) -> String {
-        match self.inner.which() {
-            Which::Network => "network".into(),
-            Which::Baseline => "baseline".into(),
-        }
+        self.inner.which().name().into()
     }
 
     /// Show glasses frame `k`.
@@ -202,7 +203,7 @@ impl WebDemo {
 
     /// A glasses recording dropped as its files, concatenated in `data` (`names[i]` holds the
     /// next `sizes[i]` bytes): a Neon native recording or a Pupil Cloud export; JSON
-    /// [`demo::RecordingSummary`]. The loaded log stays.
+    /// [`recording::RecordingSummary`]. The loaded log stays.
     pub fn recording(&self, names: Vec<String>, sizes: Vec<u32>, data: &[u8]) -> Result<String, JsError> {
         let total: u64 = sizes.iter().map(|&s| u64::from(s)).sum();
         if names.len() != sizes.len() || total != data.len() as u64 {
@@ -220,7 +221,7 @@ impl WebDemo {
             files.insert(name, &data[at..end]);
             at = end;
         }
-        json(&demo::recording_summary(&files, self.inner.dwell_options()).map_err(js_err)?)
+        json(&recording::recording_summary(&files, self.inner.dwell_options()).map_err(js_err)?)
     }
 
     /// The robot colour image, masks tinted when `masks`.

@@ -117,7 +117,7 @@ try {
   await page.mouse.click(x, y);
   const baseline = await page.evaluate(() => window.gazepick.answer);
   results.baseline_click = { embedder: baseline.embedder, best: baseline.outcome.best?.id, ms: baseline.compute_ms };
-  assert.equal(baseline.embedder, 'baseline');
+  assert.equal(baseline.embedder, 'colour-texture');
   await page.click('#embedder');
 
   // 3. Drop a generated MCAP; its replay must agree with the CLI on the same file.

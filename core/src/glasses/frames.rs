@@ -89,6 +89,41 @@ impl SceneFrames for LogFrames<'_> {
     }
 }
 
+/// One still frame as the only scene frame: the browser page's shown frame, which the visitor's
+/// pointer gazes at for as long as they like.
+#[derive(Debug)]
+pub struct StillFrame<'a> {
+    camera: CameraModel,
+    stamps: [i64; 1],
+    image: &'a RgbImage,
+}
+
+impl<'a> StillFrame<'a> {
+    /// `image`, seen by `camera`, stamped `stamp_ns`.
+    pub fn new(camera: CameraModel, stamp_ns: i64, image: &'a RgbImage) -> Self {
+        Self { camera, stamps: [stamp_ns], image }
+    }
+}
+
+impl SceneFrames for StillFrame<'_> {
+    fn camera(&self) -> &CameraModel {
+        &self.camera
+    }
+    fn stamps_ns(&self) -> &[i64] {
+        &self.stamps
+    }
+    fn frame(&mut self, stamp_ns: i64, region: Option<BoxPx>) -> Result<Option<FramePart>> {
+        if stamp_ns != self.stamps[0] {
+            return Ok(None);
+        }
+        Ok(Some(match region {
+            // Only the region: the page answers on a 1088x1080 frame at pointer speed.
+            Some(b) => FramePart { origin_px: [b.u0, b.v0], image: self.image.cut(b, |_, _| true) },
+            None => FramePart::whole(self.image.clone()),
+        }))
+    }
+}
+
 /// The whole trigger frame, kept for localising the glasses.
 #[derive(Debug, Clone)]
 pub struct TriggerFrame {

@@ -4,8 +4,11 @@
 //! | --- | --- |
 //! | [`embed`] | crop embeddings behind a trait: a classical colour/texture baseline, fusion, mirroring |
 //! | [`onnx`] | the Siamese network (ONNX, run by tract) behind the same trait (feature `onnx`) |
+//! | [`choice`] | an embedder by name (`onnx`, `colour-texture`, `fused`) with its unsure distance and mask rule |
 //! | [`identify`] | nearest robot crop, margin confidence, "unsure", multi-crop fusion |
 
+#[cfg(feature = "onnx")]
+pub mod choice;
 pub mod embed;
 pub mod identify;
 #[cfg(feature = "onnx")]

@@ -260,7 +260,7 @@ pub fn estimate_scene_timed(
     for (i, p) in cloud.points.iter().enumerate() {
         // Height first (three multiply-adds); the full transform only for points in the band.
         let h = plane.plane.height_m(*p);
-        if !p.is_finite() || !(h >= opts.min_height_m && h <= opts.max_height_m) {
+        if !(p.is_finite() && h >= opts.min_height_m && h <= opts.max_height_m) {
             continue;
         }
         if let Some(cid) = index.cluster_of(to_plane(*p).truncate()) {

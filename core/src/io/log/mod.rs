@@ -27,6 +27,7 @@ use crate::Result;
 
 mod decode;
 mod glasses;
+mod ours;
 mod tf;
 
 use decode::*;
@@ -35,6 +36,7 @@ pub use decode::{
     rgb_from_compressed, transforms_from_value,
 };
 pub use glasses::{read_glasses_log, GlassesFrame, GlassesLog, GlassesOptions, GLASSES_IMAGE_TOPICS};
+pub use ours::{camera_info_from_cdr, compressed_image_from_cdr, gaze_from_cdr, image_from_cdr, tf_message_from_cdr};
 pub use tf::{TfBuffer, TF_EXTRAPOLATION_NS};
 
 /// Which topics and frames to use; `None` = find by schema.
