@@ -185,7 +185,19 @@ pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) 
         .library(concat!("gazepick ", env!("CARGO_PKG_VERSION")))
         .compression(Some(mcap::Compression::Zstd))
         .create(BufWriter::new(file))?;
-    // Copy the input, channel by channel.
+    copy_log(&mut w, input)?;
+    let channels = Channels::add(&mut w)?;
+    write_results(&mut w, &channels, report, images)?;
+    w.finish()?;
+    drop(w);
+    std::fs::rename(&tmp, out).with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
+    Ok(())
+}
+
+type McapOut = mcap::Writer<BufWriter<std::fs::File>>;
+
+/// Copy every message of the `input` log, channel by channel.
+fn copy_log(w: &mut McapOut, input: &[u8]) -> Result<()> {
     let mut schema_ids: BTreeMap<u16, u16> = BTreeMap::new();
     let mut channel_ids: BTreeMap<u16, u16> = BTreeMap::new();
     let none = BTreeMap::new();
@@ -235,29 +247,54 @@ pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) 
     if let Some(e) = copy_error {
         return Err(e.context("copying the input log"));
     }
-    let ann_schema = w.add_schema(
-        "foxglove.ImageAnnotations",
-        "jsonschema",
-        &schema("foxglove.ImageAnnotations", &["circles", "points", "texts"]),
-    )?;
-    let scene_schema = w.add_schema(
-        "foxglove.SceneUpdate",
-        "jsonschema",
-        &schema("foxglove.SceneUpdate", &["deletions", "entities"]),
-    )?;
-    let answer_schema = w.add_schema(
-        "gazepick/Answer",
-        "jsonschema",
-        &schema("gazepick/Answer", &["trigger", "outcome", "object", "crops"]),
-    )?;
-    let image_schema =
-        w.add_schema("sensor_msgs/msg/Image", "ros2msg", gazepick_core::io::ros2::image_schema().as_bytes())?;
-    let robot_ann = w.add_channel(ann_schema, "/gazepick/robot/annotations", "json", &none)?;
-    let masks_ch = w.add_channel(image_schema, "/gazepick/robot/masks", "cdr", &none)?;
-    let scene_ch = w.add_channel(scene_schema, "/gazepick/scene", "json", &none)?;
-    let glasses_ann = w.add_channel(ann_schema, "/glasses/scene/annotations", "json", &none)?;
-    let answers_ch = w.add_channel(answer_schema, "/gazepick/answers", "json", &none)?;
-    let put = |w: &mut mcap::Writer<BufWriter<std::fs::File>>, ch: u16, at_ns: i64, data: &[u8]| -> Result<()> {
+    Ok(())
+}
+
+/// The channels the results go on.
+struct Channels {
+    robot_ann: u16,
+    masks: u16,
+    scene: u16,
+    glasses_ann: u16,
+    answers: u16,
+}
+
+impl Channels {
+    /// Add the results' schemas and channels to `w`.
+    fn add(w: &mut McapOut) -> Result<Self> {
+        let none = BTreeMap::new();
+        let ann_schema = w.add_schema(
+            "foxglove.ImageAnnotations",
+            "jsonschema",
+            &schema("foxglove.ImageAnnotations", &["circles", "points", "texts"]),
+        )?;
+        let scene_schema = w.add_schema(
+            "foxglove.SceneUpdate",
+            "jsonschema",
+            &schema("foxglove.SceneUpdate", &["deletions", "entities"]),
+        )?;
+        let answer_schema = w.add_schema(
+            "gazepick/Answer",
+            "jsonschema",
+            &schema("gazepick/Answer", &["trigger", "outcome", "object", "crops"]),
+        )?;
+        let image_schema =
+            w.add_schema("sensor_msgs/msg/Image", "ros2msg", gazepick_core::io::ros2::image_schema().as_bytes())?;
+        let robot_ann = w.add_channel(ann_schema, "/gazepick/robot/annotations", "json", &none)?;
+        let masks_ch = w.add_channel(image_schema, "/gazepick/robot/masks", "cdr", &none)?;
+        let scene_ch = w.add_channel(scene_schema, "/gazepick/scene", "json", &none)?;
+        let glasses_ann = w.add_channel(ann_schema, "/glasses/scene/annotations", "json", &none)?;
+        let answers_ch = w.add_channel(answer_schema, "/gazepick/answers", "json", &none)?;
+        Ok(Self { robot_ann, masks: masks_ch, scene: scene_ch, glasses_ann, answers: answers_ch })
+    }
+}
+
+/// The estimates (annotations, superquadrics, masks) at their stamps, and each answer when it
+/// was given (the chosen object highlighted, the glasses crops boxed).
+fn write_results(w: &mut McapOut, c: &Channels, report: &RunReport, images: &[RgbImage]) -> Result<()> {
+    let (robot_ann, masks_ch, scene_ch, glasses_ann, answers_ch) =
+        (c.robot_ann, c.masks, c.scene, c.glasses_ann, c.answers);
+    let put = |w: &mut McapOut, ch: u16, at_ns: i64, data: &[u8]| -> Result<()> {
         let t = at_ns.max(0) as u64;
         w.write_to_known_channel(
             &mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: t, publish_time: t },
@@ -266,8 +303,8 @@ pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) 
         Ok(())
     };
     for (e, image) in report.estimates.iter().zip(images) {
-        put(&mut w, robot_ann, e.stamp_ns, &serde_json::to_vec(&robot_annotations(e, None))?)?;
-        put(&mut w, scene_ch, e.stamp_ns, &serde_json::to_vec(&scene_update(e, e.stamp_ns, None))?)?;
+        put(w, robot_ann, e.stamp_ns, &serde_json::to_vec(&robot_annotations(e, None))?)?;
+        put(w, scene_ch, e.stamp_ns, &serde_json::to_vec(&scene_update(e, e.stamp_ns, None))?)?;
         let frame_id = e.camera_frame.clone();
         let img = Image {
             header: Header { stamp: Time::from_ns(e.stamp_ns), frame_id },
@@ -278,7 +315,7 @@ pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) 
             step: 3 * image.width_px,
             data: mask_image(e, image),
         };
-        put(&mut w, masks_ch, e.stamp_ns, &img.encode())?;
+        put(w, masks_ch, e.stamp_ns, &img.encode())?;
     }
     for a in &report.answers {
         let t = &a.answer.trigger;
@@ -286,12 +323,12 @@ pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) 
         if let Some(e) = report.estimates.iter().find(|e| e.stamp_ns == a.answer.estimate_stamp_ns) {
             let chosen = a.answer.chosen().map(|id| (id, format!("gazed (trigger {})", t.id)));
             put(
-                &mut w,
+                w,
                 robot_ann,
                 at,
                 &serde_json::to_vec(&robot_annotations(e, chosen.as_ref().map(|(i, s)| (*i, s.as_str()))))?,
             )?;
-            put(&mut w, scene_ch, at, &serde_json::to_vec(&scene_update(e, at, a.answer.chosen()))?)?;
+            put(w, scene_ch, at, &serde_json::to_vec(&scene_update(e, at, a.answer.chosen()))?)?;
         }
         for c in &a.crops {
             let v = json!({
@@ -306,12 +343,9 @@ pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) 
                 "points": [rect(c.stamp_ns, c.box_px, CHOSEN, 2.0)],
                 "texts": [text(c.stamp_ns, f64::from(c.box_px[0]), f64::from(c.box_px[1]) - 4.0, &format!("trigger {}", t.id), CHOSEN)],
             });
-            put(&mut w, glasses_ann, c.stamp_ns, &serde_json::to_vec(&v)?)?;
+            put(w, glasses_ann, c.stamp_ns, &serde_json::to_vec(&v)?)?;
         }
-        put(&mut w, answers_ch, at, &serde_json::to_vec(a)?)?;
+        put(w, answers_ch, at, &serde_json::to_vec(a)?)?;
     }
-    w.finish()?;
-    drop(w);
-    std::fs::rename(&tmp, out).with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
     Ok(())
 }

@@ -18,6 +18,7 @@ use glam::{DAffine3, DQuat, DVec3};
 
 mod annotate;
 mod eval;
+mod eval_identify;
 mod generate;
 mod inspect;
 mod report;

@@ -4,48 +4,20 @@
 //! object on the table, truncated).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 use gazepick_core::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
 use serde_json::Value;
 
+mod common;
+use common::{gazepick, generate_logs, rewrite, run_json, s};
+
 const SCENES: usize = 8;
 
-fn gazepick(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gazepick")).args(args).output().expect("run gazepick")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf8 path")
-}
-
-/// Logs generated once per test run: occlusion200 scenes with a wearer trial each (every third
-/// glasses frame, to keep the software renderer's time down), each trial also as a Pupil Cloud
-/// export.
+/// Logs generated once per test run, each trial also as a Pupil Cloud export.
 fn logs() -> &'static PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("identify_logs");
-        let _ = std::fs::remove_dir_all(&dir);
-        let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/occlusion200.toml");
-        let count = SCENES.to_string();
-        let out = gazepick(&[
-            "generate",
-            "--spec",
-            s(&spec),
-            "--count",
-            &count,
-            "--wearer",
-            "--frame-step",
-            "3",
-            "--pupil",
-            "--out",
-            s(&dir),
-        ]);
-        assert!(out.status.success(), "generate failed: {}", String::from_utf8_lossy(&out.stderr));
-        dir
-    })
+    DIR.get_or_init(|| generate_logs("identify_logs", SCENES, true))
 }
 
 fn log(i: usize) -> PathBuf {
@@ -65,17 +37,6 @@ fn json_on(path: &Path, topic: &str) -> Vec<Value> {
 fn vec3(v: &Value) -> glam::DVec3 {
     let c: Vec<f64> = v.as_array().expect("xyz").iter().filter_map(Value::as_f64).collect();
     glam::DVec3::new(c[0], c[1], c[2])
-}
-
-fn run_json(args: &[&str]) -> Value {
-    let out = gazepick(&[&["run"], args, &["--json"]].concat());
-    assert!(
-        matches!(out.status.code(), Some(0 | 3)),
-        "run {args:?}: {:?} {}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
 }
 
 /// The answer to the trigger during the trial's dwell, and whether its best candidate is the
@@ -396,51 +357,6 @@ fn annotate_writes_the_log_and_foxglove_results() {
     assert!(!Path::new(&out.with_extension("partial")).exists());
 }
 
-/// A second log and which of its topics to take.
-type Extra<'a> = (&'a Path, &'a dyn Fn(&str) -> bool);
-
-/// Copy `input` to `out`, passing each message through `f(topic, data)` (`None` drops it) and
-/// adding `extra`'s messages on the topics `take` accepts.
-fn rewrite(input: &Path, out: &Path, mut f: impl FnMut(&str, &[u8]) -> Option<Vec<u8>>, extra: Option<Extra<'_>>) {
-    let mut w = mcap::WriteOptions::new()
-        .create(std::io::BufWriter::new(std::fs::File::create(out).expect("create")))
-        .expect("writer");
-    let mut ids = std::collections::BTreeMap::<(usize, u16), u16>::new();
-    let sources: Vec<(PathBuf, bool)> = std::iter::once((input.to_path_buf(), true))
-        .chain(extra.iter().map(|(p, _)| (p.to_path_buf(), false)))
-        .collect();
-    for (k, (path, first)) in sources.iter().enumerate() {
-        let bytes = std::fs::read(path).expect("read");
-        for_each_message(&bytes, MAX_RECORD_BYTES, |m| {
-            let ch = m.channel;
-            let data = if *first {
-                match f(&ch.topic, m.data) {
-                    Some(d) => d,
-                    None => return Ok(()),
-                }
-            } else if extra.is_some_and(|(_, take)| take(&ch.topic)) {
-                m.data.to_vec()
-            } else {
-                return Ok(());
-            };
-            let id = *ids.entry((k, ch.id)).or_insert_with(|| {
-                let schema = w.add_schema(&ch.schema_name, &ch.schema_encoding, &ch.schema_data).expect("schema");
-                w.add_channel(schema, &ch.topic, &ch.message_encoding, &Default::default()).expect("channel")
-            });
-            let h = mcap::records::MessageHeader {
-                channel_id: id,
-                sequence: 0,
-                log_time: m.log_time,
-                publish_time: m.log_time,
-            };
-            w.write_to_known_channel(&h, &data).expect("write");
-            Ok(())
-        })
-        .expect("read");
-    }
-    w.finish().expect("finish");
-}
-
 fn gaze_map(f: impl Fn(&mut gazepick_core::io::ros2::Gaze)) -> impl FnMut(&str, &[u8]) -> Option<Vec<u8>> {
     move |topic, data| {
         if topic != "/glasses/gaze" {
@@ -603,137 +519,6 @@ fn eval_pairs_scores_a_dataset_export() {
     }
     fails(&["eval", "pairs", s(&dir.path().join("nothing"))], 1, &["nothing/index.jsonl"]);
     fails(&["eval", "pairs", s(&data), "--split", "nope"], 1, &["no glasses crop in split \"nope\""]);
-}
-
-/// The browser demo's state (`gazepick-web`, here natively) runs the CLI's pipeline: same objects,
-/// same answers on the recorded gaze; the visitor's gaze at the truth pixel gets a ranking of every
-/// robot crop; a pointer held still fires the dwell trigger after the dwell and not before; a bad
-/// drop names the file and keeps the loaded log.
-#[test]
-fn the_browser_demo_runs_the_same_pipeline_as_the_cli() {
-    use gazepick_core::matching::choice::EmbedderKind;
-    use gazepick_web::demo::Demo;
-    let start = std::time::Instant::now();
-    let clock = Box::new(move || start.elapsed().as_secs_f64() * 1e3);
-    let model = gazepick_core::matching::onnx::OnnxEmbedder::open(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/siamese-mobilenetv2.onnx"),
-    )
-    .expect("committed model");
-    let mut demo = Demo::new(Some(model), clock);
-    for i in 0..2 {
-        let path = log(i);
-        let bytes = std::fs::read(&path).expect("log");
-        let name = format!("scene_{i}.mcap");
-        let cli = run_json(&[s(&path)]);
-        let summary = demo.load(&bytes, &name).expect("load").clone();
-        let cli_objects = cli["estimates"][0]["objects"].as_array().expect("objects").len();
-        assert_eq!(summary.objects.len(), cli_objects, "{name}: objects");
-        let chosen = |answers: Vec<Value>| -> Vec<Option<u64>> {
-            answers
-                .iter()
-                .map(|a| a["outcome"]["unsure"].is_null().then(|| a["outcome"]["best"]["id"].as_u64()).flatten())
-                .collect()
-        };
-        let ours = serde_json::to_value(&summary.replay.answers).expect("json");
-        assert_eq!(
-            chosen(ours.as_array().cloned().unwrap_or_default()),
-            chosen(cli["answers"].as_array().cloned().unwrap_or_default()),
-            "{name}: answers on the recorded gaze"
-        );
-        assert!(summary.objects.iter().all(|o| o.outline.len() >= 3), "{name}: outlines");
-        let truth = summary.truth.clone().expect("generated logs carry their truth");
-        let [x, y] = truth.pixel.expect("the target's gaze pixel");
-        demo.show_frame(truth.frame).expect("frame");
-        let a = demo.gaze_at(x, y).expect("gaze");
-        let gazepick_core::session::Outcome::Identified(id) = &a.answer.outcome else { panic!("no objects") };
-        assert_eq!(id.ranking.len(), demo.crop_ids().expect("crops").len(), "{name}: every crop ranked");
-        // The pointer: still for less than the dwell (350 ms) does nothing; past it, one answer.
-        let mut fired = Vec::new();
-        for k in 0..40 {
-            let t_ms = 1000.0 + 16.0 * f64::from(k);
-            if let Some(a) = demo.pointer(t_ms, x + f64::from(k % 2), y).expect("pointer") {
-                fired.push(t_ms - 1000.0);
-                let gazepick_core::session::Outcome::Identified(d) = &a.answer.outcome else { panic!("no objects") };
-                assert_eq!(d.best.id, id.best.id, "{name}: dwell and click agree");
-            }
-        }
-        assert_eq!(fired.len(), 1, "{name}: the dwell fired at {fired:?} ms");
-        assert!(fired[0] >= 350.0, "{name}: fired after {} ms", fired[0]);
-    }
-    demo.set_embedder(EmbedderKind::ColourTexture).expect("baseline");
-    assert_eq!(demo.summary().expect("summary").replay.embedder, "colour-texture");
-    let kept = demo.summary().expect("summary").log.clone();
-    let bytes = std::fs::read(log(0)).expect("log");
-    for (name, bad) in [("notes.txt", b"not a log".to_vec()), ("cut.mcap", bytes[..bytes.len() / 3].to_vec())] {
-        let e = demo.load(&bad, name).expect_err("a bad drop");
-        assert!(e.to_string().starts_with(name), "{e}");
-        assert_eq!(demo.summary().expect("kept").log, kept, "{name} replaced the loaded log");
-    }
-    let outside = demo.gaze_at(-50.0, 20.0).expect_err("outside");
-    assert!(outside.to_string().contains("outside"), "{outside}");
-}
-
-/// The browser demo on inputs with the robot side only: a log without its glasses topics, and the
-/// same robot frame as an organized PCD. Both estimate what `gazepick run` estimates on the full
-/// log, a click on the robot view picks the object under it, and gazing is refused with a reason.
-#[test]
-fn the_browser_demo_takes_robot_only_logs_and_pcds() {
-    use gazepick_web::demo::Demo;
-    use gazepick_web::page::Input;
-    let start = std::time::Instant::now();
-    let mut demo = Demo::new(None, Box::new(move || start.elapsed().as_secs_f64() * 1e3));
-    let full_bytes = std::fs::read(log(0)).expect("log");
-    let full = demo.load(&full_bytes, "full.mcap").expect("full log").clone();
-    assert_eq!(full.input, Input::Log);
-
-    let dir = tempfile::tempdir().expect("tmp");
-    let robot_only = dir.path().join("robot_only.mcap");
-    rewrite(&log(0), &robot_only, |topic, d| (!topic.starts_with("/glasses")).then(|| d.to_vec()), None);
-    let bytes = std::fs::read(&robot_only).expect("robot-only log");
-    let summary = demo.load(&bytes, "robot_only.mcap").expect("robot-only log").clone();
-    assert_eq!(summary.input, Input::RobotLog);
-    assert_eq!((summary.glasses_px, summary.glasses_frames), ([0, 0], 0));
-    let centres = |s: &gazepick_web::page::Summary| -> Vec<[f64; 3]> { s.objects.iter().map(|o| o.center_m).collect() };
-    assert_eq!(centres(&summary), centres(&full), "the robot side does not depend on the glasses");
-    for o in &summary.objects {
-        let [u0, v0, u1, v1] = o.box_px;
-        let picked = demo.pick(f64::from(u0 + u1) / 2.0, f64::from(v0 + v1) / 2.0).expect("pick");
-        assert!(picked.is_some(), "nothing under object {}'s box centre", o.id);
-    }
-    assert_eq!(demo.pick(-5.0, 3.0).expect("off the image"), None);
-    let e = demo.gaze_at(10.0, 10.0).expect_err("no wearer");
-    assert!(e.to_string().contains("no wearer's view"), "{e}");
-    assert!(demo.glasses_rgba().is_err());
-
-    // The same depth + colour as a PCD (camera frame): the same objects (the log's superquadrics
-    // are in base_link, the PCD's in the camera frame: compare through the log's camera pose).
-    let frame = gazepick_core::io::log::read_robot_log(&full_bytes, &Default::default()).expect("robot log").frames;
-    let f = frame.last().expect("a robot frame");
-    let cloud =
-        gazepick_core::base::cloud::cloud_from_depth(&f.depth, &f.camera, &glam::DAffine3::IDENTITY).expect("cloud");
-    let colors = f.rgb.as_ref().expect("rgb").data.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
-    let cloud = gazepick_core::base::cloud::PointCloud { colors: Some(colors), ..cloud };
-    let pcd = gazepick_core::io::pcd::write_pcd(&cloud, gazepick_core::io::pcd::PcdEncoding::BinaryCompressed);
-    let from_pcd = demo.load(&pcd, "frame.pcd").expect("pcd").clone();
-    assert_eq!(from_pcd.input, Input::Cloud);
-    assert_eq!(from_pcd.objects.len(), full.objects.len(), "objects from the PCD");
-    let base_from_camera = full.estimate.camera_from_frame.inverse();
-    for o in &from_pcd.objects {
-        let c = base_from_camera.transform_point3(glam::DVec3::from_array(o.center_m));
-        let d =
-            full.objects.iter().map(|n| glam::DVec3::from_array(n.center_m).distance(c)).fold(f64::INFINITY, f64::min);
-        assert!(d < 0.005, "PCD object {} is {d} m from the log's nearest", o.id);
-    }
-    // An unorganized PCD cannot be drawn: a clear error, and the loaded input stays.
-    let flat = gazepick_core::base::cloud::PointCloud::unorganized(
-        cloud.points.iter().copied().filter(|p| p.is_finite()).collect(),
-        glam::Vec3::ZERO,
-    );
-    let e = demo
-        .load(&gazepick_core::io::pcd::write_pcd(&flat, gazepick_core::io::pcd::PcdEncoding::Binary), "flat.pcd")
-        .expect_err("unorganized");
-    assert!(e.to_string().contains("flat.pcd") && e.to_string().contains("unorganized"), "{e}");
-    assert_eq!(demo.summary().expect("kept").log, "frame.pcd");
 }
 
 /// One pipeline: the evaluation's trials, run in memory by `gazepick eval identify`, and the same

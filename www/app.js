@@ -1,6 +1,10 @@
 // gazepick browser demo: the page around `WebDemo` (web/src/lib.rs). All computing is in wasm;
 // this file draws, feeds the pointer to the dwell trigger and reports errors. `window.gazepick`
-// exposes the state for the end-to-end test (web/tests/browser_demo.mjs).
+// exposes the state for the end-to-end test (web/tests/browser_demo.mjs). The JSON it reads has
+// the shapes gazepick.d.ts declares (checked against the Rust output by tests/page.rs).
+/** @typedef {import('./gazepick').Summary} Summary */
+/** @typedef {import('./gazepick').GazeAnswer} GazeAnswer */
+/** @typedef {import('./gazepick').RecordingSummary} RecordingSummary */
 import init, { WebDemo, layoutPoseHash, palette } from './pkg/gazepick_web.js';
 
 const t0 = performance.now();

@@ -1,0 +1,244 @@
+// The JSON the page gets from gazepick-web: `WebDemo.load` / `summary` (Summary), `gazeAt` /
+// `pointer` (GazeAnswer), `recording` (RecordingSummary). Field meanings are in the Rust docs
+// (web/src/page.rs, core's pipeline.rs and session.rs); units are in the names.
+//
+// Checked against the JSON the Rust structs really give by tests/page.rs
+// (`the_page_json_has_the_declared_shapes`): every declared field is there with its type, no
+// field is there that is not declared. Kept to a small TypeScript subset that test reads:
+// `export type` and `export interface` (with `extends`), fields `name: T;` or `name?: T;`, types
+// number, string, boolean, null, unknown, string literals, `T[]`, tuples and unions.
+
+export type Input = 'log' | 'robot-log' | 'cloud';
+export type EmbedderName = 'onnx' | 'colour-texture' | 'fused';
+/** A pixel `[x, y]`. */
+export type Px = [number, number];
+/** A box `[u0, v0, u1, v1)`, px. */
+export type BoxArray = [number, number, number, number];
+export type Vec3 = [number, number, number];
+
+/** A box `[u0, u1) x [v0, v1)`, px. */
+export interface BoxPx {
+  u0: number;
+  v0: number;
+  u1: number;
+  v1: number;
+}
+
+/** What a load gives. */
+export interface Summary {
+  log: string;
+  input: Input;
+  robot_px: [number, number];
+  estimate: EstimateRecord;
+  objects: ObjectView[];
+  glasses_px: [number, number];
+  glasses_frames: number;
+  replay: RunReport;
+  warnings: string[];
+  truth: Truth | null;
+  timings_ms: LoadTimings;
+}
+
+export interface LoadTimings {
+  read_ms: number;
+  estimate_ms: number;
+  embed_ms: number;
+  replay_ms: number;
+}
+
+/** A robot object as the page draws it. */
+export interface ObjectView {
+  id: number;
+  outline: Px[];
+  box_px: BoxArray;
+  crop_box_px: BoxArray;
+  center_m: Vec3;
+  size_m: Vec3;
+  shape: [number, number];
+  yaw_deg: number;
+  visible: number;
+}
+
+/** The truth a generated log carries. */
+export interface Truth {
+  target_name: string;
+  target: number;
+  expected_object: number | null;
+  frame: number;
+  pixel: Px | null;
+  /** `[name, estimated id]` per object of the scene. */
+  objects: [string, number | null][];
+  pose_hash: string;
+}
+
+/** One robot estimate (core `pipeline::EstimateRecord`). */
+export interface EstimateRecord {
+  stamp_ns: number;
+  ready_ns: number;
+  objects: ObjectEstimate[];
+  crops: number;
+  estimate_ms: number;
+  masks_ms: number;
+  embed_ms: number;
+  frame: string;
+  camera_frame: string;
+  masks: ObjectMask[];
+}
+
+export interface Superquadric {
+  size_m: Vec3;
+  shape: [number, number];
+  center_m: Vec3;
+  /** Quaternion `[x, y, z, w]`, `frame_from_object`. */
+  rotation: [number, number, number, number];
+}
+
+export interface ObjectEstimate {
+  id: number;
+  superquadric: Superquadric;
+  yaw_rad: number;
+  height_m: number;
+  points: number;
+  rms_m: number;
+  iterations: number;
+}
+
+export interface ObjectMask {
+  id: number;
+  box_px: BoxPx;
+  crop_box_px: BoxPx;
+  closest_m: number;
+  silhouette_px: number;
+  visible_px: number;
+}
+
+/** The replay of a log's recorded gaze (core `pipeline::RunReport`, as `gazepick run --json`). */
+export interface RunReport {
+  log: string;
+  estimates: EstimateRecord[];
+  glasses_topic: string;
+  gaze_topic: string;
+  glasses_frames: number;
+  gaze: GazeStats;
+  head_oriented_samples: number;
+  embedder: string;
+  answers: AnswerRecord[];
+  skipped: SkippedTrigger[];
+  warnings: string[];
+}
+
+export interface GazeStats {
+  samples: number;
+  worn: number;
+  inside: number;
+  out_of_order: number;
+}
+
+export interface TriggerEvent {
+  id: number;
+  stamp_ns: number;
+  fixation_start_ns: number;
+  x_px: number;
+  y_px: number;
+}
+
+export interface SkippedTrigger {
+  trigger: TriggerEvent;
+  reason: string;
+}
+
+export interface Candidate {
+  id: number;
+  distance: number;
+}
+
+export interface TooClose {
+  reason: 'too_close';
+  margin: number;
+}
+
+export interface TooFar {
+  reason: 'too_far';
+  distance: number;
+}
+
+export type Unsure = TooClose | TooFar;
+
+export interface Identified {
+  kind: 'identified';
+  best: Candidate;
+  ranking: Candidate[];
+  confidence: number;
+  unsure: Unsure | null;
+}
+
+export interface NoObjects {
+  kind: 'no_objects';
+}
+
+export type Outcome = Identified | NoObjects;
+
+/** The chosen object with its shape and pose. */
+export interface RobotObject {
+  id: number;
+  superquadric: Superquadric;
+  yaw_rad: number;
+  crop_box_px: BoxPx;
+}
+
+/** The session's answer to one trigger (core `session::Answer`). */
+export interface Answer {
+  trigger: TriggerEvent;
+  glasses_crops: number;
+  estimate_stamp_ns: number;
+  waited_for_estimate: boolean;
+  outcome: Outcome;
+  object: RobotObject | null;
+  /** Only with localisation, which the page does not run. */
+  localized?: unknown;
+}
+
+export interface CropRecord {
+  stamp_ns: number;
+  gaze_px: Px;
+  box_px: BoxArray;
+}
+
+export interface AnswerRecord extends Answer {
+  crops: CropRecord[];
+  compute_ms: number;
+  waited_ms: number;
+}
+
+/** The answer to the visitor's gaze. */
+export interface GazeAnswer extends Answer {
+  embedder: EmbedderName;
+  compute_ms: number;
+  crop_box_px: BoxArray;
+}
+
+export interface FixationAgreement {
+  reference: number;
+  detected: number;
+  matched: number;
+  precision: number;
+  recall: number;
+  f1: number;
+  /** `null` when no fixation matched. */
+  onset_error_ms: number | null;
+  offset_error_ms: number | null;
+}
+
+/** A glasses recording dropped on its own. */
+export interface RecordingSummary {
+  source: 'neon-native' | 'pupil-cloud';
+  files: string[];
+  samples: number;
+  duration_s: number;
+  valid_share: number;
+  camera_px: [number, number];
+  triggers: TriggerEvent[];
+  fixations: FixationAgreement | null;
+  /** `[t s, x px, y px]`. */
+  trace: [number, number, number][];
+}
