@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use gazepick_core::base::image::RgbImage;
 use gazepick_core::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
 use gazepick_core::io::ros2::{Header, Image, Time};
@@ -175,29 +175,28 @@ fn schema(title: &str, fields: &[&str]) -> Vec<u8> {
     serde_json::to_vec(&json!({"title": title, "type": "object", "properties": props})).unwrap_or_default()
 }
 
-/// Write the annotated copy of `input` (the log's bytes) to `out` (via a `.partial` file, renamed
-/// when complete, so a failure leaves no half-written log under the final name).
+/// Write the annotated copy of `input` (the log's bytes) to `out`, through a uniquely named
+/// temporary file renamed when complete ([`crate::output::write_atomic`]): a failure leaves no
+/// half-written log under the final name and no temporary file.
 pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) -> Result<()> {
-    let tmp = out.with_extension("partial");
-    let file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    let mut w = mcap::WriteOptions::new()
-        .profile("ros2")
-        .library(concat!("gazepick ", env!("CARGO_PKG_VERSION")))
-        .compression(Some(mcap::Compression::Zstd))
-        .create(BufWriter::new(file))?;
-    copy_log(&mut w, input)?;
-    let channels = Channels::add(&mut w)?;
-    write_results(&mut w, &channels, report, images)?;
-    w.finish()?;
-    drop(w);
-    std::fs::rename(&tmp, out).with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
-    Ok(())
+    crate::output::write_atomic(out, |file| {
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(concat!("gazepick ", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .create(BufWriter::new(file))?;
+        copy_log(&mut w, input)?;
+        let channels = Channels::add(&mut w)?;
+        write_results(&mut w, &channels, report, images)?;
+        w.finish()?;
+        Ok(())
+    })
 }
 
-type McapOut = mcap::Writer<BufWriter<std::fs::File>>;
+type McapOut<'f> = mcap::Writer<BufWriter<&'f mut std::fs::File>>;
 
 /// Copy every message of the `input` log, channel by channel.
-fn copy_log(w: &mut McapOut, input: &[u8]) -> Result<()> {
+fn copy_log(w: &mut McapOut<'_>, input: &[u8]) -> Result<()> {
     let mut schema_ids: BTreeMap<u16, u16> = BTreeMap::new();
     let mut channel_ids: BTreeMap<u16, u16> = BTreeMap::new();
     let none = BTreeMap::new();
@@ -261,7 +260,7 @@ struct Channels {
 
 impl Channels {
     /// Add the results' schemas and channels to `w`.
-    fn add(w: &mut McapOut) -> Result<Self> {
+    fn add(w: &mut McapOut<'_>) -> Result<Self> {
         let none = BTreeMap::new();
         let ann_schema = w.add_schema(
             "foxglove.ImageAnnotations",
@@ -291,10 +290,10 @@ impl Channels {
 
 /// The estimates (annotations, superquadrics, masks) at their stamps, and each answer when it
 /// was given (the chosen object highlighted, the glasses crops boxed).
-fn write_results(w: &mut McapOut, c: &Channels, report: &RunReport, images: &[RgbImage]) -> Result<()> {
+fn write_results(w: &mut McapOut<'_>, c: &Channels, report: &RunReport, images: &[RgbImage]) -> Result<()> {
     let (robot_ann, masks_ch, scene_ch, glasses_ann, answers_ch) =
         (c.robot_ann, c.masks, c.scene, c.glasses_ann, c.answers);
-    let put = |w: &mut McapOut, ch: u16, at_ns: i64, data: &[u8]| -> Result<()> {
+    let put = |w: &mut McapOut<'_>, ch: u16, at_ns: i64, data: &[u8]| -> Result<()> {
         let t = at_ns.max(0) as u64;
         w.write_to_known_channel(
             &mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: t, publish_time: t },

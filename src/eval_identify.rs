@@ -25,7 +25,7 @@ pub struct SceneSelection {
 #[derive(Debug, Clone, Copy, clap::Args)]
 pub struct FrameArgs {
     /// Keep every N-th glasses frame (as `generate --frame-step`).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub frame_step: usize,
     /// Pass the glasses frames through the logs' JPEG codec at this quality (as `generate`
     /// writes them: 90), rendering them whole. Default: the renders as they are.

@@ -3,6 +3,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use crate::output::{write_atomic, OutputDir};
 use anyhow::{bail, Context, Result};
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::dataset::{pools, scene_crops, split_of};
@@ -55,17 +56,6 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((i, n))
 }
 
-/// Write `bytes` to `path` through a temporary file and a rename: a crash never leaves a
-/// truncated file under the final name.
-fn write_atomic(path: &Path, write: impl FnOnce(&mut std::fs::File) -> Result<()>) -> Result<()> {
-    let tmp = path.with_extension("partial");
-    let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    write(&mut f).with_context(|| format!("writing {}", tmp.display()))?;
-    f.sync_all().ok();
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(())
-}
-
 /// The scenes of a run: spec, catalog, seeds, output and shard (shared by `generate` and
 /// `dataset`).
 #[derive(Debug, clap::Args)]
@@ -89,6 +79,19 @@ pub struct RunArgs {
     /// `i/N`: only scenes with index % N == i (for batch systems; merge the indices).
     #[arg(long)]
     pub shard: Option<String>,
+    /// Replace the files of an earlier run in `--out` (this shard's), and remove those of them
+    /// this run does not write, so the folder matches its index. Without it a folder holding
+    /// such files is refused.
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+/// The scene index in a generated file name (`scene_00012.mcap`, `scene_00012_pupil`,
+/// `crops/000012_03_robot_plain.png`): the digits after `prefix` up to the first non-digit.
+fn scene_index_of(name: &str, prefix: &str) -> Option<usize> {
+    let rest = name.strip_prefix(prefix)?;
+    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+    (!digits.is_empty() && rest.len() > digits.len()).then(|| digits.parse().ok()).flatten()
 }
 
 /// `gazepick generate` arguments.
@@ -109,11 +112,11 @@ pub struct Args {
     /// Also write each trial as a Pupil Cloud "Timeseries + Scene Video" export
     /// (`scene_NNNNN_pupil/`: gaze.csv, world_timestamps.csv, fixations.csv, blinks.csv,
     /// scene_camera.json, frames/*.png).
-    #[arg(long)]
+    #[arg(long, requires = "wearer")]
     pub pupil: bool,
     /// Render every n-th glasses frame only (1: all 30 Hz frames; frames cost ~0.3-0.7 s each
     /// on a software renderer).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub frame_step: usize,
 }
 
@@ -125,18 +128,24 @@ pub struct DatasetArgs {
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    let RunArgs { spec, catalog, seed, count, out, shard } = &args.run;
+    let RunArgs { spec, catalog, seed, count, out, shard, overwrite } = &args.run;
     let (out, no_mcap, shard) = (out.as_path(), args.no_mcap, shard.as_deref());
     let mut l = load(spec.as_deref(), catalog.as_deref())?;
     let seed = &seed.unwrap_or(l.spec.seed);
     let ego = args.wearer.then(|| Egocam::new(l.spec.wearer.profile.camera()));
     let count = count.unwrap_or(l.spec.count);
     let (shard_i, shard_n) = shard.map(parse_shard).transpose()?.unwrap_or((0, 1));
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let indices: Vec<usize> = (0..count).filter(|i| i % shard_n == shard_i).collect();
-    let bar = crate::progress(indices.len() as u64, "generating");
     let index_name = if shard_n > 1 { format!("index-{shard_i}-of-{shard_n}.json") } else { "index.json".into() };
-    let index_path = out.join(index_name);
+    // Ours: this shard's scene files and its index (top level only).
+    let ours = |rel: &Path| {
+        let name = rel.to_string_lossy();
+        rel.components().count() == 1
+            && (name == index_name.as_str() || scene_index_of(&name, "scene_").is_some_and(|i| i % shard_n == shard_i))
+    };
+    let mut dir = OutputDir::prepare(out, ours, *overwrite)?;
+    let bar = crate::progress(indices.len() as u64, "generating");
+    let index_path = dir.path(&index_name);
     let mut entries = Vec::new();
     let started = std::time::Instant::now();
     let mut result = Ok(());
@@ -150,17 +159,20 @@ pub fn run(args: &Args) -> Result<()> {
             }
         };
         let stem = format!("scene_{i:05}");
-        let mcap = out.join(format!("{stem}.mcap"));
-        let png = out.join(format!("{stem}.png"));
         // Stamps: scene i at 1 s + i * 1 s, so logs can be merged and stay ordered.
         let stamp_ns = 1_000_000_000 * (i as i64 + 1);
         let glasses = match &ego {
-            Some(ego) => Some(
-                trial(&mut l, ego, &scene, args, stamp_ns, &stem, out)
-                    .with_context(|| format!("scene {i}: wearer trial"))?,
-            ),
+            Some(ego) => match trial(&mut l, ego, &scene, args, stamp_ns, &stem, &mut dir) {
+                Ok(g) => Some(g),
+                Err(e) => {
+                    result = Err(e.context(format!("scene {i}: wearer trial")));
+                    break;
+                }
+            },
             None => None,
         };
+        let mcap = dir.path(format!("{stem}.mcap"));
+        let png = dir.path(format!("{stem}.png"));
         if !no_mcap {
             write_atomic(&mcap, |f| {
                 let mut w = std::io::BufWriter::new(f);
@@ -208,6 +220,9 @@ pub fn run(args: &Args) -> Result<()> {
         "scenes": entries,
     });
     write_atomic(&index_path, |f| Ok(f.write_all(serde_json::to_string_pretty(&index)?.as_bytes())?))?;
+    if *overwrite {
+        dir.remove_stale(ours)?;
+    }
     result?;
     let secs = started.elapsed().as_secs_f64();
     eprintln!(
@@ -229,7 +244,7 @@ fn trial(
     args: &Args,
     stamp_ns: i64,
     stem: &str,
-    out: &Path,
+    dir: &mut OutputDir,
 ) -> Result<(Trial, Vec<(i64, EgoFrame)>)> {
     let n = scene.layout.objects.len();
     if n == 0 {
@@ -281,10 +296,10 @@ fn trial(
         let mut glasses = Image::new(f.width_px, f.height_px, f.rgb.clone());
         gazepick_sim::preview::draw_gaze_trace(&mut glasses, &trial, *stamp);
         let png = strip(&[robot, glasses.scaled_to_height(h)])?;
-        write_atomic(&out.join(format!("{stem}_trial.png")), |file| Ok(file.write_all(&png)?))?;
+        write_atomic(&dir.path(format!("{stem}_trial.png")), |file| Ok(file.write_all(&png)?))?;
     }
     if args.pupil {
-        gazepick_sim::record::write_pupil_export(&out.join(format!("{stem}_pupil")), &trial, &frames)?;
+        gazepick_sim::record::write_pupil_export(&dir.path(format!("{stem}_pupil")), &trial, &frames)?;
     }
     Ok((trial, frames))
 }
@@ -301,12 +316,21 @@ pub fn dataset(args: &DatasetArgs) -> Result<()> {
     let (shard_i, shard_n) = args.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
     let (train_pool, test_pool) = pools(&l.spec, &l.world.catalog, &l.pool, &l.spec_file)?;
     let out = args.out.as_path();
-    std::fs::create_dir_all(out.join("crops")).with_context(|| format!("creating {}", out.display()))?;
     let ego = Egocam::new(l.spec.wearer.profile.camera());
     let indices: Vec<usize> = (0..count).filter(|i| i % shard_n == shard_i).collect();
-    let bar = crate::progress(indices.len() as u64, "dataset");
     let suffix = if shard_n > 1 { format!("-{shard_i}-of-{shard_n}") } else { String::new() };
-    let index_path = out.join(format!("index{suffix}.jsonl"));
+    let (index_name, summary_name) = (format!("index{suffix}.jsonl"), format!("dataset{suffix}.json"));
+    // Ours: this shard's crops and its index and summary.
+    let ours = |rel: &Path| {
+        let name = rel.to_string_lossy();
+        name == index_name.as_str()
+            || name == summary_name.as_str()
+            || scene_index_of(&name, "crops/").is_some_and(|i| i % shard_n == shard_i)
+    };
+    let mut dir = OutputDir::prepare(out, ours, args.overwrite)?;
+    std::fs::create_dir_all(out.join("crops")).with_context(|| format!("creating {}", out.display()))?;
+    let bar = crate::progress(indices.len() as u64, "dataset");
+    let index_path = dir.path(&index_name);
     let mut lines = String::new();
     let mut counts = std::collections::BTreeMap::<String, usize>::new();
     let mut stats = gazepick_sim::dataset::SceneStats::default();
@@ -325,7 +349,7 @@ pub fn dataset(args: &DatasetArgs) -> Result<()> {
             stats.gaze_outside += st.gaze_outside;
             for c in crops {
                 let png = gazepick_sim::preview::png_rgb(c.width_px, c.height_px, &c.rgb)?;
-                let path = out.join(&c.record.file);
+                let path = dir.path(&c.record.file);
                 std::fs::write(&path, png).with_context(|| format!("writing {}", path.display()))?;
                 let camera = serde_json::to_value(c.record.camera)?;
                 let key = format!("{}/{}/{}", split.name(), camera.as_str().unwrap_or("?"), c.record.variant);
@@ -358,8 +382,11 @@ pub fn dataset(args: &DatasetArgs) -> Result<()> {
         "seconds": started.elapsed().as_secs_f64(),
         "complete": result.is_ok(),
     });
-    let summary_path = out.join(format!("dataset{suffix}.json"));
+    let summary_path = dir.path(&summary_name);
     write_atomic(&summary_path, |f| Ok(f.write_all(serde_json::to_string_pretty(&summary)?.as_bytes())?))?;
+    if args.overwrite {
+        dir.remove_stale(ours)?;
+    }
     result?;
     let total: usize = counts.values().sum();
     eprintln!(

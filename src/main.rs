@@ -21,6 +21,7 @@ mod eval;
 mod eval_identify;
 mod generate;
 mod inspect;
+mod output;
 mod report;
 mod run;
 

@@ -111,7 +111,7 @@ impl MatchArgs {
     /// The embedder named by `--embedder` (and `--model`, `--fuse-weight`, `--mirror`), chosen by
     /// the core's rules (the page's too).
     pub fn embedder(&self) -> Result<ChosenEmbedder> {
-        let kind = EmbedderKind::parse(&self.embedder)?;
+        let kind = EmbedderKind::parse(&self.embedder).with_context(|| format!("--embedder {:?}", self.embedder))?;
         let network = if kind.needs_network() {
             Some(self.network()?)
         } else if let Some(m) = &self.model {
@@ -380,6 +380,12 @@ fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {
 
 /// `gazepick run`: prints the answers; returns the exit code.
 pub fn run(args: &RunArgs) -> Result<i32> {
+    // Before any work: the annotated copy must not replace the log (or a folder, a device).
+    if let Some(out) = &args.annotate {
+        let inputs: Vec<&std::path::Path> =
+            std::iter::once(args.log.as_path()).chain(args.glasses.as_deref()).collect();
+        crate::output::check_output(out, &inputs).context("--annotate")?;
+    }
     let (Run { report, images, glasses }, bytes) = process(args)?;
     for w in &report.warnings {
         eprintln!("warning: {w}");

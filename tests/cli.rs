@@ -378,9 +378,11 @@ fn generate_with_a_wearer_writes_glasses_topics_and_a_pupil_export() {
     let a = stdout_json(&run);
     assert!(a["reference"].as_u64().unwrap_or(0) >= 3, "{a}");
     assert!(a["detected"].as_u64().unwrap_or(0) >= 1 && a["f1"].is_number(), "{a}");
-    // An out-of-range target is an error naming the value.
+    // An out-of-range target is an error naming the value (in a fresh folder: this one is used).
+    let fresh = dir.path().join("fresh");
+    let fresh = fresh.to_str().unwrap_or_default();
     fails_with(
-        &["generate", "--count", "1", "--out", out, "--wearer", "--target", "9", "--no-mcap"],
+        &["generate", "--count", "1", "--out", fresh, "--wearer", "--target", "9", "--no-mcap"],
         &["--target 9", "4 objects"],
     );
 }

@@ -1,0 +1,140 @@
+//! No file of the user's is lost (issue 22, part 5): an output never replaces an input, a folder
+//! or a device; temporary files have unique names and go away on error; a used output folder is
+//! not written over without `--overwrite`, and with it the folder matches its new index. Also the
+//! usage errors of `generate`'s flags.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+mod common;
+use common::{gazepick, s};
+
+/// Exit code and stderr of `gazepick ARGS`.
+fn run(args: &[&str]) -> (i32, String) {
+    let out = gazepick(args);
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// One generated log with a short wearer trial, once per test run.
+fn log() -> &'static PathBuf {
+    static LOG: OnceLock<PathBuf> = OnceLock::new();
+    LOG.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("bad_inputs_log");
+        let _ = std::fs::remove_dir_all(&dir);
+        let (code, err) = run(&["generate", "--count", "1", "--wearer", "--frame-step", "6", "--out", s(&dir)]);
+        assert_eq!(code, 0, "generate: {err}");
+        dir.join("scene_00000.mcap")
+    })
+}
+
+/// The names in `dir`.
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> =
+        std::fs::read_dir(dir).expect("ls").map(|e| e.expect("entry").file_name().to_string_lossy().into()).collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn annotate_never_replaces_its_input_a_folder_or_a_device_and_leaves_no_temporary() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let l = dir.path().join("L.mcap");
+    std::fs::copy(log(), &l).expect("copy");
+    let before = std::fs::read(&l).expect("read");
+    // The input itself, and the same file under another name.
+    let link = dir.path().join("same.mcap");
+    std::fs::hard_link(&l, &link).expect("hard link");
+    for out in [&l, &link] {
+        let (code, err) = run(&["run", s(&l), "--annotate", s(out)]);
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains("never replaces an input") && err.contains("--annotate"), "{err}");
+    }
+    assert_eq!(std::fs::read(&l).expect("read"), before, "the input log changed");
+    // A folder and a device are refused before any work; nothing is left beside them.
+    let folder = dir.path().join("out");
+    std::fs::create_dir(&folder).expect("mkdir");
+    let (code, err) = run(&["run", s(&l), "--annotate", s(&folder)]);
+    assert!(code == 1 && err.contains("a directory"), "{code} {err}");
+    let (code, err) = run(&["run", s(&l), "--annotate", "/dev/full"]);
+    assert!(code == 1 && err.contains("a device"), "{code} {err}");
+    assert_eq!(names(dir.path()), ["L.mcap", "out", "same.mcap"]);
+    // An unrelated `keep.partial` beside the output survives; the output is written whole.
+    let keep = dir.path().join("keep.mcap");
+    let mine = dir.path().join("keep.partial");
+    std::fs::write(&mine, b"the user's").expect("write");
+    let (code, err) = run(&["run", s(&l), "--annotate", s(&keep), "--json"]);
+    assert!(matches!(code, 0 | 3), "{code} {err}");
+    assert_eq!(std::fs::read(&mine).expect("read"), b"the user's");
+    assert!(std::fs::metadata(&keep).expect("annotated").len() > before.len() as u64);
+    assert_eq!(names(dir.path()), ["L.mcap", "keep.mcap", "keep.partial", "out", "same.mcap"]);
+}
+
+#[test]
+fn a_used_output_folder_needs_overwrite_which_leaves_it_matching_its_index() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("scenes");
+    let gen =
+        |count: &str, extra: &[&str]| run(&[&["generate", "--count", count, "--out", s(&out)][..], extra].concat());
+    assert_eq!(gen("3", &[]).0, 0);
+    std::fs::write(out.join("notes.txt"), b"the user's").expect("write");
+    let before = std::fs::read(out.join("scene_00000.mcap")).expect("read");
+    let (code, err) = gen("2", &[]);
+    assert!(code == 1 && err.contains("--overwrite") && err.contains("earlier run"), "{code} {err}");
+    assert_eq!(std::fs::read(out.join("scene_00000.mcap")).expect("read"), before, "refused, yet written");
+    // Another shard's files are not this run's: shard 1 of 2 writes beside shard 0's files.
+    let shards = dir.path().join("shards");
+    let shard = |i: &str| run(&["generate", "--count", "4", "--shard", i, "--no-mcap", "--out", s(&shards)]);
+    assert_eq!(shard("0/2").0, 0);
+    assert_eq!(shard("1/2").0, 0, "the second shard was refused");
+    assert_eq!(names(&shards).len(), 4 + 2, "{:?}", names(&shards));
+    // With --overwrite: two scenes, and the third (an earlier run's) is gone; the user's file stays.
+    let (code, err) = gen("2", &["--overwrite"]);
+    assert_eq!(code, 0, "{err}");
+    let listed = names(&out);
+    assert_eq!(
+        listed,
+        ["index.json", "notes.txt", "scene_00000.mcap", "scene_00000.png", "scene_00001.mcap", "scene_00001.png"]
+    );
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("index.json")).expect("index")).expect("json");
+    assert_eq!(index["scenes"].as_array().map(Vec::len), Some(2));
+    // A file where a folder should be.
+    let file = dir.path().join("file");
+    std::fs::write(&file, b"x").expect("write");
+    let (code, err) = run(&["generate", "--count", "1", "--out", s(&file)]);
+    assert!(code == 1 && err.contains("not a folder"), "{code} {err}");
+}
+
+#[test]
+fn dataset_refuses_a_used_folder_and_overwrite_removes_stale_crops() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("data");
+    let ds = |count: &str, extra: &[&str]| run(&[&["dataset", "--count", count, "--out", s(&out)][..], extra].concat());
+    assert_eq!(ds("2", &[]).0, 0);
+    let crops = |dir: &Path| names(&dir.join("crops"));
+    let first = crops(&out);
+    assert!(first.iter().any(|n| n.starts_with("000001_")), "{first:?}");
+    let (code, err) = ds("1", &[]);
+    assert!(code == 1 && err.contains("--overwrite"), "{code} {err}");
+    assert_eq!(ds("1", &["--overwrite"]).0, 0);
+    let now = crops(&out);
+    assert!(!now.is_empty() && now.iter().all(|n| n.starts_with("000000_")), "stale crops left: {now:?}");
+    let index = std::fs::read_to_string(out.join("index.jsonl")).expect("index");
+    assert_eq!(index.lines().count(), now.len(), "the index and the crops differ");
+}
+
+#[test]
+fn generate_flags_that_cannot_work_are_usage_errors_and_a_failed_trial_keeps_the_index() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("g");
+    for (args, needle) in [(&["--wearer", "--frame-step", "0"][..], "--frame-step"), (&["--pupil"][..], "--wearer")] {
+        let (code, err) = run(&[&["generate", "--count", "1", "--out", s(&out)][..], args].concat());
+        assert!(code == 2 && err.contains(needle), "{args:?}: {code} {err}");
+    }
+    // A target index past the scene's objects: an error, and the index says what was written.
+    let (code, err) = run(&["generate", "--count", "1", "--wearer", "--target", "99", "--out", s(&out)]);
+    assert!(code == 1 && err.contains("99"), "{code} {err}");
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("index.json")).expect("index.json on failure")).expect("json");
+    assert_eq!(index["scenes"].as_array().map(Vec::len), Some(0));
+}
