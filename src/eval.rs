@@ -2,6 +2,7 @@
 
 use anyhow::Result;
 use clap::Subcommand;
+use gazepick_core::io::file::{read_capped, read_text_capped, MAX_IMAGE_BYTES, MAX_TEXT_BYTES};
 use gazepick_core::robot::estimate::EstimateOptions;
 use gazepick_core::robot::synthetic::{fit_errors, fit_views, render_cloud, FitErrors};
 
@@ -136,7 +137,7 @@ fn eval_pairs(
     use gazepick_core::matching::embed::{squared_distance, CropView};
     use gazepick_eval::identify::best_threshold;
     let index = data.join("index.jsonl");
-    let text = std::fs::read_to_string(&index).with_context(|| format!("reading {}", index.display()))?;
+    let text = read_text_capped(&index, MAX_TEXT_BYTES, "dataset index")?;
     let mut lines = Vec::new();
     for (n, l) in text.lines().enumerate() {
         let line: IndexLine =
@@ -156,7 +157,7 @@ fn eval_pairs(
         let mut images = Vec::new();
         for l in chunk {
             let path = data.join(&l.file);
-            let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+            let bytes = read_capped(&path, MAX_IMAGE_BYTES, "crop PNG")?;
             images.push(
                 gazepick_core::io::log::rgb_from_compressed(&bytes, "png")
                     .with_context(|| format!("decoding {}", path.display()))?,

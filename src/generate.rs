@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::output::{write_atomic, OutputDir};
 use anyhow::{bail, Context, Result};
+use gazepick_core::io::file::{read_text_capped, MAX_TEXT_BYTES};
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::dataset::{pools, scene_crops, split_of};
 use gazepick_sim::egocam::{EgoFrame, EgoOptions, Egocam, Shot};
@@ -28,7 +29,7 @@ pub fn load(spec: Option<&Path>, catalog: Option<&Path>) -> Result<Loaded> {
     match spec {
         None => load_text(gazepick_sim::spec::DEFAULT_SPEC, "scenes/default.toml", catalog),
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text = read_text_capped(p, MAX_TEXT_BYTES, "scene spec")?;
             load_text(&text, &p.display().to_string(), catalog)
         }
     }
@@ -86,6 +87,15 @@ pub struct RunArgs {
     pub overwrite: bool,
 }
 
+/// `--count` within [`gazepick_sim::spec::MAX_SCENES`].
+fn checked_count(count: usize) -> Result<usize> {
+    let max = gazepick_sim::spec::MAX_SCENES;
+    if count > max {
+        bail!("--count {count}: at most {max} scenes in one run; shard larger batches (--shard i/N)");
+    }
+    Ok(count)
+}
+
 /// The scene index in a generated file name (`scene_00012.mcap`, `scene_00012_pupil`,
 /// `crops/000012_03_robot_plain.png`): the digits after `prefix` up to the first non-digit.
 fn scene_index_of(name: &str, prefix: &str) -> Option<usize> {
@@ -133,7 +143,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut l = load(spec.as_deref(), catalog.as_deref())?;
     let seed = &seed.unwrap_or(l.spec.seed);
     let ego = args.wearer.then(|| Egocam::new(l.spec.wearer.profile.camera()));
-    let count = count.unwrap_or(l.spec.count);
+    let count = checked_count(count.unwrap_or(l.spec.count))?;
     let (shard_i, shard_n) = shard.map(parse_shard).transpose()?.unwrap_or((0, 1));
     let indices: Vec<usize> = (0..count).filter(|i| i % shard_n == shard_i).collect();
     let index_name = if shard_n > 1 { format!("index-{shard_i}-of-{shard_n}.json") } else { "index.json".into() };
@@ -312,7 +322,7 @@ pub fn dataset(args: &DatasetArgs) -> Result<()> {
         None => load_text(gazepick_sim::spec::DATASET_SPEC, "scenes/dataset.toml", args.catalog.as_deref())?,
     };
     let seed = args.seed.unwrap_or(l.spec.seed);
-    let count = args.count.unwrap_or(l.spec.count);
+    let count = checked_count(args.count.unwrap_or(l.spec.count))?;
     let (shard_i, shard_n) = args.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
     let (train_pool, test_pool) = pools(&l.spec, &l.world.catalog, &l.pool, &l.spec_file)?;
     let out = args.out.as_path();

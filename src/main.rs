@@ -11,6 +11,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use gazepick_core::base::camera::CameraModel;
 use gazepick_core::base::cloud::{cloud_from_depth, DepthImage, PointCloud};
+use gazepick_core::io::file::{read_capped, MAX_IMAGE_BYTES, MAX_PCD_BYTES, MAX_TEXT_BYTES};
 use gazepick_core::io::pcd::read_pcd;
 use gazepick_core::robot::estimate::{estimate_scene_timed, EstimateOptions, SceneEstimate};
 use gazepick_core::robot::synthetic;
@@ -246,8 +247,9 @@ pub(crate) fn timed_estimate(cloud: &PointCloud, opts: &EstimateOptions) -> Resu
     Ok(estimate_scene_timed(cloud, opts, &|| start.elapsed().as_secs_f64() * 1e3)?)
 }
 
+/// A small input file (a pose, a camera info), capped at [`MAX_TEXT_BYTES`].
 fn read(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).with_context(|| format!("reading {}", path.display()))
+    Ok(read_capped(path, MAX_TEXT_BYTES, "small input file")?)
 }
 
 #[derive(serde::Deserialize)]
@@ -334,7 +336,7 @@ fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Resu
         base_frame: sel.base_frame.clone(),
         ..Default::default()
     };
-    let bytes = read(input)?;
+    let bytes = gazepick_core::io::file::read_mcap(input)?;
     let log = gazepick_core::io::log::read_robot_log(&bytes, &opts)
         .with_context(|| format!("reading {}", input.display()))?;
     let first = log.frames.first().map_or(0, |f| f.stamp_ns);
@@ -373,7 +375,8 @@ fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>, log
     match ext.as_str() {
         "mcap" => cloud_from_log(input, pose, log),
         "pcd" => {
-            let mut cloud = read_pcd(&read(input)?).with_context(|| format!("reading PCD {}", input.display()))?;
+            let mut cloud = read_pcd(&read_capped(input, MAX_PCD_BYTES, "PCD")?)
+                .with_context(|| format!("reading PCD {}", input.display()))?;
             if let Some(t) = pose {
                 let t32 = glam::Affine3A::from_mat3_translation(t.matrix3.as_mat3(), t.translation.as_vec3());
                 for p in &mut cloud.points {
@@ -386,7 +389,7 @@ fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>, log
         "png" => {
             let info = camera_info.context("a depth PNG needs --camera-info")?;
             let cam = load_camera_info(info)?;
-            let depth = DepthImage::from_png_mm(&read(input)?)
+            let depth = DepthImage::from_png_mm(&read_capped(input, MAX_IMAGE_BYTES, "depth PNG")?)
                 .with_context(|| format!("reading depth PNG {}", input.display()))?;
             Ok(cloud_from_depth(&depth, &cam, &pose.unwrap_or(DAffine3::IDENTITY))
                 .with_context(|| format!("{} with {}", input.display(), info.display()))?)

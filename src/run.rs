@@ -16,6 +16,7 @@ use gazepick_core::glasses::crop::GlassesCropOptions;
 use gazepick_core::glasses::localize::LocateOptions;
 use gazepick_core::glasses::snap::SnapOptions;
 use gazepick_core::glasses::trigger::DwellOptions;
+use gazepick_core::io::file::read_mcap;
 use gazepick_core::io::log::{GlassesLog, GlassesOptions, LogOptions};
 use gazepick_core::matching::choice::{ChosenEmbedder, EmbedderKind};
 use gazepick_core::matching::identify::{Fusion, IdentifyOptions, Unsure};
@@ -296,7 +297,7 @@ fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog>
 /// Run the method on a log (no printing).
 pub fn process(args: &RunArgs) -> Result<(Run, Vec<u8>)> {
     let input = args.log.display().to_string();
-    let bytes = std::fs::read(&args.log).with_context(|| format!("reading {input}"))?;
+    let bytes = read_mcap(&args.log)?;
     let chosen = args.matching.embedder()?;
     let opts = RunOptions {
         log: LogOptions {

@@ -138,3 +138,31 @@ fn generate_flags_that_cannot_work_are_usage_errors_and_a_failed_trial_keeps_the
         serde_json::from_slice(&std::fs::read(out.join("index.json")).expect("index.json on failure")).expect("json");
     assert_eq!(index["scenes"].as_array().map(Vec::len), Some(0));
 }
+
+/// Limits that fit the memory, checked before allocating (issue 22, part 2): an endless device
+/// named as a log, a camera info or a spec, and scene counts past the cap, are clear errors.
+#[test]
+fn inputs_past_their_caps_are_refused_before_they_are_read_whole() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("g");
+    let png = dir.path().join("depth.png");
+    std::fs::write(&png, b"whatever").expect("write");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["run", "/dev/zero"], "not an MCAP log"),
+        (vec!["inspect", "/dev/zero"], "unsupported input type"),
+        (vec!["estimate", s(&png), "--camera-info", "/dev/zero"], "exceeds the limit"),
+        (vec!["generate", "--spec", "/dev/zero", "--out", s(&out)], "exceeds the limit"),
+        (vec!["generate", "--count", "1000000000", "--out", s(&out)], "at most 1000000 scenes"),
+        (vec!["dataset", "--count", "1000000000", "--out", s(&out)], "at most 1000000 scenes"),
+        (vec!["run", s(dir.path())], "a directory"),
+    ];
+    for (args, needle) in cases {
+        let (code, err) = run(&args);
+        assert!(code == 1 && err.contains(needle), "{args:?}: {code} {err}");
+    }
+    let spec = dir.path().join("big.toml");
+    std::fs::write(&spec, "name = \"big\"\ncount = 1000000000\n").expect("write");
+    let (code, err) = run(&["generate", "--spec", s(&spec), "--out", s(&out)]);
+    assert!(code == 1 && err.contains("big.toml:2") && err.contains("count"), "{code} {err}");
+    assert!(!out.exists(), "a refused run created its output folder");
+}

@@ -232,8 +232,52 @@ pub enum Error {
         message: String,
     },
 
-    /// A file could not be read (native helpers only).
-    #[cfg(feature = "native")]
+    /// A user-named file is larger than the cap for its kind (not in the browser).
+    #[cfg(not(target_arch = "wasm32"))]
+    #[error("{path}: {what} of {size} bytes or more exceeds the limit of {limit} bytes")]
+    FileTooLarge {
+        /// The path.
+        path: String,
+        /// What it was read as.
+        what: &'static str,
+        /// Its size (for a device or pipe: what was read before giving up).
+        size: u64,
+        /// The cap.
+        limit: u64,
+    },
+    /// A user-named path is not a file.
+    #[cfg(not(target_arch = "wasm32"))]
+    #[error("{path}: {what} expected, found {found}")]
+    NotAFile {
+        /// The path.
+        path: String,
+        /// What it was read as.
+        what: &'static str,
+        /// What it is.
+        found: &'static str,
+    },
+    /// A user-named log does not start with MCAP's magic bytes.
+    #[cfg(not(target_arch = "wasm32"))]
+    #[error("{path}: not an MCAP log (it starts with {head}, not 89 4d 43 41 50 30 0d 0a)")]
+    NotMcap {
+        /// The path.
+        path: String,
+        /// Its first bytes.
+        head: String,
+    },
+    /// A user-named text file is not UTF-8.
+    #[cfg(not(target_arch = "wasm32"))]
+    #[error("{path}: {what} is not UTF-8 text (byte {offset})")]
+    NotText {
+        /// The path.
+        path: String,
+        /// What it was read as.
+        what: &'static str,
+        /// The first byte that is not UTF-8.
+        offset: u64,
+    },
+    /// A file could not be read (not in the browser).
+    #[cfg(not(target_arch = "wasm32"))]
     // Not a `source`: the message already carries the OS error, and `{e:#}` would print it twice.
     #[error("{path}: {error}")]
     Io {

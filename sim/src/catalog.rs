@@ -346,7 +346,8 @@ impl Catalog {
     /// Read and parse a catalog file.
     #[cfg(not(target_arch = "wasm32"))]
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|error| Error::Io { path: path.into(), error })?;
+        let text =
+            gazepick_core::io::file::read_text_capped(path, gazepick_core::io::file::MAX_TEXT_BYTES, "object catalog")?;
         Self::parse(&text, &path.display().to_string())
     }
 

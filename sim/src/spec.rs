@@ -12,6 +12,10 @@ use crate::error::{Error, Result};
 /// A closed range `[lo, hi]`.
 pub type Range = [f64; 2];
 
+/// Most scenes in one run (`count` in a spec, `--count`): a run keeps a line of its index per
+/// scene in memory. Larger batches are sharded (`--shard i/N`).
+pub const MAX_SCENES: usize = 1_000_000;
+
 /// Table surface texture.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -236,7 +240,8 @@ impl SceneSpec {
     /// Read and parse a spec file.
     #[cfg(not(target_arch = "wasm32"))]
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|error| Error::Io { path: path.into(), error })?;
+        let text =
+            gazepick_core::io::file::read_text_capped(path, gazepick_core::io::file::MAX_TEXT_BYTES, "scene spec")?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -270,6 +275,15 @@ impl SceneSpec {
                 Err(bad(table, key, format!("{r:?} must be a range lo <= hi inside [{lo}, {hi}]")))
             }
         };
+        if self.count > MAX_SCENES {
+            let at = text.lines().position(|l| l.trim_start().starts_with("count")).map_or(0, |k| k + 1);
+            return Err(Error::Field {
+                file: file.to_string(),
+                line: at,
+                field: "count".into(),
+                message: format!("{} scenes: at most {MAX_SCENES} in one run (shard larger batches)", self.count),
+            });
+        }
         let t = &self.table;
         range("table", "depth_m", t.depth_m, 0.3, 5.0)?;
         range("table", "width_m", t.width_m, 0.3, 5.0)?;

@@ -13,6 +13,11 @@ use crate::{Error, Result};
 /// Largest image side accepted from files (pixels).
 pub const MAX_IMAGE_SIDE_PX: u32 = 16_384;
 
+/// Most pixels of a depth image read from a file: 4096 x 4096, 16.8 M (an Xtion gives 0.3 M, the
+/// densest industrial depth cameras about 5 M). Its cloud takes 200 MB; at the side cap alone a
+/// 16384 x 16384 PNG of 560 KB would ask for 3.7 GB of points.
+pub const MAX_DEPTH_PIXELS: u64 = 4096 * 4096;
+
 /// A set of 3D points in one frame, metres.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PointCloud {
@@ -96,6 +101,13 @@ impl DepthImage {
                 what: "PNG side (px)",
                 value: w.max(h) as u64,
                 limit: MAX_IMAGE_SIDE_PX as u64,
+            });
+        }
+        if u64::from(w) * u64::from(h) > MAX_DEPTH_PIXELS {
+            return Err(Error::TooLarge {
+                what: "depth PNG pixels (width x height)",
+                value: u64::from(w) * u64::from(h),
+                limit: MAX_DEPTH_PIXELS,
             });
         }
         if info.color_type != png::ColorType::Grayscale || info.bit_depth != png::BitDepth::Sixteen {
@@ -234,5 +246,21 @@ mod tests {
         assert_eq!(DepthImage::from_png_mm(&png).expect("decode"), img);
         assert!(matches!(DepthImage::from_png_mm(&png[..png.len() / 2]), Err(Error::Png(_))));
         assert!(matches!(DepthImage::from_png_mm(b"not a png"), Err(Error::Png(_))));
+        // An 8192 x 8192 depth PNG (under the side cap, over the pixel cap): refused from its
+        // header, before a pixel is decoded.
+        let chunk = |kind: &[u8], data: &[u8]| {
+            let mut c = (data.len() as u32).to_be_bytes().to_vec();
+            c.extend_from_slice(kind);
+            c.extend_from_slice(data);
+            c.extend_from_slice(&crc32fast::hash(&c[4..]).to_be_bytes());
+            c
+        };
+        let mut big = b"\x89PNG\r\n\x1a\n".to_vec();
+        let ihdr = [&8192u32.to_be_bytes()[..], &8192u32.to_be_bytes()[..], &[16, 0, 0, 0, 0]].concat();
+        big.extend(chunk(b"IHDR", &ihdr));
+        big.extend(chunk(b"IDAT", &[]));
+        big.extend(chunk(b"IEND", &[]));
+        let err = DepthImage::from_png_mm(&big).expect_err("too many pixels").to_string();
+        assert!(err.contains("depth PNG pixels") && err.contains("67108864"), "{err}");
     }
 }

@@ -10,19 +10,39 @@ use glam::{Quat, Vec3};
 use crate::base::cloud::PointCloud;
 use crate::{Error, Result};
 
-/// Limits for untrusted PCD input.
+/// Limits for untrusted PCD input, checked against the header before anything is allocated.
 #[derive(Debug, Clone, Copy)]
 pub struct PcdLimits {
     /// Most points accepted (default 50 million).
     pub max_points: u64,
     /// Most header bytes (default 64 KiB).
     pub max_header_bytes: usize,
+    /// Most bytes the decode may allocate: the decompressed data (binary_compressed) plus the
+    /// points and colours (default 2 GiB, so a cloud and the estimate after it fit a 24 GiB
+    /// machine; a 640x480 frame needs 5 MB).
+    pub max_decode_bytes: u64,
 }
 
 impl Default for PcdLimits {
     fn default() -> Self {
-        Self { max_points: 50_000_000, max_header_bytes: 64 * 1024 }
+        Self { max_points: 50_000_000, max_header_bytes: 64 * 1024, max_decode_bytes: 2 << 30 }
     }
+}
+
+/// The fields a cloud is read from.
+struct Columns {
+    x: Field,
+    y: Field,
+    z: Field,
+    /// Packed colour (`rgb` or `rgba`).
+    color: Option<Field>,
+}
+
+/// Points and (when the file has them) colours.
+type Decoded = (Vec<Vec3>, Vec<[u8; 3]>);
+
+fn unpack_color(packed: u32) -> [u8; 3] {
+    [(packed >> 16) as u8, (packed >> 8) as u8, packed as u8]
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -250,127 +270,34 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
     if header.points > limits.max_points {
         return Err(Error::TooLarge { what: "PCD POINTS", value: header.points, limit: limits.max_points });
     }
-    let body = &bytes[data_pos..];
-    let field = |name: &str| header.fields.iter().find(|f| f.name == name);
-    let (fx, fy, fz) = match (field("x"), field("y"), field("z")) {
-        (Some(x), Some(y), Some(z)) => (x.clone(), y.clone(), z.clone()),
+    let field = |name: &str| header.fields.iter().find(|f| f.name == name).cloned();
+    let cols = match (field("x"), field("y"), field("z")) {
+        (Some(x), Some(y), Some(z)) => Columns { x, y, z, color: field("rgb").or_else(|| field("rgba")) },
         _ => {
             let names: Vec<&str> = header.fields.iter().map(|f| f.name.as_str()).collect();
             return Err(header_err("FIELDS", format!("x, y and z are required, got {names:?}")));
         }
     };
-    let fcol = field("rgb").or_else(|| field("rgba")).cloned();
-    let n = header.points as usize;
-    let mut points = Vec::new();
-    let mut colors: Vec<[u8; 3]> = Vec::new();
-    let push_color = |colors: &mut Vec<[u8; 3]>, packed: u32| {
-        colors.push([(packed >> 16) as u8, (packed >> 8) as u8, packed as u8]);
-    };
-    match header.data.as_str() {
-        "ascii" => {
-            let text = std::str::from_utf8(body)
-                .map_err(|_| Error::PcdData { encoding: "ascii", message: "not UTF-8".into() })?;
-            let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-            for i in 0..n {
-                let line = lines.next().ok_or_else(|| Error::PcdData {
-                    encoding: "ascii",
-                    message: format!("header says POINTS {n}, data ends after {i} points"),
-                })?;
-                let vals: Vec<&str> = line.split_whitespace().collect();
-                if vals.len() != header.values_per_point {
-                    return Err(Error::PcdData {
-                        encoding: "ascii",
-                        message: format!("point {i}: {} values, fields need {}", vals.len(), header.values_per_point),
-                    });
-                }
-                let num = |f: &Field| -> f64 {
-                    vals.get(f.value_index).and_then(|s| s.parse::<f64>().ok()).unwrap_or(f64::NAN)
-                };
-                points.push(Vec3::new(num(&fx) as f32, num(&fy) as f32, num(&fz) as f32));
-                if let Some(c) = &fcol {
-                    let s = vals.get(c.value_index).copied().unwrap_or("0");
-                    // PCL writes packed rgb either as a float's bits printed as float, or as an integer.
-                    let packed = if c.kind == Kind::F {
-                        s.parse::<f32>().map(f32::to_bits).unwrap_or(0)
-                    } else {
-                        s.parse::<u32>().unwrap_or(0)
-                    };
-                    push_color(&mut colors, packed);
-                }
-            }
-        }
-        "binary" => {
-            let need = n.saturating_mul(header.point_bytes);
-            if body.len() < need {
-                return Err(Error::PcdData {
-                    encoding: "binary",
-                    message: format!(
-                        "header says {n} points x {} bytes = {need} bytes, file has {}",
-                        header.point_bytes,
-                        body.len()
-                    ),
-                });
-            }
-            points.reserve(n);
-            for i in 0..n {
-                let base = i * header.point_bytes;
-                let val = |f: &Field| read_value(&body[base + f.offset..base + f.offset + f.size], f.kind);
-                points.push(Vec3::new(val(&fx) as f32, val(&fy) as f32, val(&fz) as f32));
-                if let Some(c) = &fcol {
-                    let b = &body[base + c.offset..base + c.offset + 4];
-                    push_color(&mut colors, u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
-                }
-            }
-        }
-        "binary_compressed" => {
-            let bad = |message: String| Error::PcdData { encoding: "binary_compressed", message };
-            let sizes = body.get(..8).ok_or_else(|| bad(format!("needs 8 size bytes, file has {}", body.len())))?;
-            let compressed = u32::from_le_bytes([sizes[0], sizes[1], sizes[2], sizes[3]]) as usize;
-            let uncompressed = u32::from_le_bytes([sizes[4], sizes[5], sizes[6], sizes[7]]) as usize;
-            let need = n.saturating_mul(header.point_bytes);
-            if uncompressed != need {
-                return Err(bad(format!(
-                    "uncompressed size {uncompressed} != POINTS {n} x {} bytes",
-                    header.point_bytes
-                )));
-            }
-            let data = body.get(8..8 + compressed).ok_or_else(|| {
-                bad(format!("compressed size {compressed} but only {} bytes follow", body.len().saturating_sub(8)))
-            })?;
-            // LZF expands at most ~264/3 times; a larger claim is a lie, refuse it before allocating.
-            if uncompressed > compressed.saturating_mul(90).saturating_add(64) {
-                return Err(bad(format!(
-                    "uncompressed size {uncompressed} impossible from {compressed} compressed bytes"
-                )));
-            }
-            let raw = lzf_decompress(data, uncompressed)?;
-            // Field-major layout: all values of field 0, then field 1, ...
-            let mut starts = Vec::with_capacity(header.fields.len());
-            let mut acc = 0usize;
-            for f in &header.fields {
-                starts.push(acc);
-                acc += n * f.size * f.count;
-            }
-            let start_of = |name: &str| header.fields.iter().position(|f| f.name == name).map(|k| starts[k]);
-            let (sx, sy, sz) = (start_of("x").unwrap_or(0), start_of("y").unwrap_or(0), start_of("z").unwrap_or(0));
-            let sc = fcol.as_ref().and_then(|c| start_of(&c.name));
-            points.reserve(n);
-            for i in 0..n {
-                let val = |s: usize, f: &Field| {
-                    let o = s + i * f.size * f.count;
-                    read_value(&raw[o..o + f.size], f.kind)
-                };
-                points.push(Vec3::new(val(sx, &fx) as f32, val(sy, &fy) as f32, val(sz, &fz) as f32));
-                if let Some(s) = sc {
-                    let o = s + i * 4;
-                    push_color(&mut colors, u32::from_le_bytes([raw[o], raw[o + 1], raw[o + 2], raw[o + 3]]));
-                }
-            }
-        }
+    // What the decode allocates: the data (decompressed) and the points and colours.
+    let per_point = header.point_bytes as u64 + 12 + if cols.color.is_some() { 3 } else { 0 };
+    let decode_bytes = header.points.saturating_mul(per_point);
+    if decode_bytes > limits.max_decode_bytes {
+        return Err(Error::TooLarge {
+            what: "PCD decode bytes (POINTS x (point size + 12, + 3 with colour))",
+            value: decode_bytes,
+            limit: limits.max_decode_bytes,
+        });
+    }
+    let body = &bytes[data_pos..];
+    let header_lines = header_text.lines().count();
+    let (mut points, colors) = match header.data.as_str() {
+        "ascii" => read_ascii(body, &header, &cols, header_lines)?,
+        "binary" => read_binary(body, &header, &cols)?,
+        "binary_compressed" => read_binary_compressed(body, &header, &cols)?,
         other => {
             return Err(header_err("DATA", format!("unknown encoding {other:?} (ascii, binary, binary_compressed)")))
         }
-    }
+    };
     for p in &mut points {
         if !p.is_finite() {
             *p = Vec3::NAN;
@@ -380,11 +307,138 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
     let _ = q; // Points are stored in the file frame; the viewpoint rotation only orients the sensor.
     Ok(PointCloud {
         points,
-        colors: fcol.map(|_| colors),
+        colors: cols.color.map(|_| colors),
         width: header.width as u32,
         height: header.height as u32,
         sensor_origin: t,
     })
+}
+
+/// `ascii` data: one point a line, values split by whitespace. A value that is not a number
+/// (`nan` is one), an integer field holding a fraction, a short line, too few or too many lines
+/// are errors naming the line (of the file) and the field.
+fn read_ascii(body: &[u8], header: &Header, cols: &Columns, header_lines: usize) -> Result<Decoded> {
+    let bad = |message: String| Error::PcdData { encoding: "ascii", message };
+    let text = std::str::from_utf8(body).map_err(|_| bad("not UTF-8".into()))?;
+    let n = header.points as usize;
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let (mut points, mut colors) = (Vec::with_capacity(n), Vec::new());
+    for i in 0..n {
+        let (k, line) =
+            lines.next().ok_or_else(|| bad(format!("header says POINTS {n}, data ends after {i} points")))?;
+        let line_no = header_lines + k + 1;
+        let vals: Vec<&str> = line.split_whitespace().collect();
+        if vals.len() != header.values_per_point {
+            return Err(bad(format!(
+                "line {line_no}: {} values, the fields need {}",
+                vals.len(),
+                header.values_per_point
+            )));
+        }
+        let token = |f: &Field| vals.get(f.value_index).copied().unwrap_or("");
+        let num = |f: &Field| -> Result<f64> {
+            let t = token(f);
+            let v: f64 = t.parse().map_err(|_| {
+                let hint = if t.contains(',') { " (a decimal comma? PCD uses points)" } else { "" };
+                bad(format!("line {line_no}, field {}: {t:?} is not a number{hint}", f.name))
+            })?;
+            if f.kind != Kind::F && v.fract() != 0.0 {
+                return Err(bad(format!("line {line_no}, field {}: {t:?} in a TYPE {:?} field", f.name, f.kind)));
+            }
+            Ok(v)
+        };
+        points.push(Vec3::new(num(&cols.x)? as f32, num(&cols.y)? as f32, num(&cols.z)? as f32));
+        if let Some(c) = &cols.color {
+            let t = token(c);
+            // PCL writes packed rgb either as a float's bits printed as float, or as an integer.
+            let packed =
+                if c.kind == Kind::F { t.parse::<f32>().ok().map(f32::to_bits) } else { t.parse::<u32>().ok() };
+            let packed =
+                packed.ok_or_else(|| bad(format!("line {line_no}, field {}: {t:?} is not a packed colour", c.name)))?;
+            colors.push(unpack_color(packed));
+        }
+    }
+    if let Some((k, _)) = lines.next() {
+        return Err(bad(format!(
+            "header says POINTS {n}, the data has more (line {} is point {})",
+            header_lines + k + 1,
+            n + 1
+        )));
+    }
+    Ok((points, colors))
+}
+
+/// `binary` data: points one after the other, `point_bytes` each.
+fn read_binary(body: &[u8], header: &Header, cols: &Columns) -> Result<Decoded> {
+    let n = header.points as usize;
+    let need = n.saturating_mul(header.point_bytes);
+    let bad = |message: String| Error::PcdData { encoding: "binary", message };
+    if body.len() < need {
+        return Err(bad(format!(
+            "header says {n} points x {} bytes = {need} bytes, file has {}",
+            header.point_bytes,
+            body.len()
+        )));
+    }
+    let extra = (body.len() - need) / header.point_bytes.max(1);
+    if extra > 0 {
+        return Err(bad(format!("header says POINTS {n}, the data holds {extra} more")));
+    }
+    let (mut points, mut colors) = (Vec::with_capacity(n), Vec::new());
+    for i in 0..n {
+        let base = i * header.point_bytes;
+        let val = |f: &Field| read_value(&body[base + f.offset..base + f.offset + f.size], f.kind);
+        points.push(Vec3::new(val(&cols.x) as f32, val(&cols.y) as f32, val(&cols.z) as f32));
+        if let Some(c) = &cols.color {
+            let b = &body[base + c.offset..base + c.offset + 4];
+            colors.push(unpack_color(u32::from_le_bytes([b[0], b[1], b[2], b[3]])));
+        }
+    }
+    Ok((points, colors))
+}
+
+/// `binary_compressed` data: compressed and uncompressed sizes, then LZF of the field-major
+/// layout (all values of field 0, then field 1, ...).
+fn read_binary_compressed(body: &[u8], header: &Header, cols: &Columns) -> Result<Decoded> {
+    let bad = |message: String| Error::PcdData { encoding: "binary_compressed", message };
+    let n = header.points as usize;
+    let sizes = body.get(..8).ok_or_else(|| bad(format!("needs 8 size bytes, file has {}", body.len())))?;
+    let compressed = u32::from_le_bytes([sizes[0], sizes[1], sizes[2], sizes[3]]) as usize;
+    let uncompressed = u32::from_le_bytes([sizes[4], sizes[5], sizes[6], sizes[7]]) as usize;
+    let need = n.saturating_mul(header.point_bytes);
+    if uncompressed != need {
+        return Err(bad(format!("uncompressed size {uncompressed} != POINTS {n} x {} bytes", header.point_bytes)));
+    }
+    let data = body.get(8..8 + compressed).ok_or_else(|| {
+        bad(format!("compressed size {compressed} but only {} bytes follow", body.len().saturating_sub(8)))
+    })?;
+    // LZF expands at most ~264/3 times; a larger claim is a lie, refuse it before allocating.
+    if uncompressed > compressed.saturating_mul(90).saturating_add(64) {
+        return Err(bad(format!("uncompressed size {uncompressed} impossible from {compressed} compressed bytes")));
+    }
+    let raw = lzf_decompress(data, uncompressed)?;
+    let mut starts = Vec::with_capacity(header.fields.len());
+    let mut acc = 0usize;
+    for f in &header.fields {
+        starts.push(acc);
+        acc += n * f.size * f.count;
+    }
+    let start_of = |name: &str| header.fields.iter().position(|f| f.name == name).map(|k| starts[k]);
+    let (sx, sy, sz) = (start_of("x").unwrap_or(0), start_of("y").unwrap_or(0), start_of("z").unwrap_or(0));
+    let sc = cols.color.as_ref().and_then(|c| start_of(&c.name));
+    let (mut points, mut colors) = (Vec::with_capacity(n), Vec::new());
+    for i in 0..n {
+        let val = |s: usize, f: &Field| {
+            let o = s + i * f.size * f.count;
+            read_value(&raw[o..o + f.size], f.kind)
+        };
+        points.push(Vec3::new(val(sx, &cols.x) as f32, val(sy, &cols.y) as f32, val(sz, &cols.z) as f32));
+        if let Some(s) = sc {
+            let o = s + i * 4;
+            colors.push(unpack_color(u32::from_le_bytes([raw[o], raw[o + 1], raw[o + 2], raw[o + 3]])));
+        }
+    }
+    Ok((points, colors))
 }
 
 fn find_data_line(bytes: &[u8]) -> Option<usize> {
@@ -500,7 +554,7 @@ fn lzf_compress_literal(raw: &[u8]) -> Vec<u8> {
 #[cfg(feature = "native")]
 pub fn read_pcd_file(path: impl AsRef<std::path::Path>) -> Result<PointCloud> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|error| Error::Io { path: path.display().to_string(), error })?;
+    let bytes = crate::io::file::read_capped(path, crate::io::file::MAX_PCD_BYTES, "PCD")?;
     read_pcd(&bytes)
 }
 
@@ -576,5 +630,44 @@ mod tests {
         assert!(err.to_string().contains("uncompressed size"), "{err}");
         assert!(read_pcd(b"").is_err());
         assert!(read_pcd(&[0xff; 100]).is_err());
+    }
+
+    #[test]
+    fn bad_values_name_the_line_and_field_and_extra_data_is_an_error() {
+        let ok = String::from_utf8(write_pcd(&sample_cloud(), PcdEncoding::Ascii)).expect("utf8");
+        let first = ok.lines().position(|l| l.starts_with("DATA")).expect("DATA") + 2;
+        let data: Vec<&str> = ok.lines().skip(first - 1).collect();
+        let with_first = |line: &str| ok.replacen(data[0], line, 1);
+        let x = data[0].split_whitespace().next().expect("x");
+        let rest: Vec<&str> = data[0].split_whitespace().skip(1).collect();
+        let cases = [
+            (with_first(&format!("abc {}", rest.join(" "))), format!("line {first}, field x: \"abc\" is not a number")),
+            (with_first(&format!("0,5 {}", rest.join(" "))), "a decimal comma".to_string()),
+            (format!("{ok}{}\n", data[0]), format!("line {} is point 5", first + 4)),
+        ];
+        for (text, needle) in cases {
+            let err = read_pcd(text.as_bytes()).expect_err(&needle).to_string();
+            assert!(err.contains(&needle), "expected {needle:?} in {err}");
+        }
+        // `nan` is a number; a fraction in an integer field is not.
+        assert!(read_pcd(with_first(&format!("nan {}", rest.join(" "))).as_bytes()).is_ok(), "{x}");
+        let int = ok.replace("TYPE F F F F", "TYPE I F F F");
+        let err = read_pcd(int.as_bytes()).expect_err("fraction in I").to_string();
+        assert!(err.contains("TYPE I field"), "{err}");
+        // Binary data with a whole extra point.
+        let mut bin = write_pcd(&sample_cloud(), PcdEncoding::Binary);
+        bin.extend_from_slice(&[0; 16]);
+        let err = read_pcd(&bin).expect_err("extra point").to_string();
+        assert!(err.contains("1 more"), "{err}");
+    }
+
+    #[test]
+    fn a_cloud_too_big_to_decode_is_refused_from_its_header() {
+        // 40 million points of 64 bytes: under the point cap, 3 GB to decode.
+        let header = "VERSION 0.7\nFIELDS x y z pad\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 13\nWIDTH 40000000\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 40000000\nDATA binary_compressed\n";
+        let mut bytes = header.as_bytes().to_vec();
+        bytes.extend_from_slice(&[0; 64]);
+        let err = read_pcd(&bytes).expect_err("too big").to_string();
+        assert!(err.contains("PCD decode bytes") && err.contains("exceeds the limit"), "{err}");
     }
 }

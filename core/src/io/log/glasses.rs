@@ -74,8 +74,7 @@ impl GlassesFrame {
             RgbData::Raw(img) => rgb8_from_image(img, topic)?,
             #[cfg(feature = "native")]
             RgbData::File(path) => {
-                let bytes =
-                    std::fs::read(path).map_err(|error| Error::Io { path: path.display().to_string(), error })?;
+                let bytes = crate::io::file::read_capped(path, crate::io::file::MAX_IMAGE_BYTES, "scene frame")?;
                 let hint = path.extension().and_then(|e| e.to_str()).unwrap_or("");
                 return rgb_from_compressed(&bytes, hint)
                     .map_err(|e| Error::Log { topic: path.display().to_string(), message: e.to_string() });

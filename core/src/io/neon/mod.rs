@@ -145,10 +145,7 @@ pub fn read_native_dir(dir: &std::path::Path) -> Result<NativeRecording> {
         if !meta.is_file() || name.ends_with(".mp4") || name.ends_with(".mjpeg") {
             continue;
         }
-        if meta.len() > MAX_FILE_BYTES {
-            return Err(Error::TooLarge { what: "recording file", value: meta.len(), limit: MAX_FILE_BYTES });
-        }
-        owned.insert(name, std::fs::read(&path).map_err(|e| io(&path, e))?);
+        owned.insert(name, crate::io::file::read_capped(&path, MAX_FILE_BYTES, "recording file")?);
     }
     let files: BTreeMap<String, &[u8]> = owned.iter().map(|(k, v)| (k.clone(), v.as_slice())).collect();
     read_native(&files)
