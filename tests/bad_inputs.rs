@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 mod common;
-use common::{gazepick, s};
+use common::{gazepick, rewrite, s};
 
 /// Exit code and stderr of `gazepick ARGS`.
 fn run(args: &[&str]) -> (i32, String) {
@@ -15,13 +15,15 @@ fn run(args: &[&str]) -> (i32, String) {
     (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
-/// One generated log with a short wearer trial, once per test run.
+/// One generated log with a short wearer trial (and the trial as a Pupil Cloud export beside
+/// it, `scene_00000_pupil`), once per test run.
 fn log() -> &'static PathBuf {
     static LOG: OnceLock<PathBuf> = OnceLock::new();
     LOG.get_or_init(|| {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("bad_inputs_log");
         let _ = std::fs::remove_dir_all(&dir);
-        let (code, err) = run(&["generate", "--count", "1", "--wearer", "--frame-step", "6", "--out", s(&dir)]);
+        let (code, err) =
+            run(&["generate", "--count", "1", "--wearer", "--pupil", "--frame-step", "6", "--out", s(&dir)]);
         assert_eq!(code, 0, "generate: {err}");
         dir.join("scene_00000.mcap")
     })
@@ -165,4 +167,52 @@ fn inputs_past_their_caps_are_refused_before_they_are_read_whole() {
     let (code, err) = run(&["generate", "--spec", s(&spec), "--out", s(&out)]);
     assert!(code == 1 && err.contains("big.toml:2") && err.contains("count"), "{code} {err}");
     assert!(!out.exists(), "a refused run created its output folder");
+}
+
+/// No exit 0 with a wrong answer (issue 22, part 3): a recording on another clock, fixations no
+/// recording has, a scene camera whose info disagrees with its frames.
+#[test]
+fn inputs_that_would_give_a_wrong_answer_are_errors() {
+    let l = log();
+    let export = l.with_file_name("scene_00000_pupil");
+    // The same recording, an hour late: its gaze never meets the robot's frames.
+    let (code, err) = run(&["run", s(l), "--glasses", s(&export), "--glasses-offset-ms", "3600000"]);
+    assert!(code == 1 && err.contains("do not overlap") && err.contains("--glasses-offset-ms"), "{code} {err}");
+    let (code, err) = run(&["run", s(l), "--glasses", s(&export)]);
+    assert!(matches!(code, 0 | 3), "the aligned recording: {code} {err}");
+    // A fixation from -2^62 to 2^62 ns.
+    let dir = tempfile::tempdir().expect("tmp");
+    let bad = dir.path().join("export");
+    std::fs::create_dir(&bad).expect("mkdir");
+    for f in std::fs::read_dir(&export).expect("ls") {
+        let f = f.expect("entry").path();
+        if f.is_file() {
+            std::fs::copy(&f, bad.join(f.file_name().expect("name"))).expect("copy");
+        }
+    }
+    let csv = std::fs::read_to_string(bad.join("fixations.csv")).expect("fixations.csv");
+    let mut lines: Vec<String> = csv.lines().map(String::from).collect();
+    let mut cols: Vec<String> = lines[1].split(',').map(String::from).collect();
+    (cols[3], cols[4]) = ((-(1i64 << 62)).to_string(), (1i64 << 62).to_string());
+    lines[1] = cols.join(",");
+    std::fs::write(bad.join("fixations.csv"), lines.join("\n") + "\n").expect("write");
+    let (code, err) = run(&["eval", "fixations", s(&bad)]);
+    assert!(code == 1 && err.contains("fixations.csv") && err.contains("stamps no recording has"), "{code} {err}");
+    // The glasses' camera info two pixels wider than the frames.
+    let wide = dir.path().join("wide.mcap");
+    rewrite(
+        l,
+        &wide,
+        |topic, data| {
+            if topic != "/glasses/scene/camera_info" {
+                return Some(data.to_vec());
+            }
+            let mut info = gazepick_core::io::log::camera_info_from_cdr(data).expect("info");
+            info.width += 2;
+            Some(info.encode())
+        },
+        None,
+    );
+    let (code, err) = run(&["run", s(&wide)]);
+    assert!(code == 1 && err.contains("scene camera's info says"), "{code} {err}");
 }

@@ -584,6 +584,36 @@ pub fn replay(
     })
 }
 
+/// A glasses recording from elsewhere must share the robot log's clock: its gaze must overlap
+/// the robot frames' time range (within a minute), else no trigger can meet an estimate and
+/// every answer would be a guess across clocks. The error names both ranges and the offset flag.
+fn check_overlap(frames: &[RobotFrame], glasses: &GlassesLog, input: &str) -> Result<()> {
+    let (Some(r0), Some(r1)) = (frames.iter().map(|f| f.stamp_ns).min(), frames.iter().map(|f| f.stamp_ns).max())
+    else {
+        return Ok(());
+    };
+    let (Some(g0), Some(g1)) = (glasses.gaze.first().map(|g| g.stamp_ns), glasses.gaze.last().map(|g| g.stamp_ns))
+    else {
+        return Ok(());
+    };
+    const SLACK_NS: i64 = 60_000_000_000;
+    if g1.saturating_add(SLACK_NS) < r0 || g0.saturating_sub(SLACK_NS) > r1 {
+        let s = |ns: i64| ns as f64 * 1e-9;
+        return Err(run_error(
+            input,
+            format!(
+                "the glasses recording's gaze ({:.3}..{:.3} s) and the log's robot frames ({:.3}..{:.3} s) do not overlap: the clocks differ by {:.1} s; align them with --glasses-offset-ms",
+                s(g0),
+                s(g1),
+                s(r0),
+                s(r1),
+                s(r0) - s(g0)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The whole method on an MCAP log named `input`: its robot side, and its glasses side unless
 /// `glasses` brings one from elsewhere (a Pupil Labs recording).
 pub fn run_log(
@@ -597,7 +627,10 @@ pub fn run_log(
     let log = read_robot_log(bytes, &opts.log).map_err(context(format!("reading the robot side of {input}")))?;
     let (estimates, images, warnings) = robot_estimates(&log.frames, input, opts, clock)?;
     let glasses = match glasses {
-        Some(g) => g,
+        Some(g) => {
+            check_overlap(&log.frames, &g, input)?;
+            g
+        }
         None => {
             read_glasses_log(bytes, &opts.glasses).map_err(context(format!("reading the glasses side of {input}")))?
         }

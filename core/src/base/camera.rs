@@ -85,6 +85,13 @@ impl Distortion {
     }
 }
 
+/// Smallest focal length accepted, px.
+pub const MIN_FOCAL_PX: f64 = 1e-3;
+/// Largest focal length accepted, px.
+pub const MAX_FOCAL_PX: f64 = 1e5;
+/// Largest distortion coefficient accepted (by magnitude).
+pub const MAX_DISTORTION: f64 = 1e3;
+
 /// A calibrated pinhole camera: intrinsics, distortion and image size.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraModel {
@@ -139,6 +146,8 @@ impl CameraModel {
         }
     }
 
+    /// The checks every camera passes: a size, focal lengths and principal point of a real
+    /// camera, finite and bounded distortion.
     fn validate(&self) -> Result<()> {
         let bad = |field: &'static str, value: f64, message: &'static str| {
             Err(Error::Camera { field, value: value.to_string(), message })
@@ -154,11 +163,28 @@ impl CameraModel {
             if !(v.is_finite() && v > 0.0) {
                 return bad(field, v, "focal length must be finite and positive");
             }
+            // A real camera's focal length in pixels: from a fisheye's ~100 to a telephoto's
+            // tens of thousands. Outside, the values were written in other units or are garbage.
+            if !(MIN_FOCAL_PX..=MAX_FOCAL_PX).contains(&v) {
+                return bad(field, v, "focal length must be within 1e-3..=1e5 px");
+            }
         }
+        // The principal point may lie outside the image (crops), but not far outside.
+        let reach = 4.0 * f64::from(self.width_px.max(self.height_px));
         for (field, v) in [("cx", self.cx), ("cy", self.cy)] {
             if !v.is_finite() {
                 return bad(field, v, "principal point must be finite");
             }
+            if v.abs() > reach {
+                return bad(field, v, "principal point must lie within 4 image sizes of the image");
+            }
+        }
+        if let Some(c) = self.distortion.coefficients().iter().find(|c| c.abs() > MAX_DISTORTION) {
+            return Err(Error::Camera {
+                field: "D",
+                value: c.to_string(),
+                message: "distortion coefficients must be within -1e3..=1e3",
+            });
         }
         if self.distortion.coefficients().iter().any(|c| !c.is_finite()) {
             return Err(Error::Camera {
@@ -381,6 +407,17 @@ mod tests {
         assert!(err.to_string().contains("fx"), "{err}");
         let err = CameraModel::from_camera_info_json(b"{\"width\": 3").expect_err("truncated");
         assert!(err.to_string().contains("camera info"), "{err}");
+        // Values no camera has: named by field.
+        for (k, d, field) in [
+            ("[1e-300,0,319.5,0,570,239.5,0,0,1]", "[]", "fx"),
+            ("[570,0,319.5,0,2e5,239.5,0,0,1]", "[]", "fy"),
+            ("[570,0,1e9,0,570,239.5,0,0,1]", "[]", "cx"),
+            ("[570,0,319.5,0,570,239.5,0,0,1]", "[5000,0,0,0,0]", "D"),
+        ] {
+            let json = format!(r#"{{"width":640,"height":480,"distortion_model":"plumb_bob","d":{d},"k":{k}}}"#);
+            let err = CameraModel::from_camera_info_json(json.as_bytes()).expect_err(field).to_string();
+            assert!(err.contains(field), "{field}: {err}");
+        }
     }
 
     #[test]

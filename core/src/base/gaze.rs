@@ -3,6 +3,8 @@
 //! Gaze points are in scene-camera pixels (distorted image, `u` right, `v` down, pixel centres
 //! at integers), time stamps in ns on the glasses' clock (UTC in practice).
 
+use crate::{Error, Result};
+
 /// One gaze sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GazeSample {
@@ -73,6 +75,52 @@ impl GazeRecording {
                 .collect(),
             blinks: self.blinks.iter().map(|b| Blink { start_ns: s(b.start_ns), end_ns: s(b.end_ns), ..*b }).collect(),
             camera: self.camera,
+        }
+    }
+}
+
+/// Longest fixation a recording may claim: a minute (real ones last 0.1 to a few seconds; a
+/// reader that finds longer has misread its stamps).
+pub const MAX_FIXATION_NS: i64 = 60_000_000_000;
+
+/// Fixations of a recording (`file`, for messages) that can be real: each ends after it starts
+/// and lasts at most [`MAX_FIXATION_NS`].
+pub fn check_fixations(fixations: &[Fixation], file: &str) -> Result<()> {
+    for f in fixations {
+        let span = i128::from(f.end_ns) - i128::from(f.start_ns);
+        if span < 0 || span > i128::from(MAX_FIXATION_NS) {
+            return Err(Error::Table {
+                file: file.to_string(),
+                line: 0,
+                column: "start/end timestamp [ns]".into(),
+                message: format!(
+                    "fixation {} from {} to {} ns {}: stamps no recording has",
+                    f.id,
+                    f.start_ns,
+                    f.end_ns,
+                    if span < 0 {
+                        "ends before it starts".to_string()
+                    } else {
+                        format!("lasts {:.0} s", span as f64 * 1e-9)
+                    }
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fixations_that_cannot_be_real_are_refused() {
+        let f = |start_ns, end_ns| Fixation { id: 7, start_ns, end_ns, x_px: 0.0, y_px: 0.0 };
+        assert!(check_fixations(&[f(0, 300_000_000), f(1, 1)], "f.csv").is_ok());
+        for bad in [f(1 << 62, -(1 << 62)), f(-(1 << 62), 1 << 62), f(0, MAX_FIXATION_NS + 1)] {
+            let e = check_fixations(&[bad], "f.csv").expect_err("not real").to_string();
+            assert!(e.contains("f.csv") && e.contains("fixation 7"), "{e}");
         }
     }
 }

@@ -168,13 +168,18 @@ pub struct FixationAgreement {
 
 /// Match `detected` to `reference` one to one (greedy by overlap): a pair counts when their
 /// temporal intersection covers at least half of the longer one.
+/// Spans are computed in `i128`, so no stamp makes them wrap (the readers refuse stamps that
+/// cannot be real: [`crate::base::gaze::check_fixations`]).
 pub fn fixation_agreement(reference: &[Fixation], detected: &[Fixation]) -> FixationAgreement {
-    let overlap = |a: &Fixation, b: &Fixation| (a.end_ns.min(b.end_ns) - a.start_ns.max(b.start_ns)).max(0);
-    let mut pairs: Vec<(i64, usize, usize)> = Vec::new();
+    let overlap = |a: &Fixation, b: &Fixation| {
+        (i128::from(a.end_ns.min(b.end_ns)) - i128::from(a.start_ns.max(b.start_ns))).max(0)
+    };
+    let span = |f: &Fixation| i128::from(f.end_ns) - i128::from(f.start_ns);
+    let mut pairs: Vec<(i128, usize, usize)> = Vec::new();
     for (i, r) in reference.iter().enumerate() {
         for (j, d) in detected.iter().enumerate() {
             let o = overlap(r, d);
-            let longer = (r.end_ns - r.start_ns).max(d.end_ns - d.start_ns).max(1);
+            let longer = span(r).max(span(d)).max(1);
             if 2 * o >= longer {
                 pairs.push((o, i, j));
             }
@@ -190,8 +195,9 @@ pub fn fixation_agreement(reference: &[Fixation], detected: &[Fixation]) -> Fixa
         used_r[i] = true;
         used_d[j] = true;
         matched += 1;
-        onset += (detected[j].start_ns - reference[i].start_ns).abs() as f64 * 1e-6;
-        offset += (detected[j].end_ns - reference[i].end_ns).abs() as f64 * 1e-6;
+        let gap = |a: i64, b: i64| (i128::from(a) - i128::from(b)).abs() as f64 * 1e-6;
+        onset += gap(detected[j].start_ns, reference[i].start_ns);
+        offset += gap(detected[j].end_ns, reference[i].end_ns);
     }
     let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
     let (precision, recall) = (ratio(matched, detected.len()), ratio(matched, reference.len()));
@@ -212,6 +218,17 @@ pub fn fixation_agreement(reference: &[Fixation], detected: &[Fixation]) -> Fixa
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn agreement_does_not_wrap_on_extreme_stamps() {
+        let f = |start_ns, end_ns| Fixation { id: 1, start_ns, end_ns, x_px: 0.0, y_px: 0.0 };
+        let wide = [f(-(1 << 62), 1 << 62)];
+        let a = fixation_agreement(&wide, &[f(0, 300_000_000)]);
+        assert_eq!((a.matched, a.f1), (0, 0.0), "a tiny fixation cannot cover half of a huge one");
+        let a = fixation_agreement(&wide, &wide);
+        assert_eq!((a.matched, a.f1), (1, 1.0));
+        assert!(a.onset_error_ms == 0.0 && a.offset_error_ms == 0.0);
+    }
     use crate::base::gaze::GazeRecording;
 
     fn samples(points: &[(i64, f32, f32)]) -> Vec<GazeSample> {

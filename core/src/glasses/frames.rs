@@ -85,7 +85,18 @@ impl SceneFrames for LogFrames<'_> {
     }
     fn frame(&mut self, stamp_ns: i64, _region: Option<BoxPx>) -> Result<Option<FramePart>> {
         let Some(frame) = self.log.frame_at(stamp_ns) else { return Ok(None) };
-        frame.decode(&self.log.image_topic).map(|image| Some(FramePart::whole(image)))
+        let image = frame.decode(&self.log.image_topic)?;
+        let cam = &self.log.camera;
+        if (image.width_px, image.height_px) != (cam.width_px, cam.height_px) {
+            return Err(Error::Log {
+                topic: self.log.image_topic.clone(),
+                message: format!(
+                    "the frame at {stamp_ns} ns is {}x{} px but the scene camera's info says {}x{}",
+                    image.width_px, image.height_px, cam.width_px, cam.height_px
+                ),
+            });
+        }
+        Ok(Some(FramePart::whole(image)))
     }
 }
 

@@ -14,7 +14,7 @@
 //! order are fine. [`cloud_export_files`] writes the same layout (what the simulator exports).
 
 use crate::base::camera::CameraModel;
-use crate::base::gaze::{Blink, Fixation, GazeRecording, GazeSample};
+use crate::base::gaze::{check_fixations, Blink, Fixation, GazeRecording, GazeSample};
 use crate::{Error, Result};
 
 /// The files of one export, as bytes (`None`: not in the export).
@@ -188,6 +188,7 @@ pub fn read_cloud_export(export: &CloudExport<'_>) -> Result<GazeRecording> {
             }
             rec.fixations.push(f);
         }
+        check_fixations(&rec.fixations, "fixations.csv")?;
     }
     if let Some(bytes) = export.blinks_csv {
         let t = Table::parse("blinks.csv", bytes)?;

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 
 use crate::base::camera::CameraModel;
-use crate::base::gaze::{Blink, Fixation, GazeSample};
+use crate::base::gaze::{check_fixations, Blink, Fixation, GazeSample};
 use crate::io::neon::dtype::{Dtype, Scalar};
 use crate::io::neon::{neon_scene_camera, NativeRecording, Stream};
 use crate::{Error, Result};
@@ -216,6 +216,8 @@ pub(super) fn read_events_of_the_eyes(
             }
         }
     }
+
+    check_fixations(&out.recording.fixations, "fixations psN.raw")?;
 
     // Blinks.
     let blink_parts = parts(files, "blinks", ".raw");
