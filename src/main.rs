@@ -164,13 +164,16 @@ fn run(cli: Cli) -> Result<()> {
         Command::Demo { seed, sim: true, json, .. } => demo_sim(seed, json),
         Command::Estimate { input, at, depth_topic, base_frame, camera_info, pose, paper, no_table_hull, json } => {
             let log = LogSelect { at_s: at, depth_topic, base_frame };
-            let cloud = load_cloud(&input, camera_info.as_deref(), pose.as_deref(), &log)?;
+            let (cloud, frame) = load_cloud(&input, camera_info.as_deref(), pose.as_deref(), &log)?;
             let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             opts.within_table_hull = !no_table_hull;
             let est = timed_estimate(&cloud, &opts).with_context(|| format!("estimating {}", input.display()))?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&report::scene_json(&est))?);
+                let mut v = report::scene_json(&est);
+                v["frame"] = serde_json::Value::from(frame);
+                println!("{}", serde_json::to_string_pretty(&v)?);
             } else {
+                println!("frame: {frame}");
                 print!("{}", report::scene_table(&est));
             }
             Ok(())
@@ -195,7 +198,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Dataset(args) => generate::dataset(&args),
         Command::Bench { input, camera_info, repeat } => {
-            let cloud = load_cloud(
+            let (cloud, _) = load_cloud(
                 &input,
                 camera_info.as_deref(),
                 None,
@@ -329,8 +332,9 @@ struct LogSelect {
     base_frame: String,
 }
 
-/// The robot frame of an MCAP log as a cloud in the base frame (or `pose`'s frame).
-fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Result<PointCloud> {
+/// The robot frame of an MCAP log as a cloud in the base frame (or `pose`'s frame), and the name
+/// of that frame.
+fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Result<(PointCloud, String)> {
     let opts = gazepick_core::io::log::LogOptions {
         depth_topic: sel.depth_topic.clone(),
         base_frame: sel.base_frame.clone(),
@@ -351,27 +355,41 @@ fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Resu
         None => log.frames.iter().find(|f| f.base_from_camera.is_some()).or(log.frames.first()),
     }
     .with_context(|| format!("{}: no depth frame", input.display()))?;
-    let base_from_camera = match (pose, frame.base_from_camera) {
-        (Some(p), _) => p,
-        (None, Some(t)) => t,
+    let (base_from_camera, name) = match (pose, frame.base_from_camera) {
+        (Some(p), _) => (p, POSE_FRAME.to_string()),
+        (None, Some(t)) => (t, log.base_frame.clone()),
         (None, None) => {
             eprintln!(
-                "warning: {}: no TF from {:?} to {:?} at {:.3} s; the output is in the camera frame",
+                "warning: {}: no TF from {:?} to {:?} at {:.3} s (TF frames: {:?}); the output is in the camera frame",
                 input.display(),
                 frame.frame_id,
-                sel.base_frame,
-                (frame.stamp_ns - first) as f64 * 1e-9
+                log.base_frame,
+                (frame.stamp_ns - first) as f64 * 1e-9,
+                log.tf.frames()
             );
-            DAffine3::IDENTITY
+            (DAffine3::IDENTITY, frame.frame_id.clone())
         }
     };
-    cloud_from_depth(&frame.depth, &frame.camera, &base_from_camera)
-        .with_context(|| format!("{} at {} ns on {}", input.display(), frame.stamp_ns, frame.topic))
+    let cloud = cloud_from_depth(&frame.depth, &frame.camera, &base_from_camera)
+        .with_context(|| format!("{} at {} ns on {}", input.display(), frame.stamp_ns, frame.topic))?;
+    Ok((cloud, name))
 }
 
-fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>, log: &LogSelect) -> Result<PointCloud> {
+/// The frame name reported for results moved by `--pose`.
+const POSE_FRAME: &str = "--pose";
+
+/// The input as a cloud, and the name of the frame it is in: the log's base frame (or the
+/// camera's without TF), `pcd` (the file's own frame) or `camera` (a depth PNG), `--pose` when
+/// moved by `--pose`.
+fn load_cloud(
+    input: &Path,
+    camera_info: Option<&Path>,
+    pose: Option<&Path>,
+    log: &LogSelect,
+) -> Result<(PointCloud, String)> {
     let ext = input.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let pose = pose.map(load_pose).transpose()?;
+    let named = |own: &str| if pose.is_some() { POSE_FRAME.to_string() } else { own.to_string() };
     match ext.as_str() {
         "mcap" => cloud_from_log(input, pose, log),
         "pcd" => {
@@ -384,15 +402,16 @@ fn load_cloud(input: &Path, camera_info: Option<&Path>, pose: Option<&Path>, log
                 }
                 cloud.sensor_origin = t32.transform_point3(cloud.sensor_origin);
             }
-            Ok(cloud)
+            Ok((cloud, named("pcd")))
         }
         "png" => {
             let info = camera_info.context("a depth PNG needs --camera-info")?;
             let cam = load_camera_info(info)?;
             let depth = DepthImage::from_png_mm(&read_capped(input, MAX_IMAGE_BYTES, "depth PNG")?)
                 .with_context(|| format!("reading depth PNG {}", input.display()))?;
-            Ok(cloud_from_depth(&depth, &cam, &pose.unwrap_or(DAffine3::IDENTITY))
-                .with_context(|| format!("{} with {}", input.display(), info.display()))?)
+            let cloud = cloud_from_depth(&depth, &cam, &pose.unwrap_or(DAffine3::IDENTITY))
+                .with_context(|| format!("{} with {}", input.display(), info.display()))?;
+            Ok((cloud, named("camera")))
         }
         other => bail!("{}: unsupported input type {other:?} (expected .pcd, .png or .mcap)", input.display()),
     }

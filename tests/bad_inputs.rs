@@ -216,3 +216,41 @@ fn inputs_that_would_give_a_wrong_answer_are_errors() {
     let (code, err) = run(&["run", s(&wide)]);
     assert!(code == 1 && err.contains("scene camera's info says"), "{code} {err}");
 }
+
+/// `estimate LOG --json` names the frame of its output, and finds the base frame a user expects:
+/// `base_link`, else `base_footprint`, else the TF tree's single root; the superquadrics do not
+/// move with the name.
+#[test]
+fn estimate_names_its_frame_and_finds_the_robot_base() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let estimate = |log: &Path| -> serde_json::Value {
+        let out = gazepick(&["estimate", s(log), "--json"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).expect("json")
+    };
+    let original = estimate(log());
+    assert_eq!(original["frame"], "base_link");
+    for root in ["base_footprint", "odom"] {
+        let renamed = dir.path().join(format!("{root}.mcap"));
+        rewrite(
+            log(),
+            &renamed,
+            |topic, data| {
+                if !topic.starts_with("/tf") {
+                    return Some(data.to_vec());
+                }
+                let mut tf = gazepick_core::io::log::tf_message_from_cdr(data).expect("tf");
+                for t in &mut tf.transforms {
+                    if t.header.frame_id == "base_link" {
+                        t.header.frame_id = root.into();
+                    }
+                }
+                Some(tf.encode())
+            },
+            None,
+        );
+        let v = estimate(&renamed);
+        assert_eq!(v["frame"], root, "{v}");
+        assert_eq!(v["objects"], original["objects"], "{root}: the objects moved");
+    }
+}

@@ -625,6 +625,9 @@ pub fn run_log(
     clock: &dyn Fn() -> f64,
 ) -> Result<Run> {
     let log = read_robot_log(bytes, &opts.log).map_err(context(format!("reading the robot side of {input}")))?;
+    // The base frame the log's TF really has (`base_footprint`, the tree's root) from here on.
+    let opts =
+        &RunOptions { log: LogOptions { base_frame: log.base_frame.clone(), ..opts.log.clone() }, ..opts.clone() };
     let (estimates, images, warnings) = robot_estimates(&log.frames, input, opts, clock)?;
     let glasses = match glasses {
         Some(g) => {

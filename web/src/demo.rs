@@ -45,6 +45,7 @@ struct Loaded {
     background: Option<TableColourModel>,
     wearer: Option<Wearer>,
     tf: TfBuffer,
+    base_frame: String,
     summary: Summary,
 }
 
@@ -54,6 +55,8 @@ struct Incoming<'a> {
     input: Input,
     frames: &'a [RobotFrame],
     tf: TfBuffer,
+    /// The robot frame the log's TF has ([`gazepick_core::io::log::RobotLog::base_frame`]).
+    base_frame: String,
     glasses: Option<GlassesLog>,
     /// The log's bytes, for its ground truth (generated logs).
     log_bytes: Option<&'a [u8]>,
@@ -126,6 +129,9 @@ impl Demo {
     /// The pipeline's options with `which`: its unsure distance and glasses mask rule.
     fn options_for(&self, which: EmbedderKind) -> Result<RunOptions> {
         let mut o = self.options.clone();
+        if let Some(l) = &self.loaded {
+            o.log.base_frame = l.base_frame.clone();
+        }
         o.identify.max_distance = which.max_distance(self.network.as_ref(), 0.0)?;
         o.glasses_background = which.glasses_background();
         Ok(o)
@@ -250,6 +256,7 @@ impl Demo {
             input,
             frames: &robot.frames,
             tf: robot.tf,
+            base_frame: robot.base_frame,
             glasses,
             log_bytes: Some(bytes),
             read_ms: t1 - t0,
@@ -269,6 +276,7 @@ impl Demo {
             input: Input::Cloud,
             frames: std::slice::from_ref(&frame),
             tf: TfBuffer::default(),
+            base_frame: self.options.log.base_frame.clone(),
             glasses: None,
             log_bytes: None,
             read_ms: t1 - t0,
@@ -277,10 +285,12 @@ impl Demo {
 
     /// Estimate the robot side, crop, embed and replay; keep the old input on any error.
     fn install(&mut self, incoming: Incoming<'_>) -> Result<&Summary> {
-        let Incoming { name, input, frames, tf, glasses, log_bytes, read_ms } = incoming;
+        let Incoming { name, input, frames, tf, base_frame, glasses, log_bytes, read_ms } = incoming;
         let clock = &self.clock;
         let t1 = clock();
-        let (mut estimates, mut images, warnings) = robot_estimates(frames, name, &self.options, clock.as_ref())?;
+        let mut opts = self.options.clone();
+        opts.log.base_frame = base_frame.clone();
+        let (mut estimates, mut images, warnings) = robot_estimates(frames, name, &opts, clock.as_ref())?;
         let (Some(estimate), Some(image)) = (estimates.pop(), images.pop()) else {
             return Err(Error::Run { input: name.into(), message: "no robot depth frame in the log".into() });
         };
@@ -326,6 +336,7 @@ impl Demo {
             background,
             wearer,
             tf,
+            base_frame,
             summary,
         });
         let rest = (|| -> Result<[f64; 2]> {

@@ -219,6 +219,9 @@ pub struct RobotLog {
     pub topics: Vec<TopicInfo>,
     /// Every transform of `/tf` and `/tf_static`.
     pub tf: TfBuffer,
+    /// The robot frame the frames' poses are in: [`LogOptions::base_frame`] when TF knows it,
+    /// else as [`TfBuffer::base_frame`] finds it.
+    pub base_frame: String,
 }
 
 /// Read robot frames from MCAP bytes (ROS 1 or ROS 2 messages, decoded from the log's own
@@ -255,7 +258,9 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
             .or_else(|| rgb_msgs.keys().find(|t| !t.contains("glasses")).cloned())
             .unwrap_or_default(),
     };
+    let base_frame = tf.base_frame(&opts.base_frame);
     let pairing = Pairing {
+        base_frame,
         rgb: rgb_msgs.remove(&rgb_topic).unwrap_or_default(),
         // camera_info beside the image topic: /ns/depth/image_raw -> /ns/depth/camera_info.
         info_topic: match &opts.camera_info_topic {
@@ -274,7 +279,7 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
     let frames = (depth_msgs.remove(&pairing.depth_topic).unwrap_or_default().into_iter())
         .map(|img| pairing.frame(img, opts))
         .collect::<Result<Vec<_>>>()?;
-    Ok(RobotLog { frames, topics, tf: pairing.tf })
+    Ok(RobotLog { frames, topics, tf: pairing.tf, base_frame: pairing.base_frame })
 }
 
 /// What one pass over the log keeps: every topic's count, the depth and colour images (colour
@@ -355,6 +360,7 @@ impl Collected {
 
 /// What a depth image is paired with: the chosen topics, the colour images, camera infos and TF.
 struct Pairing {
+    base_frame: String,
     depth_topic: String,
     info_topic: String,
     rgb_topic: String,
@@ -414,13 +420,13 @@ impl Pairing {
                     .map(|(_, i)| CameraModel::from_camera_info(i))
                     .transpose()
                     .map_err(|e| Error::Log { topic: self.rgb_info_topic.clone(), message: e.to_string() })?;
-                (cam, self.tf.lookup(&opts.base_frame, &r.header.frame_id, rs))
+                (cam, self.tf.lookup(&self.base_frame, &r.header.frame_id, rs))
             }
             None => (None, None),
         };
         Ok(RobotFrame {
             stamp_ns: stamp,
-            base_from_camera: self.tf.lookup(&opts.base_frame, &img.header.frame_id, stamp),
+            base_from_camera: self.tf.lookup(&self.base_frame, &img.header.frame_id, stamp),
             frame_id: img.header.frame_id,
             depth,
             camera,

@@ -71,6 +71,40 @@ impl TfBuffer {
         None
     }
 
+    /// The roots of the TF tree: frames that are some transform's parent and no transform's
+    /// child, sorted.
+    pub fn roots(&self) -> Vec<String> {
+        let children: std::collections::BTreeSet<&str> =
+            self.statics.keys().chain(self.dynamic.keys()).map(String::as_str).collect();
+        let mut roots: Vec<String> = (self.statics.values().map(|(p, _)| p.as_str()))
+            .chain(self.dynamic.values().flat_map(|v| v.iter().map(|s| s.1.as_str())))
+            .filter(|p| !children.contains(p))
+            .map(String::from)
+            .collect();
+        roots.sort();
+        roots.dedup();
+        roots
+    }
+
+    /// The robot frame results go in when `wanted` is asked for: `wanted` when TF knows it; else
+    /// `base_footprint` when TF knows it (robots whose tree starts there); else the tree's root
+    /// when it has exactly one; else `wanted` (then no frame reaches it, and results stay in the
+    /// camera frame with a warning).
+    pub fn base_frame(&self, wanted: &str) -> String {
+        let known = self.frames();
+        let knows = |f: &str| known.iter().any(|k| k == f);
+        if knows(wanted) {
+            return wanted.to_string();
+        }
+        if knows("base_footprint") {
+            return "base_footprint".into();
+        }
+        match self.roots().as_slice() {
+            [only] => only.clone(),
+            _ => wanted.to_string(),
+        }
+    }
+
     /// Every frame the buffer knows, sorted.
     pub fn frames(&self) -> Vec<String> {
         let mut f: Vec<String> = self
