@@ -254,3 +254,46 @@ fn estimate_names_its_frame_and_finds_the_robot_base() {
         assert_eq!(v["objects"], original["objects"], "{root}: the objects moved");
     }
 }
+
+/// A glasses frame that does not decode whole (a truncated JPEG) is skipped with a counted
+/// warning, not decoded half grey: the other frames still answer.
+#[test]
+fn truncated_glasses_frames_are_skipped_with_a_warning() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let cut = dir.path().join("cut.mcap");
+    let mut k = 0;
+    rewrite(
+        log(),
+        &cut,
+        |topic, data| {
+            if topic != "/glasses/scene/image" {
+                return Some(data.to_vec());
+            }
+            k += 1;
+            let mut img = gazepick_core::io::log::compressed_image_from_cdr(data).expect("image");
+            if k % 2 == 0 {
+                img.data.truncate(img.data.len() / 2);
+            }
+            Some(img.encode())
+        },
+        None,
+    );
+    let out = gazepick(&["run", s(&cut), "--json"]);
+    assert!(matches!(out.status.code(), Some(0 | 3)), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let warnings = report["warnings"].as_array().expect("warnings");
+    assert!(
+        warnings.iter().any(|w| w.as_str().is_some_and(|w| w.contains("did not decode") && w.contains("truncated"))),
+        "{warnings:?}"
+    );
+    // Every trigger is answered from its whole frames, or skipped when it had none.
+    let count = |r: &serde_json::Value, k: &str| r[k].as_array().map_or(0, Vec::len);
+    let whole = gazepick(&["run", s(log()), "--json"]);
+    let whole: serde_json::Value = serde_json::from_slice(&whole.stdout).expect("json");
+    assert!(count(&report, "answers") >= 1, "{report}");
+    assert_eq!(
+        count(&report, "answers") + count(&report, "skipped"),
+        count(&whole, "answers") + count(&whole, "skipped"),
+        "triggers lost"
+    );
+}

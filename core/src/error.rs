@@ -201,6 +201,16 @@ pub enum Error {
         message: String,
     },
 
+    /// One glasses frame could not be decoded (truncated, corrupt): it is skipped, with a warning.
+    #[error("{topic}: the frame at {stamp_ns} ns: {message}")]
+    BadFrame {
+        /// The image topic (or folder).
+        topic: String,
+        /// The frame's stamp, ns.
+        stamp_ns: i64,
+        /// What the decoder said.
+        message: String,
+    },
     /// A log cannot be run: a side is missing, or its parts disagree.
     #[error("{input}: {message}")]
     Run {

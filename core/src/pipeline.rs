@@ -548,6 +548,7 @@ pub fn replay(
         Ok(())
     };
     let mut oriented = 0u64;
+    let mut bad_frames: Vec<String> = Vec::new();
     for s in &glasses.gaze {
         while let Some(&i) = order.get(next).filter(|&&i| ready_ns[i] <= s.stamp_ns) {
             deliver(&mut session, i, &mut waiting, &mut answers)?;
@@ -556,7 +557,9 @@ pub fn replay(
         let head = head_orientation(tf, opts, &glasses.frame_id, s.stamp_ns);
         oriented += u64::from(head.is_some());
         let Some(event) = trigger.push_oriented(s, head) else { continue };
-        match answer_trigger(&mut session, &mut input_glasses, event, opts, clock)?.outcome {
+        let triggered = answer_trigger(&mut session, &mut input_glasses, event, opts, clock)?;
+        bad_frames.extend(triggered.crops.bad_frames.iter().cloned());
+        match triggered.outcome {
             TriggerOutcome::Answered(a) => answers.push(*a),
             TriggerOutcome::Waiting(records, ms) => waiting.push((event, records, ms)),
             TriggerOutcome::Skipped(s) => skipped.push(s),
@@ -580,8 +583,17 @@ pub fn replay(
         embedder: embedder.name().to_string(),
         answers,
         skipped,
-        warnings: Vec::new(),
+        warnings: bad_frames_warning(&bad_frames).into_iter().collect(),
     })
+}
+
+/// One warning for the glasses frames that did not decode (counted, the first named), if any.
+fn bad_frames_warning(bad: &[String]) -> Option<String> {
+    let mut distinct: Vec<&String> = bad.iter().collect();
+    distinct.sort();
+    distinct.dedup();
+    let first = distinct.first()?;
+    Some(format!("{} glasses frame(s) did not decode and were skipped, e.g. {first}", distinct.len()))
 }
 
 /// A glasses recording from elsewhere must share the robot log's clock: its gaze must overlap
@@ -640,6 +652,6 @@ pub fn run_log(
     };
     let replayed = ReplayInput { input, estimates, images: &images, glasses: &glasses, tf: &log.tf };
     let mut report = replay(replayed, embedder, opts, clock)?;
-    report.warnings = warnings;
+    report.warnings.splice(0..0, warnings);
     Ok(Run { report, images, glasses })
 }

@@ -85,7 +85,14 @@ impl SceneFrames for LogFrames<'_> {
     }
     fn frame(&mut self, stamp_ns: i64, _region: Option<BoxPx>) -> Result<Option<FramePart>> {
         let Some(frame) = self.log.frame_at(stamp_ns) else { return Ok(None) };
-        let image = frame.decode(&self.log.image_topic)?;
+        let image = frame.decode(&self.log.image_topic).map_err(|e| Error::BadFrame {
+            topic: self.log.image_topic.clone(),
+            stamp_ns,
+            message: match e {
+                Error::Log { message, .. } => message,
+                other => other.to_string(),
+            },
+        })?;
         let cam = &self.log.camera;
         if (image.width_px, image.height_px) != (cam.width_px, cam.height_px) {
             return Err(Error::Log {
@@ -166,6 +173,8 @@ pub struct TriggerCrops {
     pub frames: Vec<FrameCrop>,
     /// Frames whose gaze was outside the image.
     pub outside: usize,
+    /// Frames that did not decode (truncated, corrupt), skipped: what each said.
+    pub bad_frames: Vec<String>,
     /// The trigger frame (the last one at or before the trigger with the gaze in the image), when
     /// asked for.
     pub whole: Option<TriggerFrame>,
@@ -200,7 +209,15 @@ pub fn trigger_crops(
             Err(e) => return Err(e),
         };
         let whole = keep_whole && Some(stamp) == trigger_stamp;
-        let Some(part) = frames.frame(stamp, (!whole).then_some(wide))? else { continue };
+        let part = match frames.frame(stamp, (!whole).then_some(wide)) {
+            Ok(Some(part)) => part,
+            Ok(None) => continue,
+            Err(e @ Error::BadFrame { .. }) => {
+                out.bad_frames.push(e.to_string());
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
         let full = part.origin_px == [0, 0] && part.image.width_px == w && part.image.height_px == h;
         if (whole && !full) || !part.covers(wide) {
             return Err(Error::Run {

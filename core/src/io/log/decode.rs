@@ -125,6 +125,12 @@ pub fn rgb_from_compressed(data: &[u8], format: &str) -> Result<RgbImage> {
     let format = format.to_lowercase();
     let bad = |message: String| Error::Log { topic: "-".into(), message };
     let (width, height, rgb) = if format.contains("jpeg") || format.contains("jpg") || data.starts_with(&[0xff, 0xd8]) {
+        // A JPEG ends with its end-of-image marker (padding after it allowed); without one the
+        // decoder fills the missing rows with grey and says nothing.
+        let tail = &data[data.len().saturating_sub(64)..];
+        if !tail.windows(2).any(|w| w == [0xff, 0xd9]) {
+            return Err(bad(format!("JPEG of {} bytes is truncated: no end-of-image marker", data.len())));
+        }
         let opts = zune_core::options::DecoderOptions::default()
             .jpeg_set_out_colorspace(zune_core::colorspace::ColorSpace::RGB)
             .set_max_width(16_384)
