@@ -15,7 +15,7 @@ use gazepick_core::io::file::{read_capped, MAX_IMAGE_BYTES, MAX_PCD_BYTES, MAX_T
 use gazepick_core::io::pcd::read_pcd;
 use gazepick_core::robot::estimate::{estimate_scene_timed, EstimateOptions, SceneEstimate};
 use gazepick_core::robot::synthetic;
-use glam::{DAffine3, DQuat, DVec3};
+use glam::DAffine3;
 
 mod annotate;
 mod eval;
@@ -264,16 +264,9 @@ struct PoseFile {
 fn load_pose(path: &Path) -> Result<DAffine3> {
     let p: PoseFile =
         serde_json::from_slice(&read(path)?).with_context(|| format!("parsing pose {}", path.display()))?;
-    let [x, y, z, w] = p.rotation_xyzw;
-    let q = DQuat::from_xyzw(x, y, z, w);
-    let len = q.length();
-    if !(len.is_finite() && (len - 1.0).abs() < 1e-3) {
-        bail!("{}: rotation_xyzw {:?} is not a unit quaternion (length {len})", path.display(), p.rotation_xyzw);
-    }
-    if p.translation_m.iter().any(|v| !v.is_finite()) {
-        bail!("{}: translation_m {:?} is not finite", path.display(), p.translation_m);
-    }
-    Ok(DAffine3::from_rotation_translation(q.normalize(), DVec3::from(p.translation_m)))
+    // The rule TF messages follow too.
+    gazepick_core::base::linalg::rigid_from_parts(p.translation_m, p.rotation_xyzw)
+        .map_err(|why| anyhow::anyhow!("{}: {why}", path.display()))
 }
 
 /// ROS camera calibration YAML (camera_calibration_parsers: `image_width`, `camera_matrix.data`,
@@ -343,6 +336,9 @@ fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Resu
     let bytes = gazepick_core::io::file::read_mcap(input)?;
     let log = gazepick_core::io::log::read_robot_log(&bytes, &opts)
         .with_context(|| format!("reading {}", input.display()))?;
+    for w in gazepick_core::pipeline::tf_warnings(&log.tf, &input.display().to_string()) {
+        eprintln!("warning: {w}");
+    }
     let first = log.frames.first().map_or(0, |f| f.stamp_ns);
     let frame = match sel.at_s {
         Some(at) => {

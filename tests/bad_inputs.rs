@@ -297,3 +297,34 @@ fn truncated_glasses_frames_are_skipped_with_a_warning() {
         "triggers lost"
     );
 }
+
+/// A transform that is not rigid (a zero quaternion, a translation of 1e300 m) is left out of TF
+/// with a warning naming it, and `--pose` follows the same rule.
+#[test]
+fn transforms_that_are_not_rigid_are_named() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let broken = dir.path().join("broken.mcap");
+    rewrite(
+        log(),
+        &broken,
+        |topic, data| {
+            if topic != "/tf_static" {
+                return Some(data.to_vec());
+            }
+            let mut tf = gazepick_core::io::log::tf_message_from_cdr(data).expect("tf");
+            for t in &mut tf.transforms {
+                t.rotation = [0.0; 4];
+            }
+            Some(tf.encode())
+        },
+        None,
+    );
+    let out = gazepick(&["estimate", s(&broken), "--json"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("was left out") && err.contains("not a unit quaternion"), "{err}");
+    let pose = dir.path().join("pose.json");
+    std::fs::write(&pose, r#"{"translation_m": [1e300, 0, 0], "rotation_xyzw": [0, 0, 0, 1]}"#).expect("write");
+    let (code, err) = run(&["estimate", s(log()), "--pose", s(&pose)]);
+    assert!(code == 1 && err.contains("pose.json") && err.contains("beyond"), "{code} {err}");
+}

@@ -275,6 +275,15 @@ pub enum Error {
         /// Its first bytes.
         head: String,
     },
+    /// A folder named as a Pupil Labs recording holds no gaze stream of either layout.
+    #[cfg(not(target_arch = "wasm32"))]
+    #[error(
+        "not a Pupil Labs recording: no gaze.csv (a Pupil Cloud export) and no `gaze ps1.raw` or `gaze_200hz.raw` (a native Neon / Invisible folder); it holds {holds}"
+    )]
+    NotRecording {
+        /// What the folder holds (the first names).
+        holds: String,
+    },
     /// A user-named text file is not UTF-8.
     #[cfg(not(target_arch = "wasm32"))]
     #[error("{path}: {what} is not UTF-8 text (byte {offset})")]

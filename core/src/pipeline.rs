@@ -596,6 +596,16 @@ fn bad_frames_warning(bad: &[String]) -> Option<String> {
     Some(format!("{} glasses frame(s) did not decode and were skipped, e.g. {first}", distinct.len()))
 }
 
+/// The transforms TF left out (not rigid), as warnings: the first few named, the rest counted.
+pub fn tf_warnings(tf: &TfBuffer, input: &str) -> Vec<String> {
+    let (first, count) = tf.rejected();
+    let mut out: Vec<String> = first.iter().map(|w| format!("{input}: {w}")).collect();
+    if count > first.len() {
+        out.push(format!("{input}: {} more transforms were left out", count - first.len()));
+    }
+    out
+}
+
 /// A glasses recording from elsewhere must share the robot log's clock: its gaze must overlap
 /// the robot frames' time range (within a minute), else no trigger can meet an estimate and
 /// every answer would be a guess across clocks. The error names both ranges and the offset flag.
@@ -640,7 +650,8 @@ pub fn run_log(
     // The base frame the log's TF really has (`base_footprint`, the tree's root) from here on.
     let opts =
         &RunOptions { log: LogOptions { base_frame: log.base_frame.clone(), ..opts.log.clone() }, ..opts.clone() };
-    let (estimates, images, warnings) = robot_estimates(&log.frames, input, opts, clock)?;
+    let (estimates, images, mut warnings) = robot_estimates(&log.frames, input, opts, clock)?;
+    warnings.extend(tf_warnings(&log.tf, input));
     let glasses = match glasses {
         Some(g) => {
             check_overlap(&log.frames, &g, input)?;

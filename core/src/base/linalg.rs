@@ -96,6 +96,21 @@ mod tests {
     use super::*;
 
     #[test]
+    fn rigid_transforms_follow_one_rule() {
+        let a = rigid_from_parts([1.0, 2.0, 3.0], [0.0, 0.0, 0.0, 1.002]).expect("near unit: normalised");
+        assert!((a.matrix3.determinant() - 1.0).abs() < 1e-12);
+        for (t, q, why) in [
+            ([0.0; 3], [0.0; 4], "not a unit quaternion"),
+            ([0.0; 3], [0.0, 0.0, 0.0, 0.9], "length 0.9"),
+            ([0.0, f64::NAN, 0.0], [0.0, 0.0, 0.0, 1.0], "not finite"),
+            ([1e300, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], "beyond"),
+        ] {
+            let e = rigid_from_parts(t, q).expect_err(why);
+            assert!(e.contains(why), "{e}");
+        }
+    }
+
+    #[test]
     fn eigen_of_a_rotated_diagonal() {
         let r = DMat3::from_euler(glam::EulerRot::ZYX, 0.3, -0.7, 1.1);
         let d = DMat3::from_diagonal(DVec3::new(3.0, 0.5, 1.5));
@@ -114,4 +129,28 @@ mod tests {
         }
         assert!(cholesky_solve(&[[1.0, 2.0], [2.0, 1.0]], &[1.0, 1.0]).is_none());
     }
+}
+
+/// Largest translation of a transform accepted, m: 100 km holds any robot's world; beyond it a
+/// value was written in other units or is garbage.
+pub const MAX_TRANSLATION_M: f64 = 1e5;
+
+/// A rigid transform from a translation (m) and a quaternion `[x, y, z, w]`, by the one rule
+/// TF messages and `--pose` files share: the quaternion must be finite and of length 1 within
+/// 0.005 (as tf2 asks; it is then normalised), the translation finite and within
+/// [`MAX_TRANSLATION_M`]. `Err` says what is wrong, with the values.
+pub fn rigid_from_parts(
+    translation_m: [f64; 3],
+    rotation_xyzw: [f64; 4],
+) -> std::result::Result<glam::DAffine3, String> {
+    let [x, y, z, w] = rotation_xyzw;
+    let q = glam::DQuat::from_xyzw(x, y, z, w);
+    let len = q.length();
+    if !(len.is_finite() && (len - 1.0).abs() <= 5e-3) {
+        return Err(format!("rotation {rotation_xyzw:?} is not a unit quaternion (length {len})"));
+    }
+    if !translation_m.iter().all(|v| v.is_finite() && v.abs() <= MAX_TRANSLATION_M) {
+        return Err(format!("translation {translation_m:?} m is not finite or beyond {MAX_TRANSLATION_M} m"));
+    }
+    Ok(glam::DAffine3::from_rotation_translation(q / len, glam::DVec3::from(translation_m)))
 }

@@ -6,12 +6,12 @@
 //! | [`image`] | the 8-bit RGB image, pixel boxes, sRGB -> CIELAB, connected components |
 //! | [`cloud`] | depth images (`16UC1` mm, `32FC1` m) and point clouds; depth -> cloud in any frame |
 //! | [`gaze`] | gaze samples, fixations, blinks and recordings as every source gives them |
-//! | [`linalg`] | small dense solves (Cholesky, least squares) |
+//! | [`linalg`] | small dense solves (Cholesky, least squares); rigid transforms from a translation and a quaternion |
 //! | [`rng`] | the seeded generator (SplitMix64) every random choice draws from |
 
 pub mod camera;
 pub mod cloud;
 pub mod gaze;
 pub mod image;
-pub(crate) mod linalg;
+pub mod linalg;
 pub mod rng;

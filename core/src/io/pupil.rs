@@ -390,6 +390,21 @@ pub struct RecordingDir {
 /// that tells the two apart.
 #[cfg(feature = "native")]
 pub fn read_recording_dir(dir: &std::path::Path) -> Result<RecordingDir> {
+    let names: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|error| Error::Io { path: dir.display().to_string(), error })?
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .collect();
+    let native_gaze = |n: &String| n.starts_with("gaze ps") || n.starts_with("gaze_200hz");
+    if !names.iter().any(|n| n == "gaze.csv" || native_gaze(n)) {
+        let mut shown: Vec<&str> = names.iter().map(String::as_str).take(8).collect();
+        shown.sort_unstable();
+        let holds = if names.is_empty() {
+            "nothing".to_string()
+        } else {
+            format!("{shown:?}{}", if names.len() > 8 { " ..." } else { "" })
+        };
+        return Err(Error::NotRecording { holds });
+    }
     if dir.join("gaze.csv").is_file() {
         Ok(RecordingDir { recording: read_cloud_dir(dir)?, kind: "Pupil Cloud export" })
     } else {

@@ -222,7 +222,10 @@ pub fn camera_info_from_value(v: &Value, topic: &str) -> Result<(Header, crate::
 }
 
 /// The transforms of a `tf2_msgs/TFMessage`: `(parent, child, stamp ns, parent_from_child)`.
-pub fn transforms_from_value(v: &Value, topic: &str) -> Result<Vec<(String, String, i64, DAffine3)>> {
+pub fn transforms_from_value(
+    v: &Value,
+    topic: &str,
+) -> Result<Vec<(String, String, i64, std::result::Result<DAffine3, String>)>> {
     let list = field(v, &["transforms"], topic, TF_MESSAGE)?.as_array().unwrap_or(&[]);
     let mut out = Vec::with_capacity(list.len());
     for t in list {
@@ -236,9 +239,7 @@ pub fn transforms_from_value(v: &Value, topic: &str) -> Result<Vec<(String, Stri
         let r = tr.and_then(|t| t.get("rotation"));
         let [x, y, z] = xyz(r, ["x", "y", "z"]);
         let w = r.and_then(|r| r.get("w")).and_then(Value::as_f64).unwrap_or(f64::NAN);
-        if let Some(a) = affine(translation, [x, y, z, w]) {
-            out.push((h.frame_id, child, h.stamp.to_ns(), a));
-        }
+        out.push((h.frame_id, child, h.stamp.to_ns(), affine(translation, [x, y, z, w])));
     }
     Ok(out)
 }

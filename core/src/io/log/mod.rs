@@ -349,7 +349,10 @@ impl Collected {
             TF_MESSAGE => {
                 let is_static = topic.ends_with("tf_static");
                 for (parent, child, stamp, a) in transforms_from_value(&v, topic)? {
-                    self.tf.insert(&parent, &child, stamp, a, is_static);
+                    match a {
+                        Ok(a) => self.tf.insert(&parent, &child, stamp, a, is_static),
+                        Err(why) => self.tf.reject(&parent, &child, stamp, &why),
+                    }
                 }
             }
             _ => {}

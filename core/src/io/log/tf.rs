@@ -2,7 +2,7 @@
 
 use std::collections::BTreeMap;
 
-use glam::{DAffine3, DQuat, DVec3};
+use glam::{DAffine3, DQuat};
 
 /// A transform buffer: static transforms (timeless) and stamped ones per child frame, looked up
 /// at a time stamp with linear / spherical interpolation between the neighbouring samples.
@@ -10,6 +10,8 @@ use glam::{DAffine3, DQuat, DVec3};
 pub struct TfBuffer {
     statics: BTreeMap<String, (String, DAffine3)>,
     dynamic: BTreeMap<String, Vec<(i64, String, DAffine3)>>,
+    rejected: Vec<String>,
+    rejected_count: usize,
 }
 
 /// How far outside its samples a dynamic transform is still used, ns (beyond: no transform).
@@ -47,13 +49,29 @@ impl TfBuffer {
     }
 
     /// Add the transforms of a `tf2_msgs/TFMessage` as a log's reader does (rotation as a
-    /// quaternion; transforms that do not make a rotation are left out).
+    /// quaternion; transforms that are not rigid are left out and listed in [`TfBuffer::rejected`]).
     pub fn insert_message(&mut self, msg: &crate::io::ros2::TfMessage, is_static: bool) {
         for t in &msg.transforms {
-            if let Some(a) = affine(t.translation, t.rotation) {
-                self.insert(&t.header.frame_id, &t.child_frame_id, t.header.stamp.to_ns(), a, is_static);
+            let stamp = t.header.stamp.to_ns();
+            match affine(t.translation, t.rotation) {
+                Ok(a) => self.insert(&t.header.frame_id, &t.child_frame_id, stamp, a, is_static),
+                Err(why) => self.reject(&t.header.frame_id, &t.child_frame_id, stamp, &why),
             }
         }
+    }
+
+    /// Note a transform that was left out (not rigid), for the warnings.
+    pub fn reject(&mut self, parent: &str, child: &str, stamp_ns: i64, why: &str) {
+        // The first few are enough to name the cause; a log can repeat one at 100 Hz.
+        if self.rejected.len() < 8 {
+            self.rejected.push(format!("the transform {parent} -> {child} at {stamp_ns} ns was left out: {why}"));
+        }
+        self.rejected_count += 1;
+    }
+
+    /// The transforms left out (the first few) and how many there were.
+    pub fn rejected(&self) -> (&[String], usize) {
+        (&self.rejected, self.rejected_count)
     }
 
     /// `target_from_frame` at `stamp_ns`, walking up from `frame` to `target` (at most 32 hops).
@@ -121,12 +139,6 @@ impl TfBuffer {
     }
 }
 
-pub(super) fn affine(translation: [f64; 3], rotation_xyzw: [f64; 4]) -> Option<DAffine3> {
-    let [x, y, z, w] = rotation_xyzw;
-    let q = DQuat::from_xyzw(x, y, z, w);
-    let n = q.length();
-    if !n.is_finite() || n < 1e-6 || !translation.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    Some(DAffine3::from_rotation_translation(q / n, DVec3::from(translation)))
+pub(super) fn affine(translation: [f64; 3], rotation_xyzw: [f64; 4]) -> std::result::Result<DAffine3, String> {
+    crate::base::linalg::rigid_from_parts(translation, rotation_xyzw)
 }
