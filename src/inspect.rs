@@ -133,8 +133,8 @@ fn mcap_info(bytes: &[u8]) -> Result<Value> {
             }
             _ if is_tf => {
                 if let Ok(list) = gazepick_core::io::log::transforms_from_value(&v, topic) {
-                    for (parent, child, _, _) in list {
-                        frames.insert(format!("{parent} -> {child}"));
+                    for t in list {
+                        frames.insert(format!("{} -> {}", t.parent, t.child));
                     }
                 }
             }

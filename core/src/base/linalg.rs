@@ -91,6 +91,30 @@ pub(crate) fn cholesky_solve<const N: usize>(a: &[[f64; N]; N], b: &[f64; N]) ->
     Some(x)
 }
 
+/// Largest translation of a transform accepted, m: 100 km holds any robot's world; beyond it a
+/// value was written in other units or is garbage.
+pub const MAX_TRANSLATION_M: f64 = 1e5;
+
+/// A rigid transform from a translation (m) and a quaternion `[x, y, z, w]`, by the one rule
+/// TF messages and `--pose` files share: the quaternion must be finite and of length 1 within
+/// 0.005 (as tf2 asks; it is then normalised), the translation finite and within
+/// [`MAX_TRANSLATION_M`]. `Err` says what is wrong, with the values.
+pub fn rigid_from_parts(
+    translation_m: [f64; 3],
+    rotation_xyzw: [f64; 4],
+) -> std::result::Result<glam::DAffine3, String> {
+    let [x, y, z, w] = rotation_xyzw;
+    let q = glam::DQuat::from_xyzw(x, y, z, w);
+    let len = q.length();
+    if !(len.is_finite() && (len - 1.0).abs() <= 5e-3) {
+        return Err(format!("rotation {rotation_xyzw:?} is not a unit quaternion (length {len})"));
+    }
+    if !translation_m.iter().all(|v| v.is_finite() && v.abs() <= MAX_TRANSLATION_M) {
+        return Err(format!("translation {translation_m:?} m is not finite or beyond {MAX_TRANSLATION_M} m"));
+    }
+    Ok(glam::DAffine3::from_rotation_translation(q / len, glam::DVec3::from(translation_m)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -129,28 +153,4 @@ mod tests {
         }
         assert!(cholesky_solve(&[[1.0, 2.0], [2.0, 1.0]], &[1.0, 1.0]).is_none());
     }
-}
-
-/// Largest translation of a transform accepted, m: 100 km holds any robot's world; beyond it a
-/// value was written in other units or is garbage.
-pub const MAX_TRANSLATION_M: f64 = 1e5;
-
-/// A rigid transform from a translation (m) and a quaternion `[x, y, z, w]`, by the one rule
-/// TF messages and `--pose` files share: the quaternion must be finite and of length 1 within
-/// 0.005 (as tf2 asks; it is then normalised), the translation finite and within
-/// [`MAX_TRANSLATION_M`]. `Err` says what is wrong, with the values.
-pub fn rigid_from_parts(
-    translation_m: [f64; 3],
-    rotation_xyzw: [f64; 4],
-) -> std::result::Result<glam::DAffine3, String> {
-    let [x, y, z, w] = rotation_xyzw;
-    let q = glam::DQuat::from_xyzw(x, y, z, w);
-    let len = q.length();
-    if !(len.is_finite() && (len - 1.0).abs() <= 5e-3) {
-        return Err(format!("rotation {rotation_xyzw:?} is not a unit quaternion (length {len})"));
-    }
-    if !translation_m.iter().all(|v| v.is_finite() && v.abs() <= MAX_TRANSLATION_M) {
-        return Err(format!("translation {translation_m:?} m is not finite or beyond {MAX_TRANSLATION_M} m"));
-    }
-    Ok(glam::DAffine3::from_rotation_translation(q / len, glam::DVec3::from(translation_m)))
 }

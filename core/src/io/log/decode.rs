@@ -221,11 +221,21 @@ pub fn camera_info_from_value(v: &Value, topic: &str) -> Result<(Header, crate::
     ))
 }
 
+/// One transform of a TF message.
+#[derive(Debug, Clone)]
+pub struct Transform {
+    /// The parent frame.
+    pub parent: String,
+    /// The child frame.
+    pub child: String,
+    /// Its stamp, ns.
+    pub stamp_ns: i64,
+    /// `parent_from_child`, or why it is not a rigid transform.
+    pub parent_from_child: std::result::Result<DAffine3, String>,
+}
+
 /// The transforms of a `tf2_msgs/TFMessage`: `(parent, child, stamp ns, parent_from_child)`.
-pub fn transforms_from_value(
-    v: &Value,
-    topic: &str,
-) -> Result<Vec<(String, String, i64, std::result::Result<DAffine3, String>)>> {
+pub fn transforms_from_value(v: &Value, topic: &str) -> Result<Vec<Transform>> {
     let list = field(v, &["transforms"], topic, TF_MESSAGE)?.as_array().unwrap_or(&[]);
     let mut out = Vec::with_capacity(list.len());
     for t in list {
@@ -239,7 +249,12 @@ pub fn transforms_from_value(
         let r = tr.and_then(|t| t.get("rotation"));
         let [x, y, z] = xyz(r, ["x", "y", "z"]);
         let w = r.and_then(|r| r.get("w")).and_then(Value::as_f64).unwrap_or(f64::NAN);
-        out.push((h.frame_id, child, h.stamp.to_ns(), affine(translation, [x, y, z, w])));
+        out.push(Transform {
+            parent: h.frame_id,
+            child,
+            stamp_ns: h.stamp.to_ns(),
+            parent_from_child: affine(translation, [x, y, z, w]),
+        });
     }
     Ok(out)
 }

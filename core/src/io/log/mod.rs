@@ -33,7 +33,7 @@ mod tf;
 use decode::*;
 pub use decode::{
     camera_info_from_value, depth_from_image, image_from_compressed, image_from_value, rgb8_from_image,
-    rgb_from_compressed, transforms_from_value,
+    rgb_from_compressed, transforms_from_value, Transform,
 };
 pub use glasses::{read_glasses_log, GlassesFrame, GlassesLog, GlassesOptions, GLASSES_IMAGE_TOPICS};
 pub use ours::{camera_info_from_cdr, compressed_image_from_cdr, gaze_from_cdr, image_from_cdr, tf_message_from_cdr};
@@ -348,10 +348,10 @@ impl Collected {
             CAMERA_INFO => self.infos.entry(topic.to_string()).or_default().push(camera_info_from_value(&v, topic)?),
             TF_MESSAGE => {
                 let is_static = topic.ends_with("tf_static");
-                for (parent, child, stamp, a) in transforms_from_value(&v, topic)? {
-                    match a {
-                        Ok(a) => self.tf.insert(&parent, &child, stamp, a, is_static),
-                        Err(why) => self.tf.reject(&parent, &child, stamp, &why),
+                for t in transforms_from_value(&v, topic)? {
+                    match &t.parent_from_child {
+                        Ok(a) => self.tf.insert(&t.parent, &t.child, t.stamp_ns, *a, is_static),
+                        Err(why) => self.tf.reject(&t.parent, &t.child, t.stamp_ns, why),
                     }
                 }
             }
