@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use clap::Subcommand;
-use gazepick_core::io::file::{read_capped, read_text_capped, MAX_IMAGE_BYTES, MAX_TEXT_BYTES};
+use gazepick_core::base::file::{read_capped, read_text_capped, MAX_IMAGE_BYTES, MAX_TEXT_BYTES};
 use gazepick_core::robot::estimate::EstimateOptions;
 use gazepick_core::robot::synthetic::{fit_errors, fit_views, render_cloud, FitErrors};
 

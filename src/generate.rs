@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::output::{write_atomic, OutputDir};
 use anyhow::{bail, Context, Result};
-use gazepick_core::io::file::{read_text_capped, MAX_TEXT_BYTES};
+use gazepick_core::base::file::{read_text_capped, MAX_TEXT_BYTES};
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::dataset::{pools, scene_crops, split_of};
 use gazepick_sim::egocam::{EgoFrame, EgoOptions, Egocam, Shot};

@@ -13,7 +13,7 @@ pub fn inspect(path: &Path) -> Result<Value> {
         return recording(path);
     }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    use gazepick_core::io::file::{read_capped, read_mcap, MAX_PCD_BYTES};
+    use gazepick_core::base::file::{read_capped, read_mcap, MAX_PCD_BYTES};
     let bytes = match ext.as_str() {
         "pcd" => read_capped(path, MAX_PCD_BYTES, "PCD")?,
         "mcap" => read_mcap(path)?,

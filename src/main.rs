@@ -11,7 +11,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use gazepick_core::base::camera::CameraModel;
 use gazepick_core::base::cloud::{cloud_from_depth, DepthImage, PointCloud};
-use gazepick_core::io::file::{read_capped, MAX_IMAGE_BYTES, MAX_PCD_BYTES, MAX_TEXT_BYTES};
+use gazepick_core::base::file::{read_capped, MAX_IMAGE_BYTES, MAX_PCD_BYTES, MAX_TEXT_BYTES};
 use gazepick_core::io::pcd::read_pcd;
 use gazepick_core::robot::estimate::{estimate_scene_timed, EstimateOptions, SceneEstimate};
 use gazepick_core::robot::synthetic;
@@ -333,7 +333,7 @@ fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Resu
         base_frame: sel.base_frame.clone(),
         ..Default::default()
     };
-    let bytes = gazepick_core::io::file::read_mcap(input)?;
+    let bytes = gazepick_core::base::file::read_mcap(input)?;
     let log = gazepick_core::io::log::read_robot_log(&bytes, &opts)
         .with_context(|| format!("reading {}", input.display()))?;
     for w in gazepick_core::pipeline::tf_warnings(&log.tf, &input.display().to_string()) {

@@ -12,11 +12,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
+use gazepick_core::base::file::read_mcap;
 use gazepick_core::glasses::crop::GlassesCropOptions;
 use gazepick_core::glasses::localize::LocateOptions;
 use gazepick_core::glasses::snap::SnapOptions;
 use gazepick_core::glasses::trigger::DwellOptions;
-use gazepick_core::io::file::read_mcap;
 use gazepick_core::io::log::{GlassesLog, GlassesOptions, LogOptions};
 use gazepick_core::matching::choice::{ChosenEmbedder, EmbedderKind};
 use gazepick_core::matching::identify::{Fusion, IdentifyOptions, Unsure};

@@ -346,8 +346,11 @@ impl Catalog {
     /// Read and parse a catalog file.
     #[cfg(not(target_arch = "wasm32"))]
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
-        let text =
-            gazepick_core::io::file::read_text_capped(path, gazepick_core::io::file::MAX_TEXT_BYTES, "object catalog")?;
+        let text = gazepick_core::base::file::read_text_capped(
+            path,
+            gazepick_core::base::file::MAX_TEXT_BYTES,
+            "object catalog",
+        )?;
         Self::parse(&text, &path.display().to_string())
     }
 

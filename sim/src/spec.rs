@@ -241,7 +241,7 @@ impl SceneSpec {
     #[cfg(not(target_arch = "wasm32"))]
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
         let text =
-            gazepick_core::io::file::read_text_capped(path, gazepick_core::io::file::MAX_TEXT_BYTES, "scene spec")?;
+            gazepick_core::base::file::read_text_capped(path, gazepick_core::base::file::MAX_TEXT_BYTES, "scene spec")?;
         Self::parse(&text, &path.display().to_string())
     }
 

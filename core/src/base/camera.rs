@@ -169,14 +169,11 @@ impl CameraModel {
                 return bad(field, v, "focal length must be within 1e-3..=1e5 px");
             }
         }
-        // The principal point may lie outside the image (crops), but not far outside.
-        let reach = 4.0 * f64::from(self.width_px.max(self.height_px));
+        // The principal point may lie far outside the image: a crop's, or a window of a wider
+        // virtual camera (the renderer's), so only finiteness is asked.
         for (field, v) in [("cx", self.cx), ("cy", self.cy)] {
             if !v.is_finite() {
                 return bad(field, v, "principal point must be finite");
-            }
-            if v.abs() > reach {
-                return bad(field, v, "principal point must lie within 4 image sizes of the image");
             }
         }
         if let Some(c) = self.distortion.coefficients().iter().find(|c| c.abs() > MAX_DISTORTION) {
@@ -411,7 +408,6 @@ mod tests {
         for (k, d, field) in [
             ("[1e-300,0,319.5,0,570,239.5,0,0,1]", "[]", "fx"),
             ("[570,0,319.5,0,2e5,239.5,0,0,1]", "[]", "fy"),
-            ("[570,0,1e9,0,570,239.5,0,0,1]", "[]", "cx"),
             ("[570,0,319.5,0,570,239.5,0,0,1]", "[5000,0,0,0,0]", "D"),
         ] {
             let json = format!(r#"{{"width":640,"height":480,"distortion_model":"plumb_bob","d":{d},"k":{k}}}"#);

@@ -2,7 +2,6 @@
 //!
 //! | module | holds |
 //! | --- | --- |
-//! | `file` | a user-named file read with a size cap checked first (not in the browser) |
 //! | [`mcapread`] | MCAP messages with chunk CRCs checked and a record size cap |
 //! | [`rosmsg`] | ROS 1 / ROS 2 messages decoded from the schema in the log (`ros1msg`, `ros2msg`) |
 //! | [`ros2`] | ROS 2 messages (CDR) we write: images, camera info, TF, gaze |
@@ -11,8 +10,6 @@
 //! | [`pupil`] | Pupil Cloud exports (`gaze.csv`, `fixations.csv`, `scene_camera.json`, ...) |
 //! | [`neon`] | native Neon / Pupil Invisible recordings (`gaze ps1.raw`, `.dtype`, `calibration.bin`) |
 
-#[cfg(not(target_arch = "wasm32"))]
-pub mod file;
 pub mod log;
 pub mod mcapread;
 pub mod neon;

@@ -554,7 +554,7 @@ fn lzf_compress_literal(raw: &[u8]) -> Vec<u8> {
 #[cfg(feature = "native")]
 pub fn read_pcd_file(path: impl AsRef<std::path::Path>) -> Result<PointCloud> {
     let path = path.as_ref();
-    let bytes = crate::io::file::read_capped(path, crate::io::file::MAX_PCD_BYTES, "PCD")?;
+    let bytes = crate::base::file::read_capped(path, crate::base::file::MAX_PCD_BYTES, "PCD")?;
     read_pcd(&bytes)
 }
 

@@ -223,7 +223,7 @@ pub fn read_cloud_export(export: &CloudExport<'_>) -> Result<GazeRecording> {
 pub fn read_cloud_dir(dir: &std::path::Path) -> Result<GazeRecording> {
     let read = |name: &str| -> Result<Option<Vec<u8>>> {
         let p = dir.join(name);
-        match crate::io::file::read_capped(&p, crate::io::neon::MAX_FILE_BYTES, "Pupil Cloud export file") {
+        match crate::base::file::read_capped(&p, crate::io::neon::MAX_FILE_BYTES, "Pupil Cloud export file") {
             Ok(b) => Ok(Some(b)),
             Err(Error::Io { error, .. }) if error.kind() == std::io::ErrorKind::NotFound && name != "gaze.csv" => {
                 Ok(None)
@@ -278,7 +278,7 @@ pub fn read_frame(dir: &std::path::Path, index: usize) -> Result<crate::base::im
         column: "-".into(),
         message: format!("frame {index} asked, the folder holds {}", paths.len()),
     })?;
-    let bytes = crate::io::file::read_capped(path, crate::io::file::MAX_IMAGE_BYTES, "scene frame")?;
+    let bytes = crate::base::file::read_capped(path, crate::base::file::MAX_IMAGE_BYTES, "scene frame")?;
     let hint = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     crate::io::log::rgb_from_compressed(&bytes, hint).map_err(|e| Error::Table {
         file: path.display().to_string(),

@@ -201,11 +201,13 @@ impl OnnxEmbedder {
     /// Load `<stem>.onnx` and its card `<stem>.json`.
     #[cfg(feature = "native")]
     pub fn open(path: &std::path::Path) -> Result<Self> {
+        /// A MobileNet-sized model is 9 MB; a ResNet-50 branch about 100 MB.
+        const MAX_MODEL_BYTES: u64 = 1 << 30;
         let card_path = path.with_extension("json");
-        let io = |p: &std::path::Path, error| Error::Io { path: p.display().to_string(), error };
-        let card_text = std::fs::read_to_string(&card_path).map_err(|e| io(&card_path, e))?;
+        use crate::base::file::{read_capped, read_text_capped, MAX_TEXT_BYTES};
+        let card_text = read_text_capped(&card_path, MAX_TEXT_BYTES, "model card")?;
         let card = ModelCard::from_json(&card_text, &card_path.display().to_string())?;
-        let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
+        let bytes = read_capped(path, MAX_MODEL_BYTES, "ONNX model")?;
         Self::from_bytes(&bytes, card, &path.display().to_string())
     }
 

@@ -74,7 +74,7 @@ impl GlassesFrame {
             RgbData::Raw(img) => rgb8_from_image(img, topic)?,
             #[cfg(feature = "native")]
             RgbData::File(path) => {
-                let bytes = crate::io::file::read_capped(path, crate::io::file::MAX_IMAGE_BYTES, "scene frame")?;
+                let bytes = crate::base::file::read_capped(path, crate::base::file::MAX_IMAGE_BYTES, "scene frame")?;
                 let hint = path.extension().and_then(|e| e.to_str()).unwrap_or("");
                 return rgb_from_compressed(&bytes, hint)
                     .map_err(|e| Error::Log { topic: path.display().to_string(), message: e.to_string() });

@@ -145,7 +145,7 @@ pub fn read_native_dir(dir: &std::path::Path) -> Result<NativeRecording> {
         if !meta.is_file() || name.ends_with(".mp4") || name.ends_with(".mjpeg") {
             continue;
         }
-        owned.insert(name, crate::io::file::read_capped(&path, MAX_FILE_BYTES, "recording file")?);
+        owned.insert(name, crate::base::file::read_capped(&path, MAX_FILE_BYTES, "recording file")?);
     }
     let files: BTreeMap<String, &[u8]> = owned.iter().map(|(k, v)| (k.clone(), v.as_slice())).collect();
     read_native(&files)
