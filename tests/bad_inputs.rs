@@ -328,3 +328,43 @@ fn transforms_that_are_not_rigid_are_named() {
     let (code, err) = run(&["estimate", s(log()), "--pose", s(&pose)]);
     assert!(code == 1 && err.contains("pose.json") && err.contains("beyond"), "{code} {err}");
 }
+
+/// Consistency (issue 22, part 6): a gaze stamp that repeats is refused as one that goes back;
+/// a garbage `info.json` is an error in an export as in a native folder; `manifest.json.crc`
+/// guards the manifest.
+#[test]
+fn recordings_are_checked_alike_in_both_layouts() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let copy = |from: &Path, to: &Path| {
+        std::fs::create_dir_all(to).expect("mkdir");
+        for f in std::fs::read_dir(from).expect("ls") {
+            let f = f.expect("entry").path();
+            if f.is_file() {
+                std::fs::copy(&f, to.join(f.file_name().expect("name"))).expect("copy");
+            }
+        }
+    };
+    let export = log().with_file_name("scene_00000_pupil");
+    let repeat = dir.path().join("repeat");
+    copy(&export, &repeat);
+    let gaze = std::fs::read_to_string(repeat.join("gaze.csv")).expect("gaze.csv");
+    let mut lines: Vec<&str> = gaze.lines().collect();
+    lines.insert(3, lines[2]);
+    std::fs::write(repeat.join("gaze.csv"), lines.join("\n") + "\n").expect("write");
+    let (code, err) = run(&["eval", "fixations", s(&repeat)]);
+    assert!(code == 1 && err.contains("gaze.csv") && err.contains("does not advance"), "{code} {err}");
+    let info = dir.path().join("info");
+    copy(&export, &info);
+    std::fs::write(info.join("info.json"), "garbage{").expect("write");
+    let (code, err) = run(&["eval", "fixations", s(&info)]);
+    assert!(code == 1 && err.contains("info.json"), "{code} {err}");
+    assert_eq!(err.matches("expected value").count(), 1, "the parser's message twice: {err}");
+    let neon = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/neon-demo");
+    let crc = dir.path().join("neon");
+    copy(&neon, &crc);
+    std::fs::write(crc.join("manifest.json.crc"), "00000000").expect("write");
+    let (code, err) = run(&["eval", "fixations", s(&crc)]);
+    assert!(code == 1 && err.contains("manifest.json") && err.contains("CRC"), "{code} {err}");
+    let (code, err) = run(&["eval", "fixations", s(&neon)]);
+    assert_eq!(code, 0, "the real recording: {err}");
+}

@@ -67,12 +67,13 @@ pub enum Error {
         message: &'static str,
     },
     /// A JSON input (camera info, pose, scene_camera.json) could not be parsed.
-    #[error("{what}: {source}")]
+    // Not a `source`: the message carries the parser's, and a chain would print it twice.
+    #[error("{what}: {error}")]
     Json {
         /// Which document.
         what: &'static str,
         /// The parser's error (line and column).
-        source: serde_json::Error,
+        error: serde_json::Error,
     },
     /// A PNG could not be decoded, or has an unsupported pixel format.
     #[error("PNG: {0}")]

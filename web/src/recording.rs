@@ -51,13 +51,15 @@ pub fn recording_summary(
             fixations_csv: get("fixations.csv"),
             blinks_csv: get("blinks.csv"),
             scene_camera_json: get("scene_camera.json"),
+            info_json: get("info.json"),
             size_px: None,
         };
-        let read = ["gaze.csv", "world_timestamps.csv", "fixations.csv", "blinks.csv", "scene_camera.json"]
-            .iter()
-            .filter(|n| files.contains_key(**n))
-            .map(|n| n.to_string())
-            .collect();
+        let read =
+            ["gaze.csv", "world_timestamps.csv", "fixations.csv", "blinks.csv", "scene_camera.json", "info.json"]
+                .iter()
+                .filter(|n| files.contains_key(**n))
+                .map(|n| n.to_string())
+                .collect();
         ("pupil-cloud", gazepick_core::io::pupil::read_cloud_export(&export)?, read)
     } else {
         let native = gazepick_core::io::neon::read_native(files)?;

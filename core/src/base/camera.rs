@@ -277,7 +277,7 @@ impl CameraModel {
     /// From a ROS CameraInfo written as JSON (message field names, ROS 1 or ROS 2 case).
     pub fn from_camera_info_json(bytes: &[u8]) -> Result<Self> {
         let info: CameraInfo =
-            serde_json::from_slice(bytes).map_err(|source| Error::Json { what: "camera info", source })?;
+            serde_json::from_slice(bytes).map_err(|error| Error::Json { what: "camera info", error })?;
         Self::from_camera_info(&info)
     }
 
@@ -285,7 +285,7 @@ impl CameraModel {
     /// carries no image size, so the caller passes it (1088x1080 Invisible, 1600x1200 Neon).
     pub fn from_pupil_scene_camera_json(bytes: &[u8], width_px: u32, height_px: u32) -> Result<Self> {
         let sc: PupilSceneCamera =
-            serde_json::from_slice(bytes).map_err(|source| Error::Json { what: "scene_camera.json", source })?;
+            serde_json::from_slice(bytes).map_err(|error| Error::Json { what: "scene_camera.json", error })?;
         let m = sc.camera_matrix;
         let coeffs: Vec<f64> = match (sc.distortion_coefficients, sc.dist_coefs) {
             (Some(d), _) | (None, Some(d)) => d.flatten(),

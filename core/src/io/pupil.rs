@@ -30,6 +30,8 @@ pub struct CloudExport<'a> {
     pub blinks_csv: Option<&'a [u8]>,
     /// `scene_camera.json`.
     pub scene_camera_json: Option<&'a [u8]>,
+    /// `info.json` (checked as the native reader checks it; nothing of it is used yet).
+    pub info_json: Option<&'a [u8]>,
     /// Scene image size; `None`: from the principal point (Neon 1600x1200 when `cx > 700`,
     /// otherwise Invisible 1088x1080), since `scene_camera.json` carries no size.
     pub size_px: Option<[u32; 2]>,
@@ -111,13 +113,15 @@ impl Table {
     }
 
     fn ordered(&self, stamps: &[i64], name: &str) -> Result<()> {
-        if let Some(i) = stamps.windows(2).position(|w| w[1] < w[0]) {
+        // Equal stamps are refused as backward ones are (the native reader does the same).
+        if let Some(i) = stamps.windows(2).position(|w| w[1] <= w[0]) {
             let line = self.rows.get(i + 1).map_or(0, |r| r.0);
+            let how = if stamps[i + 1] == stamps[i] { "does not advance" } else { "goes backwards" };
             return Err(Error::Table {
                 file: self.file.into(),
                 line,
                 column: name.into(),
-                message: format!("time goes backwards: {} after {}", stamps[i + 1], stamps[i]),
+                message: format!("time {how}: {} after {}", stamps[i + 1], stamps[i]),
             });
         }
         Ok(())
@@ -127,6 +131,11 @@ impl Table {
 /// Read a Pupil Cloud "Timeseries + Scene Video" export. Errors name the file, line, column and
 /// value; time stamps must not go backwards. NaN gaze (no detection) is kept as NaN.
 pub fn read_cloud_export(export: &CloudExport<'_>) -> Result<GazeRecording> {
+    if let Some(info) = export.info_json {
+        // The same rule as a native folder's: a garbage info.json is an error in both.
+        serde_json::from_slice::<crate::io::neon::RecordingInfo>(info)
+            .map_err(|error| Error::Json { what: "info.json", error })?;
+    }
     let mut rec = GazeRecording::default();
     let gaze = Table::parse("gaze.csv", export.gaze_csv)?;
     let (ts, gx, gy) = (gaze.column("timestamp [ns]")?, gaze.column("gaze x [px]")?, gaze.column("gaze y [px]")?);
@@ -234,12 +243,14 @@ pub fn read_cloud_dir(dir: &std::path::Path) -> Result<GazeRecording> {
     let gaze = read("gaze.csv")?.unwrap_or_default();
     let (world, fix, blinks, cam) =
         (read("world_timestamps.csv")?, read("fixations.csv")?, read("blinks.csv")?, read("scene_camera.json")?);
+    let info = read("info.json")?;
     read_cloud_export(&CloudExport {
         gaze_csv: &gaze,
         world_timestamps_csv: world.as_deref(),
         fixations_csv: fix.as_deref(),
         blinks_csv: blinks.as_deref(),
         scene_camera_json: cam.as_deref(),
+        info_json: info.as_deref(),
         size_px: None,
     })
 }
@@ -462,6 +473,7 @@ mod tests {
             fixations_csv: get("fixations.csv"),
             blinks_csv: get("blinks.csv"),
             scene_camera_json: get("scene_camera.json"),
+            info_json: get("info.json"),
             size_px: None,
         })
         .expect("read back");

@@ -115,6 +115,20 @@ pub fn read_native(files: &BTreeMap<String, &[u8]>) -> Result<NativeRecording> {
 fn manifest_crcs(files: &BTreeMap<String, &[u8]>) -> Result<BTreeMap<String, u32>> {
     // Integrity first: a listed file whose CRC differs is corrupt.
     let mut crcs = BTreeMap::new();
+    if let (Some(m), Some(crc)) = (files.get("manifest.json"), files.get("manifest.json.crc")) {
+        // The manifest's own CRC-32, as hex text beside it.
+        let text = String::from_utf8_lossy(crc);
+        let saved = u32::from_str_radix(text.trim(), 16).map_err(|_| Error::Table {
+            file: "manifest.json.crc".into(),
+            line: 1,
+            column: "-".into(),
+            message: format!("{:?} is not a hexadecimal CRC-32", text.trim()),
+        })?;
+        let calculated = crc32fast::hash(m);
+        if saved != calculated {
+            return Err(Error::BadFileCrc { file: "manifest.json".into(), saved, calculated });
+        }
+    }
     if let Some(m) = files.get("manifest.json") {
         #[derive(Deserialize)]
         struct Entry {
@@ -122,7 +136,7 @@ fn manifest_crcs(files: &BTreeMap<String, &[u8]>) -> Result<BTreeMap<String, u32
             crc: String,
         }
         let entries: Vec<Entry> =
-            serde_json::from_slice(m).map_err(|source| Error::Json { what: "manifest.json", source })?;
+            serde_json::from_slice(m).map_err(|error| Error::Json { what: "manifest.json", error })?;
         for e in entries {
             if let Ok(c) = u32::from_str_radix(&e.crc, 16) {
                 crcs.insert(e.name, c);

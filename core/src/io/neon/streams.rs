@@ -140,13 +140,16 @@ pub(super) fn read_gaze(
             out.recording.gaze.push(GazeSample { stamp_ns: t[i], x_px: x[i] as f32, y_px: y[i] as f32, worn: worn[i] });
         }
     }
-    if let Some(i) = out.recording.gaze.windows(2).position(|w| w[1].stamp_ns < w[0].stamp_ns) {
+    // Equal stamps are refused as backward ones are (the Pupil Cloud reader does the same).
+    if let Some(i) = out.recording.gaze.windows(2).position(|w| w[1].stamp_ns <= w[0].stamp_ns) {
+        let g = &out.recording.gaze;
+        let how = if g[i + 1].stamp_ns == g[i].stamp_ns { "does not advance" } else { "goes backwards" };
         return Err(Error::Table {
             file: "gaze".into(),
             line: i as u64 + 2,
             column: "timestamp".into(),
             message: format!(
-                "time goes backwards at record {}: {} after {}",
+                "time {how} at record {}: {} after {}",
                 i + 1,
                 out.recording.gaze[i + 1].stamp_ns,
                 out.recording.gaze[i].stamp_ns
@@ -322,7 +325,7 @@ pub(super) fn read_extras(
 
     if let Some(b) = files.get("info.json") {
         taken.take("info.json", b)?;
-        out.info = serde_json::from_slice(b).map_err(|source| Error::Json { what: "info.json", source })?;
+        out.info = serde_json::from_slice(b).map_err(|error| Error::Json { what: "info.json", error })?;
     }
     if let Some(b) = files.get("calibration.bin") {
         taken.take("calibration.bin", b)?;
