@@ -43,23 +43,9 @@ pub fn recording_summary(
     dwell: gazepick_core::glasses::trigger::DwellOptions,
 ) -> Result<RecordingSummary> {
     use gazepick_core::glasses::fixations::{detect_fixations, fixation_agreement, FixationOptions};
-    let (source, rec, read) = if let Some(gaze_csv) = files.get("gaze.csv") {
-        let get = |n: &str| files.get(n).copied();
-        let export = gazepick_core::io::pupil::CloudExport {
-            gaze_csv,
-            world_timestamps_csv: get("world_timestamps.csv"),
-            fixations_csv: get("fixations.csv"),
-            blinks_csv: get("blinks.csv"),
-            scene_camera_json: get("scene_camera.json"),
-            info_json: get("info.json"),
-            size_px: None,
-        };
-        let read =
-            ["gaze.csv", "world_timestamps.csv", "fixations.csv", "blinks.csv", "scene_camera.json", "info.json"]
-                .iter()
-                .filter(|n| files.contains_key(**n))
-                .map(|n| n.to_string())
-                .collect();
+    use gazepick_core::io::pupil::CloudExport;
+    let (source, rec, read) = if let Some(export) = CloudExport::from_files(|n| files.get(n).copied()) {
+        let read = CloudExport::FILES.iter().filter(|n| files.contains_key(**n)).map(|n| n.to_string()).collect();
         ("pupil-cloud", gazepick_core::io::pupil::read_cloud_export(&export)?, read)
     } else {
         let native = gazepick_core::io::neon::read_native(files)?;

@@ -37,6 +37,25 @@ pub struct CloudExport<'a> {
     pub size_px: Option<[u32; 2]>,
 }
 
+impl<'a> CloudExport<'a> {
+    /// The files an export is read from; `gaze.csv` (the first) is required.
+    pub const FILES: [&'static str; 6] =
+        ["gaze.csv", "world_timestamps.csv", "fixations.csv", "blinks.csv", "scene_camera.json", "info.json"];
+
+    /// The export made of the files `get` finds by name; `None` without `gaze.csv`.
+    pub fn from_files(get: impl Fn(&str) -> Option<&'a [u8]>) -> Option<Self> {
+        Some(Self {
+            gaze_csv: get("gaze.csv")?,
+            world_timestamps_csv: get("world_timestamps.csv"),
+            fixations_csv: get("fixations.csv"),
+            blinks_csv: get("blinks.csv"),
+            scene_camera_json: get("scene_camera.json"),
+            info_json: get("info.json"),
+            size_px: None,
+        })
+    }
+}
+
 /// Rows of a CSV with named columns.
 struct Table {
     file: &'static str,
@@ -240,19 +259,17 @@ pub fn read_cloud_dir(dir: &std::path::Path) -> Result<GazeRecording> {
             Err(e) => Err(e),
         }
     };
-    let gaze = read("gaze.csv")?.unwrap_or_default();
-    let (world, fix, blinks, cam) =
-        (read("world_timestamps.csv")?, read("fixations.csv")?, read("blinks.csv")?, read("scene_camera.json")?);
-    let info = read("info.json")?;
-    read_cloud_export(&CloudExport {
-        gaze_csv: &gaze,
-        world_timestamps_csv: world.as_deref(),
-        fixations_csv: fix.as_deref(),
-        blinks_csv: blinks.as_deref(),
-        scene_camera_json: cam.as_deref(),
-        info_json: info.as_deref(),
-        size_px: None,
-    })
+    let mut files = std::collections::BTreeMap::new();
+    for name in CloudExport::FILES {
+        if let Some(bytes) = read(name)? {
+            files.insert(name, bytes);
+        }
+    }
+    let export = CloudExport::from_files(|n| files.get(n).map(Vec::as_slice)).ok_or_else(|| Error::Io {
+        path: dir.join("gaze.csv").display().to_string(),
+        error: std::io::ErrorKind::NotFound.into(),
+    })?;
+    read_cloud_export(&export)
 }
 
 /// The scene frames of a recording folder: `DIR/frames/*.png|jpg|jpeg` in name order (the `k`-th
@@ -467,16 +484,7 @@ mod tests {
         };
         let files = cloud_export_files(&rec, "r1");
         let get = |n: &str| files.iter().find(|f| f.0 == n).map(|f| f.1.as_slice());
-        let back = read_cloud_export(&CloudExport {
-            gaze_csv: get("gaze.csv").unwrap_or_default(),
-            world_timestamps_csv: get("world_timestamps.csv"),
-            fixations_csv: get("fixations.csv"),
-            blinks_csv: get("blinks.csv"),
-            scene_camera_json: get("scene_camera.json"),
-            info_json: get("info.json"),
-            size_px: None,
-        })
-        .expect("read back");
+        let back = read_cloud_export(&CloudExport::from_files(get).expect("gaze.csv")).expect("read back");
         assert_eq!(back.gaze[0], rec.gaze[0]);
         assert!(back.gaze[1].x_px.is_nan() && !back.gaze[1].worn);
         assert_eq!(back.world_stamps_ns, rec.world_stamps_ns);
