@@ -12,19 +12,20 @@
 //! | `/gazepick/answers` | JSON | each answer as `gazepick run --json` prints it |
 //!
 //! Annotation stamps equal the annotated image's stamp, so Foxglove's image panel pairs them.
+//! The copy is written while the run reads the log ([`Annotator`], a [`RunSink`]): nothing of the
+//! log is held beyond the run's own few frames.
 
 use std::collections::BTreeMap;
 use std::io::BufWriter;
-use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use gazepick_core::base::image::RgbImage;
-use gazepick_core::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use gazepick_core::io::mcapread::Message;
 use gazepick_core::io::ros2::{Header, Image, Time};
 use gazepick_core::robot::superquadric::Superquadric;
 use serde_json::{json, Value};
 
-use gazepick_core::pipeline::{EstimateRecord, RunReport};
+use gazepick_core::pipeline::{AnswerRecord, EstimateRecord, RunSink};
 
 const PALETTE: [[f64; 3]; 8] = [
     [0.90, 0.35, 0.20],
@@ -126,10 +127,9 @@ fn mesh_points(sq: &Superquadric) -> Vec<Value> {
 }
 
 fn scene_update(e: &EstimateRecord, stamp_ns: i64, chosen: Option<usize>) -> Value {
-    let Some(est) = &e.estimate else { return json!({"deletions": [], "entities": []}) };
     let identity =
         json!({"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}});
-    let entities: Vec<Value> = est
+    let entities: Vec<Value> = e
         .objects
         .iter()
         .map(|o| {
@@ -175,60 +175,66 @@ fn schema(title: &str, fields: &[&str]) -> Vec<u8> {
     serde_json::to_vec(&json!({"title": title, "type": "object", "properties": props})).unwrap_or_default()
 }
 
-/// Write the annotated copy of `input` (the log's bytes) to `out`, through a uniquely named
-/// temporary file renamed when complete ([`crate::output::write_atomic`]): a failure leaves no
-/// half-written log under the final name and no temporary file.
-pub fn write(out: &Path, input: &[u8], report: &RunReport, images: &[RgbImage]) -> Result<()> {
-    crate::output::write_atomic(out, |file| {
+type McapOut<'f> = mcap::Writer<BufWriter<&'f mut std::fs::File>>;
+
+/// The annotated copy of a log, written while the run reads it: each input message copied as it
+/// is read, each estimate's annotations when it is made, each answer's when it is given. Give it
+/// a temporary file ([`crate::output::write_atomic`]): a failure leaves no half-written log under
+/// the final name.
+pub struct Annotator<'f> {
+    w: McapOut<'f>,
+    channels: Channels,
+    /// Input schema and channel ids -> ours.
+    schema_ids: BTreeMap<u16, u16>,
+    channel_ids: BTreeMap<u16, u16>,
+    /// The first write error (the run goes on; [`Annotator::finish`] reports it).
+    error: Option<anyhow::Error>,
+}
+
+impl<'f> Annotator<'f> {
+    /// Start the copy in `file`.
+    pub fn new(file: &'f mut std::fs::File) -> Result<Self> {
         let mut w = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("gazepick ", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
             .create(BufWriter::new(file))?;
-        copy_log(&mut w, input)?;
         let channels = Channels::add(&mut w)?;
-        write_results(&mut w, &channels, report, images)?;
-        w.finish()?;
+        Ok(Self { w, channels, schema_ids: BTreeMap::new(), channel_ids: BTreeMap::new(), error: None })
+    }
+
+    /// Finish the file (summary, footer); the first error of the copy if there was one.
+    pub fn finish(mut self) -> Result<()> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        self.w.finish()?;
         Ok(())
-    })
-}
+    }
 
-type McapOut<'f> = mcap::Writer<BufWriter<&'f mut std::fs::File>>;
+    fn keep(&mut self, r: Result<()>) {
+        if let Err(e) = r {
+            self.error.get_or_insert(e);
+        }
+    }
 
-/// Copy every message of the `input` log, channel by channel.
-fn copy_log(w: &mut McapOut<'_>, input: &[u8]) -> Result<()> {
-    let mut schema_ids: BTreeMap<u16, u16> = BTreeMap::new();
-    let mut channel_ids: BTreeMap<u16, u16> = BTreeMap::new();
-    let none = BTreeMap::new();
-    let mut copy_error: Option<anyhow::Error> = None;
-    for_each_message(input, MAX_RECORD_BYTES, |m| {
+    /// Copy one input message (its schema and channel added the first time).
+    fn copy(&mut self, m: &Message<'_>) -> Result<()> {
         let ch = m.channel;
-        let id = match channel_ids.get(&ch.id) {
+        let id = match self.channel_ids.get(&ch.id) {
             Some(&id) => id,
             None => {
-                let schema_id = match (ch.schema_id, schema_ids.get(&ch.schema_id)) {
+                let schema_id = match (ch.schema_id, self.schema_ids.get(&ch.schema_id)) {
                     (0, _) => 0,
                     (_, Some(&s)) => s,
                     (sid, None) => {
-                        let s = match w.add_schema(&ch.schema_name, &ch.schema_encoding, &ch.schema_data) {
-                            Ok(s) => s,
-                            Err(e) => {
-                                copy_error.get_or_insert(e.into());
-                                return Ok(());
-                            }
-                        };
-                        schema_ids.insert(sid, s);
+                        let s = self.w.add_schema(&ch.schema_name, &ch.schema_encoding, &ch.schema_data)?;
+                        self.schema_ids.insert(sid, s);
                         s
                     }
                 };
-                let id = match w.add_channel(schema_id, &ch.topic, &ch.message_encoding, &none) {
-                    Ok(id) => id,
-                    Err(e) => {
-                        copy_error.get_or_insert(e.into());
-                        return Ok(());
-                    }
-                };
-                channel_ids.insert(ch.id, id);
+                let id = self.w.add_channel(schema_id, &ch.topic, &ch.message_encoding, &BTreeMap::new())?;
+                self.channel_ids.insert(ch.id, id);
                 id
             }
         };
@@ -238,18 +244,90 @@ fn copy_log(w: &mut McapOut<'_>, input: &[u8]) -> Result<()> {
             log_time: m.log_time,
             publish_time: m.log_time,
         };
-        if let Err(e) = w.write_to_known_channel(&header, m.data) {
-            copy_error.get_or_insert(e.into());
-        }
+        self.w.write_to_known_channel(&header, m.data).context("copying the input log")?;
         Ok(())
-    })?;
-    if let Some(e) = copy_error {
-        return Err(e.context("copying the input log"));
     }
-    Ok(())
+
+    fn put(&mut self, ch: u16, at_ns: i64, data: &[u8]) -> Result<()> {
+        let t = at_ns.max(0) as u64;
+        self.w.write_to_known_channel(
+            &mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: t, publish_time: t },
+            data,
+        )?;
+        Ok(())
+    }
+
+    /// An estimate at its stamp: annotations, superquadrics and the masks image.
+    fn write_estimate(&mut self, e: &EstimateRecord, image: &RgbImage) -> Result<()> {
+        let c = self.channels;
+        self.put(c.robot_ann, e.stamp_ns, &serde_json::to_vec(&robot_annotations(e, None))?)?;
+        self.put(c.scene, e.stamp_ns, &serde_json::to_vec(&scene_update(e, e.stamp_ns, None))?)?;
+        let img = Image {
+            header: Header { stamp: Time::from_ns(e.stamp_ns), frame_id: e.camera_frame.clone() },
+            height: image.height_px,
+            width: image.width_px,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 3 * image.width_px,
+            data: mask_image(e, image),
+        };
+        self.put(c.masks, e.stamp_ns, &img.encode())
+    }
+
+    /// An answer when it was given: the chosen object highlighted on `e` (the estimate it was
+    /// answered against), the glasses crops boxed, the answer as JSON.
+    fn write_answer(&mut self, a: &AnswerRecord, e: Option<&EstimateRecord>) -> Result<()> {
+        let c = self.channels;
+        let t = &a.answer.trigger;
+        let at = t.stamp_ns + ((a.waited_ms + a.compute_ms) * 1e6) as i64;
+        if let Some(e) = e {
+            let label = format!("gazed (trigger {})", t.id);
+            let chosen = a.answer.chosen().map(|id| (id, label.as_str()));
+            self.put(c.robot_ann, at, &serde_json::to_vec(&robot_annotations(e, chosen))?)?;
+            self.put(c.scene, at, &serde_json::to_vec(&scene_update(e, at, a.answer.chosen()))?)?;
+        }
+        for crop in &a.crops {
+            let v = json!({
+                "circles": [{
+                    "timestamp": time(crop.stamp_ns),
+                    "position": {"x": crop.gaze_px[0], "y": crop.gaze_px[1]},
+                    "diameter": 24.0,
+                    "thickness": 3.0,
+                    "fill_color": colour(CHOSEN, 0.2),
+                    "outline_color": colour(CHOSEN, 1.0),
+                }],
+                "points": [rect(crop.stamp_ns, crop.box_px, CHOSEN, 2.0)],
+                "texts": [text(crop.stamp_ns, f64::from(crop.box_px[0]), f64::from(crop.box_px[1]) - 4.0, &format!("trigger {}", t.id), CHOSEN)],
+            });
+            self.put(c.glasses_ann, crop.stamp_ns, &serde_json::to_vec(&v)?)?;
+        }
+        self.put(c.answers, at, &serde_json::to_vec(a)?)
+    }
+}
+
+impl RunSink for Annotator<'_> {
+    fn message(&mut self, msg: &Message<'_>) {
+        if self.error.is_none() {
+            let r = self.copy(msg);
+            self.keep(r);
+        }
+    }
+    fn estimate(&mut self, rec: &EstimateRecord, image: &RgbImage) {
+        if self.error.is_none() {
+            let r = self.write_estimate(rec, image);
+            self.keep(r);
+        }
+    }
+    fn answer(&mut self, answer: &AnswerRecord, estimate: Option<&EstimateRecord>) {
+        if self.error.is_none() {
+            let r = self.write_answer(answer, estimate);
+            self.keep(r);
+        }
+    }
 }
 
 /// The channels the results go on.
+#[derive(Clone, Copy)]
 struct Channels {
     robot_ann: u16,
     masks: u16,
@@ -286,65 +364,4 @@ impl Channels {
         let answers_ch = w.add_channel(answer_schema, "/gazepick/answers", "json", &none)?;
         Ok(Self { robot_ann, masks: masks_ch, scene: scene_ch, glasses_ann, answers: answers_ch })
     }
-}
-
-/// The estimates (annotations, superquadrics, masks) at their stamps, and each answer when it
-/// was given (the chosen object highlighted, the glasses crops boxed).
-fn write_results(w: &mut McapOut<'_>, c: &Channels, report: &RunReport, images: &[RgbImage]) -> Result<()> {
-    let (robot_ann, masks_ch, scene_ch, glasses_ann, answers_ch) =
-        (c.robot_ann, c.masks, c.scene, c.glasses_ann, c.answers);
-    let put = |w: &mut McapOut<'_>, ch: u16, at_ns: i64, data: &[u8]| -> Result<()> {
-        let t = at_ns.max(0) as u64;
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: t, publish_time: t },
-            data,
-        )?;
-        Ok(())
-    };
-    for (e, image) in report.estimates.iter().zip(images) {
-        put(w, robot_ann, e.stamp_ns, &serde_json::to_vec(&robot_annotations(e, None))?)?;
-        put(w, scene_ch, e.stamp_ns, &serde_json::to_vec(&scene_update(e, e.stamp_ns, None))?)?;
-        let frame_id = e.camera_frame.clone();
-        let img = Image {
-            header: Header { stamp: Time::from_ns(e.stamp_ns), frame_id },
-            height: image.height_px,
-            width: image.width_px,
-            encoding: "rgb8".into(),
-            is_bigendian: 0,
-            step: 3 * image.width_px,
-            data: mask_image(e, image),
-        };
-        put(w, masks_ch, e.stamp_ns, &img.encode())?;
-    }
-    for a in &report.answers {
-        let t = &a.answer.trigger;
-        let at = t.stamp_ns + ((a.waited_ms + a.compute_ms) * 1e6) as i64;
-        if let Some(e) = report.estimates.iter().find(|e| e.stamp_ns == a.answer.estimate_stamp_ns) {
-            let chosen = a.answer.chosen().map(|id| (id, format!("gazed (trigger {})", t.id)));
-            put(
-                w,
-                robot_ann,
-                at,
-                &serde_json::to_vec(&robot_annotations(e, chosen.as_ref().map(|(i, s)| (*i, s.as_str()))))?,
-            )?;
-            put(w, scene_ch, at, &serde_json::to_vec(&scene_update(e, at, a.answer.chosen()))?)?;
-        }
-        for c in &a.crops {
-            let v = json!({
-                "circles": [{
-                    "timestamp": time(c.stamp_ns),
-                    "position": {"x": c.gaze_px[0], "y": c.gaze_px[1]},
-                    "diameter": 24.0,
-                    "thickness": 3.0,
-                    "fill_color": colour(CHOSEN, 0.2),
-                    "outline_color": colour(CHOSEN, 1.0),
-                }],
-                "points": [rect(c.stamp_ns, c.box_px, CHOSEN, 2.0)],
-                "texts": [text(c.stamp_ns, f64::from(c.box_px[0]), f64::from(c.box_px[1]) - 4.0, &format!("trigger {}", t.id), CHOSEN)],
-            });
-            put(w, glasses_ann, c.stamp_ns, &serde_json::to_vec(&v)?)?;
-        }
-        put(w, answers_ch, at, &serde_json::to_vec(a)?)?;
-    }
-    Ok(())
 }

@@ -411,3 +411,48 @@ pub fn dataset(args: &DatasetArgs) -> Result<()> {
     );
     Ok(())
 }
+
+/// `gazepick stretch`.
+#[derive(Debug, clap::Args)]
+pub struct StretchArgs {
+    /// A log of `gazepick generate --wearer` (one scene, one trial).
+    pub input: PathBuf,
+    /// The long log to write (not overwritten without `--overwrite`).
+    pub out: PathBuf,
+    /// Its length, s.
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
+    /// Robot frames (depth, colour, camera infos) per second.
+    #[arg(long, default_value_t = 30.0)]
+    pub robot_hz: f64,
+    /// Replace `out` when it exists.
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+/// Write the stretched log through a temporary file, then say what it holds.
+pub fn stretch(args: &StretchArgs) -> Result<()> {
+    crate::output::check_output(&args.out, &[args.input.as_path()])?;
+    if args.out.exists() && !args.overwrite {
+        anyhow::bail!("{} exists: pass --overwrite to replace it", args.out.display());
+    }
+    let input = gazepick_core::base::file::read_mcap(&args.input)?;
+    let mut stats = None;
+    crate::output::write_atomic(&args.out, |file| {
+        let out = std::io::BufWriter::new(file);
+        stats = Some(gazepick_sim::record_long::stretch_log(&input, out, args.seconds, args.robot_hz)?);
+        Ok(())
+    })
+    .with_context(|| format!("stretching {}", args.input.display()))?;
+    if let Some(s) = stats {
+        println!(
+            "wrote {}: {:.0} s, {} robot frames, {} trials, {} messages",
+            args.out.display(),
+            args.seconds,
+            s.robot_frames,
+            s.trials,
+            s.messages
+        );
+    }
+    Ok(())
+}

@@ -13,15 +13,11 @@ pub fn inspect(path: &Path) -> Result<Value> {
         return recording(path);
     }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    use gazepick_core::base::file::{read_capped, read_mcap, MAX_PCD_BYTES};
-    let bytes = match ext.as_str() {
-        "pcd" => read_capped(path, MAX_PCD_BYTES, "PCD")?,
-        "mcap" => read_mcap(path)?,
-        _ => Vec::new(),
-    };
+    use gazepick_core::base::file::{open_mcap, read_capped, MAX_PCD_BYTES};
     match ext.as_str() {
-        "mcap" => mcap_info(&bytes).with_context(|| format!("reading {}", path.display())),
+        "mcap" => mcap_info(open_mcap(path)?).with_context(|| format!("reading {}", path.display())),
         "pcd" => {
+            let bytes = read_capped(path, MAX_PCD_BYTES, "PCD")?;
             let c =
                 gazepick_core::io::pcd::read_pcd(&bytes).with_context(|| format!("reading PCD {}", path.display()))?;
             let valid = c.points.iter().filter(|p| p.is_finite()).count();
@@ -78,11 +74,13 @@ struct Topic {
     detail: Option<Value>,
 }
 
-fn mcap_info(bytes: &[u8]) -> Result<Value> {
+/// Topics, counts, times and a first message's details, in one pass over the log (any length).
+fn mcap_info(source: impl std::io::Read) -> Result<Value> {
     let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
     let mut schemas: BTreeMap<u16, Option<(Schema, Wire)>> = BTreeMap::new();
     let mut frames = std::collections::BTreeSet::new();
-    gazepick_core::io::mcapread::for_each_message(bytes, gazepick_core::io::mcapread::MAX_RECORD_BYTES, |msg| {
+    use gazepick_core::io::mcapread::{stream_messages, Flow, Message, MAX_RECORD_BYTES};
+    let mut visit = |msg: Message<'_>| -> gazepick_core::Result<()> {
         let ch = msg.channel;
         let t = topics.entry(ch.topic.clone()).or_insert_with(|| Topic {
             schema: ch.schema_name.clone(),
@@ -141,7 +139,8 @@ fn mcap_info(bytes: &[u8]) -> Result<Value> {
             _ => {}
         }
         Ok(())
-    })?;
+    };
+    stream_messages(source, MAX_RECORD_BYTES, |m| visit(m).map(|()| Flow::Go))?;
     let start = topics.values().map(|t| t.first).min().unwrap_or(0);
     let end = topics.values().map(|t| t.last).max().unwrap_or(0);
     Ok(json!({

@@ -110,6 +110,10 @@ enum Command {
     /// crops around the gaze point, per object instance and trial, with splits by scene and
     /// held-out objects (`[dataset]` in the spec; scenes/dataset.toml is the paper-sized one).
     Dataset(generate::DatasetArgs),
+    /// Stretch a log that `generate --wearer` wrote to any length: its robot frame repeated at
+    /// `--robot-hz`, its wearer trial repeated back to back (a long recording for memory and
+    /// throughput checks; see docs/BENCHMARKS.md).
+    Stretch(generate::StretchArgs),
     /// Summarise an input like `mcap info`: an MCAP log (topics, types, counts, rates, time range,
     /// camera models, TF frames), a PCD, or a Pupil Labs folder (native or Cloud export).
     Inspect {
@@ -187,6 +191,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Generate(args) => generate::run(&args),
+        Command::Stretch(args) => generate::stretch(&args),
         Command::Inspect { input, json } => {
             let v = inspect::inspect(&input)?;
             if json {
@@ -333,35 +338,22 @@ fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Resu
         base_frame: sel.base_frame.clone(),
         ..Default::default()
     };
-    let bytes = gazepick_core::base::file::read_mcap(input)?;
-    let log = gazepick_core::io::log::read_robot_log(&bytes, &opts)
-        .with_context(|| format!("reading {}", input.display()))?;
-    for w in gazepick_core::pipeline::tf_warnings(&log.tf, &input.display().to_string()) {
+    let (frame, first, stream) = pick_log_frame(input, opts, sel.at_s)?;
+    for w in gazepick_core::pipeline::tf_warnings(stream.tf(), &input.display().to_string()) {
         eprintln!("warning: {w}");
     }
-    let first = log.frames.first().map_or(0, |f| f.stamp_ns);
-    let frame = match sel.at_s {
-        Some(at) => {
-            if !at.is_finite() {
-                bail!("--at {at}: not a time");
-            }
-            let want = first + (at * 1e9).round() as i64;
-            log.frames.iter().min_by_key(|f| (f.stamp_ns - want).unsigned_abs())
-        }
-        None => log.frames.iter().find(|f| f.base_from_camera.is_some()).or(log.frames.first()),
-    }
-    .with_context(|| format!("{}: no depth frame", input.display()))?;
+    let base_frame = stream.base_frame();
     let (base_from_camera, name) = match (pose, frame.base_from_camera) {
         (Some(p), _) => (p, POSE_FRAME.to_string()),
-        (None, Some(t)) => (t, log.base_frame.clone()),
+        (None, Some(t)) => (t, base_frame.clone()),
         (None, None) => {
             eprintln!(
                 "warning: {}: no TF from {:?} to {:?} at {:.3} s (TF frames: {:?}); the output is in the camera frame",
                 input.display(),
                 frame.frame_id,
-                log.base_frame,
+                base_frame,
                 (frame.stamp_ns - first) as f64 * 1e-9,
-                log.tf.frames()
+                stream.tf().frames()
             );
             (DAffine3::IDENTITY, frame.frame_id.clone())
         }
@@ -369,6 +361,52 @@ fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Resu
     let cloud = cloud_from_depth(&frame.depth, &frame.camera, &base_from_camera)
         .with_context(|| format!("{} at {} ns on {}", input.display(), frame.stamp_ns, frame.topic))?;
     Ok((cloud, name))
+}
+
+/// The robot frame of the log at `input` that `estimate` uses, read as a stream that stops once
+/// it is found: with `at_s`, the frame nearest to that many seconds after the first; else the
+/// first with TF to the base frame, or the first of all. Only the frames that could be the
+/// answer are decoded. Also the first frame's stamp and the stream (its TF and base frame).
+fn pick_log_frame(
+    input: &Path,
+    opts: gazepick_core::io::log::LogOptions,
+    at_s: Option<f64>,
+) -> Result<(gazepick_core::io::log::RobotFrame, i64, gazepick_core::io::log::RobotStream)> {
+    use gazepick_core::io::log::{stream_robot_frames, RobotFrame};
+    use gazepick_core::io::mcapread::Flow;
+    if let Some(at) = at_s.filter(|a| !a.is_finite()) {
+        bail!("--at {at}: not a time");
+    }
+    let (mut first, mut chosen, mut fallback): (Option<i64>, Option<RobotFrame>, Option<RobotFrame>) =
+        (None, None, None);
+    // `--at`: the first frame at least as near as the next one (stamps rise, so the nearest).
+    let mut picked = false;
+    let mut keep = |stamp: i64, next: Option<i64>| {
+        let first = *first.get_or_insert(stamp);
+        match at_s {
+            Some(at) if !picked => {
+                let want = first + (at * 1e9).round() as i64;
+                picked = next.is_none_or(|n| (stamp - want).unsigned_abs() <= (n - want).unsigned_abs());
+                picked
+            }
+            Some(_) => false,
+            None => true,
+        }
+    };
+    let mut take = |f: RobotFrame| {
+        if at_s.is_some() || f.base_from_camera.is_some() {
+            chosen = Some(f);
+            return Ok(Flow::Stop);
+        }
+        fallback.get_or_insert(f);
+        Ok(Flow::Go)
+    };
+    let source = gazepick_core::base::file::open_mcap(input)?;
+    let stream = stream_robot_frames(source, &opts, &mut keep, &mut take)
+        .with_context(|| format!("reading {}", input.display()))?;
+    let frame = chosen.or(fallback).with_context(|| format!("{}: no depth frame", input.display()))?;
+    let first = first.unwrap_or(frame.stamp_ns);
+    Ok((frame, first, stream))
 }
 
 /// The frame name reported for results moved by `--pose`.

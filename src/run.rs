@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use gazepick_core::base::file::read_mcap;
+use gazepick_core::base::file::open_mcap;
 use gazepick_core::glasses::crop::GlassesCropOptions;
 use gazepick_core::glasses::localize::LocateOptions;
 use gazepick_core::glasses::snap::SnapOptions;
@@ -21,7 +21,7 @@ use gazepick_core::io::log::{GlassesLog, GlassesOptions, LogOptions};
 use gazepick_core::matching::choice::{ChosenEmbedder, EmbedderKind};
 use gazepick_core::matching::identify::{Fusion, IdentifyOptions, Unsure};
 use gazepick_core::matching::onnx::{ModelCard, OnnxEmbedder};
-use gazepick_core::pipeline::{run_log, RunOptions};
+use gazepick_core::pipeline::{run_stream, RunOptions, RunSink};
 pub use gazepick_core::pipeline::{AnswerRecord, Run, RunReport};
 use gazepick_core::robot::project::MaskOptions;
 use gazepick_core::session::{CropVariant, Outcome};
@@ -294,10 +294,10 @@ fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog>
     })
 }
 
-/// Run the method on a log (no printing).
-pub fn process(args: &RunArgs) -> Result<(Run, Vec<u8>)> {
+/// Run the method on a log, read once as a stream (no printing); `sink` sees the run as it goes.
+pub fn process(args: &RunArgs, sink: &mut dyn RunSink) -> Result<Run> {
     let input = args.log.display().to_string();
-    let bytes = read_mcap(&args.log)?;
+    let source = open_mcap(&args.log)?;
     let chosen = args.matching.embedder()?;
     let opts = RunOptions {
         log: LogOptions {
@@ -319,8 +319,7 @@ pub fn process(args: &RunArgs) -> Result<(Run, Vec<u8>)> {
     let glasses = args.glasses.as_ref().map(|dir| glasses_from_dir(dir, args.glasses_offset_ms)).transpose()?;
     let start = Instant::now();
     let clock = || start.elapsed().as_secs_f64() * 1e3;
-    let run = run_log(&bytes, &input, glasses, chosen.embedder.as_ref(), &opts, &clock)?;
-    Ok((run, bytes))
+    Ok(run_stream(source, &input, glasses, chosen.embedder.as_ref(), &opts, &clock, sink)?)
 }
 
 fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {
@@ -387,19 +386,18 @@ pub fn run(args: &RunArgs) -> Result<i32> {
             std::iter::once(args.log.as_path()).chain(args.glasses.as_deref()).collect();
         crate::output::check_output(out, &inputs).context("--annotate")?;
     }
-    let (Run { report, images, glasses }, bytes) = process(args)?;
+    let Run { report, glasses_camera, first_gaze_ns } = match &args.annotate {
+        Some(out) => annotated(args, out)?,
+        None => process(args, &mut ())?,
+    };
     for w in &report.warnings {
         eprintln!("warning: {w}");
-    }
-    if let Some(out) = &args.annotate {
-        crate::annotate::write(out, &bytes, &report, &images)
-            .with_context(|| format!("writing annotations to {}", out.display()))?;
     }
     let code = exit_code(&report);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        let t0 = glasses.gaze.first().map_or(0, |g| g.stamp_ns);
+        let t0 = first_gaze_ns.unwrap_or(0);
         for e in &report.estimates {
             println!(
                 "robot frame at {:.3} s: {} objects, {} crops; estimate {:.1} ms, masks {:.1} ms, embeddings {:.1} ms",
@@ -439,14 +437,37 @@ pub fn run(args: &RunArgs) -> Result<i32> {
                 report.gaze_topic,
                 g.worn,
                 g.inside,
-                glasses.camera.width_px,
-                glasses.camera.height_px,
+                glasses_camera.width_px,
+                glasses_camera.height_px,
             );
         }
         4 => eprintln!("{}: the robot sees no object on the table", report.log),
         _ => {}
     }
     Ok(code)
+}
+
+/// The run with its annotated copy written to `out` while the log is read: through a temporary
+/// file renamed when both are done, removed when either fails (the run's own error is returned).
+fn annotated(args: &RunArgs, out: &std::path::Path) -> Result<Run> {
+    let mut run = None;
+    let mut failed = None;
+    crate::output::write_atomic(out, |file| {
+        let mut sink = crate::annotate::Annotator::new(file)?;
+        match process(args, &mut sink) {
+            Ok(r) => run = Some(r),
+            Err(e) => {
+                failed = Some(e);
+                anyhow::bail!("the run failed");
+            }
+        }
+        sink.finish()
+    })
+    .or_else(|e| match failed.take() {
+        Some(run_error) => Err(run_error),
+        None => Err(e.context(format!("writing annotations to {}", out.display()))),
+    })?;
+    run.context("the run gave no result")
 }
 
 fn exit_code(r: &RunReport) -> i32 {

@@ -41,6 +41,8 @@ pub mod preview;
 #[cfg(feature = "render")]
 pub mod record;
 #[cfg(feature = "render")]
+pub mod record_long;
+#[cfg(feature = "render")]
 pub mod render;
 #[cfg(feature = "render")]
 mod render_readback;

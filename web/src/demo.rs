@@ -11,11 +11,14 @@ use gazepick_core::base::gaze::GazeSample;
 use gazepick_core::base::image::RgbImage;
 use gazepick_core::glasses::frames::{trigger_crops, StillFrame};
 use gazepick_core::glasses::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
-use gazepick_core::io::log::{read_glasses_log, read_robot_log, GlassesLog, RobotFrame, TfBuffer};
+use gazepick_core::io::log::{read_glasses_log, stream_robot_frames, GlassesLog, RobotFrame, TfBuffer};
+use gazepick_core::io::mcapread::Flow;
 use gazepick_core::matching::choice::EmbedderKind;
 use gazepick_core::matching::embed::{ColourTexture, Embedder};
 use gazepick_core::matching::onnx::OnnxEmbedder;
-use gazepick_core::pipeline::{replay, robot_estimates, EstimateRecord, ReplayInput, RunOptions, RunReport};
+use gazepick_core::pipeline::{
+    replay, robot_estimates, EstimateRecord, ReplayInput, RobotPeriod, RunOptions, RunReport,
+};
 use gazepick_core::robot::background::TableColourModel;
 use gazepick_core::robot::project::{robot_crops, RobotCrop};
 use gazepick_core::session::{RobotView, Session};
@@ -236,7 +239,16 @@ impl Demo {
             let what = format!("{name}: {what}");
             move |e: Error| Error::Context { what, inner: Box::new(e) }
         };
-        let robot = read_robot_log(bytes, &self.options.log).map_err(ctx("reading the robot side"))?;
+        // The page estimates the last robot frame a run would (one per robot period), so only
+        // that one is kept: the log streams past the others.
+        let mut period = RobotPeriod::new(self.options.robot_period_s);
+        let mut last = None;
+        let stream = stream_robot_frames(bytes, &self.options.log, &mut |s, _| period.keep(s), &mut |f| {
+            last = Some(f);
+            Ok(Flow::Go)
+        })
+        .map_err(ctx("reading the robot side"))?;
+        let robot = stream.into_log(last.into_iter().collect());
         // The glasses reader's own rule: an image topic with `glasses` in its name (or the named one).
         let has_glasses = self.options.glasses.image_topic.is_some()
             || robot.topics.iter().any(|t| t.topic.contains("glasses") && t.schema.contains("Image"));

@@ -52,36 +52,72 @@ pub struct Message<'a> {
 /// Call `f` on every message of `bytes` in file order. Chunk CRCs are checked; records longer
 /// than `limit` bytes are an error. A message on an unknown channel is an error.
 pub fn for_each_message(bytes: &[u8], limit: usize, mut f: impl FnMut(Message<'_>) -> Result<()>) -> Result<()> {
+    stream_messages(bytes, limit, |m| f(m).map(|()| Flow::Go))
+}
+
+/// What a message callback wants next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// Read on.
+    Go,
+    /// Stop reading (the rest of the log is not read, nor checked).
+    Stop,
+}
+
+/// Call `f` on every message read from `source` in file order, until it says [`Flow::Stop`]:
+/// one pass, holding one top-level record (a chunk, at most `limit` bytes, and its decompressed
+/// records) at a time, so memory does not grow with the log. Chunk CRCs are checked; records
+/// longer than `limit` bytes are an error, as is a message on an unknown channel or a log that
+/// ends early.
+pub fn stream_messages(
+    mut source: impl std::io::Read,
+    limit: usize,
+    mut f: impl FnMut(Message<'_>) -> Result<Flow>,
+) -> Result<()> {
     // The crate's reader frames the top-level records (magic, lengths, footer, data-end CRC);
     // chunks come out whole and are opened here, with their sizes and CRCs checked.
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default().with_emit_chunks(true).with_record_length_limit(limit),
     );
     let mut state = State::default();
-    let mut pos = 0usize;
     while let Some(event) = reader.next_event() {
-        match event.map_err(|e| Error::Mcap { message: e.to_string() })? {
+        let flow = match event.map_err(|e| Error::Mcap { message: e.to_string() })? {
             LinearReadEvent::ReadRequest(n) => {
-                let n = n.min(bytes.len() - pos);
                 let dst = reader.insert(n);
-                dst.copy_from_slice(bytes.get(pos..pos + n).unwrap_or(&[]));
-                reader.notify_read(n);
-                pos += n;
+                let got = read_some(&mut source, dst)?;
+                reader.notify_read(got);
+                Flow::Go
             }
             LinearReadEvent::Record { data, opcode: OP_CHUNK } => {
                 let records = open_chunk(data, limit)?;
                 let mut r = Fields::new(&records, "chunk");
-                while r.left() > 0 {
+                let mut flow = Flow::Go;
+                while r.left() > 0 && flow == Flow::Go {
                     let opcode = r.take(1)?[0];
                     let len = usize::try_from(r.u64()?).unwrap_or(usize::MAX);
                     let body = r.take(len)?;
-                    state.record(opcode, body, &mut f)?;
+                    flow = state.record(opcode, body, &mut f)?;
                 }
+                flow
             }
             LinearReadEvent::Record { data, opcode } => state.record(opcode, data, &mut f)?,
+        };
+        if flow == Flow::Stop {
+            break;
         }
     }
     Ok(())
+}
+
+/// Fill as much of `dst` as the source gives in one read (0 at its end), retrying interrupts.
+fn read_some(source: &mut impl std::io::Read, dst: &mut [u8]) -> Result<usize> {
+    loop {
+        match source.read(dst) {
+            Ok(n) => return Ok(n),
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(Error::Mcap { message: format!("reading the log: {e}") }),
+        }
+    }
 }
 
 /// `zstd` or `lz4` (frame format) in pure Rust (the browser build), at most `size + 1` bytes out
@@ -164,7 +200,7 @@ impl State {
     /// Only the three record kinds a reader needs, parsed here with bounds checks: mcap's binrw
     /// parser reserves a string's declared length before reading it, so a corrupt length inside
     /// a small record asked for gigabytes (found by fuzzing).
-    fn record(&mut self, opcode: u8, data: &[u8], f: &mut impl FnMut(Message<'_>) -> Result<()>) -> Result<()> {
+    fn record(&mut self, opcode: u8, data: &[u8], f: &mut impl FnMut(Message<'_>) -> Result<Flow>) -> Result<Flow> {
         match opcode {
             OP_SCHEMA => {
                 let mut r = Fields::new(data, "schema");
@@ -205,11 +241,11 @@ impl State {
                     topic: "-".into(),
                     message: format!("message on channel {channel_id} which no channel record declares"),
                 })?;
-                f(Message { channel, log_time, data: payload })?;
+                return f(Message { channel, log_time, data: payload });
             }
             _ => {}
         }
-        Ok(())
+        Ok(Flow::Go)
     }
 }
 

@@ -7,7 +7,7 @@ use super::decode::*;
 use super::*;
 use crate::base::camera::CameraModel;
 use crate::error::Error;
-use crate::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use crate::io::mcapread::{for_each_message, Message, MAX_RECORD_BYTES};
 use crate::io::ros2::Image;
 use crate::io::rosmsg::Value;
 use crate::Result;
@@ -106,6 +106,15 @@ impl GlassesLog {
     pub fn frame_stamps_ns(&self) -> Vec<i64> {
         self.frames.iter().map(|f| f.stamp_ns).collect()
     }
+    /// Drop the frames stamped before `frames_ns` and the gaze samples before `gaze_ns` (a
+    /// stream's window moving on).
+    pub fn drop_before(&mut self, frames_ns: i64, gaze_ns: i64) {
+        let f = self.frames.partition_point(|f| f.stamp_ns < frames_ns);
+        self.frames.drain(..f);
+        let g = self.gaze.partition_point(|g| g.stamp_ns < gaze_ns);
+        self.gaze.drain(..g);
+    }
+
     /// The frame stamped exactly `stamp_ns`.
     pub fn frame_at(&self, stamp_ns: i64) -> Option<&GlassesFrame> {
         let i = self.frames.partition_point(|f| f.stamp_ns < stamp_ns);
@@ -116,119 +125,216 @@ impl GlassesLog {
 const GAZE: &str = "gazepick_msgs/Gaze";
 const POINT_STAMPED: &str = "geometry_msgs/PointStamped";
 
-/// Read the glasses side of a log: scene camera info, scene frames (kept encoded) and gaze.
-/// Errors name what is missing and list the topics seen.
+/// Read the glasses side of a log: scene camera info, scene frames (kept encoded) and gaze, as
+/// a [`GlassesStream`] keeping everything. Errors name what is missing and list the topics seen.
 pub fn read_glasses_log(bytes: &[u8], opts: &GlassesOptions) -> Result<GlassesLog> {
-    let mut schemas = Schemas::default();
-    let mut seen: BTreeMap<String, String> = BTreeMap::new();
-    let mut frames: BTreeMap<String, Vec<GlassesFrame>> = BTreeMap::new();
-    let mut frame_ids: BTreeMap<String, String> = BTreeMap::new();
-    let mut infos: BTreeMap<String, Vec<crate::base::camera::CameraInfo>> = BTreeMap::new();
-    let mut gaze: BTreeMap<String, Vec<crate::base::gaze::GazeSample>> = BTreeMap::new();
-    for_each_message(bytes, opts.record_length_limit, |msg| {
+    let mut stream = GlassesStream::new(opts.clone());
+    for_each_message(bytes, opts.record_length_limit, |msg| stream.push(&msg).map(|_| ()))?;
+    stream.choose()?;
+    stream.into_log()
+}
+
+/// The glasses side of a log read message by message. Until [`GlassesStream::choose`] every
+/// candidate topic is kept; then only the chosen ones, in a [`GlassesLog`] the caller reads and
+/// trims ([`GlassesLog::drop_before`]) as the log goes by.
+#[derive(Debug)]
+pub struct GlassesStream {
+    opts: GlassesOptions,
+    schemas: Schemas,
+    seen: BTreeMap<String, String>,
+    frames: BTreeMap<String, Vec<GlassesFrame>>,
+    frame_ids: BTreeMap<String, String>,
+    infos: BTreeMap<String, crate::base::camera::CameraInfo>,
+    gaze: BTreeMap<String, Vec<crate::base::gaze::GazeSample>>,
+    chosen: Option<GlassesLog>,
+}
+
+impl GlassesStream {
+    /// A stream reading the topics `opts` names (or finds).
+    pub fn new(opts: GlassesOptions) -> Self {
+        Self {
+            opts,
+            schemas: Schemas::default(),
+            seen: BTreeMap::new(),
+            frames: BTreeMap::new(),
+            frame_ids: BTreeMap::new(),
+            infos: BTreeMap::new(),
+            gaze: BTreeMap::new(),
+            chosen: None,
+        }
+    }
+
+    /// Take in one message: kept when it is a scene frame, scene camera info or gaze sample (of
+    /// the chosen topics once chosen). Returns its header stamp when it was one.
+    pub fn push(&mut self, msg: &Message<'_>) -> Result<Option<i64>> {
         let ch = msg.channel;
         let topic = ch.topic.as_str();
-        seen.entry(topic.to_string()).or_insert_with(|| ch.schema_name.clone());
+        if !self.seen.contains_key(topic) {
+            self.seen.insert(topic.to_string(), ch.schema_name.clone());
+        }
         let name = normalise_name(&ch.schema_name);
+        let opts = &self.opts;
         let named = |o: &Option<String>| o.as_deref().is_none_or(|t| t == topic);
-        let want = match name.as_str() {
-            IMAGE | COMPRESSED => named(&opts.image_topic),
-            CAMERA_INFO => named(&opts.camera_info_topic),
-            GAZE | POINT_STAMPED => opts.gaze_topic.as_deref().map_or(topic.contains("gaze"), |t| t == topic),
-            _ => false,
+        let want = match (&self.chosen, name.as_str()) {
+            (Some(c), IMAGE | COMPRESSED) => topic == c.image_topic,
+            (Some(c), GAZE | POINT_STAMPED) => topic == c.gaze_topic,
+            (Some(_), _) => false,
+            (None, IMAGE | COMPRESSED) => named(&opts.image_topic),
+            (None, CAMERA_INFO) => named(&opts.camera_info_topic),
+            (None, GAZE | POINT_STAMPED) => opts.gaze_topic.as_deref().map_or(topic.contains("gaze"), |t| t == topic),
+            (None, _) => false,
         };
         if !want {
-            return Ok(());
+            return Ok(None);
         }
-        let Some((schema, wire)) = schemas.of(ch)? else { return Ok(()) };
+        let Some((schema, wire)) = self.schemas.of(ch)? else { return Ok(None) };
         let v =
             schema.decode(msg.data, *wire).map_err(|e| Error::Log { topic: topic.into(), message: e.to_string() })?;
         let header = header_of(&v);
         let stamp = header.stamp.to_ns();
-        if matches!(name.as_str(), IMAGE | COMPRESSED) {
-            frame_ids.entry(topic.to_string()).or_insert(header.frame_id);
+        if matches!(name.as_str(), IMAGE | COMPRESSED) && !self.frame_ids.contains_key(topic) {
+            self.frame_ids.insert(topic.to_string(), header.frame_id);
         }
         match name.as_str() {
             COMPRESSED => {
                 let format = v.get("format").and_then(Value::as_str).unwrap_or("").to_string();
                 let data = v.get("data").and_then(Value::as_bytes).unwrap_or(&[]).to_vec();
-                frames
-                    .entry(topic.into())
-                    .or_default()
-                    .push(GlassesFrame { stamp_ns: stamp, data: RgbData::Compressed { format, data } });
+                self.add_frame(topic, GlassesFrame { stamp_ns: stamp, data: RgbData::Compressed { format, data } });
             }
             IMAGE => {
                 let img = image_from_value(&v, topic)?;
                 if matches!(img.encoding.as_str(), "rgb8" | "bgr8" | "rgba8" | "bgra8" | "mono8") {
-                    frames
-                        .entry(topic.into())
-                        .or_default()
-                        .push(GlassesFrame { stamp_ns: stamp, data: RgbData::Raw(img) });
+                    self.add_frame(topic, GlassesFrame { stamp_ns: stamp, data: RgbData::Raw(img) });
                 }
             }
-            CAMERA_INFO => infos.entry(topic.into()).or_default().push(camera_info_from_value(&v, topic)?.1),
+            CAMERA_INFO => {
+                self.infos.insert(topic.into(), camera_info_from_value(&v, topic)?.1);
+            }
             GAZE => {
                 let f = |n: &str| v.get(n).and_then(Value::as_f64).unwrap_or(f64::NAN) as f32;
                 let worn = v.get("worn").and_then(Value::as_f64).is_none_or(|w| w != 0.0);
-                gaze.entry(topic.into()).or_default().push(crate::base::gaze::GazeSample {
-                    stamp_ns: stamp,
-                    x_px: f("x_px"),
-                    y_px: f("y_px"),
-                    worn,
-                });
+                let sample = crate::base::gaze::GazeSample { stamp_ns: stamp, x_px: f("x_px"), y_px: f("y_px"), worn };
+                self.add_gaze(topic, sample);
             }
             POINT_STAMPED => {
                 let p = v.get("point");
                 let f = |n: &str| p.and_then(|p| p.get(n)).and_then(Value::as_f64).unwrap_or(f64::NAN) as f32;
-                gaze.entry(topic.into()).or_default().push(crate::base::gaze::GazeSample {
-                    stamp_ns: stamp,
-                    x_px: f("x"),
-                    y_px: f("y"),
-                    worn: true,
-                });
+                let sample = crate::base::gaze::GazeSample { stamp_ns: stamp, x_px: f("x"), y_px: f("y"), worn: true };
+                self.add_gaze(topic, sample);
             }
-            _ => {}
+            _ => return Ok(None),
         }
+        Ok(Some(stamp))
+    }
+
+    fn add_frame(&mut self, topic: &str, frame: GlassesFrame) {
+        let list = match &mut self.chosen {
+            Some(c) => &mut c.frames,
+            None => self.frames.entry(topic.into()).or_default(),
+        };
+        insert_by_stamp(list, frame, |f| f.stamp_ns);
+    }
+
+    fn add_gaze(&mut self, topic: &str, sample: crate::base::gaze::GazeSample) {
+        let list = match &mut self.chosen {
+            Some(c) => &mut c.gaze,
+            None => self.gaze.entry(topic.into()).or_default(),
+        };
+        insert_by_stamp(list, sample, |g| g.stamp_ns);
+    }
+
+    /// The earliest gaze stamp seen on any candidate topic (the chosen one once chosen).
+    pub fn first_gaze_ns(&self) -> Option<i64> {
+        match &self.chosen {
+            Some(c) => c.gaze.first().map(|g| g.stamp_ns),
+            None => self.gaze.values().filter_map(|g| g.first()).map(|g| g.stamp_ns).min(),
+        }
+    }
+
+    /// Whether the topics are chosen.
+    pub fn is_chosen(&self) -> bool {
+        self.chosen.is_some()
+    }
+
+    /// Whether every topic [`GlassesStream::choose`] needs has been seen.
+    pub fn can_choose(&self) -> bool {
+        self.pick().is_ok()
+    }
+
+    /// Choose the topics among those seen (the rules of [`GlassesOptions`]); from here on only
+    /// they are kept. Errors name what is missing and list the topics seen.
+    pub fn choose(&mut self) -> Result<()> {
+        if self.chosen.is_some() {
+            return Ok(());
+        }
+        let (image_topic, gaze_topic, camera) = self.pick()?;
+        let frames = self.frames.remove(&image_topic).unwrap_or_default();
+        let gaze = self.gaze.remove(&gaze_topic).unwrap_or_default();
+        let frame_id = self.frame_ids.remove(&image_topic).unwrap_or_default();
+        (self.frames, self.gaze, self.infos) = Default::default();
+        self.chosen = Some(GlassesLog { image_topic, gaze_topic, frame_id, camera, frames, gaze });
         Ok(())
-    })?;
-    let listing = || seen.iter().map(|(t, s)| format!("{t} ({s})")).collect::<Vec<_>>().join(", ");
-    let image_topic = match &opts.image_topic {
-        Some(t) => frames.contains_key(t).then(|| t.clone()),
-        None => GLASSES_IMAGE_TOPICS
-            .iter()
-            .map(|t| t.to_string())
-            .find(|t| frames.contains_key(t))
-            .or_else(|| frames.keys().find(|t| t.contains("glasses")).cloned()),
     }
-    .ok_or_else(|| Error::Log {
-        topic: opts.image_topic.clone().unwrap_or_else(|| "-".into()),
-        message: format!("no glasses scene images (colour Image or CompressedImage); topics: [{}]", listing()),
-    })?;
-    let info_topic = opts.camera_info_topic.clone().unwrap_or_else(|| {
-        let base = image_topic.strip_suffix("/compressed").unwrap_or(&image_topic);
-        base.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default()
-    });
-    let info = infos.get(&info_topic).and_then(|v| v.last()).ok_or_else(|| Error::Log {
-        topic: info_topic.clone(),
-        message: format!("no scene camera info for {image_topic}; topics: [{}]", listing()),
-    })?;
-    let camera = CameraModel::from_camera_info(info)
-        .map_err(|e| Error::Log { topic: info_topic.clone(), message: e.to_string() })?;
-    let gaze_topic = match &opts.gaze_topic {
-        Some(t) => gaze.contains_key(t).then(|| t.clone()),
-        None => gaze.keys().next().cloned(),
+
+    /// The image topic, gaze topic and scene camera [`GlassesStream::choose`] would take.
+    fn pick(&self) -> Result<(String, String, CameraModel)> {
+        let (opts, frames) = (&self.opts, &self.frames);
+        let listing = || self.seen.iter().map(|(t, s)| format!("{t} ({s})")).collect::<Vec<_>>().join(", ");
+        let image_topic = match &opts.image_topic {
+            Some(t) => frames.contains_key(t).then(|| t.clone()),
+            None => GLASSES_IMAGE_TOPICS
+                .iter()
+                .map(|t| t.to_string())
+                .find(|t| frames.contains_key(t))
+                .or_else(|| frames.keys().find(|t| t.contains("glasses")).cloned()),
+        }
+        .ok_or_else(|| Error::Log {
+            topic: opts.image_topic.clone().unwrap_or_else(|| "-".into()),
+            message: format!("no glasses scene images (colour Image or CompressedImage); topics: [{}]", listing()),
+        })?;
+        let info_topic = opts.camera_info_topic.clone().unwrap_or_else(|| {
+            let base = image_topic.strip_suffix("/compressed").unwrap_or(&image_topic);
+            base.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default()
+        });
+        let info = self.infos.get(&info_topic).ok_or_else(|| Error::Log {
+            topic: info_topic.clone(),
+            message: format!("no scene camera info for {image_topic}; topics: [{}]", listing()),
+        })?;
+        let camera = CameraModel::from_camera_info(info)
+            .map_err(|e| Error::Log { topic: info_topic.clone(), message: e.to_string() })?;
+        let gaze_topic = match &opts.gaze_topic {
+            Some(t) => self.gaze.contains_key(t).then(|| t.clone()),
+            None => self.gaze.keys().next().cloned(),
+        }
+        .ok_or_else(|| Error::Log {
+            topic: opts.gaze_topic.clone().unwrap_or_else(|| "-".into()),
+            message: format!(
+                "no gaze (gazepick_msgs/msg/Gaze or geometry_msgs/PointStamped on a *gaze* topic); topics: [{}]",
+                listing()
+            ),
+        })?;
+        Ok((image_topic, gaze_topic, camera))
     }
-    .ok_or_else(|| Error::Log {
-        topic: opts.gaze_topic.clone().unwrap_or_else(|| "-".into()),
-        message: format!(
-            "no gaze (gazepick_msgs/msg/Gaze or geometry_msgs/PointStamped on a *gaze* topic); topics: [{}]",
-            listing()
-        ),
-    })?;
-    let mut frames = frames.remove(&image_topic).unwrap_or_default();
-    frames.sort_by_key(|f| f.stamp_ns);
-    let mut gaze = gaze.remove(&gaze_topic).unwrap_or_default();
-    gaze.sort_by_key(|g| g.stamp_ns);
-    let frame_id = frame_ids.remove(&image_topic).unwrap_or_default();
-    Ok(GlassesLog { image_topic, gaze_topic, frame_id, camera, frames, gaze })
+
+    /// The chosen side so far (after [`GlassesStream::choose`]), for reading and trimming.
+    pub fn log(&mut self) -> Option<&mut GlassesLog> {
+        self.chosen.as_mut()
+    }
+
+    /// The chosen side (after [`GlassesStream::choose`]).
+    pub fn into_log(self) -> Result<GlassesLog> {
+        self.chosen
+            .ok_or_else(|| Error::Log { topic: "-".into(), message: "the glasses topics were not chosen".into() })
+    }
+}
+
+/// Insert `item` into `list` (sorted by `stamp`) after every item stamped at or before it.
+fn insert_by_stamp<T>(list: &mut Vec<T>, item: T, stamp: impl Fn(&T) -> i64) {
+    let s = stamp(&item);
+    if list.last().is_none_or(|l| stamp(l) <= s) {
+        list.push(item);
+    } else {
+        let at = list.partition_point(|x| stamp(x) <= s);
+        list.insert(at, item);
+    }
 }

@@ -13,14 +13,12 @@
 //! `/tf_static` at the depth image's stamp. Chunk CRCs are checked, so a corrupt chunk is an error
 //! rather than wrong pixels.
 
-use std::collections::BTreeMap;
-
 use glam::DAffine3;
 
 use crate::base::camera::CameraModel;
 use crate::base::cloud::{DepthData, DepthImage};
 use crate::error::Error;
-use crate::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use crate::io::mcapread::{for_each_message, stream_messages, Flow, MAX_RECORD_BYTES};
 use crate::io::ros2::{Header, Image, Time};
 use crate::io::rosmsg::Value;
 use crate::Result;
@@ -28,15 +26,17 @@ use crate::Result;
 mod decode;
 mod glasses;
 mod ours;
+mod robot;
 mod tf;
 
-use decode::*;
 pub use decode::{
     camera_info_from_value, depth_from_image, image_from_compressed, image_from_value, rgb8_from_image,
     rgb_from_compressed, transforms_from_value, Transform,
 };
-pub use glasses::{read_glasses_log, GlassesFrame, GlassesLog, GlassesOptions, GLASSES_IMAGE_TOPICS};
+pub use glasses::{read_glasses_log, GlassesFrame, GlassesLog, GlassesOptions, GlassesStream, GLASSES_IMAGE_TOPICS};
 pub use ours::{camera_info_from_cdr, compressed_image_from_cdr, gaze_from_cdr, image_from_cdr, tf_message_from_cdr};
+pub use robot::{RobotStream, HOLD_NS, TF_CACHE_NS};
+
 pub use tf::{TfBuffer, TF_EXTRAPOLATION_NS};
 
 /// Which topics and frames to use; `None` = find by schema.
@@ -225,235 +225,50 @@ pub struct RobotLog {
 }
 
 /// Read robot frames from MCAP bytes (ROS 1 or ROS 2 messages, decoded from the log's own
-/// schemas). Errors name the topic and what is wrong; a log without depth images is an error,
-/// not an empty result.
+/// schemas): [`stream_robot_frames`] with every frame kept and collected. Errors name the topic
+/// and what is wrong; a log without depth images is an error, not an empty result.
 pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
-    let mut seen = Collected::default();
-    let mut schemas = Schemas::default();
-    for_each_message(bytes, opts.record_length_limit, |msg| seen.add(&msg, &mut schemas, opts))?;
-    let Collected { topics, mut depth_msgs, mut rgb_msgs, infos, tf } = seen;
-    let topics: Vec<TopicInfo> = topics.into_values().collect();
-    // The depth topic: as asked, else Tiago's registered depth, else the first depth topic.
-    let depth_topic = match &opts.depth_topic {
-        Some(t) => depth_msgs.contains_key(t).then(|| t.clone()),
-        None => TIAGO_DEPTH_TOPICS
-            .iter()
-            .map(|t| t.to_string())
-            .find(|t| depth_msgs.contains_key(t))
-            .or_else(|| depth_msgs.keys().next().cloned()),
-    };
-    let Some(depth_topic) = depth_topic else {
-        let seen = topics.iter().map(|t| format!("{} ({})", t.topic, t.schema)).collect::<Vec<_>>().join(", ");
-        return Err(Error::Log {
-            topic: opts.depth_topic.clone().unwrap_or_else(|| "-".into()),
-            message: format!("no depth images; topics: [{seen}]"),
-        });
-    };
-    let rgb_topic = match &opts.rgb_topic {
-        Some(t) => t.clone(),
-        None => ["/xtion/rgb/image_raw", "/xtion/rgb/image_rect_color"]
-            .iter()
-            .map(|t| t.to_string())
-            .find(|t| rgb_msgs.contains_key(t))
-            .or_else(|| rgb_msgs.keys().find(|t| !t.contains("glasses")).cloned())
-            .unwrap_or_default(),
-    };
-    let base_frame = tf.base_frame(&opts.base_frame);
-    let pairing = Pairing {
-        base_frame,
-        rgb: rgb_msgs.remove(&rgb_topic).unwrap_or_default(),
-        // camera_info beside the image topic: /ns/depth/image_raw -> /ns/depth/camera_info.
-        info_topic: match &opts.camera_info_topic {
-            Some(t) => t.clone(),
-            None => depth_topic.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default(),
-        },
-        rgb_info_topic: {
-            let base = rgb_topic.strip_suffix("/compressed").unwrap_or(&rgb_topic);
-            base.rsplit_once('/').map(|(ns, _)| format!("{ns}/camera_info")).unwrap_or_default()
-        },
-        depth_topic,
-        rgb_topic,
-        infos,
-        tf,
-    };
-    let frames = (depth_msgs.remove(&pairing.depth_topic).unwrap_or_default().into_iter())
-        .map(|img| pairing.frame(img, opts))
-        .collect::<Result<Vec<_>>>()?;
-    Ok(RobotLog { frames, topics, tf: pairing.tf, base_frame: pairing.base_frame })
+    let mut frames = Vec::new();
+    let stream = stream_robot_frames(bytes, opts, &mut |_, _| true, &mut |f| {
+        frames.push(f);
+        Ok(Flow::Go)
+    })?;
+    Ok(stream.into_log(frames))
 }
 
-/// What one pass over the log keeps: every topic's count, the depth and colour images (colour
-/// still compressed), the camera infos and the transforms.
-#[derive(Default)]
-struct Collected {
-    topics: BTreeMap<String, TopicInfo>,
-    depth_msgs: BTreeMap<String, Vec<Image>>,
-    // Compressed images stay compressed until one is paired with a depth frame: a log with a
-    // glasses video holds hundreds of them.
-    rgb_msgs: BTreeMap<String, Vec<RgbMsg>>,
-    infos: BTreeMap<String, Vec<(Header, crate::base::camera::CameraInfo)>>,
-    tf: TfBuffer,
-}
-
-impl Collected {
-    /// Count `msg` and keep it when it is an image, camera info or transform.
-    fn add(&mut self, msg: &crate::io::mcapread::Message<'_>, schemas: &mut Schemas, opts: &LogOptions) -> Result<()> {
-        let ch = msg.channel;
-        let schema_name = ch.schema_name.clone();
-        let entry = self.topics.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
-            topic: ch.topic.clone(),
-            schema: schema_name.clone(),
-            encoding: ch.message_encoding.clone(),
-            messages: 0,
-        });
-        entry.messages += 1;
-        let topic = ch.topic.as_str();
-        let wanted = matches!(normalise_name(&schema_name).as_str(), IMAGE | COMPRESSED | CAMERA_INFO | TF_MESSAGE);
-        if !wanted {
-            return Ok(());
-        }
-        let Some((schema, wire)) = schemas.of(ch)? else {
-            return Err(Error::Log {
-                topic: topic.into(),
-                message: format!(
-                    "{schema_name} in message encoding {:?} with schema encoding {:?}: only ros1/ros1msg and cdr/ros2msg are read",
-                    ch.message_encoding,
-                    ch.schema_encoding
-                ),
-            });
-        };
-        let v =
-            schema.decode(msg.data, *wire).map_err(|e| Error::Log { topic: topic.into(), message: e.to_string() })?;
-        let rgb_wanted = opts.rgb_topic.as_deref().is_none_or(|t| t == topic);
-        match schema.name.as_str() {
-            IMAGE => {
-                let img = image_from_value(&v, topic)?;
-                let is_depth = match &opts.depth_topic {
-                    Some(t) => t == topic,
-                    None => matches!(img.encoding.as_str(), "16UC1" | "32FC1" | "mono16"),
-                };
-                if is_depth {
-                    let list = self.depth_msgs.entry(topic.to_string()).or_default();
-                    if list.len() < opts.max_frames {
-                        list.push(img);
-                    }
-                } else if rgb_wanted && matches!(img.encoding.as_str(), "rgb8" | "bgr8" | "rgba8" | "bgra8" | "mono8") {
-                    let raw = RgbMsg::Raw(rgb8_from_image(&img, topic)?);
-                    self.rgb_msgs.entry(topic.to_string()).or_default().push(raw);
+/// Read the robot side of the MCAP log from `source` in one pass ([`RobotStream`]): each depth
+/// frame offered to `keep(stamp, next_stamp)` when due, and the kept ones, converted, handed to
+/// `on_frame` (which may stop the reading). Memory holds the stream's window and what
+/// `on_frame` keeps. Returns the stream (its TF, topics and base frame).
+pub fn stream_robot_frames(
+    source: impl std::io::Read,
+    opts: &LogOptions,
+    keep: &mut dyn FnMut(i64, Option<i64>) -> bool,
+    on_frame: &mut dyn FnMut(RobotFrame) -> Result<Flow>,
+) -> Result<RobotStream> {
+    let mut stream = RobotStream::new(opts.clone());
+    let mut newest = None;
+    let mut flow = Flow::Go;
+    stream_messages(source, opts.record_length_limit, |msg| {
+        let stamp = stream.push(&msg)?;
+        if stamp > newest {
+            newest = stamp;
+            for f in stream.ready(stamp.unwrap_or(i64::MIN), keep)? {
+                if flow == Flow::Go {
+                    flow = on_frame(f)?;
                 }
             }
-            COMPRESSED if rgb_wanted => {
-                self.rgb_msgs.entry(topic.to_string()).or_default().push(RgbMsg::Compressed(v));
-            }
-            CAMERA_INFO => self.infos.entry(topic.to_string()).or_default().push(camera_info_from_value(&v, topic)?),
-            TF_MESSAGE => {
-                let is_static = topic.ends_with("tf_static");
-                for t in transforms_from_value(&v, topic)? {
-                    match &t.parent_from_child {
-                        Ok(a) => self.tf.insert(&t.parent, &t.child, t.stamp_ns, *a, is_static),
-                        Err(why) => self.tf.reject(&t.parent, &t.child, t.stamp_ns, why),
-                    }
-                }
-            }
-            _ => {}
         }
-        Ok(())
-    }
-}
-
-/// What a depth image is paired with: the chosen topics, the colour images, camera infos and TF.
-struct Pairing {
-    base_frame: String,
-    depth_topic: String,
-    info_topic: String,
-    rgb_topic: String,
-    rgb_info_topic: String,
-    rgb: Vec<RgbMsg>,
-    infos: BTreeMap<String, Vec<(Header, crate::base::camera::CameraInfo)>>,
-    tf: TfBuffer,
-}
-
-impl Pairing {
-    /// The robot frame of depth image `img`: its camera info (the latest at or before it, else
-    /// the first), the colour image nearest in time with its own camera and frame, and the poses.
-    fn frame(&self, img: Image, opts: &LogOptions) -> Result<RobotFrame> {
-        let (depth_topic, info_topic) = (&self.depth_topic, &self.info_topic);
-        let stamp = img.header.stamp.to_ns();
-        let candidates = self
-            .infos
-            .get(info_topic)
-            .or_else(|| if opts.camera_info_topic.is_none() { self.infos.values().next() } else { None })
-            .ok_or_else(|| Error::Log {
-                topic: depth_topic.clone(),
-                message: format!(
-                    "no sensor_msgs/CameraInfo on {info_topic} (camera info topics: {:?})",
-                    self.infos.keys().collect::<Vec<_>>()
-                ),
-            })?;
-        let (_, info) = candidates
-            .iter()
-            .rev()
-            .find(|c| c.0.stamp.to_ns() <= stamp)
-            .or_else(|| candidates.first())
-            .ok_or_else(|| Error::Log { topic: info_topic.clone(), message: "empty".into() })?;
-        let camera = CameraModel::from_camera_info(info)
-            .map_err(|e| Error::Log { topic: info_topic.clone(), message: e.to_string() })?;
-        if camera.width_px != img.width || camera.height_px != img.height {
-            return Err(Error::Log {
-                topic: depth_topic.clone(),
-                message: format!(
-                    "image {}x{} but camera_info {}x{}",
-                    img.width, img.height, camera.width_px, camera.height_px
-                ),
-            });
-        }
-        let depth = depth_from_image(&img, depth_topic)?;
-        let rgb = match self.rgb.iter().min_by_key(|r| (r.stamp_ns() - stamp).unsigned_abs()) {
-            Some(RgbMsg::Raw(img)) => Some(img.clone()),
-            Some(RgbMsg::Compressed(v)) => Some(image_from_compressed(v, &self.rgb_topic)?),
-            None => None,
-        };
-        // The RGB camera: its own camera info (beside its topic), its own frame on TF.
-        let (rgb_camera, base_from_rgb) = match &rgb {
-            Some(r) => {
-                let rs = r.header.stamp.to_ns();
-                let info = (self.infos.get(&self.rgb_info_topic))
-                    .and_then(|c| c.iter().rev().find(|c| c.0.stamp.to_ns() <= rs).or_else(|| c.first()));
-                let cam = info
-                    .map(|(_, i)| CameraModel::from_camera_info(i))
-                    .transpose()
-                    .map_err(|e| Error::Log { topic: self.rgb_info_topic.clone(), message: e.to_string() })?;
-                (cam, self.tf.lookup(&self.base_frame, &r.header.frame_id, rs))
+        Ok(flow)
+    })?;
+    if flow == Flow::Go {
+        for f in stream.finish(keep)? {
+            if flow == Flow::Go {
+                flow = on_frame(f)?;
             }
-            None => (None, None),
-        };
-        Ok(RobotFrame {
-            stamp_ns: stamp,
-            base_from_camera: self.tf.lookup(&self.base_frame, &img.header.frame_id, stamp),
-            frame_id: img.header.frame_id,
-            depth,
-            camera,
-            rgb,
-            rgb_camera,
-            base_from_rgb,
-            topic: depth_topic.clone(),
-        })
-    }
-}
-
-/// A colour image of the robot log, decoded only when paired with a depth frame.
-enum RgbMsg {
-    Raw(Image),
-    Compressed(Value),
-}
-
-impl RgbMsg {
-    fn stamp_ns(&self) -> i64 {
-        match self {
-            RgbMsg::Raw(img) => img.header.stamp.to_ns(),
-            RgbMsg::Compressed(v) => header_of(v).stamp.to_ns(),
         }
     }
+    Ok(stream)
 }
 
 /// Tiago's depth topics, tried in this order when none is named.

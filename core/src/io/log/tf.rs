@@ -29,6 +29,17 @@ impl TfBuffer {
         }
     }
 
+    /// Drop the stamped transforms before `stamp_ns`, keeping on each edge the latest one before
+    /// it (what a lookup at `stamp_ns` interpolates from); static ones stay.
+    pub fn drop_before(&mut self, stamp_ns: i64) {
+        for v in self.dynamic.values_mut() {
+            let before = v.partition_point(|s| s.0 < stamp_ns);
+            if before > 1 {
+                v.drain(..before - 1);
+            }
+        }
+    }
+
     fn hop(&self, child: &str, stamp_ns: i64) -> Option<(String, DAffine3)> {
         if let Some((p, t)) = self.statics.get(child) {
             return Some((p.clone(), *t));

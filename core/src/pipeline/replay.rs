@@ -1,0 +1,312 @@
+//! The glasses side met with the robot estimates in log time ([`Replayer`]): gaze samples in
+//! stamp order through the dwell trigger, each trigger answered from its glasses crops against
+//! the estimate ready at its stamp, or held until the first one is. `gazepick run` drives it
+//! message by message ([`super::run_stream`]); the page and [`replay`] with everything in hand.
+
+use super::*;
+use crate::glasses::frames::{trigger_crops, LogFrames, SceneFrames, TriggerCrops};
+use crate::glasses::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
+use crate::io::log::{GlassesLog, TfBuffer};
+use crate::session::TriggerScene;
+
+/// The glasses side a trigger is answered from.
+pub struct GlassesInput<'a> {
+    /// The scene frames.
+    pub frames: &'a mut dyn SceneFrames,
+    /// The gaze samples, by stamp.
+    pub gaze: &'a [GazeSample],
+    /// Gravity in the scene camera's frame at a stamp (from TF, or an IMU), for localisation.
+    pub gravity_at: &'a dyn Fn(i64) -> Option<glam::DVec3>,
+}
+
+impl std::fmt::Debug for GlassesInput<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GlassesInput").field("gaze", &self.gaze.len()).finish_non_exhaustive()
+    }
+}
+
+/// What a trigger came to.
+#[derive(Debug, Clone)]
+pub enum TriggerOutcome {
+    /// Answered at once (an estimate was there).
+    Answered(Box<AnswerRecord>),
+    /// Waiting for the first estimate: its crop records and the compute it took so far, ms.
+    Waiting(Vec<CropRecord>, f64),
+    /// No answer, and why.
+    Skipped(SkippedTrigger),
+}
+
+/// A trigger's outcome with the crops it was answered from.
+#[derive(Debug, Clone)]
+pub struct Triggered {
+    /// What it came to.
+    pub outcome: TriggerOutcome,
+    /// Its crops ([`TriggerCrops::whole`] moved into the session's localisation).
+    pub crops: TriggerCrops,
+}
+
+/// Answer trigger `event`: cut its glasses crops ([`trigger_crops`], with the whole trigger frame
+/// when the session localises) and hand them to `session`. Errors only on broken frames; a
+/// trigger that cannot be answered is [`TriggerOutcome::Skipped`] with the reason.
+pub fn answer_trigger(
+    session: &mut Session<'_>,
+    glasses: &mut GlassesInput<'_>,
+    event: TriggerEvent,
+    opts: &RunOptions,
+    clock: &dyn Fn() -> f64,
+) -> Result<Triggered> {
+    let t0 = clock();
+    let camera = *glasses.frames.camera();
+    let mut crops = trigger_crops(
+        glasses.frames,
+        glasses.gaze,
+        &event,
+        &opts.crops,
+        session.background(),
+        opts.localize.is_some(),
+    )?;
+    if crops.crops.is_empty() {
+        let reason = if crops.outside > 0 {
+            format!("the gaze was outside the scene image in all {} frames", crops.outside)
+        } else {
+            "no scene frame during the fixation".to_string()
+        };
+        return Ok(Triggered { outcome: TriggerOutcome::Skipped(SkippedTrigger { trigger: event, reason }), crops });
+    }
+    let records: Vec<CropRecord> = crops
+        .crops
+        .iter()
+        .map(|c| CropRecord { stamp_ns: c.stamp_ns, gaze_px: c.gaze_px, box_px: c.box_px.to_array() })
+        .collect();
+    let frames_wait = crops.crops.iter().map(|c| c.stamp_ns).max().unwrap_or(event.stamp_ns) - event.stamp_ns;
+    let scene = crops.whole.take().and_then(|w| {
+        let gravity = (glasses.gravity_at)(w.stamp_ns)?;
+        Some(TriggerScene { frame: w.image, gaze_px: w.gaze_px.to_array(), gravity_in_camera: gravity, camera })
+    });
+    let outcome = match session.add_trigger_in_scene(event, &crops.crops, scene) {
+        Ok(Some(answer)) => TriggerOutcome::Answered(Box::new(AnswerRecord {
+            answer,
+            crops: records,
+            compute_ms: clock() - t0,
+            waited_ms: frames_wait.max(0) as f64 / 1e6,
+        })),
+        Ok(None) => TriggerOutcome::Waiting(records, clock() - t0),
+        Err(e) => TriggerOutcome::Skipped(SkippedTrigger { trigger: event, reason: format!("{e}") }),
+    };
+    Ok(Triggered { outcome, crops })
+}
+
+/// What [`replay`] replays: the robot estimates (from [`robot_estimates`]) with their images, the
+/// glasses side and the log's transforms.
+#[derive(Debug)]
+pub struct ReplayInput<'a> {
+    /// Names the log in errors and the report.
+    pub input: &'a str,
+    /// The robot estimates.
+    pub estimates: Vec<EstimateRecord>,
+    /// Their robot colour images, one per estimate.
+    pub images: &'a [RgbImage],
+    /// The glasses side.
+    pub glasses: &'a GlassesLog,
+    /// The transforms (the glasses' pose for head compensation and gravity).
+    pub tf: &'a TfBuffer,
+}
+
+/// Replay a whole glasses side against robot estimates in hand: a [`Replayer`] given every
+/// estimate and then every gaze sample.
+pub fn replay(
+    replay: ReplayInput<'_>,
+    embedder: &dyn Embedder,
+    opts: &RunOptions,
+    clock: &dyn Fn() -> f64,
+) -> Result<RunReport> {
+    let ReplayInput { input, estimates, images, glasses, tf } = replay;
+    if glasses.gaze.is_empty() {
+        return Err(run_error(input, format!("{} holds no gaze sample", glasses.gaze_topic)));
+    }
+    if images.len() != estimates.len() {
+        return Err(Error::NoCandidates {
+            message: format!("{} robot images for {} estimates", images.len(), estimates.len()),
+        });
+    }
+    let mut r = Replayer::new(input, glasses.camera, embedder, opts)?;
+    for (rec, image) in estimates.into_iter().zip(images) {
+        r.add_estimate(rec, image.clone());
+    }
+    let sink = &mut ();
+    for at in 0..glasses.gaze.len() {
+        r.gaze(at, glasses, tf, sink, clock)?;
+    }
+    r.finish(glasses, sink, clock)
+}
+
+/// A trigger waiting for the first estimate: the event, its crops, the compute so far (ms).
+type Waiting = (TriggerEvent, Vec<CropRecord>, f64);
+
+/// The glasses side met with the robot estimates, one gaze sample at a time.
+pub struct Replayer<'e> {
+    input: String,
+    opts: RunOptions,
+    session: Session<'e>,
+    trigger: DwellTrigger,
+    embedder: String,
+    /// Every estimate, in the order given; `estimate` and mask pixels are dropped once delivered.
+    estimates: Vec<EstimateRecord>,
+    /// The estimates not delivered yet (index, its colour image), by `ready_ns`.
+    pending: Vec<(usize, RgbImage)>,
+    waiting: Vec<Waiting>,
+    answers: Vec<AnswerRecord>,
+    skipped: Vec<SkippedTrigger>,
+    oriented: u64,
+    bad_frames: Vec<String>,
+}
+
+impl std::fmt::Debug for Replayer<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Replayer")
+            .field("input", &self.input)
+            .field("estimates", &self.estimates.len())
+            .field("pending", &self.pending.len())
+            .field("answers", &self.answers.len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'e> Replayer<'e> {
+    /// A replay of gaze in `camera`'s pixels (the glasses' scene camera) for the log `input`.
+    pub fn new(input: &str, camera: CameraModel, embedder: &'e dyn Embedder, opts: &RunOptions) -> Result<Self> {
+        Ok(Self {
+            input: input.to_string(),
+            trigger: DwellTrigger::new(camera, opts.dwell)?,
+            session: session(embedder, opts),
+            embedder: embedder.name().to_string(),
+            opts: opts.clone(),
+            estimates: Vec::new(),
+            pending: Vec::new(),
+            waiting: Vec::new(),
+            answers: Vec::new(),
+            skipped: Vec::new(),
+            oriented: 0,
+            bad_frames: Vec::new(),
+        })
+    }
+
+    /// The robot frame results are in, from here on (a stream learns it from the log's TF).
+    pub fn set_base_frame(&mut self, base_frame: &str) {
+        if self.opts.log.base_frame != base_frame {
+            self.opts.log.base_frame = base_frame.to_string();
+        }
+    }
+
+    /// Add a robot estimate and the colour image it was made on; delivered to the session when
+    /// the gaze reaches its `ready_ns`.
+    pub fn add_estimate(&mut self, rec: EstimateRecord, image: RgbImage) {
+        let ready = rec.ready_ns;
+        self.estimates.push(rec);
+        let at = self.pending.partition_point(|(i, _)| self.estimates[*i].ready_ns <= ready);
+        self.pending.insert(at, (self.estimates.len() - 1, image));
+    }
+
+    /// Deliver the next pending estimate: crops, embeddings, and the triggers waiting for it.
+    fn deliver_next(&mut self, sink: &mut dyn RunSink, clock: &dyn Fn() -> f64) -> Result<()> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let (i, image) = self.pending.remove(0);
+        let rec = &mut self.estimates[i];
+        for answer in deliver_estimate(&mut self.session, rec, &image, clock)? {
+            let Some(k) = self.waiting.iter().position(|w| w.0.id == answer.trigger.id) else { continue };
+            let (trigger, crops, compute_ms) = self.waiting.remove(k);
+            let waited_ms = (rec.ready_ns - trigger.stamp_ns).max(0) as f64 / 1e6;
+            let a = AnswerRecord { answer, crops, compute_ms: compute_ms + rec.embed_ms, waited_ms };
+            sink.answer(&a, Some(rec));
+            self.answers.push(a);
+        }
+        // What the report and the annotations still need: objects and mask boxes.
+        rec.estimate = None;
+        rec.masks.iter_mut().for_each(|m| m.mask = Vec::new());
+        Ok(())
+    }
+
+    /// Feed gaze sample `glasses.gaze[at]` (in stamp order): first deliver the estimates ready
+    /// by its stamp, then the trigger, and answer a trigger it fires from `glasses`' frames.
+    pub fn gaze(
+        &mut self,
+        at: usize,
+        glasses: &GlassesLog,
+        tf: &TfBuffer,
+        sink: &mut dyn RunSink,
+        clock: &dyn Fn() -> f64,
+    ) -> Result<()> {
+        let Some(s) = glasses.gaze.get(at) else { return Ok(()) };
+        while self.pending.first().is_some_and(|(i, _)| self.estimates[*i].ready_ns <= s.stamp_ns) {
+            self.deliver_next(sink, clock)?;
+        }
+        let head = head_orientation(tf, &self.opts, &glasses.frame_id, s.stamp_ns);
+        self.oriented += u64::from(head.is_some());
+        let Some(event) = self.trigger.push_oriented(s, head) else { return Ok(()) };
+        let base_frame = self.opts.log.base_frame.as_str();
+        let mut frames = LogFrames::new(glasses);
+        let gravity_at = |stamp: i64| gravity_from_tf(tf, base_frame, &glasses.frame_id, stamp);
+        let mut input = GlassesInput { frames: &mut frames, gaze: &glasses.gaze, gravity_at: &gravity_at };
+        let triggered = answer_trigger(&mut self.session, &mut input, event, &self.opts, clock)?;
+        self.bad_frames.extend(triggered.crops.bad_frames.iter().cloned());
+        match triggered.outcome {
+            TriggerOutcome::Answered(a) => {
+                let est = self.estimates.iter().find(|e| e.stamp_ns == a.answer.estimate_stamp_ns);
+                sink.answer(&a, est);
+                self.answers.push(*a);
+            }
+            TriggerOutcome::Waiting(records, ms) => self.waiting.push((event, records, ms)),
+            TriggerOutcome::Skipped(s) => self.skipped.push(s),
+        }
+        Ok(())
+    }
+
+    /// The end of the log: the estimates not delivered yet answer what still waits; the report.
+    /// `glasses` names the topics and counts the frames (`frames` of them in all).
+    pub fn finish(self, glasses: &GlassesLog, sink: &mut dyn RunSink, clock: &dyn Fn() -> f64) -> Result<RunReport> {
+        let frames = glasses.frames.len();
+        self.finish_counted(glasses, frames, sink, clock)
+    }
+
+    /// [`Replayer::finish`] for a stream that has dropped all but the last of its `frames`
+    /// scene frames.
+    pub fn finish_counted(
+        mut self,
+        glasses: &GlassesLog,
+        frames: usize,
+        sink: &mut dyn RunSink,
+        clock: &dyn Fn() -> f64,
+    ) -> Result<RunReport> {
+        while !self.pending.is_empty() {
+            self.deliver_next(sink, clock)?;
+        }
+        for (trigger, _, _) in std::mem::take(&mut self.waiting) {
+            let reason = "no robot estimate (no usable robot frame in the log)".into();
+            self.skipped.push(SkippedTrigger { trigger, reason });
+        }
+        Ok(RunReport {
+            log: self.input,
+            estimates: self.estimates,
+            glasses_topic: glasses.image_topic.clone(),
+            gaze_topic: glasses.gaze_topic.clone(),
+            glasses_frames: frames,
+            gaze: self.trigger.stats(),
+            head_oriented_samples: self.oriented,
+            embedder: self.embedder,
+            answers: self.answers,
+            skipped: self.skipped,
+            warnings: bad_frames_warning(&self.bad_frames).into_iter().collect(),
+        })
+    }
+}
+
+/// One warning for the glasses frames that did not decode (counted, the first named), if any.
+fn bad_frames_warning(bad: &[String]) -> Option<String> {
+    let mut distinct: Vec<&String> = bad.iter().collect();
+    distinct.sort();
+    distinct.dedup();
+    let first = distinct.first()?;
+    Some(format!("{} glasses frame(s) did not decode and were skipped, e.g. {first}", distinct.len()))
+}

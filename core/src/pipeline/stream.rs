@@ -1,0 +1,315 @@
+//! The whole method on a log read once, as a stream ([`run_stream`]): each message goes to the
+//! robot side ([`RobotStream`]) and the glasses side ([`GlassesStream`]); robot frames due are
+//! estimated (one per robot period) and handed to the [`Replayer`] with their images; gaze
+//! samples [`HOLD_NS`] behind the newest stamp are fed to it, with the scene frames and gaze
+//! around them. Scene frames and gaze older than the next sample's fixation could reach are
+//! dropped, and each estimate's image once delivered, so memory holds a few seconds of the log
+//! whatever its length. A [`RunSink`] sees every message, estimate and answer as they happen
+//! (`gazepick run --annotate` writes its copy of the log while reading).
+
+use std::io::Read;
+
+use super::*;
+use crate::io::log::{GlassesStream, RobotStream, HOLD_NS};
+use crate::io::mcapread::{stream_messages, Flow, Message};
+
+/// What a run found, and the glasses side's camera and first gaze stamp (for printing).
+#[derive(Debug)]
+pub struct Run {
+    /// The report.
+    pub report: RunReport,
+    /// The glasses' scene camera.
+    pub glasses_camera: CameraModel,
+    /// The first gaze sample's stamp, ns.
+    pub first_gaze_ns: Option<i64>,
+}
+
+/// Sees a run as it happens. Infallible: a sink that writes keeps its first error itself.
+pub trait RunSink {
+    /// A message of the log, before the run reads it.
+    fn message(&mut self, _msg: &Message<'_>) {}
+    /// A robot estimate and the colour image it was made on, when made.
+    fn estimate(&mut self, _rec: &EstimateRecord, _image: &RgbImage) {}
+    /// An answer when given, with the estimate it was answered against.
+    fn answer(&mut self, _answer: &AnswerRecord, _estimate: Option<&EstimateRecord>) {}
+}
+
+/// The sink that keeps nothing.
+impl RunSink for () {}
+
+/// The glasses side: in the log (read as it goes by) or a recording from elsewhere (in hand).
+enum Glasses {
+    InLog(Box<GlassesStream>),
+    External(GlassesLog),
+}
+
+/// Keep this much gaze and scene frames before the next sample due, beyond the dwell: a
+/// fixation that fires at a sample began about the dwell before it.
+const KEEP_MARGIN_NS: i64 = 2 * HOLD_NS;
+
+/// Wait at most this long past the first gaze sample for the glasses topics (camera info, frames)
+/// to show up, before the missing one is an error.
+const CHOOSE_WAIT_NS: i64 = 10_000_000_000;
+
+/// A run fed one message at a time.
+struct LogRun<'e, 'c> {
+    input: String,
+    opts: RunOptions,
+    embedder: &'e dyn Embedder,
+    clock: &'c dyn Fn() -> f64,
+    robot: RobotStream,
+    glasses: Glasses,
+    replayer: Option<Replayer<'e>>,
+    /// Estimates made before the glasses camera was known.
+    early: Vec<(EstimateRecord, RgbImage)>,
+    period: RobotPeriod,
+    /// The first and last robot frame stamps seen.
+    robot_ns: Option<(i64, i64)>,
+    newest_ns: Option<i64>,
+    /// Index in the glasses side's gaze of the next sample to feed.
+    next_gaze: usize,
+    first_gaze_ns: Option<i64>,
+    /// Scene frames dropped so far.
+    frames_dropped: usize,
+    warnings: Vec<String>,
+}
+
+impl<'e, 'c> LogRun<'e, 'c> {
+    fn new(
+        input: &str,
+        glasses: Option<GlassesLog>,
+        embedder: &'e dyn Embedder,
+        opts: &RunOptions,
+        clock: &'c dyn Fn() -> f64,
+    ) -> Result<Self> {
+        check_robot_options(opts)?;
+        let replayer = match &glasses {
+            Some(g) => Some(Replayer::new(input, g.camera, embedder, opts)?),
+            None => None,
+        };
+        Ok(Self {
+            input: input.to_string(),
+            opts: opts.clone(),
+            embedder,
+            clock,
+            robot: RobotStream::new(opts.log.clone()),
+            glasses: match glasses {
+                Some(g) => Glasses::External(g),
+                None => Glasses::InLog(Box::new(GlassesStream::new(opts.glasses.clone()))),
+            },
+            replayer,
+            early: Vec::new(),
+            period: RobotPeriod::new(opts.robot_period_s),
+            robot_ns: None,
+            newest_ns: None,
+            next_gaze: 0,
+            first_gaze_ns: None,
+            frames_dropped: 0,
+            warnings: Vec::new(),
+        })
+    }
+
+    fn push(&mut self, msg: &Message<'_>, sink: &mut dyn RunSink) -> Result<()> {
+        let robot = self.robot.push(msg).map_err(context(format!("reading the robot side of {}", self.input)))?;
+        let glasses = match &mut self.glasses {
+            Glasses::InLog(g) => g.push(msg).map_err(context(format!("reading the glasses side of {}", self.input)))?,
+            Glasses::External(_) => None,
+        };
+        let newest = self.newest_ns.max(robot).max(glasses);
+        if newest == self.newest_ns {
+            return Ok(());
+        }
+        self.newest_ns = newest;
+        self.advance(newest, sink)
+    }
+
+    /// Everything due at `newest_ns` (`None`: the end of the log, everything).
+    fn advance(&mut self, newest_ns: Option<i64>, sink: &mut dyn RunSink) -> Result<()> {
+        self.robot_side(newest_ns, sink)?;
+        if !self.glasses_chosen(newest_ns)? {
+            return Ok(());
+        }
+        self.gaze_side(newest_ns, sink)
+    }
+
+    /// Estimate the robot frames due.
+    fn robot_side(&mut self, newest_ns: Option<i64>, sink: &mut dyn RunSink) -> Result<()> {
+        let (period, range) = (&mut self.period, &mut self.robot_ns);
+        let mut keep = |stamp: i64, _next: Option<i64>| {
+            *range = Some(range.map_or((stamp, stamp), |(a, b)| (a.min(stamp), b.max(stamp))));
+            period.keep(stamp)
+        };
+        let read = context(format!("reading the robot side of {}", self.input));
+        let frames = match newest_ns {
+            Some(n) => self.robot.ready(n, &mut keep).map_err(read)?,
+            None => self.robot.finish(&mut keep).map_err(read)?,
+        };
+        if frames.is_empty() {
+            return Ok(());
+        }
+        // The base frame the log's TF really has (`base_footprint`, the tree's root) from here on.
+        let base_frame = self.robot.base_frame();
+        self.opts.log.base_frame.clone_from(&base_frame);
+        if let Some(r) = &mut self.replayer {
+            r.set_base_frame(&base_frame);
+        }
+        for f in &frames {
+            let (rec, image, warning) = estimate_frame(f, &self.input, &self.opts, self.clock)?;
+            self.warnings.extend(warning);
+            sink.estimate(&rec, &image);
+            match &mut self.replayer {
+                Some(r) => r.add_estimate(rec, image),
+                None => self.early.push((rec, image)),
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether the glasses side is ready to be fed: its topics chosen (once the first gaze is
+    /// due and they have shown up) and the replay started. Errors on a missing topic at the end
+    /// or [`CHOOSE_WAIT_NS`] after the first gaze.
+    fn glasses_chosen(&mut self, newest_ns: Option<i64>) -> Result<bool> {
+        if self.replayer.is_some() {
+            return Ok(true);
+        }
+        let Glasses::InLog(g) = &mut self.glasses else { return Ok(true) };
+        let first = g.first_gaze_ns();
+        let due = |wait: i64| match (newest_ns, first) {
+            (None, _) => true,
+            (Some(n), Some(f)) => f.saturating_add(HOLD_NS + wait) <= n,
+            (Some(_), None) => false,
+        };
+        if !(due(0) && g.can_choose()) && !due(CHOOSE_WAIT_NS) {
+            return Ok(false);
+        }
+        g.choose().map_err(context(format!("reading the glasses side of {}", self.input)))?;
+        let log = g.log().ok_or_else(|| run_error(&self.input, "the glasses topics were not chosen".into()))?;
+        let mut r = Replayer::new(&self.input, log.camera, self.embedder, &self.opts)?;
+        for (rec, image) in self.early.drain(..) {
+            r.add_estimate(rec, image);
+        }
+        self.replayer = Some(r);
+        Ok(true)
+    }
+
+    /// Feed the gaze samples due, then drop what no later sample can need.
+    fn gaze_side(&mut self, newest_ns: Option<i64>, sink: &mut dyn RunSink) -> Result<()> {
+        let (Some(replayer), tf) = (&mut self.replayer, self.robot.tf()) else { return Ok(()) };
+        let streamed = matches!(self.glasses, Glasses::InLog(_));
+        let log = match &mut self.glasses {
+            Glasses::InLog(g) => match g.log() {
+                Some(l) => l,
+                None => return Ok(()),
+            },
+            Glasses::External(l) => l,
+        };
+        self.first_gaze_ns = self.first_gaze_ns.or(log.gaze.first().map(|g| g.stamp_ns));
+        while let Some(s) = log.gaze.get(self.next_gaze) {
+            if newest_ns.is_some_and(|n| s.stamp_ns.saturating_add(HOLD_NS) > n) {
+                break;
+            }
+            replayer.gaze(self.next_gaze, log, tf, sink, self.clock)?;
+            self.next_gaze += 1;
+        }
+        // A stream keeps a window: the next sample's fixation and the frames and gaze around it.
+        if let (true, Some(n)) = (streamed, newest_ns) {
+            let next = log.gaze.get(self.next_gaze).map_or(n.saturating_sub(HOLD_NS), |s| s.stamp_ns);
+            let keep_ns = (self.opts.dwell.dwell_ms * 1e6) as i64 + KEEP_MARGIN_NS;
+            let cutoff = next.saturating_sub(keep_ns);
+            let (frames, gaze) = (log.frames.len(), log.gaze.len());
+            log.drop_before(cutoff, cutoff);
+            self.frames_dropped += frames - log.frames.len();
+            self.next_gaze -= gaze - log.gaze.len();
+        }
+        Ok(())
+    }
+
+    fn finish(mut self, sink: &mut dyn RunSink) -> Result<Run> {
+        self.advance(None, sink)?;
+        if let Glasses::External(g) = &self.glasses {
+            check_overlap(self.robot_ns, g, &self.input)?;
+        }
+        let log = match &mut self.glasses {
+            Glasses::InLog(g) => g.log().map(|l| &*l),
+            Glasses::External(l) => Some(&*l),
+        }
+        .ok_or_else(|| run_error(&self.input, "no glasses side".into()))?;
+        if self.first_gaze_ns.is_none() {
+            return Err(run_error(&self.input, format!("{} holds no gaze sample", log.gaze_topic)));
+        }
+        let replayer = self.replayer.ok_or_else(|| run_error(&self.input, "no glasses side".into()))?;
+        let frames = self.frames_dropped + log.frames.len();
+        let glasses_camera = log.camera;
+        let mut report = replayer.finish_counted(log, frames, sink, self.clock)?;
+        let mut warnings = self.warnings;
+        warnings.extend(tf_warnings(self.robot.tf(), &self.input));
+        report.warnings.splice(0..0, warnings);
+        Ok(Run { report, glasses_camera, first_gaze_ns: self.first_gaze_ns })
+    }
+}
+
+/// The whole method on the MCAP log read from `source` (named `input`), in one pass: its robot
+/// side, and its glasses side unless `glasses` brings one from elsewhere (a Pupil Labs
+/// recording, which must share the log's clock). `sink` sees the run as it goes.
+pub fn run_stream(
+    source: impl Read,
+    input: &str,
+    glasses: Option<GlassesLog>,
+    embedder: &dyn Embedder,
+    opts: &RunOptions,
+    clock: &dyn Fn() -> f64,
+    sink: &mut dyn RunSink,
+) -> Result<Run> {
+    let mut run = LogRun::new(input, glasses, embedder, opts, clock)?;
+    let limit = opts.log.record_length_limit.max(opts.glasses.record_length_limit);
+    stream_messages(source, limit, |msg| {
+        sink.message(&msg);
+        run.push(&msg, sink)?;
+        Ok(Flow::Go)
+    })
+    .map_err(|e| match e {
+        // The run's own errors say which side and log already.
+        e @ Error::Context { .. } => e,
+        e => Error::Context { what: format!("reading {input}"), inner: Box::new(e) },
+    })?;
+    run.finish(sink)
+}
+
+/// [`run_stream`] on a log's bytes, keeping nothing aside.
+pub fn run_log(
+    bytes: &[u8],
+    input: &str,
+    glasses: Option<GlassesLog>,
+    embedder: &dyn Embedder,
+    opts: &RunOptions,
+    clock: &dyn Fn() -> f64,
+) -> Result<Run> {
+    run_stream(bytes, input, glasses, embedder, opts, clock, &mut ())
+}
+
+/// A glasses recording from elsewhere must share the robot log's clock: its gaze must overlap
+/// the robot frames' time range (within a minute), else no trigger can meet an estimate and
+/// every answer would be a guess across clocks. The error names both ranges and the offset flag.
+fn check_overlap(robot_ns: Option<(i64, i64)>, glasses: &GlassesLog, input: &str) -> Result<()> {
+    let Some((r0, r1)) = robot_ns else { return Ok(()) };
+    let (Some(g0), Some(g1)) = (glasses.gaze.first().map(|g| g.stamp_ns), glasses.gaze.last().map(|g| g.stamp_ns))
+    else {
+        return Ok(());
+    };
+    const SLACK_NS: i64 = 60_000_000_000;
+    if g1.saturating_add(SLACK_NS) < r0 || g0.saturating_sub(SLACK_NS) > r1 {
+        let s = |ns: i64| ns as f64 * 1e-9;
+        return Err(run_error(
+            input,
+            format!(
+                "the glasses recording's gaze ({:.3}..{:.3} s) and the log's robot frames ({:.3}..{:.3} s) do not overlap: the clocks differ by {:.1} s; align them with --glasses-offset-ms",
+                s(g0),
+                s(g1),
+                s(r0),
+                s(r1),
+                s(r0) - s(g0)
+            ),
+        ));
+    }
+    Ok(())
+}
