@@ -463,9 +463,9 @@ fn annotated(args: &RunArgs, out: &std::path::Path) -> Result<Run> {
         }
         sink.finish()
     })
-    .or_else(|e| match failed.take() {
-        Some(run_error) => Err(run_error),
-        None => Err(e.context(format!("writing annotations to {}", out.display()))),
+    .map_err(|e| match failed.take() {
+        Some(run_error) => run_error,
+        None => e.context(format!("writing annotations to {}", out.display())),
     })?;
     run.context("the run gave no result")
 }

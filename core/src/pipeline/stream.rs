@@ -40,7 +40,7 @@ impl RunSink for () {}
 /// The glasses side: in the log (read as it goes by) or a recording from elsewhere (in hand).
 enum Glasses {
     InLog(Box<GlassesStream>),
-    External(GlassesLog),
+    External(Box<GlassesLog>),
 }
 
 /// Keep this much gaze and scene frames before the next sample due, beyond the dwell: a
@@ -94,7 +94,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
             clock,
             robot: RobotStream::new(opts.log.clone()),
             glasses: match glasses {
-                Some(g) => Glasses::External(g),
+                Some(g) => Glasses::External(Box::new(g)),
                 None => Glasses::InLog(Box::new(GlassesStream::new(opts.glasses.clone()))),
             },
             replayer,
@@ -179,7 +179,8 @@ impl<'e, 'c> LogRun<'e, 'c> {
             (Some(n), Some(f)) => f.saturating_add(HOLD_NS + wait) <= n,
             (Some(_), None) => false,
         };
-        if !(due(0) && g.can_choose()) && !due(CHOOSE_WAIT_NS) {
+        let ready = due(0) && g.can_choose();
+        if !ready && !due(CHOOSE_WAIT_NS) {
             return Ok(false);
         }
         g.choose().map_err(context(format!("reading the glasses side of {}", self.input)))?;
@@ -201,7 +202,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
                 Some(l) => l,
                 None => return Ok(()),
             },
-            Glasses::External(l) => l,
+            Glasses::External(l) => &mut **l,
         };
         self.first_gaze_ns = self.first_gaze_ns.or(log.gaze.first().map(|g| g.stamp_ns));
         while let Some(s) = log.gaze.get(self.next_gaze) {
@@ -231,7 +232,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
         }
         let log = match &mut self.glasses {
             Glasses::InLog(g) => g.log().map(|l| &*l),
-            Glasses::External(l) => Some(&*l),
+            Glasses::External(l) => Some(&**l),
         }
         .ok_or_else(|| run_error(&self.input, "no glasses side".into()))?;
         if self.first_gaze_ns.is_none() {

@@ -201,8 +201,7 @@ impl RobotStream {
         }
         let Some(topics) = self.chosen.clone() else { return Ok(Vec::new()) };
         let mut out = Vec::new();
-        loop {
-            let Some(q) = self.depth.get_mut(&topics.depth_topic) else { break };
+        while let Some(q) = self.depth.get_mut(&topics.depth_topic) {
             let Some(stamp) = q.front().map(|f| f.header.stamp.to_ns()) else { break };
             if newest_ns.is_some_and(|n| stamp.saturating_add(HOLD_NS) > n) {
                 break;
@@ -350,6 +349,14 @@ impl RobotStream {
         })
     }
 
+    /// Messages held (depth images waiting, colour images, camera infos), for tests and
+    /// diagnostics: bounded by the window, not by the log.
+    pub fn held(&self) -> usize {
+        self.depth.values().map(VecDeque::len).sum::<usize>()
+            + self.rgb.values().map(Vec::len).sum::<usize>()
+            + self.infos.values().map(Vec::len).sum::<usize>()
+    }
+
     /// The transforms seen (those still kept).
     pub fn tf(&self) -> &TfBuffer {
         &self.tf
@@ -396,5 +403,117 @@ impl RgbMsg {
             RgbMsg::Raw(img) => img.header.stamp.to_ns(),
             RgbMsg::Compressed(v) => header_of(v).stamp.to_ns(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::mcapread::ChannelInfo;
+    use crate::io::ros2::{self, CameraInfo as InfoMsg, Time};
+
+    fn channel(id: u16, topic: &str, schema: &str, text: String) -> ChannelInfo {
+        ChannelInfo {
+            id,
+            topic: topic.into(),
+            message_encoding: "cdr".into(),
+            schema_id: id,
+            schema_name: schema.into(),
+            schema_encoding: "ros2msg".into(),
+            schema_data: text.into_bytes(),
+        }
+    }
+
+    fn image(stamp_ns: i64, encoding: &str, bytes_per_px: u32, fill: u8) -> Vec<u8> {
+        let (w, h) = (8u32, 6u32);
+        Image {
+            header: Header { stamp: Time::from_ns(stamp_ns), frame_id: "cam".into() },
+            height: h,
+            width: w,
+            encoding: encoding.into(),
+            is_bigendian: 0,
+            step: w * bytes_per_px,
+            data: vec![fill; (w * h * bytes_per_px) as usize],
+        }
+        .encode()
+    }
+
+    /// Depth every 100 ms for 10 s, its colour image 0.5 s late in the log (out of order), one
+    /// camera info at the start: every frame is paired with its own colour image, frames come out
+    /// only once the log is a second past them, and what is held stays a window's worth.
+    #[test]
+    fn frames_pair_within_the_window_and_memory_stays_bounded() {
+        let depth = channel(1, "/xtion/depth/image_raw", "sensor_msgs/msg/Image", ros2::image_schema());
+        let rgb = channel(2, "/xtion/rgb/image_raw", "sensor_msgs/msg/Image", ros2::image_schema());
+        let info = channel(3, "/xtion/depth/camera_info", "sensor_msgs/msg/CameraInfo", ros2::camera_info_schema());
+        let k = [4.0, 0.0, 3.5, 0.0, 4.0, 2.5, 0.0, 0.0, 1.0];
+        let info_msg = InfoMsg {
+            header: Header { stamp: Time::from_ns(0), frame_id: "cam".into() },
+            height: 6,
+            width: 8,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.0; 5],
+            k,
+            ..Default::default()
+        }
+        .encode();
+        let step = 100_000_000i64;
+        // (log order key, channel, payload): colour 0.5 s behind its depth in the file.
+        let mut msgs: Vec<(i64, &ChannelInfo, Vec<u8>)> = vec![(-1, &info, info_msg)];
+        for i in 0..100 {
+            let t = i * step;
+            msgs.push((t, &depth, image(t, "16UC1", 2, 0x10)));
+            msgs.push((t + 5 * step, &rgb, image(t, "rgb8", 3, (i % 200) as u8)));
+        }
+        msgs.sort_by_key(|m| m.0);
+        let mut stream = RobotStream::new(LogOptions::default());
+        let (mut newest, mut frames, mut most_held) = (i64::MIN, Vec::new(), 0);
+        for (_, ch, data) in &msgs {
+            let msg = Message { channel: ch, log_time: 0, data };
+            if let Some(stamp) = stream.push(&msg).expect("push") {
+                newest = newest.max(stamp);
+            }
+            for f in stream.ready(newest, &mut |_, _| true).expect("ready") {
+                assert!(f.stamp_ns + HOLD_NS <= newest, "frame {} handed on at {newest}", f.stamp_ns);
+                frames.push(f);
+            }
+            most_held = most_held.max(stream.held());
+        }
+        frames.extend(stream.finish(&mut |_, _| true).expect("finish"));
+        assert_eq!(frames.len(), 100);
+        for (i, f) in frames.iter().enumerate() {
+            let rgb = f.rgb.as_ref().expect("colour");
+            assert_eq!(rgb.header.stamp.to_ns(), f.stamp_ns, "frame {i} paired with another colour image");
+            assert_eq!(rgb.data[0], (i % 200) as u8);
+        }
+        // A second and a half of depth (15) and colour (20), the camera info: about 40, not 200.
+        assert!(most_held <= 45, "held {most_held} messages");
+        // The batch reader is the same stream: the same frames.
+        let mut log = mcap::Writer::new(std::io::Cursor::new(Vec::new())).expect("writer");
+        let mut ids = BTreeMap::new();
+        for ch in [&depth, &rgb, &info] {
+            let schema = log.add_schema(&ch.schema_name, "ros2msg", &ch.schema_data).expect("schema");
+            ids.insert(ch.id, log.add_channel(schema, &ch.topic, "cdr", &BTreeMap::new()).expect("channel"));
+        }
+        for (t, ch, data) in &msgs {
+            let t = (*t).max(0) as u64;
+            let header =
+                mcap::records::MessageHeader { channel_id: ids[&ch.id], sequence: 0, log_time: t, publish_time: t };
+            log.write_to_known_channel(&header, data).expect("write");
+        }
+        log.finish().expect("finish");
+        let bytes = log.into_inner().into_inner();
+        let whole = super::super::read_robot_log(&bytes, &LogOptions::default()).expect("read");
+        assert_eq!(whole.frames.len(), 100);
+        assert!(whole.frames.iter().zip(&frames).all(|(a, b)| a.stamp_ns == b.stamp_ns && a.rgb == b.rgb));
+        // Keep one frame a second (what a run's period does): only those are converted.
+        let mut kept = 0;
+        let mut period = crate::pipeline::RobotPeriod::new(1.0);
+        super::super::stream_robot_frames(&bytes[..], &LogOptions::default(), &mut |s, _| period.keep(s), &mut |_| {
+            kept += 1;
+            Ok(crate::io::mcapread::Flow::Go)
+        })
+        .expect("stream");
+        assert_eq!(kept, 10);
     }
 }

@@ -1,0 +1,164 @@
+//! Long logs in bounded memory (issue 22, part 1): `run`, `run --annotate`, `estimate --at` and
+//! `inspect` read a log once, as a stream, so their peak memory does not grow with the log's
+//! length, and a long log gives the answers of its short parts. The logs are a generated scene
+//! and trial stretched by `gazepick stretch` (30 Hz robot frames, the trial repeated).
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::OnceLock;
+
+use serde_json::Value;
+
+mod common;
+use common::{gazepick, s};
+
+/// A generated scene with a wearer trial, stretched to 6 s and to 36 s, once per test run.
+fn logs() -> &'static (PathBuf, PathBuf) {
+    static LOGS: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
+    LOGS.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("streaming");
+        let _ = std::fs::remove_dir_all(&dir);
+        let out = gazepick(&["generate", "--count", "1", "--wearer", "--frame-step", "3", "--out", s(&dir)]);
+        assert!(out.status.success(), "generate: {}", String::from_utf8_lossy(&out.stderr));
+        let stretch = |seconds: &str| {
+            let path = dir.join(format!("long_{seconds}s.mcap"));
+            let scene = dir.join("scene_00000.mcap");
+            let out = gazepick(&["stretch", s(&scene), s(&path), "--seconds", seconds]);
+            assert!(out.status.success(), "stretch: {}", String::from_utf8_lossy(&out.stderr));
+            path
+        };
+        (stretch("6"), stretch("36"))
+    })
+}
+
+/// `gazepick ARGS`: exit code, stdout, and the peak resident memory (MB) read from
+/// `/proc/PID/status` (`VmHWM`, which only grows) while it runs.
+fn peak(args: &[&str]) -> (i32, String, f64) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gazepick"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    let mut stdout = child.stdout.take().expect("stdout");
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        stdout.read_to_string(&mut s).expect("read stdout");
+        s
+    });
+    let status_path = format!("/proc/{}/status", child.id());
+    let mut hwm_kb = 0.0f64;
+    let code = loop {
+        if let Ok(status) = std::fs::read_to_string(&status_path) {
+            if let Some(kb) = status.lines().find_map(|l| l.strip_prefix("VmHWM:")) {
+                let kb: f64 = kb.trim().trim_end_matches("kB").trim().parse().unwrap_or(0.0);
+                hwm_kb = hwm_kb.max(kb);
+            }
+        }
+        if let Some(status) = child.try_wait().expect("wait") {
+            break status.code().unwrap_or(-1);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    (code, reader.join().expect("reader"), hwm_kb / 1024.0)
+}
+
+fn json(stdout: &str) -> Value {
+    serde_json::from_str(stdout).expect("JSON on stdout")
+}
+
+#[test]
+#[cfg(target_os = "linux")]
+fn memory_does_not_grow_with_the_log_and_a_long_log_answers_as_its_parts() {
+    let (short, long) = logs();
+    let (code, out, short_mb) = peak(&["run", s(short), "--json"]);
+    assert_eq!(code, 0, "run on the short log");
+    let short_report = json(&out);
+    let (code, out, long_mb) = peak(&["run", s(long), "--json"]);
+    assert_eq!(code, 0, "run on the long log");
+    let long_report = json(&out);
+    // Six times the log, the same memory: the whole-log reader held every depth frame (2 MB of
+    // decoded depth and colour each, 30 a second: +1.9 GB here).
+    assert!(long_mb < short_mb + 60.0, "peak {short_mb:.0} MB on 6 s, {long_mb:.0} MB on 36 s");
+    // One robot estimate per 2 s period, one answer per copy of the trial, all the same pick.
+    let n = |r: &Value, k: &str| r[k].as_array().map_or(0, Vec::len);
+    assert_eq!(n(&short_report, "estimates"), 3);
+    assert_eq!(n(&long_report, "estimates"), 18);
+    let picks = |r: &Value| -> Vec<u64> {
+        r["answers"].as_array().into_iter().flatten().filter_map(|a| a["object"]["id"].as_u64()).collect()
+    };
+    let (short_picks, long_picks) = (picks(&short_report), picks(&long_report));
+    assert!(!short_picks.is_empty(), "{short_report}");
+    assert!(
+        long_picks.len() >= 4 * short_picks.len(),
+        "{} answers on 36 s, {} on 6 s",
+        long_picks.len(),
+        short_picks.len()
+    );
+    assert!(long_picks.iter().all(|p| *p == short_picks[0]), "{long_picks:?} vs {short_picks:?}");
+    // Every scene frame is counted, though only a window of them is held.
+    let frames = |r: &Value| r["glasses_frames"].as_u64().unwrap_or(0);
+    assert!(frames(&long_report) >= 4 * frames(&short_report), "{} vs {}", frames(&long_report), frames(&short_report));
+
+    // The annotated copy is written while reading: flat too, and it holds the whole log.
+    let dir = tempfile::tempdir().expect("tmp");
+    let (mut mbs, mut messages) = (Vec::new(), Vec::new());
+    for log in [short, long] {
+        let out =
+            dir.path().join(format!("{}.annotated.mcap", log.file_stem().and_then(|f| f.to_str()).unwrap_or("x")));
+        let (code, _, mb) = peak(&["run", s(log), "--annotate", s(&out)]);
+        assert_eq!(code, 0, "run --annotate");
+        mbs.push(mb);
+        let (code, info, _) = peak(&["inspect", s(&out), "--json"]);
+        assert_eq!(code, 0);
+        let (code, input, _) = peak(&["inspect", s(log), "--json"]);
+        assert_eq!(code, 0);
+        let count = |v: &Value, topic: &str| {
+            v["topics"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .find(|t| t["topic"] == topic)
+                .and_then(|t| t["messages"].as_u64())
+        };
+        let (info, input) = (json(&info), json(&input));
+        assert_eq!(count(&info, "/xtion/depth/image_raw"), count(&input, "/xtion/depth/image_raw"));
+        assert_eq!(count(&info, "/glasses/gaze"), count(&input, "/glasses/gaze"));
+        messages.push(count(&info, "/gazepick/answers").unwrap_or(0));
+    }
+    assert!(mbs[1] < mbs[0] + 60.0, "run --annotate peak {:.0} MB on 6 s, {:.0} MB on 36 s", mbs[0], mbs[1]);
+    assert_eq!(messages, [n(&short_report, "answers") as u64, n(&long_report, "answers") as u64]);
+
+    // `estimate --at` decodes the frame it needs and stops.
+    let (code, out, at_mb) = peak(&["estimate", s(long), "--at", "30", "--json"]);
+    assert_eq!(code, 0);
+    assert!(json(&out)["objects"].as_array().is_some_and(|o| !o.is_empty()));
+    assert!(at_mb < short_mb, "estimate --at: {at_mb:.0} MB");
+}
+
+#[test]
+fn the_stretched_log_is_what_stretch_says() {
+    let (short, _) = logs();
+    let (code, out, _) = peak(&["inspect", s(short), "--json"]);
+    assert_eq!(code, 0);
+    let v = json(&out);
+    let count = |topic: &str| {
+        v["topics"].as_array().into_iter().flatten().find(|t| t["topic"] == topic).and_then(|t| t["messages"].as_u64())
+    };
+    // 30 Hz robot frames for 6 s, the truth topics left out, the trial repeated.
+    assert!(count("/xtion/depth/image_raw").is_some_and(|n| (180..=181).contains(&n)), "{v}");
+    assert_eq!(count("/xtion/rgb/image_raw"), count("/xtion/depth/image_raw"));
+    assert_eq!(count("/gazepick/trial"), None);
+    assert!(count("/glasses/gaze").is_some_and(|n| n > 200 * 4), "{v}");
+    // Refused without --overwrite; the input is never the output.
+    let out = gazepick(&["stretch", s(short), s(short), "--seconds", "2"]);
+    assert!(!out.status.success());
+    let dir = tempfile::tempdir().expect("tmp");
+    let target = dir.path().join("x.mcap");
+    std::fs::write(&target, b"keep").expect("write");
+    let out = gazepick(&["stretch", s(short), s(&target), "--seconds", "2"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("--overwrite"), "{err}");
+    assert_eq!(std::fs::read(&target).expect("read"), b"keep");
+}
