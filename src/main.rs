@@ -4,23 +4,20 @@
 //! 2 bad command-line usage (clap); `run` adds 3 (no trigger answered) and 4 (no object on the
 //! table).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use gazepick_core::base::camera::CameraModel;
-use gazepick_core::base::cloud::{cloud_from_depth, DepthImage, PointCloud};
-use gazepick_core::base::file::{read_capped, MAX_IMAGE_BYTES, MAX_PCD_BYTES, MAX_TEXT_BYTES};
-use gazepick_core::io::pcd::read_pcd;
+use gazepick_core::base::cloud::PointCloud;
 use gazepick_core::robot::estimate::{estimate_scene_timed, EstimateOptions, SceneEstimate};
 use gazepick_core::robot::synthetic;
-use glam::DAffine3;
 
 mod annotate;
 mod eval;
 mod eval_identify;
 mod generate;
+mod inputs;
 mod inspect;
 mod output;
 mod report;
@@ -167,8 +164,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Demo { seed, sim: false, json, .. } => demo(seed, json),
         Command::Demo { seed, sim: true, json, .. } => demo_sim(seed, json),
         Command::Estimate { input, at, depth_topic, base_frame, camera_info, pose, paper, no_table_hull, json } => {
-            let log = LogSelect { at_s: at, depth_topic, base_frame };
-            let (cloud, frame) = load_cloud(&input, camera_info.as_deref(), pose.as_deref(), &log)?;
+            let log = inputs::LogSelect { at_s: at, depth_topic, base_frame };
+            let (cloud, frame) = inputs::load_cloud(&input, camera_info.as_deref(), pose.as_deref(), &log)?;
             let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             opts.within_table_hull = !no_table_hull;
             let est = timed_estimate(&cloud, &opts).with_context(|| format!("estimating {}", input.display()))?;
@@ -203,11 +200,11 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Dataset(args) => generate::dataset(&args),
         Command::Bench { input, camera_info, repeat } => {
-            let (cloud, _) = load_cloud(
+            let (cloud, _) = inputs::load_cloud(
                 &input,
                 camera_info.as_deref(),
                 None,
-                &LogSelect { base_frame: "base_link".into(), ..Default::default() },
+                &inputs::LogSelect { base_frame: "base_link".into(), ..Default::default() },
             )?;
             let opts = EstimateOptions::default();
             let mut runs = Vec::with_capacity(repeat.max(1));
@@ -253,202 +250,6 @@ pub(crate) fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
 pub(crate) fn timed_estimate(cloud: &PointCloud, opts: &EstimateOptions) -> Result<SceneEstimate> {
     let start = Instant::now();
     Ok(estimate_scene_timed(cloud, opts, &|| start.elapsed().as_secs_f64() * 1e3)?)
-}
-
-/// A small input file (a pose, a camera info), capped at [`MAX_TEXT_BYTES`].
-fn read(path: &Path) -> Result<Vec<u8>> {
-    Ok(read_capped(path, MAX_TEXT_BYTES, "small input file")?)
-}
-
-#[derive(serde::Deserialize)]
-struct PoseFile {
-    translation_m: [f64; 3],
-    rotation_xyzw: [f64; 4],
-}
-
-fn load_pose(path: &Path) -> Result<DAffine3> {
-    let p: PoseFile =
-        serde_json::from_slice(&read(path)?).with_context(|| format!("parsing pose {}", path.display()))?;
-    // The rule TF messages follow too.
-    gazepick_core::base::linalg::rigid_from_parts(p.translation_m, p.rotation_xyzw)
-        .map_err(|why| anyhow::anyhow!("{}: {why}", path.display()))
-}
-
-/// ROS camera calibration YAML (camera_calibration_parsers: `image_width`, `camera_matrix.data`,
-/// `distortion_coefficients.data`, ...).
-#[derive(serde::Deserialize)]
-struct CalibrationYaml {
-    image_width: u32,
-    image_height: u32,
-    #[serde(default)]
-    distortion_model: String,
-    camera_matrix: YamlMatrix,
-    distortion_coefficients: Option<YamlMatrix>,
-}
-
-#[derive(serde::Deserialize)]
-struct YamlMatrix {
-    data: Vec<f64>,
-}
-
-/// A camera from `--camera-info`: CameraInfo as JSON, or as YAML (a ROS calibration file or a
-/// `ros2 topic echo --once .../camera_info` dump).
-fn load_camera_info(path: &Path) -> Result<CameraModel> {
-    let bytes = read(path)?;
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    let ctx = || format!("reading camera info {}", path.display());
-    if ext != "yaml" && ext != "yml" {
-        return CameraModel::from_camera_info_json(&bytes).with_context(ctx);
-    }
-    let info = if let Ok(cal) = serde_yaml_ng::from_slice::<CalibrationYaml>(&bytes) {
-        let k: [f64; 9] = cal.camera_matrix.data.as_slice().try_into().map_err(|_| {
-            anyhow::anyhow!(
-                "{}: camera_matrix.data has {} values, expected 9",
-                path.display(),
-                cal.camera_matrix.data.len()
-            )
-        })?;
-        gazepick_core::base::camera::CameraInfo {
-            width: cal.image_width,
-            height: cal.image_height,
-            distortion_model: cal.distortion_model,
-            d: cal.distortion_coefficients.map(|m| m.data).unwrap_or_default(),
-            k,
-        }
-    } else {
-        serde_yaml_ng::from_slice::<gazepick_core::base::camera::CameraInfo>(&bytes)
-            .with_context(|| format!("{}: neither a ROS calibration file nor a CameraInfo message", path.display()))?
-    };
-    CameraModel::from_camera_info(&info).with_context(ctx)
-}
-
-/// Which frame of an MCAP log to use.
-#[derive(Debug, Default)]
-struct LogSelect {
-    at_s: Option<f64>,
-    depth_topic: Option<String>,
-    base_frame: String,
-}
-
-/// The robot frame of an MCAP log as a cloud in the base frame (or `pose`'s frame), and the name
-/// of that frame.
-fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Result<(PointCloud, String)> {
-    let opts = gazepick_core::io::log::LogOptions {
-        depth_topic: sel.depth_topic.clone(),
-        base_frame: sel.base_frame.clone(),
-        ..Default::default()
-    };
-    let (frame, first, stream) = pick_log_frame(input, opts, sel.at_s)?;
-    for w in gazepick_core::pipeline::tf_warnings(stream.tf(), &input.display().to_string()) {
-        eprintln!("warning: {w}");
-    }
-    let base_frame = stream.base_frame();
-    let (base_from_camera, name) = match (pose, frame.base_from_camera) {
-        (Some(p), _) => (p, POSE_FRAME.to_string()),
-        (None, Some(t)) => (t, base_frame.clone()),
-        (None, None) => {
-            eprintln!(
-                "warning: {}: no TF from {:?} to {:?} at {:.3} s (TF frames: {:?}); the output is in the camera frame",
-                input.display(),
-                frame.frame_id,
-                base_frame,
-                (frame.stamp_ns - first) as f64 * 1e-9,
-                stream.tf().frames()
-            );
-            (DAffine3::IDENTITY, frame.frame_id.clone())
-        }
-    };
-    let cloud = cloud_from_depth(&frame.depth, &frame.camera, &base_from_camera)
-        .with_context(|| format!("{} at {} ns on {}", input.display(), frame.stamp_ns, frame.topic))?;
-    Ok((cloud, name))
-}
-
-/// The robot frame of the log at `input` that `estimate` uses, read as a stream that stops once
-/// it is found: with `at_s`, the frame nearest to that many seconds after the first; else the
-/// first with TF to the base frame, or the first of all. Only the frames that could be the
-/// answer are decoded. Also the first frame's stamp and the stream (its TF and base frame).
-fn pick_log_frame(
-    input: &Path,
-    opts: gazepick_core::io::log::LogOptions,
-    at_s: Option<f64>,
-) -> Result<(gazepick_core::io::log::RobotFrame, i64, gazepick_core::io::log::RobotStream)> {
-    use gazepick_core::io::log::{stream_robot_frames, RobotFrame};
-    use gazepick_core::io::mcapread::Flow;
-    if let Some(at) = at_s.filter(|a| !a.is_finite()) {
-        bail!("--at {at}: not a time");
-    }
-    let (mut first, mut chosen, mut fallback): (Option<i64>, Option<RobotFrame>, Option<RobotFrame>) =
-        (None, None, None);
-    // `--at`: the first frame at least as near as the next one (stamps rise, so the nearest).
-    let mut picked = false;
-    let mut keep = |stamp: i64, next: Option<i64>| {
-        let first = *first.get_or_insert(stamp);
-        match at_s {
-            Some(at) if !picked => {
-                let want = first + (at * 1e9).round() as i64;
-                picked = next.is_none_or(|n| (stamp - want).unsigned_abs() <= (n - want).unsigned_abs());
-                picked
-            }
-            Some(_) => false,
-            None => true,
-        }
-    };
-    let mut take = |f: RobotFrame| {
-        if at_s.is_some() || f.base_from_camera.is_some() {
-            chosen = Some(f);
-            return Ok(Flow::Stop);
-        }
-        fallback.get_or_insert(f);
-        Ok(Flow::Go)
-    };
-    let source = gazepick_core::base::file::open_mcap(input)?;
-    let stream = stream_robot_frames(source, &opts, &mut keep, &mut take)
-        .with_context(|| format!("reading {}", input.display()))?;
-    let frame = chosen.or(fallback).with_context(|| format!("{}: no depth frame", input.display()))?;
-    let first = first.unwrap_or(frame.stamp_ns);
-    Ok((frame, first, stream))
-}
-
-/// The frame name reported for results moved by `--pose`.
-const POSE_FRAME: &str = "--pose";
-
-/// The input as a cloud, and the name of the frame it is in: the log's base frame (or the
-/// camera's without TF), `pcd` (the file's own frame) or `camera` (a depth PNG), `--pose` when
-/// moved by `--pose`.
-fn load_cloud(
-    input: &Path,
-    camera_info: Option<&Path>,
-    pose: Option<&Path>,
-    log: &LogSelect,
-) -> Result<(PointCloud, String)> {
-    let ext = input.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    let pose = pose.map(load_pose).transpose()?;
-    let named = |own: &str| if pose.is_some() { POSE_FRAME.to_string() } else { own.to_string() };
-    match ext.as_str() {
-        "mcap" => cloud_from_log(input, pose, log),
-        "pcd" => {
-            let mut cloud = read_pcd(&read_capped(input, MAX_PCD_BYTES, "PCD")?)
-                .with_context(|| format!("reading PCD {}", input.display()))?;
-            if let Some(t) = pose {
-                let t32 = glam::Affine3A::from_mat3_translation(t.matrix3.as_mat3(), t.translation.as_vec3());
-                for p in &mut cloud.points {
-                    *p = t32.transform_point3(*p);
-                }
-                cloud.sensor_origin = t32.transform_point3(cloud.sensor_origin);
-            }
-            Ok((cloud, named("pcd")))
-        }
-        "png" => {
-            let info = camera_info.context("a depth PNG needs --camera-info")?;
-            let cam = load_camera_info(info)?;
-            let depth = DepthImage::from_png_mm(&read_capped(input, MAX_IMAGE_BYTES, "depth PNG")?)
-                .with_context(|| format!("reading depth PNG {}", input.display()))?;
-            let cloud = cloud_from_depth(&depth, &cam, &pose.unwrap_or(DAffine3::IDENTITY))
-                .with_context(|| format!("{} with {}", input.display(), info.display()))?;
-            Ok((cloud, named("camera")))
-        }
-        other => bail!("{}: unsupported input type {other:?} (expected .pcd, .png or .mcap)", input.display()),
-    }
 }
 
 fn demo_sim(seed: u64, json: bool) -> Result<()> {

@@ -15,6 +15,7 @@ fuzz_target!(|data: &[u8]| {
         fixations_csv: get(2),
         blinks_csv: get(3),
         scene_camera_json: get(4),
+        info_json: get(5),
         size_px: None,
     });
     let names = ["gaze ps1.raw", "gaze ps1.time", "worn ps1.raw", "fixations ps1.raw", "fixations.dtype", "calibration.bin", "info.json", "blinks ps1.raw"];

@@ -4,9 +4,10 @@
 //! the time it took (plus [`RunOptions::robot_delay_ms`]), a trigger at the gaze sample that fired
 //! it, so whichever comes first waits for the other, as on the robot.
 //!
-//! `gazepick run` and the browser demo both call [`run_log`] (or its two halves,
-//! [`robot_estimates`] and [`replay`]). Wall-clock timings come from a caller's clock (ms), since
-//! `std::time::Instant` does not exist in the browser.
+//! `gazepick run` calls [`run_stream`] (one pass over the log, memory bounded by a few frames;
+//! [`run_log`] on bytes); the browser demo the same stages with everything in hand
+//! ([`robot_estimates`], then [`replay`]); both feed one [`Replayer`]. Wall-clock timings come
+//! from a caller's clock (ms), since `std::time::Instant` does not exist in the browser.
 
 use glam::{DAffine3, DQuat};
 use serde::Serialize;

@@ -148,7 +148,8 @@ pub struct Replayer<'e> {
     input: String,
     opts: RunOptions,
     session: Session<'e>,
-    trigger: DwellTrigger,
+    /// The dwell trigger, once the scene camera is known.
+    trigger: Option<DwellTrigger>,
     embedder: String,
     /// Every estimate, in the order given; `estimate` and mask pixels are dropped once delivered.
     estimates: Vec<EstimateRecord>,
@@ -175,9 +176,17 @@ impl std::fmt::Debug for Replayer<'_> {
 impl<'e> Replayer<'e> {
     /// A replay of gaze in `camera`'s pixels (the glasses' scene camera) for the log `input`.
     pub fn new(input: &str, camera: CameraModel, embedder: &'e dyn Embedder, opts: &RunOptions) -> Result<Self> {
-        Ok(Self {
+        let mut r = Self::without_camera(input, embedder, opts);
+        r.set_camera(camera)?;
+        Ok(r)
+    }
+
+    /// A replay whose scene camera comes later ([`Replayer::set_camera`], before the first gaze
+    /// sample): a stream estimates robot frames before it has seen the glasses' camera info.
+    pub fn without_camera(input: &str, embedder: &'e dyn Embedder, opts: &RunOptions) -> Self {
+        Self {
             input: input.to_string(),
-            trigger: DwellTrigger::new(camera, opts.dwell)?,
+            trigger: None,
             session: session(embedder, opts),
             embedder: embedder.name().to_string(),
             opts: opts.clone(),
@@ -188,7 +197,13 @@ impl<'e> Replayer<'e> {
             skipped: Vec::new(),
             oriented: 0,
             bad_frames: Vec::new(),
-        })
+        }
+    }
+
+    /// The glasses' scene camera: the dwell trigger's pixels.
+    pub fn set_camera(&mut self, camera: CameraModel) -> Result<()> {
+        self.trigger = Some(DwellTrigger::new(camera, self.opts.dwell)?);
+        Ok(())
     }
 
     /// The robot frame results are in, from here on (a stream learns it from the log's TF).
@@ -207,6 +222,15 @@ impl<'e> Replayer<'e> {
         self.pending.insert(at, (self.estimates.len() - 1, image));
     }
 
+    /// Deliver the estimates ready by `stamp_ns` (in `ready_ns` order): what a gaze sample at
+    /// that stamp would do first. A stream calls it before the glasses side has begun.
+    pub fn deliver_until(&mut self, stamp_ns: i64, sink: &mut dyn RunSink, clock: &dyn Fn() -> f64) -> Result<()> {
+        while self.pending.first().is_some_and(|(i, _)| self.estimates[*i].ready_ns <= stamp_ns) {
+            self.deliver_next(sink, clock)?;
+        }
+        Ok(())
+    }
+
     /// Deliver the next pending estimate: crops, embeddings, and the triggers waiting for it.
     fn deliver_next(&mut self, sink: &mut dyn RunSink, clock: &dyn Fn() -> f64) -> Result<()> {
         if self.pending.is_empty() {
@@ -222,9 +246,13 @@ impl<'e> Replayer<'e> {
             sink.answer(&a, Some(rec));
             self.answers.push(a);
         }
-        // What the report and the annotations still need: objects and mask boxes.
+        // What the report and the annotations still need: objects and mask boxes. The rest (the
+        // scene estimate, mask pixels, cluster indices, the table colour model: ~1 MB an
+        // estimate) would grow with the log.
         rec.estimate = None;
+        rec.background = None;
         rec.masks.iter_mut().for_each(|m| m.mask = Vec::new());
+        rec.objects.iter_mut().for_each(|o| o.indices = Vec::new());
         Ok(())
     }
 
@@ -239,12 +267,12 @@ impl<'e> Replayer<'e> {
         clock: &dyn Fn() -> f64,
     ) -> Result<()> {
         let Some(s) = glasses.gaze.get(at) else { return Ok(()) };
-        while self.pending.first().is_some_and(|(i, _)| self.estimates[*i].ready_ns <= s.stamp_ns) {
-            self.deliver_next(sink, clock)?;
-        }
+        self.deliver_until(s.stamp_ns, sink, clock)?;
         let head = head_orientation(tf, &self.opts, &glasses.frame_id, s.stamp_ns);
         self.oriented += u64::from(head.is_some());
-        let Some(event) = self.trigger.push_oriented(s, head) else { return Ok(()) };
+        let trigger =
+            self.trigger.as_mut().ok_or_else(|| run_error(&self.input, "gaze before the scene camera".into()))?;
+        let Some(event) = trigger.push_oriented(s, head) else { return Ok(()) };
         let base_frame = self.opts.log.base_frame.as_str();
         let mut frames = LogFrames::new(glasses);
         let gravity_at = |stamp: i64| gravity_from_tf(tf, base_frame, &glasses.frame_id, stamp);
@@ -292,7 +320,7 @@ impl<'e> Replayer<'e> {
             glasses_topic: glasses.image_topic.clone(),
             gaze_topic: glasses.gaze_topic.clone(),
             glasses_frames: frames,
-            gaze: self.trigger.stats(),
+            gaze: self.trigger.as_ref().map(DwellTrigger::stats).unwrap_or_default(),
             head_oriented_samples: self.oriented,
             embedder: self.embedder,
             answers: self.answers,

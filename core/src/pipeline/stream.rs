@@ -47,21 +47,21 @@ enum Glasses {
 /// fixation that fires at a sample began about the dwell before it.
 const KEEP_MARGIN_NS: i64 = 2 * HOLD_NS;
 
-/// Wait at most this long past the first gaze sample for the glasses topics (camera info, frames)
-/// to show up, before the missing one is an error.
-const CHOOSE_WAIT_NS: i64 = 10_000_000_000;
+/// Wait at most this long past the first glasses message (a scene frame or a gaze sample) for
+/// the rest of the glasses topics (camera info, frames, gaze) to show up, before the missing one
+/// is an error: the frames seen meanwhile are held.
+const CHOOSE_WAIT_NS: i64 = 30_000_000_000;
 
 /// A run fed one message at a time.
 struct LogRun<'e, 'c> {
     input: String,
     opts: RunOptions,
-    embedder: &'e dyn Embedder,
     clock: &'c dyn Fn() -> f64,
     robot: RobotStream,
     glasses: Glasses,
-    replayer: Option<Replayer<'e>>,
-    /// Estimates made before the glasses camera was known.
-    early: Vec<(EstimateRecord, RgbImage)>,
+    replayer: Replayer<'e>,
+    /// Whether the glasses side has begun (its topics chosen, the replay has its camera).
+    glasses_begun: bool,
     period: RobotPeriod,
     /// The first and last robot frame stamps seen.
     robot_ns: Option<(i64, i64)>,
@@ -83,22 +83,22 @@ impl<'e, 'c> LogRun<'e, 'c> {
         clock: &'c dyn Fn() -> f64,
     ) -> Result<Self> {
         check_robot_options(opts)?;
+        let glasses_begun = glasses.is_some();
         let replayer = match &glasses {
-            Some(g) => Some(Replayer::new(input, g.camera, embedder, opts)?),
-            None => None,
+            Some(g) => Replayer::new(input, g.camera, embedder, opts)?,
+            None => Replayer::without_camera(input, embedder, opts),
         };
         Ok(Self {
             input: input.to_string(),
             opts: opts.clone(),
-            embedder,
             clock,
             robot: RobotStream::new(opts.log.clone()),
             glasses: match glasses {
                 Some(g) => Glasses::External(Box::new(g)),
                 None => Glasses::InLog(Box::new(GlassesStream::new(opts.glasses.clone()))),
             },
+            glasses_begun,
             replayer,
-            early: Vec::new(),
             period: RobotPeriod::new(opts.robot_period_s),
             robot_ns: None,
             newest_ns: None,
@@ -126,10 +126,16 @@ impl<'e, 'c> LogRun<'e, 'c> {
     /// Everything due at `newest_ns` (`None`: the end of the log, everything).
     fn advance(&mut self, newest_ns: Option<i64>, sink: &mut dyn RunSink) -> Result<()> {
         self.robot_side(newest_ns, sink)?;
-        if !self.glasses_chosen(newest_ns)? {
-            return Ok(());
+        if self.glasses_chosen(newest_ns)? {
+            return self.gaze_side(newest_ns, sink);
         }
-        self.gaze_side(newest_ns, sink)
+        // Before the glasses side begins, estimates ready before any gaze can be are delivered
+        // (what a gaze sample after them would do first), so their images need not wait.
+        if let (Some(n), Glasses::InLog(g)) = (newest_ns, &self.glasses) {
+            let before_gaze = g.first_gaze_ns().map_or(i64::MAX, |f| f.saturating_sub(1));
+            self.replayer.deliver_until(n.saturating_sub(HOLD_NS).min(before_gaze), sink, self.clock)?;
+        }
+        Ok(())
     }
 
     /// Estimate the robot frames due.
@@ -150,17 +156,12 @@ impl<'e, 'c> LogRun<'e, 'c> {
         // The base frame the log's TF really has (`base_footprint`, the tree's root) from here on.
         let base_frame = self.robot.base_frame();
         self.opts.log.base_frame.clone_from(&base_frame);
-        if let Some(r) = &mut self.replayer {
-            r.set_base_frame(&base_frame);
-        }
+        self.replayer.set_base_frame(&base_frame);
         for f in &frames {
             let (rec, image, warning) = estimate_frame(f, &self.input, &self.opts, self.clock)?;
             self.warnings.extend(warning);
             sink.estimate(&rec, &image);
-            match &mut self.replayer {
-                Some(r) => r.add_estimate(rec, image),
-                None => self.early.push((rec, image)),
-            }
+            self.replayer.add_estimate(rec, image);
         }
         Ok(())
     }
@@ -169,11 +170,11 @@ impl<'e, 'c> LogRun<'e, 'c> {
     /// due and they have shown up) and the replay started. Errors on a missing topic at the end
     /// or [`CHOOSE_WAIT_NS`] after the first gaze.
     fn glasses_chosen(&mut self, newest_ns: Option<i64>) -> Result<bool> {
-        if self.replayer.is_some() {
+        if self.glasses_begun {
             return Ok(true);
         }
         let Glasses::InLog(g) = &mut self.glasses else { return Ok(true) };
-        let first = g.first_gaze_ns();
+        let first = g.first_stamp_ns();
         let due = |wait: i64| match (newest_ns, first) {
             (None, _) => true,
             (Some(n), Some(f)) => f.saturating_add(HOLD_NS + wait) <= n,
@@ -185,17 +186,14 @@ impl<'e, 'c> LogRun<'e, 'c> {
         }
         g.choose().map_err(context(format!("reading the glasses side of {}", self.input)))?;
         let log = g.log().ok_or_else(|| run_error(&self.input, "the glasses topics were not chosen".into()))?;
-        let mut r = Replayer::new(&self.input, log.camera, self.embedder, &self.opts)?;
-        for (rec, image) in self.early.drain(..) {
-            r.add_estimate(rec, image);
-        }
-        self.replayer = Some(r);
+        self.replayer.set_camera(log.camera)?;
+        self.glasses_begun = true;
         Ok(true)
     }
 
     /// Feed the gaze samples due, then drop what no later sample can need.
     fn gaze_side(&mut self, newest_ns: Option<i64>, sink: &mut dyn RunSink) -> Result<()> {
-        let (Some(replayer), tf) = (&mut self.replayer, self.robot.tf()) else { return Ok(()) };
+        let (replayer, tf) = (&mut self.replayer, self.robot.tf());
         let streamed = matches!(self.glasses, Glasses::InLog(_));
         let log = match &mut self.glasses {
             Glasses::InLog(g) => match g.log() {
@@ -238,7 +236,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
         if self.first_gaze_ns.is_none() {
             return Err(run_error(&self.input, format!("{} holds no gaze sample", log.gaze_topic)));
         }
-        let replayer = self.replayer.ok_or_else(|| run_error(&self.input, "no glasses side".into()))?;
+        let replayer = self.replayer;
         let frames = self.frames_dropped + log.frames.len();
         let glasses_camera = log.camera;
         let mut report = replayer.finish_counted(log, frames, sink, self.clock)?;

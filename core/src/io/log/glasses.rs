@@ -251,6 +251,13 @@ impl GlassesStream {
         }
     }
 
+    /// The earliest stamp seen on any candidate frame or gaze topic.
+    pub fn first_stamp_ns(&self) -> Option<i64> {
+        let frames = self.frames.values().filter_map(|f| f.first()).map(|f| f.stamp_ns).min();
+        let chosen = self.chosen.as_ref().and_then(|c| c.frames.first()).map(|f| f.stamp_ns);
+        self.first_gaze_ns().into_iter().chain(frames).chain(chosen).min()
+    }
+
     /// Whether the topics are chosen.
     pub fn is_chosen(&self) -> bool {
         self.chosen.is_some()

@@ -173,6 +173,8 @@ impl RobotStream {
             q.front().is_some_and(|f| f.header.stamp.to_ns().saturating_add(HOLD_NS) <= newest_ns)
         };
         if self.chosen.is_none() && !self.depth.values().any(due) {
+            // No depth yet: colour, infos and TF still only need the window.
+            self.drop_older(newest_ns);
             return Ok(Vec::new());
         }
         let out = self.take(Some(newest_ns), keep)?;
@@ -507,9 +509,15 @@ mod tests {
         assert_eq!(whole.frames.len(), 100);
         assert!(whole.frames.iter().zip(&frames).all(|(a, b)| a.stamp_ns == b.stamp_ns && a.rgb == b.rgb));
         // Keep one frame a second (what a run's period does): only those are converted.
-        let mut kept = 0;
-        let mut period = crate::pipeline::RobotPeriod::new(1.0);
-        super::super::stream_robot_frames(&bytes[..], &LogOptions::default(), &mut |s, _| period.keep(s), &mut |_| {
+        let (mut kept, mut last) = (0, None::<i64>);
+        let mut period = |s: i64, _| {
+            let keep = last.is_none_or(|l| s - l >= 1_000_000_000);
+            if keep {
+                last = Some(s);
+            }
+            keep
+        };
+        super::super::stream_robot_frames(&bytes[..], &LogOptions::default(), &mut period, &mut |_| {
             kept += 1;
             Ok(crate::io::mcapread::Flow::Go)
         })
