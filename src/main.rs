@@ -13,6 +13,12 @@ use gazepick_core::base::cloud::PointCloud;
 use gazepick_core::robot::estimate::{estimate_scene_timed, EstimateOptions, SceneEstimate};
 use gazepick_core::robot::synthetic;
 
+/// mimalloc, not the system allocator: glibc's heap grew with a log's length (its mmap threshold
+/// rises after the first large free, and depth and colour frames then fragment the heap: 386 MB
+/// peak on a 600 s log against 211 MB on 60 s; docs/DECISIONS.md, streaming).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod annotate;
 mod eval;
 mod eval_identify;
