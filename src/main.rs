@@ -154,9 +154,29 @@ fn private_runtime_dir() {
     }
 }
 
+/// A reader that went away (`gazepick inspect LOG | head`) ends the output: exit as a shell
+/// tool does on SIGPIPE (141), without a panic message. Rust ignores SIGPIPE, so `println!`
+/// panics on the closed pipe instead; every other panic reports as before.
+fn quiet_on_closed_stdout() {
+    let report = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        report(info);
+    }));
+}
+
 fn main() {
     #[cfg(target_os = "linux")]
     private_runtime_dir();
+    quiet_on_closed_stdout();
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
         eprintln!("Error: {e:#}");

@@ -368,3 +368,22 @@ fn recordings_are_checked_alike_in_both_layouts() {
     let (code, err) = run(&["eval", "fixations", s(&neon)]);
     assert_eq!(code, 0, "the real recording: {err}");
 }
+
+/// A reader that goes away (`gazepick run LOG --json | head`) ends the run as a shell tool ends
+/// on SIGPIPE: exit 141, no panic message.
+#[test]
+fn a_closed_stdout_ends_the_run_quietly() {
+    use std::io::Read;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_gazepick"))
+        .args(["run", s(log()), "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    drop(child.stdout.take());
+    let mut err = String::new();
+    child.stderr.take().expect("stderr").read_to_string(&mut err).expect("read");
+    let code = child.wait().expect("wait").code();
+    assert_eq!(code, Some(141), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -298,6 +298,7 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
             return Err(header_err("DATA", format!("unknown encoding {other:?} (ascii, binary, binary_compressed)")))
         }
     };
+    check_integer_coordinates(&points, &cols, &header.data)?;
     for p in &mut points {
         if !p.is_finite() {
             *p = Vec3::NAN;
@@ -312,6 +313,36 @@ pub fn read_pcd_with_limits(bytes: &[u8], limits: &PcdLimits) -> Result<PointClo
         height: header.height as u32,
         sensor_origin: t,
     })
+}
+
+/// Farthest a coordinate of an integer-typed `x`, `y` or `z` may be, in the file's unit (m, or
+/// mm for some tools): 100 km. A float's bits read as a 32-bit integer are ~1e9 (1.0 is
+/// 1065353216), so a TYPE that says I or U for float data shows itself here.
+const MAX_INTEGER_COORDINATE: f32 = 1e5;
+
+/// An `x`, `y` or `z` declared as an integer (`I`, `U`) of 4 or 8 bytes whose values lie past
+/// [`MAX_INTEGER_COORDINATE`] is an error: most likely float data under a wrong TYPE.
+fn check_integer_coordinates(points: &[Vec3], cols: &Columns, encoding: &str) -> Result<()> {
+    for (axis, f) in [&cols.x, &cols.y, &cols.z].into_iter().enumerate() {
+        if f.kind == Kind::F || f.size < 4 {
+            continue;
+        }
+        let far = points.iter().enumerate().find(|(_, p)| p[axis].abs() > MAX_INTEGER_COORDINATE);
+        if let Some((i, p)) = far {
+            return Err(Error::PcdData {
+                encoding: match encoding {
+                    "ascii" => "ascii",
+                    "binary" => "binary",
+                    _ => "binary_compressed",
+                },
+                message: format!(
+                    "field {} is TYPE {:?} SIZE {} but point {i} holds {:e}, past {MAX_INTEGER_COORDINATE:e}: float data read as integers? (check TYPE)",
+                    f.name, f.kind, f.size, p[axis]
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// `ascii` data: one point a line, values split by whitespace. A value that is not a number
@@ -654,6 +685,15 @@ mod tests {
         let int = ok.replace("TYPE F F F F", "TYPE I F F F");
         let err = read_pcd(int.as_bytes()).expect_err("fraction in I").to_string();
         assert!(err.contains("TYPE I field"), "{err}");
+        // Float data under TYPE I: the bits read as integers lie a million km away.
+        for enc in [PcdEncoding::Binary, PcdEncoding::BinaryCompressed] {
+            let bin = write_pcd(&sample_cloud(), enc);
+            let at = bin.windows(12).position(|w| w == b"TYPE F F F F").expect("TYPE line");
+            let mut lie = bin.clone();
+            lie[at..at + 12].copy_from_slice(b"TYPE I F F F");
+            let err = read_pcd(&lie).expect_err("float data as I").to_string();
+            assert!(err.contains("field x is TYPE I") && err.contains("check TYPE"), "{err}");
+        }
         // Binary data with a whole extra point.
         let mut bin = write_pcd(&sample_cloud(), PcdEncoding::Binary);
         bin.extend_from_slice(&[0; 16]);
