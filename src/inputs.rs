@@ -121,6 +121,12 @@ fn cloud_from_log(input: &Path, pose: Option<DAffine3>, sel: &LogSelect) -> Resu
     Ok((cloud, name))
 }
 
+/// The robot frame `estimate` would use of the log at `input` (Tiago's topics), at `at_s` when
+/// given.
+pub fn log_frame(input: &Path, at_s: Option<f64>) -> Result<gazepick_core::io::log::RobotFrame> {
+    Ok(pick_log_frame(input, gazepick_core::io::log::LogOptions::default(), at_s)?.0)
+}
+
 /// The robot frame of the log at `input` that `estimate` uses, read as a stream that stops once
 /// it is found: with `at_s`, the frame nearest to that many seconds after the first; else the
 /// first with TF to the base frame, or the first of all. Only the frames that could be the

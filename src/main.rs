@@ -26,6 +26,7 @@ mod generate;
 mod inputs;
 mod inspect;
 mod output;
+mod realism;
 mod report;
 mod run;
 
@@ -117,6 +118,10 @@ enum Command {
     /// `--robot-hz`, its wearer trial repeated back to back (a long recording for memory and
     /// throughput checks; see docs/BENCHMARKS.md).
     Stretch(generate::StretchArgs),
+    /// How depth frames fail, real and simulated side by side: valid fraction (overall and over
+    /// the table), invalid gaps beside depth steps by side against the projector baseline's
+    /// prediction, plane noise by range, flying pixels (organized PCDs, logs, generated scenes).
+    Realism(realism::Args),
     /// Summarise an input like `mcap info`: an MCAP log (topics, types, counts, rates, time range,
     /// camera models, TF frames), a PCD, or a Pupil Labs folder (native or Cloud export).
     Inspect {
@@ -215,6 +220,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Generate(args) => generate::run(&args),
         Command::Stretch(args) => generate::stretch(&args),
+        Command::Realism(args) => realism::run(&args),
         Command::Inspect { input, json } => {
             let v = inspect::inspect(&input)?;
             if json {

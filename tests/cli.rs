@@ -466,3 +466,43 @@ fn demo_gaze_identifies_objects_of_a_generated_scene() {
     assert_eq!(v["right"], right);
     assert!(right >= 2, "{v}");
 }
+
+/// `gazepick realism` on the real PCL frame against generated scenes (issue 28's measure): the
+/// figures measured on 2026-12-18 come back, and the gap between the two sensors shows.
+#[test]
+fn realism_measures_the_real_frame_and_generated_ones() {
+    let pcd = std::env::var_os("GAZEPICK_SHARED_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
+        .join("pcl/milk_cartoon_all_small_clorox.pcd");
+    if !pcd.is_file() {
+        assert!(std::env::var_os("CI").is_none(), "{} is missing under CI", pcd.display());
+        eprintln!("\n*** real-data test NOT RUN: {} is missing ***\n", pcd.display());
+        return;
+    }
+    let spec = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/occlusion200.toml");
+    let run = gazepick(&[
+        "realism",
+        pcd.to_str().unwrap_or_default(),
+        "--spec",
+        spec.to_str().unwrap_or_default(),
+        "--count",
+        "2",
+        "--json",
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let rows = stdout_json(&run);
+    let f = |i: usize, k: &str| rows[i]["realism"][k].as_f64().unwrap_or(f64::NAN);
+    // The real Kinect-class frame: 78.6 % valid, 89.7 % over the table; depth steps with an
+    // invalid gap beside them on both sides, the far-left ones wider.
+    assert!((f(0, "valid_fraction") - 0.786).abs() < 0.005, "{}", rows[0]);
+    assert!((f(0, "table_region_valid_fraction") - 0.897).abs() < 0.01, "{}", rows[0]);
+    let gap = |i: usize, side: &str| rows[i]["realism"][side]["median_gap_px"].as_f64().unwrap_or(f64::NAN);
+    assert!(gap(0, "far_left") > gap(0, "far_right"), "{}", rows[0]);
+    assert!(rows[0]["realism"]["plane_noise"].as_array().is_some_and(|b| b.len() >= 3), "{}", rows[0]);
+    // Today's simulated sensor: cleaner than the real one (what issue 28 is to change).
+    for i in [1, 2] {
+        assert!(f(i, "valid_fraction") > 0.95, "{}", rows[i]);
+    }
+    fails_with(&["realism", "/nonexistent.pcd"], &["/nonexistent.pcd"]);
+}

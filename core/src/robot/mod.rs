@@ -13,6 +13,7 @@
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
 //! | [`project`] | superquadrics seen by the robot camera: boxes, silhouettes, depth order, masked crops |
 //! | [`background`] | the table's colours learnt from the segmentation, to mask glasses crops |
+//! | [`realism`] | how a depth frame fails: valid fraction, gaps beside depth steps by side, plane noise by range, flying pixels (real against simulated sensors) |
 //! | [`synthetic`] | tabletops of superquadrics rendered to clouds in code (tests, examples, the demo) |
 
 pub mod background;
@@ -24,5 +25,6 @@ mod membership;
 pub mod plane;
 pub mod probes;
 pub mod project;
+pub mod realism;
 pub mod superquadric;
 pub mod synthetic;
