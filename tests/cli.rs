@@ -504,5 +504,20 @@ fn realism_measures_the_real_frame_and_generated_ones() {
     for i in [1, 2] {
         assert!(f(i, "valid_fraction") > 0.95, "{}", rows[i]);
     }
+    // With the projector's shadows (`[sensor] projector_shadows`), the simulated frames get the
+    // one-sided gaps the real one has.
+    let dir = tempfile::tempdir().expect("tmp");
+    let shadows = dir.path().join("shadows.toml");
+    let text = std::fs::read_to_string(&spec).expect("spec") + "\n[sensor]\nprojector_shadows = true\n";
+    std::fs::write(&shadows, text).expect("write");
+    let run = gazepick(&["realism", "--spec", shadows.to_str().unwrap_or_default(), "--count", "2", "--json"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let lit = stdout_json(&run);
+    for i in [0, 1] {
+        let g = |side: &str| lit[i]["realism"][side]["mean_gap_px"].as_f64().unwrap_or(f64::NAN);
+        assert!(g("far_left") >= 3.0 && g("far_left") > 2.0 * g("far_right"), "{}", lit[i]);
+        let valid = |r: &Value| r["realism"]["valid_fraction"].as_f64().unwrap_or(f64::NAN);
+        assert!(valid(&lit[i]) < valid(&rows[i + 1]), "shadows remove depth: {} vs {}", lit[i], rows[i + 1]);
+    }
     fails_with(&["realism", "/nonexistent.pcd"], &["/nonexistent.pcd"]);
 }

@@ -367,7 +367,8 @@ impl World {
     /// The scene of an accepted layout: sensor images and ground truth.
     fn finish(&self, spec: &SceneSpec, seed: u64, attempts: u32, accepted: Accepted, rng: &mut SplitMix64) -> Scene {
         let Accepted { layout, frame, objects } = accepted;
-        let depth_mm = xtion_depth_mm(&frame, DepthModel { scale: spec.sensor.depth_noise }, rng);
+        let projector = spec.sensor.projector_shadows.then_some((layout.camera.fx, crate::sensor::BASELINE_M));
+        let depth_mm = xtion_depth_mm(&frame, DepthModel { scale: spec.sensor.depth_noise, projector }, rng);
         let rgb = rgb_sensor(&frame.rgb, layout.exposure, spec.sensor.rgb_noise, rng);
         let camera_from_base = layout.base_from_camera.inverse();
         let truths = layout

@@ -3,7 +3,8 @@
 //! Depth (Nguyen et al. 2012, DESIGN.md): lateral jitter of about 0.8 px, axial noise
 //! `sigma_z = 0.0012 + 0.0019 (z - 0.4)^2` m, disparity quantisation to 1/8 px of the projector-
 //! camera baseline, missing depth at depth discontinuities and at grazing angles, out-of-range
-//! depth, all written as `16UC1` millimetres with 0 = invalid.
+//! depth, all written as `16UC1` millimetres with 0 = invalid. With `[sensor] projector_shadows`
+//! also the projector's shadows ([`projector_lit`]).
 
 use gazepick_core::{base::rng::SplitMix64, robot::synthetic::xtion_axial_sigma_m};
 
@@ -25,6 +26,63 @@ pub const EDGE_JUMP_M: f32 = 0.03;
 pub struct DepthModel {
     /// Scale of lateral and axial noise and of dropout probabilities.
     pub scale: f64,
+    /// The projector's shadows, when set: `(fx px, baseline m)` of a projector beside the camera
+    /// along `+x` ([`projector_lit`]); pixels it cannot light return nothing. `None`: the clean
+    /// sensor of the figures so far.
+    pub projector: Option<(f64, f64)>,
+}
+
+/// Which pixels of a depth image (`depth_m`, `w` x `h`, 0 = nothing) a projector `baseline_m`
+/// along `+x` of the camera lights (`true`), rows taken as rectified (Kinect v1, Xtion). A
+/// camera pixel `u` at depth `z` lies on projector column `u - fx b / z`; it is in shadow when a
+/// nearer surface covers that column. Each row's surfaces are splatted into projector columns
+/// (between neighbouring pixels of one surface, so slanted ones leave no holes), then every pixel
+/// is tested against the nearest depth of its column. The band beside an object's edge on the
+/// side away from the projector is then `fx b (1/z_near - 1/z_far)` px wide.
+pub fn projector_lit(depth_m: &[f32], w: usize, h: usize, fx: f64, baseline_m: f64) -> Vec<bool> {
+    let mut lit = vec![true; depth_m.len()];
+    if depth_m.len() != w * h || w == 0 {
+        return lit;
+    }
+    let disparity = |z: f32| fx * baseline_m / f64::from(z);
+    // Projector columns run from -max disparity to w; offset so that they index from 0.
+    let zmin = depth_m.iter().copied().filter(|&z| z > 0.0).fold(f32::INFINITY, f32::min);
+    if !zmin.is_finite() {
+        return lit;
+    }
+    let offset = disparity(zmin).ceil() as isize + 2;
+    let columns = w + offset as usize + 2;
+    let mut nearest = vec![f32::INFINITY; columns];
+    let column = |u: usize, z: f32| -> usize { ((u as f64 - disparity(z)).floor() as isize + offset).max(0) as usize };
+    for y in 0..h {
+        let row = &depth_m[y * w..(y + 1) * w];
+        nearest.iter_mut().for_each(|z| *z = f32::INFINITY);
+        for u in 0..w {
+            let z = row[u];
+            if z <= 0.0 {
+                continue;
+            }
+            let c = column(u, z);
+            let mut span = (c, c);
+            // One surface with the next pixel: cover the columns between them too.
+            if let Some(&zn) = row.get(u + 1) {
+                if zn > 0.0 && (zn - z).abs() < EDGE_JUMP_M {
+                    let cn = column(u + 1, zn);
+                    span = (c.min(cn), c.max(cn));
+                }
+            }
+            for k in span.0..=span.1.min(columns - 1) {
+                nearest[k] = nearest[k].min(z);
+            }
+        }
+        for u in 0..w {
+            let z = row[u];
+            if z > 0.0 && z > nearest[column(u, z).min(columns - 1)] * 1.01 + 0.005 {
+                lit[y * w + u] = false;
+            }
+        }
+    }
+    lit
 }
 
 /// Quantise depth to the disparity steps of a structured-light sensor.
@@ -76,6 +134,7 @@ pub fn xtion_depth_mm(frame: &Frame, model: DepthModel, rng: &mut SplitMix64) ->
     let at = |x: usize, y: usize| depth.get(y * w + x).copied().unwrap_or(0.0);
     let s = model.scale.max(0.0);
     let cdf = lateral_cdf(0.8 * s);
+    let lit = model.projector.map(|(fx, b)| projector_lit(depth, w, h, fx, b));
     let mut out = vec![0u16; n];
     for y in 0..h {
         for x in 0..w {
@@ -96,6 +155,9 @@ pub fn xtion_depth_mm(frame: &Frame, model: DepthModel, rng: &mut SplitMix64) ->
             }
             let z = f64::from(z);
             if !(RANGE_M[0]..=RANGE_M[1]).contains(&z) {
+                continue;
+            }
+            if lit.as_ref().is_some_and(|l| !l.get(sy * w + sx).copied().unwrap_or(true)) {
                 continue;
             }
             if s > 0.0 {
@@ -155,7 +217,7 @@ mod tests {
     fn axial_noise_matches_the_model_at_one_metre() {
         let f = flat(1.0, 100, 100);
         let mut rng = SplitMix64::new(3);
-        let d = xtion_depth_mm(&f, DepthModel { scale: 1.0 }, &mut rng);
+        let d = xtion_depth_mm(&f, DepthModel { scale: 1.0, projector: None }, &mut rng);
         let vals: Vec<f64> = d.iter().filter(|&&v| v > 0).map(|&v| f64::from(v) / 1000.0).collect();
         assert!(vals.len() > 9000);
         let mean = vals.iter().sum::<f64>() / vals.len() as f64;
@@ -169,22 +231,51 @@ mod tests {
     fn perfect_depth_without_noise_and_dropouts_at_grazing_and_edges() {
         let mut f = flat(1.2345, 20, 20);
         let mut rng = SplitMix64::new(1);
-        assert!(xtion_depth_mm(&f, DepthModel { scale: 0.0 }, &mut rng).iter().all(|&v| v == 1235));
+        assert!(xtion_depth_mm(&f, DepthModel { scale: 0.0, projector: None }, &mut rng).iter().all(|&v| v == 1235));
         f.cos_incidence.iter_mut().for_each(|c| *c = 0.1);
-        assert!(xtion_depth_mm(&f, DepthModel { scale: 1.0 }, &mut rng).iter().all(|&v| v == 0));
+        assert!(xtion_depth_mm(&f, DepthModel { scale: 1.0, projector: None }, &mut rng).iter().all(|&v| v == 0));
         let mut e = flat(1.0, 40, 40);
         for y in 0..40 {
             for x in 20..40 {
                 e.depth_m[y * 40 + x] = 2.0;
             }
         }
-        let d = xtion_depth_mm(&e, DepthModel { scale: 1.0 }, &mut rng);
+        let d = xtion_depth_mm(&e, DepthModel { scale: 1.0, projector: None }, &mut rng);
         let edge_missing = (0..40).filter(|&y| d[y * 40 + 19] == 0 || d[y * 40 + 20] == 0).count();
         let inner_missing = (0..40).filter(|&y| d[y * 40 + 5] == 0).count();
         assert!(edge_missing > 15, "{edge_missing}");
         assert_eq!(inner_missing, 0);
         // NaN-free and out of range: too close is invalid.
         let near = flat(0.3, 4, 4);
-        assert!(xtion_depth_mm(&near, DepthModel { scale: 1.0 }, &mut rng).iter().all(|&v| v == 0));
+        assert!(xtion_depth_mm(&near, DepthModel { scale: 1.0, projector: None }, &mut rng).iter().all(|&v| v == 0));
+    }
+}
+
+#[cfg(test)]
+mod shadow_tests {
+    use super::*;
+
+    /// A box at 1.0 m before a wall at 1.5 m: the projector (7.5 cm to the right) leaves a band on
+    /// the box's left, `fx b (1/1.0 - 1/1.5)` px wide, and nothing on its right.
+    #[test]
+    fn the_shadow_band_is_on_the_far_side_and_as_wide_as_the_baseline_says() {
+        let (w, h, fx, b) = (200usize, 40usize, 580.0, BASELINE_M);
+        let mut depth = vec![1.5f32; w * h];
+        for y in 0..h {
+            for x in 80..120 {
+                depth[y * w + x] = 1.0;
+            }
+        }
+        let lit = projector_lit(&depth, w, h, fx, b);
+        let theory = fx * b * (1.0 / 1.0 - 1.0 / 1.5); // 14.5 px
+        for y in 0..h {
+            let dark: Vec<usize> = (0..w).filter(|&x| !lit[y * w + x]).collect();
+            assert!(dark.iter().all(|&x| x < 80), "row {y}: shadow right of the box: {dark:?}");
+            assert!((dark.len() as f64 - theory).abs() <= 1.0, "row {y}: {} px dark, theory {theory:.1}", dark.len());
+            assert_eq!(dark.last().copied(), Some(79), "the band touches the box");
+        }
+        // A plain slanted floor shadows nothing.
+        let floor: Vec<f32> = (0..w * h).map(|i| 1.0 + 0.002 * (i % w) as f32).collect();
+        assert!(projector_lit(&floor, w, h, fx, b).iter().all(|&l| l));
     }
 }

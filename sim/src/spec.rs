@@ -165,11 +165,15 @@ pub struct SensorSpec {
     pub rgb_noise: f64,
     /// Exposure gain range.
     pub exposure: Range,
+    /// The projector's shadows: pixels the Xtion's projector (7.5 cm beside the IR camera) cannot
+    /// light return no depth (`sim::sensor::projector_lit`). Off by default: the figures so far
+    /// were measured without (issue 28 makes the realistic sensor the default).
+    pub projector_shadows: bool,
 }
 
 impl Default for SensorSpec {
     fn default() -> Self {
-        Self { depth_noise: 1.0, rgb_noise: 2.0, exposure: [0.85, 1.15] }
+        Self { depth_noise: 1.0, rgb_noise: 2.0, exposure: [0.85, 1.15], projector_shadows: false }
     }
 }
 
