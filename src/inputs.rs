@@ -48,7 +48,7 @@ struct YamlMatrix {
 
 /// A camera from `--camera-info`: CameraInfo as JSON, or as YAML (a ROS calibration file or a
 /// `ros2 topic echo --once .../camera_info` dump).
-fn load_camera_info(path: &Path) -> Result<CameraModel> {
+pub fn load_camera_info(path: &Path) -> Result<CameraModel> {
     let bytes = read(path)?;
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let ctx = || format!("reading camera info {}", path.display());

@@ -1,12 +1,14 @@
 //! `gazepick realism`: how depth frames fail, real and simulated side by side
-//! ([`gazepick_core::robot::realism`]): an organized PCD, a robot log's first frame, and
+//! ([`gazepick_core::robot::realism`]): an organized PCD, a robot log's first frame, a depth PNG
+//! with its camera info, and
 //! generated scenes of a spec (before the sensor model is made like the real one, issue 28).
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use gazepick_core::base::camera::CameraModel;
 use gazepick_core::base::cloud::{DepthData, DepthImage};
-use gazepick_core::base::file::{read_capped, MAX_PCD_BYTES};
+use gazepick_core::base::file::{read_capped, MAX_IMAGE_BYTES, MAX_PCD_BYTES};
 use gazepick_core::io::log::RobotFrame;
 use gazepick_core::robot::realism::{measure, Realism, RealismOptions};
 use serde_json::json;
@@ -14,8 +16,12 @@ use serde_json::json;
 /// `gazepick realism`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Real frames: organized `.pcd` files or `.mcap` robot logs (their first depth frame).
+    /// Real frames: organized `.pcd` files, `.mcap` robot logs (their first depth frame), or
+    /// 16-bit depth PNGs in millimetres (with `--camera-info`).
     pub inputs: Vec<PathBuf>,
+    /// The camera of the depth PNGs: ROS CameraInfo as JSON or YAML.
+    #[arg(long)]
+    pub camera_info: Option<PathBuf>,
     /// Also this many generated scenes of `--spec` (0: none).
     #[arg(long, default_value_t = 0)]
     pub count: usize,
@@ -31,17 +37,35 @@ pub struct Args {
 }
 
 /// The depth and camera of a real input.
-fn real_frame(path: &std::path::Path) -> Result<RobotFrame> {
+fn real_frame(path: &std::path::Path, camera_info: Option<&std::path::Path>) -> Result<(DepthImage, CameraModel)> {
     let name = path.display().to_string();
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    let frame = match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("pcd") => {
             let cloud = gazepick_core::io::pcd::read_pcd(&read_capped(path, MAX_PCD_BYTES, "PCD")?)
                 .with_context(|| format!("reading PCD {name}"))?;
-            Ok(RobotFrame::from_organized_cloud(&cloud, &name)?)
+            RobotFrame::from_organized_cloud(&cloud, &name)?
         }
-        Some("mcap") => crate::inputs::log_frame(path, None),
-        _ => anyhow::bail!("{name}: expected an organized .pcd or an .mcap robot log"),
-    }
+        Some("mcap") => crate::inputs::log_frame(path, None)?,
+        Some("png") => {
+            let info = camera_info.with_context(|| format!("{name}: a depth PNG needs --camera-info"))?;
+            let camera = crate::inputs::load_camera_info(info)?;
+            let depth = DepthImage::from_png_mm(&read_capped(path, MAX_IMAGE_BYTES, "depth PNG")?)
+                .with_context(|| format!("reading depth PNG {name}"))?;
+            if (depth.width_px, depth.height_px) != (camera.width_px, camera.height_px) {
+                anyhow::bail!(
+                    "{name} is {}x{} px but {} says {}x{}",
+                    depth.width_px,
+                    depth.height_px,
+                    info.display(),
+                    camera.width_px,
+                    camera.height_px
+                );
+            }
+            return Ok((depth, camera));
+        }
+        _ => anyhow::bail!("{name}: expected an organized .pcd, an .mcap robot log or a depth .png"),
+    };
+    Ok((frame.depth, frame.camera))
 }
 
 /// Measure every input and generated scene; print them side by side.
@@ -49,8 +73,8 @@ pub fn run(args: &Args) -> Result<()> {
     let opts = RealismOptions::default();
     let mut rows: Vec<(String, Realism)> = Vec::new();
     for path in &args.inputs {
-        let f = real_frame(path)?;
-        rows.push((path.display().to_string(), measure(&f.depth, &f.camera, &opts)?));
+        let (depth, camera) = real_frame(path, args.camera_info.as_deref())?;
+        rows.push((path.display().to_string(), measure(&depth, &camera, &opts)?));
     }
     if args.count > 0 {
         let mut l = crate::generate::load(args.spec.as_deref(), None)?;

@@ -504,6 +504,44 @@ fn realism_measures_the_real_frame_and_generated_ones() {
     for i in [1, 2] {
         assert!(f(i, "valid_fraction") > 0.95, "{}", rows[i]);
     }
+    // The same frame as a depth PNG with its camera info: the same figures.
+    let frame = gazepick_core::io::log::RobotFrame::from_organized_cloud(
+        &gazepick_core::io::pcd::read_pcd(&std::fs::read(&pcd).expect("read")).expect("pcd"),
+        "pcd",
+    )
+    .expect("frame");
+    let mm: Vec<u16> = (0..frame.depth.width_px as usize * frame.depth.height_px as usize)
+        .map(|i| frame.depth.depth_m(i).map_or(0, |z| (z * 1000.0).round() as u16))
+        .collect();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let png = tmp.path().join("depth.png");
+    let png_bytes = DepthImage::new(frame.depth.width_px, frame.depth.height_px, DepthData::Millimetres(mm))
+        .expect("img")
+        .to_png_mm()
+        .expect("png");
+    std::fs::write(&png, png_bytes).expect("write");
+    let c = frame.camera;
+    let info = tmp.path().join("ci.json");
+    std::fs::write(
+        &info,
+        format!(
+            r#"{{"width":{},"height":{},"distortion_model":"plumb_bob","d":[0,0,0,0,0],"k":[{},0,{},0,{},{},0,0,1]}}"#,
+            c.width_px, c.height_px, c.fx, c.cx, c.fy, c.cy
+        ),
+    )
+    .expect("write");
+    let run = gazepick(&[
+        "realism",
+        png.to_str().unwrap_or_default(),
+        "--camera-info",
+        info.to_str().unwrap_or_default(),
+        "--json",
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let as_png = stdout_json(&run);
+    let valid = |v: &Value| v["realism"]["valid_fraction"].as_f64().unwrap_or(f64::NAN);
+    assert!((valid(&as_png[0]) - f(0, "valid_fraction")).abs() < 1e-9, "{}", as_png[0]);
+    fails_with(&["realism", png.to_str().unwrap_or_default()], &["--camera-info"]);
     // With the projector's shadows (`[sensor] projector_shadows`), the simulated frames get the
     // one-sided gaps the real one has.
     let dir = tempfile::tempdir().expect("tmp");
