@@ -69,6 +69,10 @@ pub enum EvalCommand {
     /// Top-1 with and without superquadric masks and the Table 4 pair metrics.
     /// (`--spec` default: scenes/occlusion200.toml, embedded.)
     Identify(IdentifyArgs),
+    /// The simulated wearer's gaze against a real recording's: fixation durations, saccade
+    /// amplitudes and peak velocities, in-fixation noise, blink rate, with the two-sample KS
+    /// statistic per quantity (generated trials of the recording's glasses profile).
+    Wearer(crate::eval_wearer::WearerArgs),
 }
 
 fn eval_fixations(dir: &std::path::Path, json: bool, velocity: Option<f64>) -> Result<()> {
@@ -236,6 +240,7 @@ fn eval_pairs(
 pub fn run(cmd: EvalCommand) -> Result<()> {
     match cmd {
         EvalCommand::Identify(args) => crate::eval_identify::eval_identify(&args),
+        EvalCommand::Wearer(args) => crate::eval_wearer::eval_wearer(&args),
         EvalCommand::Pairs { data, split, min_visible, json, matching } => {
             eval_pairs(&data, &split, min_visible, json, &matching)
         }

@@ -22,6 +22,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 mod annotate;
 mod eval;
 mod eval_identify;
+mod eval_wearer;
 mod generate;
 mod inputs;
 mod inspect;

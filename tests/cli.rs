@@ -408,6 +408,39 @@ fn eval_fixations_on_the_real_neon_recording() {
     fails_with(&["eval", "fixations", "/nonexistent/recording"], &["/nonexistent/recording", "No such file"]);
 }
 
+/// `gazepick eval wearer` on the real Neon recording: its own statistics as measured on
+/// 2026-12-18, and a KS statistic per quantity against generated trials of the Neon profile.
+#[test]
+fn eval_wearer_holds_the_simulated_wearer_against_the_real_recording() {
+    let dir = std::env::var_os("GAZEPICK_SHARED_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
+        .join("neon-demo");
+    if !dir.join("gaze ps1.raw").is_file() {
+        assert!(std::env::var_os("CI").is_none(), "{} is missing under CI", dir.display());
+        eprintln!("\n*** real-data test NOT RUN: {} is missing ***\n", dir.display());
+        return;
+    }
+    let run = gazepick(&["eval", "wearer", dir.to_str().unwrap_or_default(), "--count", "4", "--json"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let v = stdout_json(&run);
+    assert_eq!(v["profile"], "neon");
+    let q = |name: &str| {
+        v["quantities"].as_array().into_iter().flatten().find(|q| q["quantity"] == name).cloned().unwrap_or_default()
+    };
+    let fixations = q("fixation_ms");
+    assert_eq!(fixations["real"]["n"], 23, "{v}");
+    assert!((fixations["real"]["median"].as_f64().unwrap_or(0.0) - 245.1).abs() < 0.5, "{v}");
+    let noise = q("fixation_noise_deg");
+    assert!((noise["real"]["median"].as_f64().unwrap_or(0.0) - 0.46).abs() < 0.02, "{v}");
+    assert!((v["blinks_per_min"]["real"].as_f64().unwrap_or(0.0) - 13.4).abs() < 0.1, "{v}");
+    for name in ["fixation_ms", "saccade_deg", "saccade_peak_deg_s", "fixation_noise_deg"] {
+        let ks = q(name)["ks"].as_f64().unwrap_or(f64::NAN);
+        assert!((0.0..=1.0).contains(&ks), "{name}: {v}");
+        assert!(q(name)["simulated"]["n"].as_u64().is_some_and(|n| n > 0), "{name}: {v}");
+    }
+}
+
 #[test]
 fn estimate_and_inspect_read_an_mcap_log() {
     let dir = tempfile::tempdir().expect("tempdir");

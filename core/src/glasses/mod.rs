@@ -4,6 +4,7 @@
 //! | module | step |
 //! | --- | --- |
 //! | [`fixations`] | the I-VT fixation detector and its agreement with a reference |
+//! | [`gaze_stats`] | a recording's fixation durations, saccades, in-fixation noise, blink rate; the KS statistic (real against simulated wearers) |
 //! | [`trigger`] | the intent trigger: dwell on an online fixation |
 //! | [`snap`] | moving a gaze on the table onto the object beside it |
 //! | [`crop`] | a trigger's frames, the gaze in each, the square crops around it |
@@ -13,6 +14,7 @@
 pub mod crop;
 pub mod fixations;
 pub mod frames;
+pub mod gaze_stats;
 pub mod localize;
 pub mod snap;
 pub mod trigger;
