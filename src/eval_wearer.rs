@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use gazepick_core::glasses::gaze_stats::{gaze_statistics, ks_statistic, GazeStatistics};
-use gazepick_sim::wearer::{plan_trial, trial_seed, GlassesProfile, SceneRays};
+use gazepick_sim::wearer::GlassesProfile;
 use serde_json::{json, Value};
 
 /// `gazepick eval wearer`.
@@ -37,17 +37,7 @@ fn simulated(profile: GlassesProfile, count: usize, seed: u64) -> Result<GazeSta
     let (mut blinks, mut minutes, mut rate) = (0.0, 0.0, 0.0);
     for i in 0..count {
         let scene = l.world.generate(&l.spec, &l.pool, gazepick_sim::scene::scene_seed(seed, i as u64))?;
-        let rays = SceneRays::new(&scene.layout, &l.world.assets)?;
-        let object_id = scene.truth.objects.first().map_or(0, |o| o.id);
-        let trial = plan_trial(
-            &scene.layout,
-            &l.world.catalog,
-            &rays,
-            0,
-            &l.spec.wearer,
-            trial_seed(scene.truth.seed, object_id, 0),
-            0,
-        )?;
+        let trial = crate::generate::first_trial(&l, &scene, 0, 0)?;
         let s = gaze_statistics(&gazepick_sim::record::pupil_recording(&trial), &camera);
         pooled.fixation_ms.extend(s.fixation_ms);
         pooled.saccade_deg.extend(s.saccade_deg);

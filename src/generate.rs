@@ -266,11 +266,7 @@ fn trial(
         Some(t) => t,
         None => gazepick_core::base::rng::SplitMix64::new(seed).below(n),
     };
-    // The evaluation's first trial at this target (`gazepick eval identify` replays it in memory).
-    let object_id = scene.truth.objects.get(target).map_or(0, |o| o.id);
-    let seed = gazepick_sim::wearer::trial_seed(scene.truth.seed, object_id, 0);
-    let rays = SceneRays::new(&scene.layout, &l.world.assets)?;
-    let trial = plan_trial(&scene.layout, &l.world.catalog, &rays, target, &l.spec.wearer, seed, stamp_ns)?;
+    let trial = first_trial(l, scene, target, stamp_ns)?;
     let options = EgoOptions {
         max_subframes: l.spec.wearer.max_subframes,
         rgb_noise: l.spec.wearer.rgb_noise,
@@ -410,6 +406,15 @@ pub fn dataset(args: &DatasetArgs) -> Result<()> {
         stats.gaze_outside
     );
     Ok(())
+}
+
+/// The evaluation's first trial at object `target` of `scene`, starting at `stamp_ns`
+/// (`gazepick eval identify` replays it in memory; `eval wearer` takes its statistics).
+pub fn first_trial(l: &Loaded, scene: &Scene, target: usize, stamp_ns: i64) -> Result<Trial> {
+    let object_id = scene.truth.objects.get(target).map_or(0, |o| o.id);
+    let seed = gazepick_sim::wearer::trial_seed(scene.truth.seed, object_id, 0);
+    let rays = SceneRays::new(&scene.layout, &l.world.assets)?;
+    Ok(plan_trial(&scene.layout, &l.world.catalog, &rays, target, &l.spec.wearer, seed, stamp_ns)?)
 }
 
 /// `gazepick stretch`.

@@ -387,17 +387,24 @@ fn generate_with_a_wearer_writes_glasses_topics_and_a_pupil_export() {
     );
 }
 
-#[test]
-fn eval_fixations_on_the_real_neon_recording() {
+/// `../shared/data/SUB` (or under `$GAZEPICK_SHARED_DATA`) when it holds `file`; else `None`
+/// with a loud note, and a failure under CI, where the data must be there.
+fn shared_data(sub: &str, file: &str) -> Option<std::path::PathBuf> {
     let dir = std::env::var_os("GAZEPICK_SHARED_DATA")
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
-        .join("neon-demo");
-    if !dir.join("gaze ps1.raw").is_file() {
-        assert!(std::env::var_os("CI").is_none(), "{} is missing under CI", dir.display());
-        eprintln!("\n*** real-data test NOT RUN: {} is missing ***\n", dir.display());
-        return;
+        .join(sub);
+    if dir.join(file).is_file() {
+        return Some(dir);
     }
+    assert!(std::env::var_os("CI").is_none(), "{} is missing under CI", dir.join(file).display());
+    eprintln!("\n*** real-data test NOT RUN: {} is missing ***\n", dir.join(file).display());
+    None
+}
+
+#[test]
+fn eval_fixations_on_the_real_neon_recording() {
+    let Some(dir) = shared_data("neon-demo", "gaze ps1.raw") else { return };
     let run = gazepick(&["eval", "fixations", dir.to_str().unwrap_or_default(), "--json"]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let a = stdout_json(&run);
@@ -412,15 +419,7 @@ fn eval_fixations_on_the_real_neon_recording() {
 /// 2026-12-18, and a KS statistic per quantity against generated trials of the Neon profile.
 #[test]
 fn eval_wearer_holds_the_simulated_wearer_against_the_real_recording() {
-    let dir = std::env::var_os("GAZEPICK_SHARED_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
-        .join("neon-demo");
-    if !dir.join("gaze ps1.raw").is_file() {
-        assert!(std::env::var_os("CI").is_none(), "{} is missing under CI", dir.display());
-        eprintln!("\n*** real-data test NOT RUN: {} is missing ***\n", dir.display());
-        return;
-    }
+    let Some(dir) = shared_data("neon-demo", "gaze ps1.raw") else { return };
     let run = gazepick(&["eval", "wearer", dir.to_str().unwrap_or_default(), "--count", "4", "--json"]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let v = stdout_json(&run);
@@ -504,15 +503,8 @@ fn demo_gaze_identifies_objects_of_a_generated_scene() {
 /// figures measured on 2026-12-18 come back, and the gap between the two sensors shows.
 #[test]
 fn realism_measures_the_real_frame_and_generated_ones() {
-    let pcd = std::env::var_os("GAZEPICK_SHARED_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
-        .join("pcl/milk_cartoon_all_small_clorox.pcd");
-    if !pcd.is_file() {
-        assert!(std::env::var_os("CI").is_none(), "{} is missing under CI", pcd.display());
-        eprintln!("\n*** real-data test NOT RUN: {} is missing ***\n", pcd.display());
-        return;
-    }
+    let Some(dir) = shared_data("pcl", "milk_cartoon_all_small_clorox.pcd") else { return };
+    let pcd = dir.join("milk_cartoon_all_small_clorox.pcd");
     let spec = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/occlusion200.toml");
     let run = gazepick(&[
         "realism",

@@ -208,9 +208,7 @@ impl<'e> Replayer<'e> {
 
     /// The robot frame results are in, from here on (a stream learns it from the log's TF).
     pub fn set_base_frame(&mut self, base_frame: &str) {
-        if self.opts.log.base_frame != base_frame {
-            self.opts.log.base_frame = base_frame.to_string();
-        }
+        base_frame.clone_into(&mut self.opts.log.base_frame);
     }
 
     /// Add a robot estimate and the colour image it was made on; delivered to the session when

@@ -251,16 +251,11 @@ impl GlassesStream {
         }
     }
 
-    /// The earliest stamp seen on any candidate frame or gaze topic.
+    /// The earliest stamp seen on any candidate frame or gaze topic (before the topics are
+    /// chosen: what the choice waits on).
     pub fn first_stamp_ns(&self) -> Option<i64> {
         let frames = self.frames.values().filter_map(|f| f.first()).map(|f| f.stamp_ns).min();
-        let chosen = self.chosen.as_ref().and_then(|c| c.frames.first()).map(|f| f.stamp_ns);
-        self.first_gaze_ns().into_iter().chain(frames).chain(chosen).min()
-    }
-
-    /// Whether the topics are chosen.
-    pub fn is_chosen(&self) -> bool {
-        self.chosen.is_some()
+        self.first_gaze_ns().into_iter().chain(frames).min()
     }
 
     /// Whether every topic [`GlassesStream::choose`] needs has been seen.

@@ -45,10 +45,7 @@ pub struct RobotStream {
 
 impl std::fmt::Debug for RobotStream {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RobotStream")
-            .field("chosen", &self.chosen)
-            .field("waiting", &self.depth.values().map(VecDeque::len).sum::<usize>())
-            .finish_non_exhaustive()
+        f.debug_struct("RobotStream").field("chosen", &self.chosen).field("held", &self.held()).finish_non_exhaustive()
     }
 }
 
@@ -371,11 +368,6 @@ impl RobotStream {
             Some(c) => c.base_frame.clone(),
             None => self.tf.base_frame(&self.opts.base_frame),
         }
-    }
-
-    /// Every topic seen so far with its message count, sorted by name.
-    pub fn topics(&self) -> Vec<TopicInfo> {
-        self.topics.values().cloned().collect()
     }
 
     /// What was read, with `frames`.
