@@ -34,6 +34,10 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+    /// Also draw each frame's depth into this new folder (`NN.png`, the rows' order; invalid
+    /// pixels black): where a sensor fails, to look at.
+    #[arg(long)]
+    pub draw: Option<PathBuf>,
 }
 
 /// The depth and camera of a real input.
@@ -72,8 +76,27 @@ fn real_frame(path: &std::path::Path, camera_info: Option<&std::path::Path>) -> 
 pub fn run(args: &Args) -> Result<()> {
     let opts = RealismOptions::default();
     let mut rows: Vec<(String, Realism)> = Vec::new();
+    if let Some(dir) = &args.draw {
+        // Refuses a folder that holds drawings already (`NN.png`).
+        let drawing = |p: &std::path::Path| p.extension().is_some_and(|e| e == "png") && p.components().count() == 1;
+        crate::output::OutputDir::prepare(dir, drawing, false)?;
+    }
+    let draw = |k: usize, depth: &DepthImage| -> Result<()> {
+        let Some(dir) = &args.draw else { return Ok(()) };
+        let mm: Vec<u16> = (0..depth.width_px as usize * depth.height_px as usize)
+            .map(|i| depth.depth_m(i).map_or(0, |z| (z * 1000.0).round().clamp(1.0, 65535.0) as u16))
+            .collect();
+        let png = gazepick_sim::preview::png_rgb(
+            depth.width_px,
+            depth.height_px,
+            &gazepick_sim::preview::depth_colors(&mm, 400, 3000),
+        )?;
+        let path = dir.join(format!("{k:02}.png"));
+        std::fs::write(&path, png).with_context(|| format!("writing {}", path.display()))
+    };
     for path in &args.inputs {
         let (depth, camera) = real_frame(path, args.camera_info.as_deref())?;
+        draw(rows.len(), &depth)?;
         rows.push((path.display().to_string(), measure(&depth, &camera, &opts)?));
     }
     if args.count > 0 {
@@ -83,6 +106,7 @@ pub fn run(args: &Args) -> Result<()> {
             let scene = l.world.generate(&l.spec, &l.pool, seed)?;
             let camera = scene.layout.camera;
             let depth = DepthImage::new(camera.width_px, camera.height_px, DepthData::Millimetres(scene.depth_mm))?;
+            draw(rows.len(), &depth)?;
             rows.push((format!("{} seed {seed}", l.spec_file), measure(&depth, &camera, &opts)?));
         }
     }

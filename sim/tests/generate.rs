@@ -182,3 +182,20 @@ fn replaying_the_kept_attempt_gives_the_scenes_pose_hash() -> anyhow::Result<()>
     assert!(most > 1, "every scene kept its first attempt; pick seeds with a rejection");
     Ok(())
 }
+
+/// The clean sensor of the figures before issue 28 (`[sensor] preset = "clean"`) gives the same
+/// poses, ids and depth as then, bit for bit, on the software renderer (Mesa lavapipe) that CI and
+/// this machine use: old figures stay reproducible. Depth and ids are renderer output, so another
+/// GPU may differ in a few edge pixels; the pose hash is platform-independent.
+#[test]
+fn the_clean_preset_reproduces_the_old_sensor() -> anyhow::Result<()> {
+    let mut w = world()?;
+    let spec = SceneSpec::parse(&format!("{DEFAULT_SPEC}\n"), "default")?;
+    let pool = spec.pool_indices(&w.catalog, "default")?;
+    let s = w.generate(&spec, &pool, 7)?;
+    let depth_hash = format!("{:016x}", layout::fnv1a(s.depth_mm.iter().flat_map(|v| v.to_le_bytes())));
+    assert_eq!(s.truth.pose_hash, GOLDEN_POSE_HASH_SEED_7);
+    assert_eq!(s.truth.id_hash, "79e4bca85ed2d746");
+    assert_eq!(depth_hash, "675ede0d7c00d3c6");
+    Ok(())
+}
