@@ -12,7 +12,7 @@ use crate::catalog::Catalog;
 use crate::error::{Error, Result};
 use crate::layout::{self, Layout, ObjectAssets, Reject};
 use crate::render::{DrawItem, Frame, Material, MeshRef, Outputs, Renderer, View, ID_ROOM, ID_TABLE};
-use crate::sensor::{rgb_sensor, xtion_depth_mm, DepthModel};
+use crate::sensor::{depth_image_mm, rgb_sensor, shift_rgb, DepthModel, Surfaces};
 use crate::spec::{SceneSpec, TableTexture};
 
 /// A layout that met every constraint, with its full render and each object's visibility.
@@ -364,12 +364,40 @@ impl World {
         Ok(Ok(lone))
     }
 
+    /// The material of every pixel of `frame`: its rendered colour's luminance and its
+    /// surface's gloss (objects: the catalog's; the table 0.1; the room and nothing 0).
+    fn surfaces(&self, layout: &Layout, frame: &Frame) -> Surfaces {
+        let gloss_of = |id: u32| -> f32 {
+            match id {
+                ID_TABLE => 0.1,
+                ID_ROOM | crate::render::ID_NONE => 0.0,
+                k => layout
+                    .objects
+                    .get(k as usize - 1)
+                    .and_then(|p| self.catalog.objects.get(p.catalog_index))
+                    .map_or(0.0, |d| d.appearance.gloss as f32),
+            }
+        };
+        Surfaces {
+            luminance: frame
+                .rgb
+                .chunks_exact(3)
+                .map(|c| (0.2126 * f32::from(c[0]) + 0.7152 * f32::from(c[1]) + 0.0722 * f32::from(c[2])) / 255.0)
+                .collect(),
+            gloss: frame.ids.iter().map(|&id| gloss_of(id)).collect(),
+        }
+    }
+
     /// The scene of an accepted layout: sensor images and ground truth.
     fn finish(&self, spec: &SceneSpec, seed: u64, attempts: u32, accepted: Accepted, rng: &mut SplitMix64) -> Scene {
         let Accepted { layout, frame, objects } = accepted;
-        let projector = spec.sensor.projector_shadows.then_some((layout.camera.fx, crate::sensor::BASELINE_M));
-        let depth_mm = xtion_depth_mm(&frame, DepthModel { scale: spec.sensor.depth_noise, projector }, rng);
-        let rgb = rgb_sensor(&frame.rgb, layout.exposure, spec.sensor.rgb_noise, rng);
+        let sensor = &spec.sensor;
+        let surfaces = (sensor.dark_dropout > 0.0 || sensor.glossy_dropout > 0.0).then(|| self.surfaces(&layout, &frame));
+        let model = DepthModel { sensor, fx_px: layout.camera.fx };
+        let depth_mm = depth_image_mm(&frame, model, surfaces.as_ref(), rng);
+        let rgb = rgb_sensor(&frame.rgb, layout.exposure, sensor.rgb_noise, rng);
+        let (w, h) = (frame.width_px as usize, frame.height_px as usize);
+        let rgb = shift_rgb(&rgb, w, h, sensor.colour_shift_px);
         let camera_from_base = layout.base_from_camera.inverse();
         let truths = layout
             .objects

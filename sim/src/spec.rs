@@ -155,26 +155,14 @@ impl Default for LightingSpec {
     }
 }
 
-/// Sensor models applied after rendering.
-#[derive(Debug, Clone, Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SensorSpec {
-    /// Scale of the Xtion depth noise (1 = Nguyen et al. 2012; 0 = perfect depth).
-    pub depth_noise: f64,
-    /// RGB noise standard deviation, 8-bit levels.
-    pub rgb_noise: f64,
-    /// Exposure gain range.
-    pub exposure: Range,
-    /// The projector's shadows: pixels the Xtion's projector (7.5 cm beside the IR camera) cannot
-    /// light return no depth (`sim::sensor::projector_lit`). Off by default: the figures so far
-    /// were measured without (issue 28 makes the realistic sensor the default).
-    pub projector_shadows: bool,
-}
+pub use crate::sensor::spec::SensorSpec;
 
-impl Default for SensorSpec {
-    fn default() -> Self {
-        Self { depth_noise: 1.0, rgb_noise: 2.0, exposure: [0.85, 1.15], projector_shadows: false }
-    }
+/// `[sensor]`: the block's missing fields from its preset, then the block.
+fn sensor_block<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<SensorSpec, D::Error> {
+    use serde::de::Error as _;
+    let mut table = toml::Table::deserialize(d)?;
+    SensorSpec::complete(&mut table).map_err(D::Error::custom)?;
+    table.try_into().map_err(D::Error::custom)
 }
 
 /// A scene spec.
@@ -197,7 +185,8 @@ pub struct SceneSpec {
     pub objects: ObjectsSpec,
     /// The light.
     pub lighting: LightingSpec,
-    /// The sensor.
+    /// The sensor (a preset, fields overridden: [`SensorSpec`]).
+    #[serde(deserialize_with = "sensor_block")]
     pub sensor: SensorSpec,
     /// The wearer of the glasses (trials, egocentric video, gaze).
     pub wearer: crate::wearer_spec::WearerSpec,
@@ -340,11 +329,7 @@ impl SceneSpec {
         range("lighting", "ambient", l.ambient, 0.0, 2.0)?;
         range("lighting", "azimuth_deg", l.azimuth_deg, -360.0, 720.0)?;
         range("lighting", "elevation_deg", l.elevation_deg, 5.0, 90.0)?;
-        let s = &self.sensor;
-        if !(0.0..=10.0).contains(&s.depth_noise) || !(0.0..=64.0).contains(&s.rgb_noise) {
-            return Err(bad("sensor", "depth_noise", "depth_noise must be in [0, 10], rgb_noise in [0, 64]".into()));
-        }
-        range("sensor", "exposure", s.exposure, 0.1, 4.0)?;
+        self.sensor.check(&|key, message| bad("sensor", key, message))?;
         self.wearer.check(&|key, message| bad("wearer", key, message))?;
         self.dataset.check(&|key, message| bad("dataset", key, message))?;
         if self.max_attempts == 0 || self.max_attempts > 100_000 {

@@ -1,0 +1,319 @@
+//! Sensor models applied after rendering: a structured-light or active-stereo depth camera and
+//! its colour camera, as `[sensor]` in a spec describes them ([`spec::SensorSpec`], presets
+//! `xtion`, `clean`, `d435`).
+//!
+//! Depth, per pixel, in this order (DESIGN.md; docs/DECISIONS.md "A sensor that fails like the
+//! real one"):
+//! 1. lateral jitter: the depth of a neighbouring pixel (`lateral_noise_px`, Nguyen et al. 2012);
+//! 2. range (`range_m`) and the registration border (`border_px`);
+//! 3. shadows: what the projector or second imager cannot see (`shadow_baseline_m`, along `+x`)
+//!    and, for depth registered to colour, what the depth camera cannot see
+//!    (`occlusion_baseline_m`, along `-x`) ([`shadow::seen_from`]);
+//! 4. depth discontinuities: most pixels there return nothing, some a depth between the two
+//!    surfaces (`flying_pixels`);
+//! 5. grazing angles (certain loss below cos 0.2), dark surfaces (`dark_dropout`), glossy ones
+//!    (`glossy_dropout`, from the catalog's `gloss`);
+//! 6. axial noise `a + c (z - 0.4)^2` (`axial_noise_m`) and disparity quantisation
+//!    (`disparity_step_px` of `disparity_fb_px_m / z`), written as `16UC1` mm, 0 = invalid.
+//!
+//! The noise and the probabilistic dropouts scale with `depth_noise` (0: perfect depth but for
+//! range, border, shadows and mm rounding). With the `clean` preset the random draws are those of
+//! the sensor before issue 28, so its images are bit-identical to the old ones.
+
+pub mod shadow;
+pub mod spec;
+
+use gazepick_core::base::rng::SplitMix64;
+
+use crate::render::Frame;
+pub use shadow::{projector_lit, seen_from};
+use spec::SensorSpec;
+
+/// Depth jump between neighbours that counts as a silhouette edge, m.
+pub const EDGE_JUMP_M: f32 = 0.03;
+/// Probability of no depth at a silhouette edge (times `depth_noise`).
+pub const EDGE_DROPOUT: f64 = 0.6;
+/// Luminance below which dark surfaces start to lose depth.
+pub const DARK_LUMINANCE: f32 = 0.2;
+
+/// The depth model: a sensor spec and the focal length its shadows are drawn with.
+#[derive(Debug, Clone, Copy)]
+pub struct DepthModel<'a> {
+    /// The sensor.
+    pub sensor: &'a SensorSpec,
+    /// Focal length of the image along `x`, px.
+    pub fx_px: f64,
+}
+
+/// What the surface at each pixel is made of, for the material dropouts: the rendered colour's
+/// luminance in `[0, 1]` and the catalog's gloss in `[0, 1]`.
+#[derive(Debug, Clone, Default)]
+pub struct Surfaces {
+    /// Luminance per pixel.
+    pub luminance: Vec<f32>,
+    /// Gloss per pixel.
+    pub gloss: Vec<f32>,
+}
+
+/// Quantise depth to the disparity steps `step` px of a sensor with `fb` px m (focal length times
+/// baseline); `step = 0`: unchanged.
+pub fn quantize_disparity(z_m: f64, fb: f64, step: f64) -> f64 {
+    if step <= 0.0 {
+        return z_m;
+    }
+    let d = fb / z_m;
+    let dq = (d / step).round() * step;
+    if dq > 0.0 {
+        fb / dq
+    } else {
+        0.0
+    }
+}
+
+/// Discrete lateral offset in pixels with the distribution of `round(N(0, sigma))`, from one
+/// uniform draw (no transcendental functions per pixel).
+fn lateral_offset(rng: &mut SplitMix64, cdf: &[f64; 5]) -> isize {
+    let u = rng.next_f64();
+    cdf.iter().position(|&c| u < c).map_or(2, |i| i as isize - 2)
+}
+
+/// Cumulative probabilities of `round(N(0, sigma))` at -2..=2 (tails folded into the ends).
+fn lateral_cdf(sigma: f64) -> [f64; 5] {
+    // Standard normal CDF by the Abramowitz-Stegun erf approximation (|error| < 1.5e-7).
+    let phi = |x: f64| {
+        let z = x / std::f64::consts::SQRT_2;
+        let t = 1.0 / (1.0 + 0.327_591_1 * z.abs());
+        let y = 1.0
+            - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t + 0.254_829_592)
+                * t
+                * (-z * z).exp();
+        0.5 * (1.0 + y.copysign(z))
+    };
+    let mut cdf = [0.0; 5];
+    for (k, c) in cdf.iter_mut().enumerate() {
+        *c = if k == 4 { 1.0 } else { phi((k as f64 - 2.0 + 0.5) / sigma.max(1e-9)) };
+    }
+    cdf
+}
+
+/// Probability of no depth on a glossy surface (`gloss` in `[0, 1]`, `cos` of the incidence):
+/// under a specular highlight (cos above 0.95, certain by 0.99) the pattern saturates; at an
+/// oblique angle (cos below 0.5, certain by 0.25) it is reflected away from the camera.
+pub fn glossy_loss(gloss: f64, cos: f64) -> f64 {
+    let highlight = ((cos - 0.95) / 0.04).clamp(0.0, 1.0);
+    let oblique = ((0.5 - cos) / 0.25).clamp(0.0, 1.0);
+    gloss.clamp(0.0, 1.0) * highlight.max(oblique)
+}
+
+/// The depth image (`16UC1` mm, 0 invalid) of a rendered frame's geometry through `model`;
+/// `surfaces` (when given) drives the material dropouts.
+pub fn depth_image_mm(frame: &Frame, model: DepthModel<'_>, surfaces: Option<&Surfaces>, rng: &mut SplitMix64) -> Vec<u16> {
+    let (w, h) = (frame.width_px as usize, frame.height_px as usize);
+    let n = w * h;
+    let depth = &frame.depth_m;
+    let cos = &frame.cos_incidence;
+    if depth.len() != n || cos.len() != n {
+        return vec![0; n];
+    }
+    let sensor = model.sensor;
+    let at = |x: usize, y: usize| depth.get(y * w + x).copied().unwrap_or(0.0);
+    let s = sensor.depth_noise.max(0.0);
+    let cdf = lateral_cdf(sensor.lateral_noise_px * s);
+    let visible = visibility(depth, w, h, model);
+    let surfaces = surfaces.filter(|m| m.luminance.len() == n && m.gloss.len() == n);
+    let [left, top, right, bottom] = sensor.border_px.map(|b| b as usize);
+    let [axial_a, axial_c] = sensor.axial_noise_m;
+    let mut out = vec![0u16; n];
+    for y in 0..h {
+        for x in 0..w {
+            // Lateral jitter: the depth of a neighbouring pixel.
+            let (sx, sy) = if s > 0.0 {
+                let jx = lateral_offset(rng, &cdf);
+                let jy = lateral_offset(rng, &cdf);
+                (
+                    (x as isize + jx).clamp(0, w as isize - 1) as usize,
+                    (y as isize + jy).clamp(0, h as isize - 1) as usize,
+                )
+            } else {
+                (x, y)
+            };
+            let z = at(sx, sy);
+            if z <= 0.0 {
+                continue;
+            }
+            let mut z = f64::from(z);
+            if !(sensor.range_m[0]..=sensor.range_m[1]).contains(&z) {
+                continue;
+            }
+            if x < left || y < top || x + right >= w || y + bottom >= h {
+                continue;
+            }
+            if visible.as_ref().is_some_and(|l| !l.get(sy * w + sx).copied().unwrap_or(true)) {
+                continue;
+            }
+            if s > 0.0 {
+                // Silhouette edges: the pattern is lost where depth jumps, or mixes both surfaces.
+                let (lo, hi) = neighbourhood(&at, sx, sy, w, h);
+                if hi - lo > EDGE_JUMP_M {
+                    if rng.next_f64() < (EDGE_DROPOUT * s).min(1.0) {
+                        continue;
+                    }
+                    if sensor.flying_pixels > 0.0 && hi < 50.0 && rng.next_f64() < (sensor.flying_pixels * s).min(1.0) {
+                        z = f64::from(lo) + f64::from(hi - lo) * rng.next_f64();
+                    }
+                }
+                // Grazing angles: certain loss below cos 0.2 (78°), fading out by cos 0.35.
+                let c = f64::from(cos.get(sy * w + sx).copied().unwrap_or(1.0));
+                let p_drop = ((0.35 - c) / 0.15).clamp(0.0, 1.0);
+                if rng.next_f64() < (p_drop * s).min(1.0) {
+                    continue;
+                }
+                if let Some(m) = surfaces {
+                    if material_loss(sensor, m, sy * w + sx, c, s, rng) {
+                        continue;
+                    }
+                }
+            }
+            let noisy = if s > 0.0 { z + rng.normal() * (axial_a + axial_c * (z - 0.4) * (z - 0.4)) * s } else { z };
+            let noisy = if s > 0.0 { quantize_disparity(noisy, sensor.disparity_fb_px_m, sensor.disparity_step_px) } else { noisy };
+            let mm = (noisy * 1000.0).round();
+            if mm >= 1.0 && mm <= f64::from(u16::MAX) {
+                out[y * w + x] = mm as u16;
+            }
+        }
+    }
+    out
+}
+
+/// The nearest and farthest depth around `(x, y)` (3 x 3; nothing counts as 100 m).
+fn neighbourhood(at: &impl Fn(usize, usize) -> f32, x: usize, y: usize, w: usize, h: usize) -> (f32, f32) {
+    let (x0, x1, y0, y1) = (x.saturating_sub(1), (x + 1).min(w - 1), y.saturating_sub(1), (y + 1).min(h - 1));
+    let mut lo = f32::INFINITY;
+    let mut hi = 0.0f32;
+    for yy in y0..=y1 {
+        for xx in x0..=x1 {
+            let d = at(xx, yy);
+            let d = if d <= 0.0 { 100.0 } else { d };
+            lo = lo.min(d);
+            hi = hi.max(d);
+        }
+    }
+    (lo, hi)
+}
+
+/// Whether the dark- and glossy-surface dropouts take pixel `i` (incidence `cos`); draws only
+/// for the dropouts that are on, so a sensor without them keeps its random sequence.
+fn material_loss(sensor: &SensorSpec, m: &Surfaces, i: usize, cos: f64, s: f64, rng: &mut SplitMix64) -> bool {
+    if sensor.dark_dropout > 0.0 {
+        let dark = f64::from(((DARK_LUMINANCE - m.luminance[i]) / DARK_LUMINANCE).clamp(0.0, 1.0));
+        if dark > 0.0 && rng.next_f64() < (sensor.dark_dropout * dark * s).min(1.0) {
+            return true;
+        }
+    }
+    if sensor.glossy_dropout > 0.0 {
+        let p = sensor.glossy_dropout * glossy_loss(f64::from(m.gloss[i]), cos);
+        if p > 0.0 && rng.next_f64() < (p * s).min(1.0) {
+            return true;
+        }
+    }
+    false
+}
+
+/// The pixels both the shadow's and the occlusion's viewpoints see; `None` when neither is set.
+fn visibility(depth: &[f32], w: usize, h: usize, model: DepthModel<'_>) -> Option<Vec<bool>> {
+    let (b_shadow, b_occlusion) = (model.sensor.shadow_baseline_m, model.sensor.occlusion_baseline_m);
+    let mut visible: Option<Vec<bool>> = None;
+    for offset in [b_shadow, -b_occlusion] {
+        if offset == 0.0 {
+            continue;
+        }
+        let seen = seen_from(depth, w, h, model.fx_px, offset);
+        visible = Some(match visible {
+            Some(v) => v.iter().zip(&seen).map(|(a, b)| *a && *b).collect(),
+            None => seen,
+        });
+    }
+    visible
+}
+
+/// An RGB8 image shifted by `[dx, dy]` px (content moves right / down), edges repeated.
+pub fn shift_rgb(rgb: &[u8], w: usize, h: usize, shift_px: [i32; 2]) -> Vec<u8> {
+    if shift_px == [0, 0] || rgb.len() != w * h * 3 {
+        return rgb.to_vec();
+    }
+    let mut out = vec![0u8; rgb.len()];
+    for y in 0..h {
+        let sy = (y as i64 - i64::from(shift_px[1])).clamp(0, h as i64 - 1) as usize;
+        for x in 0..w {
+            let sx = (x as i64 - i64::from(shift_px[0])).clamp(0, w as i64 - 1) as usize;
+            out[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(&rgb[(sy * w + sx) * 3..(sy * w + sx) * 3 + 3]);
+        }
+    }
+    out
+}
+
+/// RGB with exposure gain and Gaussian noise (`sigma` in 8-bit levels), clamped to `[0, 255]`.
+pub fn rgb_sensor(rgb: &[u8], gain: f64, sigma: f64, rng: &mut SplitMix64) -> Vec<u8> {
+    rgb.iter()
+        .map(|&c| {
+            let v = f64::from(c) * gain + if sigma > 0.0 { rng.normal() * sigma } else { 0.0 };
+            v.round().clamp(0.0, 255.0) as u8
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn clean(scale: f64) -> SensorSpec {
+        SensorSpec { depth_noise: scale, ..SensorSpec::clean() }
+    }
+
+    fn depth(f: &Frame, sensor: &SensorSpec, rng: &mut SplitMix64) -> Vec<u16> {
+        depth_image_mm(f, DepthModel { sensor, fx_px: 580.0 }, None, rng)
+    }
+
+    fn flat(z: f32, w: u32, h: u32) -> Frame {
+        let n = (w * h) as usize;
+        Frame { width_px: w, height_px: h, depth_m: vec![z; n], cos_incidence: vec![1.0; n], ..Default::default() }
+    }
+
+    #[test]
+    fn axial_noise_matches_the_model_at_one_metre() {
+        let f = flat(1.0, 100, 100);
+        let mut rng = SplitMix64::new(3);
+        let d = depth(&f, &clean(1.0), &mut rng);
+        let vals: Vec<f64> = d.iter().filter(|&&v| v > 0).map(|&v| f64::from(v) / 1000.0).collect();
+        assert!(vals.len() > 9000);
+        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+        let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();
+        // 1.9 mm axial plus quantisation (2.9 mm steps at 1 m, ~0.8 mm sd) and mm rounding.
+        assert!((mean - 1.0).abs() < 0.001, "mean {mean}");
+        assert!(sd > 0.0018 && sd < 0.0026, "sd {sd}");
+    }
+
+    #[test]
+    fn perfect_depth_without_noise_and_dropouts_at_grazing_and_edges() {
+        let mut f = flat(1.2345, 20, 20);
+        let mut rng = SplitMix64::new(1);
+        assert!(depth(&f, &clean(0.0), &mut rng).iter().all(|&v| v == 1235));
+        f.cos_incidence.iter_mut().for_each(|c| *c = 0.1);
+        assert!(depth(&f, &clean(1.0), &mut rng).iter().all(|&v| v == 0));
+        let mut e = flat(1.0, 40, 40);
+        for y in 0..40 {
+            for x in 20..40 {
+                e.depth_m[y * 40 + x] = 2.0;
+            }
+        }
+        let d = depth(&e, &clean(1.0), &mut rng);
+        let edge_missing = (0..40).filter(|&y| d[y * 40 + 19] == 0 || d[y * 40 + 20] == 0).count();
+        let inner_missing = (0..40).filter(|&y| d[y * 40 + 5] == 0).count();
+        assert!(edge_missing > 15, "{edge_missing}");
+        assert_eq!(inner_missing, 0);
+        // NaN-free and out of range: too close is invalid.
+        let near = flat(0.3, 4, 4);
+        assert!(depth(&near, &clean(1.0), &mut rng).iter().all(|&v| v == 0));
+    }
+}
+
