@@ -10,7 +10,9 @@ use gazepick_core::base::camera::CameraModel;
 use gazepick_core::base::cloud::{DepthData, DepthImage};
 use gazepick_core::base::file::{read_capped, MAX_IMAGE_BYTES, MAX_PCD_BYTES};
 use gazepick_core::io::log::RobotFrame;
-use gazepick_core::robot::realism::{measure, Realism, RealismOptions};
+use gazepick_core::robot::realism::{measure, Realism, RealismOptions, Steps};
+use gazepick_sim::sensor::fit::{fit_sensor, sensor_block, Fitted};
+use gazepick_sim::spec::SensorSpec;
 use serde_json::json;
 
 /// `gazepick realism`.
@@ -38,6 +40,16 @@ pub struct Args {
     /// pixels black): where a sensor fails, to look at.
     #[arg(long)]
     pub draw: Option<PathBuf>,
+    /// Fit a sensor model to the first real input (shadow and occlusion baselines, edge
+    /// fattening, border; the rest from `--preset`) and print its `[sensor]` block for a spec.
+    #[arg(long)]
+    pub fit: bool,
+    /// The preset the fit starts from (`xtion`, `clean`, `d435`).
+    #[arg(long, default_value = "xtion")]
+    pub preset: String,
+    /// Write the fitted `[sensor]` block to this new file instead of printing it.
+    #[arg(long, requires = "fit")]
+    pub out: Option<PathBuf>,
 }
 
 /// The depth and camera of a real input.
@@ -110,37 +122,140 @@ pub fn run(args: &Args) -> Result<()> {
             rows.push((format!("{} seed {seed}", l.spec_file), measure(&depth, &camera, &opts)?));
         }
     }
+    let generated: Vec<&Realism> = rows.iter().skip(args.inputs.len()).map(|(_, r)| r).collect();
+    let mean = (!generated.is_empty()).then(|| RealismMean::of(&generated));
+    let fitted = if args.fit { Some(fit(args, &rows, &opts)?) } else { None };
     if args.json {
         let v: Vec<_> = rows.iter().map(|(name, r)| json!({"input": name, "realism": r})).collect();
-        println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
+        let mut out = json!({"frames": v, "generated_mean": mean});
+        if let Some((f, _)) = &fitted {
+            out["fit"] = json!({"sensor": f.sensor});
+        }
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        print_table(&rows, mean.as_ref());
     }
-    println!(
-        "{:<48} {:>6} {:>6} | {:>22} | {:>22} | {:>7} | plane noise mm by range",
-        "input", "valid", "table", "far right: n gap% med th", "far left: n gap% med th", "flying"
-    );
-    for (name, r) in &rows {
-        let side = |s: &gazepick_core::robot::realism::Steps| {
-            format!(
-                "{:>5} {:>4.0} {:>4.1} {:>4.1}",
-                s.count,
-                100.0 * s.with_gap as f64 / s.count.max(1) as f64,
-                s.median_gap_px,
-                s.median_theory_px
-            )
+    if let Some((_, block)) = fitted {
+        match &args.out {
+            Some(path) => {
+                let inputs: Vec<&std::path::Path> = args.inputs.iter().map(PathBuf::as_path).collect();
+                crate::output::check_output(path, &inputs)?;
+                if path.exists() {
+                    anyhow::bail!("--out {}: it exists; name a new file (a fit never replaces one)", path.display());
+                }
+                crate::output::write_atomic(path, |f| Ok(std::io::Write::write_all(f, block.as_bytes())?))?;
+                eprintln!("wrote the fitted [sensor] block to {}", path.display());
+            }
+            None if !args.json => {
+                println!("\n# fitted to {} (shadows, edge fattening, border; the rest from --preset {})", rows[0].0, args.preset);
+                print!("{block}");
+            }
+            None => {}
+        }
+    }
+    Ok(())
+}
+
+/// Fit the sensor to the first real input: the spec and its `[sensor]` block.
+fn fit(args: &Args, rows: &[(String, Realism)], opts: &RealismOptions) -> Result<(Fitted, String)> {
+    let Some((_, real)) = rows.first().filter(|_| !args.inputs.is_empty()) else {
+        anyhow::bail!("--fit needs a real input (a PCD, a log or a depth PNG)");
+    };
+    let base = SensorSpec::preset(&args.preset)
+        .with_context(|| format!("--preset {:?}: one of {}", args.preset, SensorSpec::PRESETS.join(", ")))?;
+    let f = fit_sensor(real, &base, f64::from(opts.baseline_m));
+    let block = sensor_block(&f.sensor);
+    Ok((f, block))
+}
+
+/// The mean of the generated scenes' figures.
+#[derive(Debug, serde::Serialize)]
+struct RealismMean {
+    scenes: usize,
+    valid_fraction: f64,
+    table_region_valid_fraction: f64,
+    far_left_object_edge_gap_px: f64,
+    far_right_object_edge_gap_px: f64,
+    far_left_gap_slope: f64,
+    far_right_gap_slope: f64,
+    flying_fraction: f64,
+    /// `(from m, to m, mean RMS mm, scenes)` per band.
+    plane_noise: Vec<(f32, f32, f64, usize)>,
+}
+
+impl RealismMean {
+    fn of(rows: &[&Realism]) -> Self {
+        let mean = |f: &dyn Fn(&Realism) -> Option<f64>| {
+            let v: Vec<f64> = rows.iter().filter_map(|r| f(r)).collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
         };
+        let mut bands: Vec<(f32, f32, f64, usize)> = Vec::new();
+        for b in rows.iter().flat_map(|r| &r.plane_noise) {
+            match bands.iter_mut().find(|x| x.0 == b.from_m) {
+                Some(x) => (x.2, x.3) = (x.2 + b.rms_mm, x.3 + 1),
+                None => bands.push((b.from_m, b.to_m, b.rms_mm, 1)),
+            }
+        }
+        bands.iter_mut().for_each(|b| b.2 /= b.3 as f64);
+        bands.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let edge = |s: &Steps| (s.object_edges.count > 0).then_some(s.object_edges.median_gap_px);
+        Self {
+            scenes: rows.len(),
+            valid_fraction: mean(&|r| Some(r.valid_fraction)),
+            table_region_valid_fraction: mean(&|r| Some(r.table_region_valid_fraction)),
+            far_left_object_edge_gap_px: mean(&|r| edge(&r.far_left)),
+            far_right_object_edge_gap_px: mean(&|r| edge(&r.far_right)),
+            far_left_gap_slope: mean(&|r| r.far_left.gap_line.map(|l| l[0])),
+            far_right_gap_slope: mean(&|r| r.far_right.gap_line.map(|l| l[0])),
+            flying_fraction: mean(&|r| Some(r.flying_fraction)),
+            plane_noise: bands,
+        }
+    }
+}
+
+fn print_table(rows: &[(String, Realism)], mean: Option<&RealismMean>) {
+    println!(
+        "{:<44} {:>6} {:>6} | {:>15} | {:>21} | {:>21} | {:>7} | plane noise mm by range",
+        "input", "valid", "table", "border l t r b", "far left: edges med th k", "far right: edges med th k", "flying"
+    );
+    let side = |s: &Steps| {
+        let k = s.gap_line.map_or("-".to_string(), |l| format!("{:.2}", l[0]));
+        format!("{:>5} {:>4.1} {:>4.1} {:>5}", s.object_edges.count, s.object_edges.median_gap_px, s.object_edges.median_theory_px, k)
+    };
+    for (name, r) in rows {
         let noise: Vec<String> =
             r.plane_noise.iter().map(|b| format!("{:.1}-{:.1} m: {:.2}", b.from_m, b.to_m, b.rms_mm)).collect();
+        let [l, t, rt, b] = r.border_px;
         println!(
-            "{:<48} {:>5.1}% {:>5.1}% | {:>22} | {:>22} | {:>6.3}% | {}",
+            "{:<44} {:>5.1}% {:>5.1}% | {:>3} {:>3} {:>3} {:>3} | {:>21} | {:>21} | {:>6.3}% | {}",
             name,
             100.0 * r.valid_fraction,
             100.0 * r.table_region_valid_fraction,
-            side(&r.far_right),
+            l,
+            t,
+            rt,
+            b,
             side(&r.far_left),
+            side(&r.far_right),
             100.0 * r.flying_fraction,
             noise.join(", ")
         );
     }
-    Ok(())
+    if let Some(m) = mean {
+        let noise: Vec<String> = m.plane_noise.iter().map(|b| format!("{:.1}-{:.1} m: {:.2}", b.0, b.1, b.2)).collect();
+        println!(
+            "{:<44} {:>5.1}% {:>5.1}% | {:>15} | {:>10.1} {:>10.2} | {:>10.1} {:>10.2} | {:>6.3}% | {}",
+            format!("mean of {} generated", m.scenes),
+            100.0 * m.valid_fraction,
+            100.0 * m.table_region_valid_fraction,
+            "",
+            m.far_left_object_edge_gap_px,
+            m.far_left_gap_slope,
+            m.far_right_object_edge_gap_px,
+            m.far_right_gap_slope,
+            100.0 * m.flying_fraction,
+            noise.join(", ")
+        );
+    }
+    println!("edges: steps predicted 8-16 px at a 7.5 cm baseline (count, median gap, median prediction); k: gap per predicted px");
 }

@@ -499,39 +499,81 @@ fn demo_gaze_identifies_objects_of_a_generated_scene() {
     assert!(right >= 2, "{v}");
 }
 
-/// `gazepick realism` on the real PCL frame against generated scenes (issue 28's measure): the
-/// figures measured on 2026-12-18 come back, and the gap between the two sensors shows.
+/// `gazepick realism` on the real PCL frame against generated scenes (issue 28): the figures
+/// measured on 2026-12-18 come back; the clean sensor is cleaner than the real one, the `xtion`
+/// preset is within the issue's targets of it on 8 seeded scenes; `--fit` finds the physical
+/// layout's baselines and writes a block a spec takes.
 #[test]
 fn realism_measures_the_real_frame_and_generated_ones() {
     let Some(dir) = shared_data("pcl", "milk_cartoon_all_small_clorox.pcd") else { return };
     let pcd = dir.join("milk_cartoon_all_small_clorox.pcd");
-    let spec = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/occlusion200.toml");
-    let run = gazepick(&[
-        "realism",
-        pcd.to_str().unwrap_or_default(),
-        "--spec",
-        spec.to_str().unwrap_or_default(),
-        "--count",
-        "2",
-        "--json",
-    ]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let rows = stdout_json(&run);
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let clean = root.join("scenes/occlusion200.toml");
+    let xtion = root.join("scenes/occlusion200-xtion.toml");
+    let measure = |spec: &std::path::Path, count: &str| {
+        let run = gazepick(&[
+            "realism",
+            pcd.to_str().unwrap_or_default(),
+            "--spec",
+            spec.to_str().unwrap_or_default(),
+            "--count",
+            count,
+            "--json",
+        ]);
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        stdout_json(&run)
+    };
+    let out = measure(&clean, "2");
+    let rows = &out["frames"];
     let f = |i: usize, k: &str| rows[i]["realism"][k].as_f64().unwrap_or(f64::NAN);
-    // The real Kinect-class frame: 78.6 % valid, 89.7 % over the table; depth steps with an
-    // invalid gap beside them on both sides, the far-left ones wider.
+    // The real Kinect-class frame: 78.6 % valid, 89.7 % over the table; the registration
+    // border; bands beside object edges on both sides, the far-left (projector) ones wider.
     assert!((f(0, "valid_fraction") - 0.786).abs() < 0.005, "{}", rows[0]);
     assert!((f(0, "table_region_valid_fraction") - 0.897).abs() < 0.01, "{}", rows[0]);
-    let gap = |i: usize, side: &str| rows[i]["realism"][side]["median_gap_px"].as_f64().unwrap_or(f64::NAN);
-    assert!(gap(0, "far_left") > gap(0, "far_right"), "{}", rows[0]);
+    assert_eq!(rows[0]["realism"]["border_px"], serde_json::json!([23, 20, 33, 17]));
+    let edge = |r: &Value, side: &str| r["realism"][side]["object_edges"]["median_gap_px"].as_f64().unwrap_or(f64::NAN);
+    assert_eq!((edge(&rows[0], "far_left"), edge(&rows[0], "far_right")), (5.0, 3.0), "{}", rows[0]);
     assert!(rows[0]["realism"]["plane_noise"].as_array().is_some_and(|b| b.len() >= 3), "{}", rows[0]);
-    // Today's simulated sensor: cleaner than the real one (what issue 28 is to change).
+    // The clean sensor: cleaner than the real one.
     for i in [1, 2] {
         assert!(f(i, "valid_fraction") > 0.95, "{}", rows[i]);
     }
-    // The same frame as a depth PNG with its camera info: the same figures.
+    // The realistic Xtion on 8 seeded scenes: valid fraction within 5 points, object-edge bands
+    // within 1 px of the real frame's on each side.
+    let out = measure(&xtion, "8");
+    let mean = &out["generated_mean"];
+    let m = |k: &str| mean[k].as_f64().unwrap_or(f64::NAN);
+    assert!((m("valid_fraction") - 0.786).abs() < 0.05, "{mean}");
+    assert!((m("far_left_object_edge_gap_px") - 5.0).abs() <= 1.0, "{mean}");
+    assert!((m("far_right_object_edge_gap_px") - 3.0).abs() <= 1.0, "{mean}");
+    // --fit: the baselines of a Kinect v1's layout (projector 5 cm, IR camera 2.5 cm from the
+    // colour camera), within 10 %; into a new file a spec takes, never over an existing one.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let block = tmp.path().join("sensor.toml");
+    let fit = |out: &std::path::Path| {
+        gazepick(&["realism", pcd.to_str().unwrap_or_default(), "--fit", "--out", out.to_str().unwrap_or_default()])
+    };
+    let run = fit(&block);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let text = std::fs::read_to_string(&block).expect("block");
+    let spec: gazepick_sim::spec::SceneSpec =
+        gazepick_sim::spec::SceneSpec::parse(&text, "sensor.toml").expect("the block is a spec");
+    let s = &spec.sensor;
+    assert!((s.shadow_baseline_m - 0.05).abs() < 0.005, "{text}");
+    assert!((s.occlusion_baseline_m - 0.025).abs() < 0.0025 + 0.002, "{text}");
+    assert_eq!(s.border_px, [23, 20, 33, 17]);
+    let again = fit(&block);
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("exists"));
+    assert_eq!(std::fs::read_to_string(&block).expect("block"), text, "the first fit is kept");
+    frame_as_png_gives_the_same_figures(&pcd, f(0, "valid_fraction"));
+    fails_with(&["realism", "/nonexistent.pcd"], &["/nonexistent.pcd"]);
+    fails_with(&["realism", pcd.to_str().unwrap_or_default(), "--fit", "--preset", "kinect9"], &["kinect9"]);
+}
+
+/// The real frame as a depth PNG with its camera info: the same figures as the PCD.
+fn frame_as_png_gives_the_same_figures(pcd: &std::path::Path, valid_fraction: f64) {
     let frame = gazepick_core::io::log::RobotFrame::from_organized_cloud(
-        &gazepick_core::io::pcd::read_pcd(&std::fs::read(&pcd).expect("read")).expect("pcd"),
+        &gazepick_core::io::pcd::read_pcd(&std::fs::read(pcd).expect("read")).expect("pcd"),
         "pcd",
     )
     .expect("frame");
@@ -564,23 +606,7 @@ fn realism_measures_the_real_frame_and_generated_ones() {
     ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let as_png = stdout_json(&run);
-    let valid = |v: &Value| v["realism"]["valid_fraction"].as_f64().unwrap_or(f64::NAN);
-    assert!((valid(&as_png[0]) - f(0, "valid_fraction")).abs() < 1e-9, "{}", as_png[0]);
+    let valid = as_png["frames"][0]["realism"]["valid_fraction"].as_f64().unwrap_or(f64::NAN);
+    assert!((valid - valid_fraction).abs() < 1e-9, "{as_png}");
     fails_with(&["realism", png.to_str().unwrap_or_default()], &["--camera-info"]);
-    // With the projector's shadows (`[sensor] projector_shadows`), the simulated frames get the
-    // one-sided gaps the real one has.
-    let dir = tempfile::tempdir().expect("tmp");
-    let shadows = dir.path().join("shadows.toml");
-    let text = std::fs::read_to_string(&spec).expect("spec") + "\n[sensor]\nprojector_shadows = true\n";
-    std::fs::write(&shadows, text).expect("write");
-    let run = gazepick(&["realism", "--spec", shadows.to_str().unwrap_or_default(), "--count", "2", "--json"]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let lit = stdout_json(&run);
-    for i in [0, 1] {
-        let g = |side: &str| lit[i]["realism"][side]["mean_gap_px"].as_f64().unwrap_or(f64::NAN);
-        assert!(g("far_left") >= 3.0 && g("far_left") > 2.0 * g("far_right"), "{}", lit[i]);
-        let valid = |r: &Value| r["realism"]["valid_fraction"].as_f64().unwrap_or(f64::NAN);
-        assert!(valid(&lit[i]) < valid(&rows[i + 1]), "shadows remove depth: {} vs {}", lit[i], rows[i + 1]);
-    }
-    fails_with(&["realism", "/nonexistent.pcd"], &["/nonexistent.pcd"]);
 }

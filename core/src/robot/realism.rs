@@ -57,6 +57,26 @@ pub struct Steps {
     pub mean_gap_px: f64,
     /// Median of the gap the baseline predicts, `fx b (1/z_near - 1/z_far)`, px.
     pub median_theory_px: f64,
+    /// The steps whose predicted gap is 8-16 px (an object's edge 0.3-0.6 m before what is
+    /// behind it, at a metre): how many, their median gap and prediction; the figure to hold
+    /// real and simulated frames against each other on like content.
+    pub object_edges: EdgeBand,
+    /// Gap against prediction: the slope and intercept (px) of a line through the median gaps
+    /// of the steps binned by prediction (bins of at least 20 steps and a median gap of at
+    /// least 2 px, predictions 3-40 px);
+    /// `slope x baseline` is the baseline that explains the bands. `None` with under 2 bins.
+    pub gap_line: Option<[f64; 2]>,
+}
+
+/// Steps of one band of predicted gaps.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct EdgeBand {
+    /// Steps in the band.
+    pub count: usize,
+    /// Their median gap, px.
+    pub median_gap_px: f64,
+    /// Their median prediction, px.
+    pub median_theory_px: f64,
 }
 
 /// The plane noise in one range band.
@@ -90,6 +110,9 @@ pub struct Realism {
     pub plane_noise: Vec<RangeNoise>,
     /// Valid pixels between a near and a far horizontal neighbour (neither surface) / valid.
     pub flying_fraction: f64,
+    /// Columns or rows without depth at the image's borders, `[left, top, right, bottom]`: the
+    /// median over the middle half of the rows (columns) of the leading invalid run.
+    pub border_px: [u32; 4],
 }
 
 /// Measure `depth` (seen by `camera`).
@@ -141,7 +164,22 @@ pub fn measure(depth: &DepthImage, camera: &CameraModel, opts: &RealismOptions) 
         far_left: steps(&left),
         plane_noise,
         flying_fraction: flying as f64 / valid.max(1) as f64,
+        border_px: border(&|u, v| z(u, v).is_some(), w, h),
     })
+}
+
+/// The invalid border of a `w` x `h` image whose pixel `(u, v)` is valid when `ok(u, v)`.
+fn border(ok: &dyn Fn(usize, usize) -> bool, w: usize, h: usize) -> [u32; 4] {
+    let run = |len: usize, valid_at: &dyn Fn(usize) -> bool| (0..len).take_while(|&i| !valid_at(i)).count() as f64;
+    let med = |v: Vec<f64>| median(v) as u32;
+    let rows = h / 4..h - h / 4;
+    let cols = w / 4..w - w / 4;
+    [
+        med(rows.clone().map(|v| run(w, &|i| ok(i, v))).collect()),
+        med(cols.clone().map(|u| run(h, &|i| ok(u, i))).collect()),
+        med(rows.map(|v| run(w, &|i| ok(w - 1 - i, v))).collect()),
+        med(cols.map(|u| run(h, &|i| ok(u, h - 1 - i))).collect()),
+    ]
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -154,13 +192,43 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn steps(found: &[(usize, f64)]) -> Steps {
     let gaps: Vec<f64> = found.iter().map(|s| s.0 as f64).collect();
+    let band: Vec<&(usize, f64)> = found.iter().filter(|s| (8.0..16.0).contains(&s.1)).collect();
     Steps {
         count: found.len(),
         with_gap: found.iter().filter(|s| s.0 > 0).count(),
         mean_gap_px: gaps.iter().sum::<f64>() / gaps.len().max(1) as f64,
         median_gap_px: median(gaps),
         median_theory_px: median(found.iter().map(|s| s.1).collect()),
+        object_edges: EdgeBand {
+            count: band.len(),
+            median_gap_px: median(band.iter().map(|s| s.0 as f64).collect()),
+            median_theory_px: median(band.iter().map(|s| s.1).collect()),
+        },
+        gap_line: gap_line(found),
     }
+}
+
+/// The line through the median gaps of steps binned by prediction ([`Steps::gap_line`]).
+fn gap_line(found: &[(usize, f64)]) -> Option<[f64; 2]> {
+    const EDGES: [f64; 8] = [3.0, 5.0, 7.0, 9.0, 12.0, 16.0, 24.0, 40.0];
+    let points: Vec<(f64, f64)> = EDGES
+        .windows(2)
+        .filter_map(|e| {
+            let inside: Vec<&(usize, f64)> = found.iter().filter(|s| (e[0]..e[1]).contains(&s.1)).collect();
+            let gap = median(inside.iter().map(|s| s.0 as f64).collect());
+            // Bins whose bands are mostly filled (edge fattening clips them to 0) would flatten it.
+            (inside.len() >= 20 && gap >= 2.0).then(|| (median(inside.iter().map(|s| s.1).collect()), gap))
+        })
+        .collect();
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let (mx, my) = (points.iter().map(|p| p.0).sum::<f64>() / n, points.iter().map(|p| p.1).sum::<f64>() / n);
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    Some([slope, my - slope * mx])
 }
 
 /// The table plane's RMS noise by range band, and the pixel box of its inliers.

@@ -20,6 +20,7 @@
 //! range, border, shadows and mm rounding). With the `clean` preset the random draws are those of
 //! the sensor before issue 28, so its images are bit-identical to the old ones.
 
+pub mod fit;
 pub mod shadow;
 pub mod spec;
 
@@ -110,16 +111,18 @@ pub fn glossy_loss(gloss: f64, cos: f64) -> f64 {
 pub fn depth_image_mm(frame: &Frame, model: DepthModel<'_>, surfaces: Option<&Surfaces>, rng: &mut SplitMix64) -> Vec<u16> {
     let (w, h) = (frame.width_px as usize, frame.height_px as usize);
     let n = w * h;
-    let depth = &frame.depth_m;
-    let cos = &frame.cos_incidence;
-    if depth.len() != n || cos.len() != n {
+    if frame.depth_m.len() != n || frame.cos_incidence.len() != n {
         return vec![0; n];
     }
+    let shadowed = shadows(frame, w, h, model);
+    let (depth, cos, visible) = match &shadowed {
+        Some(s) => (&s.depth_m, &s.cos, Some(&s.visible)),
+        None => (&frame.depth_m, &frame.cos_incidence, None),
+    };
     let sensor = model.sensor;
     let at = |x: usize, y: usize| depth.get(y * w + x).copied().unwrap_or(0.0);
     let s = sensor.depth_noise.max(0.0);
     let cdf = lateral_cdf(sensor.lateral_noise_px * s);
-    let visible = visibility(depth, w, h, model);
     let surfaces = surfaces.filter(|m| m.luminance.len() == n && m.gloss.len() == n);
     let [left, top, right, bottom] = sensor.border_px.map(|b| b as usize);
     let [axial_a, axial_c] = sensor.axial_noise_m;
@@ -148,7 +151,7 @@ pub fn depth_image_mm(frame: &Frame, model: DepthModel<'_>, surfaces: Option<&Su
             if x < left || y < top || x + right >= w || y + bottom >= h {
                 continue;
             }
-            if visible.as_ref().is_some_and(|l| !l.get(sy * w + sx).copied().unwrap_or(true)) {
+            if visible.is_some_and(|l| !l.get(sy * w + sx).copied().unwrap_or(true)) {
                 continue;
             }
             if s > 0.0 {
@@ -219,21 +222,64 @@ fn material_loss(sensor: &SensorSpec, m: &Surfaces, i: usize, cos: f64, s: f64, 
     false
 }
 
-/// The pixels both the shadow's and the occlusion's viewpoints see; `None` when neither is set.
-fn visibility(depth: &[f32], w: usize, h: usize, model: DepthModel<'_>) -> Option<Vec<bool>> {
-    let (b_shadow, b_occlusion) = (model.sensor.shadow_baseline_m, model.sensor.occlusion_baseline_m);
-    let mut visible: Option<Vec<bool>> = None;
-    for offset in [b_shadow, -b_occlusion] {
+/// Depth and incidence after the shadows: the pixels neither the shadow's nor the occlusion's
+/// viewpoint sees are marked, and the nearer surface beside each band extends into it by
+/// `edge_fattening_px` (a block matcher's window reaching over the edge).
+#[derive(Debug, Clone)]
+struct Shadowed {
+    visible: Vec<bool>,
+    depth_m: Vec<f32>,
+    cos: Vec<f32>,
+}
+
+/// The shadows of `model` on `frame` (`None` when it has none).
+fn shadows(frame: &Frame, w: usize, h: usize, model: DepthModel<'_>) -> Option<Shadowed> {
+    let sensor = model.sensor;
+    let sides = [(sensor.shadow_baseline_m, sensor.edge_fattening_px[0]), (-sensor.occlusion_baseline_m, sensor.edge_fattening_px[1])];
+    if sides.iter().all(|(b, _)| *b == 0.0) {
+        return None;
+    }
+    let mut out = Shadowed { visible: vec![true; w * h], depth_m: frame.depth_m.clone(), cos: frame.cos_incidence.clone() };
+    for (offset, fatten_px) in sides {
         if offset == 0.0 {
             continue;
         }
-        let seen = seen_from(depth, w, h, model.fx_px, offset);
-        visible = Some(match visible {
-            Some(v) => v.iter().zip(&seen).map(|(a, b)| *a && *b).collect(),
-            None => seen,
-        });
+        let mut seen = seen_from(&frame.depth_m, w, h, model.fx_px, offset);
+        if fatten_px > 0 {
+            fatten(&mut seen, &mut out.depth_m, &mut out.cos, w, fatten_px as usize, offset > 0.0);
+        }
+        out.visible.iter_mut().zip(&seen).for_each(|(v, s)| *v &= *s);
     }
-    visible
+    Some(out)
+}
+
+/// Extend the nearer surface beside each unseen run of a row by up to `k` px into it: from the
+/// run's right end when the viewpoint is on `+x` (its bands lie left of objects), else from the
+/// left end.
+fn fatten(seen: &mut [bool], depth: &mut [f32], cos: &mut [f32], w: usize, k: usize, band_left_of_objects: bool) {
+    for (sr, (dr, cr)) in seen.chunks_mut(w).zip(depth.chunks_mut(w).zip(cos.chunks_mut(w))) {
+        let mut x = 0;
+        while x < w {
+            if sr[x] {
+                x += 1;
+                continue;
+            }
+            let start = x;
+            while x < w && !sr[x] {
+                x += 1;
+            }
+            let (near, fill) = if band_left_of_objects { (x, x.saturating_sub(k).max(start)..x) } else { (start.wrapping_sub(1), start..(start + k).min(x)) };
+            let Some(&z_near) = dr.get(near) else { continue };
+            let band_z = dr[if band_left_of_objects { x - 1 } else { start }];
+            if z_near <= 0.0 || z_near + EDGE_JUMP_M > band_z {
+                continue;
+            }
+            let c_near = cr[near];
+            for i in fill {
+                (sr[i], dr[i], cr[i]) = (true, z_near, c_near);
+            }
+        }
+    }
 }
 
 /// An RGB8 image shifted by `[dx, dy]` px (content moves right / down), edges repeated.
@@ -315,5 +361,71 @@ mod tests {
         let near = flat(0.3, 4, 4);
         assert!(depth(&near, &clean(1.0), &mut rng).iter().all(|&v| v == 0));
     }
-}
 
+    /// A dark surface and a glossy one lose depth at the rates the model gives (asserted ranges
+    /// over 10,000 pixels each); the clean sensor loses none there.
+    #[test]
+    fn dark_and_glossy_surfaces_lose_depth() {
+        let f = flat(1.0, 100, 100);
+        let n = 100 * 100;
+        let xtion = SensorSpec::xtion();
+        let rate = |sensor: &SensorSpec, luminance: f32, gloss: f32, cos: f32| {
+            let mut g = f.clone();
+            g.cos_incidence = vec![cos; n];
+            let surfaces = Surfaces { luminance: vec![luminance; n], gloss: vec![gloss; n] };
+            let d = depth_image_mm(&g, DepthModel { sensor, fx_px: 580.0 }, Some(&surfaces), &mut SplitMix64::new(9));
+            // Inside the border only.
+            let [l, t, r, b] = sensor.border_px.map(|x| x as usize);
+            let inside: Vec<u16> =
+                (t..100 - b).flat_map(|y| (l..100 - r).map(move |x| (x, y))).map(|(x, y)| d[y * 100 + x]).collect();
+            inside.iter().filter(|&&v| v == 0).count() as f64 / inside.len().max(1) as f64
+        };
+        let small = SensorSpec { border_px: [0; 4], ..xtion.clone() };
+        // Black matte: dark_dropout (0.5); mid-grey: none.
+        let black = rate(&small, 0.0, 0.0, 1.0);
+        assert!((black - 0.5).abs() < 0.03, "black {black}");
+        assert!(rate(&small, 0.5, 0.0, 1.0) < 0.005);
+        // Gloss 0.7 under a highlight (cos 1): 0.5 x 0.7 = 0.35; at cos 0.8 none; oblique (cos
+        // 0.375: half way to certain) 0.5 x 0.7 x 0.5 = 0.175 (plus nothing from grazing above 0.35).
+        let highlight = rate(&small, 0.5, 0.7, 1.0);
+        assert!((highlight - 0.35).abs() < 0.03, "highlight {highlight}");
+        assert!(rate(&small, 0.5, 0.7, 0.8) < 0.005);
+        let oblique = rate(&small, 0.5, 0.7, 0.375);
+        assert!((oblique - 0.175).abs() < 0.03, "oblique {oblique}");
+        assert!(rate(&SensorSpec::clean(), 0.0, 1.0, 1.0) < 0.005, "the clean sensor has no material dropouts");
+        // The border of the xtion preset: nothing there.
+        let d = depth_image_mm(&f, DepthModel { sensor: &xtion, fx_px: 580.0 }, None, &mut SplitMix64::new(2));
+        assert!((0..100).all(|y| d[y * 100] == 0 && d[y * 100 + 99] == 0));
+    }
+
+    /// A box at 1.0 m before a wall at 1.5 m, projector shadows with 3 px of fattening: the band
+    /// is 3 px narrower than the geometry's and the box 3 px wider, at the box's depth.
+    #[test]
+    fn edge_fattening_narrows_the_band_and_widens_the_object() {
+        let (w, h) = (200usize, 20usize);
+        let mut f = flat(1.5, w as u32, h as u32);
+        for y in 0..h {
+            for x in 80..120 {
+                f.depth_m[y * w + x] = 1.0;
+            }
+        }
+        let perfect = |fatten: u32| {
+            let sensor = SensorSpec {
+                depth_noise: 0.0,
+                shadow_baseline_m: 0.075,
+                edge_fattening_px: [fatten, 0],
+                ..SensorSpec::clean()
+            };
+            depth_image_mm(&f, DepthModel { sensor: &sensor, fx_px: 580.0 }, None, &mut SplitMix64::new(1))
+        };
+        let (plain, fat) = (perfect(0), perfect(3));
+        for y in 0..h {
+            let row = |d: &[u16]| d[y * w..(y + 1) * w].to_vec();
+            let gap = |r: &[u16]| r.iter().filter(|&&v| v == 0).count();
+            let box_px = |r: &[u16]| r.iter().filter(|&&v| v == 1000).count();
+            assert_eq!(gap(&row(&plain)), gap(&row(&fat)) + 3, "row {y}");
+            assert_eq!(box_px(&row(&fat)), box_px(&row(&plain)) + 3, "row {y}");
+            assert_eq!(row(&fat)[77..80], [1000, 1000, 1000], "the box reaches left into the band");
+        }
+    }
+}
