@@ -106,10 +106,12 @@ pub fn run(args: &Args) -> Result<()> {
         let path = dir.join(format!("{k:02}.png"));
         std::fs::write(&path, png).with_context(|| format!("writing {}", path.display()))
     };
+    let mut first_real: Option<(DepthImage, CameraModel)> = None;
     for path in &args.inputs {
         let (depth, camera) = real_frame(path, args.camera_info.as_deref())?;
         draw(rows.len(), &depth)?;
         rows.push((path.display().to_string(), measure(&depth, &camera, &opts)?));
+        first_real.get_or_insert((depth, camera));
     }
     if args.count > 0 {
         let mut l = crate::generate::load(args.spec.as_deref(), None)?;
@@ -124,18 +126,22 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let generated: Vec<&Realism> = rows.iter().skip(args.inputs.len()).map(|(_, r)| r).collect();
     let mean = (!generated.is_empty()).then(|| RealismMean::of(&generated));
-    let fitted = if args.fit { Some(fit(args, &rows, &opts)?) } else { None };
+    let fitted = if args.fit { Some(fit(args, first_real.as_ref(), &rows)?) } else { None };
     if args.json {
         let v: Vec<_> = rows.iter().map(|(name, r)| json!({"input": name, "realism": r})).collect();
         let mut out = json!({"frames": v, "generated_mean": mean});
         if let Some((f, _)) = &fitted {
-            out["fit"] = json!({"sensor": f.sensor});
+            let noise = f
+                .noise
+                .as_ref()
+                .map(|n| json!({"axial_noise_m": n.axial_noise_m, "bands": n.bands, "residual": n.residual}));
+            out["fit"] = json!({"sensor": f.sensor, "noise": noise});
         }
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         print_table(&rows, mean.as_ref());
     }
-    if let Some((_, block)) = fitted {
+    if let Some((f, block)) = fitted {
         match &args.out {
             Some(path) => {
                 let inputs: Vec<&std::path::Path> = args.inputs.iter().map(PathBuf::as_path).collect();
@@ -147,7 +153,13 @@ pub fn run(args: &Args) -> Result<()> {
                 eprintln!("wrote the fitted [sensor] block to {}", path.display());
             }
             None if !args.json => {
-                println!("\n# fitted to {} (shadows, edge fattening, border; the rest from --preset {})", rows[0].0, args.preset);
+                let noise = f.noise.as_ref().map_or("noise: the preset's (no plane band to fit)".to_string(), |n| {
+                    format!("noise over {} plane bands, {:.0} % RMS off", n.bands, 100.0 * n.residual)
+                });
+                println!(
+                    "\n# fitted to {} (shadows, edge fattening, border; {noise}; the rest from --preset {})",
+                    rows[0].0, args.preset
+                );
                 print!("{block}");
             }
             None => {}
@@ -157,13 +169,13 @@ pub fn run(args: &Args) -> Result<()> {
 }
 
 /// Fit the sensor to the first real input: the spec and its `[sensor]` block.
-fn fit(args: &Args, rows: &[(String, Realism)], opts: &RealismOptions) -> Result<(Fitted, String)> {
-    let Some((_, real)) = rows.first().filter(|_| !args.inputs.is_empty()) else {
+fn fit(args: &Args, first: Option<&(DepthImage, CameraModel)>, rows: &[(String, Realism)]) -> Result<(Fitted, String)> {
+    let (Some((depth, camera)), Some((_, real))) = (first, rows.first()) else {
         anyhow::bail!("--fit needs a real input (a PCD, a log or a depth PNG)");
     };
     let base = SensorSpec::preset(&args.preset)
         .with_context(|| format!("--preset {:?}: one of {}", args.preset, SensorSpec::PRESETS.join(", ")))?;
-    let f = fit_sensor(real, &base, f64::from(opts.baseline_m));
+    let f = fit_sensor(depth, camera, real, &base);
     let block = sensor_block(&f.sensor);
     Ok((f, block))
 }
@@ -220,7 +232,10 @@ fn print_table(rows: &[(String, Realism)], mean: Option<&RealismMean>) {
     );
     let side = |s: &Steps| {
         let k = s.gap_line.map_or("-".to_string(), |l| format!("{:.2}", l[0]));
-        format!("{:>5} {:>4.1} {:>4.1} {:>5}", s.object_edges.count, s.object_edges.median_gap_px, s.object_edges.median_theory_px, k)
+        format!(
+            "{:>5} {:>4.1} {:>4.1} {:>5}",
+            s.object_edges.count, s.object_edges.median_gap_px, s.object_edges.median_theory_px, k
+        )
     };
     for (name, r) in rows {
         let noise: Vec<String> =

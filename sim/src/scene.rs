@@ -392,7 +392,8 @@ impl World {
     fn finish(&self, spec: &SceneSpec, seed: u64, attempts: u32, accepted: Accepted, rng: &mut SplitMix64) -> Scene {
         let Accepted { layout, frame, objects } = accepted;
         let sensor = &spec.sensor;
-        let surfaces = (sensor.dark_dropout > 0.0 || sensor.glossy_dropout > 0.0).then(|| self.surfaces(&layout, &frame));
+        let surfaces =
+            (sensor.dark_dropout > 0.0 || sensor.glossy_dropout > 0.0).then(|| self.surfaces(&layout, &frame));
         let model = DepthModel { sensor, fx_px: layout.camera.fx };
         let depth_mm = depth_image_mm(&frame, model, surfaces.as_ref(), rng);
         let rgb = rgb_sensor(&frame.rgb, layout.exposure, sensor.rgb_noise, rng);

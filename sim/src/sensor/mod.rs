@@ -12,7 +12,7 @@
 //! 4. depth discontinuities: most pixels there return nothing, some a depth between the two
 //!    surfaces (`flying_pixels`);
 //! 5. grazing angles (certain loss below cos 0.2), dark surfaces (`dark_dropout`), glossy ones
-//!    (`glossy_dropout`, from the catalog's `gloss`);
+//!    (`glossy_dropout`, from the catalog's `gloss`), in patches of [`MATERIAL_BLOCK_PX`];
 //! 6. axial noise `a + c (z - 0.4)^2` (`axial_noise_m`) and disparity quantisation
 //!    (`disparity_step_px` of `disparity_fb_px_m / z`), written as `16UC1` mm, 0 = invalid.
 //!
@@ -108,7 +108,12 @@ pub fn glossy_loss(gloss: f64, cos: f64) -> f64 {
 
 /// The depth image (`16UC1` mm, 0 invalid) of a rendered frame's geometry through `model`;
 /// `surfaces` (when given) drives the material dropouts.
-pub fn depth_image_mm(frame: &Frame, model: DepthModel<'_>, surfaces: Option<&Surfaces>, rng: &mut SplitMix64) -> Vec<u16> {
+pub fn depth_image_mm(
+    frame: &Frame,
+    model: DepthModel<'_>,
+    surfaces: Option<&Surfaces>,
+    rng: &mut SplitMix64,
+) -> Vec<u16> {
     let (w, h) = (frame.width_px as usize, frame.height_px as usize);
     let n = w * h;
     if frame.depth_m.len() != n || frame.cos_incidence.len() != n {
@@ -124,6 +129,12 @@ pub fn depth_image_mm(frame: &Frame, model: DepthModel<'_>, surfaces: Option<&Su
     let s = sensor.depth_noise.max(0.0);
     let cdf = lateral_cdf(sensor.lateral_noise_px * s);
     let surfaces = surfaces.filter(|m| m.luminance.len() == n && m.gloss.len() == n);
+    // Material losses come in blobs (a block matcher fails over its window): one draw per block.
+    let material_seed = if surfaces.is_some() && (sensor.dark_dropout > 0.0 || sensor.glossy_dropout > 0.0) {
+        rng.next_u64()
+    } else {
+        0
+    };
     let [left, top, right, bottom] = sensor.border_px.map(|b| b as usize);
     let [axial_a, axial_c] = sensor.axial_noise_m;
     let mut out = vec![0u16; n];
@@ -172,13 +183,17 @@ pub fn depth_image_mm(frame: &Frame, model: DepthModel<'_>, surfaces: Option<&Su
                     continue;
                 }
                 if let Some(m) = surfaces {
-                    if material_loss(sensor, m, sy * w + sx, c, s, rng) {
+                    if material_loss(sensor, m, (sx, sy, w), c, s, material_seed) {
                         continue;
                     }
                 }
             }
             let noisy = if s > 0.0 { z + rng.normal() * (axial_a + axial_c * (z - 0.4) * (z - 0.4)) * s } else { z };
-            let noisy = if s > 0.0 { quantize_disparity(noisy, sensor.disparity_fb_px_m, sensor.disparity_step_px) } else { noisy };
+            let noisy = if s > 0.0 {
+                quantize_disparity(noisy, sensor.disparity_fb_px_m, sensor.disparity_step_px)
+            } else {
+                noisy
+            };
             let mm = (noisy * 1000.0).round();
             if mm >= 1.0 && mm <= f64::from(u16::MAX) {
                 out[y * w + x] = mm as u16;
@@ -204,18 +219,37 @@ fn neighbourhood(at: &impl Fn(usize, usize) -> f32, x: usize, y: usize, w: usize
     (lo, hi)
 }
 
-/// Whether the dark- and glossy-surface dropouts take pixel `i` (incidence `cos`); draws only
-/// for the dropouts that are on, so a sensor without them keeps its random sequence.
-fn material_loss(sensor: &SensorSpec, m: &Surfaces, i: usize, cos: f64, s: f64, rng: &mut SplitMix64) -> bool {
+/// Side of the blocks the material dropouts share a draw over, px.
+pub const MATERIAL_BLOCK_PX: usize = 6;
+
+/// A uniform draw in `[0, 1)` shared by the pixels of one block (and one kind of loss).
+fn block_draw(seed: u64, x: usize, y: usize, kind: u64) -> f64 {
+    let (bx, by) = ((x / MATERIAL_BLOCK_PX) as u64, (y / MATERIAL_BLOCK_PX) as u64);
+    SplitMix64::new(seed ^ bx.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ by.wrapping_mul(0xc2b2_ae3d_27d4_eb4f) ^ kind)
+        .next_f64()
+}
+
+/// Whether the dark- and glossy-surface dropouts take pixel `(x, y)` of a `w`-wide image
+/// (incidence `cos`): the probability is the pixel's, the draw its block's, so losses come in
+/// patches that follow the material's outline.
+fn material_loss(
+    sensor: &SensorSpec,
+    m: &Surfaces,
+    (x, y, w): (usize, usize, usize),
+    cos: f64,
+    s: f64,
+    seed: u64,
+) -> bool {
+    let i = y * w + x;
     if sensor.dark_dropout > 0.0 {
         let dark = f64::from(((DARK_LUMINANCE - m.luminance[i]) / DARK_LUMINANCE).clamp(0.0, 1.0));
-        if dark > 0.0 && rng.next_f64() < (sensor.dark_dropout * dark * s).min(1.0) {
+        if dark > 0.0 && block_draw(seed, x, y, 1) < (sensor.dark_dropout * dark * s).min(1.0) {
             return true;
         }
     }
     if sensor.glossy_dropout > 0.0 {
         let p = sensor.glossy_dropout * glossy_loss(f64::from(m.gloss[i]), cos);
-        if p > 0.0 && rng.next_f64() < (p * s).min(1.0) {
+        if p > 0.0 && block_draw(seed, x, y, 2) < (p * s).min(1.0) {
             return true;
         }
     }
@@ -235,11 +269,15 @@ struct Shadowed {
 /// The shadows of `model` on `frame` (`None` when it has none).
 fn shadows(frame: &Frame, w: usize, h: usize, model: DepthModel<'_>) -> Option<Shadowed> {
     let sensor = model.sensor;
-    let sides = [(sensor.shadow_baseline_m, sensor.edge_fattening_px[0]), (-sensor.occlusion_baseline_m, sensor.edge_fattening_px[1])];
+    let sides = [
+        (sensor.shadow_baseline_m, sensor.edge_fattening_px[0]),
+        (-sensor.occlusion_baseline_m, sensor.edge_fattening_px[1]),
+    ];
     if sides.iter().all(|(b, _)| *b == 0.0) {
         return None;
     }
-    let mut out = Shadowed { visible: vec![true; w * h], depth_m: frame.depth_m.clone(), cos: frame.cos_incidence.clone() };
+    let mut out =
+        Shadowed { visible: vec![true; w * h], depth_m: frame.depth_m.clone(), cos: frame.cos_incidence.clone() };
     for (offset, fatten_px) in sides {
         if offset == 0.0 {
             continue;
@@ -268,7 +306,11 @@ fn fatten(seen: &mut [bool], depth: &mut [f32], cos: &mut [f32], w: usize, k: us
             while x < w && !sr[x] {
                 x += 1;
             }
-            let (near, fill) = if band_left_of_objects { (x, x.saturating_sub(k).max(start)..x) } else { (start.wrapping_sub(1), start..(start + k).min(x)) };
+            let (near, fill) = if band_left_of_objects {
+                (x, x.saturating_sub(k).max(start)..x)
+            } else {
+                (start.wrapping_sub(1), start..(start + k).min(x))
+            };
             let Some(&z_near) = dr.get(near) else { continue };
             let band_z = dr[if band_left_of_objects { x - 1 } else { start }];
             if z_near <= 0.0 || z_near + EDGE_JUMP_M > band_z {
@@ -366,36 +408,40 @@ mod tests {
     /// over 10,000 pixels each); the clean sensor loses none there.
     #[test]
     fn dark_and_glossy_surfaces_lose_depth() {
-        let f = flat(1.0, 100, 100);
-        let n = 100 * 100;
+        const N: usize = 300;
+        let f = flat(1.0, N as u32, N as u32);
         let xtion = SensorSpec::xtion();
-        let rate = |sensor: &SensorSpec, luminance: f32, gloss: f32, cos: f32| {
+        let image = |sensor: &SensorSpec, luminance: f32, gloss: f32, cos: f32| {
             let mut g = f.clone();
-            g.cos_incidence = vec![cos; n];
-            let surfaces = Surfaces { luminance: vec![luminance; n], gloss: vec![gloss; n] };
-            let d = depth_image_mm(&g, DepthModel { sensor, fx_px: 580.0 }, Some(&surfaces), &mut SplitMix64::new(9));
-            // Inside the border only.
-            let [l, t, r, b] = sensor.border_px.map(|x| x as usize);
-            let inside: Vec<u16> =
-                (t..100 - b).flat_map(|y| (l..100 - r).map(move |x| (x, y))).map(|(x, y)| d[y * 100 + x]).collect();
-            inside.iter().filter(|&&v| v == 0).count() as f64 / inside.len().max(1) as f64
+            g.cos_incidence = vec![cos; N * N];
+            let surfaces = Surfaces { luminance: vec![luminance; N * N], gloss: vec![gloss; N * N] };
+            depth_image_mm(&g, DepthModel { sensor, fx_px: 580.0 }, Some(&surfaces), &mut SplitMix64::new(9))
+        };
+        let rate = |sensor: &SensorSpec, luminance: f32, gloss: f32, cos: f32| {
+            let d = image(sensor, luminance, gloss, cos);
+            d.iter().filter(|&&v| v == 0).count() as f64 / d.len() as f64
         };
         let small = SensorSpec { border_px: [0; 4], ..xtion.clone() };
         // Black matte: dark_dropout (0.5); mid-grey: none.
         let black = rate(&small, 0.0, 0.0, 1.0);
-        assert!((black - 0.5).abs() < 0.03, "black {black}");
+        assert!((black - 0.5).abs() < 0.04, "black {black}");
         assert!(rate(&small, 0.5, 0.0, 1.0) < 0.005);
         // Gloss 0.7 under a highlight (cos 1): 0.5 x 0.7 = 0.35; at cos 0.8 none; oblique (cos
-        // 0.375: half way to certain) 0.5 x 0.7 x 0.5 = 0.175 (plus nothing from grazing above 0.35).
+        // 0.375: half way to certain) 0.5 x 0.7 x 0.5 = 0.175 (nothing from grazing above 0.35).
         let highlight = rate(&small, 0.5, 0.7, 1.0);
-        assert!((highlight - 0.35).abs() < 0.03, "highlight {highlight}");
+        assert!((highlight - 0.35).abs() < 0.04, "highlight {highlight}");
         assert!(rate(&small, 0.5, 0.7, 0.8) < 0.005);
         let oblique = rate(&small, 0.5, 0.7, 0.375);
-        assert!((oblique - 0.175).abs() < 0.03, "oblique {oblique}");
+        assert!((oblique - 0.175).abs() < 0.04, "oblique {oblique}");
         assert!(rate(&SensorSpec::clean(), 0.0, 1.0, 1.0) < 0.005, "the clean sensor has no material dropouts");
+        // In patches: most lost pixels' right neighbours are lost too (independent draws: half).
+        let d = image(&small, 0.0, 0.0, 1.0);
+        let lost: Vec<usize> = (0..N * N).filter(|&i| d[i] == 0 && i % N + 1 < N).collect();
+        let both = lost.iter().filter(|&&i| d[i + 1] == 0).count() as f64 / lost.len() as f64;
+        assert!(both > 0.75, "lost pixels with a lost right neighbour: {both}");
         // The border of the xtion preset: nothing there.
         let d = depth_image_mm(&f, DepthModel { sensor: &xtion, fx_px: 580.0 }, None, &mut SplitMix64::new(2));
-        assert!((0..100).all(|y| d[y * 100] == 0 && d[y * 100 + 99] == 0));
+        assert!((0..N).all(|y| d[y * N] == 0 && d[y * N + N - 1] == 0));
     }
 
     /// A box at 1.0 m before a wall at 1.5 m, projector shadows with 3 px of fattening: the band

@@ -106,11 +106,11 @@ impl SensorSpec {
         Self {
             preset: "xtion".into(),
             // Fitted on the real PCL frame: 4.7 / 2.1 cm against 5 / 2.5 cm of the layout; the
-            // fattening (fit: [2, 1]) set so that generated occlusion200 scenes (seeds 1-12)
-            // show the real frame's object-edge gaps (5.2 / 2.8 px against 5.0 / 3.0).
+            // fattening (fit: [2, 1]) set so that generated occlusion200 scenes (tuning seeds
+            // 1-20) show the real frame's object-edge gaps (5.3 / 2.6 px against 5.0 / 3.0).
             shadow_baseline_m: 0.047,
             occlusion_baseline_m: 0.021,
-            edge_fattening_px: [3, 2],
+            edge_fattening_px: [4, 2],
             border_px: [23, 20, 33, 17],
             dark_dropout: 0.5,
             glossy_dropout: 0.5,
@@ -205,7 +205,10 @@ impl SensorSpec {
         if self.border_px.iter().any(|&b| b > 1000) || self.colour_shift_px.iter().any(|s| s.abs() > 20) {
             return Err(bad(
                 "border_px",
-                format!("border {:?} must be <= 1000 px, colour shift {:?} within 20 px", self.border_px, self.colour_shift_px),
+                format!(
+                    "border {:?} must be <= 1000 px, colour shift {:?} within 20 px",
+                    self.border_px, self.colour_shift_px
+                ),
             ));
         }
         Ok(())
