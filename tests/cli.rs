@@ -420,7 +420,7 @@ fn eval_fixations_on_the_real_neon_recording() {
 #[test]
 fn eval_wearer_holds_the_simulated_wearer_against_the_real_recording() {
     let Some(dir) = shared_data("neon-demo", "gaze ps1.raw") else { return };
-    let run = gazepick(&["eval", "wearer", dir.to_str().unwrap_or_default(), "--count", "4", "--json"]);
+    let run = gazepick(&["eval", "wearer", dir.to_str().unwrap_or_default(), "--count", "24", "--json"]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let v = stdout_json(&run);
     assert_eq!(v["profile"], "neon");
@@ -433,11 +433,15 @@ fn eval_wearer_holds_the_simulated_wearer_against_the_real_recording() {
     let noise = q("fixation_noise_deg");
     assert!((noise["real"]["median"].as_f64().unwrap_or(0.0) - 0.46).abs() < 0.02, "{v}");
     assert!((v["blinks_per_min"]["real"].as_f64().unwrap_or(0.0) - 13.4).abs() < 0.1, "{v}");
+    // The wearer model against the real recording (issue 28's target: KS <= 0.3 for fixation
+    // durations, saccade amplitudes and in-fixation noise; 24 trials, ~130 fixations).
     for name in ["fixation_ms", "saccade_deg", "saccade_peak_deg_s", "fixation_noise_deg"] {
         let ks = q(name)["ks"].as_f64().unwrap_or(f64::NAN);
-        assert!((0.0..=1.0).contains(&ks), "{name}: {v}");
-        assert!(q(name)["simulated"]["n"].as_u64().is_some_and(|n| n > 0), "{name}: {v}");
+        assert!((0.0..=0.3).contains(&ks), "{name}: KS {ks}: {v}");
+        assert!(q(name)["simulated"]["n"].as_u64().is_some_and(|n| n > 80), "{name}: {v}");
     }
+    let blinks = v["blinks_per_min"]["simulated"].as_f64().unwrap_or(0.0);
+    assert!((8.0..=20.0).contains(&blinks), "simulated blinks {blinks} a minute (real 13.4): {v}");
 }
 
 #[test]
@@ -508,8 +512,8 @@ fn realism_measures_the_real_frame_and_generated_ones() {
     let Some(dir) = shared_data("pcl", "milk_cartoon_all_small_clorox.pcd") else { return };
     let pcd = dir.join("milk_cartoon_all_small_clorox.pcd");
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let clean = root.join("scenes/occlusion200.toml");
-    let xtion = root.join("scenes/occlusion200-xtion.toml");
+    let clean = root.join("scenes/occlusion200-clean.toml");
+    let xtion = root.join("scenes/occlusion200.toml");
     let measure = |spec: &std::path::Path, count: &str| {
         let run = gazepick(&[
             "realism",

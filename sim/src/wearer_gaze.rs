@@ -92,7 +92,17 @@ fn main_sequence(amp_deg: f64) -> f64 {
     (0.021 + 0.0022 * amp_deg).min(0.25)
 }
 
-/// Fixations: 1-3 in the room while looking away, the dwell on `target_point_m`, one after; with
+/// Median duration of a free-viewing fixation, s (the real Neon recording's: 0.245 s).
+const FREE_FIXATION_S: f64 = 0.25;
+/// Median amplitude of a free-viewing saccade, degrees (the real recording's: 8.2°).
+const FREE_SACCADE_DEG: f64 = 5.0;
+
+/// A log-normal draw with this median and log standard deviation.
+fn log_normal(rng: &mut SplitMix64, median: f64, sigma: f64) -> f64 {
+    median * libm::exp(sigma * rng.normal())
+}
+
+/// Fixations: free viewing in the room while looking away, the dwell on `target_point_m`, one after; with
 /// micro-saccades. Places the head's turn back after the dwell. Blinks and the offset are drawn
 /// later (see [`plan_blinks`]).
 pub(crate) fn plan_fixations(
@@ -104,14 +114,20 @@ pub(crate) fn plan_fixations(
 ) -> EyePlan {
     let sd = spec.error_deg * DEG;
     let mut fixes: Vec<PlanFix> = Vec::new();
-    let n_away = 1 + rng.below(3);
-    let mut t = 0.0;
     let turn0 = plan.turn_start_s;
     let away_until = turn0 + 0.05;
-    for k in 0..n_away {
-        let end = if k + 1 == n_away { away_until } else { t + (away_until - t) * rng.uniform(0.3, 0.6) };
+    // Free viewing while looking away (fitted to the real Neon recording, `gazepick eval
+    // wearer`): fixations of log-normal duration (median 0.25 s), saccades of log-normal
+    // amplitude (median 7°) in random directions, the gaze kept within ±25° x ±15° of the head.
+    let mut t = 0.0;
+    let mut aim_deg = [rng.uniform(-15.0, 15.0), rng.uniform(-10.0, 8.0)];
+    loop {
+        let mut end = t + log_normal(rng, FREE_FIXATION_S, 0.55).clamp(0.1, 1.5);
+        if end + 0.1 >= away_until {
+            end = away_until.max(t + 0.05);
+        }
         let mid = 0.5 * (t + end);
-        let point = room_point(&plan.head, rays, mid, rng.uniform(-15.0, 15.0) * DEG, rng.uniform(-10.0, 8.0) * DEG);
+        let point = room_point(&plan.head, rays, mid, aim_deg[0] * DEG, aim_deg[1] * DEG);
         fixes.push(PlanFix {
             start: t,
             end,
@@ -120,7 +136,15 @@ pub(crate) fn plan_fixations(
             error: [sd * rng.normal(), sd * rng.normal()],
             micro: vec![],
         });
-        t = end + main_sequence(rng.uniform(8.0, 20.0));
+        if end >= away_until {
+            break;
+        }
+        let amp_deg = log_normal(rng, FREE_SACCADE_DEG, 1.0).clamp(1.0, 30.0);
+        let th = rng.uniform(0.0, std::f64::consts::TAU);
+        let next = [(aim_deg[0] + amp_deg * libm::cos(th)).clamp(-25.0, 25.0), (aim_deg[1] + amp_deg * libm::sin(th)).clamp(-15.0, 12.0)];
+        let moved = ((next[0] - aim_deg[0]).powi(2) + (next[1] - aim_deg[1]).powi(2)).sqrt();
+        aim_deg = next;
+        t = end + main_sequence(moved);
     }
     // The shift to the target: the eyes land when the head is 45 % through its turn, at the
     // earliest after the main-sequence duration of the eye's share of the shift.

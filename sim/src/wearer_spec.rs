@@ -120,7 +120,7 @@ impl Default for WearerSpec {
             calibration_offset_deg: [0.5, 3.0],
             error_deg: 1.5,
             noise_deg: 0.2,
-            blink_rate_hz: 0.3,
+            blink_rate_hz: 0.6,
             max_positions: 32,
             exposure_ms: 8.0,
             readout_ms: 20.0,

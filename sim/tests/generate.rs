@@ -190,7 +190,9 @@ fn replaying_the_kept_attempt_gives_the_scenes_pose_hash() -> anyhow::Result<()>
 #[test]
 fn the_clean_preset_reproduces_the_old_sensor() -> anyhow::Result<()> {
     let mut w = world()?;
-    let spec = SceneSpec::parse(&format!("{DEFAULT_SPEC}\n"), "default")?;
+    let text = DEFAULT_SPEC.replacen("preset = \"xtion\"", "preset = \"clean\"", 1);
+    assert_ne!(text, DEFAULT_SPEC, "the default spec names its sensor preset");
+    let spec = SceneSpec::parse(&text, "default")?;
     let pool = spec.pool_indices(&w.catalog, "default")?;
     let s = w.generate(&spec, &pool, 7)?;
     let depth_hash = format!("{:016x}", layout::fnv1a(s.depth_mm.iter().flat_map(|v| v.to_le_bytes())));

@@ -3,8 +3,8 @@
 //!
 //! | preset | what | where its figures come from |
 //! | --- | --- | --- |
-//! | `xtion` | Asus Xtion / Kinect v1, depth registered to colour | physical layout: projector 7.5 cm from the IR camera (Khoshelham and Elberink 2012, Smisek et al. 2011), the colour camera 2.5 cm from the IR camera between them; noise: Nguyen et al. 2012; shadow widths and registration border: fitted on the real PCL frame (`gazepick realism --fit`, docs/BENCHMARKS.md) |
-//! | `clean` (default) | the sensor of every figure before issue 28 | no shadows, no border, no material dropouts |
+//! | `xtion` (default) | Asus Xtion / Kinect v1, depth registered to colour | physical layout: projector 7.5 cm from the IR camera (Khoshelham and Elberink 2012, Smisek et al. 2011), the colour camera 2.5 cm from the IR camera between them; noise: Nguyen et al. 2012; shadow widths and registration border: fitted on the real PCL frame (`gazepick realism --fit`, docs/BENCHMARKS.md) |
+//! | `clean` | the sensor of every figure before issue 28 (`scenes/occlusion200-clean.toml`) | no shadows, no border, no material dropouts |
 //! | `d435` | Intel RealSense D435 class: active stereo, depth in the left IR camera's frame | 50 mm stereo baseline (Intel D400 datasheet); the left imager is the depth origin, so the "shadow" is the right imager's occlusion on the left of objects; RMS error < 2 % at 2 m (datasheet) as axial noise; 0.3-3 m; no registration border |
 
 use serde::{Deserialize, Serialize};
@@ -63,13 +63,13 @@ pub struct SensorSpec {
     pub exposure: Range,
 }
 
-/// The preset of a spec without one: still `clean`, so that every published figure stays as it
-/// was measured until they are re-measured with `xtion` (issue 28, part 5).
-pub const DEFAULT_PRESET: &str = "clean";
+/// The preset of a spec without one: the realistic Xtion (issue 28). `clean` reproduces the
+/// figures published before it.
+pub const DEFAULT_PRESET: &str = "xtion";
 
 impl Default for SensorSpec {
     fn default() -> Self {
-        Self::clean()
+        Self::xtion()
     }
 }
 
