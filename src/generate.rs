@@ -284,7 +284,7 @@ fn trial(
                 trial: &trial,
                 stamp_ns: stamp,
                 region: None,
-                noise_seed: gazepick_sim::wearer::frame_noise_seed(seed, j),
+                noise_seed: gazepick_sim::wearer::frame_noise_seed(trial.seed, j),
             },
             &options,
         )?;

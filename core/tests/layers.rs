@@ -219,12 +219,21 @@ fn no_files_of_sim_or_the_cli_import_each_other() {
         let src = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
         let mut files = Vec::new();
         rust_files(&src, &mut files);
+        // A file's module path: `spec`, `sensor` (sensor/mod.rs), `sensor::spec`.
+        let module = |f: &Path| -> String {
+            let rel = f.strip_prefix(&src).unwrap_or(f).with_extension("");
+            let parts: Vec<String> = rel.components().map(|c| c.as_os_str().to_string_lossy().to_string()).collect();
+            parts.iter().filter(|p| p.as_str() != "mod").cloned().collect::<Vec<_>>().join("::")
+        };
+        let modules: BTreeSet<String> = files.iter().map(|f| module(f)).collect();
         let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
         for file in &files {
-            let me = file.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-            for (a, _) in crate_paths(&code_of(&std::fs::read_to_string(file).expect("read"))) {
-                if a != me && files.iter().any(|f| f.file_stem().is_some_and(|s| s.to_string_lossy() == a)) {
-                    graph.entry(me.clone()).or_default().insert(a);
+            let me = module(file);
+            for (a, b) in crate_paths(&code_of(&std::fs::read_to_string(file).expect("read"))) {
+                let nested = format!("{a}::{b}");
+                let target = if modules.contains(&nested) { nested } else { a };
+                if target != me && modules.contains(&target) {
+                    graph.entry(me.clone()).or_default().insert(target);
                 }
             }
         }

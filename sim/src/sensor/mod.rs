@@ -27,11 +27,9 @@ pub mod spec;
 use gazepick_core::base::rng::SplitMix64;
 
 use crate::render::Frame;
-pub use shadow::{projector_lit, seen_from};
+pub use shadow::{projector_lit, seen_from, EDGE_JUMP_M};
 use spec::SensorSpec;
 
-/// Depth jump between neighbours that counts as a silhouette edge, m.
-pub const EDGE_JUMP_M: f32 = 0.03;
 /// Probability of no depth at a silhouette edge (times `depth_noise`).
 pub const EDGE_DROPOUT: f64 = 0.6;
 /// Luminance below which dark surfaces start to lose depth.

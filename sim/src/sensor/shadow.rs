@@ -1,7 +1,8 @@
 //! Shadows of a light source or a second camera beside the one the depth is registered to:
 //! pixels it cannot see return no depth.
 
-use super::EDGE_JUMP_M;
+/// Depth jump between neighbours that counts as a silhouette edge, m.
+pub const EDGE_JUMP_M: f32 = 0.03;
 
 /// Which pixels of a depth image (`depth_m`, `w` x `h`, 0 = nothing) a projector `baseline_m`
 /// along `+x` of the camera lights (`true`), rows taken as rectified (Kinect v1, Xtion). A

@@ -9,8 +9,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::spec::Range;
-
 /// The sensor models applied after rendering (see the module's table of presets).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -30,7 +28,7 @@ pub struct SensorSpec {
     /// Focal length times baseline of the disparity, px m (quantisation: 580 px x 0.075 m).
     pub disparity_fb_px_m: f64,
     /// Valid range, m.
-    pub range_m: Range,
+    pub range_m: [f64; 2],
     /// Shadow of the light source (projector, or the second stereo imager): its offset along the
     /// image's `+x` from the camera the depth is registered to, m; the pixels it cannot see
     /// return nothing. 0: none.
@@ -60,7 +58,7 @@ pub struct SensorSpec {
     /// RGB noise standard deviation, 8-bit levels.
     pub rgb_noise: f64,
     /// Exposure gain range.
-    pub exposure: Range,
+    pub exposure: [f64; 2],
 }
 
 /// The preset of a spec without one: the realistic Xtion (issue 28). `clean` reproduces the
@@ -107,7 +105,7 @@ impl SensorSpec {
             preset: "xtion".into(),
             // Fitted on the real PCL frame: 4.7 / 2.1 cm against 5 / 2.5 cm of the layout; the
             // fattening (fit: [2, 1]) set so that generated occlusion200 scenes (tuning seeds
-            // 1-20) show the real frame's object-edge gaps (5.3 / 2.6 px against 5.0 / 3.0).
+            // 1-20) show the real frame's object-edge gaps (5.3 / 2.4 px against 5.0 / 3.0).
             shadow_baseline_m: 0.047,
             occlusion_baseline_m: 0.021,
             edge_fattening_px: [4, 2],
