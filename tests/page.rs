@@ -68,7 +68,9 @@ fn the_browser_demo_runs_the_same_pipeline_as_the_cli() {
                 // click: near an object's edge that may crop another object) answers the same.
                 let (tx, ty) = (f64::from(a.answer.trigger.x_px), f64::from(a.answer.trigger.y_px));
                 let click = demo.gaze_at(tx, ty).expect("gaze");
-                let gazepick_core::session::Outcome::Identified(c) = &click.answer.outcome else { panic!("no objects") };
+                let gazepick_core::session::Outcome::Identified(c) = &click.answer.outcome else {
+                    panic!("no objects")
+                };
                 assert_eq!(d.best.id, c.best.id, "{name}: dwell and click at its point agree");
                 assert_eq!(d.ranking, c.ranking, "{name}: the same ranking, distance for distance");
             }

@@ -141,7 +141,10 @@ pub(crate) fn plan_fixations(
         }
         let amp_deg = log_normal(rng, FREE_SACCADE_DEG, 1.0).clamp(1.0, 30.0);
         let th = rng.uniform(0.0, std::f64::consts::TAU);
-        let next = [(aim_deg[0] + amp_deg * libm::cos(th)).clamp(-25.0, 25.0), (aim_deg[1] + amp_deg * libm::sin(th)).clamp(-15.0, 12.0)];
+        let next = [
+            (aim_deg[0] + amp_deg * libm::cos(th)).clamp(-25.0, 25.0),
+            (aim_deg[1] + amp_deg * libm::sin(th)).clamp(-15.0, 12.0),
+        ];
         let moved = ((next[0] - aim_deg[0]).powi(2) + (next[1] - aim_deg[1]).powi(2)).sqrt();
         aim_deg = next;
         t = end + main_sequence(moved);
