@@ -1,7 +1,7 @@
 //! The catalog and scene specs: the shipped files parse, and bad input names file, line and field.
 
 use gazepick_sim::catalog::Catalog;
-use gazepick_sim::spec::{SceneSpec, DEFAULT_SPEC, OCCLUSION200_SPEC};
+use gazepick_sim::spec::{SceneSpec, SensorSpec, DEFAULT_SPEC, OCCLUSION200_SPEC};
 use gazepick_sim::Error;
 
 #[test]
@@ -117,4 +117,21 @@ fn spec_errors_are_clear_and_impossible_specs_fail_up_front() -> anyhow::Result<
     let m = err_text(tight.pool_indices(&cat, "s.toml"));
     assert!(m.contains("impossible") && m.contains("footprint"), "{m}");
     Ok(())
+}
+
+/// scenes/default.toml lists the xtion preset's fields as comments: uncommented, they are
+/// the preset.
+#[test]
+fn the_default_spec_comments_are_the_xtion_preset() {
+    let text: String = DEFAULT_SPEC
+        .lines()
+        .map(|l| match l.strip_prefix("# ") {
+            Some(rest) if rest.split(" = ").next().is_some_and(|k| SensorSpec::FIELDS.contains(&k)) => rest,
+            _ => l,
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let spec = SceneSpec::parse(&text, "default.toml").expect("spec");
+    assert_eq!(spec.sensor, SensorSpec::xtion());
+    assert!(text.matches("shadow_baseline_m = ").count() == 1, "the comment is there");
 }
