@@ -48,7 +48,6 @@ pub mod render;
 mod render_readback;
 #[cfg(feature = "render")]
 pub mod scene;
-#[cfg(feature = "render")]
 pub mod sensor;
 pub mod spec;
 #[cfg(feature = "render")]
