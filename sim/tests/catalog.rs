@@ -123,10 +123,11 @@ fn spec_errors_are_clear_and_impossible_specs_fail_up_front() -> anyhow::Result<
 /// the preset.
 #[test]
 fn the_default_spec_comments_are_the_xtion_preset() {
+    let fields = toml::Table::try_from(SensorSpec::xtion()).expect("a table");
     let text: String = DEFAULT_SPEC
         .lines()
         .map(|l| match l.strip_prefix("# ") {
-            Some(rest) if rest.split(" = ").next().is_some_and(|k| SensorSpec::FIELDS.contains(&k)) => rest,
+            Some(rest) if rest.split(" = ").next().is_some_and(|k| fields.contains_key(k)) => rest,
             _ => l,
         })
         .collect::<Vec<_>>()

@@ -162,11 +162,11 @@ pub fn depth_image_mm(
                     }
                 }
             }
-            let noisy = if s > 0.0 { z + rng.normal() * (axial_a + axial_c * (z - 0.4) * (z - 0.4)) * s } else { z };
             let noisy = if s > 0.0 {
-                quantize_disparity(noisy, sensor.disparity_fb_px_m, sensor.disparity_step_px)
+                let axial = z + rng.normal() * (axial_a + axial_c * (z - 0.4) * (z - 0.4)) * s;
+                quantize_disparity(axial, sensor.disparity_fb_px_m, sensor.disparity_step_px)
             } else {
-                noisy
+                z
             };
             let mm = (noisy * 1000.0).round();
             if mm >= 1.0 && mm <= f64::from(u16::MAX) {

@@ -74,26 +74,6 @@ impl Default for SensorSpec {
 impl SensorSpec {
     /// The names of the presets.
     pub const PRESETS: [&'static str; 3] = ["xtion", "clean", "d435"];
-    /// The fields of a block.
-    pub const FIELDS: [&'static str; 17] = [
-        "preset",
-        "depth_noise",
-        "axial_noise_m",
-        "lateral_noise_px",
-        "disparity_step_px",
-        "disparity_fb_px_m",
-        "range_m",
-        "shadow_baseline_m",
-        "occlusion_baseline_m",
-        "edge_fattening_px",
-        "border_px",
-        "dark_dropout",
-        "glossy_dropout",
-        "flying_pixels",
-        "colour_shift_px",
-        "rgb_noise",
-        "exposure",
-    ];
 
     /// The sensor of the figures before issue 28: Nguyen noise, edge and grazing dropouts, no
     /// shadows, no border, no material dropouts.
@@ -253,9 +233,5 @@ mod tests {
             let s = SensorSpec::preset(p).expect("preset");
             assert!(s.check(&|k, m| format!("{k}: {m}")).is_ok(), "{p}");
         }
-        let keys: Vec<String> = toml::Table::try_from(SensorSpec::xtion()).expect("table").keys().cloned().collect();
-        let mut fields: Vec<String> = SensorSpec::FIELDS.iter().map(|f| f.to_string()).collect();
-        fields.sort();
-        assert_eq!(keys, fields, "FIELDS lists the struct's fields");
     }
 }
