@@ -1,8 +1,9 @@
 //! `gazepick run LOG.mcap`: the whole method on one log. The robot side (depth -> superquadrics ->
 //! masked crops -> embeddings) and the glasses side (gaze -> dwell trigger -> crops around the
 //! gaze -> embeddings) meet in a [`Session`], in log time: a robot estimate counts as ready at its
-//! frame's stamp plus the time it took (plus `--robot-delay-ms`), a trigger at the gaze sample
-//! that fired it, so whichever comes first waits for the other, as on the robot.
+//! frame's stamp plus the time it took (or a fixed `--robot-latency-ms`: the same answers on any
+//! machine) plus `--robot-delay-ms`, a trigger at the gaze sample that fired it, so whichever
+//! comes first waits for the other, as on the robot.
 //!
 //! Exit codes: 0 at least one trigger answered (sure or unsure); 3 the log was read but no trigger
 //! fired or none had a usable glasses crop; 4 triggers fired but the robot saw no object on the
@@ -251,6 +252,10 @@ pub struct RunArgs {
     /// robot: with a large value the triggers come first and wait).
     #[arg(long, default_value_t = RunOptions::default().robot_delay_ms)]
     pub robot_delay_ms: f64,
+    /// Count each robot estimate as taking this long, ms of log time, instead of the time it
+    /// took here: replays give the same answers on any machine and under any load.
+    #[arg(long)]
+    pub robot_latency_ms: Option<f64>,
     #[command(flatten)]
     pub matching: MatchArgs,
 }
@@ -313,6 +318,7 @@ pub fn process(args: &RunArgs, sink: &mut dyn RunSink) -> Result<Run> {
         },
         robot_period_s: args.robot_period_s,
         robot_delay_ms: args.robot_delay_ms,
+        robot_latency_ms: args.robot_latency_ms,
         head_compensation: !args.no_head_compensation,
         ..args.matching.run_options(&chosen)
     };

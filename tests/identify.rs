@@ -63,7 +63,9 @@ fn on_target(path: &Path, report: &Value) -> Option<(bool, bool)> {
 fn run_identifies_the_gazed_object_in_generated_logs() {
     let (mut answered, mut right, mut sure_right, mut sure) = (0, 0, 0, 0);
     for i in 0..SCENES {
-        let report = run_json(&[s(&log(i))]);
+        // A fixed estimate latency (100 ms; ~20 ms measured here): the order below must not
+        // depend on how loaded the machine is (CI failed on the measured one under load).
+        let report = run_json(&[s(&log(i)), "--robot-latency-ms", "100"]);
         assert_eq!(report["embedder"], "siamese-mobilenetv2", "the committed model is the default");
         assert_eq!(report["estimates"].as_array().map(Vec::len), Some(1));
         for a in report["answers"].as_array().expect("answers") {
@@ -393,6 +395,8 @@ fn bad_logs_get_clear_messages_and_documented_exit_codes() {
     // No gaze, no glasses video.
     rewrite(&l, &p("no_gaze.mcap"), |t, d| (t != "/glasses/gaze").then(|| d.to_vec()), None);
     fails(&["run", s(&p("no_gaze.mcap"))], 1, &["no_gaze.mcap", "glasses side", "no gaze"]);
+    // A latency that is not a duration.
+    fails(&["run", s(&l), "--robot-latency-ms=-5"], 1, &["robot latency (ms)", "-5", ">= 0"]);
     rewrite(&l, &p("no_video.mcap"), |t, d| (t != "/glasses/scene/image").then(|| d.to_vec()), None);
     fails(&["run", s(&p("no_video.mcap"))], 1, &["no glasses scene images"]);
     // Never worn, and gaze outside the scene image: read fine, no trigger (exit 3).

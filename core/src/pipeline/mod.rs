@@ -1,8 +1,9 @@
 //! The whole method on one log, in log time: the robot side (depth -> superquadrics -> masked
 //! crops -> embeddings) and the glasses side (gaze -> dwell trigger -> crops around the gaze ->
 //! embeddings) meet in a [`Session`]. A robot estimate counts as ready at its frame's stamp plus
-//! the time it took (plus [`RunOptions::robot_delay_ms`]), a trigger at the gaze sample that fired
-//! it, so whichever comes first waits for the other, as on the robot.
+//! the time it took (or a fixed [`RunOptions::robot_latency_ms`]), plus
+//! [`RunOptions::robot_delay_ms`]; a trigger at the gaze sample that fired it, so whichever comes
+//! first waits for the other, as on the robot.
 //!
 //! `gazepick run` calls [`run_stream`] (one pass over the log, memory bounded by a few frames;
 //! [`run_log`] on bytes); the browser demo the same stages with everything in hand
@@ -43,6 +44,10 @@ pub struct RunOptions {
     pub robot_period_s: f64,
     /// Extra delay before a robot estimate counts as ready, ms of log time.
     pub robot_delay_ms: f64,
+    /// Count each estimate as taking this long (ms of log time) instead of the time it took:
+    /// a replay whose timing, and so whose answers, do not depend on the machine or its load.
+    /// `None`: the measured time (as on the robot).
+    pub robot_latency_ms: Option<f64>,
     /// Compensate head motion in the fixation detector with the glasses' pose on /tf.
     pub head_compensation: bool,
     /// The depth-to-superquadric stage.
@@ -81,6 +86,7 @@ impl Default for RunOptions {
             glasses: GlassesOptions::default(),
             robot_period_s: 2.0,
             robot_delay_ms: 0.0,
+            robot_latency_ms: None,
             head_compensation: true,
             estimate: EstimateOptions::default(),
             masks: MaskOptions::default(),
@@ -246,6 +252,13 @@ fn check_robot_options(opts: &RunOptions) -> Result<()> {
             message: "must be a number >= 0",
         });
     }
+    if let Some(ms) = opts.robot_latency_ms.filter(|ms| !(ms.is_finite() && *ms >= 0.0)) {
+        return Err(Error::BadOption {
+            name: "robot latency (ms)",
+            value: ms.to_string(),
+            message: "must be a number >= 0",
+        });
+    }
     Ok(())
 }
 
@@ -326,7 +339,7 @@ pub fn estimate_frame(
     let estimate_ms = t1 - t0;
     let rec = EstimateRecord {
         stamp_ns: f.stamp_ns,
-        ready_ns: f.stamp_ns + ((opts.robot_delay_ms + estimate_ms) * 1e6) as i64,
+        ready_ns: f.stamp_ns + ((opts.robot_delay_ms + opts.robot_latency_ms.unwrap_or(estimate_ms)) * 1e6) as i64,
         objects: est.objects.clone(),
         crops: 0,
         estimate_ms,
