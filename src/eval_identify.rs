@@ -2,6 +2,9 @@
 //! through `gazepick-eval`, with its JSON and text reports.
 
 use anyhow::{Context, Result};
+use gazepick_core::matching::confidence::{
+    expected_calibration_error, risk_coverage, ConfidenceModel, ConfidenceModels,
+};
 use gazepick_eval::identify::{identify_eval, scene_seeds, FrameOptions, IdentifyEvalOptions, IdentifyReport};
 
 /// Which generated scenes an evaluation runs on.
@@ -44,6 +47,10 @@ pub struct IdentifyArgs {
     /// Trials per object, each from another standing point.
     #[arg(long, default_value_t = 1)]
     pub trials_per_object: u32,
+    /// Sessions: each scene's trials are one wearer's picks (seeded random order, one
+    /// calibration offset), the learned gaze offset kept from pick to pick.
+    #[arg(long)]
+    pub session: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -54,6 +61,15 @@ pub struct IdentifyArgs {
     /// Scenes of scenes/unseen.toml (objects held out of training) for `top1_unseen`; 0 skips.
     #[arg(long, default_value_t = 50)]
     pub unseen_count: usize,
+    /// Fit the confidence model (the probability that an answer is right, and its pick threshold)
+    /// on these scenes' answers and write it to this file (a new file; never on the protocol's
+    /// own seeds: choose tuning seeds with --seed). Merge it into models/confidence.json to ship
+    /// it.
+    #[arg(long)]
+    pub fit_confidence: Option<std::path::PathBuf>,
+    /// With --fit-confidence: the pick threshold is the lowest whose picks are this precise.
+    #[arg(long, default_value_t = 0.98)]
+    pub fit_precision: f64,
     #[command(flatten)]
     pub frames: FrameArgs,
     #[command(flatten)]
@@ -83,12 +99,23 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
         keep_crops: if args.crops_out.is_some() { 40 } else { LATENCY_TRIALS },
         gravity_noise_deg: frames.gravity_noise_deg,
         frames: FrameOptions { step: frames.frame_step, jpeg_quality: frames.jpeg_quality },
+        session: args.session,
     };
     let bar = crate::progress(count as u64, "scenes");
     let r = identify_eval(&mut l.world, &l.spec, &l.pool, &scene_seeds(seed, count), embedder, &opts, |_| bar.inc(1))?;
     bar.finish_and_clear();
     if let Some(dir) = &args.crops_out {
         write_trial_crops(dir, &r)?;
+    }
+    if let Some(out) = &args.fit_confidence {
+        let what = format!(
+            "eval identify --seed {seed} --count {count}{}",
+            if opts.run.localize.is_some() { " --localize" } else { "" }
+        );
+        let model = fit_confidence(&r, embedder.name(), opts.run.localize.is_some(), args.fit_precision, &what)?;
+        write_new_file(out, &serde_json::to_string_pretty(&model)?)
+            .with_context(|| format!("--fit-confidence {}", out.display()))?;
+        eprintln!("wrote the confidence model fitted on {} answers to {}", r.trials(), out.display());
     }
     let latency = trigger_latency_ms(&r, embedder, &opts.run.identify, &opts.run.crops)?;
     let unseen = unseen_eval(args.unseen_count, catalog, embedder, &opts)?;
@@ -101,6 +128,53 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
     } else {
         print_identify(&v, &l.spec_file, &l.world.renderer.adapter);
     }
+    Ok(())
+}
+
+/// The confidence model fitted on the answers of `r` (L2 1e-2), its threshold the lowest whose
+/// picks are `precision` right; `what` says what it was fitted on.
+fn fit_confidence(
+    r: &IdentifyReport,
+    embedder: &str,
+    localized: bool,
+    precision: f64,
+    what: &str,
+) -> Result<ConfidenceModels> {
+    use gazepick_core::matching::confidence::{fit_logistic, threshold_for_precision, ConfidenceMode, FEATURES};
+    if !(0.0..=1.0).contains(&precision) {
+        anyhow::bail!("--fit-precision {precision}: must be in [0, 1]");
+    }
+    let (x, right): (Vec<[f64; 6]>, Vec<bool>) =
+        r.outcomes.iter().filter_map(|o| o.features.map(|f| (f, o.right()))).unzip();
+    let (weights, bias) = fit_logistic(&x, &right, 1e-2)?;
+    let mut model = ConfidenceModel {
+        embedder: embedder.into(),
+        mode: if localized { ConfidenceMode::Localized } else { ConfidenceMode::Appearance },
+        features: FEATURES.iter().map(|f| f.to_string()).collect(),
+        weights,
+        bias,
+        threshold: 1.0,
+        fitted_on: format!("{what}: {} answers, {} right", right.len(), right.iter().filter(|&&r| r).count()),
+    };
+    let p: Vec<f64> = x.iter().map(|xi| model.probability(xi)).collect();
+    model.threshold = threshold_for_precision(&p, &right, precision).unwrap_or(1.0);
+    Ok(ConfidenceModels { format: gazepick_core::matching::confidence::FORMAT.into(), models: vec![model] })
+}
+
+/// Write `text` to `path`, which must not exist yet (through a temporary file beside it, so a
+/// failed write leaves nothing).
+fn write_new_file(path: &std::path::Path, text: &str) -> Result<()> {
+    if path.exists() {
+        anyhow::bail!("{} exists: not overwritten (remove it or name another file)", path.display());
+    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let mut tmp =
+        tempfile::NamedTempFile::new_in(dir).with_context(|| format!("a temporary file in {}", dir.display()))?;
+    std::io::Write::write_all(&mut tmp, text.as_bytes())?;
+    // A temporary file is private (0600); the result is an ordinary file.
+    #[cfg(unix)]
+    std::fs::set_permissions(tmp.path(), std::os::unix::fs::PermissionsExt::from_mode(0o644))?;
+    tmp.persist_noclobber(path).map_err(|e| e.error).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
@@ -140,6 +214,9 @@ fn report_json(
     unseen: Option<serde_json::Value>,
 ) -> serde_json::Value {
     let (pair, pair_no_mask) = r.pair_metrics();
+    let (coverage, precision) = r.coverage_precision();
+    let (p, right) = r.calibration_data();
+    let thresholds: Vec<f64> = (0..=20).map(|k| f64::from(k) * 0.05).collect();
     // The look-alike families (the two cereals, milks, jams) are where the matching is hardest.
     let split = |some: bool| {
         let (top1, trials) = r.top1_where(|o| (o.lookalikes > 0) == some);
@@ -162,6 +239,14 @@ fn report_json(
         "gaze_nearest_target": r.gaze_nearest_target(),
         "unsure": r.unsure(),
         "sure_precision": r.sure_precision(),
+        "top1_shipped": r.rate_right(),
+        "session": opts.session,
+        "offset_error": r.offset_error(3),
+        "coverage": coverage,
+        "precision_at_coverage": precision,
+        "ece": (!p.is_empty()).then(|| expected_calibration_error(&p, &right, 10)),
+        "confidence_answers": p.len(),
+        "risk_coverage": risk_coverage(&p, &right, &thresholds),
         "pair": pair,
         "pair_no_mask": pair_no_mask,
         "planned": r.planned,
@@ -288,6 +373,21 @@ fn print_identify(v: &serde_json::Value, spec_file: &str, adapter: &str) {
         f("gaze_nearest_target")
     );
     println!("unsure: {:.3} of answers; sure answers right: {:.3}", f("unsure"), f("sure_precision"));
+    println!(
+        "the robot picks (acts without asking) in {:.3} of trials, and {:.3} of those picks are right; expected calibration error of the probability {:.3} over {} answers",
+        f("coverage"),
+        f("precision_at_coverage"),
+        f("ece"),
+        n("confidence_answers")
+    );
+    let oe = &v["offset_error"];
+    if !oe["trials"].is_null() && oe["trials"].as_u64() != Some(0) {
+        println!(
+            "learned gaze offset after {} or more sure picks: median error {:.2} deg against the simulated offset's {:.2} deg ({:.2} of it), over {} trials",
+            oe["after_picks"], oe["median_error_deg"].as_f64().unwrap_or(f64::NAN),
+            oe["median_offset_deg"].as_f64().unwrap_or(f64::NAN), oe["median_ratio"].as_f64().unwrap_or(f64::NAN), oe["trials"]
+        );
+    }
     let split = &v["top1_by_lookalikes"];
     println!(
         "top-1 with a look-alike of the target on the table: {:.3} over {} trials; without: {:.3} over {}",

@@ -347,7 +347,14 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
     let robot_ms = t0.elapsed().as_secs_f64() * 1e3;
     let rays = gazepick_sim::wearer::SceneRays::new(&scene.layout, &l.world.assets)?;
     let egocam = gazepick_sim::egocam::Egocam::new(l.spec.wearer.profile.camera());
-    let ctx = TrialContext { scene: &scene, stamp_ns, rays: &rays, egocam: &egocam, wearer: &l.spec.wearer };
+    let ctx = TrialContext {
+        scene: &scene,
+        stamp_ns,
+        rays: &rays,
+        egocam: &egocam,
+        wearer: &l.spec.wearer,
+        session_offset_deg: None,
+    };
     let estimated = robot.record.objects.clone();
     let t = &scene.truth;
     if !json {
@@ -380,6 +387,8 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
     let (mut right, mut scored) = (0, 0);
     let mut rows = Vec::new();
     for (k, obj) in t.objects.iter().enumerate() {
+        // Each object is gazed at by another wearer (their own calibration offset).
+        robot.main.reset_gaze_offset();
         let r = gaze_trial(&mut l.world, &ctx, &mut robot, k, 0, &opts, false)?;
         let line = match &r {
             TrialResult::NotVisible => format!("{}: no standing point shows it to the wearer", obj.name),
@@ -412,11 +421,13 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
                     "right": ok,
                     "unsure": o.unsure_masked,
                     "confidence": o.confidence_masked,
+                    "probability": o.probability,
+                    "action": if o.picked { "pick" } else { "ask" },
                     "trigger_delay_ms": o.trigger_delay_ms,
                     "superquadric": est.map(|e| e.superquadric),
                 }));
                 format!(
-                    "wearer looks at {:<13} from {:>4.0} deg around the table -> trigger {:.0} ms into the dwell, {} crops -> robot picks object {} ({}){}{}; {}, confidence {:.2}",
+                    "wearer looks at {:<13} from {:>4.0} deg around the table -> trigger {:.0} ms into the dwell, {} crops -> best object {} ({}){}; {}, {}",
                     obj.name,
                     s.trial.azimuth_deg,
                     o.trigger_delay_ms,
@@ -424,9 +435,13 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
                     o.best_masked.map_or("-".into(), |i| i.to_string()),
                     name_of(o.best_masked),
                     pose,
-                    if o.unsure_masked { " (unsure)" } else { "" },
                     if ok { "right" } else { "wrong" },
-                    o.confidence_masked
+                    match (o.picked, o.probability) {
+                        (true, Some(p)) => format!("p {p:.2}: sure, picks it"),
+                        (false, Some(p)) => format!("p {p:.2}: not sure, would ask"),
+                        (true, None) => format!("confidence {:.2}: sure", o.confidence_masked),
+                        (false, None) => format!("confidence {:.2}: unsure", o.confidence_masked),
+                    }
                 )
             }
         };

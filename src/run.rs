@@ -25,7 +25,7 @@ use gazepick_core::matching::onnx::{ModelCard, OnnxEmbedder};
 use gazepick_core::pipeline::{run_stream, RunOptions, RunSink};
 pub use gazepick_core::pipeline::{AnswerRecord, Run, RunReport};
 use gazepick_core::robot::project::MaskOptions;
-use gazepick_core::session::{CropVariant, Outcome};
+use gazepick_core::session::{Action, CropVariant, Outcome};
 
 /// Which masks the robot crops get.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -107,6 +107,15 @@ pub struct MatchArgs {
     /// right and average the two (twice the network's work per crop).
     #[arg(long)]
     pub mirror: bool,
+    /// Pick (act on the answer) when its calibrated probability of being right is at least this;
+    /// ask otherwise. Default: the threshold of the committed confidence model
+    /// (models/confidence.json), chosen on tuning seeds.
+    #[arg(long)]
+    pub pick_threshold: Option<f64>,
+    /// Do not learn the wearer's gaze offset from the sure picks (by default it is learned when
+    /// the glasses are localised, and taken out of later triggers' gaze).
+    #[arg(long)]
+    pub no_offset_learning: bool,
 }
 
 impl MatchArgs {
@@ -181,6 +190,8 @@ impl MatchArgs {
             identify: self.identify_options(chosen),
             glasses_background: chosen.glasses_background,
             localize: self.locate_options(),
+            pick_threshold: self.pick_threshold,
+            gaze_offset: if self.no_offset_learning { None } else { RunOptions::default().gaze_offset },
             ..RunOptions::default()
         }
     }
@@ -338,7 +349,19 @@ fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {
         t.y_px,
         a.answer.glasses_crops
     );
-    let latency = format!("latency {:.1} ms compute + {:.1} ms waiting", a.compute_ms, a.waited_ms);
+    let p = a.answer.probability.map_or(String::new(), |p| format!(" (p right {p:.2})"));
+    let action = match &a.answer.action {
+        Action::Pick { id } => format!("-> pick object {id}{p}"),
+        Action::Ask { candidates } => {
+            let ids: Vec<String> = candidates.iter().map(|c| format!("object {c}")).collect();
+            format!("-> ask: {}?{p}", ids.join(" or "))
+        }
+        Action::Nothing => "-> nothing to pick".into(),
+    };
+    let offset = a.answer.gaze_offset.filter(|o| o.picks > 0).map_or(String::new(), |o| {
+        format!("; gaze offset {:+.1}, {:+.1} deg taken out (from {} picks)", o.offset_deg[0], o.offset_deg[1], o.picks)
+    });
+    let latency = format!("{action}{offset}; latency {:.1} ms compute + {:.1} ms waiting", a.compute_ms, a.waited_ms);
     match &a.answer.outcome {
         Outcome::NoObjects => format!("{head} the robot sees no object on the table; {latency}"),
         Outcome::Identified(id) => {

@@ -186,6 +186,12 @@ export interface RobotObject {
   crop_box_px: BoxPx;
 }
 
+/** What the robot does with an answer (core `session::Action`). */
+export type Action =
+  | { kind: 'pick'; id: number }
+  | { kind: 'ask'; candidates: number[] }
+  | { kind: 'nothing' };
+
 /** The session's answer to one trigger (core `session::Answer`). */
 export interface Answer {
   trigger: TriggerEvent;
@@ -194,6 +200,12 @@ export interface Answer {
   waited_for_estimate: boolean;
   outcome: Outcome;
   object: RobotObject | null;
+  /** Calibrated probability that the best candidate is right (null without a model for the embedder). */
+  probability: number | null;
+  /** Pick when the probability clears the committed threshold, else ask. */
+  action: Action;
+  /** margin, best_distance, gap, localized, gaze_best, gaze_runner_up (core `matching::confidence`). */
+  features: number[] | null;
   /** Only with localisation, which the page does not run. */
   localized?: unknown;
 }

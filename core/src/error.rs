@@ -171,6 +171,16 @@ pub enum Error {
         /// Height, px.
         height: u32,
     },
+    /// A model could not be fitted to the examples given.
+    #[error("fitting the {what} on {examples} examples: {message}")]
+    Fit {
+        /// What was fitted.
+        what: &'static str,
+        /// Examples given.
+        examples: usize,
+        /// Why not.
+        message: String,
+    },
     /// Identification has nothing to choose from.
     #[error("identification: {message}")]
     NoCandidates {

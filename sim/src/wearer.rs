@@ -145,6 +145,32 @@ pub fn plan_trial(
     seed: u64,
     start_ns: i64,
 ) -> Result<Trial> {
+    plan_trial_with_offset(layout, catalog, rays, target, spec, seed, start_ns, None)
+}
+
+/// The calibration offset of a wearer's whole session (`[right, up]` degrees), drawn as a
+/// trial draws its own ([`WearerSpec::calibration_offset_deg`] magnitude, random direction).
+pub fn session_offset_deg(spec: &WearerSpec, session_seed: u64) -> [f64; 2] {
+    let mut rng = SplitMix64::new(session_seed ^ 0x5e55_1011);
+    let mag = rng.uniform(spec.calibration_offset_deg[0], spec.calibration_offset_deg[1]);
+    let dir = rng.uniform(0.0, std::f64::consts::TAU);
+    [mag * libm::cos(dir), mag * libm::sin(dir)]
+}
+
+/// [`plan_trial`] with the calibration offset given (`[right, up]` degrees: one wearer's whole
+/// session, [`session_offset_deg`]) instead of drawn; every other draw is the trial's own, so a
+/// pick of a session is the single-pick trial of the same seed but for its offset.
+#[allow(clippy::too_many_arguments)]
+pub fn plan_trial_with_offset(
+    layout: &Layout,
+    catalog: &Catalog,
+    rays: &SceneRays,
+    target: usize,
+    spec: &WearerSpec,
+    seed: u64,
+    start_ns: i64,
+    offset_deg: Option<[f64; 2]>,
+) -> Result<Trial> {
     let placed = layout.objects.get(target).ok_or_else(|| Error::ImpossibleSpec {
         spec: "wearer".into(),
         reason: format!("target object {target} but the scene holds {} objects", layout.objects.len()),
@@ -172,7 +198,10 @@ pub fn plan_trial(
 
     let offset_mag = rng.uniform(spec.calibration_offset_deg[0], spec.calibration_offset_deg[1]) * DEG;
     let offset_dir = rng.uniform(0.0, std::f64::consts::TAU);
-    eyes.offset_rad = [offset_mag * libm::cos(offset_dir), offset_mag * libm::sin(offset_dir)];
+    eyes.offset_rad = match offset_deg {
+        Some([right, up]) => [right * DEG, up * DEG],
+        None => [offset_mag * libm::cos(offset_dir), offset_mag * libm::sin(offset_dir)],
+    };
     let wb = [
         rng.uniform(spec.white_balance[0], spec.white_balance[1]),
         1.0,

@@ -9,8 +9,10 @@
 //! | [`snap`] | moving a gaze on the table onto the object beside it |
 //! | [`crop`] | a trigger's frames, the gaze in each, the square crops around it |
 //! | [`frames`] | a trigger's crops from any source of scene frames (a log, a renderer) |
+//! | [`calibration`] | the wearer's gaze offset learned from sure picks over a session (implicit calibration) |
 //! | [`localize`] | the glasses' pose from the objects they see and gravity; the gaze's distance to each object (ours) |
 
+pub mod calibration;
 pub mod crop;
 pub mod fixations;
 pub mod frames;

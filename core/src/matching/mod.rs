@@ -6,9 +6,11 @@
 //! | [`onnx`] | the Siamese network (ONNX, run by tract) behind the same trait (feature `onnx`) |
 //! | [`choice`] | an embedder by name (`onnx`, `colour-texture`, `fused`) with its unsure distance and mask rule |
 //! | [`identify`] | nearest robot crop, margin confidence, "unsure", multi-crop fusion |
+//! | [`confidence`] | the calibrated probability that an answer is right (logistic, fitted on tuning seeds), pick or ask, calibration error, risk-coverage |
 
 #[cfg(feature = "onnx")]
 pub mod choice;
+pub mod confidence;
 pub mod embed;
 pub mod identify;
 #[cfg(feature = "onnx")]

@@ -17,6 +17,7 @@ use crate::base::camera::CameraModel;
 use crate::base::cloud::cloud_from_depth;
 use crate::base::gaze::GazeSample;
 use crate::base::image::RgbImage;
+use crate::glasses::calibration::{GazeOffset, OffsetOptions};
 use crate::glasses::crop::GlassesCropOptions;
 use crate::glasses::localize::LocateOptions;
 use crate::glasses::trigger::{DwellOptions, GazeStats, TriggerEvent};
@@ -62,6 +63,15 @@ pub struct RunOptions {
     pub crops: GlassesCropOptions,
     /// Matching.
     pub identify: IdentifyOptions,
+    /// Pick when the calibrated probability is at least this, instead of the confidence model's
+    /// own threshold ([`crate::matching::confidence`]).
+    pub pick_threshold: Option<f64>,
+    /// Learn the wearer's gaze offset from the sure picks and take it out of later triggers'
+    /// gaze ([`crate::glasses::calibration`]; it learns only when the glasses are localised).
+    /// `None`: off.
+    pub gaze_offset: Option<OffsetOptions>,
+    /// The offset's prior, `[right, up]` degrees (a recording's stored offset; zero without).
+    pub gaze_offset_prior_deg: [f64; 2],
     /// Mask the glasses crops' table background with the robot's table colour model (for
     /// embedders that honour masks: the colour-texture baseline; the network sees crops whole).
     pub glasses_background: bool,
@@ -94,6 +104,9 @@ impl Default for RunOptions {
             dwell: DwellOptions::default(),
             crops: GlassesCropOptions::default(),
             identify: IdentifyOptions::default(),
+            pick_threshold: None,
+            gaze_offset: Some(OffsetOptions::default()),
+            gaze_offset_prior_deg: [0.0, 0.0],
             glasses_background: false,
             localize: None,
         }
@@ -252,6 +265,23 @@ fn check_robot_options(opts: &RunOptions) -> Result<()> {
             message: "must be a number >= 0",
         });
     }
+    if let Some(t) = opts.pick_threshold.filter(|t| !(0.0..=1.0).contains(t)) {
+        return Err(Error::BadOption {
+            name: "pick threshold",
+            value: t.to_string(),
+            message: "must be a probability in [0, 1]",
+        });
+    }
+    if let Some(o) = &opts.gaze_offset {
+        o.check()?;
+    }
+    if let Some(v) = opts.gaze_offset_prior_deg.iter().find(|v| !(v.is_finite() && v.abs() <= 20.0)) {
+        return Err(Error::BadOption {
+            name: "gaze offset prior (deg)",
+            value: v.to_string(),
+            message: "must be finite, at most 20 degrees",
+        });
+    }
     if let Some(ms) = opts.robot_latency_ms.filter(|ms| !(ms.is_finite() && *ms >= 0.0)) {
         return Err(Error::BadOption {
             name: "robot latency (ms)",
@@ -406,7 +436,10 @@ fn rgb_camera(f: &RobotFrame, rgb: &Image, base_from_depth: &DAffine3, input: &s
 /// glasses crops' side) when `opts.localize` asks for it. `gazepick run`, the page and the
 /// evaluation all start theirs here.
 pub fn session<'e>(embedder: &'e dyn Embedder, opts: &RunOptions) -> Session<'e> {
-    let session = Session::new(embedder, opts.identify, opts.variant);
+    let mut session = Session::new(embedder, opts.identify, opts.variant).with_pick_threshold(opts.pick_threshold);
+    if let Some(o) = opts.gaze_offset {
+        session = session.with_gaze_offset(GazeOffset::new(opts.gaze_offset_prior_deg, o));
+    }
     match opts.localize {
         Some(l) => session.with_localize(LocateOptions { crop_side_px: opts.crops.side_px, ..l }),
         None => session,

@@ -57,10 +57,15 @@ pub fn answer_trigger(
 ) -> Result<Triggered> {
     let t0 = clock();
     let camera = *glasses.frames.camera();
+    let corrected = session.gaze_offset().map(|o| corrected_gaze(o, &camera, glasses.gaze, &event));
+    let (gaze, event_for_crops) = match &corrected {
+        Some((g, e)) => (g.as_slice(), *e),
+        None => (glasses.gaze, event),
+    };
     let mut crops = trigger_crops(
         glasses.frames,
-        glasses.gaze,
-        &event,
+        gaze,
+        &event_for_crops,
         &opts.crops,
         session.background(),
         opts.localize.is_some(),
@@ -94,6 +99,38 @@ pub fn answer_trigger(
         Err(e) => TriggerOutcome::Skipped(SkippedTrigger { trigger: event, reason: format!("{e}") }),
     };
     Ok(Triggered { outcome, crops })
+}
+
+/// How far around a trigger's fixation its gaze is corrected by the learned offset, ns: more
+/// than the frames before and after it that crops are cut from.
+const CORRECTED_WINDOW_NS: i64 = 1_500_000_000;
+
+/// The gaze samples around `event` (its fixation, and [`CORRECTED_WINDOW_NS`] either side) and
+/// the event itself with `offset` taken out ([`GazeOffset::correct_px`]); a sample that does not
+/// map through the camera keeps its value.
+fn corrected_gaze(
+    offset: &GazeOffset,
+    camera: &CameraModel,
+    gaze: &[GazeSample],
+    event: &TriggerEvent,
+) -> (Vec<GazeSample>, TriggerEvent) {
+    let correct = |x: f32, y: f32| {
+        offset
+            .correct_px(camera, glam::DVec2::new(f64::from(x), f64::from(y)))
+            .map_or((x, y), |p| (p.x as f32, p.y as f32))
+    };
+    let (from, to) = (event.fixation_start_ns - CORRECTED_WINDOW_NS, event.stamp_ns + CORRECTED_WINDOW_NS);
+    let lo = gaze.partition_point(|s| s.stamp_ns < from);
+    let hi = gaze.partition_point(|s| s.stamp_ns <= to);
+    let samples = gaze[lo..hi.max(lo)]
+        .iter()
+        .map(|s| {
+            let (x_px, y_px) = correct(s.x_px, s.y_px);
+            GazeSample { x_px, y_px, ..*s }
+        })
+        .collect();
+    let (x_px, y_px) = correct(event.x_px, event.y_px);
+    (samples, TriggerEvent { x_px, y_px, ..*event })
 }
 
 /// What [`replay`] replays: the robot estimates (from [`robot_estimates`]) with their images, the

@@ -19,7 +19,7 @@ use gazepick_core::pipeline::RunOptions;
 use gazepick_sim::egocam::Egocam;
 use gazepick_sim::scene::{scene_seed, World};
 use gazepick_sim::spec::SceneSpec;
-use gazepick_sim::wearer::SceneRays;
+use gazepick_sim::wearer::{session_offset_deg, SceneRays};
 
 pub use report::{
     best_threshold, median, pair_metrics, AlternativeOutcome, Candidate, IdentifyReport, LocalizeOutcome, Pair,
@@ -44,6 +44,10 @@ pub struct IdentifyEvalOptions {
     pub gravity_noise_deg: f64,
     /// How the glasses frames are made.
     pub frames: FrameOptions,
+    /// Sessions: each scene's trials are one wearer's picks, in a seeded random order, with one
+    /// calibration offset ([`gazepick_sim::wearer::session_offset_deg`]) and the learned offset
+    /// kept from pick to pick. Off: every trial is its own wearer (the offset learner starts over).
+    pub session: bool,
 }
 
 impl Default for IdentifyEvalOptions {
@@ -55,6 +59,7 @@ impl Default for IdentifyEvalOptions {
             keep_crops: 0,
             gravity_noise_deg: 0.5,
             frames: FrameOptions::default(),
+            session: false,
         }
     }
 }
@@ -68,6 +73,19 @@ pub fn scene_seeds(seed: u64, count: usize) -> Vec<u64> {
 /// `gazepick generate` stamps its logs.
 pub fn scene_stamp_ns(index: usize) -> i64 {
     1_000_000_000 * (index as i64 + 1)
+}
+
+/// The order a scene's objects are gazed at: by index, or in sessions a seeded shuffle.
+fn pick_order(objects: usize, scene_seed: u64, session: bool) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..objects).collect();
+    if session {
+        let mut rng = gazepick_core::base::rng::SplitMix64::new(scene_seed ^ 0x0bde_5e55);
+        for i in (1..order.len()).rev() {
+            let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+            order.swap(i, j);
+        }
+    }
+    order
 }
 
 /// Run the protocol on the scenes of `spec` with these seeds ([`scene_seeds`]); `progress(done)`
@@ -91,10 +109,22 @@ pub fn identify_eval(
         let mut robot = robot_side(&scene, embedder, opts, stamp_ns)?;
         let t2 = std::time::Instant::now();
         let rays = SceneRays::new(&scene.layout, &world.assets)?;
-        let ctx = TrialContext { scene: &scene, stamp_ns, rays: &rays, egocam: &egocam, wearer: &spec.wearer };
-        for k in 0..scene.truth.objects.len() {
+        let session_offset_deg = opts.session.then(|| session_offset_deg(&spec.wearer, seed));
+        let ctx = TrialContext {
+            scene: &scene,
+            stamp_ns,
+            rays: &rays,
+            egocam: &egocam,
+            wearer: &spec.wearer,
+            session_offset_deg,
+        };
+        let mut pick = 0;
+        for k in pick_order(scene.truth.objects.len(), seed, opts.session) {
             for j in 0..opts.trials_per_object {
                 report.planned += 1;
+                if !opts.session {
+                    robot.main.reset_gaze_offset();
+                }
                 let keep = report.crops.len() < opts.keep_crops;
                 let mut t = match gaze_trial(world, &ctx, &mut robot, k, j, opts, keep)? {
                     TrialResult::NotVisible => {
@@ -115,6 +145,8 @@ pub fn identify_eval(
                 };
                 report.off_target_triggers += t.off_target;
                 t.outcome.scene_index = i;
+                t.outcome.pick = pick;
+                pick += 1;
                 report.pairs.extend(t.pairs);
                 if keep {
                     report.crops.push(TrialCrops {

@@ -118,6 +118,29 @@ pub struct TrialOutcome {
     /// The localisation step ([`super::IdentifyEvalOptions`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub localized: Option<LocalizeOutcome>,
+    /// The shipped answer's best candidate (with the gaze geometry when localising).
+    pub best: Option<usize>,
+    /// Its calibrated probability of being right (`None` without a confidence model).
+    pub probability: Option<f64>,
+    /// The features that probability came from ([`gazepick_core::matching::confidence::FEATURES`]).
+    pub features: Option<[f64; 6]>,
+    /// Whether the shipped answer's action is `pick` (else `ask`).
+    pub picked: bool,
+    /// Its place among the scene's scored trials (in a session: the wearer's pick number).
+    pub pick: usize,
+    /// The wearer's simulated calibration offset, `[right, up]` degrees.
+    pub true_offset_deg: [f64; 2],
+    /// The learned offset taken out of this trial's gaze (`None`: not learning).
+    pub gaze_offset: Option<gazepick_core::glasses::calibration::OffsetState>,
+    /// Whether this trial's answer updated the learned offset.
+    pub offset_learned: bool,
+}
+
+impl TrialOutcome {
+    /// Whether the shipped answer's best candidate is the target.
+    pub fn right(&self) -> bool {
+        self.target_estimate.is_some() && self.best == self.target_estimate
+    }
 }
 
 /// The median of `v` (the upper one of an even count), `None` when empty. NaNs sort last.
@@ -190,6 +213,21 @@ pub fn best_threshold(pairs: &[(f32, bool)]) -> PairMetrics {
             best
         }
     })
+}
+
+/// The learned gaze offset against the simulated one ([`IdentifyReport::offset_error`]).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct OffsetError {
+    /// Over the trials whose applied offset rests on at least this many picks.
+    pub after_picks: usize,
+    /// Those trials.
+    pub trials: usize,
+    /// Median distance between the learned and the simulated offset, degrees.
+    pub median_error_deg: Option<f64>,
+    /// Median simulated offset, degrees.
+    pub median_offset_deg: Option<f64>,
+    /// Median of error / offset.
+    pub median_ratio: Option<f64>,
 }
 
 /// What the protocol found.
@@ -299,6 +337,41 @@ impl IdentifyReport {
     }
     fn rate(&self, f: impl Fn(&TrialOutcome) -> bool) -> f64 {
         self.outcomes.iter().filter(|o| f(o)).count() as f64 / self.outcomes.len().max(1) as f64
+    }
+    /// How far the learned gaze offset applied to a trial is from the wearer's simulated one,
+    /// over the trials where it rests on at least `picks` sure picks.
+    pub fn offset_error(&self, picks: usize) -> OffsetError {
+        let rows: Vec<(f64, f64)> = self
+            .outcomes
+            .iter()
+            .filter_map(|o| {
+                let g = o.gaze_offset.filter(|g| g.picks >= picks)?;
+                let (e, t) = (g.offset_deg, o.true_offset_deg);
+                Some((((e[0] - t[0]).powi(2) + (e[1] - t[1]).powi(2)).sqrt(), t[0].hypot(t[1])))
+            })
+            .collect();
+        OffsetError {
+            after_picks: picks,
+            trials: rows.len(),
+            median_error_deg: median(rows.iter().map(|r| r.0).collect()),
+            median_offset_deg: median(rows.iter().map(|r| r.1).collect()),
+            median_ratio: median(rows.iter().filter(|r| r.1 > 0.0).map(|r| r.0 / r.1).collect()),
+        }
+    }
+    /// Share of the trials whose shipped answer ([`TrialOutcome::best`]) is right.
+    pub fn rate_right(&self) -> f64 {
+        self.rate(TrialOutcome::right)
+    }
+    /// The shipped answers' probabilities and whether each was right (the trials with a
+    /// probability).
+    pub fn calibration_data(&self) -> (Vec<f64>, Vec<bool>) {
+        self.outcomes.iter().filter_map(|o| o.probability.map(|p| (p, o.right()))).unzip()
+    }
+    /// Share of the shipped answers that are `pick`, and the share of those that are right.
+    pub fn coverage_precision(&self) -> (f64, f64) {
+        let picked: Vec<&TrialOutcome> = self.outcomes.iter().filter(|o| o.picked).collect();
+        let right = picked.iter().filter(|o| o.right()).count();
+        (self.rate(|o| o.picked), if picked.is_empty() { 1.0 } else { right as f64 / picked.len() as f64 })
     }
     /// Table 4 pair metrics at the best-F1 threshold: (masked, plain).
     pub fn pair_metrics(&self) -> (PairMetrics, PairMetrics) {

@@ -26,7 +26,7 @@ use gazepick_core::session::{Answer, CropVariant, Outcome, Session};
 use gazepick_sim::egocam::{EgoOptions, Egocam};
 use gazepick_sim::record::GLASSES_FRAME;
 use gazepick_sim::scene::{Scene, World};
-use gazepick_sim::wearer::{plan_trial, trial_seed, SceneRays, Trial};
+use gazepick_sim::wearer::{plan_trial_with_offset, trial_seed, SceneRays, Trial};
 use gazepick_sim::wearer_spec::WearerSpec;
 
 use super::report::{AlternativeOutcome, Candidate, LocalizeOutcome, Pair, TrialOutcome};
@@ -170,6 +170,9 @@ pub struct TrialContext<'a> {
     pub egocam: &'a Egocam,
     /// The wearer.
     pub wearer: &'a WearerSpec,
+    /// In a session: the wearer's calibration offset for every pick, `[right, up]` degrees
+    /// (`None`: each trial draws its own).
+    pub session_offset_deg: Option<[f64; 2]>,
 }
 
 /// The first trigger during the dwell, and how many fired outside it. With head compensation, the
@@ -227,13 +230,15 @@ pub fn gaze_trial(
     opts: &IdentifyEvalOptions,
     keep_crops: bool,
 ) -> Result<TrialResult> {
-    let TrialContext { scene, stamp_ns, rays, egocam, wearer } = *ctx;
+    let TrialContext { scene, stamp_ns, rays, egocam, wearer, session_offset_deg } = *ctx;
     let count = scene.truth.objects.len();
     let obj =
         scene.truth.objects.get(k).ok_or(Error::NoSuchObject { scene_seed: scene.truth.seed, index: k, count })?;
     let target_estimate = robot.matched(scene, k);
     let seed = trial_seed(scene.truth.seed, obj.id, j);
-    let trial = match plan_trial(&scene.layout, &world.catalog, rays, k, wearer, seed, stamp_ns) {
+    let planned =
+        plan_trial_with_offset(&scene.layout, &world.catalog, rays, k, wearer, seed, stamp_ns, session_offset_deg);
+    let trial = match planned {
         Ok(t) => t,
         Err(gazepick_sim::Error::TargetNotVisible { .. }) => return Ok(TrialResult::NotVisible),
         Err(e) => return Err(e.into()),
@@ -307,6 +312,14 @@ pub fn gaze_trial(
         snapped: truth.snapped,
         snap_hit: truth.snap_hit,
         localized,
+        best: identification(&answer).map(|i| i.best.id),
+        probability: answer.probability,
+        features: answer.features,
+        picked: matches!(answer.action, gazepick_core::session::Action::Pick { .. }),
+        pick: 0,
+        true_offset_deg: trial.calibration_offset_deg,
+        gaze_offset: answer.gaze_offset,
+        offset_learned: answer.offset_learned,
     };
     let masked = im.cloned();
     Ok(TrialResult::Scored(Box::new(ScoredTrial {

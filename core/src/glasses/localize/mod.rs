@@ -154,6 +154,9 @@ pub struct Located {
     /// Per object (input order), how the gaze relates to its visible part (`None`: no pose, or
     /// the object is out of view or hidden).
     pub gaze: Vec<Option<GazeGeometry>>,
+    /// Per object (input order), the centroid of the frame's blob the pose matched to it, px
+    /// (`None`: no pose, or no blob matched): where the object is in the image, measured.
+    pub blob_px: Vec<Option<[f64; 2]>>,
     /// The RANSAC's best hypotheses ([`LocateOptions::alternatives`]; best first, whatever their
     /// matches).
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -245,7 +248,13 @@ pub fn locate_gaze(
             pose: p.clone(),
         })
         .collect();
-    Ok(Located { blobs: kept.len(), pose, gaze, alternatives })
+    let mut blob_px = vec![None; objects.len()];
+    for &(b, o) in pose.iter().flat_map(|p| &p.matches) {
+        if let (Some(slot), Some(blob)) = (blob_px.get_mut(o), kept.get(b)) {
+            *slot = Some(blob.centroid_px);
+        }
+    }
+    Ok(Located { blobs: kept.len(), pose, gaze, blob_px, alternatives })
 }
 
 #[cfg(test)]

@@ -18,6 +18,8 @@ pub struct GazeGeometry {
     pub distance_px: f64,
     /// Distance from the gaze to the centroid of the object's visible part, px.
     pub centre_distance_px: f64,
+    /// That centroid, px.
+    pub centre_px: [f64; 2],
     /// RMS distance of the visible part's pixels from their centroid, px (its size in the image).
     pub spread_px: f64,
     /// Distance from the camera to the object's centre, m.
@@ -65,6 +67,7 @@ pub fn gaze_geometry(
                 object: m.id,
                 distance_px: d2.sqrt(),
                 centre_distance_px: centroid.distance(gaze_px),
+                centre_px: centroid.to_array(),
                 spread_px: (sum_sq / n - centroid.length_squared()).max(0.0).sqrt(),
                 range_m: camera_from_base.transform_point3(objects[m.id].center_m).length(),
             }

@@ -18,9 +18,11 @@ use serde::Serialize;
 
 use crate::base::camera::CameraModel;
 use crate::base::image::{BoxPx, RgbImage};
+use crate::glasses::calibration::{GazeOffset, OffsetState};
 use crate::glasses::crop::GlassesCrop;
 use crate::glasses::localize::{locate_gaze, GazeScene, LocateOptions, Located};
 use crate::glasses::trigger::TriggerEvent;
+use crate::matching::confidence::{committed_models, ConfidenceMode, ConfidenceModel};
 use crate::matching::embed::{CropView, Embedder, Embedding};
 use crate::matching::identify::{identify_with_prior, Identification, IdentifyOptions};
 use crate::robot::background::TableColourModel;
@@ -75,6 +77,24 @@ pub enum Outcome {
     NoObjects,
 }
 
+/// What the robot should do with an answer.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Action {
+    /// Act on it: grasp object `id`.
+    Pick {
+        /// The object.
+        id: usize,
+    },
+    /// Not sure enough: ask the wearer which of these it is (best first).
+    Ask {
+        /// The best two candidates (one when only one object is on the table).
+        candidates: Vec<usize>,
+    },
+    /// Nothing to pick: the robot sees no object.
+    Nothing,
+}
+
 /// The answer to one trigger.
 #[derive(Debug, Clone, Serialize)]
 pub struct Answer {
@@ -90,6 +110,19 @@ pub struct Answer {
     pub outcome: Outcome,
     /// The chosen object (shape and pose), when sure.
     pub object: Option<RobotObject>,
+    /// The calibrated probability that the best candidate is the gazed object
+    /// ([`crate::matching::confidence`]); `None` without a model for this embedder and mode (then
+    /// the action follows the margin rule: pick when sure).
+    pub probability: Option<f64>,
+    /// Pick or ask.
+    pub action: Action,
+    /// The features the probability came from ([`crate::matching::confidence::FEATURES`]).
+    pub features: Option<[f64; 6]>,
+    /// The learned gaze offset taken out of this trigger's gaze before its crops were cut
+    /// ([`Session::with_gaze_offset`]; `None`: not learning).
+    pub gaze_offset: Option<OffsetState>,
+    /// Whether this answer (a pick with the glasses localised) updated the offset.
+    pub offset_learned: bool,
     /// The glasses localised against the robot's objects ([`Session::with_localize`]), when the
     /// trigger came with its frame.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -111,6 +144,7 @@ struct Pending {
     trigger: TriggerEvent,
     crops: Vec<GlassesCrop>,
     scene: Option<TriggerScene>,
+    applied: Option<OffsetState>,
 }
 
 /// The whole glasses frame at a trigger, with what localising the glasses needs
@@ -137,7 +171,13 @@ pub struct Session<'e> {
     background: Option<TableColourModel>,
     pending: Vec<Pending>,
     locate: Option<LocateOptions>,
+    /// `None`: the committed model for the embedder and mode; `Some(None)`: none.
+    confidence: Option<Option<ConfidenceModel>>,
+    pick_threshold: Option<f64>,
+    offset: Option<GazeOffset>,
 }
+
+mod judge;
 
 impl std::fmt::Debug for Session<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -154,7 +194,18 @@ impl std::fmt::Debug for Session<'_> {
 impl<'e> Session<'e> {
     /// A session matching with `embedder`, robot crops of `variant`.
     pub fn new(embedder: &'e dyn Embedder, options: IdentifyOptions, variant: CropVariant) -> Self {
-        Self { embedder, options, variant, view: None, background: None, pending: Vec::new(), locate: None }
+        Self {
+            embedder,
+            options,
+            variant,
+            view: None,
+            background: None,
+            pending: Vec::new(),
+            locate: None,
+            confidence: None,
+            pick_threshold: None,
+            offset: None,
+        }
     }
 
     /// A session that starts from a robot view (and table colour model) kept from an earlier one
@@ -167,7 +218,51 @@ impl<'e> Session<'e> {
         view: RobotView,
         background: Option<TableColourModel>,
     ) -> Self {
-        Self { embedder, options, variant, view: Some(view), background, pending: Vec::new(), locate: None }
+        Self { view: Some(view), background, ..Self::new(embedder, options, variant) }
+    }
+
+    /// Answer with this confidence model (`None`: no probability; pick when sure) instead of the
+    /// committed one for the embedder and mode ([`committed_models`]).
+    pub fn with_confidence(mut self, model: Option<ConfidenceModel>) -> Self {
+        self.confidence = Some(model);
+        self
+    }
+
+    /// Learn the wearer's gaze offset from the sure picks (with the glasses localised), starting
+    /// from `offset` (its prior), and take it out of later triggers' gaze
+    /// ([`crate::glasses::calibration`]; the pipeline applies it before cutting crops).
+    pub fn with_gaze_offset(mut self, offset: GazeOffset) -> Self {
+        self.offset = Some(offset);
+        self
+    }
+
+    /// Forget the learned gaze offset (back to its prior): the next trigger is another wearer's.
+    pub fn reset_gaze_offset(&mut self) {
+        if let Some(o) = self.offset.as_mut() {
+            o.reset();
+        }
+    }
+
+    /// The learned gaze offset, when learning.
+    pub fn gaze_offset(&self) -> Option<&GazeOffset> {
+        self.offset.as_ref()
+    }
+
+    /// Pick when the probability is at least `threshold` instead of the model's threshold.
+    pub fn with_pick_threshold(mut self, threshold: Option<f64>) -> Self {
+        self.pick_threshold = threshold;
+        self
+    }
+
+    /// The confidence model answers are scored with.
+    pub fn confidence_model(&self) -> Option<&ConfidenceModel> {
+        match &self.confidence {
+            Some(m) => m.as_ref(),
+            None => {
+                let mode = if self.locate.is_some() { ConfidenceMode::Localized } else { ConfidenceMode::Appearance };
+                committed_models().find(self.embedder.name(), mode)
+            }
+        }
     }
 
     /// Localise the glasses at every trigger that brings its frame
@@ -233,7 +328,7 @@ impl<'e> Session<'e> {
             .into_iter()
             .map(|p| {
                 let e = self.embed_glasses(&p.trigger, &p.crops)?;
-                self.answer(p.trigger, e, true, p.scene.as_ref())
+                self.answer_and_learn(p.trigger, e, true, p.scene.as_ref(), p.applied)
             })
             .collect()
     }
@@ -284,11 +379,33 @@ impl<'e> Session<'e> {
                     |c| Error::EmptyCrop { what: "glasses crop", width: c.image.width_px, height: c.image.height_px },
                 ));
             }
-            self.pending.push(Pending { trigger, crops: crops.to_vec(), scene });
+            let applied = self.offset.as_ref().map(GazeOffset::state);
+            self.pending.push(Pending { trigger, crops: crops.to_vec(), scene, applied });
             return Ok(None);
         }
         let embeddings = self.embed_glasses(&trigger, crops)?;
-        self.answer(trigger, embeddings, false, scene.as_ref()).map(Some)
+        let applied = self.offset.as_ref().map(GazeOffset::state);
+        self.answer_and_learn(trigger, embeddings, false, scene.as_ref(), applied).map(Some)
+    }
+
+    /// Answer, then learn the gaze offset from the answer when it is a pick (`applied`: the
+    /// offset that was taken out of the trigger's gaze).
+    fn answer_and_learn(
+        &mut self,
+        trigger: TriggerEvent,
+        glasses: Vec<Embedding>,
+        waited: bool,
+        scene: Option<&TriggerScene>,
+        applied: Option<OffsetState>,
+    ) -> Result<Answer> {
+        let mut answer = self.answer(trigger, glasses, waited, scene)?;
+        answer.gaze_offset = applied;
+        if let (Some(offset), Some(sc), Some(applied)) = (self.offset.as_mut(), scene, applied) {
+            if let Some(raw) = judge::pick_residual_deg(&answer, self.view.as_ref(), sc, applied.offset_deg) {
+                answer.offset_learned = offset.learn(raw);
+            }
+        }
+        Ok(answer)
     }
 
     fn answer(
@@ -324,6 +441,10 @@ impl<'e> Session<'e> {
             let object = id.chosen().and_then(|c| view.objects.iter().find(|o| o.id == c)).cloned();
             (Outcome::Identified(id), object)
         };
+        let (probability, action, features) = match &outcome {
+            Outcome::Identified(id) => self.judge(id, view, &prior, localized.as_ref()),
+            Outcome::NoObjects => (None, Action::Nothing, None),
+        };
         Ok(Answer {
             trigger,
             glasses_crops: glasses.len(),
@@ -331,6 +452,11 @@ impl<'e> Session<'e> {
             waited_for_estimate: waited,
             outcome,
             object,
+            probability,
+            action,
+            features,
+            gaze_offset: None,
+            offset_learned: false,
             localized,
         })
     }
