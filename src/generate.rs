@@ -124,6 +124,12 @@ pub struct Args {
     /// scene_camera.json, frames/*.png).
     #[arg(long, requires = "wearer")]
     pub pupil: bool,
+    /// A session: the wearer makes this many picks one after the other in each log (objects in
+    /// a seeded random order, the next object after the last; one calibration offset for the
+    /// whole session), each pick its own `/gazepick/trial`. 1: one trial (at --target).
+    #[arg(long, default_value_t = 1, requires = "wearer", conflicts_with_all = ["pupil", "target"],
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
+    pub picks: usize,
     /// Render every n-th glasses frame only (1: all 30 Hz frames; frames cost ~0.3-0.7 s each
     /// on a software renderer).
     #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
@@ -172,7 +178,7 @@ pub fn run(args: &Args) -> Result<()> {
         // Stamps: scene i at 1 s + i * 1 s, so logs can be merged and stay ordered.
         let stamp_ns = 1_000_000_000 * (i as i64 + 1);
         let glasses = match &ego {
-            Some(ego) => match trial(&mut l, ego, &scene, args, stamp_ns, &stem, &mut dir) {
+            Some(ego) => match trials(&mut l, ego, &scene, args, stamp_ns, &stem, &mut dir) {
                 Ok(g) => Some(g),
                 Err(e) => {
                     result = Err(e.context(format!("scene {i}: wearer trial")));
@@ -186,12 +192,12 @@ pub fn run(args: &Args) -> Result<()> {
         if !no_mcap {
             write_atomic(&mcap, |f| {
                 let mut w = std::io::BufWriter::new(f);
-                let log = glasses.as_ref().map(|(t, frames)| gazepick_sim::record::GlassesLog {
-                    trial: t,
-                    frames,
-                    jpeg_quality: 90,
-                });
-                gazepick_sim::record::write_log(&mut w, &scene, stamp_ns, log)?;
+                let logs: Vec<gazepick_sim::record::GlassesLog<'_>> = glasses
+                    .iter()
+                    .flatten()
+                    .map(|(t, frames)| gazepick_sim::record::GlassesLog { trial: t, frames, jpeg_quality: 90 })
+                    .collect();
+                gazepick_sim::record::write_log(&mut w, &scene, stamp_ns, &logs)?;
                 w.flush()?;
                 Ok(())
             })?;
@@ -206,11 +212,15 @@ pub fn run(args: &Args) -> Result<()> {
             "preview": format!("{stem}.png"),
             "attempts": scene.truth.attempts,
             "pose_hash": scene.truth.pose_hash,
-            "trial": glasses.as_ref().map(|(t, frames)| serde_json::json!({
+            "trial": glasses.as_ref().and_then(|g| g.first()).map(|(t, frames)| serde_json::json!({
                 "target": t.target, "target_name": t.target_name, "seed": t.seed,
                 "dwell_ns": t.dwell_ns, "samples": t.samples.len(), "frames": frames.len(),
                 "pupil": args.pupil.then(|| format!("{stem}_pupil")),
             })),
+            "picks": glasses.as_ref().filter(|g| g.len() > 1).map(|g| g.iter().map(|(t, frames)| serde_json::json!({
+                "target": t.target, "target_name": t.target_name, "seed": t.seed, "start_ns": t.start_ns,
+                "dwell_ns": t.dwell_ns, "frames": frames.len(), "calibration_offset_deg": t.calibration_offset_deg,
+            })).collect::<Vec<_>>()),
             "objects": scene.truth.objects.iter().map(|o| serde_json::json!({
                 "id": o.id, "name": o.name, "visible_fraction": o.visible_fraction, "bbox_px": o.bbox_px,
             })).collect::<Vec<_>>(),
@@ -246,8 +256,12 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-/// Plan and render the wearer trial of one scene; writes its preview strip (and Pupil export).
-fn trial(
+/// A rendered trial: the wearer's plan and its glasses frames.
+type Rendered = (Trial, Vec<(i64, EgoFrame)>);
+
+/// Plan and render the wearer's trials of one scene: one (at `--target` or a drawn object), or a
+/// session of `--picks` chained in time. Writes the first one's preview strip (and Pupil export).
+fn trials(
     l: &mut Loaded,
     ego: &Egocam,
     scene: &Scene,
@@ -255,18 +269,61 @@ fn trial(
     stamp_ns: i64,
     stem: &str,
     dir: &mut OutputDir,
-) -> Result<(Trial, Vec<(i64, EgoFrame)>)> {
+) -> Result<Vec<Rendered>> {
     let n = scene.layout.objects.len();
     if n == 0 {
         bail!("the scene holds no object to look at (objects.count = 0)");
     }
-    let seed = scene.truth.seed ^ 0x7472_6961_6c00_0000;
-    let target = match args.target {
-        Some(t) if t >= n => bail!("--target {t}: the scene holds {n} objects (0..{n})"),
-        Some(t) => t,
-        None => gazepick_core::base::rng::SplitMix64::new(seed).below(n),
-    };
-    let trial = first_trial(l, scene, target, stamp_ns)?;
+    if args.picks == 1 {
+        let seed = scene.truth.seed ^ 0x7472_6961_6c00_0000;
+        let target = match args.target {
+            Some(t) if t >= n => bail!("--target {t}: the scene holds {n} objects (0..{n})"),
+            Some(t) => t,
+            None => gazepick_core::base::rng::SplitMix64::new(seed).below(n),
+        };
+        let trial = first_trial(l, scene, target, stamp_ns)?;
+        return Ok(vec![render_trial(l, ego, scene, args, trial, stem, dir)?]);
+    }
+    // The evaluation's session (`eval identify --session`): its order, offset and trial seeds.
+    let order = gazepick_eval::identify::pick_order(n, scene.truth.seed, true);
+    let offset = gazepick_sim::wearer::session_offset_deg(&l.spec.wearer, scene.truth.seed);
+    let rays = SceneRays::new(&scene.layout, &l.world.assets)?;
+    let mut out: Vec<Rendered> = Vec::with_capacity(args.picks);
+    let mut start_ns = stamp_ns;
+    for (p, &target) in order.iter().cycle().take(args.picks).enumerate() {
+        let object_id = scene.truth.objects.get(target).map_or(target as u32 + 1, |o| o.id);
+        // A second round over the objects draws new trials (the evaluation's trial index).
+        let seed = gazepick_sim::wearer::trial_seed(scene.truth.seed, object_id, (p / n) as u32);
+        let spec = &l.spec.wearer;
+        let trial = gazepick_sim::wearer::plan_trial_with_offset(
+            &scene.layout,
+            &l.world.catalog,
+            &rays,
+            target,
+            spec,
+            seed,
+            start_ns,
+            Some(offset),
+        )
+        .with_context(|| format!("pick {p} (object {target})"))?;
+        start_ns = trial.ns_of(trial.duration_s) + 1_000_000;
+        let keep_preview = if p == 0 { stem.to_string() } else { String::new() };
+        out.push(render_trial(l, ego, scene, args, trial, &keep_preview, dir)?);
+    }
+    Ok(out)
+}
+
+/// Render `trial`'s glasses frames; with a `stem`, write its preview strip (and Pupil export).
+fn render_trial(
+    l: &mut Loaded,
+    ego: &Egocam,
+    scene: &Scene,
+    args: &Args,
+    trial: Trial,
+    stem: &str,
+    dir: &mut OutputDir,
+) -> Result<Rendered> {
+    let target = trial.target;
     let options = EgoOptions {
         max_subframes: l.spec.wearer.max_subframes,
         rgb_noise: l.spec.wearer.rgb_noise,
@@ -293,6 +350,9 @@ fn trial(
     // Preview: robot view with the target's box | the glasses frame in the middle of the dwell
     // with the last second of gaze (measured yellow, truth cyan).
     let mid = (trial.dwell_ns[0] + trial.dwell_ns[1]) / 2;
+    if stem.is_empty() {
+        return Ok((trial, frames));
+    }
     if let Some((stamp, f)) = frames.iter().min_by_key(|(s, _)| (s - mid).abs()) {
         let (w, h) = (scene.frame.width_px, scene.frame.height_px);
         let mut robot = Image::new(w, h, scene.rgb.clone());

@@ -124,7 +124,16 @@ export interface RunReport {
   embedder: string;
   answers: AnswerRecord[];
   skipped: SkippedTrigger[];
+  /** The wearer's gaze offset learned by the end of the replay (null: not learning). */
+  gaze_offset: OffsetState | null;
   warnings: string[];
+}
+
+/** A learned gaze offset (core `glasses::calibration::OffsetState`): [right, up] degrees. */
+export interface OffsetState {
+  offset_deg: [number, number];
+  picks: number;
+  prior_deg: [number, number];
 }
 
 export interface GazeStats {
@@ -206,6 +215,10 @@ export interface Answer {
   action: Action;
   /** margin, best_distance, gap, localized, gaze_best, gaze_runner_up (core `matching::confidence`). */
   features: number[] | null;
+  /** The learned gaze offset taken out of this trigger's gaze (null: not learning). */
+  gaze_offset: OffsetState | null;
+  /** Whether this answer updated the offset (a pick with the glasses localised). */
+  offset_learned: boolean;
   /** Only with localisation, which the page does not run. */
   localized?: unknown;
 }

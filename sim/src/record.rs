@@ -182,11 +182,12 @@ pub fn camera_info(scene: &Scene, stamp: Time) -> CameraInfo {
 /// Write one scene as an MCAP log stamped `stamp_ns`. The writer is finished (summary and
 /// footer written) before this returns.
 pub fn write_scene<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64) -> Result<()> {
-    write_log(out, scene, stamp_ns, None)
+    write_log(out, scene, stamp_ns, &[])
 }
 
-/// Write one scene and, optionally, a wearer trial as an MCAP log; messages in time order.
-pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses: Option<GlassesLog<'_>>) -> Result<()> {
+/// Write one scene and the wearer's trials beside it (none, one, or a session's picks one after
+/// the other, each with its own `/gazepick/trial`) as an MCAP log; messages in time order.
+pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses: &[GlassesLog<'_>]) -> Result<()> {
     let mut w = mcap::WriteOptions::new()
         .profile("ros2")
         .library(concat!("gazepick-sim ", env!("CARGO_PKG_VERSION")))
@@ -232,7 +233,7 @@ pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses:
         (t, depth_ch, depth.encode()),
         (t, truth_ch, truth),
     ];
-    if let Some(g) = glasses {
+    if !glasses.is_empty() {
         let jpeg_schema =
             w.add_schema("sensor_msgs/msg/CompressedImage", "ros2msg", ros2::compressed_image_schema().as_bytes())?;
         let gaze_schema = w.add_schema("gazepick_msgs/msg/Gaze", "ros2msg", ros2::gaze_schema().as_bytes())?;
@@ -242,45 +243,48 @@ pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses:
         let gaze_ch = w.add_channel(gaze_schema, topics::GAZE, "cdr", &none)?;
         let pose_ch = w.add_channel(tf_schema, topics::TF, "cdr", &none)?;
         let trial_ch = w.add_channel(trial_schema, topics::TRIAL, "json", &none)?;
-        let trial = g.trial;
-        let tt = trial.start_ns.max(0) as u64;
-        let c = &trial.camera;
-        let glasses_info = CameraInfo {
-            header: Header { stamp: Time::from_ns(trial.start_ns), frame_id: GLASSES_FRAME.into() },
-            height: c.height_px,
-            width: c.width_px,
-            distortion_model: "rational_polynomial".into(),
-            d: c.distortion_coefficients(),
-            k: [c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0],
-            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            p: [c.fx, 0.0, c.cx, 0.0, 0.0, c.fy, c.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-            binning_x: 0,
-            binning_y: 0,
-            roi: ([0; 4], false),
-        };
-        messages.push((tt, info_ch, glasses_info.encode()));
-        let json = serde_json::to_vec(trial).map_err(|e| Error::Encode { what: "trial", message: e.to_string() })?;
-        messages.push((tt, trial_ch, json));
-        for s in &trial.samples {
-            let gaze = ros2::Gaze {
-                header: Header { stamp: Time::from_ns(s.stamp_ns), frame_id: GLASSES_FRAME.into() },
-                x_px: s.x_px,
-                y_px: s.y_px,
-                worn: s.worn,
+        for g in glasses {
+            let trial = g.trial;
+            let tt = trial.start_ns.max(0) as u64;
+            let c = &trial.camera;
+            let glasses_info = CameraInfo {
+                header: Header { stamp: Time::from_ns(trial.start_ns), frame_id: GLASSES_FRAME.into() },
+                height: c.height_px,
+                width: c.width_px,
+                distortion_model: "rational_polynomial".into(),
+                d: c.distortion_coefficients(),
+                k: [c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0],
+                r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                p: [c.fx, 0.0, c.cx, 0.0, 0.0, c.fy, c.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+                binning_x: 0,
+                binning_y: 0,
+                roi: ([0; 4], false),
             };
-            messages.push((s.stamp_ns.max(0) as u64, gaze_ch, gaze.encode()));
-        }
-        for (stamp, f) in g.frames {
-            let st = Time::from_ns(*stamp);
-            let jpeg = jpeg_rgb(f.width_px, f.height_px, &f.rgb, g.jpeg_quality)?;
-            let msg = ros2::CompressedImage {
-                header: Header { stamp: st, frame_id: GLASSES_FRAME.into() },
-                format: "jpeg".into(),
-                data: jpeg,
-            };
-            let at = (*stamp).max(0) as u64;
-            messages.push((at, image_ch, msg.encode()));
-            messages.push((at, pose_ch, glasses_tf(trial, *stamp).encode()));
+            messages.push((tt, info_ch, glasses_info.encode()));
+            let json =
+                serde_json::to_vec(trial).map_err(|e| Error::Encode { what: "trial", message: e.to_string() })?;
+            messages.push((tt, trial_ch, json));
+            for s in &trial.samples {
+                let gaze = ros2::Gaze {
+                    header: Header { stamp: Time::from_ns(s.stamp_ns), frame_id: GLASSES_FRAME.into() },
+                    x_px: s.x_px,
+                    y_px: s.y_px,
+                    worn: s.worn,
+                };
+                messages.push((s.stamp_ns.max(0) as u64, gaze_ch, gaze.encode()));
+            }
+            for (stamp, f) in g.frames {
+                let st = Time::from_ns(*stamp);
+                let jpeg = jpeg_rgb(f.width_px, f.height_px, &f.rgb, g.jpeg_quality)?;
+                let msg = ros2::CompressedImage {
+                    header: Header { stamp: st, frame_id: GLASSES_FRAME.into() },
+                    format: "jpeg".into(),
+                    data: jpeg,
+                };
+                let at = (*stamp).max(0) as u64;
+                messages.push((at, image_ch, msg.encode()));
+                messages.push((at, pose_ch, glasses_tf(trial, *stamp).encode()));
+            }
         }
     }
     messages.sort_by_key(|m| m.0);

@@ -140,7 +140,7 @@ fn glasses_topics_round_trip() -> anyhow::Result<()> {
         ));
     }
     let mut buf = Cursor::new(Vec::new());
-    write_log(&mut buf, &s, 5_000_000_000, Some(GlassesLog { trial: &trial, frames: &frames, jpeg_quality: 90 }))?;
+    write_log(&mut buf, &s, 5_000_000_000, &[GlassesLog { trial: &trial, frames: &frames, jpeg_quality: 90 }])?;
     let bytes = buf.into_inner();
     // The robot side still reads.
     assert_eq!(read_robot_log(&bytes, &LogOptions::default())?.frames.len(), 1);

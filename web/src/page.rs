@@ -138,6 +138,7 @@ pub(crate) fn empty_report(name: &str) -> RunReport {
         embedder: String::new(),
         answers: Vec::new(),
         skipped: Vec::new(),
+        gaze_offset: None,
         warnings: Vec::new(),
     }
 }

@@ -208,6 +208,8 @@ pub struct RunReport {
     pub answers: Vec<AnswerRecord>,
     /// Triggers without an answer.
     pub skipped: Vec<SkippedTrigger>,
+    /// The wearer's gaze offset learned by the end of the log (`None`: not learning).
+    pub gaze_offset: Option<crate::glasses::calibration::OffsetState>,
     /// Things the run worked around (a missing TF: superquadrics in the camera frame).
     pub warnings: Vec<String>,
 }

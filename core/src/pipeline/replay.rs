@@ -360,6 +360,7 @@ impl<'e> Replayer<'e> {
             embedder: self.embedder,
             answers: self.answers,
             skipped: self.skipped,
+            gaze_offset: self.session.gaze_offset().map(GazeOffset::state),
             warnings: bad_frames_warning(&self.bad_frames).into_iter().collect(),
         })
     }

@@ -75,8 +75,9 @@ pub fn scene_stamp_ns(index: usize) -> i64 {
     1_000_000_000 * (index as i64 + 1)
 }
 
-/// The order a scene's objects are gazed at: by index, or in sessions a seeded shuffle.
-fn pick_order(objects: usize, scene_seed: u64, session: bool) -> Vec<usize> {
+/// The order a scene's objects are gazed at: by index, or in sessions a seeded shuffle
+/// (`generate --wearer --picks` writes the same sessions).
+pub fn pick_order(objects: usize, scene_seed: u64, session: bool) -> Vec<usize> {
     let mut order: Vec<usize> = (0..objects).collect();
     if session {
         let mut rng = gazepick_core::base::rng::SplitMix64::new(scene_seed ^ 0x0bde_5e55);
