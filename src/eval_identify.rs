@@ -67,9 +67,7 @@ pub struct IdentifyArgs {
     /// it.
     #[arg(long)]
     pub fit_confidence: Option<std::path::PathBuf>,
-    /// With --fit-confidence: the pick threshold is the lowest whose picks are this precise.
-    #[arg(long, default_value_t = 0.98)]
-    pub fit_precision: f64,
+
     #[command(flatten)]
     pub frames: FrameArgs,
     #[command(flatten)]
@@ -112,7 +110,7 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
             "eval identify --seed {seed} --count {count}{}",
             if opts.run.localize.is_some() { " --localize" } else { "" }
         );
-        let model = fit_confidence(&r, embedder.name(), opts.run.localize.is_some(), args.fit_precision, &what)?;
+        let model = fit_confidence(&r, embedder.name(), opts.run.localize.is_some(), &what)?;
         write_new_file(out, &serde_json::to_string_pretty(&model)?)
             .with_context(|| format!("--fit-confidence {}", out.display()))?;
         eprintln!("wrote the confidence model fitted on {} answers to {}", r.trials(), out.display());
@@ -131,33 +129,22 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
     Ok(())
 }
 
-/// The confidence model fitted on the answers of `r` (L2 1e-2), its threshold the lowest whose
-/// picks are `precision` right; `what` says what it was fitted on.
-fn fit_confidence(
-    r: &IdentifyReport,
-    embedder: &str,
-    localized: bool,
-    precision: f64,
-    what: &str,
-) -> Result<ConfidenceModels> {
-    use gazepick_core::matching::confidence::{fit_logistic, threshold_for_precision, ConfidenceMode, FEATURES};
-    if !(0.0..=1.0).contains(&precision) {
-        anyhow::bail!("--fit-precision {precision}: must be in [0, 1]");
-    }
+/// The confidence model fitted on the answers of `r` (L2 1e-2) with the default pick threshold
+/// ([`DEFAULT_PICK_THRESHOLD`]); `what` says what it was fitted on.
+fn fit_confidence(r: &IdentifyReport, embedder: &str, localized: bool, what: &str) -> Result<ConfidenceModels> {
+    use gazepick_core::matching::confidence::{fit_logistic, ConfidenceMode, DEFAULT_PICK_THRESHOLD, FEATURES};
     let (x, right): (Vec<[f64; 6]>, Vec<bool>) =
         r.outcomes.iter().filter_map(|o| o.features.map(|f| (f, o.right()))).unzip();
     let (weights, bias) = fit_logistic(&x, &right, 1e-2)?;
-    let mut model = ConfidenceModel {
+    let model = ConfidenceModel {
         embedder: embedder.into(),
         mode: if localized { ConfidenceMode::Localized } else { ConfidenceMode::Appearance },
         features: FEATURES.iter().map(|f| f.to_string()).collect(),
         weights,
         bias,
-        threshold: 1.0,
+        threshold: DEFAULT_PICK_THRESHOLD,
         fitted_on: format!("{what}: {} answers, {} right", right.len(), right.iter().filter(|&&r| r).count()),
     };
-    let p: Vec<f64> = x.iter().map(|xi| model.probability(xi)).collect();
-    model.threshold = threshold_for_precision(&p, &right, precision).unwrap_or(1.0);
     Ok(ConfidenceModels { format: gazepick_core::matching::confidence::FORMAT.into(), models: vec![model] })
 }
 

@@ -271,13 +271,15 @@ pub struct RunArgs {
     pub matching: MatchArgs,
 }
 
-/// The glasses side from a recording folder (Pupil Cloud export or native), frames read lazily.
-fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog> {
+/// The glasses side from a recording folder (Pupil Cloud export or native), frames read lazily,
+/// and a warning when its stored gaze offset is missing, malformed or absurd.
+fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<(GlassesLog, Option<String>)> {
     if !offset_ms.is_finite() || offset_ms.abs() > 1e12 {
         bail!("--glasses-offset-ms {offset_ms}: not a usable offset");
     }
     let r = gazepick_core::io::pupil::read_recording_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
     let (rec, kind) = (r.recording, r.kind);
+    let stored = r.info.as_ref().map_or(Ok(None), |i| i.gaze_offset_px());
     let rec = rec.shifted((offset_ms * 1e6).round() as i64);
     let camera = rec.camera.with_context(|| {
         format!("{}: no scene camera (scene_camera.json or calibration.bin) in the {kind}", dir.display())
@@ -300,14 +302,19 @@ fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<GlassesLog>
     }
     let frames =
         rec.world_stamps_ns.iter().zip(paths).map(|(&t, p)| gazepick_core::io::log::GlassesFrame::file(t, p)).collect();
-    Ok(GlassesLog {
+    // Already applied to the recorded gaze by the Companion app: checked and reported, no prior.
+    let warning = gazepick_core::glasses::calibration::stored_offset_deg(stored, &camera)
+        .err()
+        .map(|w| format!("{}: {w}", dir.display()));
+    let log = GlassesLog {
         image_topic: format!("{}/frames", dir.display()),
         gaze_topic: format!("{} ({kind})", dir.display()),
         frame_id: String::new(),
         camera,
         frames,
         gaze: rec.gaze,
-    })
+    };
+    Ok((log, warning))
 }
 
 /// Run the method on a log, read once as a stream (no printing); `sink` sees the run as it goes.
@@ -334,9 +341,12 @@ pub fn process(args: &RunArgs, sink: &mut dyn RunSink) -> Result<Run> {
         ..args.matching.run_options(&chosen)
     };
     let glasses = args.glasses.as_ref().map(|dir| glasses_from_dir(dir, args.glasses_offset_ms)).transpose()?;
+    let (glasses, warning) = glasses.map_or((None, None), |(g, w)| (Some(g), w));
     let start = Instant::now();
     let clock = || start.elapsed().as_secs_f64() * 1e3;
-    Ok(run_stream(source, &input, glasses, chosen.embedder.as_ref(), &opts, &clock, sink)?)
+    let mut run = run_stream(source, &input, glasses, chosen.embedder.as_ref(), &opts, &clock, sink)?;
+    run.report.warnings.extend(warning);
+    Ok(run)
 }
 
 fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {

@@ -367,6 +367,30 @@ fn recordings_are_checked_alike_in_both_layouts() {
     assert!(code == 1 && err.contains("manifest.json") && err.contains("CRC"), "{code} {err}");
     let (code, err) = run(&["eval", "fixations", s(&neon)]);
     assert_eq!(code, 0, "the real recording: {err}");
+    // A stored gaze offset that is malformed, absurd or missing: a warning, and the run goes on.
+    let info_json = std::fs::read_to_string(export.join("info.json")).expect("info.json");
+    assert!(info_json.contains("\"gaze_offset\""), "the simulated export says no offset was applied");
+    let mut v: serde_json::Value = serde_json::from_str(&info_json).expect("json");
+    for (value, says) in [
+        (Some(serde_json::json!("NaN")), "not two finite numbers"),
+        (Some(serde_json::json!([5000.0, 0.0])), "more than any calibration error"),
+        (None, "no gaze_offset"),
+    ] {
+        let bad = dir.path().join("offset");
+        let _ = std::fs::remove_dir_all(&bad);
+        copy(&export, &bad);
+        copy(&export.join("frames"), &bad.join("frames"));
+        match value {
+            Some(x) => v["gaze_offset"] = x,
+            None => drop(v.as_object_mut().expect("object").remove("gaze_offset")),
+        }
+        std::fs::write(bad.join("info.json"), v.to_string()).expect("write");
+        let out = gazepick(&["run", s(log()), "--glasses", s(&bad), "--json"]);
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        let warnings = report["warnings"].to_string();
+        assert!(warnings.contains("info.json") && warnings.contains(says), "{says}: {warnings}");
+    }
 }
 
 /// A reader that goes away (`gazepick run LOG --json | head`) ends the run as a shell tool ends

@@ -370,6 +370,8 @@ pub fn write_pupil_export(
         "scene_camera": { "width": trial.camera.width_px, "height": trial.camera.height_px, "fps": 30 },
         "glasses": trial.profile.name(),
         "gaze_frequency": trial.samples.len().saturating_sub(1) as f64 / trial.duration_s.max(1e-9),
+        // No offset correction was applied: the simulated calibration offset is in the gaze.
+        "gaze_offset": [0.0, 0.0],
         "generator": concat!("gazepick-sim ", env!("CARGO_PKG_VERSION")),
     });
     let p = dir.join("info.json");

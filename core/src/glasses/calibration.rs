@@ -67,6 +67,36 @@ impl OffsetOptions {
     }
 }
 
+/// A recording's stored gaze offset (`info.json`'s `gaze_offset`, px, as
+/// [`crate::io::neon::RecordingInfo::gaze_offset_px`] reads it) checked against the scene
+/// camera. Pupil Labs' Companion app has already applied it to the recorded gaze ("gaze offset
+/// applied to this recording using the offset correction"), so it is no prior for what is left:
+/// the learner starts from zero either way. `Ok(degrees)` (`[right, up]`, for reports) or
+/// `Err(warning)` when it is missing, malformed or absurd (over 20 degrees).
+pub fn stored_offset_deg(
+    stored: std::result::Result<Option<[f64; 2]>, String>,
+    camera: &CameraModel,
+) -> std::result::Result<[f64; 2], String> {
+    let px = match stored {
+        Ok(Some(px)) => px,
+        Ok(None) => return Err("info.json has no gaze_offset: no stored offset correction".into()),
+        Err(e) => return Err(format!("info.json: {e}; ignored")),
+    };
+    let centre = DVec2::new(camera.cx, camera.cy);
+    // Pupil Labs' offset moves the gaze by +px (x right, y down).
+    let (Some(at), Some(from)) = (pixel_angles(camera, centre + DVec2::from(px)), pixel_angles(camera, centre)) else {
+        return Err(format!("info.json: gaze_offset = {px:?} px leaves the scene camera; ignored"));
+    };
+    let deg = [(at.x - from.x).to_degrees(), (at.y - from.y).to_degrees()];
+    if deg[0].hypot(deg[1]) > 20.0 {
+        return Err(format!(
+            "info.json: gaze_offset = {px:?} px is {:.1} degrees, more than any calibration error (20); ignored",
+            deg[0].hypot(deg[1])
+        ));
+    }
+    Ok(deg)
+}
+
 /// The `[right, up]` angles of a direction in the optical frame, radians (`None` behind the
 /// camera).
 pub fn angles_of(d: DVec3) -> Option<DVec2> {
@@ -280,6 +310,17 @@ mod tests {
         let measured = angles_pixel(&cam, a).expect("projects");
         let corrected = g.correct_px(&cam, measured).expect("corrects");
         assert!(corrected.distance(truth) < 3.0, "{measured} -> {corrected} vs {truth}");
+    }
+
+    #[test]
+    fn stored_offsets_are_checked() {
+        let cam = CameraModel::pupil_invisible();
+        let d = stored_offset_deg(Ok(Some([27.2, 6.6])), &cam).expect("a real one");
+        assert!(d[0] > 1.5 && d[0] < 2.5 && d[1] < 0.0 && d[1] > -1.0, "{d:?}");
+        assert!(stored_offset_deg(Ok(Some([900.0, 0.0])), &cam).expect_err("absurd").contains("20"));
+        assert!(stored_offset_deg(Ok(None), &cam).expect_err("missing").contains("no gaze_offset"));
+        let bad = stored_offset_deg(Err("gaze_offset = \"NaN\" is not two finite numbers (px)".into()), &cam);
+        assert!(bad.expect_err("malformed").contains("NaN"));
     }
 
     #[test]

@@ -411,6 +411,8 @@ pub struct RecordingDir {
     pub recording: GazeRecording,
     /// `"Pupil Cloud export"` or `"native recording"`.
     pub kind: &'static str,
+    /// Its `info.json`, when it has one.
+    pub info: Option<crate::io::neon::RecordingInfo>,
 }
 
 /// Read a glasses recording folder: a Pupil Cloud export when it holds `gaze.csv`, else a
@@ -434,10 +436,19 @@ pub fn read_recording_dir(dir: &std::path::Path) -> Result<RecordingDir> {
         return Err(Error::NotRecording { holds });
     }
     if dir.join("gaze.csv").is_file() {
-        Ok(RecordingDir { recording: read_cloud_dir(dir)?, kind: "Pupil Cloud export" })
+        let recording = read_cloud_dir(dir)?;
+        let path = dir.join("info.json");
+        let info = match path.is_file() {
+            true => {
+                let bytes = crate::base::file::read_capped(&path, crate::io::neon::MAX_FILE_BYTES, "info.json")?;
+                Some(serde_json::from_slice(&bytes).map_err(|error| Error::Json { what: "info.json", error })?)
+            }
+            false => None,
+        };
+        Ok(RecordingDir { recording, kind: "Pupil Cloud export", info })
     } else {
         let native = crate::io::neon::read_native_dir(dir)?;
-        Ok(RecordingDir { recording: native.recording, kind: "native recording" })
+        Ok(RecordingDir { recording: native.recording, kind: "native recording", info: Some(native.info) })
     }
 }
 

@@ -5,7 +5,8 @@
 //! margin to the runner-up, the best appearance distance, and, when the glasses were localised,
 //! how far the gaze is from the best and the second object). Its weights and the threshold are
 //! fitted by [`fit_logistic`] on tuning seeds (`gazepick eval identify --fit-confidence`), never
-//! on the protocol's seeds, one model per embedder and mode; `models/confidence.json` holds the
+//! on the protocol's seeds, one model per embedder and mode, with the pick threshold of
+//! [`DEFAULT_PICK_THRESHOLD`]; `models/confidence.json` holds the
 //! committed ones. The measures that say whether it means something are here too: the expected
 //! calibration error ([`expected_calibration_error`]) and the risk-coverage curve
 //! ([`risk_coverage`]).
@@ -24,6 +25,11 @@ use crate::{Error, Result};
 ///   capped at 1 (0 when not localised);
 /// - `gaze_runner_up`: the same for the runner-up (0 when not localised).
 pub const FEATURES: [&str; 6] = ["margin", "best_distance", "gap", "localized", "gaze_best", "gaze_runner_up"];
+
+/// Pick when the probability of being right is at least this: with a calibrated probability `p`,
+/// picking costs `(1 - p) * wrong` and asking costs `ask`, so picking pays when
+/// `p >= wrong / (wrong + ask)`; 0.9 says a wrong grasp costs nine questions.
+pub const DEFAULT_PICK_THRESHOLD: f64 = 0.9;
 
 /// Gaze distances are divided by this and capped at 1 (Pupil Invisible: 60 px ~ 4.6 degrees).
 pub const GAZE_SCALE_PX: f64 = 60.0;
@@ -248,24 +254,6 @@ pub fn risk_coverage(p: &[f64], right: &[bool], thresholds: &[f64]) -> Vec<Cover
         .collect()
 }
 
-/// The lowest threshold among `p`'s values whose picks are at least `precision` right (the
-/// largest coverage at that precision); `None` when no threshold reaches it.
-pub fn threshold_for_precision(p: &[f64], right: &[bool], precision: f64) -> Option<f64> {
-    let mut pairs: Vec<(f64, bool)> = p.iter().copied().zip(right.iter().copied()).collect();
-    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let (mut picked, mut ok, mut best) = (0usize, 0usize, None);
-    for (i, &(pi, ri)) in pairs.iter().enumerate() {
-        picked += 1;
-        ok += usize::from(ri);
-        // Only between distinct values: a threshold picks all answers at its value.
-        let last_of_value = pairs.get(i + 1).is_none_or(|n| n.0 < pi);
-        if last_of_value && ok as f64 >= precision * picked as f64 {
-            best = Some(pi);
-        }
-    }
-    best
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -314,9 +302,10 @@ mod tests {
         // The same probabilities turned upside down are badly calibrated.
         let wrong: Vec<f64> = p.iter().map(|p| 1.0 - p).collect();
         assert!(expected_calibration_error(&wrong, &y, 10) > 0.3);
-        let t = threshold_for_precision(&p, &y, 0.95).expect("a threshold");
-        let at = risk_coverage(&p, &y, &[t])[0];
-        assert!(at.precision >= 0.95 && at.coverage > 0.1 && at.coverage < 1.0, "{at:?}");
+        // Picking the sure ones is more precise than picking all.
+        let curve = risk_coverage(&p, &y, &[0.0, 0.9]);
+        assert!(curve[0].coverage == 1.0 && curve[1].precision > curve[0].precision + 0.05, "{curve:?}");
+        assert!(curve[1].precision >= 0.9 && curve[1].coverage > 0.1 && curve[1].coverage < 1.0, "{curve:?}");
     }
 
     #[test]

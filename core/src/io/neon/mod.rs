@@ -37,6 +37,24 @@ use streams::{read_events_of_the_eyes, read_extras, read_gaze, read_streams, Tak
 /// Largest file read from a recording folder (a Neon gaze stream is ~1.6 MB per 20 min).
 pub const MAX_FILE_BYTES: u64 = 512 << 20;
 
+impl RecordingInfo {
+    /// The stored gaze offset, px: `Ok(None)` when `info.json` has none, `Err` (the reason, with
+    /// the value) when it is not two finite numbers.
+    pub fn gaze_offset_px(&self) -> std::result::Result<Option<[f64; 2]>, String> {
+        let Some(v) = &self.gaze_offset else { return Ok(None) };
+        let pair: Option<[f64; 2]> = v.as_array().filter(|a| a.len() == 2).and_then(|a| {
+            let x = a[0].as_f64().filter(|x| x.is_finite())?;
+            let y = a[1].as_f64().filter(|y| y.is_finite())?;
+            Some([x, y])
+        });
+        match (v.is_null(), pair) {
+            (true, _) => Ok(None),
+            (false, Some(p)) => Ok(Some(p)),
+            (false, None) => Err(format!("gaze_offset = {v} is not two finite numbers (px)")),
+        }
+    }
+}
+
 /// What `info.json` says (the fields the core uses; Neon and Invisible).
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 pub struct RecordingInfo {
@@ -49,10 +67,12 @@ pub struct RecordingInfo {
     /// Length, ns.
     #[serde(default)]
     pub duration: i64,
-    /// The wearer's gaze offset correction, scene pixels (reported; the gaze files already
-    /// carry what the app computed).
+    /// The wearer's gaze offset correction, scene pixels, as written (Pupil Labs: "gaze offset
+    /// applied to this recording using the offset correction": the gaze files already carry it).
+    /// Kept raw so that a malformed value is a warning ([`RecordingInfo::gaze_offset_px`]), not a
+    /// failed recording.
     #[serde(default)]
-    pub gaze_offset: Option<[f64; 2]>,
+    pub gaze_offset: Option<serde_json::Value>,
     /// Nominal gaze rate, Hz.
     #[serde(default)]
     pub gaze_frequency: Option<f64>,
