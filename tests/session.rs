@@ -101,3 +101,58 @@ fn the_gaze_offset_is_learned_from_sure_picks_and_taken_out_of_later_gaze() {
         "the learned offsets ({learned_error:.2} deg off) are no nearer than none ({no_correction:.2})"
     );
 }
+
+/// `eval identify --session --localize` on a few scenes of seed 31337, JSON.
+fn eval_sessions(extra: &[&str]) -> Value {
+    let base = [
+        "eval",
+        "identify",
+        "--session",
+        "--localize",
+        "--count",
+        "6",
+        "--seed",
+        "31337",
+        "--unseen-count",
+        "0",
+        "--json",
+    ];
+    let out = gazepick(&[&base[..], extra].concat());
+    assert!(out.status.success(), "eval {extra:?}: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+/// The protocol's session variant, the figures' own code: answers pick or ask with a calibrated
+/// probability, the picks are mostly right, the learned offsets rest on picks; and a wearer
+/// without any calibration offset learns (nearly) none and loses nothing by the learning.
+#[test]
+fn sessions_in_the_protocol_pick_ask_and_learn() {
+    let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    let v = eval_sessions(&[]);
+    let (trials, top1, coverage, precision, ece) =
+        (f(&v, "trials"), f(&v, "top1_shipped"), f(&v, "coverage"), f(&v, "precision_at_coverage"), f(&v, "ece"));
+    eprintln!("sessions: {trials} trials, top-1 {top1:.3}, coverage {coverage:.3} at precision {precision:.3}, ECE {ece:.3}, offset {}", v["offset_error"]);
+    assert!(v["session"] == true && trials >= 20.0, "{trials} trials");
+    assert_eq!(f(&v, "confidence_answers"), trials, "every answer has a calibrated probability");
+    // Measured 2026-12-18 (docs/BENCHMARKS.md, "Picks a robot can act on"); floors well below.
+    assert!(top1 >= 0.7, "top-1 {top1:.3}");
+    assert!(coverage >= 0.3 && precision >= 0.85, "coverage {coverage:.3}, precision {precision:.3}");
+    assert!(precision >= top1, "the picks ({precision:.3}) are no more often right than all answers ({top1:.3})");
+    assert!(ece <= 0.2, "expected calibration error {ece:.3}");
+    let curve = v["risk_coverage"].as_array().expect("risk-coverage curve");
+    assert!(curve.len() >= 10 && curve[0]["coverage"] == 1.0, "{curve:?}");
+
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec = dir.path().join("zero-offset.toml");
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/occlusion200.toml")).expect("spec");
+    std::fs::write(&spec, text + "\n[wearer]\ncalibration_offset_deg = [0.0, 0.0]\n").expect("write");
+    let learning = eval_sessions(&["--spec", s(&spec)]);
+    let plain = eval_sessions(&["--spec", s(&spec), "--no-offset-learning"]);
+    let error = learning["offset_error"]["median_error_deg"].as_f64();
+    let (a, b) = (f(&learning, "top1_shipped"), f(&plain, "top1_shipped"));
+    eprintln!("no calibration offset: learned offsets {error:?} deg (median after 3 picks), top-1 {a:.3} learning vs {b:.3} not");
+    // Measured 1.10 deg: the fixation error (1.5 deg per axis) over a few picks.
+    assert!(error.is_none_or(|e| e <= 1.6), "a wearer without offset: the learned one is {error:?} deg");
+    assert!(a >= b - 0.05, "learning an offset that is not there cost top-1: {a:.3} vs {b:.3}");
+}
