@@ -384,7 +384,7 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
             })
             .map_or("-".into(), |o| o.name.clone())
     };
-    let (mut right, mut scored) = (0, 0);
+    let (mut right, mut scored, mut picked, mut picked_right) = (0, 0, 0, 0);
     let mut rows = Vec::new();
     for (k, obj) in t.objects.iter().enumerate() {
         // Each object is gazed at by another wearer (their own calibration offset).
@@ -399,6 +399,8 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
                 let o = &s.outcome;
                 let ok = o.target_estimate.is_some() && o.best_masked == o.target_estimate;
                 right += usize::from(ok);
+                picked += usize::from(o.picked);
+                picked_right += usize::from(o.picked && ok);
                 let est = o.best_masked.and_then(|id| estimated.iter().find(|e| e.id == id));
                 let pose = est.map_or(String::new(), |e| {
                     let c = e.superquadric.center_m;
@@ -450,11 +452,12 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
         }
     }
     if json {
-        let v = serde_json::json!({"seed": seed, "objects": t.objects.len(), "scored": scored, "right": right, "trials": rows});
+        let v = serde_json::json!({"seed": seed, "objects": t.objects.len(), "scored": scored, "right": right, "picked": picked, "picked_right": picked_right, "trials": rows});
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!(
-            "{right} of {scored} right. `gazepick eval identify` runs the paper's 800-trial protocol; `gazepick generate --wearer` writes such trials as MCAP logs for `gazepick run`."
+            "{right} of {scored} right; the robot would act on {picked} ({picked_right} of them right) and ask about {}. `gazepick eval identify` runs the paper's 800-trial protocol; `gazepick generate --wearer` writes such trials as MCAP logs for `gazepick run`.",
+            scored - picked
         );
     }
     Ok(())

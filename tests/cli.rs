@@ -495,7 +495,12 @@ fn demo_gaze_identifies_objects_of_a_generated_scene() {
     for t in trials {
         assert!(t["target"].is_string() && t["confidence"].as_f64().is_some_and(|c| (0.0..=1.0).contains(&c)));
         assert!(t["superquadric"]["size_m"].is_array());
+        assert!(t["probability"].as_f64().is_some_and(|p| p > 0.0 && p < 1.0), "the committed confidence model: {t}");
+        assert!(t["action"] == "pick" || t["action"] == "ask");
     }
+    let picked: Vec<&Value> = trials.iter().filter(|t| t["action"] == "pick").collect();
+    assert_eq!(v["picked"], picked.len());
+    assert!(picked.iter().all(|t| t["probability"].as_f64() >= Some(0.9)), "picks clear the threshold: {v}");
     // The counts agree with the rows; seed 1 is one of the easier scenes (3 of 4 measured with
     // the committed model, 4 of 4 with the first one).
     let right = trials.iter().filter(|t| t["right"] == true).count();

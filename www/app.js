@@ -177,7 +177,15 @@ function describe(a) {
   const obj = state.summary.objects.find((x) => x.id === best.id);
   const shape = obj ? describeObject(obj) : '';
   const head = o.unsure == null ? `Object ${best.id}` : `Unsure; best object ${best.id}`;
-  return `${head}${shape}. Confidence ${o.confidence.toFixed(2)}, distance ${best.distance.toFixed(3)}.`;
+  return `${head}${shape}. ${describeAction(a)}; margin ${o.confidence.toFixed(2)}, distance ${best.distance.toFixed(3)}.`;
+}
+
+/** What the robot would do: pick, or ask between the best two (with the calibrated probability). */
+function describeAction(a) {
+  const p = a.probability == null ? '' : ` (p right ${a.probability.toFixed(2)})`;
+  if (a.action.kind === 'pick') return `The robot picks object ${a.action.id}${p}`;
+  if (a.action.kind === 'ask') return `The robot asks: object ${a.action.candidates.join(' or ')}?${p}`;
+  return 'Nothing to pick';
 }
 
 function showAnswer(a) {
@@ -211,13 +219,21 @@ function showReplay() {
     const o = a.outcome;
     const what = o.kind === 'identified' ? (o.unsure == null ? `object ${o.best.id}` : `unsure (best ${o.best.id})`) : 'no objects';
     li.textContent = `trigger ${a.trigger.id} at (${a.trigger.x_px.toFixed(0)}, ${a.trigger.y_px.toFixed(0)}) px: ${what}, ` +
-      `confidence ${o.confidence?.toFixed(2) ?? '-'}, ${a.compute_ms.toFixed(1)} ms`;
+      `${describeAction(a).toLowerCase()}, ${a.compute_ms.toFixed(1)} ms`;
     li.dataset.object = o.kind === 'identified' && o.unsure == null ? String(o.best.id) : '';
     list.append(li);
   }
   for (const s of r.skipped) {
     const li = document.createElement('li');
     li.textContent = `trigger ${s.trigger.id}: no answer (${s.reason})`;
+    list.append(li);
+  }
+  const g = r.gaze_offset;
+  if (g && r.answers.length) {
+    const li = document.createElement('li');
+    li.className = 'offset';
+    li.textContent = `wearer's gaze offset learned: ${g.offset_deg.map((d) => d.toFixed(1)).join(', ')}° (right, up) from ${g.picks} picks` +
+      (g.picks === 0 ? ' (it is learned from sure picks with the glasses localised; the page answers by appearance)' : '');
     list.append(li);
   }
 }

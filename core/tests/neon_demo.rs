@@ -32,7 +32,7 @@ fn neon_demo_parses_completely() {
     let cam = r.camera.expect("calibration.bin");
     assert_eq!((cam.width_px, cam.height_px), (1600, 1200));
     assert!((cam.fx - 888.411).abs() < 1e-3 && (cam.cy - 618.638).abs() < 1e-3, "{cam:?}");
-    assert_eq!(rec.info.gaze_offset, Some([27.237305, 6.635742]));
+    assert_eq!(rec.info.gaze_offset_px(), Ok(Some([27.237305, 6.635742])));
     assert_eq!(rec.info.gaze_frequency, Some(200.0));
     assert_eq!(rec.info.start_time, 1_760_676_788_219_000_000);
     // Every stream is inside the recording.

@@ -105,12 +105,18 @@ try {
     highlighted: highlighted === '' ? null : Number(highlighted),
     best: answer.outcome.best?.id,
     confidence: answer.outcome.confidence,
+    probability: answer.probability,
+    action: answer.action,
     trigger_to_answer_ms: answer.compute_ms,
     embedder: answer.embedder,
   };
   await page.screenshot({ path: join(shots, 'dwell.png'), fullPage: true });
   assert.equal(Number(highlighted), truth.expected_object,
     `gazed at ${truth.target_name} (object ${truth.expected_object}); the page highlighted ${highlighted}: ${await page.locator('#answer').textContent()}`);
+  // The network's answers carry the committed calibrated probability and say pick or ask.
+  assert.ok(answer.probability > 0 && answer.probability < 1, `probability ${answer.probability}`);
+  assert.ok(['pick', 'ask'].includes(answer.action.kind), JSON.stringify(answer.action));
+  assert.match(await page.locator('#answer').textContent(), /The robot (picks|asks)/);
 
   // The baseline, same dwell by click (the embedder switch works; its answer is reported, not asserted).
   await page.click('#embedder');
