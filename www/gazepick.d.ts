@@ -196,10 +196,21 @@ export interface RobotObject {
 }
 
 /** What the robot does with an answer (core `session::Action`). */
-export type Action =
-  | { kind: 'pick'; id: number }
-  | { kind: 'ask'; candidates: number[] }
-  | { kind: 'nothing' };
+export interface PickAction {
+  kind: 'pick';
+  id: number;
+}
+
+export interface AskAction {
+  kind: 'ask';
+  candidates: number[];
+}
+
+export interface NothingAction {
+  kind: 'nothing';
+}
+
+export type Action = PickAction | AskAction | NothingAction;
 
 /** The session's answer to one trigger (core `session::Answer`). */
 export interface Answer {
