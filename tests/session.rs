@@ -41,12 +41,15 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// The learned offset: it moves only on picks (never on an "ask"), each answer's gaze is
 /// corrected by the offset learned before it (the crops' centres move by it against a run that
-/// does not learn), and by the end of each session it is nearer the simulated offset than no
-/// correction is.
+/// does not learn). Whether it nears the simulated offset is not asserted here: with the
+/// simulated fixation error (1.5 degrees per axis) as large as the offsets (0.5-3), two sessions
+/// of four picks cannot tell (a first version asserted it and passed or failed with the
+/// confidence model's choice of picks); `eval identify --session` measures it over 100 sessions
+/// (docs/BENCHMARKS.md) and `core::glasses::calibration`'s tests hold the estimator to it.
 #[test]
 fn the_gaze_offset_is_learned_from_sure_picks_and_taken_out_of_later_gaze() {
     let index: Value = serde_json::from_slice(&std::fs::read(logs().join("index.json")).expect("index")).expect("json");
-    let (mut learned_error, mut no_correction, mut shifted) = (0.0, 0.0, 0);
+    let (mut learned_error, mut no_correction, mut shifted, mut learned_in_all) = (0.0, 0.0, 0, 0);
     for i in 0..SCENES {
         let log = logs().join(format!("scene_{i:05}.mcap"));
         let picks = index["scenes"][i]["picks"].as_array().expect("picks in the index");
@@ -90,16 +93,20 @@ fn the_gaze_offset_is_learned_from_sure_picks_and_taken_out_of_later_gaze() {
             shifted += 1;
         }
         let end = xy(&learning["gaze_offset"]["offset_deg"]);
+        assert_eq!(
+            learning["gaze_offset"]["picks"].as_u64(),
+            Some(learned),
+            "the report's offset rests on the learned picks"
+        );
+        assert!(end[0].hypot(end[1]) <= 6.0 + 1e-9, "the estimate is capped at 6 degrees: {end:?}");
+        learned_in_all += learned;
         eprintln!("session {i}: simulated offset {truth:?}, learned {end:?} from {learned} picks");
         learned_error += dist(end, truth);
         no_correction += dist([0.0, 0.0], truth);
     }
     eprintln!("learned offsets {learned_error:.2} deg off in all, {no_correction:.2} without correction; {shifted} answers corrected");
+    assert!(learned_in_all >= 2, "only {learned_in_all} picks were learned from");
     assert!(shifted >= 2, "only {shifted} answers were corrected by a learned offset");
-    assert!(
-        learned_error < no_correction,
-        "the learned offsets ({learned_error:.2} deg off) are no nearer than none ({no_correction:.2})"
-    );
 }
 
 /// `eval identify --session --localize` on a few scenes of seed 31337, JSON.
