@@ -158,9 +158,7 @@ fn write_new_file(path: &std::path::Path, text: &str) -> Result<()> {
     let mut tmp =
         tempfile::NamedTempFile::new_in(dir).with_context(|| format!("a temporary file in {}", dir.display()))?;
     std::io::Write::write_all(&mut tmp, text.as_bytes())?;
-    // A temporary file is private (0600); the result is an ordinary file.
-    #[cfg(unix)]
-    std::fs::set_permissions(tmp.path(), std::os::unix::fs::PermissionsExt::from_mode(0o644))?;
+    crate::output::ordinary_permissions(tmp.path())?;
     tmp.persist_noclobber(path).map_err(|e| e.error).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }

@@ -73,7 +73,17 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&mut File) -> Result<()>) ->
         .with_context(|| format!("creating a temporary file in {} for {}", dir.display(), path.display()))?;
     write(tmp.as_file_mut()).with_context(|| format!("writing {}", path.display()))?;
     tmp.as_file().sync_all().ok();
+    ordinary_permissions(tmp.path())?;
     tmp.persist(path).map_err(|e| anyhow!(e.error)).with_context(|| format!("renaming into {}", path.display()))?;
+    Ok(())
+}
+
+/// Give a finished temporary file an ordinary file's permissions (0644) before it is renamed
+/// into place: temporary files are created private (0600), and outputs are meant to be shared.
+pub fn ordinary_permissions(path: &Path) -> Result<()> {
+    #[cfg(unix)]
+    std::fs::set_permissions(path, std::os::unix::fs::PermissionsExt::from_mode(0o644))
+        .with_context(|| format!("setting the permissions of {}", path.display()))?;
     Ok(())
 }
 
@@ -196,6 +206,13 @@ mod tests {
         assert_eq!(names.len(), 4, "a temporary file was left: {names:?}");
         write_atomic(&out, |f| Ok(std::io::Write::write_all(f, b"new")?)).expect("write");
         assert_eq!(std::fs::read(&out).expect("read"), b"new");
+        // An ordinary file, readable by others (temporary files are created 0600).
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&out).expect("stat").permissions().mode() & 0o777;
+            assert_eq!(mode, 0o644, "mode {mode:o}");
+        }
     }
 
     #[test]
