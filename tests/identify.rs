@@ -575,7 +575,10 @@ fn the_evaluation_and_run_on_logs_choose_the_same_object_per_trial() {
                 continue;
             };
             assert_eq!(o["trial_seed"], trial["seed"], "scene {i} target {name}: another trial");
-            let report = run_json(&[s(&path), "--localize"]);
+            // The evaluation answers the dwell's trigger only, each trial a new wearer; the run
+            // answers every trigger of the log and would learn a gaze offset from the picks
+            // before the dwell. Off here, so both answer the dwell from the same crops.
+            let report = run_json(&[s(&path), "--localize", "--no-offset-learning"]);
             let dwell: Vec<i64> =
                 trial["dwell_ns"].as_array().expect("dwell").iter().filter_map(Value::as_i64).collect();
             let answer = report["answers"].as_array().expect("answers").iter().find(|a| {
