@@ -160,6 +160,6 @@ fn sessions_in_the_protocol_pick_ask_and_learn() {
     let (a, b) = (f(&learning, "top1_shipped"), f(&plain, "top1_shipped"));
     eprintln!("no calibration offset: learned offsets {error:?} deg (median after 3 picks), top-1 {a:.3} learning vs {b:.3} not");
     // Measured 1.10 deg: the fixation error (1.5 deg per axis) over a few picks.
-    assert!(error.is_none_or(|e| e <= 1.6), "a wearer without offset: the learned one is {error:?} deg");
+    assert!(error.is_some_and(|e| e <= 1.6), "a wearer without offset: the learned one is {error:?} deg");
     assert!(a >= b - 0.05, "learning an offset that is not there cost top-1: {a:.3} vs {b:.3}");
 }

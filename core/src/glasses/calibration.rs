@@ -237,17 +237,8 @@ impl GazeOffset {
             return Some(px);
         }
         let a = pixel_angles(camera, px)?;
-        angles_pixel(camera, a - self.estimate_deg.to_radians_vec())
-    }
-}
-
-trait ToRadiansVec {
-    fn to_radians_vec(self) -> Self;
-}
-
-impl ToRadiansVec for DVec2 {
-    fn to_radians_vec(self) -> Self {
-        DVec2::new(self.x.to_radians(), self.y.to_radians())
+        let offset_rad = DVec2::new(self.estimate_deg.x.to_radians(), self.estimate_deg.y.to_radians());
+        angles_pixel(camera, a - offset_rad)
     }
 }
 

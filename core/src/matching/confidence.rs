@@ -260,7 +260,7 @@ mod tests {
     use crate::base::rng::SplitMix64;
 
     /// Answers drawn from a known logistic model: the fit recovers its weights, its
-    /// probabilities are calibrated, and a threshold for 95 % precision delivers it.
+    /// probabilities are calibrated, and picking the sure ones is more precise than picking all.
     #[test]
     fn the_fit_recovers_a_known_model_and_is_calibrated() {
         let truth = [4.0, -1.0, 0.0, 0.0, -2.0, 1.5];

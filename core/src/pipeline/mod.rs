@@ -251,7 +251,8 @@ pub fn robot_estimates(
     Ok((out, images, warnings))
 }
 
-/// Check the robot period and delay of `opts`.
+/// Check the robot period, delay and latency, the pick threshold and the gaze offset's options
+/// of `opts`.
 fn check_robot_options(opts: &RunOptions) -> Result<()> {
     if !(opts.robot_period_s.is_finite() && opts.robot_period_s >= 0.0) {
         return Err(Error::BadOption {

@@ -57,7 +57,9 @@ pub fn answer_trigger(
 ) -> Result<Triggered> {
     let t0 = clock();
     let camera = *glasses.frames.camera();
-    let corrected = session.gaze_offset().map(|o| corrected_gaze(o, &camera, glasses.gaze, &event));
+    // Nothing to take out before the first pick: no copy of the gaze.
+    let learned = session.gaze_offset().filter(|o| o.offset_deg() != [0.0, 0.0]);
+    let corrected = learned.map(|o| corrected_gaze(o, &camera, glasses.gaze, &event));
     let (gaze, event_for_crops) = match &corrected {
         Some((g, e)) => (g.as_slice(), *e),
         None => (glasses.gaze, event),
