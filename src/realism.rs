@@ -134,7 +134,7 @@ pub fn run(args: &Args) -> Result<()> {
             let noise = f
                 .noise
                 .as_ref()
-                .map(|n| json!({"axial_noise_m": n.axial_noise_m, "bands": n.bands, "residual": n.residual}));
+                .map(|n| json!({"axial_noise_m": n.axial_noise_m, "bands": n.bands, "residual": n.residual, "bands_mm": n.bands_mm}));
             out["fit"] = json!({"sensor": f.sensor, "noise": noise});
         }
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -154,7 +154,17 @@ pub fn run(args: &Args) -> Result<()> {
             }
             None if !args.json => {
                 let noise = f.noise.as_ref().map_or("noise: the preset's (no plane band to fit)".to_string(), |n| {
-                    format!("noise over {} plane bands, {:.0} % RMS off", n.bands, 100.0 * n.residual)
+                    let bands: Vec<String> = n
+                        .bands_mm
+                        .iter()
+                        .map(|[from, to, real, sim]| format!("{from:.1}-{to:.1} m {real:.2} -> {sim:.2}"))
+                        .collect();
+                    format!(
+                        "noise over {} plane bands, {:.0} % RMS off; robust mm, real -> regenerated: {}",
+                        n.bands,
+                        100.0 * n.residual,
+                        bands.join(", ")
+                    )
                 });
                 println!(
                     "\n# fitted to {} (shadows, edge fattening, border; {noise}; the rest from --preset {})",
@@ -186,13 +196,25 @@ struct RealismMean {
     scenes: usize,
     valid_fraction: f64,
     table_region_valid_fraction: f64,
+    registered_region_valid_fraction: f64,
     far_left_object_edge_gap_px: f64,
     far_right_object_edge_gap_px: f64,
     far_left_gap_slope: f64,
     far_right_gap_slope: f64,
     flying_fraction: f64,
-    /// `(from m, to m, mean RMS mm, scenes)` per band.
-    plane_noise: Vec<(f32, f32, f64, usize)>,
+    /// Per band, the means over the scenes that have it.
+    plane_noise: Vec<BandMean>,
+}
+
+/// One range band's plane noise, averaged over the scenes that have it.
+#[derive(Debug, Default, serde::Serialize)]
+struct BandMean {
+    from_m: f32,
+    to_m: f32,
+    rms_mm: f64,
+    robust_mm: f64,
+    mean_mm: f64,
+    scenes: usize,
 }
 
 impl RealismMean {
@@ -201,20 +223,30 @@ impl RealismMean {
             let v: Vec<f64> = rows.iter().filter_map(|r| f(r)).collect();
             v.iter().sum::<f64>() / v.len().max(1) as f64
         };
-        let mut bands: Vec<(f32, f32, f64, usize)> = Vec::new();
+        let mut bands: Vec<BandMean> = Vec::new();
         for b in rows.iter().flat_map(|r| &r.plane_noise) {
-            match bands.iter_mut().find(|x| x.0 == b.from_m) {
-                Some(x) => (x.2, x.3) = (x.2 + b.rms_mm, x.3 + 1),
-                None => bands.push((b.from_m, b.to_m, b.rms_mm, 1)),
-            }
+            let i = match bands.iter().position(|x| x.from_m == b.from_m) {
+                Some(i) => i,
+                None => {
+                    bands.push(BandMean { from_m: b.from_m, to_m: b.to_m, ..BandMean::default() });
+                    bands.len() - 1
+                }
+            };
+            let x = &mut bands[i];
+            (x.rms_mm, x.robust_mm, x.mean_mm, x.scenes) =
+                (x.rms_mm + b.rms_mm, x.robust_mm + b.robust_mm, x.mean_mm + b.mean_mm, x.scenes + 1);
         }
-        bands.iter_mut().for_each(|b| b.2 /= b.3 as f64);
-        bands.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for b in &mut bands {
+            let n = b.scenes as f64;
+            (b.rms_mm, b.robust_mm, b.mean_mm) = (b.rms_mm / n, b.robust_mm / n, b.mean_mm / n);
+        }
+        bands.sort_by(|a, b| a.from_m.total_cmp(&b.from_m));
         let edge = |s: &Steps| (s.object_edges.count > 0).then_some(s.object_edges.median_gap_px);
         Self {
             scenes: rows.len(),
             valid_fraction: mean(&|r| Some(r.valid_fraction)),
             table_region_valid_fraction: mean(&|r| Some(r.table_region_valid_fraction)),
+            registered_region_valid_fraction: mean(&|r| Some(r.registered_region_valid_fraction)),
             far_left_object_edge_gap_px: mean(&|r| edge(&r.far_left)),
             far_right_object_edge_gap_px: mean(&|r| edge(&r.far_right)),
             far_left_gap_slope: mean(&|r| r.far_left.gap_line.map(|l| l[0])),
@@ -226,9 +258,19 @@ impl RealismMean {
 }
 
 fn print_table(rows: &[(String, Realism)], mean: Option<&RealismMean>) {
+    let band = |from_m: f32, to_m: f32, rms_mm: f64, robust_mm: f64| {
+        format!("{from_m:.1}-{to_m:.1} m: {rms_mm:.2} ({robust_mm:.2})")
+    };
     println!(
-        "{:<44} {:>6} {:>6} | {:>15} | {:>21} | {:>21} | {:>7} | plane noise mm by range",
-        "input", "valid", "table", "border l t r b", "far left: edges med th k", "far right: edges med th k", "flying"
+        "{:<44} {:>6} {:>6} {:>6} | {:>15} | {:>21} | {:>21} | {:>7} | plane noise mm by range: rms (robust)",
+        "input",
+        "valid",
+        "table",
+        "inside",
+        "border l t r b",
+        "far left: edges med th k",
+        "far right: edges med th k",
+        "flying"
     );
     let side = |s: &Steps| {
         let k = s.gap_line.map_or("-".to_string(), |l| format!("{:.2}", l[0]));
@@ -238,14 +280,14 @@ fn print_table(rows: &[(String, Realism)], mean: Option<&RealismMean>) {
         )
     };
     for (name, r) in rows {
-        let noise: Vec<String> =
-            r.plane_noise.iter().map(|b| format!("{:.1}-{:.1} m: {:.2}", b.from_m, b.to_m, b.rms_mm)).collect();
+        let noise: Vec<String> = r.plane_noise.iter().map(|b| band(b.from_m, b.to_m, b.rms_mm, b.robust_mm)).collect();
         let [l, t, rt, b] = r.border_px;
         println!(
-            "{:<44} {:>5.1}% {:>5.1}% | {:>3} {:>3} {:>3} {:>3} | {:>21} | {:>21} | {:>6.3}% | {}",
+            "{:<44} {:>5.1}% {:>5.1}% {:>5.1}% | {:>3} {:>3} {:>3} {:>3} | {:>21} | {:>21} | {:>6.3}% | {}",
             name,
             100.0 * r.valid_fraction,
             100.0 * r.table_region_valid_fraction,
+            100.0 * r.registered_region_valid_fraction,
             l,
             t,
             rt,
@@ -257,12 +299,13 @@ fn print_table(rows: &[(String, Realism)], mean: Option<&RealismMean>) {
         );
     }
     if let Some(m) = mean {
-        let noise: Vec<String> = m.plane_noise.iter().map(|b| format!("{:.1}-{:.1} m: {:.2}", b.0, b.1, b.2)).collect();
+        let noise: Vec<String> = m.plane_noise.iter().map(|b| band(b.from_m, b.to_m, b.rms_mm, b.robust_mm)).collect();
         println!(
-            "{:<44} {:>5.1}% {:>5.1}% | {:>15} | {:>10.1} {:>10.2} | {:>10.1} {:>10.2} | {:>6.3}% | {}",
+            "{:<44} {:>5.1}% {:>5.1}% {:>5.1}% | {:>15} | {:>10.1} {:>10.2} | {:>10.1} {:>10.2} | {:>6.3}% | {}",
             format!("mean of {} generated", m.scenes),
             100.0 * m.valid_fraction,
             100.0 * m.table_region_valid_fraction,
+            100.0 * m.registered_region_valid_fraction,
             "",
             m.far_left_object_edge_gap_px,
             m.far_left_gap_slope,
@@ -272,5 +315,6 @@ fn print_table(rows: &[(String, Realism)], mean: Option<&RealismMean>) {
             noise.join(", ")
         );
     }
+    println!("table: valid over the table's region; inside: the same inside the registration border");
     println!("edges: steps predicted 8-16 px at a 7.5 cm baseline (count, median gap, median prediction); k: gap per predicted px");
 }

@@ -539,6 +539,8 @@ fn realism_measures_the_real_frame_and_generated_ones() {
     // border; bands beside object edges on both sides, the far-left (projector) ones wider.
     assert!((f(0, "valid_fraction") - 0.786).abs() < 0.005, "{}", rows[0]);
     assert!((f(0, "table_region_valid_fraction") - 0.897).abs() < 0.01, "{}", rows[0]);
+    // Inside the registration border (the table's region of the real frame reaches into it).
+    assert!((f(0, "registered_region_valid_fraction") - 0.924).abs() < 0.01, "{}", rows[0]);
     assert_eq!(rows[0]["realism"]["border_px"], serde_json::json!([23, 20, 33, 17]));
     let edge = |r: &Value, side: &str| r["realism"][side]["object_edges"]["median_gap_px"].as_f64().unwrap_or(f64::NAN);
     assert_eq!((edge(&rows[0], "far_left"), edge(&rows[0], "far_right")), (5.0, 3.0), "{}", rows[0]);
@@ -555,6 +557,22 @@ fn realism_measures_the_real_frame_and_generated_ones() {
     assert!((m("valid_fraction") - 0.786).abs() < 0.05, "{mean}");
     assert!((m("far_left_object_edge_gap_px") - 5.0).abs() <= 1.0, "{mean}");
     assert!((m("far_right_object_edge_gap_px") - 3.0).abs() <= 1.0, "{mean}");
+    // Like content: the table's region inside the registration border within 5 points; the
+    // plane's noise (robust: the real floor's offsets and the simulated table's front face are
+    // not noise) within 25 % in each band from 0.4 to 1.6 m.
+    assert!((m("registered_region_valid_fraction") - f(0, "registered_region_valid_fraction")).abs() < 0.05, "{mean}");
+    let real_bands = out["frames"][0]["realism"]["plane_noise"].as_array().cloned().unwrap_or_default();
+    let generated_bands = mean["plane_noise"].as_array().cloned().unwrap_or_default();
+    let mut compared = 0;
+    for real in real_bands.iter().filter(|b| b["to_m"].as_f64().is_some_and(|t| t < 1.7)) {
+        let from = real["from_m"].as_f64();
+        let generated = generated_bands.iter().find(|b| b["from_m"].as_f64() == from).expect("the band is generated");
+        let ratio =
+            generated["robust_mm"].as_f64().unwrap_or(f64::NAN) / real["robust_mm"].as_f64().unwrap_or(f64::NAN);
+        assert!((ratio - 1.0).abs() <= 0.25, "{real} against {generated}");
+        compared += 1;
+    }
+    assert_eq!(compared, 4, "{real_bands:?}");
     // --fit: the baselines of a Kinect v1's layout (projector 5 cm, IR camera 2.5 cm from the
     // colour camera), within 10 %; into a new file a spec takes, never over an existing one.
     let tmp = tempfile::tempdir().expect("tmp");
@@ -571,6 +589,16 @@ fn realism_measures_the_real_frame_and_generated_ones() {
     assert!((s.shadow_baseline_m - 0.05).abs() < 0.005, "{text}");
     assert!((s.occlusion_baseline_m - 0.025).abs() < 0.0025 + 0.002, "{text}");
     assert_eq!(s.border_px, [23, 20, 33, 17]);
+    // The frame's own table regenerated through the fitted noise: within 25 % in every band.
+    let run = gazepick(&["realism", pcd.to_str().unwrap_or_default(), "--fit", "--json"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let noise = &stdout_json(&run)["fit"]["noise"];
+    let bands = noise["bands_mm"].as_array().cloned().unwrap_or_default();
+    assert!(bands.len() >= 4, "{noise}");
+    for b in &bands {
+        let (real, regenerated) = (b[2].as_f64().unwrap_or(f64::NAN), b[3].as_f64().unwrap_or(f64::NAN));
+        assert!((regenerated / real - 1.0).abs() <= 0.25, "{noise}");
+    }
     let again = fit(&block);
     assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("exists"));
     assert_eq!(std::fs::read_to_string(&block).expect("block"), text, "the first fit is kept");

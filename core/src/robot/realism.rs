@@ -88,8 +88,16 @@ pub struct RangeNoise {
     pub to_m: f32,
     /// Plane inliers in the band.
     pub points: usize,
-    /// RMS distance to the plane, mm.
+    /// RMS distance to the plane, mm: noise and whatever keeps the surface off one plane.
     pub rms_mm: f64,
+    /// Mean signed distance to the plane, mm: the band's systematic part (a sensor's depth
+    /// distortion, a floor that is not flat).
+    pub mean_mm: f64,
+    /// The noise alone: `1.4826 x` the median absolute deviation about the band's median, mm.
+    pub robust_mm: f64,
+    /// Median cosine between the rays and the plane's normal: how obliquely the band is seen
+    /// (an axial noise shows `cos` times itself off the plane).
+    pub median_cos_incidence: f64,
 }
 
 /// How a frame fails.
@@ -102,6 +110,10 @@ pub struct Realism {
     /// Valid fraction over the table's region (the box of the plane inliers' pixels: table and
     /// objects on it), where real and simulated frames hold the same kind of content.
     pub table_region_valid_fraction: f64,
+    /// The same inside the registered area (the table's region less [`Realism::border_px`]): a
+    /// real table that fills the frame reaches into the registration border, a simulated one
+    /// need not, so this is the figure to hold like content against.
+    pub registered_region_valid_fraction: f64,
     /// Steps with the farther side on the right (`+u`).
     pub far_right: Steps,
     /// Steps with the farther side on the left.
@@ -148,23 +160,29 @@ pub fn measure(depth: &DepthImage, camera: &CameraModel, opts: &RealismOptions) 
     }
     let cloud = cloud_from_depth(depth, camera, &glam::DAffine3::IDENTITY)?;
     let (plane_noise, region) = plane_noise(&cloud.points, w, opts);
-    let region_valid = match region {
-        Some([u0, v0, u1, v1]) => {
-            let n = (u1 - u0 + 1) * (v1 - v0 + 1);
-            let ok = (v0..=v1).flat_map(|v| (u0..=u1).map(move |u| (u, v))).filter(|&(u, v)| z(u, v).is_some()).count();
-            ok as f64 / n.max(1) as f64
+    let border_px = border(&|u, v| z(u, v).is_some(), w, h);
+    let valid_in = |[u0, v0, u1, v1]: [usize; 4]| {
+        if u1 < u0 || v1 < v0 {
+            return 0.0;
         }
-        None => 0.0,
+        let n = (u1 - u0 + 1) * (v1 - v0 + 1);
+        let ok = (v0..=v1).flat_map(|v| (u0..=u1).map(move |u| (u, v))).filter(|&(u, v)| z(u, v).is_some()).count();
+        ok as f64 / n as f64
     };
+    let [l, t, r, b] = border_px.map(|p| p as usize);
+    let registered = region.map(|[u0, v0, u1, v1]| {
+        [u0.max(l), v0.max(t), u1.min(w.saturating_sub(1 + r)), v1.min(h.saturating_sub(1 + b))]
+    });
     Ok(Realism {
         size_px: [depth.width_px, depth.height_px],
         valid_fraction: valid as f64 / (w * h).max(1) as f64,
-        table_region_valid_fraction: region_valid,
+        table_region_valid_fraction: region.map_or(0.0, valid_in),
+        registered_region_valid_fraction: registered.map_or(0.0, valid_in),
         far_right: steps(&right),
         far_left: steps(&left),
         plane_noise,
         flying_fraction: flying as f64 / valid.max(1) as f64,
-        border_px: border(&|u, v| z(u, v).is_some(), w, h),
+        border_px,
     })
 }
 
@@ -235,7 +253,8 @@ fn gap_line(found: &[(usize, f64)]) -> Option<[f64; 2]> {
 fn plane_noise(points: &[Vec3], width: usize, opts: &RealismOptions) -> (Vec<RangeNoise>, Option<[usize; 4]>) {
     let Ok(fit) = fit_plane(points, Vec3::ZERO, &PlaneOptions::default()) else { return (Vec::new(), None) };
     let bands = opts.range_edges_m.windows(2).map(|e| (e[0], e[1])).collect::<Vec<_>>();
-    let mut sums = vec![(0usize, 0.0f64); bands.len()];
+    let mut residuals_m: Vec<Vec<f32>> = vec![Vec::new(); bands.len()];
+    let mut cos: Vec<Vec<f64>> = vec![Vec::new(); bands.len()];
     let mut region: Option<[usize; 4]> = None;
     for (i, p) in points.iter().enumerate() {
         let d = fit.plane.height_m(*p);
@@ -249,15 +268,30 @@ fn plane_noise(points: &[Vec3], width: usize, opts: &RealismOptions) -> (Vec<Ran
         });
         let range = p.length();
         if let Some(k) = bands.iter().position(|&(a, b)| range >= a && range < b) {
-            sums[k].0 += 1;
-            sums[k].1 += f64::from(d) * f64::from(d);
+            residuals_m[k].push(d);
+            cos[k].push(f64::from((p.dot(fit.plane.normal) / range).abs()));
         }
     }
     let noise = bands
         .iter()
-        .zip(sums)
-        .filter(|(_, (n, _))| *n >= 100)
-        .map(|(&(from_m, to_m), (n, sq))| RangeNoise { from_m, to_m, points: n, rms_mm: (sq / n as f64).sqrt() * 1e3 })
+        .zip(residuals_m.into_iter().zip(cos))
+        .filter(|(_, (d, _))| d.len() >= 100)
+        .map(|(&(from_m, to_m), (d, cos))| {
+            let n = d.len() as f64;
+            let sq: f64 = d.iter().map(|&x| f64::from(x) * f64::from(x)).sum();
+            let mean: f64 = d.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
+            let mid = median(d.iter().map(|&x| f64::from(x)).collect());
+            let mad = median(d.iter().map(|&x| (f64::from(x) - mid).abs()).collect());
+            RangeNoise {
+                from_m,
+                to_m,
+                points: d.len(),
+                rms_mm: (sq / n).sqrt() * 1e3,
+                mean_mm: mean * 1e3,
+                robust_mm: 1.4826 * mad * 1e3,
+                median_cos_incidence: median(cos),
+            }
+        })
         .collect();
     (noise, region)
 }
@@ -326,5 +360,44 @@ mod tests {
         }
         assert!(r.flying_fraction > 0.0 && r.flying_fraction < 1e-3, "{}", r.flying_fraction);
         assert!(r.table_region_valid_fraction > 0.99);
+    }
+
+    /// A plane filling the frame behind a ragged registration border (20 px, 12 px on every
+    /// fourth row), with 4 % of its pixels
+    /// 10 mm off (a table's front face, an object's base): the RMS counts them, the robust
+    /// figure gives the noise of the same plane without them; the
+    /// table's region reaches into the border, the registered one does not.
+    #[test]
+    fn robust_noise_and_the_registered_region() {
+        let (w, h) = (200u32, 150u32);
+        let camera = CameraModel::pinhole(w, h, 150.0, 150.0, 99.5, 74.5).expect("camera");
+        let frame = |outliers: bool| {
+            let mut rng = crate::base::rng::SplitMix64::new(9);
+            let mut z = Vec::with_capacity((w * h) as usize);
+            for v in 0..h {
+                for u in 0..w {
+                    let base = 1.0 / (0.95 + 0.003 * (v as f32 - 75.0));
+                    let mut d = base + (rng.normal() * 0.002) as f32;
+                    if outliers && (u * 7 + v * 13) % 25 == 0 {
+                        d += 0.010;
+                    }
+                    let border = if v % 4 == 0 { 12 } else { 20 };
+                    z.push(if u < border { 0.0 } else { d });
+                }
+            }
+            let depth = DepthImage::new(w, h, DepthData::Metres(z)).expect("depth");
+            measure(&depth, &camera, &RealismOptions::default()).expect("measure")
+        };
+        let (clean, dirty) = (frame(false), frame(true));
+        assert_eq!(dirty.border_px[0], 20);
+        for (c, d) in clean.plane_noise.iter().zip(&dirty.plane_noise) {
+            assert!(d.rms_mm > 1.1 * c.rms_mm, "{c:?} {d:?}");
+            assert!((d.robust_mm / c.robust_mm - 1.0).abs() < 0.12, "{c:?} {d:?}");
+            assert!((c.robust_mm / c.rms_mm - 1.0).abs() < 0.1, "{c:?}");
+            assert!(c.mean_mm.abs() < 0.3, "{c:?}");
+            assert!(c.median_cos_incidence > 0.0 && c.median_cos_incidence <= 1.0, "{c:?}");
+        }
+        assert!(dirty.table_region_valid_fraction < 0.98, "{}", dirty.table_region_valid_fraction);
+        assert!(dirty.registered_region_valid_fraction > 0.999, "{}", dirty.registered_region_valid_fraction);
     }
 }

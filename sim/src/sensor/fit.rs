@@ -16,9 +16,9 @@ use super::spec::SensorSpec;
 use super::{depth_image_mm, DepthModel};
 use crate::render::Frame;
 
-/// Bands whose real plane noise is above this are left out of the noise fit: the plane's inlier
-/// distance (15 mm) cuts their tails.
-pub const MAX_FIT_RMS_MM: f64 = 6.0;
+/// Bands whose real plane noise (robust) is above this are left out of the noise fit: the
+/// plane's inlier distance (15 mm) cuts their tails.
+pub const MAX_FIT_NOISE_MM: f64 = 6.0;
 
 /// The axial noise that makes the frame's own table, seen through the sensor model, as noisy by
 /// range as the real one, with how well it does.
@@ -28,19 +28,25 @@ pub struct NoiseFit {
     pub axial_noise_m: [f64; 2],
     /// Bands fitted.
     pub bands: usize,
-    /// RMS of the relative error of the simulated band noise against the real, over them.
+    /// RMS of the relative error of the simulated band noise (robust) against the real, over them.
     pub residual: f64,
+    /// Per fitted band: `[from m, to m, real mm, regenerated mm]` (robust noise), the frame's own
+    /// table regenerated through the fitted noise.
+    pub bands_mm: Vec<[f64; 4]>,
 }
 
 /// Fit the axial noise of `base` to the real frame `depth` by simulation: the table's inliers are
 /// replaced by the fitted plane (noise-free, with its incidence), the sensor model (noise only:
 /// the frame has its own shadows and border) makes depth of it for each candidate `[a, c]` (the
 /// same random draws for all), and the candidate whose plane noise by range is nearest the
-/// real one's (`real`, bands up to [`MAX_FIT_RMS_MM`]) wins, on a grid refined twice.
+/// real one's (`real`, bands up to [`MAX_FIT_NOISE_MM`]) wins, on a grid refined twice. Both
+/// sides use the robust figure ([`RangeNoise::robust_mm`]): a real surface's systematic offsets
+/// (a sensor's distortion, a floor that is not flat) are not the sensor's noise, and a noise
+/// fitted to them made generated tables noisier than the real floor (docs/DECISIONS.md).
 /// `None` without a plane or a band to fit.
 pub fn fit_noise(depth: &DepthImage, camera: &CameraModel, real: &Realism, base: &SensorSpec) -> Option<NoiseFit> {
     let opts = RealismOptions::default();
-    let bands: Vec<&RangeNoise> = real.plane_noise.iter().filter(|b| b.rms_mm <= MAX_FIT_RMS_MM).collect();
+    let bands: Vec<&RangeNoise> = real.plane_noise.iter().filter(|b| b.robust_mm <= MAX_FIT_NOISE_MM).collect();
     if bands.is_empty() {
         return None;
     }
@@ -54,22 +60,27 @@ pub fn fit_noise(depth: &DepthImage, camera: &CameraModel, real: &Realism, base:
         flying_pixels: 0.0,
         ..base.clone()
     };
-    let cost = |axial: [f64; 2]| -> f64 {
+    // The regenerated table's robust noise in each fitted band (`NAN`: the band is missing).
+    let regenerate = |axial: [f64; 2]| -> Vec<f64> {
         let sensor = SensorSpec { axial_noise_m: axial, ..noise_only.clone() };
         let mm =
             depth_image_mm(&frame, DepthModel { sensor: &sensor, fx_px: camera.fx }, None, &mut SplitMix64::new(17));
-        let Ok(image) = DepthImage::new(depth.width_px, depth.height_px, DepthData::Millimetres(mm)) else {
-            return f64::INFINITY;
-        };
-        let Ok(sim) = measure(&image, camera, &opts) else { return f64::INFINITY };
+        let sim = DepthImage::new(depth.width_px, depth.height_px, DepthData::Millimetres(mm))
+            .ok()
+            .and_then(|image| measure(&image, camera, &opts).ok());
         bands
             .iter()
             .map(|b| {
-                sim.plane_noise
-                    .iter()
-                    .find(|s| s.from_m == b.from_m)
-                    .map_or(1.0, |s| (s.rms_mm / b.rms_mm - 1.0).powi(2))
+                let band = sim.as_ref().and_then(|s| s.plane_noise.iter().find(|s| s.from_m == b.from_m));
+                band.map_or(f64::NAN, |s| s.robust_mm)
             })
+            .collect()
+    };
+    let cost = |axial: [f64; 2]| -> f64 {
+        regenerate(axial)
+            .iter()
+            .zip(&bands)
+            .map(|(sim, b)| if sim.is_finite() { (sim / b.robust_mm - 1.0).powi(2) } else { 1.0 })
             .sum::<f64>()
     };
     let (mut centre, mut span) = ([0.0016, 0.0032], [0.0028, 0.0056]);
@@ -88,11 +99,13 @@ pub fn fit_noise(depth: &DepthImage, camera: &CameraModel, real: &Realism, base:
         centre = best.0;
         span = [span[0] / 3.0, span[1] / 3.0];
     }
-    Some(NoiseFit {
-        axial_noise_m: best.0.map(|x| (x * 1e6).round() / 1e6),
-        bands: bands.len(),
-        residual: (best.1 / bands.len() as f64).sqrt(),
-    })
+    let axial_noise_m = best.0.map(|x| (x * 1e6).round() / 1e6);
+    let bands_mm = bands
+        .iter()
+        .zip(regenerate(axial_noise_m))
+        .map(|(b, sim)| [f64::from(b.from_m), f64::from(b.to_m), b.robust_mm, sim])
+        .collect();
+    Some(NoiseFit { axial_noise_m, bands: bands.len(), residual: (best.1 / bands.len() as f64).sqrt(), bands_mm })
 }
 
 /// The frame with its table plane's inliers moved onto the plane (incidence from its normal),

@@ -104,11 +104,12 @@ impl SensorSpec {
         Self {
             preset: "xtion".into(),
             // Fitted on the real PCL frame: 4.7 / 2.1 cm against 5 / 2.5 cm of the layout; the
-            // fattening (fit: [2, 1]) set so that generated occlusion200 scenes (tuning seeds
-            // 1-20) show the real frame's object-edge gaps (5.3 / 2.4 px against 5.0 / 3.0).
+            // fattening (fit: [2, 1]) set so that generated occlusion200 scenes (tuning seeds 1
+            // and 2000, 20 scenes each) show the real frame's object-edge gaps on average (5.1 /
+            // 3.15 px against 5.0 / 3.0).
             shadow_baseline_m: 0.047,
             occlusion_baseline_m: 0.021,
-            edge_fattening_px: [4, 2],
+            edge_fattening_px: [5, 3],
             border_px: [23, 20, 33, 17],
             dark_dropout: 0.5,
             glossy_dropout: 0.5,
