@@ -24,9 +24,6 @@ use crate::{Error, Result};
 /// The card format this reader understands.
 pub const CARD_FORMAT: &str = "gazepick-siamese/1";
 
-/// Crops per batched tract run (the robot crops of a typical table); fewer run one by one.
-const BATCH: usize = 4;
-
 /// What a model file is, read from its card (`<stem>.json` beside `<stem>.onnx`).
 #[derive(Debug, Clone, Deserialize)]
 pub struct ModelCard {
@@ -147,9 +144,9 @@ pub fn crop_tensor(image: &RgbImage, side: u32) -> Result<Vec<f32>> {
 pub struct OnnxEmbedder {
     card: ModelCard,
     file: String,
-    /// The graph for one crop, and for [`BATCH`] crops.
+    /// The graph for one crop. (A batch of 4 ran 2.45 x slower per crop on one core than one
+    /// crop at a time, `core/examples/onnx_speed.rs`: crops run one by one.)
     one: Arc<TypedRunnableModel>,
-    batch: Arc<TypedRunnableModel>,
 }
 
 impl OnnxEmbedder {
@@ -194,8 +191,7 @@ impl OnnxEmbedder {
                 .map_err(|e| bad("graph", format!("optimising: {e:#}")))
         };
         let one = plan(1)?;
-        let batch = plan(BATCH)?;
-        Ok(Self { card, file: file.into(), one, batch })
+        Ok(Self { card, file: file.into(), one })
     }
 
     /// Load `<stem>.onnx` and its card `<stem>.json`.
@@ -217,7 +213,7 @@ impl OnnxEmbedder {
     }
 
     /// Run the graph on prepared inputs (`n` crops of [`crop_tensor`]), `n * dim` values out:
-    /// full batches of [`BATCH`] at once, the rest one by one.
+    /// one crop a run.
     pub fn run_tensor(&self, input: &[f32], n: usize) -> Result<Vec<f32>> {
         let s = self.card.input_px as usize;
         let per = 3 * s * s;
@@ -226,19 +222,14 @@ impl OnnxEmbedder {
             return Err(bad(format!("{} input values for {n} crops of 3 x {s} x {s}", input.len())));
         }
         let mut values = Vec::with_capacity(n * self.card.dim);
-        let mut k = 0;
-        while k < n {
-            let m = if n - k >= BATCH { BATCH } else { 1 };
-            let plan = if m == BATCH { &self.batch } else { &self.one };
-            let t =
-                Tensor::from_shape(&[m, 3, s, s], &input[k * per..(k + m) * per]).map_err(|e| bad(format!("{e:#}")))?;
-            let out = plan.run(tvec!(t.into())).map_err(|e| bad(format!("{e:#}")))?;
+        for crop in input.chunks(per) {
+            let t = Tensor::from_shape(&[1, 3, s, s], crop).map_err(|e| bad(format!("{e:#}")))?;
+            let out = self.one.run(tvec!(t.into())).map_err(|e| bad(format!("{e:#}")))?;
             let view = out[0].to_plain_array_view::<f32>().map_err(|e| bad(format!("{e:#}")))?;
-            if view.shape() != [m, self.card.dim] {
-                return Err(bad(format!("output shape {:?}, expected [{m}, {}]", view.shape(), self.card.dim)));
+            if view.shape() != [1, self.card.dim] {
+                return Err(bad(format!("output shape {:?}, expected [1, {}]", view.shape(), self.card.dim)));
             }
             values.extend(view.iter().copied());
-            k += m;
         }
         if let Some(i) = values.iter().position(|v| !v.is_finite()) {
             return Err(bad(format!(
@@ -268,13 +259,9 @@ impl Embedder for OnnxEmbedder {
 
     fn embed_all(&self, crops: &[CropView<'_>]) -> Result<Vec<Embedding>> {
         let mut out = Vec::with_capacity(crops.len());
-        for chunk in crops.chunks(BATCH) {
-            let mut input = Vec::new();
-            for c in chunk {
-                input.extend(crop_tensor(c.image, self.card.input_px)?);
-            }
-            let values = self.run_tensor(&input, chunk.len())?;
-            out.extend(values.chunks(self.card.dim).map(<[f32]>::to_vec));
+        for c in crops {
+            let input = crop_tensor(c.image, self.card.input_px)?;
+            out.push(self.run_tensor(&input, 1)?);
         }
         Ok(out)
     }

@@ -225,21 +225,45 @@ pub(super) fn rare_colours(image: &RgbImage, fraction: f32) -> Vec<bool> {
         let q = |x: f32, lo: f32, width: f32, n: usize| (((x - lo) / width).floor().max(0.0) as usize).min(n - 1);
         (q(lab[0], 0.0, 5.0, NL) * NAB + q(lab[1], -128.0, 8.0, NAB)) * NAB + q(lab[2], -128.0, 8.0, NAB)
     };
+    // The 3 x 3 box sums (clipped at the borders), rows then columns.
+    let mut rows = vec![[0u32; 3]; w * h];
+    for v in 0..h {
+        for u in 0..w {
+            let mut acc = [0u32; 3];
+            for x in u.saturating_sub(1)..=(u + 1).min(w - 1) {
+                let p = image.pixel(x as u32, v as u32);
+                for c in 0..3 {
+                    acc[c] += u32::from(p[c]);
+                }
+            }
+            rows[v * w + u] = acc;
+        }
+    }
+    // Blurred colours repeat (the table, an object's flat face): their bins are remembered in a
+    // direct-mapped cache keyed by the colour itself, so the result is exactly the uncached one.
+    let mut cache = vec![u64::MAX; 1 << 16];
     let bins: Vec<usize> = (0..w * h)
         .map(|i| {
             let (u, v) = (i % w, i / w);
+            let (y0, y1) = (v.saturating_sub(1), (v + 1).min(h - 1));
+            let n = ((y1 - y0 + 1) * ((u + 1).min(w - 1) - u.saturating_sub(1) + 1)) as u32;
             let mut acc = [0u32; 3];
-            let mut n = 0;
-            for y in v.saturating_sub(1)..=(v + 1).min(h - 1) {
-                for x in u.saturating_sub(1)..=(u + 1).min(w - 1) {
-                    let p = image.pixel(x as u32, y as u32);
-                    for c in 0..3 {
-                        acc[c] += u32::from(p[c]);
-                    }
-                    n += 1;
+            for y in y0..=y1 {
+                let r = rows[y * w + u];
+                for c in 0..3 {
+                    acc[c] += r[c];
                 }
             }
-            bin(crate::base::image::lab_from_srgb(acc.map(|a| (a / n) as u8), &lut))
+            let rgb = acc.map(|a| (a / n) as u8);
+            let key = u32::from(rgb[0]) << 16 | u32::from(rgb[1]) << 8 | u32::from(rgb[2]);
+            let slot = ((key.wrapping_mul(0x9E37_79B1)) >> 16) as usize;
+            let entry = cache[slot];
+            if entry >> 16 == u64::from(key) {
+                return (entry & 0xffff) as usize;
+            }
+            let b = bin(crate::base::image::lab_from_srgb(rgb, &lut));
+            cache[slot] = u64::from(key) << 16 | b as u64;
+            b
         })
         .collect();
     let mut count = vec![0u32; NL * NAB * NAB];
@@ -364,4 +388,68 @@ pub(super) fn box_filter(m: &[bool], w: usize, h: usize, r: usize, all: bool) ->
     };
     let rows = pass(m, w, h, &|line, k| line * w + k);
     pass(&rows, h, w, &|line, k| k * w + line)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`rare_colours`] as first written: the 3 x 3 blur and the CIELAB bin of every pixel, no
+    /// cache.
+    fn rare_colours_uncached(image: &RgbImage, fraction: f32) -> Vec<bool> {
+        let (w, h) = (image.width_px as usize, image.height_px as usize);
+        let lut = crate::base::image::srgb_lut();
+        let bin = |lab: [f32; 3]| {
+            let q = |x: f32, lo: f32, width: f32, n: usize| (((x - lo) / width).floor().max(0.0) as usize).min(n - 1);
+            (q(lab[0], 0.0, 5.0, 20) * 32 + q(lab[1], -128.0, 8.0, 32)) * 32 + q(lab[2], -128.0, 8.0, 32)
+        };
+        let bins: Vec<usize> = (0..w * h)
+            .map(|i| {
+                let (u, v) = (i % w, i / w);
+                let (mut acc, mut n) = ([0u32; 3], 0);
+                for y in v.saturating_sub(1)..=(v + 1).min(h - 1) {
+                    for x in u.saturating_sub(1)..=(u + 1).min(w - 1) {
+                        let p = image.pixel(x as u32, y as u32);
+                        for c in 0..3 {
+                            acc[c] += u32::from(p[c]);
+                        }
+                        n += 1;
+                    }
+                }
+                bin(crate::base::image::lab_from_srgb(acc.map(|a| (a / n) as u8), &lut))
+            })
+            .collect();
+        let mut count = vec![0u32; 20 * 32 * 32];
+        for &b in &bins {
+            count[b] += 1;
+        }
+        bins.iter().map(|&b| (count[b] as f32) < fraction * (w * h) as f32).collect()
+    }
+
+    /// The cached, separable version gives exactly the uncached one's mask, on a noisy frame
+    /// with flat regions (cache hits), gradients and colour noise (misses and collisions).
+    #[test]
+    fn rare_colours_is_exactly_the_uncached_mask() {
+        let (w, h) = (157u32, 93u32);
+        let mut rng = crate::base::rng::SplitMix64::new(4);
+        let mut data = Vec::with_capacity((w * h * 3) as usize);
+        for v in 0..h {
+            for u in 0..w {
+                let base = if (u / 30 + v / 20) % 3 == 0 {
+                    [200.0, 180.0, 150.0]
+                } else {
+                    [40.0 + u as f64, 90.0, v as f64 * 2.0]
+                };
+                for c in base {
+                    data.push((c + rng.normal() * 6.0).clamp(0.0, 255.0) as u8);
+                }
+            }
+        }
+        let image = RgbImage::new(w, h, data).expect("image");
+        for fraction in [0.001, 0.004, 0.02] {
+            let fast = rare_colours(&image, fraction);
+            assert_eq!(fast, rare_colours_uncached(&image, fraction), "fraction {fraction}");
+            assert!(fast.iter().any(|&r| r) && fast.iter().any(|&r| !r), "fraction {fraction}");
+        }
+    }
 }
