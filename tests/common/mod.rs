@@ -13,6 +13,40 @@ pub fn gazepick(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_gazepick")).args(args).output().expect("run gazepick")
 }
 
+/// The JSON a successful command printed.
+pub fn stdout_json(out: &Output) -> Value {
+    assert!(out.status.success(), "failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+/// `args` fail with exit code 1, an `Error: ` line naming every needle, and no panic.
+pub fn fails_with(args: &[&str], needles: &[&str]) {
+    let out = gazepick(args);
+    assert_eq!(out.status.code(), Some(1), "{args:?} should fail with exit code 1");
+    let err = String::from_utf8_lossy(&out.stderr);
+    // Mesa may print its own noise first (XDG_RUNTIME_DIR); our message is a line of its own.
+    assert!(err.lines().any(|l| l.starts_with("Error: ")), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "expected {n:?} in {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+/// `../shared/data/SUB` (or under `$GAZEPICK_SHARED_DATA`) when it holds `file`; else `None`
+/// with a loud note, and a failure under CI, where the data must be there.
+pub fn shared_data(sub: &str, file: &str) -> Option<std::path::PathBuf> {
+    let dir = std::env::var_os("GAZEPICK_SHARED_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
+        .join(sub);
+    if dir.join(file).is_file() {
+        return Some(dir);
+    }
+    assert!(std::env::var_os("CI").is_none(), "{} is missing under CI", dir.join(file).display());
+    eprintln!("\n*** real-data test NOT RUN: {} is missing ***\n", dir.join(file).display());
+    None
+}
+
 /// A path as `&str`.
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf8 path")
