@@ -1,8 +1,10 @@
 //! How a depth frame fails, measured so that a simulated sensor can be held against a real one
-//! (issue 28): the valid fraction overall and over the table's region, the invalid gaps beside
-//! depth steps by side (a structured-light camera's projector shadow falls on one side only, the
-//! side away from the projector, `f b (1/z_near - 1/z_far)` px wide), the table plane's noise by
-//! range, and the share of flying pixels (depths between a near and a far surface).
+//! (issue 28): the valid fraction overall and over the table's region (also inside the
+//! registration border), the invalid gaps beside depth steps by side (a structured-light
+//! camera's projector shadow falls on one side only, the side away from the projector,
+//! `f b (1/z_near - 1/z_far)` px wide), the table plane's noise by range (RMS, and robust: what
+//! keeps a surface off one plane is not noise), and the share of flying pixels (depths between
+//! a near and a far surface).
 //!
 //! Rows are scanned along `u`, the axis of Kinect-class and Xtion baselines. A *step* is two
 //! valid pixels of a row, with only invalid pixels between them (the gap, possibly empty), whose
