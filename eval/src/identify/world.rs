@@ -107,7 +107,8 @@ pub struct SimFrames<'a> {
     frames: FrameOptions,
     /// The renders' instance ids, by stamp.
     pub rendered: Vec<RenderedIds>,
-    /// Wall time spent rendering, ms.
+    /// Wall time spent making the frames, ms: rendering and, with JPEG frames, encoding (a log's
+    /// reader only decodes, so the decoding counts as the pipeline's).
     pub render_ms: f64,
     /// The simulation's error behind the last failed [`SceneFrames::frame`].
     pub error: Option<gazepick_sim::Error>,
@@ -162,7 +163,9 @@ impl<'a> SimFrames<'a> {
         let rgb = std::mem::take(&mut f.rgb);
         let image = match self.frames.jpeg_quality {
             Some(q) => {
+                let t0 = std::time::Instant::now();
                 let jpeg = record::jpeg_rgb(f.width_px, f.height_px, &rgb, q)?;
+                self.render_ms += t0.elapsed().as_secs_f64() * 1e3;
                 gazepick_core::io::log::rgb_from_compressed(&jpeg, "jpeg")?
             }
             None => RgbImage::new(f.width_px, f.height_px, rgb)?,
