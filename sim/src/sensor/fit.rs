@@ -77,11 +77,7 @@ pub fn fit_noise(depth: &DepthImage, camera: &CameraModel, real: &Realism, base:
             .collect()
     };
     let cost = |axial: [f64; 2]| -> f64 {
-        regenerate(axial)
-            .iter()
-            .zip(&bands)
-            .map(|(sim, b)| if sim.is_finite() { (sim / b.robust_mm - 1.0).powi(2) } else { 1.0 })
-            .sum::<f64>()
+        regenerate(axial).iter().zip(&bands).map(|(&sim, b)| band_cost(sim, b.robust_mm)).sum::<f64>()
     };
     let (mut centre, mut span) = ([0.0016, 0.0032], [0.0028, 0.0056]);
     let mut best = (centre, cost(centre));
@@ -99,13 +95,25 @@ pub fn fit_noise(depth: &DepthImage, camera: &CameraModel, real: &Realism, base:
         centre = best.0;
         span = [span[0] / 3.0, span[1] / 3.0];
     }
+    // The reported figures are those of the rounded noise the block is written with.
     let axial_noise_m = best.0.map(|x| (x * 1e6).round() / 1e6);
-    let bands_mm = bands
+    let bands_mm: Vec<[f64; 4]> = bands
         .iter()
         .zip(regenerate(axial_noise_m))
         .map(|(b, sim)| [f64::from(b.from_m), f64::from(b.to_m), b.robust_mm, sim])
         .collect();
-    Some(NoiseFit { axial_noise_m, bands: bands.len(), residual: (best.1 / bands.len() as f64).sqrt(), bands_mm })
+    let residual = (bands_mm.iter().map(|b| band_cost(b[3], b[2])).sum::<f64>() / bands.len() as f64).sqrt();
+    Some(NoiseFit { axial_noise_m, bands: bands.len(), residual, bands_mm })
+}
+
+/// The squared relative error of a regenerated band's noise against the real one's (a band the
+/// regenerated frame lacks, `NAN`, costs 1).
+fn band_cost(regenerated_mm: f64, real_mm: f64) -> f64 {
+    if regenerated_mm.is_finite() {
+        (regenerated_mm / real_mm - 1.0).powi(2)
+    } else {
+        1.0
+    }
 }
 
 /// The frame with its table plane's inliers moved onto the plane (incidence from its normal),
