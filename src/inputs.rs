@@ -165,7 +165,7 @@ fn pick_log_frame(
         fallback.get_or_insert(f);
         Ok(Flow::Go)
     };
-    let source = gazepick_core::base::file::open_mcap(input)?;
+    let source = gazepick_core::io::messages::open_log(input)?;
     let stream = stream_robot_frames(source, &opts, &mut keep, &mut take)
         .with_context(|| format!("reading {}", input.display()))?;
     let frame = chosen.or(fallback).with_context(|| format!("{}: no depth frame", input.display()))?;
@@ -189,7 +189,7 @@ pub fn load_cloud(
     let pose = pose.map(load_pose).transpose()?;
     let named = |own: &str| if pose.is_some() { POSE_FRAME.to_string() } else { own.to_string() };
     match ext.as_str() {
-        "mcap" => cloud_from_log(input, pose, log),
+        _ if is_log(input) => cloud_from_log(input, pose, log),
         "pcd" => {
             let mut cloud = read_pcd(&read_capped(input, MAX_PCD_BYTES, "PCD")?)
                 .with_context(|| format!("reading PCD {}", input.display()))?;
@@ -211,6 +211,22 @@ pub fn load_cloud(
                 .with_context(|| format!("{} with {}", input.display(), info.display()))?;
             Ok((cloud, named("camera")))
         }
-        other => bail!("{}: unsupported input type {other:?} (expected .pcd, .png or .mcap)", input.display()),
+        other => bail!(
+            "{}: unsupported input type {other:?} (expected .pcd, .png, a log: .mcap, .bag, .db3, or a rosbag2 folder)",
+            input.display()
+        ),
     }
+}
+
+/// Whether `path` names a log: an `.mcap`, a ROS 1 `.bag`, a rosbag2 `.db3`, or a rosbag2 folder
+/// (its `metadata.yaml`, or `.db3` files). What it holds is then told by its first bytes.
+pub fn is_log(path: &Path) -> bool {
+    if path.is_dir() {
+        return path.join("metadata.yaml").is_file()
+            || std::fs::read_dir(path)
+                .map(|d| d.filter_map(|e| e.ok()).any(|e| e.path().extension().is_some_and(|x| x == "db3")))
+                .unwrap_or(false);
+    }
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    matches!(ext.as_str(), "mcap" | "bag" | "db3")
 }

@@ -4,18 +4,28 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use gazepick_core::io::messages::{Container, MessageSource};
 use gazepick_core::io::rosmsg::{Schema, Wire};
 use serde_json::{json, Value};
 
-/// Summarise `path` (MCAP, PCD, or a Pupil Labs folder) as JSON.
+/// Summarise `path` (MCAP, ROS 1 bag, rosbag2 `.db3` or folder, PCD, or a Pupil Labs folder) as
+/// JSON.
 pub fn inspect(path: &Path) -> Result<Value> {
-    if path.is_dir() {
+    if path.is_dir() && !crate::inputs::is_log(path) {
         return recording(path);
     }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    use gazepick_core::base::file::{open_mcap, read_capped, MAX_PCD_BYTES};
+    use gazepick_core::base::file::{read_capped, MAX_PCD_BYTES};
     match ext.as_str() {
-        "mcap" => mcap_info(open_mcap(path)?).with_context(|| format!("reading {}", path.display())),
+        _ if crate::inputs::is_log(path) => {
+            let log = gazepick_core::io::messages::open_log(path)?;
+            let kind = match log.container() {
+                Container::Mcap => "mcap",
+                Container::Bag => "bag",
+                Container::Db3 => "db3",
+            };
+            log_info(log, kind).with_context(|| format!("reading {}", path.display()))
+        }
         "pcd" => {
             let bytes = read_capped(path, MAX_PCD_BYTES, "PCD")?;
             let c =
@@ -35,7 +45,10 @@ pub fn inspect(path: &Path) -> Result<Value> {
             }))
         }
         other => {
-            anyhow::bail!("{}: unsupported input type {other:?} (expected .mcap, .pcd or a folder)", path.display())
+            anyhow::bail!(
+                "{}: unsupported input type {other:?} (expected .mcap, .bag, .db3, .pcd or a folder)",
+                path.display()
+            )
         }
     }
 }
@@ -75,11 +88,11 @@ struct Topic {
 }
 
 /// Topics, counts, times and a first message's details, in one pass over the log (any length).
-fn mcap_info(source: impl std::io::Read) -> Result<Value> {
+fn log_info(source: impl MessageSource, kind: &str) -> Result<Value> {
     let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
     let mut schemas: BTreeMap<u16, Option<(Schema, Wire)>> = BTreeMap::new();
     let mut frames = std::collections::BTreeSet::new();
-    use gazepick_core::io::mcapread::{stream_messages, Flow, Message, MAX_RECORD_BYTES};
+    use gazepick_core::io::messages::{stream_messages, Flow, Message, MAX_RECORD_BYTES};
     let mut visit = |msg: Message<'_>| -> gazepick_core::Result<()> {
         let ch = msg.channel;
         let t = topics.entry(ch.topic.clone()).or_insert_with(|| Topic {
@@ -144,7 +157,7 @@ fn mcap_info(source: impl std::io::Read) -> Result<Value> {
     let start = topics.values().map(|t| t.first).min().unwrap_or(0);
     let end = topics.values().map(|t| t.last).max().unwrap_or(0);
     Ok(json!({
-        "kind": "mcap",
+        "kind": kind,
         "start_ns": start,
         "end_ns": end,
         "duration_s": (end.saturating_sub(start)) as f64 * 1e-9,
@@ -162,8 +175,13 @@ fn mcap_info(source: impl std::io::Read) -> Result<Value> {
 /// Human-readable form of [`inspect`]'s JSON.
 pub fn print(v: &Value) {
     match v["kind"].as_str() {
-        Some("mcap") => {
-            println!("MCAP: {} messages over {:.3} s", v["messages"], v["duration_s"].as_f64().unwrap_or(0.0));
+        Some(kind @ ("mcap" | "bag" | "db3")) => {
+            let container = match kind {
+                "mcap" => "MCAP",
+                "bag" => "ROS 1 bag",
+                _ => "rosbag2 (sqlite3)",
+            };
+            println!("{container}: {} messages over {:.3} s", v["messages"], v["duration_s"].as_f64().unwrap_or(0.0));
             println!("{:<40} {:<34} {:>8} {:>9}  detail", "topic", "schema (encoding)", "messages", "rate Hz");
             for t in v["topics"].as_array().into_iter().flatten() {
                 let rate = t["rate_hz"].as_f64().map_or("-".to_string(), |r| format!("{r:.1}"));

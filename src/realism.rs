@@ -61,7 +61,7 @@ fn real_frame(path: &std::path::Path, camera_info: Option<&std::path::Path>) -> 
                 .with_context(|| format!("reading PCD {name}"))?;
             RobotFrame::from_organized_cloud(&cloud, &name)?
         }
-        Some("mcap") => crate::inputs::log_frame(path, None)?,
+        _ if crate::inputs::is_log(path) => crate::inputs::log_frame(path, None)?,
         Some("png") => {
             let info = camera_info.with_context(|| format!("{name}: a depth PNG needs --camera-info"))?;
             let camera = crate::inputs::load_camera_info(info)?;

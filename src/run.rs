@@ -13,12 +13,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use gazepick_core::base::file::open_mcap;
 use gazepick_core::glasses::crop::GlassesCropOptions;
 use gazepick_core::glasses::localize::LocateOptions;
 use gazepick_core::glasses::snap::SnapOptions;
 use gazepick_core::glasses::trigger::DwellOptions;
 use gazepick_core::io::log::{GlassesLog, GlassesOptions, LogOptions};
+use gazepick_core::io::messages::open_log;
 use gazepick_core::matching::choice::{ChosenEmbedder, EmbedderKind};
 use gazepick_core::matching::identify::{Fusion, IdentifyOptions, Unsure};
 use gazepick_core::matching::onnx::{ModelCard, OnnxEmbedder};
@@ -320,7 +320,7 @@ fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<(GlassesLog
 /// Run the method on a log, read once as a stream (no printing); `sink` sees the run as it goes.
 pub fn process(args: &RunArgs, sink: &mut dyn RunSink) -> Result<Run> {
     let input = args.log.display().to_string();
-    let source = open_mcap(&args.log)?;
+    let source = open_log(&args.log)?;
     let chosen = args.matching.embedder()?;
     let opts = RunOptions {
         log: LogOptions {

@@ -150,7 +150,7 @@ fn inputs_past_their_caps_are_refused_before_they_are_read_whole() {
     let png = dir.path().join("depth.png");
     std::fs::write(&png, b"whatever").expect("write");
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (vec!["run", "/dev/zero"], "not an MCAP log"),
+        (vec!["run", "/dev/zero"], "/dev/zero: not a log"),
         (vec!["inspect", "/dev/zero"], "unsupported input type"),
         (vec!["estimate", s(&png), "--camera-info", "/dev/zero"], "exceeds the limit"),
         (vec!["generate", "--spec", "/dev/zero", "--out", s(&out)], "exceeds the limit"),

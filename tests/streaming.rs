@@ -2,6 +2,10 @@
 //! `inspect` read a log once, as a stream, so their peak memory does not grow with the log's
 //! length, and a long log gives the answers of its short parts. The logs are a generated scene
 //! and trial stretched by `gazepick stretch` (30 Hz robot frames, the trial repeated).
+//!
+//! And the recordings labs have (issue 24, part 3): the same scene written as ROS 1 bags (none,
+//! bz2, lz4 chunks) and rosbag2 sqlite3 bags (Iron's layout and Humble's) by Python's `rosbags`,
+//! an independent implementation, reads as its MCAP does.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -161,4 +165,109 @@ fn the_stretched_log_is_what_stretch_says() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("--overwrite"), "{err}");
     assert_eq!(std::fs::read(&target).expect("read"), b"keep");
+}
+
+/// `python3 scripts/mcap_to_rosbag.py MCAP OUT ARGS`; `false` (with the reason printed) when
+/// `rosbags` is not installed outside CI.
+fn to_rosbag(mcap: &Path, out: &Path, args: &[&str]) -> bool {
+    let probe = Command::new("python3").args(["-c", "import rosbags, mcap"]).output();
+    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
+        assert!(std::env::var_os("CI").is_none(), "python3 with rosbags and mcap is required under CI");
+        eprintln!("skipped: python3 -c 'import rosbags, mcap' failed (pip install rosbags mcap)");
+        return false;
+    }
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/mcap_to_rosbag.py");
+    let out = Command::new("python3").arg(script).arg(mcap).arg(out).args(args).output().expect("python3");
+    assert!(out.status.success(), "mcap_to_rosbag {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    true
+}
+
+/// A report less what depends on timing and the file's name.
+fn untimed(v: &Value) -> Value {
+    match v {
+        Value::Object(m) => Value::Object(
+            m.iter()
+                .filter(|(k, _)| !k.ends_with("_ms") && *k != "log" && *k != "timings_ms")
+                .map(|(k, x)| (k.clone(), untimed(x)))
+                .collect(),
+        ),
+        Value::Array(a) => Value::Array(a.iter().map(untimed).collect()),
+        other => other.clone(),
+    }
+}
+
+#[test]
+fn ros1_bags_and_rosbag2_bags_answer_as_their_mcap() {
+    let (short, _) = logs();
+    let scene = short.with_file_name("scene_00000.mcap");
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut bags: Vec<(String, PathBuf)> = Vec::new();
+    for c in ["none", "bz2", "lz4"] {
+        let bag = dir.path().join(format!("scene_{c}.bag"));
+        if !to_rosbag(&scene, &bag, &["--bag", c]) {
+            return;
+        }
+        bags.push((format!("bag {c}"), bag));
+    }
+    for layout in ["iron", "humble"] {
+        let bag = dir.path().join(format!("scene_{layout}"));
+        assert!(to_rosbag(&scene, &bag, &["--db3", layout]));
+        let db3 = bag.join(format!("scene_{layout}.db3"));
+        bags.push((format!("rosbag2 {layout} folder"), bag));
+        bags.push((format!("rosbag2 {layout} .db3"), db3));
+    }
+    // A fixed robot latency: estimates are ready at the same stamp whatever the reading took.
+    let run = |log: &Path| {
+        let (code, out, mb) = peak(&["run", s(log), "--robot-latency-ms", "50", "--json"]);
+        assert_eq!(code, 0, "run {}", log.display());
+        (untimed(&json(&out)), mb)
+    };
+    let (want, _) = run(&scene);
+    let answers = want["answers"].as_array().map_or(0, Vec::len);
+    assert!(answers >= 2 && want["estimates"].as_array().is_some_and(|e| !e.is_empty()), "{want}");
+    let estimate = |log: &Path| {
+        let (code, out, _) = peak(&["estimate", s(log), "--json"]);
+        assert_eq!(code, 0, "estimate {}", log.display());
+        untimed(&json(&out))
+    };
+    let want_estimate = estimate(&scene);
+    let (code, out, _) = peak(&["inspect", s(&scene), "--json"]);
+    assert_eq!(code, 0);
+    let want_topics = json(&out)["topics"].clone();
+    let counts = |topics: &Value| -> Vec<(String, u64)> {
+        let mut c: Vec<(String, u64)> = topics
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter(|t| t["encoding"] != "json")
+            .map(|t| (t["topic"].as_str().unwrap_or("").to_string(), t["messages"].as_u64().unwrap_or(0)))
+            .collect();
+        c.sort();
+        c
+    };
+    for (what, log) in &bags {
+        let (got, _) = run(log);
+        assert_eq!(got["answers"], want["answers"], "{what}: answers");
+        assert_eq!(got["estimates"], want["estimates"], "{what}: estimates");
+        assert_eq!(got["glasses_frames"], want["glasses_frames"], "{what}");
+        assert_eq!(estimate(log), want_estimate, "{what}: estimate");
+        let (code, out, _) = peak(&["inspect", s(log), "--json"]);
+        assert_eq!(code, 0, "inspect {what}");
+        let info = json(&out);
+        assert_eq!(counts(&info["topics"]), counts(&want_topics), "{what}: topics and counts");
+        let kind = if what.starts_with("bag") { "bag" } else { "db3" };
+        assert_eq!(info["kind"], kind, "{what}");
+    }
+    // A bag of the long log streams as its MCAP does: memory does not grow with it.
+    let (_, long) = logs();
+    let long_bag = dir.path().join("long.bag");
+    assert!(to_rosbag(long, &long_bag, &["--bag", "lz4"]));
+    let long_db3 = dir.path().join("long_db3");
+    assert!(to_rosbag(long, &long_db3, &["--db3", "humble"]));
+    let (_, mcap_mb) = run(long);
+    for log in [long_bag, long_db3] {
+        let (got, mb) = run(&log);
+        assert_eq!(got["estimates"].as_array().map_or(0, Vec::len), 18, "{}", log.display());
+        assert!(mb < mcap_mb + 60.0, "{}: peak {mb:.0} MB, the MCAP's {mcap_mb:.0} MB", log.display());
+    }
 }

@@ -277,6 +277,15 @@ pub enum Error {
         /// What it is.
         found: &'static str,
     },
+    /// A user-named log is none of the containers read, or a folder holds no bag.
+    #[cfg(not(target_arch = "wasm32"))]
+    #[error("{path}: {message}")]
+    LogFile {
+        /// The path.
+        path: String,
+        /// What is wrong, with the values.
+        message: String,
+    },
     /// A user-named log does not start with MCAP's magic bytes.
     #[cfg(not(target_arch = "wasm32"))]
     #[error("{path}: not an MCAP log (it starts with {head}, not 89 4d 43 41 50 30 0d 0a)")]

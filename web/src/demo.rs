@@ -88,7 +88,7 @@ impl std::fmt::Debug for Demo {
 }
 
 fn no_log() -> Error {
-    Error::NoCandidates { message: "no log loaded: drop an MCAP log or a PCD on the page".into() }
+    Error::NoCandidates { message: "no log loaded: drop an MCAP log, a ROS 1 bag or a PCD on the page".into() }
 }
 
 fn no_wearer(name: &str) -> Error {
@@ -97,9 +97,6 @@ fn no_wearer(name: &str) -> Error {
         message: "no wearer's view in this input (robot side only): click an object on the robot's view".into(),
     }
 }
-
-/// The first bytes of an MCAP file.
-const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
 impl Demo {
     /// A demo matching with `network` (`None`: the baseline only); `clock` gives ms.
@@ -212,11 +209,21 @@ impl Demo {
         replay(input, self.embedder(self.which)?, &opts, self.clock.as_ref())
     }
 
-    /// Load a dropped file: an MCAP log (robot side, with or without the wearer's) or an
-    /// organized PCD, by its first bytes. The old input stays loaded when the new one fails.
+    /// Load a dropped file: an MCAP log or a ROS 1 bag (robot side, with or without the
+    /// wearer's) or an organized PCD, by its first bytes. The old input stays loaded when the new
+    /// one fails. (A rosbag2 `.db3` needs sqlite, which the page does not build: convert it, or
+    /// run `gazepick` on it.)
     pub fn load(&mut self, bytes: &[u8], name: &str) -> Result<&Summary> {
-        if bytes.starts_with(MCAP_MAGIC) {
-            return self.load_log(bytes, name);
+        use gazepick_core::io::messages::Container;
+        match Container::sniff(bytes) {
+            Some(Container::Mcap | Container::Bag) => return self.load_log(bytes, name),
+            Some(Container::Db3) => {
+                return Err(Error::Run {
+                    input: name.to_string(),
+                    message: "a rosbag2 .db3 (sqlite3) is read by the gazepick CLI, not the page: `gazepick run` it, or record to MCAP (rosbag2's default since Jazzy)".into(),
+                })
+            }
+            None => {}
         }
         let head = String::from_utf8_lossy(&bytes[..bytes.len().min(512)]);
         if head.lines().any(|l| l.starts_with("# .PCD") || l.starts_with("VERSION") || l.starts_with("FIELDS")) {
@@ -226,12 +233,13 @@ impl Demo {
         Err(Error::Run {
             input: name.to_string(),
             message: format!(
-                "neither an MCAP log (it starts with {shown}, not 89 4d 43 41 50 30 0d 0a) nor a PCD (no `# .PCD`, `VERSION` or `FIELDS` line); a Pupil Labs recording goes in as its files together"
+                "neither a log (it starts with {shown}; an MCAP log starts with 89 4d 43 41 50 30 0d 0a, a ROS 1 bag with \"#ROSBAG V2.0\") nor a PCD (no `# .PCD`, `VERSION` or `FIELDS` line); a Pupil Labs recording goes in as its files together"
             ),
         })
     }
 
-    /// Load an MCAP log (robot depth + colour; glasses frames + gaze when it has them).
+    /// Load an MCAP log or a ROS 1 bag (robot depth + colour; glasses frames + gaze when it has
+    /// them).
     pub fn load_log(&mut self, bytes: &[u8], name: &str) -> Result<&Summary> {
         let clock = &self.clock;
         let t0 = clock();

@@ -4,7 +4,7 @@
 
 use gazepick_core::base::image::RgbImage;
 use gazepick_core::io::log::GlassesLog;
-use gazepick_core::io::mcapread::{for_each_message, MAX_RECORD_BYTES};
+use gazepick_core::io::messages::{for_each_message, MAX_RECORD_BYTES};
 use gazepick_core::matching::choice::EmbedderKind;
 use gazepick_core::pipeline::{EstimateRecord, RunReport};
 use gazepick_core::robot::project::silhouette_outline;

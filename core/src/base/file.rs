@@ -10,7 +10,7 @@ use std::path::Path;
 use crate::{Error, Result};
 
 /// Largest MCAP log read whole ([`read_mcap`]: the tests and tools that want a log's bytes). The
-/// CLI streams logs ([`open_mcap`]) and has no cap on their length.
+/// CLI streams logs (`core::io::messages::open_log`) and has no cap on their length.
 pub const MAX_LOG_BYTES: u64 = 4 << 30;
 /// Largest text file: a scene spec, a catalog, a camera info, a pose, an index line file.
 pub const MAX_TEXT_BYTES: u64 = 64 << 20;
@@ -19,14 +19,15 @@ pub const MAX_PCD_BYTES: u64 = 2 << 30;
 /// Largest image file (a 16-bit depth PNG, a crop).
 pub const MAX_IMAGE_BYTES: u64 = 256 << 20;
 
-fn io(path: &Path, error: std::io::Error) -> Error {
+/// An I/O error on `path`.
+pub fn io_error(path: &Path, error: std::io::Error) -> Error {
     Error::Io { path: path.display().to_string(), error }
 }
 
 /// The bytes of `path` (a `what`, for messages), at most `limit` of them.
 pub fn read_capped(path: &Path, limit: u64, what: &'static str) -> Result<Vec<u8>> {
-    let file = std::fs::File::open(path).map_err(|e| io(path, e))?;
-    let meta = file.metadata().map_err(|e| io(path, e))?;
+    let file = std::fs::File::open(path).map_err(|e| io_error(path, e))?;
+    let meta = file.metadata().map_err(|e| io_error(path, e))?;
     if meta.is_dir() {
         return Err(Error::NotAFile { path: path.display().to_string(), what, found: "a directory" });
     }
@@ -34,7 +35,7 @@ pub fn read_capped(path: &Path, limit: u64, what: &'static str) -> Result<Vec<u8
         return Err(Error::FileTooLarge { path: path.display().to_string(), what, size: meta.len(), limit });
     }
     let mut bytes = Vec::with_capacity(if meta.is_file() { meta.len() as usize } else { 0 });
-    file.take(limit + 1).read_to_end(&mut bytes).map_err(|e| io(path, e))?;
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(|e| io_error(path, e))?;
     if bytes.len() as u64 > limit {
         return Err(Error::FileTooLarge { path: path.display().to_string(), what, size: bytes.len() as u64, limit });
     }
@@ -46,34 +47,15 @@ pub fn read_capped(path: &Path, limit: u64, what: &'static str) -> Result<Vec<u8
 /// refused at once.
 pub fn read_mcap(path: &Path) -> Result<Vec<u8>> {
     const MAGIC: &[u8] = b"\x89MCAP0\r\n";
-    let mut file = std::fs::File::open(path).map_err(|e| io(path, e))?;
+    let mut file = std::fs::File::open(path).map_err(|e| io_error(path, e))?;
     let mut head = Vec::new();
-    (&mut file).take(MAGIC.len() as u64).read_to_end(&mut head).map_err(|e| io(path, e))?;
+    (&mut file).take(MAGIC.len() as u64).read_to_end(&mut head).map_err(|e| io_error(path, e))?;
     if head != MAGIC {
         return Err(Error::NotMcap { path: path.display().to_string(), head: format!("{head:02x?}") });
     }
     let mut bytes = read_capped(path, MAX_LOG_BYTES, "MCAP log")?;
     bytes.shrink_to_fit();
     Ok(bytes)
-}
-
-/// The MCAP log at `path` as a buffered stream for [`crate::io::mcapread::stream_messages`]: any
-/// length (memory does not grow with it), a pipe too. Its first bytes are checked for MCAP's
-/// magic at once, so `/dev/zero`, a folder or a text file named as a log is refused before any
-/// work.
-pub fn open_mcap(path: &Path) -> Result<impl Read> {
-    const MAGIC: &[u8] = b"\x89MCAP0\r\n";
-    let file = std::fs::File::open(path).map_err(|e| io(path, e))?;
-    if file.metadata().map_err(|e| io(path, e))?.is_dir() {
-        return Err(Error::NotAFile { path: path.display().to_string(), what: "MCAP log", found: "a directory" });
-    }
-    let mut file = std::io::BufReader::with_capacity(1 << 20, file);
-    let mut head = Vec::new();
-    (&mut file).take(MAGIC.len() as u64).read_to_end(&mut head).map_err(|e| io(path, e))?;
-    if head != MAGIC {
-        return Err(Error::NotMcap { path: path.display().to_string(), head: format!("{head:02x?}") });
-    }
-    Ok(std::io::Cursor::new(head).chain(file))
 }
 
 /// The UTF-8 text of `path`, at most `limit` bytes.
@@ -111,17 +93,7 @@ mod tests {
         {
             let e = read_mcap(Path::new("/dev/zero")).expect_err("zeros").to_string();
             assert!(e.contains("not an MCAP log") && e.contains("00"), "{e}");
-            let e = open_mcap(Path::new("/dev/zero")).err().expect("zeros").to_string();
-            assert!(e.contains("not an MCAP log"), "{e}");
         }
-        let e = open_mcap(dir.path()).err().expect("a folder").to_string();
-        assert!(e.contains("a directory"), "{e}");
-        // A log streams whole: the magic checked, then handed back with the rest.
-        let log = dir.path().join("x.mcap");
-        std::fs::write(&log, b"\x89MCAP0\r\nrest").expect("write");
-        let mut back = Vec::new();
-        open_mcap(&log).expect("open").read_to_end(&mut back).expect("read");
-        assert_eq!(back, b"\x89MCAP0\r\nrest");
         std::fs::write(&big, [b'a', 0xff, b'b']).expect("write");
         let e = read_text_capped(&big, 100, "spec").expect_err("not UTF-8").to_string();
         assert!(e.contains("byte 1"), "{e}");

@@ -144,6 +144,13 @@ pub fn tf_message_schema() -> String {
     )
 }
 
+/// `ros2msg` schema text of `geometry_msgs/msg/PointStamped` (gaze as a point in pixels).
+pub fn point_stamped_schema() -> String {
+    format!(
+        "std_msgs/Header header\ngeometry_msgs/Point point\n{SEP}{HEADER_DEF}{SEP}{TIME_DEF}{SEP}MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
+    )
+}
+
 /// CDR little-endian writer.
 #[derive(Debug, Default)]
 pub struct CdrWriter {

@@ -7,11 +7,9 @@
 //! whatever its length. A [`RunSink`] sees every message, estimate and answer as they happen
 //! (`gazepick run --annotate` writes its copy of the log while reading).
 
-use std::io::Read;
-
 use super::*;
 use crate::io::log::{GlassesStream, RobotStream, HOLD_NS};
-use crate::io::mcapread::{stream_messages, Flow, Message};
+use crate::io::messages::{stream_messages, Flow, Message, MessageSource};
 
 /// What a run found, and the glasses side's camera and first gaze stamp (for printing).
 #[derive(Debug)]
@@ -247,11 +245,12 @@ impl<'e, 'c> LogRun<'e, 'c> {
     }
 }
 
-/// The whole method on the MCAP log read from `source` (named `input`), in one pass: its robot
+/// The whole method on the log read from `source` (named `input`; MCAP, a ROS 1 bag or a
+/// rosbag2 bag, [`crate::io::messages`]), in one pass: its robot
 /// side, and its glasses side unless `glasses` brings one from elsewhere (a Pupil Labs
 /// recording, which must share the log's clock). `sink` sees the run as it goes.
 pub fn run_stream(
-    source: impl Read,
+    source: impl MessageSource,
     input: &str,
     glasses: Option<GlassesLog>,
     embedder: &dyn Embedder,

@@ -18,7 +18,8 @@ use glam::DAffine3;
 use crate::base::camera::CameraModel;
 use crate::base::cloud::{DepthData, DepthImage};
 use crate::error::Error;
-use crate::io::mcapread::{for_each_message, stream_messages, Flow, MAX_RECORD_BYTES};
+use crate::io::mcapread::MAX_RECORD_BYTES;
+use crate::io::messages::{for_each_message, stream_messages, Flow, MessageSource};
 use crate::io::ros2::{Header, Image, Time};
 use crate::io::rosmsg::Value;
 use crate::Result;
@@ -236,12 +237,12 @@ pub fn read_robot_log(bytes: &[u8], opts: &LogOptions) -> Result<RobotLog> {
     Ok(stream.into_log(frames))
 }
 
-/// Read the robot side of the MCAP log from `source` in one pass ([`RobotStream`]): each depth
+/// Read the robot side of the log from `source` (MCAP, ROS 1 bag, rosbag2: [`crate::io::messages`]) in one pass ([`RobotStream`]): each depth
 /// frame offered to `keep(stamp, next_stamp)` when due, and the kept ones, converted, handed to
 /// `on_frame` (which may stop the reading). Memory holds the stream's window and what
 /// `on_frame` keeps. Returns the stream (its TF, topics and base frame).
 pub fn stream_robot_frames(
-    source: impl std::io::Read,
+    source: impl MessageSource,
     opts: &LogOptions,
     keep: &mut dyn FnMut(i64, Option<i64>) -> bool,
     on_frame: &mut dyn FnMut(RobotFrame) -> Result<Flow>,
