@@ -26,6 +26,7 @@ mod eval_wearer;
 mod generate;
 mod inputs;
 mod inspect;
+mod live;
 mod output;
 mod realism;
 mod report;
@@ -63,6 +64,14 @@ enum Command {
     /// shape, the confidence and the latency. Exit 3: no trigger answered; 4: no object on the
     /// table.
     Run(run::RunArgs),
+    /// The live node: ROS 2 over Zenoh as rmw_zenoh lays it out (no ROS install). Reads the
+    /// robot's depth, colour, camera infos and TF and the glasses' scene images and gaze from the
+    /// domain, runs the same pipeline as `run`, and publishes /gazepick/answer (JSON),
+    /// /gazepick/selected_object (PoseStamped of a pick) and /gazepick/objects (MarkerArray).
+    Live(live::node::LiveArgs),
+    /// Publish a log's ROS 2 messages over Zenoh on rmw_zenoh's keys at the recorded rate (to try
+    /// `live` without a robot).
+    Play(live::play::PlayArgs),
     /// Estimate the table plane and every object's superquadric from a PCD file or a depth PNG.
     Estimate {
         /// A `.pcd` file, a 16-bit depth PNG in millimetres (then --camera-info is required), or an
@@ -214,6 +223,20 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval { what } => eval::run(what),
         Command::Run(args) => {
             let code = run::run(&args)?;
+            if code != 0 {
+                std::process::exit(code);
+            }
+            Ok(())
+        }
+        Command::Live(args) => {
+            let code = live::node::live(&args)?;
+            if code != 0 {
+                std::process::exit(code);
+            }
+            Ok(())
+        }
+        Command::Play(args) => {
+            let code = live::play::play(&args)?;
             if code != 0 {
                 std::process::exit(code);
             }

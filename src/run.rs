@@ -219,8 +219,8 @@ pub fn committed_model() -> Result<OnnxEmbedder> {
 /// `gazepick run` arguments.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// MCAP log with the robot's depth + RGB (+ camera info, TF) and the glasses' scene images,
-    /// camera info and gaze.
+    /// The log with the robot's depth + RGB (+ camera info, TF) and the glasses' scene images,
+    /// camera info and gaze: MCAP, a ROS 1 .bag, or a rosbag2 .db3 / folder.
     pub log: PathBuf,
     /// Print JSON instead of text.
     #[arg(long)]
@@ -229,6 +229,21 @@ pub struct RunArgs {
     /// Foxglove annotations to this MCAP file.
     #[arg(long)]
     pub annotate: Option<PathBuf>,
+    /// Take the glasses side from a recording folder instead of the log: a Pupil Cloud export
+    /// (gaze.csv, world_timestamps.csv, scene_camera.json) or a native Neon / Invisible folder,
+    /// with its scene video as frames/*.png|jpg (docs/FORMATS.md: ffmpeg command).
+    #[arg(long)]
+    pub glasses: Option<PathBuf>,
+    /// With --glasses: added to the recording's stamps to put them on the log's clock, ms.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub glasses_offset_ms: f64,
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
+}
+
+/// What `run` and `live` share: topics, frames, the robot side's pacing, the matching.
+#[derive(Debug, clap::Args)]
+pub struct PipelineArgs {
     /// Robot depth topic (default: Tiago's, else the first depth topic).
     #[arg(long)]
     pub depth_topic: Option<String>,
@@ -244,14 +259,6 @@ pub struct RunArgs {
     /// Gaze topic (default: the first gaze topic).
     #[arg(long)]
     pub gaze_topic: Option<String>,
-    /// Take the glasses side from a recording folder instead of the log: a Pupil Cloud export
-    /// (gaze.csv, world_timestamps.csv, scene_camera.json) or a native Neon / Invisible folder,
-    /// with its scene video as frames/*.png|jpg (docs/FORMATS.md: ffmpeg command).
-    #[arg(long)]
-    pub glasses: Option<PathBuf>,
-    /// With --glasses: added to the recording's stamps to put them on the log's clock, ms.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub glasses_offset_ms: f64,
     /// Estimate a robot frame at most this often, s of log time.
     #[arg(long, default_value_t = RunOptions::default().robot_period_s)]
     pub robot_period_s: f64,
@@ -269,6 +276,30 @@ pub struct RunArgs {
     pub robot_latency_ms: Option<f64>,
     #[command(flatten)]
     pub matching: MatchArgs,
+}
+
+impl PipelineArgs {
+    /// The run options these flags give with embedder `chosen`.
+    pub fn run_options(&self, chosen: &ChosenEmbedder) -> RunOptions {
+        RunOptions {
+            log: LogOptions {
+                depth_topic: self.depth_topic.clone(),
+                rgb_topic: self.rgb_topic.clone(),
+                base_frame: self.base_frame.clone(),
+                ..Default::default()
+            },
+            glasses: GlassesOptions {
+                image_topic: self.glasses_topic.clone(),
+                gaze_topic: self.gaze_topic.clone(),
+                ..Default::default()
+            },
+            robot_period_s: self.robot_period_s,
+            robot_delay_ms: self.robot_delay_ms,
+            robot_latency_ms: self.robot_latency_ms,
+            head_compensation: !self.no_head_compensation,
+            ..self.matching.run_options(chosen)
+        }
+    }
 }
 
 /// The glasses side from a recording folder (Pupil Cloud export or native), frames read lazily,
@@ -321,25 +352,8 @@ fn glasses_from_dir(dir: &std::path::Path, offset_ms: f64) -> Result<(GlassesLog
 pub fn process(args: &RunArgs, sink: &mut dyn RunSink) -> Result<Run> {
     let input = args.log.display().to_string();
     let source = open_log(&args.log)?;
-    let chosen = args.matching.embedder()?;
-    let opts = RunOptions {
-        log: LogOptions {
-            depth_topic: args.depth_topic.clone(),
-            rgb_topic: args.rgb_topic.clone(),
-            base_frame: args.base_frame.clone(),
-            ..Default::default()
-        },
-        glasses: GlassesOptions {
-            image_topic: args.glasses_topic.clone(),
-            gaze_topic: args.gaze_topic.clone(),
-            ..Default::default()
-        },
-        robot_period_s: args.robot_period_s,
-        robot_delay_ms: args.robot_delay_ms,
-        robot_latency_ms: args.robot_latency_ms,
-        head_compensation: !args.no_head_compensation,
-        ..args.matching.run_options(&chosen)
-    };
+    let chosen = args.pipeline.matching.embedder()?;
+    let opts = args.pipeline.run_options(&chosen);
     let glasses = args.glasses.as_ref().map(|dir| glasses_from_dir(dir, args.glasses_offset_ms)).transpose()?;
     let (glasses, warning) = glasses.map_or((None, None), |(g, w)| (Some(g), w));
     let start = Instant::now();
@@ -349,7 +363,8 @@ pub fn process(args: &RunArgs, sink: &mut dyn RunSink) -> Result<Run> {
     Ok(run)
 }
 
-fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {
+/// One answer in words (stamps from `t0`).
+pub fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {
     let t = &a.answer.trigger;
     let head = format!(
         "trigger {} at {:.3} s (gaze {:.0}, {:.0} px, {} crops):",
@@ -448,7 +463,7 @@ pub fn run(args: &RunArgs) -> Result<i32> {
                 e.embed_ms
             );
         }
-        let frame = report.estimates.first().map_or(args.base_frame.as_str(), |e| e.frame.as_str());
+        let frame = report.estimates.first().map_or(args.pipeline.base_frame.as_str(), |e| e.frame.as_str());
         for a in &report.answers {
             println!("{}", describe(a, frame, t0));
         }
@@ -465,7 +480,7 @@ pub fn run(args: &RunArgs) -> Result<i32> {
         3 => {
             let g = report.gaze;
             let why = if report.skipped.is_empty() {
-                format!("no fixation lasted {} ms", args.matching.dwell_ms)
+                format!("no fixation lasted {} ms", args.pipeline.matching.dwell_ms)
             } else {
                 format!("{} triggers had no usable glasses crop", report.skipped.len())
             };
@@ -509,7 +524,8 @@ fn annotated(args: &RunArgs, out: &std::path::Path) -> Result<Run> {
     run.context("the run gave no result")
 }
 
-fn exit_code(r: &RunReport) -> i32 {
+/// The exit code of a report: 0 answered, 3 no trigger answered, 4 no object on the table.
+pub fn exit_code(r: &RunReport) -> i32 {
     if r.answers.is_empty() {
         3
     } else if r.answers.iter().all(|a| a.answer.outcome == Outcome::NoObjects) {

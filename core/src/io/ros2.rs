@@ -201,7 +201,8 @@ impl CdrWriter {
         self.u32(b.len() as u32);
         self.buf.extend_from_slice(b);
     }
-    fn header(&mut self, h: &Header) {
+    /// `std_msgs/Header`.
+    pub fn header(&mut self, h: &Header) {
         self.i32(h.stamp.sec);
         self.u32(h.stamp.nanosec);
         self.string(&h.frame_id);

@@ -218,7 +218,7 @@ mod replay;
 mod stream;
 
 pub use replay::{answer_trigger, replay, GlassesInput, ReplayInput, Replayer, TriggerOutcome, Triggered};
-pub use stream::{run_log, run_stream, Run, RunSink};
+pub use stream::{run_log, run_stream, LogRun, Run, RunSink};
 
 fn context(what: String) -> impl FnOnce(Error) -> Error {
     move |e| Error::Context { what, inner: Box::new(e) }

@@ -50,8 +50,10 @@ const KEEP_MARGIN_NS: i64 = 2 * HOLD_NS;
 /// is an error: the frames seen meanwhile are held.
 const CHOOSE_WAIT_NS: i64 = 30_000_000_000;
 
-/// A run fed one message at a time.
-struct LogRun<'e, 'c> {
+/// A run fed one message at a time: [`run_stream`] feeds a log's, `gazepick live` what arrives
+/// over the network (stamped by its senders, in about their time order: a smaller
+/// [`crate::io::log::LogOptions::hold_ns`]).
+pub struct LogRun<'e, 'c> {
     input: String,
     opts: RunOptions,
     clock: &'c dyn Fn() -> f64,
@@ -72,8 +74,16 @@ struct LogRun<'e, 'c> {
     warnings: Vec<String>,
 }
 
+impl std::fmt::Debug for LogRun<'_, '_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LogRun").field("input", &self.input).field("newest_ns", &self.newest_ns).finish_non_exhaustive()
+    }
+}
+
 impl<'e, 'c> LogRun<'e, 'c> {
-    fn new(
+    /// A run named `input` (in errors and the report), its glasses side in the messages or
+    /// `glasses` (a recording from elsewhere).
+    pub fn new(
         input: &str,
         glasses: Option<GlassesLog>,
         embedder: &'e dyn Embedder,
@@ -107,7 +117,9 @@ impl<'e, 'c> LogRun<'e, 'c> {
         })
     }
 
-    fn push(&mut self, msg: &Message<'_>, sink: &mut dyn RunSink) -> Result<()> {
+    /// Take one message in: what it makes due (estimates, triggers, answers) happens now, seen by
+    /// `sink`.
+    pub fn push(&mut self, msg: &Message<'_>, sink: &mut dyn RunSink) -> Result<()> {
         let robot = self.robot.push(msg).map_err(context(format!("reading the robot side of {}", self.input)))?;
         let glasses = match &mut self.glasses {
             Glasses::InLog(g) => g.push(msg).map_err(context(format!("reading the glasses side of {}", self.input)))?,
@@ -131,7 +143,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
         // (what a gaze sample after them would do first), so their images need not wait.
         if let (Some(n), Glasses::InLog(g)) = (newest_ns, &self.glasses) {
             let before_gaze = g.first_gaze_ns().map_or(i64::MAX, |f| f.saturating_sub(1));
-            self.replayer.deliver_until(n.saturating_sub(HOLD_NS).min(before_gaze), sink, self.clock)?;
+            self.replayer.deliver_until(n.saturating_sub(self.opts.log.hold_ns).min(before_gaze), sink, self.clock)?;
         }
         Ok(())
     }
@@ -173,9 +185,10 @@ impl<'e, 'c> LogRun<'e, 'c> {
         }
         let Glasses::InLog(g) = &mut self.glasses else { return Ok(true) };
         let first = g.first_stamp_ns();
+        let hold = self.opts.log.hold_ns;
         let due = |wait: i64| match (newest_ns, first) {
             (None, _) => true,
-            (Some(n), Some(f)) => f.saturating_add(HOLD_NS + wait) <= n,
+            (Some(n), Some(f)) => f.saturating_add(hold + wait) <= n,
             (Some(_), None) => false,
         };
         let ready = due(0) && g.can_choose();
@@ -201,8 +214,9 @@ impl<'e, 'c> LogRun<'e, 'c> {
             Glasses::External(l) => &mut **l,
         };
         self.first_gaze_ns = self.first_gaze_ns.or(log.gaze.first().map(|g| g.stamp_ns));
+        let hold = self.opts.log.hold_ns;
         while let Some(s) = log.gaze.get(self.next_gaze) {
-            if newest_ns.is_some_and(|n| s.stamp_ns.saturating_add(HOLD_NS) > n) {
+            if newest_ns.is_some_and(|n| s.stamp_ns.saturating_add(hold) > n) {
                 break;
             }
             replayer.gaze(self.next_gaze, log, tf, sink, self.clock)?;
@@ -210,7 +224,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
         }
         // A stream keeps a window: the next sample's fixation and the frames and gaze around it.
         if let (true, Some(n)) = (streamed, newest_ns) {
-            let next = log.gaze.get(self.next_gaze).map_or(n.saturating_sub(HOLD_NS), |s| s.stamp_ns);
+            let next = log.gaze.get(self.next_gaze).map_or(n.saturating_sub(hold), |s| s.stamp_ns);
             let keep_ns = (self.opts.dwell.dwell_ms * 1e6) as i64 + KEEP_MARGIN_NS;
             let cutoff = next.saturating_sub(keep_ns);
             let (frames, gaze) = (log.frames.len(), log.gaze.len());
@@ -221,7 +235,8 @@ impl<'e, 'c> LogRun<'e, 'c> {
         Ok(())
     }
 
-    fn finish(mut self, sink: &mut dyn RunSink) -> Result<Run> {
+    /// The end of the messages: everything still waiting is done; the report.
+    pub fn finish(mut self, sink: &mut dyn RunSink) -> Result<Run> {
         self.advance(None, sink)?;
         if let Glasses::External(g) = &self.glasses {
             check_overlap(self.robot_ns, g, &self.input)?;

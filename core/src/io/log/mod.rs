@@ -55,6 +55,10 @@ pub struct LogOptions {
     pub max_frames: usize,
     /// Longest MCAP record read, bytes (untrusted input: the cap on any one allocation).
     pub record_length_limit: usize,
+    /// How far the newest stamp must move past a depth image (and, in a run, a gaze sample)
+    /// before it is used, ns: how much out of order topics may interleave. [`HOLD_NS`] for logs;
+    /// a live node, whose messages arrive in time order, holds far less (its latency).
+    pub hold_ns: i64,
 }
 
 impl Default for LogOptions {
@@ -66,6 +70,7 @@ impl Default for LogOptions {
             base_frame: "base_link".into(),
             max_frames: 100_000,
             record_length_limit: MAX_RECORD_BYTES,
+            hold_ns: HOLD_NS,
         }
     }
 }

@@ -163,12 +163,12 @@ impl RobotStream {
     }
 
     /// The robot frames due now that the log has reached `newest_ns`: each depth image at least
-    /// [`HOLD_NS`] older, offered to `keep(stamp, next_stamp)` in log order and converted when
+    /// [`LogOptions::hold_ns`] ([`HOLD_NS`] for logs) older, offered to `keep(stamp, next_stamp)` in log order and converted when
     /// kept. Then what no waiting frame can need any more is dropped.
     pub fn ready(&mut self, newest_ns: i64, keep: &mut dyn FnMut(i64, Option<i64>) -> bool) -> Result<Vec<RobotFrame>> {
-        let due = |q: &VecDeque<Image>| {
-            q.front().is_some_and(|f| f.header.stamp.to_ns().saturating_add(HOLD_NS) <= newest_ns)
-        };
+        let hold = self.opts.hold_ns;
+        let due =
+            |q: &VecDeque<Image>| q.front().is_some_and(|f| f.header.stamp.to_ns().saturating_add(hold) <= newest_ns);
         if self.chosen.is_none() && !self.depth.values().any(due) {
             // No depth yet: colour, infos and TF still only need the window.
             self.drop_older(newest_ns);
@@ -185,7 +185,7 @@ impl RobotStream {
         self.take(None, keep)
     }
 
-    /// Hand on the depth frames stamped `HOLD_NS` before `newest_ns` (all without it).
+    /// Hand on the depth frames stamped `hold_ns` before `newest_ns` (all without it).
     fn take(
         &mut self,
         newest_ns: Option<i64>,
@@ -199,10 +199,11 @@ impl RobotStream {
             self.rgb.retain(|t, _| *t == rgb_topic);
         }
         let Some(topics) = self.chosen.clone() else { return Ok(Vec::new()) };
+        let hold = self.opts.hold_ns;
         let mut out = Vec::new();
         while let Some(q) = self.depth.get_mut(&topics.depth_topic) {
             let Some(stamp) = q.front().map(|f| f.header.stamp.to_ns()) else { break };
-            if newest_ns.is_some_and(|n| stamp.saturating_add(HOLD_NS) > n) {
+            if newest_ns.is_some_and(|n| stamp.saturating_add(hold) > n) {
                 break;
             }
             let Some(img) = q.pop_front() else { break };
@@ -263,7 +264,8 @@ impl RobotStream {
     /// [`HOLD_NS`], keeping the latest one before that on each topic.
     fn drop_older(&mut self, newest_ns: i64) {
         let waiting = self.depth.values().filter_map(|q| q.front()).map(|f| f.header.stamp.to_ns()).min();
-        let cutoff = waiting.unwrap_or(newest_ns.saturating_sub(HOLD_NS)).min(newest_ns).saturating_sub(HOLD_NS);
+        let hold = self.opts.hold_ns;
+        let cutoff = waiting.unwrap_or(newest_ns.saturating_sub(hold)).min(newest_ns).saturating_sub(hold);
         for list in self.rgb.values_mut() {
             keep_from_last_before(list, cutoff, RgbMsg::stamp_ns);
         }
@@ -275,7 +277,7 @@ impl RobotStream {
                 list.insert(0, first);
             }
         }
-        self.tf.drop_before(newest_ns.saturating_sub(HOLD_NS + TF_CACHE_NS));
+        self.tf.drop_before(newest_ns.saturating_sub(hold + TF_CACHE_NS));
     }
 
     /// The robot frame of depth image `img`: its camera info (the latest at or before it, else

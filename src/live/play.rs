@@ -1,0 +1,191 @@
+//! `gazepick play LOG`: a log's ROS 2 messages published over Zenoh on rmw_zenoh's keys at the
+//! recorded rate, so `gazepick live` (or any rmw_zenoh node) can be tried without a robot. The
+//! messages keep their own stamps; `/tf_static` and camera infos are sent again every second, as
+//! latched topics reach a late subscriber.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use gazepick_core::io::messages::{open_log, stream_messages, Flow, MAX_RECORD_BYTES};
+use zenoh::Wait;
+
+use super::rmw::{self, Attachment, Distro, Entity};
+use super::session::{open, ZenohArgs};
+
+/// `gazepick play` arguments.
+#[derive(Debug, clap::Args)]
+pub struct PlayArgs {
+    /// The log: MCAP, or a rosbag2 bag (.db3 or folder) with ROS 2 messages.
+    pub log: PathBuf,
+    /// Playback rate (2: twice as fast).
+    #[arg(long, default_value_t = 1.0)]
+    pub rate: f64,
+    /// Start again at the end, until interrupted.
+    #[arg(long = "loop")]
+    pub repeat: bool,
+    /// Skip the log's first seconds.
+    #[arg(long = "start", default_value_t = 0.0)]
+    pub start_s: f64,
+    /// Wait this long after connecting before the first message (for subscribers to join), s.
+    #[arg(long, default_value_t = 1.0)]
+    pub wait_s: f64,
+    /// Whose type hashes go in the keys.
+    #[arg(long, value_enum, default_value = "jazzy")]
+    pub distro: Distro,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+}
+
+/// One topic's publisher.
+struct Topic {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    _token: zenoh::liveliness::LivelinessToken,
+    gid: [u8; 16],
+    sequence: i64,
+    sent: u64,
+}
+
+impl Topic {
+    fn put(&mut self, data: &[u8]) -> Result<()> {
+        self.sequence += 1;
+        let now_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX));
+        let attachment =
+            Attachment { sequence_number: self.sequence, source_timestamp_ns: now_ns, source_gid: self.gid }.encode();
+        self.publisher.put(data.to_vec()).attachment(attachment).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+        self.sent += 1;
+        Ok(())
+    }
+}
+
+/// Whether a topic is latched on a robot (published once, kept for late subscribers).
+fn latched(topic: &str) -> bool {
+    topic == "/tf_static" || topic.ends_with("camera_info")
+}
+
+/// `gazepick play`: returns the exit code.
+pub fn play(args: &PlayArgs) -> Result<i32> {
+    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 1000.0) {
+        bail!("--rate {}: must be in (0, 1000]", args.rate);
+    }
+    let seconds = |s: f64| s.is_finite() && s >= 0.0;
+    if !(seconds(args.start_s) && seconds(args.wait_s)) {
+        bail!("--start and --wait-s must be non-negative seconds");
+    }
+    // The log first: a bad path is an error before any network.
+    drop(open_log(&args.log)?);
+    let session = open(&args.zenoh)?;
+    let zid = session.zid().to_string();
+    let domain = args.zenoh.domain;
+    let node = "gazepick_play";
+    let _node_token = session
+        .liveliness()
+        .declare_token(rmw::liveliness_key(domain, &zid, 0, node, Entity::Node, None)?)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    std::thread::sleep(Duration::from_secs_f64(args.wait_s));
+    let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
+    let mut skipped: BTreeMap<String, u64> = BTreeMap::new();
+    let mut passes = 0;
+    loop {
+        passes += 1;
+        let log = open_log(&args.log)?;
+        let mut first_ns: Option<i64> = None;
+        let mut t0: Option<(i64, Instant)> = None;
+        let mut latch: BTreeMap<String, Vec<u8>> = BTreeMap::new();
+        let mut last_latch = Instant::now();
+        let mut failed: Option<anyhow::Error> = None;
+        stream_messages(log, MAX_RECORD_BYTES, |m| {
+            let ch = m.channel;
+            if ch.message_encoding != "cdr" || ch.schema_encoding != "ros2msg" {
+                *skipped.entry(format!("{} ({}, {})", ch.topic, ch.schema_name, ch.message_encoding)).or_default() += 1;
+                return Ok(Flow::Go);
+            }
+            let t = i64::try_from(m.log_time).unwrap_or(i64::MAX);
+            let first = *first_ns.get_or_insert(t);
+            if t < first.saturating_add((args.start_s * 1e9) as i64) {
+                return Ok(Flow::Go);
+            }
+            let (log0, wall0) = *t0.get_or_insert((t, Instant::now()));
+            let due = wall0 + Duration::from_secs_f64(((t - log0).max(0) as f64 * 1e-9) / args.rate);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            let key = (ch.topic.clone(), ch.schema_name.clone());
+            if !topics.contains_key(&key.0) {
+                match declare(&session, domain, &zid, topics.len() as u32 + 1, node, &key.0, &key.1, args.distro) {
+                    Ok(t) => {
+                        topics.insert(key.0.clone(), t);
+                    }
+                    Err(e) => {
+                        failed = Some(e);
+                        return Ok(Flow::Stop);
+                    }
+                }
+            }
+            let sent = topics.get_mut(&key.0).map(|t| t.put(m.data));
+            if let Some(Err(e)) = sent {
+                failed = Some(e);
+                return Ok(Flow::Stop);
+            }
+            if latched(&ch.topic) {
+                latch.insert(ch.topic.clone(), m.data.to_vec());
+            }
+            if last_latch.elapsed() >= Duration::from_secs(1) {
+                last_latch = Instant::now();
+                for (topic, data) in &latch {
+                    if let Some(Err(e)) = topics.get_mut(topic).map(|t| t.put(data)) {
+                        failed = Some(e);
+                        return Ok(Flow::Stop);
+                    }
+                }
+            }
+            Ok(Flow::Go)
+        })
+        .with_context(|| format!("reading {}", args.log.display()))?;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        if topics.is_empty() {
+            bail!(
+                "{}: no ROS 2 (CDR) message to publish; skipped: {skipped:?} (a ROS 1 bag's messages are not converted: record or convert to ROS 2)",
+                args.log.display()
+            );
+        }
+        if !args.repeat {
+            break;
+        }
+    }
+    for (topic, t) in &topics {
+        eprintln!("published {topic}: {} messages ({passes} pass(es))", t.sent);
+    }
+    for (what, n) in &skipped {
+        eprintln!("skipped {what}: {n} messages (not ROS 2 CDR)");
+    }
+    drop(topics);
+    session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(0)
+}
+
+/// A publisher (and its liveliness token) for `topic` of `ros_type`.
+#[allow(clippy::too_many_arguments)]
+fn declare(
+    session: &zenoh::Session,
+    domain: u32,
+    zid: &str,
+    id: u32,
+    node: &str,
+    topic: &str,
+    ros_type: &str,
+    distro: Distro,
+) -> Result<Topic> {
+    let hash = distro.type_hash(ros_type).unwrap_or(rmw::NO_TYPE_HASH);
+    let key = rmw::topic_key(domain, topic, ros_type, hash)?;
+    let lv = rmw::liveliness_key(domain, zid, id, node, Entity::Publisher, Some((topic, ros_type, hash)))?;
+    let publisher = session.declare_publisher(key.clone()).wait().map_err(|e| anyhow::anyhow!("{key}: {e}"))?;
+    let token = session.liveliness().declare_token(lv.clone()).wait().map_err(|e| anyhow::anyhow!("{lv}: {e}"))?;
+    Ok(Topic { publisher, _token: token, gid: rmw::gid_of(&lv), sequence: 0, sent: 0 })
+}

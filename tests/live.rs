@@ -1,0 +1,190 @@
+//! On the robot (issue 24): `gazepick play` publishes a generated log over Zenoh on rmw_zenoh's
+//! keys, `gazepick live` answers from what arrives, and a Python subscriber (`eclipse-zenoh` for
+//! the transport, `rosbags` for the CDR: both independent of ours) checks what `live` publishes.
+//! The answers must be `gazepick run`'s on the same log; the picked object's PoseStamped its
+//! superquadric's centre within 1 mm.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+mod common;
+use common::{gazepick, s};
+
+/// One generated scene with a wearer trial, once per test run.
+fn scene() -> &'static PathBuf {
+    static LOG: OnceLock<PathBuf> = OnceLock::new();
+    LOG.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live");
+        let _ = std::fs::remove_dir_all(&dir);
+        let out =
+            gazepick(&["generate", "--count", "1", "--seed", "3", "--wearer", "--frame-step", "3", "--out", s(&dir)]);
+        assert!(out.status.success(), "generate: {}", String::from_utf8_lossy(&out.stderr));
+        dir.join("scene_00000.mcap")
+    })
+}
+
+/// A loopback TCP port nothing listens on now.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").expect("bind").local_addr().expect("addr").port()
+}
+
+/// Wait for a child's stderr line containing `needle` (echoing what it printed on failure).
+fn wait_for(child: &mut Child, needle: &str) -> std::thread::JoinHandle<Vec<String>> {
+    let stderr = child.stderr.take().expect("stderr");
+    let (tx, rx) = std::sync::mpsc::channel();
+    let needle = needle.to_string();
+    let reader = std::thread::spawn(move || {
+        let mut lines = Vec::new();
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if line.contains(&needle) {
+                let _ = tx.send(());
+            }
+            lines.push(line);
+        }
+        lines
+    });
+    let ok = rx.recv_timeout(Duration::from_secs(60)).is_ok();
+    assert!(ok, "no {:?} on stderr", "ready line");
+    reader
+}
+
+/// The pipeline's flags shared by `run` and `live`: a fixed robot latency and every sure answer
+/// a pick, so answers do not depend on timing and a pose is published.
+const FLAGS: [&str; 4] = ["--robot-latency-ms", "50", "--pick-threshold", "0"];
+
+/// An answer less its timings.
+fn untimed(v: &Value) -> Value {
+    match v {
+        Value::Object(m) => {
+            Value::Object(m.iter().filter(|(k, _)| !k.ends_with("_ms")).map(|(k, x)| (k.clone(), untimed(x))).collect())
+        }
+        Value::Array(a) => Value::Array(a.iter().map(untimed).collect()),
+        other => other.clone(),
+    }
+}
+
+fn python_has(modules: &str) -> bool {
+    let ok =
+        Command::new("python3").args(["-c", &format!("import {modules}")]).output().is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(std::env::var_os("CI").is_none(), "python3 with {modules} is required under CI");
+        eprintln!("skipped: python3 -c 'import {modules}' failed (pip install eclipse-zenoh rosbags)");
+    }
+    ok
+}
+
+#[test]
+fn play_to_live_answers_as_run_does_and_python_reads_what_live_publishes() {
+    let log = scene();
+    let run = gazepick(&[&["run", s(log), "--json"], &FLAGS[..]].concat());
+    assert!(run.status.success(), "run: {}", String::from_utf8_lossy(&run.stderr));
+    let want: Value = serde_json::from_slice(&run.stdout).expect("run json");
+    let want_answers = want["answers"].as_array().cloned().unwrap_or_default();
+    assert!(!want_answers.is_empty(), "the scene gives no answer: {want}");
+    let python = python_has("zenoh, rosbags");
+
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut live = Command::new(env!("CARGO_BIN_EXE_gazepick"))
+        .args(
+            [&["live", "--listen", &endpoint, "--json", "--idle-exit-s", "3", "--hold-ms", "200"], &FLAGS[..]].concat(),
+        )
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("live");
+    let live_err = wait_for(&mut live, "gazepick live: node");
+    let echo = python.then(|| {
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/zenoh_echo.py");
+        let mut child = Command::new("python3")
+            .args([script, "--connect", &endpoint, "--idle-s", "4"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("python3");
+        let err = wait_for(&mut child, "listening");
+        (child, err)
+    });
+    let start = Instant::now();
+    let play = gazepick(&["play", s(log), "--connect", &endpoint, "--wait-s", "1"]);
+    assert!(play.status.success(), "play: {}", String::from_utf8_lossy(&play.stderr));
+    let out = live.wait_with_output().expect("live output");
+    let err = live_err.join().expect("stderr").join("\n");
+    assert_eq!(out.status.code(), Some(0), "live: {err}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<Value> = stdout.lines().map(|l| serde_json::from_str(l).expect("a JSON line")).collect();
+    let report = lines.last().expect("the report");
+    let got = report["answers"].as_array().cloned().unwrap_or_default();
+    // The same triggers, crops, rankings, probabilities and actions as `run` on the log.
+    assert_eq!(got.len(), want_answers.len(), "{err}");
+    for (g, w) in got.iter().zip(&want_answers) {
+        assert_eq!(untimed(g), untimed(w));
+    }
+    // Each answer also went out as it came, one line each.
+    assert_eq!(lines.len(), got.len() + 1);
+    let stats = &report["live"];
+    let gaze = want["gaze"]["samples"].as_u64().expect("gaze samples");
+    assert_eq!(stats["received"]["/glasses/gaze"].as_u64(), Some(gaze), "every gaze sample: {stats}");
+    assert_eq!(stats["dropped"], serde_json::json!({}), "{stats}");
+    assert_eq!(stats["no_attachment"], serde_json::json!({}), "play attaches rmw_zenoh's attachment: {stats}");
+    assert_eq!(stats["latency_ms"]["count"].as_u64(), Some(got.len() as u64), "{stats}");
+    eprintln!("live: {stats} ({:.1} s in all)", start.elapsed().as_secs_f64());
+
+    if let Some((child, err)) = echo {
+        let out = child.wait_with_output().expect("python");
+        let err = err.join().expect("stderr").join("\n");
+        assert!(out.status.success(), "zenoh_echo: {err}");
+        let v: Value = serde_json::from_slice(&out.stdout).expect("echo json");
+        assert_eq!(v["errors"], serde_json::json!([]), "{v}");
+        assert_eq!(v["answers"].as_array().map(Vec::len), Some(got.len()), "{v}");
+        // One pose per pick: the picked object's superquadric in the estimate.
+        let picks: Vec<&Value> = got.iter().filter(|a| a["action"]["kind"] == "pick").collect();
+        let poses = v["poses"].as_array().cloned().unwrap_or_default();
+        assert!(!picks.is_empty() && poses.len() == picks.len(), "{} picks, {v}", picks.len());
+        let objects = want["estimates"][0]["objects"].as_array().cloned().unwrap_or_default();
+        for (p, a) in poses.iter().zip(&picks) {
+            let id = &a["action"]["id"];
+            let sq = &objects.iter().find(|o| &o["id"] == id).expect("the picked object")["superquadric"];
+            for k in 0..3 {
+                let (got, want) = (p["position"][k].as_f64().expect("x"), sq["center_m"][k].as_f64().expect("c"));
+                assert!((got - want).abs() < 1e-3, "pose {p} vs {sq}");
+            }
+            assert_eq!(p["stamp_ns"], a["trigger"]["stamp_ns"]);
+        }
+        assert!(v["markers"].as_array().is_some_and(|m| !m.is_empty()), "{v}");
+        // The keys carry Jazzy's hashes, as rosbags computes them.
+        let hashes = &v["hashes"];
+        let check = Command::new("python3")
+            .args(["-c", "from rosbags.typesys import Stores, get_typestore as g; s=g(Stores.ROS2_JAZZY); print(s.hash_rihs01('std_msgs/msg/String'))"])
+            .output()
+            .expect("python3");
+        let rihs = String::from_utf8_lossy(&check.stdout).trim().to_string();
+        assert_eq!(hashes["/gazepick/answer"].as_str(), Some(rihs.as_str()), "{v}");
+        // The node and its publishers are in the ROS graph.
+        let lv: Vec<&str> = v["liveliness"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
+        assert!(lv.iter().any(|k| k.contains("/NN/%/%/gazepick_live")), "{lv:?}");
+        assert!(lv.iter().any(|k| k.contains("/MP/%/%/gazepick_live/%gazepick%selected_object/")), "{lv:?}");
+    }
+}
+
+#[test]
+fn live_says_when_it_cannot_reach_the_router_and_play_when_the_log_is_wrong() {
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let t0 = Instant::now();
+    let out = gazepick(&["live", "--client", "--connect", &endpoint, "--connect-timeout-s", "2"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains(&endpoint) && err.contains("router"), "{err}");
+    assert!(t0.elapsed() < Duration::from_secs(30), "gave up after {:?}", t0.elapsed());
+    let out = gazepick(&["play", "/nonexistent.mcap", "--connect", &endpoint]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("/nonexistent.mcap"), "{err}");
+    let out = gazepick(&["play", s(scene()), "--rate", "0"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--rate"));
+}
