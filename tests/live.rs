@@ -91,9 +91,7 @@ fn play_to_live_answers_as_run_does_and_python_reads_what_live_publishes() {
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut live = Command::new(env!("CARGO_BIN_EXE_gazepick"))
-        .args(
-            [&["live", "--listen", &endpoint, "--json", "--idle-exit-s", "3", "--hold-ms", "200"], &FLAGS[..]].concat(),
-        )
+        .args([&["live", "--listen", &endpoint, "--json", "--idle-exit-s", "3"], &FLAGS[..]].concat())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

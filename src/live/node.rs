@@ -34,8 +34,9 @@ pub struct LiveArgs {
     /// Whose type hashes go in the keys published.
     #[arg(long, value_enum, default_value = "jazzy")]
     pub distro: Distro,
-    /// How long a message waits for others stamped before it, ms (the latency it adds).
-    #[arg(long, default_value_t = 40.0)]
+    /// How long a message waits for others stamped before it, ms (the latency it adds; a gaze
+    /// sample also waits for the glasses' pose after it on /tf, up to 1 s).
+    #[arg(long, default_value_t = 10.0)]
     pub hold_ms: f64,
     /// Messages the inbox holds before it drops the oldest image.
     #[arg(long, default_value_t = 256)]

@@ -219,6 +219,12 @@ impl<'e, 'c> LogRun<'e, 'c> {
             if newest_ns.is_some_and(|n| s.stamp_ns.saturating_add(hold) > n) {
                 break;
             }
+            // The glasses' pose at the sample (head compensation) must interpolate, not
+            // extrapolate: a short hold waits for the transform after it, up to a log's hold.
+            let waits_for_tf = self.opts.head_compensation && !tf.covers(&log.frame_id, s.stamp_ns);
+            if waits_for_tf && newest_ns.is_some_and(|n| s.stamp_ns.saturating_add(HOLD_NS) > n) {
+                break;
+            }
             replayer.gaze(self.next_gaze, log, tf, sink, self.clock)?;
             self.next_gaze += 1;
         }

@@ -29,6 +29,25 @@ impl TfBuffer {
         }
     }
 
+    /// Whether a lookup of `child` at `stamp_ns` interpolates (a stamped transform at or after
+    /// it has arrived) or needs none (static, or no stamped transform of `child` yet): what a
+    /// live reader waits for before using a sample stamped then (tf2's message filter).
+    /// Every stamped edge on the way from `child` to its tree's root is checked.
+    pub fn covers(&self, child: &str, stamp_ns: i64) -> bool {
+        let mut frame = child.to_string();
+        // A tree deeper than this is a loop.
+        for _ in 0..64 {
+            let parent = match (self.statics.get(&frame), self.dynamic.get(&frame).and_then(|v| v.last())) {
+                (Some((p, _)), _) => p.clone(),
+                (None, Some(last)) if last.0 < stamp_ns => return false,
+                (None, Some(last)) => last.1.clone(),
+                (None, None) => return true,
+            };
+            frame = parent;
+        }
+        true
+    }
+
     /// Drop the stamped transforms before `stamp_ns`, keeping on each edge the latest one before
     /// it (what a lookup at `stamp_ns` interpolates from); static ones stay.
     pub fn drop_before(&mut self, stamp_ns: i64) {
@@ -152,4 +171,21 @@ impl TfBuffer {
 
 pub(super) fn affine(translation: [f64; 3], rotation_xyzw: [f64; 4]) -> std::result::Result<DAffine3, String> {
     crate::base::linalg::rigid_from_parts(translation, rotation_xyzw)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn covers_waits_for_the_stamped_edges_on_the_way_to_the_root() {
+        let mut tf = TfBuffer::default();
+        tf.insert("base", "head", 100, DAffine3::IDENTITY, false);
+        tf.insert("head", "camera", 0, DAffine3::IDENTITY, true);
+        assert!(tf.covers("camera", 100) && tf.covers("head", 50));
+        assert!(!tf.covers("camera", 101), "the head's pose after 100 has not arrived");
+        assert!(tf.covers("elsewhere", 1_000), "no transform of it: nothing to wait for");
+        tf.insert("base", "head", 200, DAffine3::IDENTITY, false);
+        assert!(tf.covers("camera", 150));
+    }
 }
