@@ -186,3 +186,62 @@ fn live_says_when_it_cannot_reach_the_router_and_play_when_the_log_is_wrong() {
     let out = gazepick(&["play", s(scene()), "--rate", "0"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("--rate"));
 }
+
+#[test]
+fn live_survives_a_publisher_restart_and_malformed_payloads() {
+    use zenoh::Wait;
+    let log = scene();
+    let run = gazepick(&[&["run", s(log), "--json"], &FLAGS[..]].concat());
+    let want: Value = serde_json::from_slice(&run.stdout).expect("run json");
+    let last = want["answers"].as_array().and_then(|a| a.last()).cloned().expect("an answer");
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut live = Command::new(env!("CARGO_BIN_EXE_gazepick"))
+        .args([&["live", "--listen", &endpoint, "--json", "--idle-exit-s", "4"], &FLAGS[..]].concat())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("live");
+    let live_err = wait_for(&mut live, "gazepick live: node");
+    // Garbage on the gaze topic, from another session: counted and skipped, one warning.
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"peer\"").expect("mode");
+    config.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]")).expect("connect");
+    config.insert_json5("scouting/multicast/enabled", "false").expect("scouting");
+    let session = zenoh::open(config).wait().expect("session");
+    let key = "0/glasses/gaze/gazepick_msgs::msg::dds_::Gaze_/TypeHashNotSupported";
+    std::thread::sleep(Duration::from_millis(500));
+    for junk in [&b"\x00\x01\x00\x00\x01"[..], b"not cdr at all"] {
+        session.put(key, junk.to_vec()).wait().expect("put");
+    }
+    // The log's start at half speed, the publisher killed before the first trigger, then
+    // started again further on: the node keeps running and answers the second dwell.
+    let mut first = Command::new(env!("CARGO_BIN_EXE_gazepick"))
+        .args(["play", s(log), "--connect", &endpoint, "--wait-s", "0.5", "--rate", "0.5"])
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("play");
+    std::thread::sleep(Duration::from_millis(1200));
+    first.kill().expect("kill play");
+    let _ = first.wait();
+    let start_s =
+        (last["trigger"]["fixation_start_ns"].as_i64().expect("start") - 1_000_000_000 - 150_000_000) as f64 * 1e-9;
+    let again =
+        gazepick(&["play", s(log), "--connect", &endpoint, "--wait-s", "0.5", "--start", &format!("{start_s:.3}")]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    drop(session);
+    let out = live.wait_with_output().expect("live");
+    let err = live_err.join().expect("stderr").join("\n");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let report: Value = serde_json::from_str(stdout.lines().last().expect("report")).expect("json");
+    let got = report["answers"].as_array().cloned().unwrap_or_default();
+    // The same dwell (its id counts this node's triggers, not the log's).
+    let dwell = |a: &Value| {
+        let t = &a["trigger"];
+        (t["stamp_ns"].clone(), t["fixation_start_ns"].clone(), t["x_px"].clone(), t["y_px"].clone())
+    };
+    assert_eq!(got.iter().map(dwell).collect::<Vec<_>>(), vec![dwell(&last)], "{err}");
+    assert_eq!(untimed(&got[0]["outcome"]), untimed(&last["outcome"]));
+    assert_eq!(report["live"]["malformed"]["/glasses/gaze"].as_u64(), Some(2), "{}", report["live"]);
+    assert_eq!(err.matches("warning: /glasses/gaze").count(), 1, "{err}");
+}
