@@ -156,7 +156,7 @@ fn inputs_past_their_caps_are_refused_before_they_are_read_whole() {
         (vec!["generate", "--spec", "/dev/zero", "--out", s(&out)], "exceeds the limit"),
         (vec!["generate", "--count", "1000000000", "--out", s(&out)], "at most 1000000 scenes"),
         (vec!["dataset", "--count", "1000000000", "--out", s(&out)], "at most 1000000 scenes"),
-        (vec!["run", s(dir.path())], "a directory"),
+        (vec!["run", s(dir.path())], "a folder, but no rosbag2 bag"),
     ];
     for (args, needle) in cases {
         let (code, err) = run(&args);

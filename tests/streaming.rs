@@ -258,6 +258,25 @@ fn ros1_bags_and_rosbag2_bags_answer_as_their_mcap() {
         let kind = if what.starts_with("bag") { "bag" } else { "db3" };
         assert_eq!(info["kind"], kind, "{what}");
     }
+    // The page takes a bag as it takes the MCAP (same objects, same replayed answers); a .db3 it
+    // refuses with the reason (sqlite is not in the browser build).
+    let start = std::time::Instant::now();
+    let mut page = gazepick_web::demo::Demo::new(None, Box::new(move || start.elapsed().as_secs_f64() * 1e3));
+    let from_mcap = page.load(&std::fs::read(&scene).expect("mcap"), "scene.mcap").expect("page: mcap").clone();
+    let centres = |s: &gazepick_web::page::Summary| -> Vec<[f64; 3]> { s.objects.iter().map(|o| o.center_m).collect() };
+    let picks = |s: &gazepick_web::page::Summary| -> Vec<(Option<usize>, gazepick_core::session::Action)> {
+        s.replay.answers.iter().map(|a| (a.answer.chosen(), a.answer.action.clone())).collect()
+    };
+    for c in ["bz2", "lz4"] {
+        let bag = dir.path().join(format!("scene_{c}.bag"));
+        let got = page.load(&std::fs::read(&bag).expect("bag"), "scene.bag").expect("page: bag").clone();
+        assert_eq!(centres(&got), centres(&from_mcap), "page, {c} bag: objects");
+        assert_eq!(picks(&got), picks(&from_mcap), "page, {c} bag: answers");
+    }
+    let db3 = std::fs::read(dir.path().join("scene_iron/scene_iron.db3")).expect("db3");
+    let e = page.load(&db3, "scene.db3").expect_err("the page has no sqlite").to_string();
+    assert!(e.contains(".db3") && e.contains("gazepick run"), "{e}");
+
     // A bag of the long log streams as its MCAP does: memory does not grow with it.
     let (_, long) = logs();
     let long_bag = dir.path().join("long.bag");
