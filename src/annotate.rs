@@ -111,19 +111,12 @@ fn mask_image(e: &EstimateRecord, image: &RgbImage) -> Vec<u8> {
     out
 }
 
+/// The superquadric's mesh: 12 x 24 parametric cells (`live`'s markers draw the same).
+pub const MESH_CELLS: (usize, usize) = (12, 24);
+
 fn mesh_points(sq: &Superquadric) -> Vec<Value> {
-    let (ne, no) = (12, 24);
-    let g = sq.sample_parametric(ne + 1, no);
-    let p = |i: usize, j: usize| g[i * no + j % no];
-    let mut out = Vec::with_capacity(ne * no * 6);
-    for i in 0..ne {
-        for j in 0..no {
-            for q in [p(i, j), p(i, j + 1), p(i + 1, j + 1), p(i, j), p(i + 1, j + 1), p(i + 1, j)] {
-                out.push(json!({"x": q.x, "y": q.y, "z": q.z}));
-            }
-        }
-    }
-    out
+    let (ne, no) = MESH_CELLS;
+    sq.triangle_list(ne, no).iter().map(|q| json!({"x": q.x, "y": q.y, "z": q.z})).collect()
 }
 
 fn scene_update(e: &EstimateRecord, stamp_ns: i64, chosen: Option<usize>) -> Value {

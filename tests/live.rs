@@ -78,6 +78,20 @@ fn python_has(modules: &str) -> bool {
     ok
 }
 
+/// `gazepick live --json` listening on a free loopback port, stopping `idle_s` after the last
+/// message; its endpoint, the child, and its stderr's reader (once it has said it is up).
+fn start_live(idle_s: &str) -> (String, Child, std::thread::JoinHandle<Vec<String>>) {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let mut live = Command::new(env!("CARGO_BIN_EXE_gazepick"))
+        .args([&["live", "--listen", &endpoint, "--json", "--idle-exit-s", idle_s], &FLAGS[..]].concat())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("live");
+    let err = wait_for(&mut live, "gazepick live: node");
+    (endpoint, live, err)
+}
+
 #[test]
 fn play_to_live_answers_as_run_does_and_python_reads_what_live_publishes() {
     let log = scene();
@@ -88,15 +102,7 @@ fn play_to_live_answers_as_run_does_and_python_reads_what_live_publishes() {
     assert!(!want_answers.is_empty(), "the scene gives no answer: {want}");
     let python = python_has("zenoh, rosbags");
 
-    let port = free_port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut live = Command::new(env!("CARGO_BIN_EXE_gazepick"))
-        .args([&["live", "--listen", &endpoint, "--json", "--idle-exit-s", "3"], &FLAGS[..]].concat())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("live");
-    let live_err = wait_for(&mut live, "gazepick live: node");
+    let (endpoint, live, live_err) = start_live("3");
     let echo = python.then(|| {
         let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/zenoh_echo.py");
         let mut child = Command::new("python3")
@@ -194,15 +200,7 @@ fn live_survives_a_publisher_restart_and_malformed_payloads() {
     let run = gazepick(&[&["run", s(log), "--json"], &FLAGS[..]].concat());
     let want: Value = serde_json::from_slice(&run.stdout).expect("run json");
     let last = want["answers"].as_array().and_then(|a| a.last()).cloned().expect("an answer");
-    let port = free_port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut live = Command::new(env!("CARGO_BIN_EXE_gazepick"))
-        .args([&["live", "--listen", &endpoint, "--json", "--idle-exit-s", "4"], &FLAGS[..]].concat())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("live");
-    let live_err = wait_for(&mut live, "gazepick live: node");
+    let (endpoint, live, live_err) = start_live("4");
     // Garbage on the gaze topic, from another session: counted and skipped, one warning.
     let mut config = zenoh::Config::default();
     config.insert_json5("mode", "\"peer\"").expect("mode");

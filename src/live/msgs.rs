@@ -47,18 +47,10 @@ pub fn marker_array(e: &EstimateRecord, stamp_ns: i64, chosen: Option<usize>) ->
     w.finish()
 }
 
-/// Triangles of `sq`'s surface (12 x 24 parametric cells), in its frame.
+/// Triangles of `sq`'s surface, as `run --annotate` draws them.
 fn mesh(sq: &Superquadric) -> Vec<glam::DVec3> {
-    let (ne, no) = (12, 24);
-    let g = sq.sample_parametric(ne + 1, no);
-    let p = |i: usize, j: usize| g[i * no + j % no];
-    let mut out = Vec::with_capacity(ne * no * 6);
-    for i in 0..ne {
-        for j in 0..no {
-            out.extend([p(i, j), p(i, j + 1), p(i + 1, j + 1), p(i, j), p(i + 1, j + 1), p(i + 1, j)]);
-        }
-    }
-    out
+    let (ne, no) = crate::annotate::MESH_CELLS;
+    sq.triangle_list(ne, no)
 }
 
 /// One `visualization_msgs/msg/Marker` (Humble's and Jazzy's layout: with `texture_resource`,

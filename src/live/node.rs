@@ -21,7 +21,7 @@ use zenoh::Wait;
 
 use super::msgs;
 use super::rmw::{self, Attachment, Distro, Entity};
-use super::session::{open, ZenohArgs};
+use super::session::{open, wall_ns, RosPublisher, ZenohArgs};
 use crate::run::PipelineArgs;
 
 /// `gazepick live` arguments.
@@ -129,33 +129,11 @@ impl Inbox {
     }
 }
 
-/// An output topic.
-struct Out {
-    publisher: zenoh::pubsub::Publisher<'static>,
-    _token: zenoh::liveliness::LivelinessToken,
-    gid: [u8; 16],
-    sequence: i64,
-}
-
-impl Out {
-    fn put(&mut self, data: Vec<u8>) -> Result<()> {
-        self.sequence += 1;
-        let a = Attachment { sequence_number: self.sequence, source_timestamp_ns: wall_ns(), source_gid: self.gid };
-        self.publisher.put(data).attachment(a.encode()).wait().map_err(|e| anyhow::anyhow!("{e}"))
-    }
-}
-
-fn wall_ns() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
-}
-
 /// Publishes what the run gives, and measures it.
 struct Sink {
-    answer: Out,
-    selected: Out,
-    objects: Out,
+    answer: RosPublisher,
+    selected: RosPublisher,
+    objects: RosPublisher,
     inbox: Arc<(Mutex<Inbox>, Condvar)>,
     json: bool,
     latencies_ms: Vec<f64>,
@@ -219,14 +197,16 @@ impl RunSink for Sink {
     }
 }
 
-fn declare_out(session: &zenoh::Session, args: &LiveArgs, zid: &str, id: u32, topic: &str, ty: &str) -> Result<Out> {
-    let domain = args.zenoh.domain;
+fn declare_out(
+    session: &zenoh::Session,
+    args: &LiveArgs,
+    zid: &str,
+    id: u32,
+    topic: &str,
+    ty: &str,
+) -> Result<RosPublisher> {
     let hash = args.distro.type_hash(ty)?;
-    let key = rmw::topic_key(domain, topic, ty, hash)?;
-    let lv = rmw::liveliness_key(domain, zid, id, NODE, Entity::Publisher, Some((topic, ty, hash)))?;
-    let publisher = session.declare_publisher(key.clone()).wait().map_err(|e| anyhow::anyhow!("{key}: {e}"))?;
-    let token = session.liveliness().declare_token(lv.clone()).wait().map_err(|e| anyhow::anyhow!("{lv}: {e}"))?;
-    Ok(Out { publisher, _token: token, gid: rmw::gid_of(&lv), sequence: 0 })
+    RosPublisher::declare(session, args.zenoh.domain, zid, id, NODE, topic, ty, hash)
 }
 
 const NODE: &str = "gazepick_live";

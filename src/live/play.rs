@@ -11,8 +11,8 @@ use anyhow::{bail, Context, Result};
 use gazepick_core::io::messages::{open_log, stream_messages, Flow, MAX_RECORD_BYTES};
 use zenoh::Wait;
 
-use super::rmw::{self, Attachment, Distro, Entity};
-use super::session::{open, ZenohArgs};
+use super::rmw::{self, Distro, Entity};
+use super::session::{open, RosPublisher, ZenohArgs};
 
 /// `gazepick play` arguments.
 #[derive(Debug, clap::Args)]
@@ -36,29 +36,6 @@ pub struct PlayArgs {
     pub distro: Distro,
     #[command(flatten)]
     pub zenoh: ZenohArgs,
-}
-
-/// One topic's publisher.
-struct Topic {
-    publisher: zenoh::pubsub::Publisher<'static>,
-    _token: zenoh::liveliness::LivelinessToken,
-    gid: [u8; 16],
-    sequence: i64,
-    sent: u64,
-}
-
-impl Topic {
-    fn put(&mut self, data: &[u8]) -> Result<()> {
-        self.sequence += 1;
-        let now_ns = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX));
-        let attachment =
-            Attachment { sequence_number: self.sequence, source_timestamp_ns: now_ns, source_gid: self.gid }.encode();
-        self.publisher.put(data.to_vec()).attachment(attachment).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
-        self.sent += 1;
-        Ok(())
-    }
 }
 
 /// Whether a topic is latched on a robot (published once, kept for late subscribers).
@@ -87,7 +64,7 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     std::thread::sleep(Duration::from_secs_f64(args.wait_s));
-    let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
+    let mut topics: BTreeMap<String, RosPublisher> = BTreeMap::new();
     let mut skipped: BTreeMap<String, u64> = BTreeMap::new();
     let mut passes = 0;
     loop {
@@ -116,7 +93,9 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
             }
             let key = (ch.topic.clone(), ch.schema_name.clone());
             if !topics.contains_key(&key.0) {
-                match declare(&session, domain, &zid, topics.len() as u32 + 1, node, &key.0, &key.1, args.distro) {
+                let hash = args.distro.type_hash(&key.1).unwrap_or(rmw::NO_TYPE_HASH);
+                let id = topics.len() as u32 + 1;
+                match RosPublisher::declare(&session, domain, &zid, id, node, &key.0, &key.1, hash) {
                     Ok(t) => {
                         topics.insert(key.0.clone(), t);
                     }
@@ -126,7 +105,7 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
                     }
                 }
             }
-            let sent = topics.get_mut(&key.0).map(|t| t.put(m.data));
+            let sent = topics.get_mut(&key.0).map(|t| t.put(m.data.to_vec()));
             if let Some(Err(e)) = sent {
                 failed = Some(e);
                 return Ok(Flow::Stop);
@@ -137,7 +116,7 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
             if last_latch.elapsed() >= Duration::from_secs(1) {
                 last_latch = Instant::now();
                 for (topic, data) in &latch {
-                    if let Some(Err(e)) = topics.get_mut(topic).map(|t| t.put(data)) {
+                    if let Some(Err(e)) = topics.get_mut(topic).map(|t| t.put(data.clone())) {
                         failed = Some(e);
                         return Ok(Flow::Stop);
                     }
@@ -168,24 +147,4 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
     drop(topics);
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(0)
-}
-
-/// A publisher (and its liveliness token) for `topic` of `ros_type`.
-#[allow(clippy::too_many_arguments)]
-fn declare(
-    session: &zenoh::Session,
-    domain: u32,
-    zid: &str,
-    id: u32,
-    node: &str,
-    topic: &str,
-    ros_type: &str,
-    distro: Distro,
-) -> Result<Topic> {
-    let hash = distro.type_hash(ros_type).unwrap_or(rmw::NO_TYPE_HASH);
-    let key = rmw::topic_key(domain, topic, ros_type, hash)?;
-    let lv = rmw::liveliness_key(domain, zid, id, node, Entity::Publisher, Some((topic, ros_type, hash)))?;
-    let publisher = session.declare_publisher(key.clone()).wait().map_err(|e| anyhow::anyhow!("{key}: {e}"))?;
-    let token = session.liveliness().declare_token(lv.clone()).wait().map_err(|e| anyhow::anyhow!("{lv}: {e}"))?;
-    Ok(Topic { publisher, _token: token, gid: rmw::gid_of(&lv), sequence: 0, sent: 0 })
 }

@@ -6,6 +6,8 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use zenoh::Wait;
 
+use super::rmw::{self, Attachment, Entity};
+
 /// How to reach the other side.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ZenohArgs {
@@ -75,4 +77,52 @@ pub fn open(args: &ZenohArgs) -> Result<zenoh::Session> {
             }
         }
     }
+}
+
+/// A ROS 2 publisher as rmw_zenoh makes one: the Zenoh publisher on the topic's key, its
+/// liveliness token, and the attachment every sample carries.
+pub struct RosPublisher {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    _token: zenoh::liveliness::LivelinessToken,
+    gid: [u8; 16],
+    sequence: i64,
+    /// Samples sent.
+    pub sent: u64,
+}
+
+impl RosPublisher {
+    /// Declare `topic` of `ros_type` (its type hash `hash`) for node `node`, entity `entity_id`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn declare(
+        session: &zenoh::Session,
+        domain: u32,
+        zid: &str,
+        entity_id: u32,
+        node: &str,
+        topic: &str,
+        ros_type: &str,
+        hash: &str,
+    ) -> Result<Self> {
+        let key = rmw::topic_key(domain, topic, ros_type, hash)?;
+        let lv = rmw::liveliness_key(domain, zid, entity_id, node, Entity::Publisher, Some((topic, ros_type, hash)))?;
+        let publisher = session.declare_publisher(key.clone()).wait().map_err(|e| anyhow::anyhow!("{key}: {e}"))?;
+        let token = session.liveliness().declare_token(lv.clone()).wait().map_err(|e| anyhow::anyhow!("{lv}: {e}"))?;
+        Ok(Self { publisher, _token: token, gid: rmw::gid_of(&lv), sequence: 0, sent: 0 })
+    }
+
+    /// Publish one CDR payload with the next sequence number, stamped now.
+    pub fn put(&mut self, data: Vec<u8>) -> Result<()> {
+        self.sequence += 1;
+        let a = Attachment { sequence_number: self.sequence, source_timestamp_ns: wall_ns(), source_gid: self.gid };
+        self.publisher.put(data).attachment(a.encode()).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+        self.sent += 1;
+        Ok(())
+    }
+}
+
+/// Now, ns since the epoch.
+pub fn wall_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
 }

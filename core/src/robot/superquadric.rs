@@ -124,6 +124,21 @@ impl Superquadric {
         dir * (-0.5 * self.shape[0] * g.ln_f).exp()
     }
 
+    /// The surface as a triangle list (three points a triangle, parent frame): the parametric
+    /// grid's `n_eta x n_omega` cells, two triangles each (what the Foxglove annotations and the
+    /// live node's markers draw).
+    pub fn triangle_list(&self, n_eta: usize, n_omega: usize) -> Vec<DVec3> {
+        let g = self.sample_parametric(n_eta + 1, n_omega);
+        let p = |i: usize, j: usize| g[i * n_omega + j % n_omega];
+        let mut out = Vec::with_capacity(n_eta * n_omega * 6);
+        for i in 0..n_eta {
+            for j in 0..n_omega {
+                out.extend([p(i, j), p(i, j + 1), p(i + 1, j + 1), p(i, j), p(i + 1, j + 1), p(i + 1, j)]);
+            }
+        }
+        out
+    }
+
     /// Surface samples by the paper's parametrisation (Eq. 3) on an `n_eta x n_omega` grid, in the
     /// parent frame. Dense near edges for small exponents, as the parametrisation is.
     pub fn sample_parametric(&self, n_eta: usize, n_omega: usize) -> Vec<DVec3> {
