@@ -240,29 +240,7 @@ pub fn live(args: &LiveArgs) -> Result<i32> {
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let inbox: Arc<(Mutex<Inbox>, Condvar)> = Arc::default();
-    let (capacity, feed) = (args.queue, inbox.clone());
-    let subscriber = session
-        .declare_subscriber(format!("{domain}/**"))
-        .callback(move |sample| {
-            let Some((topic, ros_type, _hash)) = rmw::parse_topic_key(sample.key_expr().as_str()) else { return };
-            if shipped_definition(&ros_type).is_none() {
-                return;
-            }
-            let attached = sample.attachment().is_some_and(|a| Attachment::decode(&a.to_bytes()).is_ok());
-            let m = Incoming {
-                attached,
-                topic,
-                ros_type,
-                data: sample.payload().to_bytes().into_owned(),
-                arrived: Instant::now(),
-                wall_ns: wall_ns(),
-            };
-            let (lock, ready) = &*feed;
-            lock.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(m, capacity);
-            ready.notify_one();
-        })
-        .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let subscriber = subscribe(&session, domain, inbox.clone(), args.queue)?;
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     // A second Ctrl-C while shutting down leaves at once.
@@ -321,28 +299,9 @@ pub fn live(args: &LiveArgs) -> Result<i32> {
         let key = (m.topic.clone(), m.ros_type.clone());
         if !channels.contains_key(&key) {
             let id = channels.len() as u16 + 1;
-            let hash = args.distro.type_hash(&m.ros_type).unwrap_or(rmw::NO_TYPE_HASH);
-            let lv = rmw::liveliness_key(
-                domain,
-                &zid,
-                10 + u32::from(id),
-                NODE,
-                Entity::Subscription,
-                Some((&m.topic, &m.ros_type, hash)),
-            )?;
-            tokens.push(session.liveliness().declare_token(lv).wait().map_err(|e| anyhow::anyhow!("{e}"))?);
-            channels.insert(
-                key.clone(),
-                ChannelInfo {
-                    id,
-                    topic: m.topic.clone(),
-                    message_encoding: "cdr".into(),
-                    schema_id: id,
-                    schema_name: m.ros_type.clone(),
-                    schema_encoding: "ros2msg".into(),
-                    schema_data: shipped_definition(&m.ros_type).unwrap_or_default().into_bytes(),
-                },
-            );
+            let (channel, token) = channel_for(&session, args, &zid, id, &m.topic, &m.ros_type)?;
+            tokens.push(token);
+            channels.insert(key.clone(), channel);
         }
         let channel = &channels[&key];
         let log_time = u64::try_from(m.wall_ns).unwrap_or(0);
@@ -356,36 +315,107 @@ pub fn live(args: &LiveArgs) -> Result<i32> {
     }
     drop(subscriber);
     eprintln!("{}", stats_line(&inbox, &sink, &malformed));
-    let report = run.finish(&mut sink);
-    let code = match &report {
-        Ok(r) => {
-            for w in &r.report.warnings {
-                eprintln!("warning: {w}");
-            }
-            if args.json {
-                // Through text, so f32 fields print as `run --json` prints them (shortest form).
-                let mut v: serde_json::Value = serde_json::from_str(&serde_json::to_string(&r.report)?)?;
-                v["live"] = live_json(&inbox, &sink, &malformed);
-                println!("{}", serde_json::to_string(&v)?);
-            }
-            crate::run::exit_code(&r.report)
-        }
-        Err(e) => {
-            eprintln!("gazepick live: {e}");
-            if args.json {
-                println!(
-                    "{}",
-                    serde_json::json!({"live": live_json(&inbox, &sink, &malformed), "error": e.to_string()})
-                );
-            }
-            3
-        }
-    };
+    let code = report(run.finish(&mut sink), args.json, &inbox, &sink, &malformed)?;
     drop(sink);
     drop(tokens);
     drop(node_token);
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(code)
+}
+
+/// Every sample on the domain whose type the pipeline reads, into the inbox.
+fn subscribe(
+    session: &zenoh::Session,
+    domain: u32,
+    feed: Arc<(Mutex<Inbox>, Condvar)>,
+    capacity: usize,
+) -> Result<zenoh::pubsub::Subscriber<()>> {
+    session
+        .declare_subscriber(format!("{domain}/**"))
+        .callback(move |sample| {
+            let Some((topic, ros_type, _hash)) = rmw::parse_topic_key(sample.key_expr().as_str()) else { return };
+            if shipped_definition(&ros_type).is_none() {
+                return;
+            }
+            let attached = sample.attachment().is_some_and(|a| Attachment::decode(&a.to_bytes()).is_ok());
+            let m = Incoming {
+                attached,
+                topic,
+                ros_type,
+                data: sample.payload().to_bytes().into_owned(),
+                arrived: Instant::now(),
+                wall_ns: wall_ns(),
+            };
+            let (lock, ready) = &*feed;
+            lock.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(m, capacity);
+            ready.notify_one();
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// The channel a topic's samples are fed to the run on (its shipped definition), and the
+/// subscription's liveliness token.
+fn channel_for(
+    session: &zenoh::Session,
+    args: &LiveArgs,
+    zid: &str,
+    id: u16,
+    topic: &str,
+    ros_type: &str,
+) -> Result<(ChannelInfo, zenoh::liveliness::LivelinessToken)> {
+    let hash = args.distro.type_hash(ros_type).unwrap_or(rmw::NO_TYPE_HASH);
+    let lv = rmw::liveliness_key(
+        args.zenoh.domain,
+        zid,
+        10 + u32::from(id),
+        NODE,
+        Entity::Subscription,
+        Some((topic, ros_type, hash)),
+    )?;
+    let token = session.liveliness().declare_token(lv).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let channel = ChannelInfo {
+        id,
+        topic: topic.to_string(),
+        message_encoding: "cdr".into(),
+        schema_id: id,
+        schema_name: ros_type.to_string(),
+        schema_encoding: "ros2msg".into(),
+        schema_data: shipped_definition(ros_type).unwrap_or_default().into_bytes(),
+    };
+    Ok((channel, token))
+}
+
+/// Print the run's end (warnings; with `json` its report and the node's counters) and give the
+/// exit code.
+fn report(
+    run: gazepick_core::Result<gazepick_core::pipeline::Run>,
+    json: bool,
+    inbox: &Arc<(Mutex<Inbox>, Condvar)>,
+    sink: &Sink,
+    malformed: &BTreeMap<String, u64>,
+) -> Result<i32> {
+    match run {
+        Ok(r) => {
+            for w in &r.report.warnings {
+                eprintln!("warning: {w}");
+            }
+            if json {
+                // Through text, so f32 fields print as `run --json` prints them (shortest form).
+                let mut v: serde_json::Value = serde_json::from_str(&serde_json::to_string(&r.report)?)?;
+                v["live"] = live_json(inbox, sink, malformed);
+                println!("{}", serde_json::to_string(&v)?);
+            }
+            Ok(crate::run::exit_code(&r.report))
+        }
+        Err(e) => {
+            eprintln!("gazepick live: {e}");
+            if json {
+                println!("{}", serde_json::json!({"live": live_json(inbox, sink, malformed), "error": e.to_string()}));
+            }
+            Ok(3)
+        }
+    }
 }
 
 fn live_json(
