@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 
 mod common;
-use common::{gazepick, s};
+use common::{gazepick, rewrite, s};
 
 /// One generated scene with a wearer trial, once per test run.
 fn scene() -> &'static PathBuf {
@@ -242,4 +242,22 @@ fn live_survives_a_publisher_restart_and_malformed_payloads() {
     assert_eq!(untimed(&got[0]["outcome"]), untimed(&last["outcome"]));
     assert_eq!(report["live"]["malformed"]["/glasses/gaze"].as_u64(), Some(2), "{}", report["live"]);
     assert_eq!(err.matches("warning: /glasses/gaze").count(), 1, "{err}");
+}
+
+#[test]
+fn without_tf_live_says_which_frames_and_answers_in_the_camera_frame() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let no_tf = dir.path().join("no_tf.mcap");
+    rewrite(scene(), &no_tf, |topic, d| (!topic.starts_with("/tf")).then(|| d.to_vec()), None);
+    let (endpoint, live, live_err) = start_live("3");
+    let play = gazepick(&["play", s(&no_tf), "--connect", &endpoint, "--wait-s", "0.5"]);
+    assert!(play.status.success(), "{}", String::from_utf8_lossy(&play.stderr));
+    let out = live.wait_with_output().expect("live");
+    let err = live_err.join().expect("stderr").join("\n");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let report: Value = serde_json::from_str(stdout.lines().last().expect("report")).expect("json");
+    assert!(err.contains("warning: no TF from \"xtion_rgb_optical_frame\" to \"base_link\""), "{err}");
+    assert_eq!(err.matches("warning: no TF from").count(), 1, "said once: {err}");
+    let frames: Vec<&Value> = report["estimates"].as_array().into_iter().flatten().map(|e| &e["frame"]).collect();
+    assert!(!frames.is_empty() && frames.iter().all(|f| *f == "xtion_rgb_optical_frame"), "{frames:?}");
 }

@@ -136,6 +136,9 @@ struct Sink {
     objects: RosPublisher,
     inbox: Arc<(Mutex<Inbox>, Condvar)>,
     json: bool,
+    /// The frame results should be in, and whether a frame without TF to it was reported.
+    base_frame: String,
+    warned_frame: bool,
     latencies_ms: Vec<f64>,
     extra_ms: Vec<f64>,
     answered: u64,
@@ -156,6 +159,15 @@ impl Sink {
 
 impl RunSink for Sink {
     fn estimate(&mut self, rec: &EstimateRecord, _image: &gazepick_core::base::image::RgbImage) {
+        // Said when it happens (a log run says it at the end): poses are then in the camera's
+        // frame, which the messages name, never a wrong pose in the base frame.
+        if rec.frame != self.base_frame && !self.warned_frame {
+            self.warned_frame = true;
+            eprintln!(
+                "warning: no TF from {:?} to {:?} at {} ns (is /tf_static published?): poses are in {:?} until it comes",
+                rec.camera_frame, self.base_frame, rec.stamp_ns, rec.frame
+            );
+        }
         let r = self.objects.put(msgs::marker_array(rec, rec.stamp_ns, None));
         self.keep(r);
     }
@@ -255,6 +267,8 @@ pub fn live(args: &LiveArgs) -> Result<i32> {
         objects: declare_out(&session, args, &zid, 3, "/gazepick/objects", "visualization_msgs/msg/MarkerArray")?,
         inbox: inbox.clone(),
         json: args.json,
+        base_frame: args.pipeline.base_frame.clone(),
+        warned_frame: false,
         latencies_ms: Vec::new(),
         extra_ms: Vec::new(),
         answered: 0,
