@@ -222,10 +222,7 @@ pub fn load_cloud(
 /// (its `metadata.yaml`, or `.db3` files). What it holds is then told by its first bytes.
 pub fn is_log(path: &Path) -> bool {
     if path.is_dir() {
-        return path.join("metadata.yaml").is_file()
-            || std::fs::read_dir(path)
-                .map(|d| d.filter_map(|e| e.ok()).any(|e| e.path().extension().is_some_and(|x| x == "db3")))
-                .unwrap_or(false);
+        return gazepick_core::io::messages::is_rosbag2_folder(path);
     }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     matches!(ext.as_str(), "mcap" | "bag" | "db3")

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 
 mod common;
-use common::{gazepick, rewrite, s};
+use common::{gazepick, rewrite, s, untimed};
 
 /// One generated scene with a wearer trial, once per test run.
 fn scene() -> &'static PathBuf {
@@ -37,11 +37,11 @@ fn free_port() -> u16 {
 fn wait_for(child: &mut Child, needle: &str) -> std::thread::JoinHandle<Vec<String>> {
     let stderr = child.stderr.take().expect("stderr");
     let (tx, rx) = std::sync::mpsc::channel();
-    let needle = needle.to_string();
+    let wanted = needle.to_string();
     let reader = std::thread::spawn(move || {
         let mut lines = Vec::new();
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if line.contains(&needle) {
+            if line.contains(&wanted) {
                 let _ = tx.send(());
             }
             lines.push(line);
@@ -49,24 +49,13 @@ fn wait_for(child: &mut Child, needle: &str) -> std::thread::JoinHandle<Vec<Stri
         lines
     });
     let ok = rx.recv_timeout(Duration::from_secs(60)).is_ok();
-    assert!(ok, "no {:?} on stderr", "ready line");
+    assert!(ok, "no {needle:?} on stderr within 60 s");
     reader
 }
 
 /// The pipeline's flags shared by `run` and `live`: a fixed robot latency and every sure answer
 /// a pick, so answers do not depend on timing and a pose is published.
 const FLAGS: [&str; 4] = ["--robot-latency-ms", "50", "--pick-threshold", "0"];
-
-/// An answer less its timings.
-fn untimed(v: &Value) -> Value {
-    match v {
-        Value::Object(m) => {
-            Value::Object(m.iter().filter(|(k, _)| !k.ends_with("_ms")).map(|(k, x)| (k.clone(), untimed(x))).collect())
-        }
-        Value::Array(a) => Value::Array(a.iter().map(untimed).collect()),
-        other => other.clone(),
-    }
-}
 
 fn python_has(modules: &str) -> bool {
     let ok =

@@ -15,7 +15,7 @@ use std::sync::OnceLock;
 use serde_json::Value;
 
 mod common;
-use common::{gazepick, s};
+use common::{gazepick, s, untimed};
 
 /// A generated scene with a wearer trial, stretched to 6 s and to 36 s, once per test run.
 fn logs() -> &'static (PathBuf, PathBuf) {
@@ -180,20 +180,6 @@ fn to_rosbag(mcap: &Path, out: &Path, args: &[&str]) -> bool {
     let out = Command::new("python3").arg(script).arg(mcap).arg(out).args(args).output().expect("python3");
     assert!(out.status.success(), "mcap_to_rosbag {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     true
-}
-
-/// A report less what depends on timing and the file's name.
-fn untimed(v: &Value) -> Value {
-    match v {
-        Value::Object(m) => Value::Object(
-            m.iter()
-                .filter(|(k, _)| !k.ends_with("_ms") && *k != "log" && *k != "timings_ms")
-                .map(|(k, x)| (k.clone(), untimed(x)))
-                .collect(),
-        ),
-        Value::Array(a) => Value::Array(a.iter().map(untimed).collect()),
-        other => other.clone(),
-    }
 }
 
 #[test]

@@ -52,8 +52,8 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
     if !(seconds(args.start_s) && seconds(args.wait_s)) {
         bail!("--start and --wait-s must be non-negative seconds");
     }
-    // The log first: a bad path is an error before any network.
-    drop(open_log(&args.log)?);
+    // The log first: a bad path is an error before any network (and this is the first pass's).
+    let mut opened = Some(open_log(&args.log)?);
     let session = open(&args.zenoh)?;
     let zid = session.zid().to_string();
     let domain = args.zenoh.domain;
@@ -69,7 +69,10 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
     let mut passes = 0;
     loop {
         passes += 1;
-        let log = open_log(&args.log)?;
+        let log = match opened.take() {
+            Some(log) => log,
+            None => open_log(&args.log)?,
+        };
         let mut first_ns: Option<i64> = None;
         let mut t0: Option<(i64, Instant)> = None;
         let mut latch: BTreeMap<String, Vec<u8>> = BTreeMap::new();

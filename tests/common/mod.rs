@@ -126,3 +126,18 @@ pub fn rewrite(input: &Path, out: &Path, mut f: impl FnMut(&str, &[u8]) -> Optio
     }
     w.finish().expect("finish");
 }
+
+/// A report (or a part of one) less what depends on timing and on the input's name: keys ending
+/// in `_ms`, and `log`.
+pub fn untimed(v: &Value) -> Value {
+    match v {
+        Value::Object(m) => Value::Object(
+            m.iter()
+                .filter(|(k, _)| !k.ends_with("_ms") && *k != "log")
+                .map(|(k, x)| (k.clone(), untimed(x)))
+                .collect(),
+        ),
+        Value::Array(a) => Value::Array(a.iter().map(untimed).collect()),
+        other => other.clone(),
+    }
+}

@@ -172,6 +172,15 @@ fn sniff_file(path: &std::path::Path) -> Result<(Container, Box<dyn Read>)> {
     Ok((container, Box::new(std::io::Cursor::new(head).chain(file))))
 }
 
+/// Whether `dir` holds a rosbag2 bag: its `metadata.yaml`, or `.db3` files.
+#[cfg(feature = "native")]
+pub fn is_rosbag2_folder(dir: &std::path::Path) -> bool {
+    dir.join("metadata.yaml").is_file()
+        || std::fs::read_dir(dir)
+            .map(|d| d.filter_map(|e| e.ok()).any(|e| e.path().extension().is_some_and(|x| x == "db3")))
+            .unwrap_or(false)
+}
+
 /// The storage files of the rosbag2 folder `dir`, in order: `metadata.yaml`'s
 /// `relative_file_paths`, or without it the folder's `.db3` (else `.mcap`) files by name.
 #[cfg(feature = "native")]
@@ -249,24 +258,34 @@ impl MessageSource for LogFile {
         let mut global: Vec<ChannelInfo> = Vec::new();
         let mut stopped = false;
         for part in &parts {
+            // This part's channel ids -> the global channels (looked up once per channel, not
+            // per message).
+            let mut local: std::collections::BTreeMap<u16, usize> = std::collections::BTreeMap::new();
             let mut each = |m: Message<'_>| -> Result<Flow> {
                 let c = m.channel;
-                let same = |g: &ChannelInfo| {
-                    g.topic == c.topic
-                        && g.schema_name == c.schema_name
-                        && g.schema_data == c.schema_data
-                        && g.message_encoding == c.message_encoding
-                };
-                let at = match global.iter().position(same) {
-                    Some(i) => i,
+                let at = match local.get(&c.id) {
+                    Some(&i) => i,
                     None => {
-                        let id = u16::try_from(global.len() + 1).map_err(|_| Error::Log {
-                            topic: "-".into(),
-                            message: "more than 65534 channels across the bag's files".into(),
-                        })?;
-                        let schema_id = if c.schema_id == 0 { 0 } else { id };
-                        global.push(ChannelInfo { id, schema_id, ..c.clone() });
-                        global.len() - 1
+                        let same = |g: &ChannelInfo| {
+                            g.topic == c.topic
+                                && g.schema_name == c.schema_name
+                                && g.schema_data == c.schema_data
+                                && g.message_encoding == c.message_encoding
+                        };
+                        let i = match global.iter().position(same) {
+                            Some(i) => i,
+                            None => {
+                                let id = u16::try_from(global.len() + 1).map_err(|_| Error::Log {
+                                    topic: "-".into(),
+                                    message: "more than 65534 channels across the bag's files".into(),
+                                })?;
+                                let schema_id = if c.schema_id == 0 { 0 } else { id };
+                                global.push(ChannelInfo { id, schema_id, ..c.clone() });
+                                global.len() - 1
+                            }
+                        };
+                        local.insert(c.id, i);
+                        i
                     }
                 };
                 let flow = f(Message { channel: &global[at], log_time: m.log_time, data: m.data })?;

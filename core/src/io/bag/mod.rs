@@ -26,6 +26,7 @@ pub const MAGIC: &[u8] = b"#ROSBAG V2.0\n";
 const MAX_HEADER_BYTES: usize = 1 << 20;
 
 const OP_MESSAGE: u8 = 0x02;
+#[cfg(test)]
 const OP_BAG_HEADER: u8 = 0x03;
 const OP_CHUNK: u8 = 0x05;
 const OP_CONNECTION: u8 = 0x07;
@@ -297,8 +298,7 @@ impl Connections {
                     .ok_or_else(|| bad(format!("a message on connection {id}, which no connection record declares")))?;
                 f(Message { channel, log_time: time, data: r.data })
             }
-            OP_BAG_HEADER => Ok(Flow::Go),
-            // Index data, chunk infos: what a random-access reader needs, not a pass.
+            // The bag header, index data, chunk infos: what a random-access reader needs.
             _ => Ok(Flow::Go),
         }
     }
