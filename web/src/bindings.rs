@@ -1,0 +1,276 @@
+//! The page's JavaScript API: wasm-bindgen classes and functions over [`crate::demo::Demo`] and
+//! the core's embedder. Glue only.
+
+use crate::demo::Demo;
+use gazepick_core::base::image::RgbImage;
+use gazepick_core::matching::choice::EmbedderKind;
+use gazepick_core::matching::embed::{CropView, Embedder};
+use gazepick_core::matching::onnx::{ModelCard, OnnxEmbedder};
+use wasm_bindgen::prelude::*;
+
+fn js_err(e: impl std::fmt::Display) -> JsError {
+    JsError::new(&e.to_string())
+}
+
+/// The Siamese network branch, run by tract in wasm32.
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct WebEmbedder {
+    inner: OnnxEmbedder,
+}
+
+#[wasm_bindgen]
+impl WebEmbedder {
+    /// Load a model from its ONNX bytes and its card (JSON text).
+    #[wasm_bindgen(constructor)]
+    pub fn new(onnx: &[u8], card_json: &str) -> Result<WebEmbedder, JsError> {
+        let card = ModelCard::from_json(card_json, "model card").map_err(js_err)?;
+        Ok(Self { inner: OnnxEmbedder::from_bytes(onnx, card, "model").map_err(js_err)? })
+    }
+
+    /// Embedding length.
+    pub fn dim(&self) -> usize {
+        self.inner.dim()
+    }
+
+    /// Side of the network input, px.
+    #[wasm_bindgen(js_name = inputPx)]
+    pub fn input_px(&self) -> u32 {
+        self.inner.card().input_px
+    }
+
+    /// The card's threshold (squared distance).
+    pub fn threshold(&self) -> f32 {
+        self.inner.card().threshold
+    }
+
+    /// Embed an RGB crop (`width * height * 3` bytes, row-major).
+    #[wasm_bindgen(js_name = embedRgb)]
+    pub fn embed_rgb(&self, width: u32, height: u32, rgb: Vec<u8>) -> Result<Vec<f32>, JsError> {
+        let image = RgbImage::new(width, height, rgb).map_err(js_err)?;
+        self.inner.embed(CropView::whole(&image)).map_err(js_err)
+    }
+
+    /// Embed a PNG crop.
+    #[wasm_bindgen(js_name = embedPng)]
+    pub fn embed_png(&self, png: &[u8]) -> Result<Vec<f32>, JsError> {
+        let image = gazepick_core::io::log::rgb_from_compressed(png, "png").map_err(js_err)?;
+        self.embed_rgb(image.width_px, image.height_px, image.data)
+    }
+
+    /// Run the graph on prepared inputs (`n x 3 x S x S`, as `crop_tensor` makes them).
+    #[wasm_bindgen(js_name = runTensor)]
+    pub fn run_tensor(&self, input: &[f32], n: usize) -> Result<Vec<f32>, JsError> {
+        self.inner.run_tensor(input, n).map_err(js_err)
+    }
+}
+
+/// Milliseconds on the page's clock (`performance.now()`, in browsers and node).
+#[wasm_bindgen]
+extern "C" {
+    #[wasm_bindgen(js_namespace = performance, js_name = now)]
+    fn performance_now() -> f64;
+}
+
+fn clock() -> Box<dyn Fn() -> f64> {
+    Box::new(performance_now)
+}
+
+fn json(v: &impl serde::Serialize) -> Result<String, JsError> {
+    serde_json::to_string(v).map_err(js_err)
+}
+
+/// An image for a canvas: size and RGBA bytes.
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct Rgba {
+    width: u32,
+    height: u32,
+    data: Vec<u8>,
+}
+
+#[wasm_bindgen]
+impl Rgba {
+    /// Width, px.
+    #[wasm_bindgen(getter)]
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+    /// Height, px.
+    #[wasm_bindgen(getter)]
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+    /// RGBA bytes, row-major (for `new ImageData`).
+    #[wasm_bindgen(getter)]
+    pub fn data(&self) -> Vec<u8> {
+        self.data.clone()
+    }
+}
+
+/// The browser demo: load a log, gaze with the pointer, read the answers (JSON strings).
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct WebDemo {
+    inner: Demo,
+}
+
+#[wasm_bindgen]
+impl WebDemo {
+    /// A demo with the network (ONNX bytes and card JSON); empty bytes: the baseline only.
+    #[wasm_bindgen(constructor)]
+    pub fn new(onnx: &[u8], card_json: &str) -> Result<WebDemo, JsError> {
+        let network = if onnx.is_empty() {
+            None
+        } else {
+            let card = ModelCard::from_json(card_json, "model card").map_err(js_err)?;
+            Some(OnnxEmbedder::from_bytes(onnx, card, "model").map_err(js_err)?)
+        };
+        Ok(Self { inner: Demo::new(network, clock()) })
+    }
+
+    /// Load an MCAP log; the summary (estimate, objects, replay of the recorded gaze, truth) as
+    /// JSON. On error the previous log stays loaded.
+    pub fn load(&mut self, bytes: &[u8], name: &str) -> Result<String, JsError> {
+        json(self.inner.load(bytes, name).map_err(js_err)?)
+    }
+
+    /// The last summary, JSON.
+    pub fn summary(&self) -> Result<String, JsError> {
+        json(self.inner.summary().map_err(js_err)?)
+    }
+
+    /// Switch embedder, by the CLI's `--embedder` names (`onnx` or `colour-texture`); the
+    /// summary's replay is redone.
+    #[wasm_bindgen(js_name = setEmbedder)]
+    pub fn set_embedder(&mut self, name: &str) -> Result<(), JsError> {
+        let which = EmbedderKind::parse(name).map_err(js_err)?;
+        self.inner.set_embedder(which).map_err(js_err)
+    }
+
+    /// The embedder in use (`onnx` or `colour-texture`).
+    pub fn embedder(&self) -> String {
+        self.inner.which().name().into()
+    }
+
+    /// Show glasses frame `k`.
+    #[wasm_bindgen(js_name = showFrame)]
+    pub fn show_frame(&mut self, k: usize) -> Result<(), JsError> {
+        self.inner.show_frame(k).map_err(js_err)
+    }
+
+    /// The glasses frame shown.
+    pub fn frame(&self) -> Result<usize, JsError> {
+        self.inner.frame().map_err(js_err)
+    }
+
+    /// Gaze at `(x, y)` px of the shown frame now (a click); the answer as JSON.
+    #[wasm_bindgen(js_name = gazeAt)]
+    pub fn gaze_at(&mut self, x: f64, y: f64) -> Result<String, JsError> {
+        json(&self.inner.gaze_at(x, y).map_err(js_err)?)
+    }
+
+    /// A pointer sample (`t_ms` on the page clock, px of the shown frame); the answer as JSON
+    /// when the dwell trigger fires, else `undefined`.
+    pub fn pointer(&mut self, t_ms: f64, x: f64, y: f64) -> Result<Option<String>, JsError> {
+        self.inner.pointer(t_ms, x, y).map_err(js_err)?.map(|a| json(&a)).transpose()
+    }
+
+    /// The robot object at pixel `(u, v)` of the robot view (mask, else box), or none.
+    pub fn pick(&self, u: f64, v: f64) -> Result<Option<u32>, JsError> {
+        Ok(self.inner.pick(u, v).map_err(js_err)?.map(|i| i as u32))
+    }
+
+    /// A glasses recording dropped as its files, concatenated in `data` (`names[i]` holds the
+    /// next `sizes[i]` bytes): a Neon native recording or a Pupil Cloud export; JSON
+    /// [`recording::RecordingSummary`]. The loaded log stays.
+    pub fn recording(&self, names: Vec<String>, sizes: Vec<u32>, data: &[u8]) -> Result<String, JsError> {
+        let total: u64 = sizes.iter().map(|&s| u64::from(s)).sum();
+        if names.len() != sizes.len() || total != data.len() as u64 {
+            return Err(JsError::new(&format!(
+                "{} names, {} sizes summing to {total} bytes, {} bytes of data: they must agree",
+                names.len(),
+                sizes.len(),
+                data.len()
+            )));
+        }
+        let mut files = std::collections::BTreeMap::new();
+        let mut at = 0usize;
+        for (name, size) in names.into_iter().zip(sizes) {
+            let end = at + size as usize;
+            files.insert(name, &data[at..end]);
+            at = end;
+        }
+        json(&recording::recording_summary(&files, self.inner.dwell_options()).map_err(js_err)?)
+    }
+
+    /// The robot colour image, masks tinted when `masks`.
+    #[wasm_bindgen(js_name = robotImage)]
+    pub fn robot_image(&self, masks: bool) -> Result<Rgba, JsError> {
+        let s = self.inner.summary().map_err(js_err)?;
+        let [width, height] = s.robot_px;
+        Ok(Rgba { width, height, data: self.inner.robot_rgba(masks).map_err(js_err)? })
+    }
+
+    /// The robot depth, colour-mapped.
+    #[wasm_bindgen(js_name = depthImage)]
+    pub fn depth_image(&self) -> Result<Rgba, JsError> {
+        let (width, height, data) = self.inner.depth_rgba().map_err(js_err)?;
+        Ok(Rgba { width, height, data })
+    }
+
+    /// The glasses frame shown.
+    #[wasm_bindgen(js_name = glassesImage)]
+    pub fn glasses_image(&self) -> Result<Rgba, JsError> {
+        let s = self.inner.summary().map_err(js_err)?;
+        let [width, height] = s.glasses_px;
+        Ok(Rgba { width, height, data: self.inner.glasses_rgba().map_err(js_err)? })
+    }
+
+    /// Robot crop `i`, masked or plain.
+    #[wasm_bindgen(js_name = cropImage)]
+    pub fn crop_image(&self, i: usize, masked: bool) -> Result<Rgba, JsError> {
+        let (width, height, data) = self.inner.crop_rgba(i, masked).map_err(js_err)?;
+        Ok(Rgba { width, height, data })
+    }
+
+    /// Object ids of the robot crops, in order.
+    #[wasm_bindgen(js_name = cropIds)]
+    pub fn crop_ids(&self) -> Result<Vec<u32>, JsError> {
+        Ok(self.inner.crop_ids().map_err(js_err)?.into_iter().map(|i| i as u32).collect())
+    }
+}
+
+/// The settled layout of scene `index` of an embedded spec (`default`, `occlusion200`, `unseen`,
+/// `dataset`) whose first seed is `seed`, replayed to attempt `attempt` (the scene's
+/// `truth.attempts`) by rapier3d in wasm: its pose hash (hex), to compare with the native scene's
+/// (`gazepick generate`'s `pose_hash`).
+#[wasm_bindgen(js_name = layoutPoseHash)]
+pub fn layout_pose_hash(spec: &str, seed: u32, index: u32, attempt: u32) -> Result<String, JsError> {
+    use gazepick_sim::{catalog::Catalog, layout, spec as specs};
+    let text = match spec {
+        "default" => specs::DEFAULT_SPEC,
+        "occlusion200" => specs::OCCLUSION200_SPEC,
+        "unseen" => specs::UNSEEN_SPEC,
+        "dataset" => specs::DATASET_SPEC,
+        other => {
+            return Err(JsError::new(&format!(
+                "spec {other:?}: unknown (known: default, occlusion200, unseen, dataset)"
+            )))
+        }
+    };
+    let catalog = Catalog::builtin().map_err(js_err)?;
+    let spec = specs::SceneSpec::parse(text, spec).map_err(js_err)?;
+    let pool = spec.pool_indices(&catalog, "spec").map_err(js_err)?;
+    let assets = layout::build_assets(&catalog);
+    let seed = layout::scene_seed(u64::from(seed), u64::from(index));
+    let l = layout::replay_attempt(&spec, &catalog, &assets, &pool, seed, attempt)
+        .map_err(|r| JsError::new(&format!("scene seed {seed}, attempt {attempt}: rejected ({})", r.name())))?;
+    Ok(format!("{:016x}", layout::pose_hash(&l)))
+}
+
+/// The object colours of the page (`#rrggbb`), the core's palette (the masks' tints use it too).
+#[wasm_bindgen]
+pub fn palette() -> Vec<String> {
+    gazepick_core::robot::project::PALETTE.iter().map(|[r, g, b]| format!("#{r:02x}{g:02x}{b:02x}")).collect()
+}
