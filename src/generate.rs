@@ -134,6 +134,11 @@ pub struct Args {
     /// on a software renderer).
     #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub frame_step: usize,
+    /// Write the glasses' pose on /tf at every gaze sample (200 Hz, as a head tracker fused with
+    /// the glasses' IMU would) instead of at every scene frame (30 Hz): a live node then need
+    /// not wait up to a frame for the pose after a gaze sample (docs/BENCHMARKS.md, "Live").
+    #[arg(long, requires = "wearer")]
+    pub pose_at_gaze: bool,
 }
 
 /// `gazepick dataset` arguments.
@@ -195,7 +200,12 @@ pub fn run(args: &Args) -> Result<()> {
                 let logs: Vec<gazepick_sim::record::GlassesLog<'_>> = glasses
                     .iter()
                     .flatten()
-                    .map(|(t, frames)| gazepick_sim::record::GlassesLog { trial: t, frames, jpeg_quality: 90 })
+                    .map(|(t, frames)| gazepick_sim::record::GlassesLog {
+                        trial: t,
+                        frames,
+                        jpeg_quality: 90,
+                        pose_at_gaze: args.pose_at_gaze,
+                    })
                     .collect();
                 gazepick_sim::record::write_log(&mut w, &scene, stamp_ns, &logs)?;
                 w.flush()?;

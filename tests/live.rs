@@ -165,6 +165,40 @@ fn play_to_live_answers_as_run_does_and_python_reads_what_live_publishes() {
     }
 }
 
+/// A lab's ROS 1 recording tried without a robot: `play` decodes the bag's messages (written by
+/// Python's `rosbags`, lz4 chunks) and publishes their ROS 2 twins; `live` answers as `run` does
+/// on the MCAP the bag was made from.
+#[test]
+fn play_publishes_a_ros1_bag_as_ros2_and_live_answers_as_run_on_its_mcap() {
+    if !python_has("rosbags, mcap") {
+        return;
+    }
+    let log = scene();
+    let dir = tempfile::tempdir().expect("tmp");
+    let bag = dir.path().join("scene.bag");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/mcap_to_rosbag.py");
+    let made = Command::new("python3").arg(script).arg(log).arg(&bag).args(["--bag", "lz4"]).output().expect("python3");
+    assert!(made.status.success(), "mcap_to_rosbag: {}", String::from_utf8_lossy(&made.stderr));
+    let run = gazepick(&[&["run", s(log), "--json"], &FLAGS[..]].concat());
+    let want: Value = serde_json::from_slice(&run.stdout).expect("run json");
+    let (endpoint, live, live_err) = start_live("3");
+    let play = gazepick(&["play", s(&bag), "--connect", &endpoint, "--wait-s", "1"]);
+    let said = String::from_utf8_lossy(&play.stderr);
+    assert!(play.status.success(), "play: {said}");
+    for topic in ["/glasses/gaze", "/xtion/depth/image_raw", "/tf"] {
+        assert!(said.contains(&format!("converted {topic} (")), "{topic}: {said}");
+    }
+    let out = live.wait_with_output().expect("live output");
+    let err = live_err.join().expect("stderr").join("\n");
+    assert_eq!(out.status.code(), Some(0), "live: {err}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let report: Value = serde_json::from_str(stdout.lines().last().expect("report")).expect("json");
+    let (got, want) = (&report["answers"], &want["answers"]);
+    assert!(want.as_array().is_some_and(|a| !a.is_empty()));
+    assert_eq!(untimed(got), untimed(want), "{err}");
+    assert_eq!(report["live"]["malformed"], serde_json::json!({}), "{}", report["live"]);
+}
+
 #[test]
 fn live_says_when_it_cannot_reach_the_router_and_play_when_the_log_is_wrong() {
     let port = free_port();

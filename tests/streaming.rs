@@ -276,3 +276,73 @@ fn ros1_bags_and_rosbag2_bags_answer_as_their_mcap() {
         assert!(mb < mcap_mb + 60.0, "{}: peak {mb:.0} MB, the MCAP's {mcap_mb:.0} MB", log.display());
     }
 }
+
+/// `gazepick live`'s way of running a log (issue 24): robot frames estimated elsewhere and handed
+/// back late (latest wins), a 10 ms hold for the robot topics and none for gaze, so each trigger
+/// is answered as soon as the data its answer reads is in. With a fixed robot latency it gives
+/// the answers of the log run (1 s hold, estimates in line) on the same log, message for message.
+#[test]
+fn a_run_fed_as_live_feeds_it_answers_as_the_log_run() {
+    use gazepick_core::io::messages::{stream_messages, Flow};
+    use gazepick_core::pipeline::{run_log, EstimateJob, LogRun, RunOptions};
+    let (short, _) = logs();
+    let bytes = std::fs::read(short).expect("log");
+    let model = gazepick_core::matching::onnx::OnnxEmbedder::open(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/siamese-mobilenetv2.onnx"),
+    )
+    .expect("committed model");
+    let clock = || 0.0;
+    let mut opts = RunOptions { robot_latency_ms: Some(120.0), pick_threshold: Some(0.0), ..RunOptions::default() };
+    let reference = run_log(&bytes, "log", None, &model, &opts, &clock).expect("log run").report;
+    assert!(reference.answers.len() >= 2, "{} answers", reference.answers.len());
+
+    opts.log.hold_ns = 10_000_000;
+    opts.log.gaze_hold_ns = 0;
+    // An estimate comes back this many messages after its frame was handed out (~25 ms of log).
+    for late_by in [1, 40] {
+        let mut run = LogRun::new("log", None, &model, &opts, &clock).expect("run");
+        run.defer_estimates();
+        let mut in_flight: Option<(EstimateJob, usize)> = None;
+        let (mut seen, mut max_backlog) = (0, 0);
+        stream_messages(&bytes[..], usize::MAX, |msg| {
+            run.push(&msg, &mut ())?;
+            seen += 1;
+            if let Some((job, at)) = in_flight.take() {
+                if seen >= at + late_by {
+                    run.add_estimated(job.run(&model, &clock), &mut ())?;
+                } else {
+                    in_flight = Some((job, at));
+                }
+            }
+            if in_flight.is_none() {
+                in_flight = run.next_job().map(|j| (j, seen));
+            }
+            max_backlog = max_backlog.max(usize::from(in_flight.is_some()));
+            Ok(Flow::Go)
+        })
+        .expect("stream");
+        if let Some((job, _)) = in_flight {
+            run.add_estimated(job.run(&model, &clock), &mut ()).expect("last estimate");
+        }
+        assert_eq!(run.superseded(), 0, "a 2 s robot period leaves nothing to supersede");
+        let report = run.finish(&mut ()).expect("finish").report;
+        assert!(max_backlog <= 1);
+        let key = |r: &gazepick_core::pipeline::RunReport| -> Vec<String> {
+            r.answers
+                .iter()
+                .map(|a| {
+                    let crops: Vec<_> = a.crops.iter().map(|c| (c.stamp_ns, c.box_px, c.gaze_px)).collect();
+                    let t = &a.answer;
+                    format!(
+                        "{} {:?} {:?} {crops:?} {}",
+                        t.trigger.stamp_ns, t.action, t.probability, t.estimate_stamp_ns
+                    )
+                })
+                .collect()
+        };
+        assert_eq!(key(&report), key(&reference), "late by {late_by} messages");
+        let stamps =
+            |r: &gazepick_core::pipeline::RunReport| r.estimates.iter().map(|e| e.stamp_ns).collect::<Vec<_>>();
+        assert_eq!(stamps(&report), stamps(&reference));
+    }
+}

@@ -18,7 +18,7 @@
 //! | `/glasses/scene/camera_info` | `sensor_msgs/msg/CameraInfo` | `rational_polynomial`, 8 coefficients |
 //! | `/glasses/scene/image` | `sensor_msgs/msg/CompressedImage` | `jpeg`, one per scene frame (30 Hz) |
 //! | `/glasses/gaze` | `gazepick_msgs/msg/Gaze` | one per gaze sample (200 Hz): `x_px`, `y_px`, `worn` |
-//! | `/tf` | `tf2_msgs/msg/TFMessage` | `base_link -> glasses_scene_optical_frame` at each frame (truth) |
+//! | `/tf` | `tf2_msgs/msg/TFMessage` | `base_link -> glasses_scene_optical_frame` at each frame, or each gaze sample with [`GlassesLog::pose_at_gaze`] (truth) |
 //! | `/gazepick/trial` | JSON (`gazepick/Trial`) | [`crate::wearer::Trial`]: target, events, dwell, per-sample truth |
 
 use std::collections::BTreeMap;
@@ -68,6 +68,9 @@ pub struct GlassesLog<'a> {
     pub frames: &'a [(i64, crate::egocam::EgoFrame)],
     /// JPEG quality 1-100.
     pub jpeg_quality: u8,
+    /// The glasses' pose on `/tf` at every gaze sample (a head tracker at the gaze rate, as an
+    /// IMU-fused pose would be) instead of at every scene frame.
+    pub pose_at_gaze: bool,
 }
 
 /// JPEG-encode an RGB8 image.
@@ -265,6 +268,9 @@ pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses:
                 serde_json::to_vec(trial).map_err(|e| Error::Encode { what: "trial", message: e.to_string() })?;
             messages.push((tt, trial_ch, json));
             for s in &trial.samples {
+                if g.pose_at_gaze {
+                    messages.push((s.stamp_ns.max(0) as u64, pose_ch, glasses_tf(trial, s.stamp_ns).encode()));
+                }
                 let gaze = ros2::Gaze {
                     header: Header { stamp: Time::from_ns(s.stamp_ns), frame_id: GLASSES_FRAME.into() },
                     x_px: s.x_px,
@@ -283,7 +289,9 @@ pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses:
                 };
                 let at = (*stamp).max(0) as u64;
                 messages.push((at, image_ch, msg.encode()));
-                messages.push((at, pose_ch, glasses_tf(trial, *stamp).encode()));
+                if !g.pose_at_gaze {
+                    messages.push((at, pose_ch, glasses_tf(trial, *stamp).encode()));
+                }
             }
         }
     }

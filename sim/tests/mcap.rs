@@ -140,7 +140,12 @@ fn glasses_topics_round_trip() -> anyhow::Result<()> {
         ));
     }
     let mut buf = Cursor::new(Vec::new());
-    write_log(&mut buf, &s, 5_000_000_000, &[GlassesLog { trial: &trial, frames: &frames, jpeg_quality: 90 }])?;
+    write_log(
+        &mut buf,
+        &s,
+        5_000_000_000,
+        &[GlassesLog { trial: &trial, frames: &frames, jpeg_quality: 90, pose_at_gaze: false }],
+    )?;
     let bytes = buf.into_inner();
     // The robot side still reads.
     assert_eq!(read_robot_log(&bytes, &LogOptions::default())?.frames.len(), 1);
@@ -171,6 +176,20 @@ fn glasses_topics_round_trip() -> anyhow::Result<()> {
     assert_eq!(trial_json["target"], 1);
     assert_eq!(trial_json["truth"].as_array().map(Vec::len), Some(trial.samples.len()));
     assert_eq!(messages_on(&bytes, topics::TF)?.len(), frames.len());
+    // With the pose at the gaze rate: one transform per gaze sample, stamped as the sample.
+    let mut buf = Cursor::new(Vec::new());
+    write_log(
+        &mut buf,
+        &s,
+        5_000_000_000,
+        &[GlassesLog { trial: &trial, frames: &frames, jpeg_quality: 90, pose_at_gaze: true }],
+    )?;
+    let poses = messages_on(&buf.into_inner(), topics::TF)?;
+    assert_eq!(poses.len(), trial.samples.len());
+    for (m, s) in poses.iter().zip(&trial.samples) {
+        let tf = gazepick_core::io::log::tf_message_from_cdr(m)?;
+        assert_eq!(tf.transforms.iter().map(|t| t.header.stamp.to_ns()).collect::<Vec<_>>(), vec![s.stamp_ns]);
+    }
 
     let probe = std::process::Command::new("python3").args(["-c", "import mcap_ros2.decoder"]).output();
     if !probe.as_ref().is_ok_and(|o| o.status.success()) {

@@ -1,9 +1,13 @@
 //! `gazepick live`: the node. Every sample on the domain whose type the pipeline reads (depth and
 //! colour images, camera infos, TF, scene frames, gaze) goes into a bounded inbox; one worker
 //! feeds them, in arrival order, to the same [`LogRun`] as `gazepick run` (topics chosen by its
-//! rules and flags), holding only `--hold-ms` for topics to interleave. When the inbox is full
-//! the oldest image goes (counted): the newest frames are always the ones used, gaze and TF are
-//! never dropped. Answers go out on `/gazepick/answer` (JSON), the chosen object's pose on
+//! rules and flags), holding only `--hold-ms` for robot topics to interleave and
+//! `--gaze-hold-ms` (none by default) for gaze: a trigger is answered as soon as the data its
+//! answer reads is in. Robot frames are estimated on a second thread at idle priority
+//! ([`super::estimator`]; latest wins), so a trigger never waits behind an estimate. When the
+//! inbox is full the oldest image goes (counted): the newest frames are always the ones used;
+//! gaze and TF are never dropped, up to a cap of ten times the inbox (then the oldest goes,
+//! counted). Answers go out on `/gazepick/answer` (JSON), the chosen object's pose on
 //! `/gazepick/selected_object` when the answer is a pick, and the superquadrics on
 //! `/gazepick/objects`.
 
@@ -15,10 +19,11 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Result};
 use gazepick_core::io::db3::shipped_definition;
 use gazepick_core::io::messages::{ChannelInfo, Message};
-use gazepick_core::pipeline::{AnswerRecord, EstimateRecord, LogRun, RunSink};
+use gazepick_core::pipeline::{AnswerRecord, EstimateRecord, Estimated, LogRun, RunSink};
 use gazepick_core::session::Action;
 use zenoh::Wait;
 
+use super::estimator::Estimator;
 use super::msgs;
 use super::rmw::{self, Attachment, Distro, Entity};
 use super::session::{open, wall_ns, RosPublisher, ZenohArgs};
@@ -38,6 +43,11 @@ pub struct LiveArgs {
     /// sample also waits for the glasses' pose after it on /tf, up to 1 s).
     #[arg(long, default_value_t = 10.0)]
     pub hold_ms: f64,
+    /// How long a gaze sample, and the data a trigger's answer reads, wait for messages stamped
+    /// before them, ms (added to every answer's latency; messages from one publisher come in
+    /// order and need none).
+    #[arg(long, default_value_t = 0.0)]
+    pub gaze_hold_ms: f64,
     /// Messages the inbox holds before it drops the oldest image.
     #[arg(long, default_value_t = 256)]
     pub queue: usize,
@@ -77,6 +87,8 @@ struct Inbox {
     last_arrival: Option<Instant>,
     /// Samples whose attachment is missing or not rmw_zenoh's (taken all the same), by topic.
     no_attachment: BTreeMap<String, u64>,
+    /// Robot estimates made on the estimator thread, for the worker.
+    estimated: VecDeque<gazepick_core::Result<Estimated>>,
 }
 
 fn is_image(ros_type: &str) -> bool {
@@ -110,8 +122,10 @@ impl Inbox {
             }
         }
         if self.queue.len() >= capacity {
-            // Latest wins: the oldest image goes; gaze, TF and infos are small and never dropped.
+            // Latest wins: the oldest image goes; gaze, TF and infos are small and go only past
+            // ten times the capacity (a flood the worker cannot keep up with).
             let victim = self.queue.iter().position(|q| is_image(&q.ros_type));
+            let victim = victim.or((self.queue.len() >= 10 * capacity).then_some(0));
             match victim {
                 Some(i) => {
                     if let Some(v) = self.queue.remove(i) {
@@ -141,6 +155,8 @@ struct Sink {
     warned_frame: bool,
     latencies_ms: Vec<f64>,
     extra_ms: Vec<f64>,
+    /// Each measured answer's trigger stamp, latency and extra over its compute, ms.
+    measured: Vec<(i64, f64, f64)>,
     answered: u64,
     picks: u64,
     errors: Vec<String>,
@@ -183,6 +199,7 @@ impl RunSink for Sink {
             let ms = now.duration_since(t).as_secs_f64() * 1e3;
             self.latencies_ms.push(ms);
             self.extra_ms.push(ms - a.compute_ms);
+            self.measured.push((trigger_ns, ms, ms - a.compute_ms));
         }
         self.answered += 1;
         let json = serde_json::to_string(a).unwrap_or_default();
@@ -234,8 +251,10 @@ fn percentile(v: &[f64], q: f64) -> Option<f64> {
 
 /// `gazepick live`: returns the exit code.
 pub fn live(args: &LiveArgs) -> Result<i32> {
-    if !(args.hold_ms.is_finite() && (0.0..=10_000.0).contains(&args.hold_ms)) {
-        bail!("--hold-ms {}: must be in [0, 10000]", args.hold_ms);
+    for (flag, ms) in [("--hold-ms", args.hold_ms), ("--gaze-hold-ms", args.gaze_hold_ms)] {
+        if !(ms.is_finite() && (0.0..=10_000.0).contains(&ms)) {
+            bail!("{flag} {ms}: must be in [0, 10000]");
+        }
     }
     if args.queue < 8 {
         bail!("--queue {}: at least 8", args.queue);
@@ -243,6 +262,7 @@ pub fn live(args: &LiveArgs) -> Result<i32> {
     let chosen = args.pipeline.matching.embedder()?;
     let mut opts = args.pipeline.run_options(&chosen);
     opts.log.hold_ns = (args.hold_ms * 1e6) as i64;
+    opts.log.gaze_hold_ns = (args.gaze_hold_ms * 1e6) as i64;
     let session = open(&args.zenoh)?;
     let zid = session.zid().to_string();
     let domain = args.zenoh.domain;
@@ -271,6 +291,7 @@ pub fn live(args: &LiveArgs) -> Result<i32> {
         warned_frame: false,
         latencies_ms: Vec::new(),
         extra_ms: Vec::new(),
+        measured: Vec::new(),
         answered: 0,
         picks: 0,
         errors: Vec::new(),
@@ -281,60 +302,150 @@ pub fn live(args: &LiveArgs) -> Result<i32> {
     );
     let started = Instant::now();
     let clock = move || started.elapsed().as_secs_f64() * 1e3;
-    let mut run = LogRun::new("live", None, chosen.embedder.as_ref(), &opts, &clock)?;
-    let mut channels: BTreeMap<(String, String), ChannelInfo> = BTreeMap::new();
-    let mut tokens = Vec::new();
-    let mut malformed: BTreeMap<String, u64> = BTreeMap::new();
-    let mut last_stats = Instant::now();
-    loop {
-        let next = {
-            let (lock, ready) = &*inbox;
-            let mut q = lock.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-            if q.queue.is_empty() {
-                q = ready
-                    .wait_timeout(q, Duration::from_millis(100))
-                    .map(|(g, _)| g)
-                    .unwrap_or_else(|e| e.into_inner().0);
-            }
-            let idle = q.last_arrival.is_some_and(|t| args.idle_exit_s.is_some_and(|s| t.elapsed().as_secs_f64() > s));
-            (q.queue.pop_front(), idle)
+    let embedder = chosen.embedder.as_ref();
+    let mut run = LogRun::new("live", None, embedder, &opts, &clock)?;
+    run.defer_estimates();
+    let estimator = Estimator::default();
+    let mut counts = Counts::default();
+    let worker = Worker { args, session: &session, zid: &zid, inbox: &inbox, stop: &stop, estimator: &estimator };
+    let tokens = std::thread::scope(|scope| {
+        let feed = inbox.clone();
+        let done = move |r: gazepick_core::Result<Estimated>| {
+            let (lock, ready) = &*feed;
+            lock.lock().unwrap_or_else(std::sync::PoisonError::into_inner).estimated.push_back(r);
+            ready.notify_one();
         };
-        let (msg, idle) = next;
-        let over = args.duration_s.is_some_and(|d| started.elapsed().as_secs_f64() > d);
-        // Stopping drains what has arrived first.
-        if (stop.load(Ordering::SeqCst) || idle || over) && msg.is_none() {
-            break;
+        let thread = estimator.clone();
+        let handle = scope.spawn(move || thread.serve(embedder, &clock, &done));
+        let tokens = worker.serve(&mut run, &mut sink, &mut counts, started);
+        estimator.stop();
+        let joined = handle.join();
+        if joined.is_err() {
+            eprintln!("warning: the estimator thread panicked");
         }
-        if last_stats.elapsed().as_secs_f64() >= args.stats_every_s {
-            last_stats = Instant::now();
-            eprintln!("{}", stats_line(&inbox, &sink, &malformed));
-        }
-        let Some(m) = msg else { continue };
-        let key = (m.topic.clone(), m.ros_type.clone());
-        if !channels.contains_key(&key) {
-            let id = channels.len() as u16 + 1;
-            let (channel, token) = channel_for(&session, args, &zid, id, &m.topic, &m.ros_type)?;
-            tokens.push(token);
-            channels.insert(key.clone(), channel);
-        }
-        let channel = &channels[&key];
-        let log_time = u64::try_from(m.wall_ns).unwrap_or(0);
-        if let Err(e) = run.push(&Message { channel, log_time, data: &m.data }, &mut sink) {
-            let n = malformed.entry(m.topic.clone()).or_default();
-            if *n == 0 {
-                eprintln!("warning: {}: {e} (skipped; later ones on this topic are counted)", m.topic);
-            }
-            *n += 1;
-        }
+        tokens
+    })?;
+    // The estimate in hand when the messages stopped is delivered; what was due is estimated here.
+    let left: Vec<_> =
+        std::mem::take(&mut inbox.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner).estimated).into();
+    for done in left {
+        counts.add_estimated(run.add_estimated(done, &mut sink));
     }
+    counts.superseded = run.superseded();
     drop(subscriber);
-    eprintln!("{}", stats_line(&inbox, &sink, &malformed));
-    let code = report(run.finish(&mut sink), args.json, &inbox, &sink, &malformed)?;
+    eprintln!("{}", stats_line(&inbox, &sink, &counts));
+    let code = report(run.finish(&mut sink), args.json, &inbox, &sink, &counts)?;
     drop(sink);
     drop(tokens);
     drop(node_token);
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(code)
+}
+
+/// What the worker counted besides the inbox's counters.
+#[derive(Debug, Default)]
+struct Counts {
+    /// Payloads the run could not read, by topic.
+    malformed: BTreeMap<String, u64>,
+    /// Robot estimates delivered, and those that failed (the first error said).
+    estimated: u64,
+    estimate_errors: u64,
+    /// Due robot frames a newer one replaced before the estimator was free.
+    superseded: u64,
+}
+
+impl Counts {
+    fn add_estimated(&mut self, r: gazepick_core::Result<()>) {
+        match r {
+            Ok(()) => self.estimated += 1,
+            Err(e) => {
+                if self.estimate_errors == 0 {
+                    eprintln!("warning: a robot frame: {e} (skipped; later ones are counted)");
+                }
+                self.estimate_errors += 1;
+            }
+        }
+    }
+}
+
+/// The worker: the inbox's samples and the estimator's results into the run.
+struct Worker<'a> {
+    args: &'a LiveArgs,
+    session: &'a zenoh::Session,
+    zid: &'a str,
+    inbox: &'a Arc<(Mutex<Inbox>, Condvar)>,
+    stop: &'a AtomicBool,
+    estimator: &'a Estimator,
+}
+
+impl Worker<'_> {
+    /// Until Ctrl-C, `--duration-s` or `--idle-exit-s` (after draining what has arrived); gives
+    /// the subscriptions' liveliness tokens.
+    fn serve(
+        &self,
+        run: &mut LogRun<'_, '_>,
+        sink: &mut Sink,
+        counts: &mut Counts,
+        started: Instant,
+    ) -> Result<Vec<zenoh::liveliness::LivelinessToken>> {
+        let args = self.args;
+        let mut channels: BTreeMap<(String, String), ChannelInfo> = BTreeMap::new();
+        let mut tokens = Vec::new();
+        let mut last_stats = Instant::now();
+        loop {
+            let (msg, estimated, idle) = {
+                let (lock, ready) = &**self.inbox;
+                let mut q = lock.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                if q.queue.is_empty() && q.estimated.is_empty() {
+                    q = ready
+                        .wait_timeout(q, Duration::from_millis(100))
+                        .map(|(g, _)| g)
+                        .unwrap_or_else(|e| e.into_inner().0);
+                }
+                let idle =
+                    q.last_arrival.is_some_and(|t| args.idle_exit_s.is_some_and(|s| t.elapsed().as_secs_f64() > s));
+                // An estimate first: gaze may be waiting for it.
+                let estimated = q.estimated.pop_front();
+                let msg = if estimated.is_none() { q.queue.pop_front() } else { None };
+                (msg, estimated, idle)
+            };
+            let over = args.duration_s.is_some_and(|d| started.elapsed().as_secs_f64() > d);
+            // Stopping drains what has arrived first.
+            if (self.stop.load(Ordering::SeqCst) || idle || over) && msg.is_none() && estimated.is_none() {
+                break;
+            }
+            if last_stats.elapsed().as_secs_f64() >= args.stats_every_s {
+                last_stats = Instant::now();
+                counts.superseded = run.superseded();
+                eprintln!("{}", stats_line(self.inbox, sink, counts));
+            }
+            if let Some(done) = estimated {
+                counts.add_estimated(run.add_estimated(done, sink));
+            }
+            if let Some(m) = msg {
+                let key = (m.topic.clone(), m.ros_type.clone());
+                if !channels.contains_key(&key) {
+                    let id = channels.len() as u16 + 1;
+                    let (channel, token) = channel_for(self.session, args, self.zid, id, &m.topic, &m.ros_type)?;
+                    tokens.push(token);
+                    channels.insert(key.clone(), channel);
+                }
+                let channel = &channels[&key];
+                let log_time = u64::try_from(m.wall_ns).unwrap_or(0);
+                if let Err(e) = run.push(&Message { channel, log_time, data: &m.data }, sink) {
+                    let n = counts.malformed.entry(m.topic.clone()).or_default();
+                    if *n == 0 {
+                        eprintln!("warning: {}: {e} (skipped; later ones on this topic are counted)", m.topic);
+                    }
+                    *n += 1;
+                }
+            }
+            if let Some(job) = run.next_job() {
+                self.estimator.submit(job);
+            }
+        }
+        Ok(tokens)
+    }
 }
 
 /// Every sample on the domain whose type the pipeline reads, into the inbox.
@@ -407,7 +518,7 @@ fn report(
     json: bool,
     inbox: &Arc<(Mutex<Inbox>, Condvar)>,
     sink: &Sink,
-    malformed: &BTreeMap<String, u64>,
+    counts: &Counts,
 ) -> Result<i32> {
     match run {
         Ok(r) => {
@@ -417,7 +528,7 @@ fn report(
             if json {
                 // Through text, so f32 fields print as `run --json` prints them (shortest form).
                 let mut v: serde_json::Value = serde_json::from_str(&serde_json::to_string(&r.report)?)?;
-                v["live"] = live_json(inbox, sink, malformed);
+                v["live"] = live_json(inbox, sink, counts);
                 println!("{}", serde_json::to_string(&v)?);
             }
             Ok(crate::run::exit_code(&r.report))
@@ -425,42 +536,42 @@ fn report(
         Err(e) => {
             eprintln!("gazepick live: {e}");
             if json {
-                println!("{}", serde_json::json!({"live": live_json(inbox, sink, malformed), "error": e.to_string()}));
+                println!("{}", serde_json::json!({"live": live_json(inbox, sink, counts), "error": e.to_string()}));
             }
             Ok(3)
         }
     }
 }
 
-fn live_json(
-    inbox: &Arc<(Mutex<Inbox>, Condvar)>,
-    sink: &Sink,
-    malformed: &BTreeMap<String, u64>,
-) -> serde_json::Value {
+fn live_json(inbox: &Arc<(Mutex<Inbox>, Condvar)>, sink: &Sink, counts: &Counts) -> serde_json::Value {
     let q = inbox.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     serde_json::json!({
         "received": q.received,
         "dropped": q.dropped,
-        "malformed": malformed,
+        "malformed": counts.malformed,
         "no_attachment": q.no_attachment,
+        "robot_frames": {"estimated": counts.estimated, "errors": counts.estimate_errors, "superseded": counts.superseded},
         "answered": sink.answered,
         "picks": sink.picks,
         "latency_ms": {"p50": percentile(&sink.latencies_ms, 0.5), "p99": percentile(&sink.latencies_ms, 0.99), "max": percentile(&sink.latencies_ms, 1.0), "count": sink.latencies_ms.len()},
         "extra_over_compute_ms": {"p50": percentile(&sink.extra_ms, 0.5), "p99": percentile(&sink.extra_ms, 0.99)},
+        "per_answer": sink.measured.iter().map(|(t, ms, extra)| serde_json::json!({"trigger_ns": t, "latency_ms": ms, "extra_ms": extra})).collect::<Vec<_>>(),
         "publish_errors": sink.errors.len(),
     })
 }
 
-fn stats_line(inbox: &Arc<(Mutex<Inbox>, Condvar)>, sink: &Sink, malformed: &BTreeMap<String, u64>) -> String {
+fn stats_line(inbox: &Arc<(Mutex<Inbox>, Condvar)>, sink: &Sink, counts: &Counts) -> String {
     let q = inbox.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     let sum = |m: &BTreeMap<String, u64>| m.values().sum::<u64>();
     let p = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
     format!(
-        "live: {} received, {} dropped, {} malformed, {} in the inbox; {} answered ({} picks); trigger -> answer p50 {} ms, p99 {} ms",
+        "live: {} received, {} dropped, {} malformed, {} in the inbox; robot frames {} estimated, {} superseded; {} answered ({} picks); trigger -> answer p50 {} ms, p99 {} ms",
         sum(&q.received),
         sum(&q.dropped),
-        malformed.values().sum::<u64>(),
+        sum(&counts.malformed),
         q.queue.len(),
+        counts.estimated,
+        counts.superseded,
         sink.answered,
         sink.picks,
         p(percentile(&sink.latencies_ms, 0.5)),

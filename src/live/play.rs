@@ -1,14 +1,20 @@
-//! `gazepick play LOG`: a log's ROS 2 messages published over Zenoh on rmw_zenoh's keys at the
-//! recorded rate, so `gazepick live` (or any rmw_zenoh node) can be tried without a robot. The
-//! messages keep their own stamps; `/tf_static` and camera infos are sent again every second, as
-//! latched topics reach a late subscriber.
+//! `gazepick play LOG`: a log's messages published over Zenoh on rmw_zenoh's keys at the
+//! recorded rate, so `gazepick live` (or any rmw_zenoh node) can be tried without a robot. ROS 2
+//! messages go as they are; a ROS 1 bag's (or ROS 1 MCAP's) are decoded with the definitions
+//! they carry and written as their ROS 2 twins (CDR, by the definitions we ship:
+//! [`gazepick_core::io::rosmsg::Schema::encode_cdr`]). The messages keep their own stamps;
+//! `/tf_static` and camera infos are sent again every second, as latched topics reach a late
+//! subscriber.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use gazepick_core::io::messages::{open_log, stream_messages, Flow, MAX_RECORD_BYTES};
+use gazepick_core::io::db3::shipped_definition;
+use gazepick_core::io::messages::{open_log, stream_messages, ChannelInfo, Flow, MAX_RECORD_BYTES};
+use gazepick_core::io::rosmsg::{Schema, Wire};
 use zenoh::Wait;
 
 use super::rmw::{self, Distro, Entity};
@@ -17,7 +23,7 @@ use super::session::{open, RosPublisher, ZenohArgs};
 /// `gazepick play` arguments.
 #[derive(Debug, clap::Args)]
 pub struct PlayArgs {
-    /// The log: MCAP, or a rosbag2 bag (.db3 or folder) with ROS 2 messages.
+    /// The log: MCAP, a ROS 1 bag, or a rosbag2 bag (.db3 or folder).
     pub log: PathBuf,
     /// Playback rate (2: twice as fast).
     #[arg(long, default_value_t = 1.0)]
@@ -43,6 +49,47 @@ fn latched(topic: &str) -> bool {
     topic == "/tf_static" || topic.ends_with("camera_info")
 }
 
+/// A ROS 1 topic's messages as ROS 2 ones: its own definition and the ROS 2 twin's.
+struct Ros1ToCdr {
+    ros1: Schema,
+    ros2: Schema,
+    ros2_type: String,
+}
+
+/// The ROS 2 type name of a ROS 1 one (`sensor_msgs/Image` -> `sensor_msgs/msg/Image`).
+fn ros2_type_of(ros1: &str) -> String {
+    match ros1.split_once('/') {
+        Some((pkg, ty)) if !ty.contains('/') => format!("{pkg}/msg/{ty}"),
+        _ => ros1.to_string(),
+    }
+}
+
+/// How a channel's messages are published: as they are (ROS 2 CDR), converted (ROS 1, a type we
+/// ship the ROS 2 definition of), or not (`None`, with the reason).
+enum Route {
+    Cdr,
+    Convert(Box<Ros1ToCdr>),
+    Skip(&'static str),
+}
+
+fn route(ch: &ChannelInfo) -> Result<Route> {
+    if ch.message_encoding == "cdr" && ch.schema_encoding == "ros2msg" {
+        return Ok(Route::Cdr);
+    }
+    if ch.message_encoding != "ros1" || ch.schema_encoding != "ros1msg" {
+        return Ok(Route::Skip("neither ROS 2 CDR nor ROS 1"));
+    }
+    let ros2_type = ros2_type_of(&ch.schema_name);
+    let Some(def) = shipped_definition(&ros2_type) else {
+        return Ok(Route::Skip("a ROS 1 type without a shipped ROS 2 twin"));
+    };
+    let text = String::from_utf8_lossy(&ch.schema_data);
+    let ros1 = Schema::parse(&ch.schema_name, &text)
+        .with_context(|| format!("the definition of {} on {}", ch.schema_name, ch.topic))?;
+    let ros2 = Schema::parse(&ros2_type, &def)?;
+    Ok(Route::Convert(Box::new(Ros1ToCdr { ros1, ros2, ros2_type })))
+}
+
 /// `gazepick play`: returns the exit code.
 pub fn play(args: &PlayArgs) -> Result<i32> {
     if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 1000.0) {
@@ -66,6 +113,8 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
     std::thread::sleep(Duration::from_secs_f64(args.wait_s));
     let mut topics: BTreeMap<String, RosPublisher> = BTreeMap::new();
     let mut skipped: BTreeMap<String, u64> = BTreeMap::new();
+    let mut routes: BTreeMap<String, Route> = BTreeMap::new();
+    let mut converted: BTreeMap<String, u64> = BTreeMap::new();
     let mut passes = 0;
     loop {
         passes += 1;
@@ -80,11 +129,40 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
         let mut failed: Option<anyhow::Error> = None;
         stream_messages(log, MAX_RECORD_BYTES, |m| {
             let ch = m.channel;
-            if ch.message_encoding != "cdr" || ch.schema_encoding != "ros2msg" {
-                *skipped.entry(format!("{} ({}, {})", ch.topic, ch.schema_name, ch.message_encoding)).or_default() += 1;
-                return Ok(Flow::Go);
+            if !routes.contains_key(&ch.topic) {
+                match route(ch) {
+                    Ok(r) => routes.insert(ch.topic.clone(), r),
+                    Err(e) => {
+                        failed = Some(e);
+                        return Ok(Flow::Stop);
+                    }
+                };
             }
             let t = i64::try_from(m.log_time).unwrap_or(i64::MAX);
+            let (data, ros_type): (Cow<'_, [u8]>, &str) = match &routes[&ch.topic] {
+                Route::Cdr => (Cow::Borrowed(m.data), ch.schema_name.as_str()),
+                Route::Convert(c) => {
+                    let cdr = c.ros1.decode(m.data, Wire::Ros1).and_then(|v| c.ros2.encode_cdr(&v));
+                    match cdr {
+                        Ok(cdr) => {
+                            *converted
+                                .entry(format!("{} ({} -> {})", ch.topic, ch.schema_name, c.ros2_type))
+                                .or_default() += 1;
+                            (Cow::Owned(cdr), c.ros2_type.as_str())
+                        }
+                        Err(e) => {
+                            failed = Some(anyhow::anyhow!("{} at {t} ns: {e}", ch.topic));
+                            return Ok(Flow::Stop);
+                        }
+                    }
+                }
+                Route::Skip(why) => {
+                    *skipped
+                        .entry(format!("{} ({}, {}: {why})", ch.topic, ch.schema_name, ch.message_encoding))
+                        .or_default() += 1;
+                    return Ok(Flow::Go);
+                }
+            };
             let first = *first_ns.get_or_insert(t);
             if t < first.saturating_add((args.start_s * 1e9) as i64) {
                 return Ok(Flow::Go);
@@ -94,7 +172,7 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
             }
-            let key = (ch.topic.clone(), ch.schema_name.clone());
+            let key = (ch.topic.clone(), ros_type.to_string());
             if !topics.contains_key(&key.0) {
                 let hash = args.distro.type_hash(&key.1).unwrap_or(rmw::NO_TYPE_HASH);
                 let id = topics.len() as u32 + 1;
@@ -108,13 +186,13 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
                     }
                 }
             }
-            let sent = topics.get_mut(&key.0).map(|t| t.put(m.data.to_vec()));
+            let sent = topics.get_mut(&key.0).map(|t| t.put(data.to_vec()));
             if let Some(Err(e)) = sent {
                 failed = Some(e);
                 return Ok(Flow::Stop);
             }
             if latched(&ch.topic) {
-                latch.insert(ch.topic.clone(), m.data.to_vec());
+                latch.insert(ch.topic.clone(), data.to_vec());
             }
             if last_latch.elapsed() >= Duration::from_secs(1) {
                 last_latch = Instant::now();
@@ -133,7 +211,7 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
         }
         if topics.is_empty() {
             bail!(
-                "{}: no ROS 2 (CDR) message to publish; skipped: {skipped:?} (a ROS 1 bag's messages are not converted: record or convert to ROS 2)",
+                "{}: no message to publish (ROS 2 CDR, or ROS 1 of a type the pipeline reads); skipped: {skipped:?}",
                 args.log.display()
             );
         }
@@ -144,8 +222,11 @@ pub fn play(args: &PlayArgs) -> Result<i32> {
     for (topic, t) in &topics {
         eprintln!("published {topic}: {} messages ({passes} pass(es))", t.sent);
     }
+    for (what, n) in &converted {
+        eprintln!("converted {what}: {n} messages");
+    }
     for (what, n) in &skipped {
-        eprintln!("skipped {what}: {n} messages (not ROS 2 CDR)");
+        eprintln!("skipped {what}: {n} messages");
     }
     drop(topics);
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;

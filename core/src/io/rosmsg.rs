@@ -21,6 +21,8 @@ use std::collections::BTreeMap;
 
 use crate::{Error, Result};
 
+mod encode;
+
 /// Wire format of the messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wire {

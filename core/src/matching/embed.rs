@@ -39,8 +39,9 @@ pub fn squared_distance(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 
-/// Something that turns crops into vectors comparable by squared Euclidean distance.
-pub trait Embedder {
+/// Something that turns crops into vectors comparable by squared Euclidean distance. `Sync`: a
+/// live node embeds robot crops on its estimator thread while triggers are answered on another.
+pub trait Embedder: Send + Sync {
     /// A short name for reports (`colour-texture`, `siamese-resnet50`).
     fn name(&self) -> &str;
     /// Length of the vectors.

@@ -214,10 +214,14 @@ pub struct RunReport {
     pub warnings: Vec<String>,
 }
 
+mod estimator;
 mod replay;
 mod stream;
 
-pub use replay::{answer_trigger, replay, GlassesInput, ReplayInput, Replayer, TriggerOutcome, Triggered};
+pub use estimator::{deliver_prepared, prepare_estimate, EstimateJob, Estimated, PreparedCrops};
+pub use replay::{
+    answer_trigger, replay, trigger_data_until, GlassesInput, ReplayInput, Replayer, TriggerOutcome, Triggered,
+};
 pub use stream::{run_log, run_stream, LogRun, Run, RunSink};
 
 fn context(what: String) -> impl FnOnce(Error) -> Error {

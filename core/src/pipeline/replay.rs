@@ -182,6 +182,13 @@ pub fn replay(
 /// A trigger waiting for the first estimate: the event, its crops, the compute so far (ms).
 type Waiting = (TriggerEvent, Vec<CropRecord>, f64);
 
+/// What an estimate is delivered from: its colour image (crops cut and embedded on delivery), or
+/// its crops embedded already ([`super::prepare_estimate`]).
+enum Delivery {
+    Image(RgbImage),
+    Prepared(Option<PreparedCrops>),
+}
+
 /// The glasses side met with the robot estimates, one gaze sample at a time.
 pub struct Replayer<'e> {
     input: String,
@@ -192,8 +199,8 @@ pub struct Replayer<'e> {
     embedder: String,
     /// Every estimate, in the order given; `estimate` and mask pixels are dropped once delivered.
     estimates: Vec<EstimateRecord>,
-    /// The estimates not delivered yet (index, its colour image), by `ready_ns`.
-    pending: Vec<(usize, RgbImage)>,
+    /// The estimates not delivered yet (index, its colour image or crops), by `ready_ns`.
+    pending: Vec<(usize, Delivery)>,
     waiting: Vec<Waiting>,
     answers: Vec<AnswerRecord>,
     skipped: Vec<SkippedTrigger>,
@@ -253,10 +260,20 @@ impl<'e> Replayer<'e> {
     /// Add a robot estimate and the colour image it was made on; delivered to the session when
     /// the gaze reaches its `ready_ns`.
     pub fn add_estimate(&mut self, rec: EstimateRecord, image: RgbImage) {
+        self.add_pending(rec, Delivery::Image(image));
+    }
+
+    /// [`Replayer::add_estimate`] for an estimate whose crops are embedded already
+    /// ([`super::prepare_estimate`]; `None`: it has none).
+    pub fn add_prepared(&mut self, rec: EstimateRecord, prepared: Option<PreparedCrops>) {
+        self.add_pending(rec, Delivery::Prepared(prepared));
+    }
+
+    fn add_pending(&mut self, rec: EstimateRecord, delivery: Delivery) {
         let ready = rec.ready_ns;
         self.estimates.push(rec);
         let at = self.pending.partition_point(|(i, _)| self.estimates[*i].ready_ns <= ready);
-        self.pending.insert(at, (self.estimates.len() - 1, image));
+        self.pending.insert(at, (self.estimates.len() - 1, delivery));
     }
 
     /// Deliver the estimates ready by `stamp_ns` (in `ready_ns` order): what a gaze sample at
@@ -273,9 +290,14 @@ impl<'e> Replayer<'e> {
         if self.pending.is_empty() {
             return Ok(());
         }
-        let (i, image) = self.pending.remove(0);
+        let (i, delivery) = self.pending.remove(0);
         let rec = &mut self.estimates[i];
-        for answer in deliver_estimate(&mut self.session, rec, &image, clock)? {
+        let answers = match delivery {
+            Delivery::Image(image) => deliver_estimate(&mut self.session, rec, &image, clock)?,
+            Delivery::Prepared(Some(p)) => deliver_prepared(&mut self.session, rec, p)?,
+            Delivery::Prepared(None) => Vec::new(),
+        };
+        for answer in answers {
             let Some(k) = self.waiting.iter().position(|w| w.0.id == answer.trigger.id) else { continue };
             let (trigger, crops, compute_ms) = self.waiting.remove(k);
             let waited_ms = (rec.ready_ns - trigger.stamp_ns).max(0) as f64 / 1e6;
@@ -303,13 +325,41 @@ impl<'e> Replayer<'e> {
         sink: &mut dyn RunSink,
         clock: &dyn Fn() -> f64,
     ) -> Result<()> {
-        let Some(s) = glasses.gaze.get(at) else { return Ok(()) };
+        match self.fire(at, glasses, tf, sink, clock)? {
+            Some(event) => self.answer(event, glasses, tf, sink, clock),
+            None => Ok(()),
+        }
+    }
+
+    /// The first half of [`Replayer::gaze`]: deliver the estimates ready by the sample's stamp
+    /// and feed it to the trigger; the event when it fires, to [`Replayer::answer`] once the
+    /// data it is answered from is in ([`trigger_data_until`]).
+    pub fn fire(
+        &mut self,
+        at: usize,
+        glasses: &GlassesLog,
+        tf: &TfBuffer,
+        sink: &mut dyn RunSink,
+        clock: &dyn Fn() -> f64,
+    ) -> Result<Option<TriggerEvent>> {
+        let Some(s) = glasses.gaze.get(at) else { return Ok(None) };
         self.deliver_until(s.stamp_ns, sink, clock)?;
         let head = head_orientation(tf, &self.opts, &glasses.frame_id, s.stamp_ns);
         self.oriented += u64::from(head.is_some());
         let trigger =
             self.trigger.as_mut().ok_or_else(|| run_error(&self.input, "gaze before the scene camera".into()))?;
-        let Some(event) = trigger.push_oriented(s, head) else { return Ok(()) };
+        Ok(trigger.push_oriented(s, head))
+    }
+
+    /// The second half of [`Replayer::gaze`]: answer `event` from `glasses`' frames and gaze.
+    pub fn answer(
+        &mut self,
+        event: TriggerEvent,
+        glasses: &GlassesLog,
+        tf: &TfBuffer,
+        sink: &mut dyn RunSink,
+        clock: &dyn Fn() -> f64,
+    ) -> Result<()> {
         let base_frame = self.opts.log.base_frame.as_str();
         let mut frames = LogFrames::new(glasses);
         let gravity_at = |stamp: i64| gravity_from_tf(tf, base_frame, &glasses.frame_id, stamp);
@@ -366,6 +416,21 @@ impl<'e> Replayer<'e> {
             warnings: bad_frames_warning(&self.bad_frames).into_iter().collect(),
         })
     }
+}
+
+/// The newest stamp that an answer to `event` reads, given the scene frames in hand
+/// (`frame_stamps_ns`, ascending): the gaze around its last frame
+/// ([`GlassesCropOptions::gaze_window_ms`], up to a window past the trigger) and the frames after
+/// it that `crops.frames_after` waits for; `None` while those frames have not all come. A live
+/// node answers as soon as the data up to it is in, and so as a log run does.
+pub fn trigger_data_until(event: &TriggerEvent, frame_stamps_ns: &[i64], crops: &GlassesCropOptions) -> Option<i64> {
+    let after = frame_stamps_ns.len() - frame_stamps_ns.partition_point(|&t| t <= event.stamp_ns);
+    if after < crops.frames_after {
+        return None;
+    }
+    let window_ns = (crops.gaze_window_ms * 1e6) as i64;
+    let last = crate::glasses::crop::trigger_frames(event, frame_stamps_ns, crops).into_iter().max();
+    Some(last.map_or(event.stamp_ns, |f| f.saturating_add(window_ns)).max(event.stamp_ns))
 }
 
 /// One warning for the glasses frames that did not decode (counted, the first named), if any.

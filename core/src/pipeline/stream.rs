@@ -10,6 +10,8 @@
 use super::*;
 use crate::io::log::{GlassesStream, RobotStream, HOLD_NS};
 use crate::io::messages::{stream_messages, Flow, Message, MessageSource};
+use crate::pipeline::estimator::{EstimateJob, Estimated};
+use crate::pipeline::replay::trigger_data_until;
 
 /// What a run found, and the glasses side's camera and first gaze stamp (for printing).
 #[derive(Debug)]
@@ -57,6 +59,7 @@ pub struct LogRun<'e, 'c> {
     input: String,
     opts: RunOptions,
     clock: &'c dyn Fn() -> f64,
+    embedder: &'e dyn Embedder,
     robot: RobotStream,
     glasses: Glasses,
     replayer: Replayer<'e>,
@@ -72,6 +75,14 @@ pub struct LogRun<'e, 'c> {
     /// Scene frames dropped so far.
     frames_dropped: usize,
     warnings: Vec<String>,
+    /// A trigger fired and waiting for the data its answer reads ([`trigger_data_until`]).
+    fired: Option<TriggerEvent>,
+    /// Robot frames estimated elsewhere ([`LogRun::defer_estimates`]): the newest one due, the
+    /// stamp of the one being estimated, and how many due frames a newer one replaced.
+    deferred: bool,
+    due: Option<EstimateJob>,
+    in_flight_ns: Option<i64>,
+    superseded: u64,
 }
 
 impl std::fmt::Debug for LogRun<'_, '_> {
@@ -100,6 +111,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
             input: input.to_string(),
             opts: opts.clone(),
             clock,
+            embedder,
             robot: RobotStream::new(opts.log.clone()),
             glasses: match glasses {
                 Some(g) => Glasses::External(Box::new(g)),
@@ -114,7 +126,69 @@ impl<'e, 'c> LogRun<'e, 'c> {
             first_gaze_ns: None,
             frames_dropped: 0,
             warnings: Vec::new(),
+            fired: None,
+            deferred: false,
+            due: None,
+            in_flight_ns: None,
+            superseded: 0,
         })
+    }
+
+    /// Estimate robot frames elsewhere (`gazepick live`'s estimator thread), latest wins: a frame
+    /// due waits in a slot of one ([`LogRun::next_job`]) and a newer one replaces it, so a
+    /// trigger never waits behind an estimate and the newest frame is the one estimated. With a
+    /// fixed [`RunOptions::robot_latency_ms`] gaze waits for an estimate due by its stamp (the
+    /// answers of a log run); with the measured time an estimate counts as ready when it comes.
+    pub fn defer_estimates(&mut self) {
+        self.deferred = true;
+    }
+
+    /// The frame to estimate next, when none is being estimated: hand its [`Estimated`] (or the
+    /// error) back to [`LogRun::add_estimated`].
+    pub fn next_job(&mut self) -> Option<EstimateJob> {
+        if self.in_flight_ns.is_some() {
+            return None;
+        }
+        let job = self.due.take()?;
+        self.in_flight_ns = Some(job.stamp_ns());
+        Some(job)
+    }
+
+    /// Robot frames due that a newer one replaced before they were estimated.
+    pub fn superseded(&self) -> u64 {
+        self.superseded
+    }
+
+    /// An estimate made from [`LogRun::next_job`]'s job: delivered as a log run delivers its own,
+    /// then the gaze that waited for it is fed.
+    pub fn add_estimated(&mut self, done: Result<Estimated>, sink: &mut dyn RunSink) -> Result<()> {
+        self.in_flight_ns = None;
+        let mut done = done?;
+        if self.opts.robot_latency_ms.is_none() {
+            // Ready when it came: the gaze fed already did not have it.
+            done.rec.ready_ns = done.rec.ready_ns.max(self.newest_ns.unwrap_or(i64::MIN));
+        }
+        self.take_estimated(done, sink);
+        match self.newest_ns {
+            Some(n) => self.advance(Some(n), sink),
+            None => Ok(()),
+        }
+    }
+
+    fn take_estimated(&mut self, done: Estimated, sink: &mut dyn RunSink) {
+        let Estimated { rec, image, prepared, warning } = done;
+        self.warnings.extend(warning);
+        sink.estimate(&rec, &image);
+        self.replayer.add_prepared(rec, prepared);
+    }
+
+    /// With a fixed robot latency, the stamp from which gaze must wait for a frame handed out
+    /// or due but not estimated yet.
+    fn waits_for_estimate_ns(&self) -> Option<i64> {
+        let latency_ms = self.opts.robot_latency_ms?;
+        let after_ns = ((self.opts.robot_delay_ms + latency_ms) * 1e6) as i64;
+        let due = self.due.as_ref().map(EstimateJob::stamp_ns);
+        [self.in_flight_ns, due].into_iter().flatten().min().map(|t| t.saturating_add(after_ns))
     }
 
     /// Take one message in: what it makes due (estimates, triggers, answers) happens now, seen by
@@ -143,7 +217,9 @@ impl<'e, 'c> LogRun<'e, 'c> {
         // (what a gaze sample after them would do first), so their images need not wait.
         if let (Some(n), Glasses::InLog(g)) = (newest_ns, &self.glasses) {
             let before_gaze = g.first_gaze_ns().map_or(i64::MAX, |f| f.saturating_sub(1));
-            self.replayer.deliver_until(n.saturating_sub(self.opts.log.hold_ns).min(before_gaze), sink, self.clock)?;
+            let before_estimate = self.waits_for_estimate_ns().map_or(i64::MAX, |t| t.saturating_sub(1));
+            let until = n.saturating_sub(self.opts.log.hold_ns).min(before_gaze).min(before_estimate);
+            self.replayer.deliver_until(until, sink, self.clock)?;
         }
         Ok(())
     }
@@ -167,11 +243,15 @@ impl<'e, 'c> LogRun<'e, 'c> {
         let base_frame = self.robot.base_frame();
         self.opts.log.base_frame.clone_from(&base_frame);
         self.replayer.set_base_frame(&base_frame);
-        for f in &frames {
-            let (rec, image, warning) = estimate_frame(f, &self.input, &self.opts, self.clock)?;
-            self.warnings.extend(warning);
-            sink.estimate(&rec, &image);
-            self.replayer.add_estimate(rec, image);
+        for frame in frames {
+            let job = EstimateJob { frame, opts: self.opts.clone(), input: self.input.clone() };
+            if self.deferred && newest_ns.is_some() {
+                self.superseded += u64::from(self.due.is_some());
+                self.due = Some(job);
+            } else {
+                let done = job.run(self.embedder, self.clock)?;
+                self.take_estimated(done, sink);
+            }
         }
         Ok(())
     }
@@ -204,6 +284,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
 
     /// Feed the gaze samples due, then drop what no later sample can need.
     fn gaze_side(&mut self, newest_ns: Option<i64>, sink: &mut dyn RunSink) -> Result<()> {
+        let waits_for_estimate = self.waits_for_estimate_ns().filter(|_| newest_ns.is_some());
         let (replayer, tf) = (&mut self.replayer, self.robot.tf());
         let streamed = matches!(self.glasses, Glasses::InLog(_));
         let log = match &mut self.glasses {
@@ -214,8 +295,23 @@ impl<'e, 'c> LogRun<'e, 'c> {
             Glasses::External(l) => &mut **l,
         };
         self.first_gaze_ns = self.first_gaze_ns.or(log.gaze.first().map(|g| g.stamp_ns));
-        let hold = self.opts.log.hold_ns;
-        while let Some(s) = log.gaze.get(self.next_gaze) {
+        let hold = self.opts.log.gaze_hold_ns;
+        // Whether the data an answer reads is in: stamped at least a hold (and 1 ns) before the
+        // newest.
+        let has_data = |event: &TriggerEvent, log: &GlassesLog| match newest_ns {
+            None => true,
+            Some(n) => trigger_data_until(event, &log.frame_stamps_ns(), &self.opts.crops)
+                .is_some_and(|until| until.saturating_add(hold.max(1)) <= n),
+        };
+        loop {
+            if let Some(event) = self.fired {
+                if !has_data(&event, log) {
+                    break;
+                }
+                self.fired = None;
+                replayer.answer(event, log, tf, sink, self.clock)?;
+            }
+            let Some(s) = log.gaze.get(self.next_gaze) else { break };
             if newest_ns.is_some_and(|n| s.stamp_ns.saturating_add(hold) > n) {
                 break;
             }
@@ -225,12 +321,16 @@ impl<'e, 'c> LogRun<'e, 'c> {
             if waits_for_tf && newest_ns.is_some_and(|n| s.stamp_ns.saturating_add(HOLD_NS) > n) {
                 break;
             }
-            replayer.gaze(self.next_gaze, log, tf, sink, self.clock)?;
+            if waits_for_estimate.is_some_and(|t| s.stamp_ns >= t) {
+                break;
+            }
+            self.fired = replayer.fire(self.next_gaze, log, tf, sink, self.clock)?;
             self.next_gaze += 1;
         }
         // A stream keeps a window: the next sample's fixation and the frames and gaze around it.
         if let (true, Some(n)) = (streamed, newest_ns) {
             let next = log.gaze.get(self.next_gaze).map_or(n.saturating_sub(hold), |s| s.stamp_ns);
+            let next = self.fired.map_or(next, |e| e.stamp_ns.min(next));
             let keep_ns = (self.opts.dwell.dwell_ms * 1e6) as i64 + KEEP_MARGIN_NS;
             let cutoff = next.saturating_sub(keep_ns);
             let (frames, gaze) = (log.frames.len(), log.gaze.len());
@@ -243,6 +343,12 @@ impl<'e, 'c> LogRun<'e, 'c> {
 
     /// The end of the messages: everything still waiting is done; the report.
     pub fn finish(mut self, sink: &mut dyn RunSink) -> Result<Run> {
+        // What is due and not estimated elsewhere is estimated here.
+        if let Some(job) = self.due.take() {
+            let done = job.run(self.embedder, self.clock)?;
+            self.take_estimated(done, sink);
+        }
+        self.in_flight_ns = None;
         self.advance(None, sink)?;
         if let Glasses::External(g) = &self.glasses {
             check_overlap(self.robot_ns, g, &self.input)?;

@@ -299,14 +299,25 @@ impl<'e> Session<'e> {
         crops: &[RobotCrop],
         background: Option<TableColourModel>,
     ) -> Result<Vec<Answer>> {
-        let views: Vec<CropView<'_>> = crops
-            .iter()
-            .map(|c| match self.variant {
-                CropVariant::Masked => CropView { image: &c.masked, mask: Some(&c.mask) },
-                CropVariant::Plain => CropView::whole(&c.plain),
-            })
-            .collect();
-        let embeddings = self.embedder.embed_all(&views)?;
+        let embeddings = embed_robot_crops(self.embedder, self.variant, crops)?;
+        self.add_estimate_embedded(stamp_ns, objects, crops, embeddings, background)
+    }
+
+    /// [`Session::add_estimate`] with the crops already embedded ([`embed_robot_crops`], with
+    /// this session's embedder and variant): a live node embeds them off the trigger's thread.
+    pub fn add_estimate_embedded(
+        &mut self,
+        stamp_ns: i64,
+        objects: &[ObjectEstimate],
+        crops: &[RobotCrop],
+        embeddings: Vec<Embedding>,
+        background: Option<TableColourModel>,
+    ) -> Result<Vec<Answer>> {
+        if embeddings.len() != crops.len() {
+            return Err(Error::NoCandidates {
+                message: format!("{} embeddings for {} robot crops", embeddings.len(), crops.len()),
+            });
+        }
         let objects = crops
             .iter()
             .zip(embeddings)
@@ -460,6 +471,19 @@ impl<'e> Session<'e> {
             localized,
         })
     }
+}
+
+/// Embed a robot estimate's crops as a session with `variant` does: the masked crop with its mask,
+/// or the plain crop whole.
+pub fn embed_robot_crops(embedder: &dyn Embedder, variant: CropVariant, crops: &[RobotCrop]) -> Result<Vec<Embedding>> {
+    let views: Vec<CropView<'_>> = crops
+        .iter()
+        .map(|c| match variant {
+            CropVariant::Masked => CropView { image: &c.masked, mask: Some(&c.mask) },
+            CropVariant::Plain => CropView::whole(&c.plain),
+        })
+        .collect();
+    embedder.embed_all(&views)
 }
 
 #[cfg(test)]

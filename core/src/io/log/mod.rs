@@ -59,6 +59,10 @@ pub struct LogOptions {
     /// before it is used, ns: how much out of order topics may interleave. [`HOLD_NS`] for logs;
     /// a live node, whose messages arrive in time order, holds far less (its latency).
     pub hold_ns: i64,
+    /// How far the newest stamp must move past a gaze sample (and the data a trigger's answer
+    /// reads) before a run uses it, ns: [`HOLD_NS`] for logs; a live node whose messages come
+    /// in time order needs none, and it is most of the latency it adds.
+    pub gaze_hold_ns: i64,
 }
 
 impl Default for LogOptions {
@@ -71,6 +75,7 @@ impl Default for LogOptions {
             max_frames: 100_000,
             record_length_limit: MAX_RECORD_BYTES,
             hold_ns: HOLD_NS,
+            gaze_hold_ns: HOLD_NS,
         }
     }
 }
