@@ -2,6 +2,7 @@
 //! the core's embedder. Glue only.
 
 use crate::demo::Demo;
+use crate::recording;
 use gazepick_core::base::image::RgbImage;
 use gazepick_core::matching::choice::EmbedderKind;
 use gazepick_core::matching::embed::{CropView, Embedder};

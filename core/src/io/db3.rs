@@ -15,7 +15,6 @@ use std::path::Path;
 use rusqlite::{Connection, OpenFlags};
 
 use crate::io::mcapread::{ChannelInfo, Flow, Message};
-use crate::io::ros2;
 use crate::{Error, Result};
 
 /// The first bytes of an sqlite3 database.
@@ -25,19 +24,7 @@ fn bad(path: &Path, message: String) -> Error {
     Error::Log { topic: "-".into(), message: format!("rosbag2 sqlite3 file {}: {message}", path.display()) }
 }
 
-/// The `ros2msg` definition we ship for `type_name` (`sensor_msgs/msg/Image`, ...): the message
-/// types the pipeline reads.
-pub fn shipped_definition(type_name: &str) -> Option<String> {
-    Some(match type_name {
-        "sensor_msgs/msg/Image" => ros2::image_schema(),
-        "sensor_msgs/msg/CompressedImage" => ros2::compressed_image_schema(),
-        "sensor_msgs/msg/CameraInfo" => ros2::camera_info_schema(),
-        "tf2_msgs/msg/TFMessage" => ros2::tf_message_schema(),
-        "gazepick_msgs/msg/Gaze" => ros2::gaze_schema(),
-        "geometry_msgs/msg/PointStamped" => ros2::point_stamped_schema(),
-        _ => return None,
-    })
-}
+pub use crate::io::ros2::shipped_definition;
 
 /// Call `f` on every message of the rosbag2 sqlite3 file at `path` in timestamp order, until it
 /// says [`Flow::Stop`]. Messages longer than `limit` bytes, on a topic the `topics` table does not

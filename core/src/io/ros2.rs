@@ -323,3 +323,17 @@ impl TfMessage {
         w.finish()
     }
 }
+
+/// The `ros2msg` definition we ship for `type_name` (`sensor_msgs/msg/Image`, ...): the message
+/// types the pipeline reads.
+pub fn shipped_definition(type_name: &str) -> Option<String> {
+    Some(match type_name {
+        "sensor_msgs/msg/Image" => image_schema(),
+        "sensor_msgs/msg/CompressedImage" => compressed_image_schema(),
+        "sensor_msgs/msg/CameraInfo" => camera_info_schema(),
+        "tf2_msgs/msg/TFMessage" => tf_message_schema(),
+        "gazepick_msgs/msg/Gaze" => gaze_schema(),
+        "geometry_msgs/msg/PointStamped" => point_stamped_schema(),
+        _ => return None,
+    })
+}

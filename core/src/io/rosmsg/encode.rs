@@ -187,8 +187,9 @@ impl Writer<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::db3::shipped_definition;
-    use crate::io::ros2::{CameraInfo, CompressedImage, Gaze, Header, Image, TfMessage, Time, TransformStamped};
+    use crate::io::ros2::{
+        shipped_definition, CameraInfo, CompressedImage, Gaze, Header, Image, TfMessage, Time, TransformStamped,
+    };
 
     fn header(frame: &str) -> Header {
         Header { stamp: Time { sec: 12, nanosec: 345_000 }, frame_id: frame.into() }
