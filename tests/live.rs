@@ -33,24 +33,48 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").expect("bind").local_addr().expect("addr").port()
 }
 
-/// Wait for a child's stderr line containing `needle` (echoing what it printed on failure).
-fn wait_for(child: &mut Child, needle: &str) -> std::thread::JoinHandle<Vec<String>> {
+/// A child's stderr, read line by line as it comes (kept whole for failure messages).
+struct Lines {
+    rx: std::sync::mpsc::Receiver<String>,
+    reader: std::thread::JoinHandle<Vec<String>>,
+}
+
+impl Lines {
+    /// Wait (up to 60 s) for a line containing `needle`.
+    fn until(&self, needle: &str) {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+            match self.rx.recv_timeout(left) {
+                Ok(line) if line.contains(needle) => return,
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+        panic!("no {needle:?} on stderr within 60 s");
+    }
+
+    /// Everything the child wrote, once it has exited.
+    fn join(self) -> String {
+        self.reader.join().expect("stderr").join("\n")
+    }
+}
+
+/// Read a child's stderr and wait for a line containing `needle`.
+fn wait_for(child: &mut Child, needle: &str) -> Lines {
     let stderr = child.stderr.take().expect("stderr");
     let (tx, rx) = std::sync::mpsc::channel();
-    let wanted = needle.to_string();
     let reader = std::thread::spawn(move || {
         let mut lines = Vec::new();
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if line.contains(&wanted) {
-                let _ = tx.send(());
-            }
+        for raw in BufReader::new(stderr).split(b'\n').map_while(Result::ok) {
+            let line = String::from_utf8_lossy(&raw).into_owned();
+            let _ = tx.send(line.clone());
             lines.push(line);
         }
         lines
     });
-    let ok = rx.recv_timeout(Duration::from_secs(60)).is_ok();
-    assert!(ok, "no {needle:?} on stderr within 60 s");
-    reader
+    let lines = Lines { rx, reader };
+    lines.until(needle);
+    lines
 }
 
 /// The pipeline's flags shared by `run` and `live`: a fixed robot latency and every sure answer
@@ -69,10 +93,13 @@ fn python_has(modules: &str) -> bool {
 
 /// `gazepick live --json` listening on a free loopback port, stopping `idle_s` after the last
 /// message; its endpoint, the child, and its stderr's reader (once it has said it is up).
-fn start_live(idle_s: &str) -> (String, Child, std::thread::JoinHandle<Vec<String>>) {
+fn start_live(idle_s: &str) -> (String, Child, Lines) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let mut live = Command::new(env!("CARGO_BIN_EXE_gazepick"))
-        .args([&["live", "--listen", &endpoint, "--json", "--idle-exit-s", idle_s], &FLAGS[..]].concat())
+        .args(
+            [&["live", "--listen", &endpoint, "--json", "--idle-exit-s", idle_s, "--stats-every-s", "0.2"], &FLAGS[..]]
+                .concat(),
+        )
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -107,7 +134,7 @@ fn play_to_live_answers_as_run_does_and_python_reads_what_live_publishes() {
     let play = gazepick(&["play", s(log), "--connect", &endpoint, "--wait-s", "1"]);
     assert!(play.status.success(), "play: {}", String::from_utf8_lossy(&play.stderr));
     let out = live.wait_with_output().expect("live output");
-    let err = live_err.join().expect("stderr").join("\n");
+    let err = live_err.join();
     assert_eq!(out.status.code(), Some(0), "live: {err}");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let lines: Vec<Value> = stdout.lines().map(|l| serde_json::from_str(l).expect("a JSON line")).collect();
@@ -130,7 +157,7 @@ fn play_to_live_answers_as_run_does_and_python_reads_what_live_publishes() {
 
     if let Some((child, err)) = echo {
         let out = child.wait_with_output().expect("python");
-        let err = err.join().expect("stderr").join("\n");
+        let err = err.join();
         assert!(out.status.success(), "zenoh_echo: {err}");
         let v: Value = serde_json::from_slice(&out.stdout).expect("echo json");
         assert_eq!(v["errors"], serde_json::json!([]), "{v}");
@@ -189,7 +216,7 @@ fn play_publishes_a_ros1_bag_as_ros2_and_live_answers_as_run_on_its_mcap() {
         assert!(said.contains(&format!("converted {topic} (")), "{topic}: {said}");
     }
     let out = live.wait_with_output().expect("live output");
-    let err = live_err.join().expect("stderr").join("\n");
+    let err = live_err.join();
     assert_eq!(out.status.code(), Some(0), "live: {err}");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let report: Value = serde_json::from_str(stdout.lines().last().expect("report")).expect("json");
@@ -235,14 +262,15 @@ fn live_survives_a_publisher_restart_and_malformed_payloads() {
     for junk in [&b"\x00\x01\x00\x00\x01"[..], b"not cdr at all"] {
         session.put(key, junk.to_vec()).wait().expect("put");
     }
-    // The log's start at half speed, the publisher killed before the first trigger, then
-    // started again further on: the node keeps running and answers the second dwell.
+    // The log's start at a quarter speed, the publisher killed once the robot frame is in
+    // (before the first trigger, 0.66 s of log in, on a machine that is not overloaded), then
+    // started again further on: the node keeps running and answers the last dwell.
     let mut first = Command::new(env!("CARGO_BIN_EXE_gazepick"))
-        .args(["play", s(log), "--connect", &endpoint, "--wait-s", "0.5", "--rate", "0.5"])
+        .args(["play", s(log), "--connect", &endpoint, "--wait-s", "0.5", "--rate", "0.25"])
         .stderr(Stdio::null())
         .spawn()
         .expect("play");
-    std::thread::sleep(Duration::from_millis(1200));
+    live_err.until("robot frames 1 estimated");
     first.kill().expect("kill play");
     let _ = first.wait();
     let start_s =
@@ -252,7 +280,7 @@ fn live_survives_a_publisher_restart_and_malformed_payloads() {
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
     drop(session);
     let out = live.wait_with_output().expect("live");
-    let err = live_err.join().expect("stderr").join("\n");
+    let err = live_err.join();
     let stdout = String::from_utf8_lossy(&out.stdout);
     let report: Value = serde_json::from_str(stdout.lines().last().expect("report")).expect("json");
     let got = report["answers"].as_array().cloned().unwrap_or_default();
@@ -261,8 +289,13 @@ fn live_survives_a_publisher_restart_and_malformed_payloads() {
         let t = &a["trigger"];
         (t["stamp_ns"].clone(), t["fixation_start_ns"].clone(), t["x_px"].clone(), t["y_px"].clone())
     };
-    assert_eq!(got.iter().map(dwell).collect::<Vec<_>>(), vec![dwell(&last)], "{err}");
-    assert_eq!(untimed(&got[0]["outcome"]), untimed(&last["outcome"]));
+    let first_dwell = want["answers"].get(0).map(dwell);
+    let dwells: Vec<_> = got.iter().map(dwell).collect();
+    let (before, after) = dwells.split_at(dwells.len().saturating_sub(1));
+    assert_eq!(after, [dwell(&last)], "{err}");
+    // Only if the first publisher got that far (a loaded machine), the first dwell before it.
+    assert!(before.is_empty() || before == [first_dwell.clone().unwrap_or_default()], "{dwells:?}: {err}");
+    assert_eq!(untimed(&got[got.len() - 1]["outcome"]), untimed(&last["outcome"]));
     assert_eq!(report["live"]["malformed"]["/glasses/gaze"].as_u64(), Some(2), "{}", report["live"]);
     assert_eq!(err.matches("warning: /glasses/gaze").count(), 1, "{err}");
 }
@@ -276,7 +309,7 @@ fn without_tf_live_says_which_frames_and_answers_in_the_camera_frame() {
     let play = gazepick(&["play", s(&no_tf), "--connect", &endpoint, "--wait-s", "0.5"]);
     assert!(play.status.success(), "{}", String::from_utf8_lossy(&play.stderr));
     let out = live.wait_with_output().expect("live");
-    let err = live_err.join().expect("stderr").join("\n");
+    let err = live_err.join();
     let stdout = String::from_utf8_lossy(&out.stdout);
     let report: Value = serde_json::from_str(stdout.lines().last().expect("report")).expect("json");
     assert!(err.contains("warning: no TF from \"xtion_rgb_optical_frame\" to \"base_link\""), "{err}");

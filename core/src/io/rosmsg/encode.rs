@@ -45,8 +45,12 @@ impl Schema {
                 }
                 Array::Dynamic => {
                     let items = elements(v);
-                    let n = u32::try_from(items.len())
-                        .map_err(|_| w.err(&f.name, format!("{} elements do not fit a u32 length", items.len())))?;
+                    let len = match v {
+                        Some(Value::Bytes(b)) => b.len(),
+                        _ => items.len(),
+                    };
+                    let n = u32::try_from(len)
+                        .map_err(|_| w.err(&f.name, format!("{len} elements do not fit a u32 length")))?;
                     w.align(4);
                     w.out.extend(n.to_le_bytes());
                     match (v, &f.kind) {
@@ -270,7 +274,8 @@ mod tests {
         let ros2 = schema("geometry_msgs/msg/PointStamped");
         let cdr = ros2.encode_cdr(&v).expect("encode");
         let back = ros2.decode(&cdr, Wire::Cdr).expect("cdr decode");
-        assert_eq!(back.get("header").and_then(Value::as_stamp_ns), Some(12_000_345_000));
+        let stamp = back.get("header").and_then(|h| h.get("stamp"));
+        assert_eq!(stamp.and_then(Value::as_stamp_ns), Some(12_000_345_000));
         assert_eq!(back.get("header").and_then(|h| h.get("frame_id")).and_then(Value::as_str), Some("base"));
         let p = back.get("point").expect("point");
         let xyz: Vec<f64> = ["x", "y", "z"].iter().filter_map(|k| p.get(k).and_then(Value::as_f64)).collect();
