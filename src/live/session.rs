@@ -105,7 +105,11 @@ impl RosPublisher {
     ) -> Result<Self> {
         let key = rmw::topic_key(domain, topic, ros_type, hash)?;
         let lv = rmw::liveliness_key(domain, zid, entity_id, node, Entity::Publisher, Some((topic, ros_type, hash)))?;
-        let publisher = session.declare_publisher(key.clone()).wait().map_err(|e| anyhow::anyhow!("{key}: {e}"))?;
+        let publisher = session
+            .declare_publisher(key.clone())
+            .priority(priority_of(ros_type))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{key}: {e}"))?;
         let token = session.liveliness().declare_token(lv.clone()).wait().map_err(|e| anyhow::anyhow!("{lv}: {e}"))?;
         Ok(Self { publisher, _token: token, gid: rmw::gid_of(&lv), sequence: 0, sent: 0 })
     }
@@ -117,6 +121,18 @@ impl RosPublisher {
         self.publisher.put(data).attachment(a.encode()).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.sent += 1;
         Ok(())
+    }
+}
+
+/// Images at Zenoh's default priority, everything else (gaze, TF, camera infos, answers) one
+/// above it. Zenoh keeps a transmit queue per priority, so a small message never waits behind a
+/// frame, nor is dropped with one when the link is congested (rmw_zenoh's congestion control is
+/// "drop"): one `play` session carries a robot's and a wearer's topics together, which on a robot
+/// come from different processes.
+fn priority_of(ros_type: &str) -> zenoh::qos::Priority {
+    match ros_type {
+        "sensor_msgs/msg/Image" | "sensor_msgs/msg/CompressedImage" => zenoh::qos::Priority::Data,
+        _ => zenoh::qos::Priority::DataHigh,
     }
 }
 
