@@ -65,8 +65,8 @@ impl Estimator {
 }
 
 /// This thread at nice 10 (Linux): when both are runnable on one core the worker gets about 90 %
-/// of it (CFS weights 1024 : 110), and the estimator is not starved by other processes as at
-/// `SCHED_IDLE` (measured: BENCHMARKS "Live"). Said once if the system refuses.
+/// of it (CFS weights 1024 : 110), and the estimator is not starved by other processes as it
+/// would be at `SCHED_IDLE` (weight 3; docs/DECISIONS.md). Said once if the system refuses.
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     {

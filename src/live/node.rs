@@ -3,7 +3,7 @@
 //! feeds them, in arrival order, to the same [`LogRun`] as `gazepick run` (topics chosen by its
 //! rules and flags), holding only `--hold-ms` for robot topics to interleave and
 //! `--gaze-hold-ms` (none by default) for gaze: a trigger is answered as soon as the data its
-//! answer reads is in. Robot frames are estimated on a second thread at idle priority
+//! answer reads is in. Robot frames are estimated on a second thread at a lower priority
 //! ([`super::estimator`]; latest wins), so a trigger never waits behind an estimate. When the
 //! inbox is full the oldest image goes (counted): the newest frames are always the ones used;
 //! gaze and TF are never dropped, up to a cap of ten times the inbox (then the oldest goes,
