@@ -9,7 +9,8 @@
 //! (depth decoded, colour decompressed and paired). Colour images, camera infos and transforms
 //! older than the frames still waiting are dropped, except the latest one before them (a log
 //! that publishes its camera info once keeps it). Topics are chosen by the rules of
-//! [`super::LogOptions`] among those seen when the first frame is due.
+//! [`super::LogOptions`] among those seen when the first frame is due, waiting up to
+//! [`RGB_WAIT_NS`] for a colour topic when none has shown up yet.
 //!
 //! [`super::read_robot_log`] is this stream with every frame kept and nothing dropped.
 
@@ -23,6 +24,10 @@ use crate::io::mcapread::Message;
 /// How far behind the newest stamp a depth image is paired and handed on, ns: the reorder
 /// window the stream allows between topics.
 pub const HOLD_NS: i64 = 1_000_000_000;
+
+/// How long past the first depth image the topics wait for a colour topic to show up before
+/// they are chosen without one (and every frame is an error: crops need colour), ns.
+pub const RGB_WAIT_NS: i64 = 2_000_000_000;
 
 /// How much transform history is kept behind the newest stamp, ns (tf2's default cache).
 pub const TF_CACHE_NS: i64 = 10_000_000_000;
@@ -192,6 +197,13 @@ impl RobotStream {
         keep: &mut dyn FnMut(i64, Option<i64>) -> bool,
     ) -> Result<Vec<RobotFrame>> {
         if self.chosen.is_none() {
+            // Topics are chosen once: a live node's first colour image may come after its first
+            // depth (or be lost on the way), and a choice without colour would last the run.
+            let first_depth = self.depth.values().filter_map(|q| q.front()).map(|f| f.header.stamp.to_ns()).min();
+            let young = |n: i64| first_depth.is_some_and(|f| f.saturating_add(RGB_WAIT_NS) > n);
+            if self.rgb_candidate().is_none() && newest_ns.is_some_and(young) {
+                return Ok(Vec::new());
+            }
             self.chosen = Some(self.choose()?);
             let depth_topic = self.chosen.as_ref().map(|c| c.depth_topic.clone()).unwrap_or_default();
             let rgb_topic = self.chosen.as_ref().map(|c| c.rgb_topic.clone()).unwrap_or_default();
@@ -236,12 +248,7 @@ impl RobotStream {
         };
         let rgb_topic = match &opts.rgb_topic {
             Some(t) => t.clone(),
-            None => ["/xtion/rgb/image_raw", "/xtion/rgb/image_rect_color"]
-                .iter()
-                .map(|t| t.to_string())
-                .find(|t| self.rgb.contains_key(t))
-                .or_else(|| self.rgb.keys().find(|t| !t.contains("glasses")).cloned())
-                .unwrap_or_default(),
+            None => self.rgb_candidate().unwrap_or_default(),
         };
         Ok(Topics {
             base_frame: self.tf.base_frame(&opts.base_frame),
@@ -257,6 +264,19 @@ impl RobotStream {
             depth_topic,
             rgb_topic,
         })
+    }
+
+    /// The colour topic the rules choose among those seen (Tiago's names first, else any image
+    /// topic that is not the glasses'); `None` before one has shown up.
+    fn rgb_candidate(&self) -> Option<String> {
+        match &self.opts.rgb_topic {
+            Some(t) => self.rgb.contains_key(t).then(|| t.clone()),
+            None => ["/xtion/rgb/image_raw", "/xtion/rgb/image_rect_color"]
+                .iter()
+                .map(|t| t.to_string())
+                .find(|t| self.rgb.contains_key(t))
+                .or_else(|| self.rgb.keys().find(|t| !t.contains("glasses")).cloned()),
+        }
     }
 
     /// Drop the colour images, camera infos and transforms no waiting frame can need: those
@@ -434,16 +454,11 @@ mod tests {
         .encode()
     }
 
-    /// Depth every 100 ms for 10 s, its colour image 0.5 s late in the log (out of order), one
-    /// camera info at the start: every frame is paired with its own colour image, frames come out
-    /// only once the log is a second past them, and what is held stays a window's worth.
-    #[test]
-    fn frames_pair_within_the_window_and_memory_stays_bounded() {
-        let depth = channel(1, "/xtion/depth/image_raw", "sensor_msgs/msg/Image", ros2::image_schema());
-        let rgb = channel(2, "/xtion/rgb/image_raw", "sensor_msgs/msg/Image", ros2::image_schema());
+    /// The depth camera's info channel and one message on it (8 x 6 px).
+    fn depth_info() -> (ChannelInfo, Vec<u8>) {
         let info = channel(3, "/xtion/depth/camera_info", "sensor_msgs/msg/CameraInfo", ros2::camera_info_schema());
         let k = [4.0, 0.0, 3.5, 0.0, 4.0, 2.5, 0.0, 0.0, 1.0];
-        let info_msg = InfoMsg {
+        let msg = InfoMsg {
             header: Header { stamp: Time::from_ns(0), frame_id: "cam".into() },
             height: 6,
             width: 8,
@@ -453,6 +468,55 @@ mod tests {
             ..Default::default()
         }
         .encode();
+        (info, msg)
+    }
+
+    /// A live node's hold (10 ms) and the first three colour images lost: the topics wait for
+    /// the colour topic before they are chosen, so every frame is paired (chosen at the first
+    /// depth, the run would have had no colour at all).
+    #[test]
+    fn a_short_hold_waits_for_the_colour_topic_before_choosing() {
+        let depth = channel(1, "/xtion/depth/image_raw", "sensor_msgs/msg/Image", ros2::image_schema());
+        let rgb = channel(2, "/xtion/rgb/image_raw", "sensor_msgs/msg/Image", ros2::image_schema());
+        let (info, info_msg) = depth_info();
+        let mut stream = RobotStream::new(LogOptions { hold_ns: 10_000_000, ..LogOptions::default() });
+        let (mut newest, mut frames) = (i64::MIN, Vec::new());
+        for i in 0..20i64 {
+            let t = i * 100_000_000;
+            let mut msgs = vec![(&depth, image(t, "16UC1", 2, 0x10))];
+            if i == 0 {
+                msgs.insert(0, (&info, info_msg.clone()));
+            }
+            if i >= 3 {
+                msgs.push((&rgb, image(t, "rgb8", 3, i as u8)));
+            }
+            for (ch, data) in &msgs {
+                let msg = Message { channel: ch, log_time: 0, data };
+                if let Some(stamp) = stream.push(&msg).expect("push") {
+                    newest = newest.max(stamp);
+                }
+                frames.extend(stream.ready(newest, &mut |_, _| true).expect("ready"));
+            }
+        }
+        frames.extend(stream.finish(&mut |_, _| true).expect("finish"));
+        // Each frame with the colour image nearest it: its own from the fourth on.
+        let own: Vec<i64> = frames
+            .iter()
+            .filter(|f| f.rgb.as_ref().is_some_and(|c| c.header.stamp.to_ns() == f.stamp_ns))
+            .map(|f| f.stamp_ns / 100_000_000)
+            .collect();
+        assert_eq!(frames.iter().filter(|f| f.rgb.is_some()).count(), 20);
+        assert_eq!(own, (3..20).collect::<Vec<_>>());
+    }
+
+    /// Depth every 100 ms for 10 s, its colour image 0.5 s late in the log (out of order), one
+    /// camera info at the start: every frame is paired with its own colour image, frames come out
+    /// only once the log is a second past them, and what is held stays a window's worth.
+    #[test]
+    fn frames_pair_within_the_window_and_memory_stays_bounded() {
+        let depth = channel(1, "/xtion/depth/image_raw", "sensor_msgs/msg/Image", ros2::image_schema());
+        let rgb = channel(2, "/xtion/rgb/image_raw", "sensor_msgs/msg/Image", ros2::image_schema());
+        let (info, info_msg) = depth_info();
         let step = 100_000_000i64;
         // (log order key, channel, payload): colour 0.5 s behind its depth in the file.
         let mut msgs: Vec<(i64, &ChannelInfo, Vec<u8>)> = vec![(-1, &info, info_msg)];
