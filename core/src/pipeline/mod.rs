@@ -462,13 +462,11 @@ pub fn deliver_estimate(
     image: &RgbImage,
     clock: &dyn Fn() -> f64,
 ) -> Result<Vec<Answer>> {
-    let (Some(est), Some(camera)) = (&rec.estimate, &rec.camera) else { return Ok(Vec::new()) };
-    let t0 = clock();
-    let crops = robot_crops(image, camera, &rec.masks)?;
-    rec.crops = crops.len();
-    let got = session.add_estimate(rec.stamp_ns, &est.objects, &crops, rec.background.clone())?;
-    rec.embed_ms = clock() - t0;
-    Ok(got)
+    let (embedder, variant) = session.robot_embedding();
+    match prepare_estimate(rec, image, embedder, variant, clock)? {
+        Some(prepared) => deliver_prepared(session, rec, prepared),
+        None => Ok(Vec::new()),
+    }
 }
 
 /// Gravity in a camera's frame (unit, down) from its pose `base_from_camera` (`base` z up).

@@ -278,6 +278,12 @@ impl<'e> Session<'e> {
         self.background.as_ref()
     }
 
+    /// The embedder and the robot crop variant it embeds ([`embed_robot_crops`] with these gives
+    /// what [`Session::add_estimate`] would).
+    pub fn robot_embedding(&self) -> (&'e dyn Embedder, CropVariant) {
+        (self.embedder, self.variant)
+    }
+
     /// Triggers waiting for an estimate.
     pub fn pending(&self) -> usize {
         self.pending.len()
