@@ -94,6 +94,15 @@ pub struct MatchArgs {
     /// how its objects' outlines cover the frame (diagnostics: `localized.alternatives`).
     #[arg(long, default_value_t = LocateOptions::default().alternatives)]
     pub alternatives: usize,
+    /// With `--localize`, localise in the fixation's last frame this long before the dwell
+    /// completes, ms (0: the trigger's frame): its blobs are found and embedded while the dwell
+    /// runs.
+    #[arg(long, default_value_t = LocateOptions::default().frame_lead_ms)]
+    pub frame_lead_ms: f64,
+    /// Do not work on a fixation's frames (decode, crops, blobs) before its trigger fires: the
+    /// same answers, all the work after the trigger (for comparison).
+    #[arg(long)]
+    pub no_prepare: bool,
     /// Unsure above this squared embedding distance (default: the embedder's).
     #[arg(long)]
     pub max_distance: Option<f32>,
@@ -175,6 +184,7 @@ impl MatchArgs {
         self.localize.then(|| LocateOptions {
             weight: self.geo_weight,
             alternatives: self.alternatives,
+            frame_lead_ms: self.frame_lead_ms,
             silhouette: if self.no_silhouette { None } else { LocateOptions::default().silhouette },
             ..LocateOptions::default()
         })
@@ -192,6 +202,7 @@ impl MatchArgs {
             localize: self.locate_options(),
             pick_threshold: self.pick_threshold,
             gaze_offset: if self.no_offset_learning { None } else { RunOptions::default().gaze_offset },
+            prepare_frames: !self.no_prepare,
             ..RunOptions::default()
         }
     }
@@ -386,7 +397,10 @@ pub fn describe(a: &AnswerRecord, frame: &str, t0: i64) -> String {
     let offset = a.answer.gaze_offset.filter(|o| o.picks > 0).map_or(String::new(), |o| {
         format!("; gaze offset {:+.1}, {:+.1} deg taken out (from {} picks)", o.offset_deg[0], o.offset_deg[1], o.picks)
     });
-    let latency = format!("{action}{offset}; latency {:.1} ms compute + {:.1} ms waiting", a.compute_ms, a.waited_ms);
+    let latency = format!(
+        "{action}{offset}; latency {:.1} ms compute + {:.1} ms waiting ({:.1} ms worked ahead)",
+        a.compute_ms, a.waited_ms, a.prepared_ms
+    );
     match &a.answer.outcome {
         Outcome::NoObjects => format!("{head} the robot sees no object on the table; {latency}"),
         Outcome::Identified(id) => {

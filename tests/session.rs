@@ -109,6 +109,44 @@ fn the_gaze_offset_is_learned_from_sure_picks_and_taken_out_of_later_gaze() {
     assert!(shifted >= 2, "only {shifted} answers were corrected by a learned offset");
 }
 
+/// Working on a fixation's frames while its dwell runs (the default) changes no answer: the
+/// same objects, probabilities, actions and crops as a run that does all the work after the
+/// trigger (`--no-prepare`); and the trigger takes most of its crops' embeddings and the
+/// localisation frame's blobs from that work (`reused`), whose time is reported apart
+/// (`prepared_ms`). How much faster it answers is measured, not asserted (docs/BENCHMARKS.md,
+/// "Trigger latency with localisation").
+#[test]
+fn working_on_the_fixation_ahead_changes_no_answer_and_leaves_the_trigger_the_match() {
+    let (mut crops, mut reused_crops, mut answers, mut reused_blobs) = (0, 0, 0, 0);
+    for i in 0..SCENES {
+        let log = logs().join(format!("scene_{i:05}.mcap"));
+        let fixed = [s(&log), "--localize", "--robot-latency-ms", "100"];
+        let ahead = run_json(&fixed);
+        let after = run_json(&[&fixed[..], &["--no-prepare"]].concat());
+        let (a, b) = (ahead["answers"].as_array().expect("answers"), after["answers"].as_array().expect("answers"));
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(b) {
+            for key in ["trigger", "outcome", "probability", "action", "crops", "localized", "gaze_offset"] {
+                assert_eq!(x[key], y[key], "answer {}: {key} differs", x["trigger"]["id"]);
+            }
+            assert_eq!(y["reused"]["crops"], 0);
+            assert_eq!(y["prepared_ms"], 0.0);
+            let n = x["reused"]["crops"].as_u64().expect("reused crops");
+            assert!(n <= x["glasses_crops"].as_u64().expect("crops"));
+            assert!(n == 0 || x["prepared_ms"].as_f64() > Some(0.0), "{x}");
+            crops += x["glasses_crops"].as_u64().expect("crops");
+            reused_crops += n;
+            reused_blobs += u64::from(x["reused"]["blobs"] == true);
+            answers += 1;
+        }
+    }
+    eprintln!("worked ahead: {reused_crops} of {crops} crops, the blobs of {reused_blobs} of {answers} answers");
+    assert!(answers >= 4, "{answers} answers");
+    // A crop whose gaze window ends after the trigger is cut at the trigger; the rest are ready.
+    assert!(reused_crops * 10 >= crops * 6, "{reused_crops} of {crops} crops worked ahead");
+    assert!(reused_blobs * 10 >= answers * 8, "the blobs of {reused_blobs} of {answers} answers worked ahead");
+}
+
 /// `eval identify --session --localize` on a few scenes of seed 31337, JSON.
 fn eval_sessions(extra: &[&str]) -> Value {
     let base = [

@@ -478,7 +478,7 @@ impl Demo {
         let mut still = StillFrame::new(w.log.camera, stamp_ns, &w.image);
         let at_frame = TriggerEvent { stamp_ns, fixation_start_ns: stamp_ns, ..event };
         let gaze = [GazeSample { stamp_ns, x_px: event.x_px, y_px: event.y_px, worn: true }];
-        let crops = trigger_crops(&mut still, &gaze, &at_frame, &opts.crops, background.as_ref(), false)?;
+        let crops = trigger_crops(&mut still, &gaze, &at_frame, &opts.crops, background.as_ref(), None)?;
         let Some(first) = crops.crops.first() else {
             let (cw, ch) = (w.log.camera.width_px, w.log.camera.height_px);
             return Err(Error::Run {

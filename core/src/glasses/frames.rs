@@ -84,27 +84,33 @@ impl SceneFrames for LogFrames<'_> {
         &self.stamps
     }
     fn frame(&mut self, stamp_ns: i64, _region: Option<BoxPx>) -> Result<Option<FramePart>> {
-        let Some(frame) = self.log.frame_at(stamp_ns) else { return Ok(None) };
-        let image = frame.decode(&self.log.image_topic).map_err(|e| Error::BadFrame {
-            topic: self.log.image_topic.clone(),
-            stamp_ns,
-            message: match e {
-                Error::Log { message, .. } => message,
-                other => other.to_string(),
-            },
-        })?;
-        let cam = &self.log.camera;
-        if (image.width_px, image.height_px) != (cam.width_px, cam.height_px) {
-            return Err(Error::Log {
-                topic: self.log.image_topic.clone(),
-                message: format!(
-                    "the frame at {stamp_ns} ns is {}x{} px but the scene camera's info says {}x{}",
-                    image.width_px, image.height_px, cam.width_px, cam.height_px
-                ),
-            });
-        }
-        Ok(Some(FramePart::whole(image)))
+        Ok(decode_frame(self.log, stamp_ns)?.map(FramePart::whole))
     }
+}
+
+/// The frame of `log` stamped `stamp_ns`, decoded (`None`: there is none). Errors on a frame
+/// that does not decode ([`Error::BadFrame`]) or whose size is not the scene camera's.
+pub fn decode_frame(log: &GlassesLog, stamp_ns: i64) -> Result<Option<RgbImage>> {
+    let Some(frame) = log.frame_at(stamp_ns) else { return Ok(None) };
+    let image = frame.decode(&log.image_topic).map_err(|e| Error::BadFrame {
+        topic: log.image_topic.clone(),
+        stamp_ns,
+        message: match e {
+            Error::Log { message, .. } => message,
+            other => other.to_string(),
+        },
+    })?;
+    let cam = &log.camera;
+    if (image.width_px, image.height_px) != (cam.width_px, cam.height_px) {
+        return Err(Error::Log {
+            topic: log.image_topic.clone(),
+            message: format!(
+                "the frame at {stamp_ns} ns is {}x{} px but the scene camera's info says {}x{}",
+                image.width_px, image.height_px, cam.width_px, cam.height_px
+            ),
+        });
+    }
+    Ok(Some(image))
 }
 
 /// One still frame as the only scene frame: the browser page's shown frame, which the visitor's
@@ -175,79 +181,158 @@ pub struct TriggerCrops {
     pub outside: usize,
     /// Frames that did not decode (truncated, corrupt), skipped: what each said.
     pub bad_frames: Vec<String>,
-    /// The trigger frame (the last one at or before the trigger with the gaze in the image), when
-    /// asked for.
+    /// The frame the glasses are localised in, whole, when asked for: the last frame of the
+    /// fixation at or before the bound given ([`locate_bound_ns`]) with the gaze in the image,
+    /// else the trigger frame.
     pub whole: Option<TriggerFrame>,
 }
 
 /// The glasses crops of trigger `event`: for each of its frames ([`trigger_frames`]) the gaze
 /// there ([`gaze_at_frame`]), snapped onto the nearest object blob when snapping is on and the
 /// robot's table colours are known (`background`), and the crops of every side around it. With
-/// `keep_whole`, the whole trigger frame is kept. Errors when a frame's size is not the camera's.
+/// `whole_by_ns` (a [`locate_bound_ns`]), a whole frame is kept ([`TriggerCrops::whole`]).
+/// Errors when a frame's size is not the camera's.
 pub fn trigger_crops(
     frames: &mut dyn SceneFrames,
     gaze: &[GazeSample],
     event: &TriggerEvent,
     opts: &GlassesCropOptions,
     background: Option<&TableColourModel>,
-    keep_whole: bool,
+    whole_by_ns: Option<i64>,
 ) -> Result<TriggerCrops> {
     let (w, h) = (frames.camera().width_px, frames.camera().height_px);
     let stamps = trigger_frames(event, frames.stamps_ns(), opts);
-    let trigger_stamp = stamps.iter().copied().filter(|&s| s <= event.stamp_ns).max();
+    let whole_stamp = whole_by_ns.and_then(|by| {
+        locate_frame(event, frames.stamps_ns(), by, |stamp| {
+            gaze_at_frame(gaze, stamp, opts.gaze_window_ms).is_some_and(|g| glasses_crop_box(w, h, g, 1).is_ok())
+        })
+    });
     let snap_model = background.filter(|_| opts.snap.enabled());
-    let reach = snap_model.map_or(0, |_| opts.snap.reach_px());
     let mut out = TriggerCrops::default();
-    for stamp in stamps {
-        let Some(g) = gaze_at_frame(gaze, stamp, opts.gaze_window_ms) else { continue };
-        let wide = match glasses_crop_box(w, h, g, opts.side_px + 2 * reach) {
-            Ok(b) => b,
-            Err(Error::GazeOutside { .. }) => {
-                out.outside += 1;
-                continue;
+    for &stamp in &stamps {
+        cut_frame(&mut out, frames, gaze, stamp, opts, snap_model, Some(stamp) == whole_stamp)?;
+    }
+    // The frame to localise in is earlier than the crops' frames.
+    if let Some(stamp) = whole_stamp.filter(|s| !stamps.contains(s)) {
+        let g = gaze_at_frame(gaze, stamp, opts.gaze_window_ms);
+        match (g, frames.frame(stamp, None)) {
+            (Some(g), Ok(Some(part)))
+                if part.origin_px == [0, 0] && (part.image.width_px, part.image.height_px) == (w, h) =>
+            {
+                out.whole = Some(TriggerFrame { stamp_ns: stamp, gaze_px: g, image: part.image });
             }
-            Err(e) => return Err(e),
-        };
-        let whole = keep_whole && Some(stamp) == trigger_stamp;
-        let part = match frames.frame(stamp, (!whole).then_some(wide)) {
-            Ok(Some(part)) => part,
-            Ok(None) => continue,
-            Err(e @ Error::BadFrame { .. }) => {
-                out.bad_frames.push(e.to_string());
-                continue;
-            }
-            Err(e) => return Err(e),
-        };
-        let full = part.origin_px == [0, 0] && part.image.width_px == w && part.image.height_px == h;
-        if (whole && !full) || !part.covers(wide) {
-            return Err(Error::Run {
-                input: "glasses frames".into(),
-                message: format!(
-                    "frame at {stamp} ns is {}x{} px at ({}, {}) but the scene camera is {w}x{h} and the crop needs {:?}",
-                    part.image.width_px, part.image.height_px, part.origin_px[0], part.origin_px[1], wide.to_array()
-                ),
-            });
-        }
-        let snap = match snap_model {
-            Some(m) => snap_in_region(&part.cut(wide), [wide.u0, wide.v0], g, m, &opts.snap),
-            None => Snap::Kept,
-        };
-        let centre = snap.point(g);
-        for side in opts.sides_px() {
-            let box_px = glasses_crop_box(w, h, centre, side)?;
-            out.crops.push(GlassesCrop {
-                stamp_ns: stamp,
-                gaze_px: [g.x as f32, g.y as f32],
-                box_px,
-                image: part.cut(box_px),
-            });
-        }
-        out.frames.push(FrameCrop { stamp_ns: stamp, gaze_px: g, snap });
-        if whole {
-            out.whole = Some(TriggerFrame { stamp_ns: stamp, gaze_px: g, image: part.image });
+            (_, Err(e @ Error::BadFrame { .. })) => out.bad_frames.push(e.to_string()),
+            (_, Err(e)) => return Err(e),
+            _ => {}
         }
     }
     Ok(out)
+}
+
+/// The crops of one scene frame as [`trigger_crops`] cuts them for a trigger that uses it: what a
+/// pipeline cuts and embeds while a fixation's dwell runs ([`crate::pipeline::FramePrep`]).
+pub fn frame_crops(
+    frames: &mut dyn SceneFrames,
+    gaze: &[GazeSample],
+    stamp_ns: i64,
+    opts: &GlassesCropOptions,
+    background: Option<&TableColourModel>,
+) -> Result<TriggerCrops> {
+    let mut out = TriggerCrops::default();
+    cut_frame(&mut out, frames, gaze, stamp_ns, opts, background.filter(|_| opts.snap.enabled()), false)?;
+    Ok(out)
+}
+
+/// Cut frame `stamp`'s crops into `out` (the frame kept whole there with `whole`).
+fn cut_frame(
+    out: &mut TriggerCrops,
+    frames: &mut dyn SceneFrames,
+    gaze: &[GazeSample],
+    stamp: i64,
+    opts: &GlassesCropOptions,
+    snap_model: Option<&TableColourModel>,
+    whole: bool,
+) -> Result<()> {
+    let (w, h) = (frames.camera().width_px, frames.camera().height_px);
+    let reach = snap_model.map_or(0, |_| opts.snap.reach_px());
+    let Some(g) = gaze_at_frame(gaze, stamp, opts.gaze_window_ms) else { return Ok(()) };
+    let wide = match glasses_crop_box(w, h, g, opts.side_px + 2 * reach) {
+        Ok(b) => b,
+        Err(Error::GazeOutside { .. }) => {
+            out.outside += 1;
+            return Ok(());
+        }
+        Err(e) => return Err(e),
+    };
+    let part = match frames.frame(stamp, (!whole).then_some(wide)) {
+        Ok(Some(part)) => part,
+        Ok(None) => return Ok(()),
+        Err(e @ Error::BadFrame { .. }) => {
+            out.bad_frames.push(e.to_string());
+            return Ok(());
+        }
+        Err(e) => return Err(e),
+    };
+    let full = part.origin_px == [0, 0] && part.image.width_px == w && part.image.height_px == h;
+    if (whole && !full) || !part.covers(wide) {
+        return Err(Error::Run {
+            input: "glasses frames".into(),
+            message: format!(
+                "frame at {stamp} ns is {}x{} px at ({}, {}) but the scene camera is {w}x{h} and the crop needs {:?}",
+                part.image.width_px,
+                part.image.height_px,
+                part.origin_px[0],
+                part.origin_px[1],
+                wide.to_array()
+            ),
+        });
+    }
+    let snap = match snap_model {
+        Some(m) => snap_in_region(&part.cut(wide), [wide.u0, wide.v0], g, m, &opts.snap),
+        None => Snap::Kept,
+    };
+    let centre = snap.point(g);
+    for side in opts.sides_px() {
+        let box_px = glasses_crop_box(w, h, centre, side)?;
+        out.crops.push(GlassesCrop {
+            stamp_ns: stamp,
+            gaze_px: [g.x as f32, g.y as f32],
+            box_px,
+            image: part.cut(box_px),
+        });
+    }
+    out.frames.push(FrameCrop { stamp_ns: stamp, gaze_px: g, snap });
+    if whole {
+        out.whole = Some(TriggerFrame { stamp_ns: stamp, gaze_px: g, image: part.image });
+    }
+    Ok(())
+}
+
+/// The latest stamp the frame a trigger localises the glasses in may have: `lead_ms` before the
+/// dwell completes (`fixation_start + dwell_ms - lead_ms`), at most the trigger. A frame that
+/// early can be worked on while the dwell runs ([`crate::pipeline::FramePrep`]), so the trigger
+/// does not wait for it; the same fixation, so the same object under the gaze.
+pub fn locate_bound_ns(event: &TriggerEvent, dwell_ms: f64, lead_ms: f64) -> i64 {
+    let ahead_ns = ((dwell_ms - lead_ms).max(0.0) * 1e6) as i64;
+    event.stamp_ns.min(event.fixation_start_ns.saturating_add(ahead_ns))
+}
+
+/// The frame (stamp) of `frame_stamps_ns` (ascending) a trigger localises the glasses in: the
+/// last of its fixation at or before `by_ns` that is `usable` (the gaze there is known and in
+/// the image), else the last usable one at or before the trigger; `None` when no frame of the
+/// fixation is usable.
+pub fn locate_frame(
+    event: &TriggerEvent,
+    frame_stamps_ns: &[i64],
+    by_ns: i64,
+    usable: impl Fn(i64) -> bool,
+) -> Option<i64> {
+    let lo = frame_stamps_ns.partition_point(|&t| t < event.fixation_start_ns);
+    let last_of = |bound: i64| {
+        let hi = frame_stamps_ns.partition_point(|&t| t <= bound);
+        frame_stamps_ns.get(lo..hi.max(lo))?.iter().rev().copied().find(|&s| usable(s))
+    };
+    last_of(by_ns.min(event.stamp_ns)).or_else(|| last_of(event.stamp_ns))
 }
 
 #[cfg(test)]
@@ -286,7 +371,7 @@ mod tests {
             (0..40).map(|i| GazeSample { stamp_ns: i * 1_000_000, x_px: 300.0, y_px: 100.0, worn: true }).collect();
         let event = TriggerEvent { id: 1, stamp_ns: 25_000_000, fixation_start_ns: 0, x_px: 300.0, y_px: 100.0 };
         let opts = GlassesCropOptions { side_px: 64, zoom_px: 32, frames_before: 2, ..GlassesCropOptions::default() };
-        let c = trigger_crops(&mut frames, &gaze, &event, &opts, None, true).expect("crops");
+        let c = trigger_crops(&mut frames, &gaze, &event, &opts, None, Some(event.stamp_ns)).expect("crops");
         // Frames at 10 and 20 ms (the trigger frame), two sides each.
         assert_eq!(c.crops.len(), 4);
         assert_eq!(c.frames.len(), 2);
@@ -300,7 +385,34 @@ mod tests {
         assert_eq!(c.crops[3].box_px.width(), 32);
         // A gaze outside the image is counted, not cut.
         let away: Vec<GazeSample> = gaze.iter().map(|s| GazeSample { x_px: 400.0, ..*s }).collect();
-        let c = trigger_crops(&mut frames, &away, &event, &opts, None, false).expect("outside");
+        let c = trigger_crops(&mut frames, &away, &event, &opts, None, None).expect("outside");
         assert_eq!((c.crops.len(), c.outside), (0, 2));
+        // Localising in an earlier frame than the crops': it is fetched whole as well.
+        let opts = GlassesCropOptions { frames_before: 0, ..opts };
+        frames.asked.clear();
+        let c = trigger_crops(&mut frames, &gaze, &event, &opts, None, Some(12_000_000)).expect("early");
+        assert_eq!(c.frames.len(), 1);
+        assert_eq!(frames.asked.len(), 2);
+        assert!(frames.asked[0].is_some() && frames.asked[1].is_none(), "{:?}", frames.asked);
+        assert_eq!(c.whole.expect("early frame").stamp_ns, 10_000_000);
+    }
+
+    #[test]
+    fn the_frame_to_localise_in_is_the_last_usable_one_of_the_fixation_by_the_bound() {
+        let stamps = [0, 33, 66, 100, 133, 166].map(|ms| ms * 1_000_000);
+        let event = TriggerEvent { id: 1, stamp_ns: 150_000_000, fixation_start_ns: 30_000_000, x_px: 0.0, y_px: 0.0 };
+        assert_eq!(locate_bound_ns(&event, 350.0, 150.0), 150_000_000);
+        assert_eq!(locate_bound_ns(&event, 100.0, 30.0), 100_000_000);
+        assert_eq!(locate_bound_ns(&event, 100.0, 300.0), 30_000_000);
+        let all = |_| true;
+        assert_eq!(locate_frame(&event, &stamps, 100_000_000, all), Some(100_000_000));
+        assert_eq!(locate_frame(&event, &stamps, 99_000_000, all), Some(66_000_000));
+        // Not before the fixation: then the trigger's own frame.
+        assert_eq!(locate_frame(&event, &stamps, 10_000_000, all), Some(133_000_000));
+        assert_eq!(
+            locate_frame(&event, &stamps, 100_000_000, |s| s != 100_000_000 && s != 66_000_000),
+            Some(33_000_000)
+        );
+        assert_eq!(locate_frame(&event, &stamps, 100_000_000, |_| false), None);
     }
 }

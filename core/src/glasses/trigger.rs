@@ -86,6 +86,8 @@ pub struct DwellTrigger {
     fired_end_ns: Option<i64>,
     fired: u32,
     stats: GazeStats,
+    /// Start of the fixation that the last sample continued and that has not fired yet, ns.
+    ongoing_start_ns: Option<i64>,
 }
 
 impl DwellTrigger {
@@ -106,7 +108,20 @@ impl DwellTrigger {
             fired_end_ns: None,
             fired: 0,
             stats: GazeStats::default(),
+            ongoing_start_ns: None,
         })
+    }
+
+    /// The start of the fixation the last sample pushed continues, when it has not fired yet
+    /// (ns): a trigger is due at `start + dwell` if it goes on, and a pipeline can work on its
+    /// frames meanwhile ([`crate::pipeline::FramePrep`]).
+    pub fn ongoing_start_ns(&self) -> Option<i64> {
+        self.ongoing_start_ns
+    }
+
+    /// The options it fires by.
+    pub fn options(&self) -> &DwellOptions {
+        &self.options
     }
 }
 
@@ -116,6 +131,7 @@ impl IntentTrigger for DwellTrigger {
     /// ([`crate::glasses::fixations::detect_fixations_in_world`]).
     fn push_oriented(&mut self, s: &GazeSample, world_from_camera: Option<glam::DQuat>) -> Option<TriggerEvent> {
         self.stats.samples += 1;
+        self.ongoing_start_ns = None;
         if !s.worn {
             return None;
         }
@@ -150,6 +166,8 @@ impl IntentTrigger for DwellTrigger {
         self.buffer.drain(..cut);
         self.orientation.drain(..cut.min(self.orientation.len()));
         let f = last.filter(|f| f.end_ns == s.stamp_ns)?;
+        let fired_already = self.fired_end_ns.is_some_and(|end| f.start_ns <= end);
+        self.ongoing_start_ns = (!fired_already).then_some(f.start_ns);
         if let Some(end) = self.fired_end_ns {
             if f.start_ns <= end {
                 self.fired_end_ns = Some(f.end_ns);
@@ -161,6 +179,7 @@ impl IntentTrigger for DwellTrigger {
         }
         self.fired += 1;
         self.fired_end_ns = Some(f.end_ns);
+        self.ongoing_start_ns = None;
         Some(TriggerEvent {
             id: self.fired,
             stamp_ns: s.stamp_ns,
@@ -217,6 +236,32 @@ mod tests {
         assert!((350.0..360.0).contains(&dwell), "fired after {dwell} ms");
         assert_eq!(events[1].id, 2);
         assert_eq!(tr.stats().inside, g.len() as u64);
+    }
+
+    #[test]
+    fn the_ongoing_fixation_is_known_before_it_fires_with_the_start_it_fires_with() {
+        let cam = CameraModel::pupil_invisible();
+        let mut tr = DwellTrigger::new(cam, DwellOptions::default()).expect("trigger");
+        let g = stream(&[(300.0, 300.0, 200.0), (700.0, 500.0, 900.0), (200.0, 800.0, 1200.0)]);
+        let mut seen: Vec<(i64, i64)> = Vec::new(); // (sample stamp, ongoing start)
+        let mut events = Vec::new();
+        for s in &g {
+            if let Some(e) = tr.push(s) {
+                events.push(e);
+            }
+            if let Some(start) = tr.ongoing_start_ns() {
+                seen.push((s.stamp_ns, start));
+            }
+        }
+        for e in &events {
+            // Known 150 ms before the dwell completes, with the start the trigger fires with.
+            let early = seen.iter().filter(|(t, _)| *t <= e.stamp_ns - 150_000_000 && *t >= e.fixation_start_ns);
+            let starts: Vec<i64> = early.map(|(_, st)| *st).collect();
+            assert!(!starts.is_empty(), "{e:?}");
+            assert!(starts.iter().all(|&st| st == e.fixation_start_ns), "{starts:?} against {e:?}");
+            // Not after it fired (the same fixation goes on).
+            assert!(!seen.iter().any(|(t, st)| *t > e.stamp_ns && *st == e.fixation_start_ns));
+        }
     }
 
     #[test]

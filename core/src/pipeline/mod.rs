@@ -79,6 +79,9 @@ pub struct RunOptions {
     /// glasses' orientation on /tf) and add the gaze geometry to the appearance distances
     /// ([`crate::glasses::localize`]); `None`: off.
     pub localize: Option<LocateOptions>,
+    /// Work on the frames of a fixation in progress ahead of its trigger ([`FramePrep`]): the
+    /// same answers, less time from trigger to answer.
+    pub prepare_frames: bool,
 }
 
 impl RunOptions {
@@ -109,6 +112,7 @@ impl Default for RunOptions {
             gaze_offset_prior_deg: [0.0, 0.0],
             glasses_background: false,
             localize: None,
+            prepare_frames: true,
         }
     }
 }
@@ -158,8 +162,12 @@ pub struct AnswerRecord {
     pub answer: Answer,
     /// The glasses crops (stamp, gaze, box).
     pub crops: Vec<CropRecord>,
-    /// Wall time of the glasses side (decode, crop, embed, identify), ms.
+    /// Wall time of the glasses side from the trigger on (decode, crop, embed, identify, what was
+    /// not prepared ahead), ms.
     pub compute_ms: f64,
+    /// Wall time spent ahead on the frames it used, while its fixation's dwell ran
+    /// ([`RunOptions::prepare_frames`]), ms: not in `compute_ms`.
+    pub prepared_ms: f64,
     /// Log time the trigger waited for frames after it or for the robot estimate, ms.
     pub waited_ms: f64,
 }
@@ -215,10 +223,12 @@ pub struct RunReport {
 }
 
 mod estimator;
+mod prepare;
 mod replay;
 mod stream;
 
 pub use estimator::{deliver_prepared, prepare_estimate, EstimateJob, Estimated, PreparedCrops};
+pub use prepare::{CachedFrames, FramePrep};
 pub use replay::{
     answer_trigger, replay, trigger_data_until, GlassesInput, ReplayInput, Replayer, TriggerOutcome, Triggered,
 };

@@ -4,7 +4,7 @@
 //! message by message ([`super::run_stream`]); the page and [`replay`] with everything in hand.
 
 use super::*;
-use crate::glasses::frames::{trigger_crops, LogFrames, SceneFrames, TriggerCrops};
+use crate::glasses::frames::{locate_bound_ns, trigger_crops, LogFrames, SceneFrames, TriggerCrops};
 use crate::glasses::trigger::{DwellTrigger, IntentTrigger, TriggerEvent};
 use crate::io::log::{GlassesLog, TfBuffer};
 use crate::session::TriggerScene;
@@ -43,6 +43,8 @@ pub struct Triggered {
     pub outcome: TriggerOutcome,
     /// Its crops ([`TriggerCrops::whole`] moved into the session's localisation).
     pub crops: TriggerCrops,
+    /// The stamp of the frame the glasses were localised in, when they were.
+    pub located_in_ns: Option<i64>,
 }
 
 /// Answer trigger `event`: cut its glasses crops ([`trigger_crops`], with the whole trigger frame
@@ -70,7 +72,7 @@ pub fn answer_trigger(
         &event_for_crops,
         &opts.crops,
         session.background(),
-        opts.localize.is_some(),
+        opts.localize.map(|l| locate_bound_ns(&event_for_crops, opts.dwell.dwell_ms, l.frame_lead_ms)),
     )?;
     if crops.crops.is_empty() {
         let reason = if crops.outside > 0 {
@@ -78,7 +80,8 @@ pub fn answer_trigger(
         } else {
             "no scene frame during the fixation".to_string()
         };
-        return Ok(Triggered { outcome: TriggerOutcome::Skipped(SkippedTrigger { trigger: event, reason }), crops });
+        let outcome = TriggerOutcome::Skipped(SkippedTrigger { trigger: event, reason });
+        return Ok(Triggered { outcome, crops, located_in_ns: None });
     }
     let records: Vec<CropRecord> = crops
         .crops
@@ -88,19 +91,48 @@ pub fn answer_trigger(
     let frames_wait = crops.crops.iter().map(|c| c.stamp_ns).max().unwrap_or(event.stamp_ns) - event.stamp_ns;
     let scene = crops.whole.take().and_then(|w| {
         let gravity = (glasses.gravity_at)(w.stamp_ns)?;
-        Some(TriggerScene { frame: w.image, gaze_px: w.gaze_px.to_array(), gravity_in_camera: gravity, camera })
+        Some(TriggerScene {
+            frame: w.image,
+            frame_stamp_ns: w.stamp_ns,
+            gaze_px: w.gaze_px.to_array(),
+            gravity_in_camera: gravity,
+            camera,
+        })
     });
+    let located_in_ns = scene.as_ref().map(|s| s.frame_stamp_ns);
     let outcome = match session.add_trigger_in_scene(event, &crops.crops, scene) {
         Ok(Some(answer)) => TriggerOutcome::Answered(Box::new(AnswerRecord {
             answer,
             crops: records,
             compute_ms: clock() - t0,
+            prepared_ms: 0.0,
             waited_ms: frames_wait.max(0) as f64 / 1e6,
         })),
         Ok(None) => TriggerOutcome::Waiting(records, clock() - t0),
         Err(e) => TriggerOutcome::Skipped(SkippedTrigger { trigger: event, reason: format!("{e}") }),
     };
-    Ok(Triggered { outcome, crops })
+    Ok(Triggered { outcome, crops, located_in_ns })
+}
+
+/// The gaze a trigger of the fixation begun at `fixation_start_ns` cuts its crops from, up to
+/// `now_ns`: the samples around it with the session's learned offset taken out, as
+/// [`answer_trigger`] does.
+fn gaze_for_fixation(
+    session: &Session<'_>,
+    camera: &CameraModel,
+    gaze: &[GazeSample],
+    fixation_start_ns: i64,
+    now_ns: i64,
+) -> Vec<GazeSample> {
+    let event = TriggerEvent { id: 0, stamp_ns: now_ns, fixation_start_ns, x_px: 0.0, y_px: 0.0 };
+    match session.gaze_offset().filter(|o| o.offset_deg() != [0.0, 0.0]) {
+        Some(o) => corrected_gaze(o, camera, gaze, &event).0,
+        None => {
+            let lo = gaze.partition_point(|s| s.stamp_ns < fixation_start_ns - CORRECTED_WINDOW_NS);
+            let hi = gaze.partition_point(|s| s.stamp_ns <= now_ns);
+            gaze[lo..hi.max(lo)].to_vec()
+        }
+    }
 }
 
 /// How far around a trigger's fixation its gaze is corrected by the learned offset, ns: more
@@ -206,6 +238,8 @@ pub struct Replayer<'e> {
     skipped: Vec<SkippedTrigger>,
     oriented: u64,
     bad_frames: Vec<String>,
+    /// The frames of the fixation in progress worked on ahead ([`RunOptions::prepare_frames`]).
+    prep: Option<FramePrep>,
 }
 
 impl std::fmt::Debug for Replayer<'_> {
@@ -243,6 +277,7 @@ impl<'e> Replayer<'e> {
             skipped: Vec::new(),
             oriented: 0,
             bad_frames: Vec::new(),
+            prep: opts.prepare_frames.then(FramePrep::default),
         }
     }
 
@@ -301,7 +336,7 @@ impl<'e> Replayer<'e> {
             let Some(k) = self.waiting.iter().position(|w| w.0.id == answer.trigger.id) else { continue };
             let (trigger, crops, compute_ms) = self.waiting.remove(k);
             let waited_ms = (rec.ready_ns - trigger.stamp_ns).max(0) as f64 / 1e6;
-            let a = AnswerRecord { answer, crops, compute_ms: compute_ms + rec.embed_ms, waited_ms };
+            let a = AnswerRecord { answer, crops, compute_ms: compute_ms + rec.embed_ms, prepared_ms: 0.0, waited_ms };
             sink.answer(&a, Some(rec));
             self.answers.push(a);
         }
@@ -348,7 +383,32 @@ impl<'e> Replayer<'e> {
         self.oriented += u64::from(head.is_some());
         let trigger =
             self.trigger.as_mut().ok_or_else(|| run_error(&self.input, "gaze before the scene camera".into()))?;
-        Ok(trigger.push_oriented(s, head))
+        let event = trigger.push_oriented(s, head);
+        if let (None, Some(prep), Some(trigger)) = (event, self.prep.as_mut(), self.trigger.as_ref()) {
+            let now_ns = s.stamp_ns;
+            let gaze_of = |session: &Session<'_>, start_ns: i64| {
+                gaze_for_fixation(session, &glasses.camera, &glasses.gaze, start_ns, now_ns)
+            };
+            prep.advance(now_ns, trigger, &mut self.session, glasses, &gaze_of, &self.opts, clock)?;
+        }
+        Ok(event)
+    }
+
+    /// Between [`Replayer::fire`] and [`Replayer::answer`]: work on `event`'s frames whose gaze
+    /// is in by `now_ns` (the newest stamp received), so the answer has less to do.
+    pub fn prepare_fired(
+        &mut self,
+        event: &TriggerEvent,
+        glasses: &GlassesLog,
+        now_ns: i64,
+        clock: &dyn Fn() -> f64,
+    ) -> Result<()> {
+        let Some(prep) = self.prep.as_mut() else { return Ok(()) };
+        let gaze_of = |session: &Session<'_>, start_ns: i64| {
+            gaze_for_fixation(session, &glasses.camera, &glasses.gaze, start_ns, now_ns)
+        };
+        let dwell_ms = self.opts.dwell.dwell_ms;
+        prep.advance_fired(now_ns, event, dwell_ms, &mut self.session, glasses, &gaze_of, &self.opts, clock)
     }
 
     /// The second half of [`Replayer::gaze`]: answer `event` from `glasses`' frames and gaze.
@@ -361,13 +421,30 @@ impl<'e> Replayer<'e> {
         clock: &dyn Fn() -> f64,
     ) -> Result<()> {
         let base_frame = self.opts.log.base_frame.as_str();
-        let mut frames = LogFrames::new(glasses);
+        let mut plain;
+        let mut cached;
+        let frames: &mut dyn SceneFrames = match self.prep.as_mut() {
+            Some(p) => {
+                cached = p.frames(glasses);
+                &mut cached
+            }
+            None => {
+                plain = LogFrames::new(glasses);
+                &mut plain
+            }
+        };
         let gravity_at = |stamp: i64| gravity_from_tf(tf, base_frame, &glasses.frame_id, stamp);
-        let mut input = GlassesInput { frames: &mut frames, gaze: &glasses.gaze, gravity_at: &gravity_at };
+        let mut input = GlassesInput { frames, gaze: &glasses.gaze, gravity_at: &gravity_at };
         let triggered = answer_trigger(&mut self.session, &mut input, event, &self.opts, clock)?;
         self.bad_frames.extend(triggered.crops.bad_frames.iter().cloned());
         match triggered.outcome {
-            TriggerOutcome::Answered(a) => {
+            TriggerOutcome::Answered(mut a) => {
+                if let Some(p) = &self.prep {
+                    let mut used: Vec<i64> = a.crops.iter().map(|c| c.stamp_ns).collect();
+                    used.extend(triggered.located_in_ns);
+                    used.dedup();
+                    a.prepared_ms = p.spent_ms(&used);
+                }
                 let est = self.estimates.iter().find(|e| e.stamp_ns == a.answer.estimate_stamp_ns);
                 sink.answer(&a, est);
                 self.answers.push(*a);

@@ -306,6 +306,9 @@ impl<'e, 'c> LogRun<'e, 'c> {
         loop {
             if let Some(event) = self.fired {
                 if !has_data(&event, log) {
+                    if let Some(n) = newest_ns {
+                        replayer.prepare_fired(&event, log, n, self.clock)?;
+                    }
                     break;
                 }
                 self.fired = None;

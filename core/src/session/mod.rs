@@ -20,7 +20,7 @@ use crate::base::camera::CameraModel;
 use crate::base::image::{BoxPx, RgbImage};
 use crate::glasses::calibration::{GazeOffset, OffsetState};
 use crate::glasses::crop::GlassesCrop;
-use crate::glasses::localize::{locate_gaze, GazeScene, LocateOptions, Located};
+use crate::glasses::localize::{locate_in_blobs, FrameBlobs, GazeScene, LocateOptions, Located};
 use crate::glasses::trigger::TriggerEvent;
 use crate::matching::confidence::{committed_models, ConfidenceMode, ConfidenceModel};
 use crate::matching::embed::{CropView, Embedder, Embedding};
@@ -127,6 +127,9 @@ pub struct Answer {
     /// trigger came with its frame.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub localized: Option<Located>,
+    /// What it took from the work done on its frames ahead ([`Session::prepare_crops`],
+    /// [`Session::prepare_blobs`]).
+    pub reused: Reused,
 }
 
 impl Answer {
@@ -151,8 +154,11 @@ struct Pending {
 /// ([`crate::glasses::localize::locate_gaze`]).
 #[derive(Debug, Clone)]
 pub struct TriggerScene {
-    /// The scene-camera frame at (or just before) the trigger.
+    /// The scene-camera frame the glasses are localised in (the fixation's, at or before the
+    /// trigger: [`crate::glasses::frames::locate_frame`]).
     pub frame: RgbImage,
+    /// Its stamp, ns.
+    pub frame_stamp_ns: i64,
     /// The gaze in it, px.
     pub gaze_px: [f64; 2],
     /// Gravity in the scene camera's frame, unit, down (the IMU; or the rotation of a tracked
@@ -175,9 +181,14 @@ pub struct Session<'e> {
     confidence: Option<Option<ConfidenceModel>>,
     pick_threshold: Option<f64>,
     offset: Option<GazeOffset>,
+    prepared: Prepared,
 }
 
 mod judge;
+mod prepared;
+
+pub use prepared::Reused;
+use prepared::{Key, Prepared};
 
 impl std::fmt::Debug for Session<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -205,6 +216,7 @@ impl<'e> Session<'e> {
             confidence: None,
             pick_threshold: None,
             offset: None,
+            prepared: Prepared::default(),
         }
     }
 
@@ -344,20 +356,37 @@ impl<'e> Session<'e> {
         pending
             .into_iter()
             .map(|p| {
-                let e = self.embed_glasses(&p.trigger, &p.crops)?;
-                self.answer_and_learn(p.trigger, e, true, p.scene.as_ref(), p.applied)
+                let (e, reused) = self.embed_glasses(&p.trigger, &p.crops)?;
+                self.answer_and_learn(p.trigger, e, reused, true, p.scene.as_ref(), p.applied)
             })
             .collect()
     }
 
-    /// Embed glasses crops, masking the table with the current colour model. Errors when none
-    /// can be embedded.
-    fn embed_glasses(&self, trigger: &TriggerEvent, crops: &[GlassesCrop]) -> Result<Vec<Embedding>> {
+    /// The robot estimate whose table colour model is current (`None`: none).
+    fn background_ns(&self) -> Option<i64> {
+        self.background.as_ref().and(self.view.as_ref()).map(|v| v.stamp_ns)
+    }
+
+    /// Embed a glasses crop, masking the table with the current colour model.
+    fn embed_crop(&self, c: &GlassesCrop) -> Result<Embedding> {
+        let fg = self.background.as_ref().map(|m| m.foreground(&c.image, MIN_FOREGROUND));
+        self.embedder.embed(CropView { image: &c.image, mask: fg.as_deref() })
+    }
+
+    /// Embed glasses crops (those prepared already taken as they are), masking the table with
+    /// the current colour model; how many were prepared. Errors when none can be embedded.
+    fn embed_glasses(&self, trigger: &TriggerEvent, crops: &[GlassesCrop]) -> Result<(Vec<Embedding>, usize)> {
         let mut embeddings = Vec::with_capacity(crops.len());
         let mut last_error = None;
+        let mut reused = 0;
+        let background_ns = self.background_ns();
         for c in crops {
-            let fg = self.background.as_ref().map(|m| m.foreground(&c.image, MIN_FOREGROUND));
-            match self.embedder.embed(CropView { image: &c.image, mask: fg.as_deref() }) {
+            if let Some(e) = self.prepared.crop(&Key::crop(c.stamp_ns, c.box_px, background_ns)) {
+                embeddings.push(e.clone());
+                reused += 1;
+                continue;
+            }
+            match self.embed_crop(c) {
                 Ok(e) => embeddings.push(e),
                 Err(e) => last_error = Some(e),
             }
@@ -367,7 +396,40 @@ impl<'e> Session<'e> {
                 message: format!("trigger {} at {} ns has no glasses crop", trigger.id, trigger.stamp_ns),
             }));
         }
-        Ok(embeddings)
+        Ok((embeddings, reused))
+    }
+
+    /// Embed glasses crops ahead of a trigger that may use them (a fixation's frames while its
+    /// dwell runs); a trigger that cuts the same crops under the same table colour model takes
+    /// them as they are. How many were embedded (not kept already). Errors when the embedder
+    /// fails.
+    pub fn prepare_crops(&mut self, crops: &[GlassesCrop]) -> Result<usize> {
+        let background_ns = self.background_ns();
+        let mut embedded = 0;
+        for c in crops {
+            let key = Key::crop(c.stamp_ns, c.box_px, background_ns);
+            if self.prepared.crop(&key).is_none() {
+                let e = self.embed_crop(c)?;
+                self.prepared.add_crop(key, e);
+                embedded += 1;
+            }
+        }
+        Ok(embedded)
+    }
+
+    /// Whether [`Session::prepare_blobs`] would do anything for the frame stamped `stamp_ns`:
+    /// the session localises and has not found that frame's blobs under the current colour model.
+    pub fn wants_blobs(&self, stamp_ns: i64) -> bool {
+        self.locate.is_some() && !self.prepared.has_blobs(&Key::blobs(stamp_ns, self.background_ns()))
+    }
+
+    /// Find and embed the blobs of the frame stamped `stamp_ns` ahead of a trigger that localises
+    /// in it ([`FrameBlobs::of`]); true when it did (the session localises and had not).
+    pub fn prepare_blobs(&mut self, stamp_ns: i64, frame: &RgbImage) -> Result<bool> {
+        let Some(opts) = self.locate.filter(|_| self.wants_blobs(stamp_ns)) else { return Ok(false) };
+        let blobs = FrameBlobs::of(frame, self.embedder, self.background.as_ref(), &opts)?;
+        self.prepared.set_blobs(Key::blobs(stamp_ns, self.background_ns()), blobs);
+        Ok(true)
     }
 
     /// A trigger fired with its glasses crops: answered now when an estimate exists, else kept
@@ -400,9 +462,9 @@ impl<'e> Session<'e> {
             self.pending.push(Pending { trigger, crops: crops.to_vec(), scene, applied });
             return Ok(None);
         }
-        let embeddings = self.embed_glasses(&trigger, crops)?;
+        let (embeddings, reused) = self.embed_glasses(&trigger, crops)?;
         let applied = self.offset.as_ref().map(GazeOffset::state);
-        self.answer_and_learn(trigger, embeddings, false, scene.as_ref(), applied).map(Some)
+        self.answer_and_learn(trigger, embeddings, reused, false, scene.as_ref(), applied).map(Some)
     }
 
     /// Answer, then learn the gaze offset from the answer when it is a pick (`applied`: the
@@ -411,12 +473,14 @@ impl<'e> Session<'e> {
         &mut self,
         trigger: TriggerEvent,
         glasses: Vec<Embedding>,
+        reused_crops: usize,
         waited: bool,
         scene: Option<&TriggerScene>,
         applied: Option<OffsetState>,
     ) -> Result<Answer> {
         let mut answer = self.answer(trigger, glasses, waited, scene)?;
         answer.gaze_offset = applied;
+        answer.reused.crops = reused_crops;
         if let (Some(offset), Some(sc), Some(applied)) = (self.offset.as_mut(), scene, applied) {
             if let Some(raw) = judge::pick_residual_deg(&answer, self.view.as_ref(), sc, applied.offset_deg) {
                 answer.offset_learned = offset.learn(raw);
@@ -434,6 +498,7 @@ impl<'e> Session<'e> {
     ) -> Result<Answer> {
         let view = self.view.as_ref().ok_or_else(|| Error::NoCandidates { message: "no robot estimate yet".into() })?;
         let robot: Vec<(usize, Embedding)> = view.objects.iter().map(|o| (o.id, o.embedding.clone())).collect();
+        let mut reused = Reused::default();
         let localized = match (self.locate.as_ref(), scene) {
             (Some(opts), Some(sc)) if !robot.is_empty() => {
                 let objects: Vec<_> = view.objects.iter().map(|o| (o.superquadric, &o.embedding)).collect();
@@ -443,7 +508,17 @@ impl<'e> Session<'e> {
                     gravity_in_camera: sc.gravity_in_camera,
                     camera: &sc.camera,
                 };
-                Some(locate_gaze(&g, &objects, self.embedder, self.background.as_ref(), opts)?)
+                let key = Key::blobs(sc.frame_stamp_ns, self.background_ns());
+                reused.blobs = self.prepared.blobs(&key).is_some();
+                let computed;
+                let blobs = match self.prepared.blobs(&key) {
+                    Some(b) => b,
+                    None => {
+                        computed = FrameBlobs::of(&sc.frame, self.embedder, self.background.as_ref(), opts)?;
+                        &computed
+                    }
+                };
+                Some(locate_in_blobs(blobs, &g, &objects, opts))
             }
             _ => None,
         };
@@ -475,6 +550,7 @@ impl<'e> Session<'e> {
             gaze_offset: None,
             offset_learned: false,
             localized,
+            reused,
         })
     }
 }

@@ -126,6 +126,7 @@ fn localizing_the_glasses_tells_look_alikes_apart_by_where_the_gaze_is() {
     };
     let scene = TriggerScene {
         frame: frame.clone(),
+        frame_stamp_ns: 0,
         gaze_px: gaze.to_array(),
         gravity_in_camera: pose.matrix3.transpose() * DVec3::NEG_Z,
         camera,

@@ -59,7 +59,17 @@ pub struct LocateOptions {
     /// Report this many of the RANSAC's best hypotheses, each with its [`SilhouetteFit`] and
     /// gaze geometry, in [`Located::alternatives`] (0: none; diagnostics and tuning).
     pub alternatives: usize,
+    /// Localise in the fixation's last frame this long before the dwell completes, ms
+    /// ([`crate::glasses::frames::locate_bound_ns`]; 0: the trigger frame): time to find and
+    /// embed its blobs while the dwell runs.
+    pub frame_lead_ms: f64,
 }
+
+/// [`LocateOptions::frame_lead_ms`]'s default: on one core a frame's blobs take ~45 ms to find
+/// and embed and the dwell's last three frames (the gaze crops) ~15 ms each; 150 ms before the
+/// dwell completes leaves room for both (docs/BENCHMARKS.md, "Trigger latency with
+/// localisation").
+pub const DEFAULT_FRAME_LEAD_MS: f64 = 150.0;
 
 impl Default for LocateOptions {
     /// Weight, cap and scale chosen on seeds 5000 and 6000 of occlusion200's spec, not on its
@@ -76,6 +86,7 @@ impl Default for LocateOptions {
             scale_px: 30.0,
             silhouette: Some(SilhouetteChoice::default()),
             alternatives: 0,
+            frame_lead_ms: DEFAULT_FRAME_LEAD_MS,
         }
     }
 }
@@ -174,12 +185,54 @@ pub struct Alternative {
     pub gaze: Vec<Option<GazeGeometry>>,
 }
 
+/// What [`locate_gaze`] reads off a glasses frame alone, before the gaze or the robot's objects
+/// come in: its object blobs (those a glasses crop can be cut around), the cells they were found
+/// on, and each blob's embedding. A pipeline computes it for a fixation's frame while the dwell
+/// runs ([`FrameBlobs::of`]) and answers the trigger from it ([`locate_in_blobs`]).
+#[derive(Debug, Clone)]
+pub struct FrameBlobs {
+    /// The blobs, each with an embedding.
+    pub blobs: Vec<Blob>,
+    /// Where [`find_blobs_with_map`] found them.
+    pub map: BlobMap,
+    /// One per blob.
+    pub embeddings: Vec<Embedding>,
+}
+
+impl FrameBlobs {
+    /// The blobs of `frame`, each cropped like a glasses crop (`opts.crop_side_px`) and embedded;
+    /// `mask` is the table-colour model blobs are found (and, for embedders that honour masks,
+    /// crops masked) with. Errors only when the embedder fails.
+    pub fn of(
+        frame: &RgbImage,
+        embedder: &dyn Embedder,
+        mask: Option<&TableColourModel>,
+        opts: &LocateOptions,
+    ) -> Result<Self> {
+        let (blobs, map) = find_blobs_with_map(frame, mask, &opts.blobs);
+        let mut kept = Vec::with_capacity(blobs.len());
+        let mut crops = Vec::with_capacity(blobs.len());
+        for b in &blobs {
+            let c = DVec2::from(b.centroid_px);
+            if let Ok(bx) =
+                crate::glasses::crop::glasses_crop_box(frame.width_px, frame.height_px, c, opts.crop_side_px)
+            {
+                kept.push(*b);
+                crops.push(frame.cut(bx, |_, _| true));
+            }
+        }
+        let masks: Vec<Option<Vec<bool>>> =
+            crops.iter().map(|c| mask.map(|m| m.foreground(c, crate::robot::background::MIN_FOREGROUND))).collect();
+        let views: Vec<CropView<'_>> =
+            crops.iter().zip(&masks).map(|(image, m)| CropView { image, mask: m.as_deref() }).collect();
+        let embeddings = if views.is_empty() { Vec::new() } else { embedder.embed_all(&views)? };
+        Ok(Self { blobs: kept, map, embeddings })
+    }
+}
+
 /// Where the gaze is among the robot's objects: blobs of the glasses frame, each cropped like a
-/// glasses crop and embedded, matched by appearance to the robot's objects (`objects`:
-/// superquadric in `base` and the cached robot embedding); the glasses' pose from those matches
-/// and gravity ([`localize_ranked`], chosen among its best by [`LocateOptions::silhouette`]); the gaze's distance to each object's visible part
-/// ([`gaze_geometry`]). `mask` is the table-colour model the glasses crops are masked with (the
-/// embedder's choice, as for the gaze crops). Errors only when the embedder fails.
+/// glasses crop and embedded ([`FrameBlobs::of`]), then [`locate_in_blobs`]. Errors only when the
+/// embedder fails.
 pub fn locate_gaze(
     scene: &GazeScene<'_>,
     objects: &[(Superquadric, &Embedding)],
@@ -187,22 +240,22 @@ pub fn locate_gaze(
     mask: Option<&TableColourModel>,
     opts: &LocateOptions,
 ) -> Result<Located> {
-    let frame = scene.frame;
-    let (blobs, map) = find_blobs_with_map(frame, mask, &opts.blobs);
-    let mut kept = Vec::with_capacity(blobs.len());
-    let mut crops = Vec::with_capacity(blobs.len());
-    for b in &blobs {
-        let c = DVec2::from(b.centroid_px);
-        if let Ok(bx) = crate::glasses::crop::glasses_crop_box(frame.width_px, frame.height_px, c, opts.crop_side_px) {
-            kept.push(*b);
-            crops.push(frame.cut(bx, |_, _| true));
-        }
-    }
-    let masks: Vec<Option<Vec<bool>>> =
-        crops.iter().map(|c| mask.map(|m| m.foreground(c, crate::robot::background::MIN_FOREGROUND))).collect();
-    let views: Vec<CropView<'_>> =
-        crops.iter().zip(&masks).map(|(image, m)| CropView { image, mask: m.as_deref() }).collect();
-    let embeddings = if views.is_empty() { Vec::new() } else { embedder.embed_all(&views)? };
+    let blobs = FrameBlobs::of(scene.frame, embedder, mask, opts)?;
+    Ok(locate_in_blobs(&blobs, scene, objects, opts))
+}
+
+/// [`locate_gaze`] from the frame's blobs in hand: the blobs matched by appearance to the robot's
+/// objects (`objects`: superquadric in `base` and the cached robot embedding); the glasses' pose
+/// from those matches and gravity ([`localize_ranked`], chosen among its best by
+/// [`LocateOptions::silhouette`]); the gaze's distance to each object's visible part
+/// ([`gaze_geometry`]). `scene.frame` is not read again.
+pub fn locate_in_blobs(
+    frame_blobs: &FrameBlobs,
+    scene: &GazeScene<'_>,
+    objects: &[(Superquadric, &Embedding)],
+    opts: &LocateOptions,
+) -> Located {
+    let FrameBlobs { blobs: kept, map, embeddings } = frame_blobs;
     let distances: Vec<Vec<f32>> =
         embeddings.iter().map(|g| objects.iter().map(|(_, r)| squared_distance(g, r)).collect()).collect();
     let landmarks: Vec<Landmark> = objects.iter().map(|(q, _)| Landmark::of(q)).collect();
@@ -219,14 +272,14 @@ pub fn locate_gaze(
     let ranked = localize_ranked(
         scene.camera,
         scene.gravity_in_camera,
-        &kept,
+        kept,
         &distances,
         &landmarks,
         &opts.localize,
         opts.alternatives.max(considered),
     );
     let fits: Vec<SilhouetteFit> = if opts.silhouette.is_some() || opts.alternatives > 0 {
-        ranked.iter().map(|p| silhouette_fit(scene.camera, &p.base_from_camera, &quadrics, &map)).collect()
+        ranked.iter().map(|p| silhouette_fit(scene.camera, &p.base_from_camera, &quadrics, map)).collect()
     } else {
         Vec::new()
     };
@@ -254,7 +307,7 @@ pub fn locate_gaze(
             *slot = Some(blob.centroid_px);
         }
     }
-    Ok(Located { blobs: kept.len(), pose, gaze, blob_px, alternatives })
+    Located { blobs: kept.len(), pose, gaze, blob_px, alternatives }
 }
 
 #[cfg(test)]
