@@ -97,7 +97,7 @@ pub struct MatchArgs {
     /// With `--localize`, localise in the fixation's last frame this long before the dwell
     /// completes, ms (0: the trigger's frame): its blobs are found and embedded while the dwell
     /// runs.
-    #[arg(long, default_value_t = LocateOptions::default().frame_lead_ms)]
+    #[arg(long, default_value_t = LocateOptions::default().frame_lead_ms, value_parser = lead_ms)]
     pub frame_lead_ms: f64,
     /// Do not work on a fixation's frames (decode, crops, blobs) before its trigger fires: the
     /// same answers, all the work after the trigger (for comparison).
@@ -214,6 +214,16 @@ impl MatchArgs {
             min_margin: self.min_margin.unwrap_or(d.min_margin),
             fusion: if self.fuse_min { Fusion::Min } else { Fusion::Mean },
         }
+    }
+}
+
+/// `--frame-lead-ms`: a finite duration in [0, 60000] ms.
+fn lead_ms(text: &str) -> std::result::Result<f64, String> {
+    let v: f64 = text.parse().map_err(|e| format!("{text:?} is not a number: {e}"))?;
+    if (0.0..=60_000.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{text} ms is not in [0, 60000]"))
     }
 }
 

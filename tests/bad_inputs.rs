@@ -133,6 +133,11 @@ fn generate_flags_that_cannot_work_are_usage_errors_and_a_failed_trial_keeps_the
         let (code, err) = run(&[&["generate", "--count", "1", "--out", s(&out)][..], args].concat());
         assert!(code == 2 && err.contains(needle), "{args:?}: {code} {err}");
     }
+    // A localisation lead that is no duration: a usage error naming the flag and the value.
+    for lead in ["-5", "NaN", "1e9"] {
+        let (code, err) = run(&["run", "no.mcap", "--localize", &format!("--frame-lead-ms={lead}")]);
+        assert!(code == 2 && err.contains("--frame-lead-ms") && err.contains(lead), "{lead}: {code} {err}");
+    }
     // A target index past the scene's objects: an error, and the index says what was written.
     let (code, err) = run(&["generate", "--count", "1", "--wearer", "--target", "99", "--out", s(&out)]);
     assert!(code == 1 && err.contains("99"), "{code} {err}");
