@@ -246,7 +246,7 @@ pub fn gaze_trial(
     let tf = glasses_tf(&trial, &kept_stamps(&trial, &opts.frames));
     let (on, off_target) = dwell_trigger(&trial, &tf, &opts.run)?;
     let Some(event) = on else { return Ok(TrialResult::NoTrigger { off_target }) };
-    let Some(Answered { answer, crops, compute_ms, rendered }) =
+    let Some(Answered { answer, crops, compute_ms, rendered, located_in_ns }) =
         answer_in_memory(world, ctx, robot, &Planned { trial: &trial, seed, tf: &tf }, event, opts)?
     else {
         return Ok(TrialResult::NoCrop { off_target });
@@ -271,9 +271,10 @@ pub fn gaze_trial(
     let trigger_frame = crops.frames.iter().rev().find(|f| f.stamp_ns <= event.stamp_ns);
     let snapping = opts.run.crops.snap.enabled() && robot.main.background().is_some();
     let truth = trigger_frame.map(|f| gaze_truth(scene, obj.id, f, &rendered, snapping)).unwrap_or_default();
-    let localized = match (&opts.run.localize, &answer.localized, trigger_frame) {
-        (Some(_), Some(l), Some(f)) => {
-            let truth = trial.head.base_from_glasses(trial.t_of(f.stamp_ns));
+    let localized = match (&opts.run.localize, &answer.localized, located_in_ns) {
+        (Some(_), Some(l), Some(stamp_ns)) => {
+            // The glasses' pose where they were localised (the fixation's frame before the trigger).
+            let truth = trial.head.base_from_glasses(trial.t_of(stamp_ns));
             let best = identification(&answer).map(|i| i.best.id);
             let view = LocalizeView { robot, ids: &ids, pairs: &pairs, camera: &egocam.camera };
             Some(localize_outcome(l, &view, &truth, best, compute_ms))
@@ -350,6 +351,8 @@ struct Answered {
     compute_ms: f64,
     /// The renders' instance ids.
     rendered: Vec<RenderedIds>,
+    /// The stamp of the frame the glasses were localised in.
+    located_in_ns: Option<i64>,
 }
 
 /// Answer `event` of `trial` with the main session, the glasses frames rendered on demand and
@@ -385,10 +388,12 @@ fn answer_in_memory(
     }
     let rendered = std::mem::take(&mut frames.rendered);
     let triggered = triggered?;
-    let crops = triggered.crops;
+    let (crops, located_in_ns) = (triggered.crops, triggered.located_in_ns);
     let unanswered = |message: String| Error::Core(gazepick_core::Error::NoCandidates { message });
     match triggered.outcome {
-        TriggerOutcome::Answered(a) => Ok(Some(Answered { answer: a.answer, crops, compute_ms, rendered })),
+        TriggerOutcome::Answered(a) => {
+            Ok(Some(Answered { answer: a.answer, crops, compute_ms, rendered, located_in_ns }))
+        }
         TriggerOutcome::Skipped(_) if crops.crops.is_empty() => Ok(None),
         TriggerOutcome::Skipped(s) => Err(unanswered(s.reason)),
         TriggerOutcome::Waiting(..) => Err(unanswered("trigger left waiting for an estimate".into())),
