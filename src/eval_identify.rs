@@ -347,7 +347,7 @@ fn print_identify(v: &serde_json::Value, spec_file: &str, adapter: &str) {
     );
     if let Some(t) = v["top1_localized"].as_f64() {
         println!(
-            "top-1 with the glasses localised (--localize): {t:.3}; {:.3} of trials localised (median image-space error {:.1} px), median {:.1} ms per trigger",
+            "top-1 with the glasses localised: {t:.3}; {:.3} of trials localised (median image-space error {:.1} px), median {:.1} ms per trigger",
             f("localized_share"),
             f("localize_reprojection_px_median"),
             f("localize_ms_median")

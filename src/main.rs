@@ -364,6 +364,8 @@ fn demo_gaze(seed: u64, json: bool) -> Result<()> {
     let mut opts = IdentifyEvalOptions::default();
     opts.run.glasses_background = false;
     opts.run.identify.max_distance = embedder.card().threshold;
+    // As `gazepick run` answers by default: the glasses localised against the robot's objects.
+    opts.run.localize = Some(gazepick_core::glasses::localize::LocateOptions::default());
     let t0 = Instant::now();
     let stamp_ns = gazepick_eval::identify::scene_stamp_ns(0);
     let mut robot = robot_side(&scene, &embedder, &opts, stamp_ns)?;

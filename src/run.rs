@@ -77,24 +77,28 @@ pub struct MatchArgs {
     /// model tells table from not-table in the glasses image) is moved onto it, px (0: off).
     #[arg(long, default_value_t = SnapOptions::default().radius_px)]
     pub snap_px: u32,
-    /// Localise the glasses against the robot's objects at each trigger (object blobs of the
-    /// glasses frame matched to the robot's objects, gravity from the glasses' orientation) and
-    /// add how far the gaze is from each object's visible part to its appearance distance.
-    /// `eval identify` reports it as `top1_localized` beside the appearance-only figures.
+    /// Do not localise the glasses: match by appearance alone. By default each trigger localises
+    /// them against the robot's objects (object blobs of the glasses frame matched to the robot's
+    /// objects, gravity from the glasses' orientation on /tf; skipped where a log has no such
+    /// pose) and adds how far the gaze is from each object's visible part to its appearance
+    /// distance; `eval identify` reports `top1_localized` beside the appearance-only figures.
     #[arg(long)]
+    pub no_localize: bool,
+    /// Localise the glasses (the default since 2026-12-22; kept so that older command lines run).
+    #[arg(long, hide = true, conflicts_with = "no_localize")]
     pub localize: bool,
     /// Weight of that geometric term (an object 30 px or more from the gaze pays this much).
     #[arg(long, default_value_t = LocateOptions::default().weight)]
     pub geo_weight: f32,
-    /// With `--localize`, take the best pose by appearance agreement alone instead of choosing
+    /// Localising, take the best pose by appearance agreement alone instead of choosing
     /// among the best three by how their objects' outlines cover the frame (before 2026-12-17).
     #[arg(long)]
     pub no_silhouette: bool,
-    /// With `--localize`, also report this many of the pose search's best hypotheses, each with
+    /// Localising, also report this many of the pose search's best hypotheses, each with
     /// how its objects' outlines cover the frame (diagnostics: `localized.alternatives`).
     #[arg(long, default_value_t = LocateOptions::default().alternatives)]
     pub alternatives: usize,
-    /// With `--localize`, localise in the fixation's last frame this long before the dwell
+    /// Localise in the fixation's last frame this long before the dwell
     /// completes, ms (0: the trigger's frame): its blobs are found and embedded while the dwell
     /// runs.
     #[arg(long, default_value_t = LocateOptions::default().frame_lead_ms, value_parser = lead_ms)]
@@ -179,9 +183,9 @@ impl MatchArgs {
             ..GlassesCropOptions::default()
         }
     }
-    /// Localisation options (`--localize`, `--geo-weight`), `None` when off.
+    /// Localisation options (`--geo-weight` ...), `None` with `--no-localize`.
     pub fn locate_options(&self) -> Option<LocateOptions> {
-        self.localize.then(|| LocateOptions {
+        (!self.no_localize).then(|| LocateOptions {
             weight: self.geo_weight,
             alternatives: self.alternatives,
             frame_lead_ms: self.frame_lead_ms,

@@ -107,18 +107,21 @@ impl FramePrep {
         if first >= arrived {
             return Ok(());
         }
-        // The frames the trigger's crops will come from: the last `frames_before + 1` at or
-        // before the dwell's end (by the frame period; one more at most).
+        // The frames the trigger's crops will come from: the last `frames_before + 1` whose gaze
+        // window ends by the dwell's end ([`trigger_frames`]), by the frame period; an eighth of
+        // a period more, so that a jittered frame is embedded one too many rather than left to
+        // the trigger (one frame in eight: a frame's work wasted).
         let period_ns = match arrived {
             k if k >= 2 => stamps[k - 1].stamp_ns - stamps[k - 2].stamp_ns,
             _ => due.stamp_ns - start,
         };
-        let crop_from = due.stamp_ns - (opts.crops.frames_before as i64 + 1) * period_ns - period_ns / 2;
+        let crop_to = due.stamp_ns - window_ns;
+        let crop_from = crop_to - (opts.crops.frames_before as i64 + 1) * period_ns - period_ns / 8;
         let here: Vec<i64> = stamps[first..arrived].iter().map(|f| f.stamp_ns).collect();
         let candidates: Vec<i64> = if fired {
             trigger_frames(due, &here, &opts.crops)
         } else {
-            here.iter().copied().filter(|&s| s >= crop_from && s <= due.stamp_ns).collect()
+            here.iter().copied().filter(|&s| s >= crop_from && s <= crop_to).collect()
         };
         // A frame is decoded as soon as it is here; its crops are cut once the gaze around it is.
         for &s in &candidates {
