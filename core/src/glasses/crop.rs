@@ -59,13 +59,10 @@ impl GlassesCropOptions {
 }
 
 /// The scene frames a trigger wants (stamps, ascending): the last `frames_before + 1` frames of the
-/// fixation whose gaze is known at the trigger (stamped at least [`GlassesCropOptions::
-/// gaze_window_ms`] before it: nothing after the trigger is read), then `frames_after` frames
-/// after those. `frame_stamps_ns` ascending.
+/// fixation up to the trigger, then `frames_after` frames after it. `frame_stamps_ns` ascending.
 pub fn trigger_frames(trigger: &TriggerEvent, frame_stamps_ns: &[i64], opts: &GlassesCropOptions) -> Vec<i64> {
-    let window_ns = (opts.gaze_window_ms * 1e6) as i64;
     let lo = frame_stamps_ns.partition_point(|&t| t < trigger.fixation_start_ns);
-    let hi = frame_stamps_ns.partition_point(|&t| t.saturating_add(window_ns) <= trigger.stamp_ns).max(lo);
+    let hi = frame_stamps_ns.partition_point(|&t| t <= trigger.stamp_ns);
     let during = frame_stamps_ns.get(lo..hi).unwrap_or(&[]);
     let before = &during[during.len().saturating_sub(opts.frames_before + 1)..];
     let after = frame_stamps_ns.get(hi..).unwrap_or(&[]).iter().take(opts.frames_after);
@@ -209,13 +206,7 @@ mod tests {
         let frames: Vec<i64> = (0..60).map(|k| k * 33_333_333).collect();
         let opts = GlassesCropOptions { frames_after: 1, ..Default::default() };
         let f = trigger_frames(&e, &frames, &opts);
-        // Frame 30 is at the trigger: its gaze window ends after it, so it is the one waited for.
-        assert_eq!(f, vec![frames[27], frames[28], frames[29], frames[30]]);
-        let causal = GlassesCropOptions::default();
-        assert_eq!(trigger_frames(&e, &frames, &causal), vec![frames[27], frames[28], frames[29]]);
-        // A frame 20 ms before the trigger has its window (16.7 ms) in: it is the last.
-        let e2 = TriggerEvent { stamp_ns: frames[30] + 20_000_000, ..e };
-        assert_eq!(trigger_frames(&e2, &frames, &causal), vec![frames[28], frames[29], frames[30]]);
+        assert_eq!(f, vec![frames[28], frames[29], frames[30], frames[31]]);
         let img = RgbImage::new(100, 80, (0..100 * 80 * 3).map(|i| (i % 251) as u8).collect()).expect("img");
         let c = glasses_crop(&img, 0, DVec2::new(5.0, 70.0), 32).expect("crop");
         assert_eq!(c.box_px, BoxPx { u0: 0, v0: 48, u1: 32, v1: 80 });

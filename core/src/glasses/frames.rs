@@ -370,13 +370,7 @@ mod tests {
         let gaze: Vec<GazeSample> =
             (0..40).map(|i| GazeSample { stamp_ns: i * 1_000_000, x_px: 300.0, y_px: 100.0, worn: true }).collect();
         let event = TriggerEvent { id: 1, stamp_ns: 25_000_000, fixation_start_ns: 0, x_px: 300.0, y_px: 100.0 };
-        let opts = GlassesCropOptions {
-            side_px: 64,
-            zoom_px: 32,
-            frames_before: 2,
-            gaze_window_ms: 5.0,
-            ..GlassesCropOptions::default()
-        };
+        let opts = GlassesCropOptions { side_px: 64, zoom_px: 32, frames_before: 2, ..GlassesCropOptions::default() };
         let c = trigger_crops(&mut frames, &gaze, &event, &opts, None, Some(event.stamp_ns)).expect("crops");
         // Frames at 10 and 20 ms (the trigger frame), two sides each.
         assert_eq!(c.crops.len(), 4);

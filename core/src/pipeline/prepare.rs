@@ -22,7 +22,7 @@ use crate::glasses::frames::{
 use crate::glasses::trigger::{DwellTrigger, TriggerEvent};
 use crate::io::log::GlassesLog;
 use crate::session::Session;
-use crate::Result;
+use crate::{Error, Result};
 
 use super::RunOptions;
 
@@ -107,15 +107,15 @@ impl FramePrep {
         if first >= arrived {
             return Ok(());
         }
-        // The frames the trigger's crops will come from: the last `frames_before + 1` whose gaze
-        // window ends by the dwell's end ([`trigger_frames`]), by the frame period; an eighth of
+        // The frames the trigger's crops will come from: the last `frames_before + 1` at or before
+        // the dwell's end ([`trigger_frames`]), by the frame period; an eighth of
         // a period more, so that a jittered frame is embedded one too many rather than left to
         // the trigger (one frame in eight: a frame's work wasted).
         let period_ns = match arrived {
             k if k >= 2 => stamps[k - 1].stamp_ns - stamps[k - 2].stamp_ns,
             _ => due.stamp_ns - start,
         };
-        let crop_to = due.stamp_ns - window_ns;
+        let crop_to = due.stamp_ns;
         let crop_from = crop_to - (opts.crops.frames_before as i64 + 1) * period_ns - period_ns / 8;
         let here: Vec<i64> = stamps[first..arrived].iter().map(|f| f.stamp_ns).collect();
         let candidates: Vec<i64> = if fired {
@@ -125,7 +125,11 @@ impl FramePrep {
         };
         // A frame is decoded as soon as it is here; its crops are cut once the gaze around it is.
         for &s in &candidates {
-            self.decoded.ensure(glasses, s)?;
+            // A frame that does not decode is the trigger's to report (it skips it, counted).
+            match self.decoded.ensure(glasses, s) {
+                Ok(_) | Err(Error::BadFrame { .. }) => {}
+                Err(e) => return Err(e),
+            }
         }
         let all = &here[..known.saturating_sub(first).min(here.len())];
         let crop_frames: Vec<i64> = candidates
@@ -154,8 +158,12 @@ impl FramePrep {
             };
             if let Some(s) = locate_frame(&early, all, by, usable).filter(|&s| session.wants_blobs(s)) {
                 let t0 = clock();
-                if let Some(image) = self.decoded.pin(glasses, s)? {
-                    session.prepare_blobs(s, image)?;
+                match self.decoded.pin(glasses, s) {
+                    Ok(Some(image)) => {
+                        session.prepare_blobs(s, image)?;
+                    }
+                    Ok(None) | Err(Error::BadFrame { .. }) => {}
+                    Err(e) => return Err(e),
                 }
                 self.spend(s, clock() - t0);
             }

@@ -496,10 +496,10 @@ impl<'e> Replayer<'e> {
 }
 
 /// The newest stamp that an answer to `event` reads, given the scene frames in hand
-/// (`frame_stamps_ns`, ascending): the trigger's own (its frames' gaze is in by it:
-/// [`crate::glasses::crop::trigger_frames`]) or, with `crops.frames_after`, the gaze around the
-/// last frame it waits for; `None` while those frames have not all come. A live node answers as
-/// soon as the data up to it is in, and so as a log run does.
+/// (`frame_stamps_ns`, ascending): the gaze around its last frame
+/// ([`GlassesCropOptions::gaze_window_ms`], up to a window past the trigger) and the frames after
+/// it that `crops.frames_after` waits for; `None` while those frames have not all come. A live
+/// node answers as soon as the data up to it is in, and so as a log run does.
 pub fn trigger_data_until(event: &TriggerEvent, frame_stamps_ns: &[i64], crops: &GlassesCropOptions) -> Option<i64> {
     let after = frame_stamps_ns.len() - frame_stamps_ns.partition_point(|&t| t <= event.stamp_ns);
     if after < crops.frames_after {
