@@ -232,6 +232,14 @@ export interface Answer {
   offset_learned: boolean;
   /** Only with localisation, which the page does not run. */
   localized?: unknown;
+  /** What the answer took from the work done on its frames while the dwell ran. */
+  reused: Reused;
+}
+
+/** Glasses crops whose embedding was ready, and whether the localisation frame's blobs were. */
+export interface Reused {
+  crops: number;
+  blobs: boolean;
 }
 
 export interface CropRecord {
@@ -243,6 +251,8 @@ export interface CropRecord {
 export interface AnswerRecord extends Answer {
   crops: CropRecord[];
   compute_ms: number;
+  /** Wall time spent ahead on its frames while the dwell ran, ms (not in `compute_ms`). */
+  prepared_ms: number;
   waited_ms: number;
 }
 
