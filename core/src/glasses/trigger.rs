@@ -256,8 +256,7 @@ mod tests {
         for e in &events {
             // Known 250 to 150 ms before the dwell completes, with the start the trigger fires
             // with (the first samples of a fixation may still move its start by a sample).
-            let early =
-                seen.iter().filter(|(t, _)| *t <= e.stamp_ns - 150_000_000 && *t >= e.stamp_ns - 250_000_000);
+            let early = seen.iter().filter(|(t, _)| *t <= e.stamp_ns - 150_000_000 && *t >= e.stamp_ns - 250_000_000);
             let starts: Vec<i64> = early.map(|(_, st)| *st).collect();
             assert!(!starts.is_empty(), "{e:?}");
             assert!(starts.iter().all(|&st| st == e.fixation_start_ns), "{starts:?} against {e:?}");
