@@ -118,11 +118,6 @@ impl DwellTrigger {
     pub fn ongoing_start_ns(&self) -> Option<i64> {
         self.ongoing_start_ns
     }
-
-    /// The options it fires by.
-    pub fn options(&self) -> &DwellOptions {
-        &self.options
-    }
 }
 
 impl IntentTrigger for DwellTrigger {

@@ -228,7 +228,7 @@ mod replay;
 mod stream;
 
 pub use estimator::{deliver_prepared, prepare_estimate, EstimateJob, Estimated, PreparedCrops};
-pub use prepare::{CachedFrames, FramePrep};
+pub use prepare::{CachedFrames, FramePrep, Upcoming};
 pub use replay::{
     answer_trigger, replay, trigger_data_until, GlassesInput, ReplayInput, Replayer, TriggerOutcome, Triggered,
 };

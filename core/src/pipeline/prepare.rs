@@ -31,6 +31,17 @@ const MAX_DECODED: usize = 5;
 /// Frames whose preparation time is remembered for the answers' `prepared_ms`.
 const MAX_SPENT: usize = 16;
 
+/// Whose frames [`FramePrep::advance`] works on.
+#[derive(Debug, Clone, Copy)]
+pub enum Upcoming<'a> {
+    /// The trigger due `dwell` after the fixation going on at the sample last pushed to it began
+    /// (nothing when none goes on).
+    Ongoing(&'a DwellTrigger),
+    /// A trigger that fired and waits for the frames and gaze after it
+    /// ([`super::trigger_data_until`]).
+    Fired(&'a TriggerEvent),
+}
+
 /// The frames of a fixation in progress, worked on ahead of its trigger; see the module docs.
 #[derive(Debug, Default)]
 pub struct FramePrep {
@@ -44,60 +55,32 @@ pub struct FramePrep {
 }
 
 impl FramePrep {
-    /// Work on the frames of the fixation going on at the gaze sample just pushed to `trigger`
-    /// (`now_ns`: its stamp; nothing with a later stamp is read): the crops of the frames its
-    /// trigger will use, once their gaze is in, and the localisation frame's blobs. `gaze_of` gives
-    /// the gaze the crops are cut from around a fixation start (the session's learned offset
-    /// taken out, as the trigger will). Errors
-    /// only on the embedder's failure or a frame whose size is not the camera's.
+    /// Work on the frames of the trigger `upcoming` (`now_ns`: the newest stamp in; nothing with a
+    /// later stamp is read): the crops of the frames it will use, once their gaze is in, and the
+    /// localisation frame's blobs. `gaze_of` gives the gaze the crops are cut from around a
+    /// fixation start (the session's learned offset taken out, as the trigger will). Errors only
+    /// on the embedder's failure or a frame whose size is not the camera's.
     #[allow(clippy::too_many_arguments)]
     pub fn advance(
         &mut self,
         now_ns: i64,
-        trigger: &DwellTrigger,
+        upcoming: Upcoming<'_>,
         session: &mut Session<'_>,
         glasses: &GlassesLog,
         gaze_of: &dyn Fn(&Session<'_>, i64) -> Vec<GazeSample>,
         opts: &RunOptions,
         clock: &dyn Fn() -> f64,
     ) -> Result<()> {
-        let Some(start) = trigger.ongoing_start_ns() else { return Ok(()) };
-        let dwell_ns = (trigger.options().dwell_ms * 1e6) as i64;
-        let due = TriggerEvent { id: 0, stamp_ns: start + dwell_ns, fixation_start_ns: start, x_px: 0.0, y_px: 0.0 };
-        self.work(now_ns, &due, false, trigger.options().dwell_ms, session, glasses, gaze_of, opts, clock)
-    }
-
-    /// [`FramePrep::advance`] for a trigger that fired and waits for the frames and gaze after it
-    /// ([`super::trigger_data_until`]): its crops' frames whose gaze is in by `now_ns`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn advance_fired(
-        &mut self,
-        now_ns: i64,
-        event: &TriggerEvent,
-        dwell_ms: f64,
-        session: &mut Session<'_>,
-        glasses: &GlassesLog,
-        gaze_of: &dyn Fn(&Session<'_>, i64) -> Vec<GazeSample>,
-        opts: &RunOptions,
-        clock: &dyn Fn() -> f64,
-    ) -> Result<()> {
-        self.work(now_ns, event, true, dwell_ms, session, glasses, gaze_of, opts, clock)
-    }
-
-    /// The work for trigger `due` (`fired`: it has, else the one due if the fixation goes on).
-    #[allow(clippy::too_many_arguments)]
-    fn work(
-        &mut self,
-        now_ns: i64,
-        due: &TriggerEvent,
-        fired: bool,
-        dwell_ms: f64,
-        session: &mut Session<'_>,
-        glasses: &GlassesLog,
-        gaze_of: &dyn Fn(&Session<'_>, i64) -> Vec<GazeSample>,
-        opts: &RunOptions,
-        clock: &dyn Fn() -> f64,
-    ) -> Result<()> {
+        let dwell_ms = opts.dwell.dwell_ms;
+        let (due, fired) = match upcoming {
+            Upcoming::Ongoing(trigger) => {
+                let Some(start) = trigger.ongoing_start_ns() else { return Ok(()) };
+                let stamp_ns = start + (dwell_ms * 1e6) as i64;
+                (TriggerEvent { id: 0, stamp_ns, fixation_start_ns: start, x_px: 0.0, y_px: 0.0 }, false)
+            }
+            Upcoming::Fired(event) => (*event, true),
+        };
+        let due = &due;
         let start = due.fixation_start_ns;
         let window_ns = (opts.crops.gaze_window_ms * 1e6) as i64;
         let stamps = &glasses.frames;

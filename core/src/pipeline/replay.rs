@@ -389,7 +389,7 @@ impl<'e> Replayer<'e> {
             let gaze_of = |session: &Session<'_>, start_ns: i64| {
                 gaze_for_fixation(session, &glasses.camera, &glasses.gaze, start_ns, now_ns)
             };
-            prep.advance(now_ns, trigger, &mut self.session, glasses, &gaze_of, &self.opts, clock)?;
+            prep.advance(now_ns, Upcoming::Ongoing(trigger), &mut self.session, glasses, &gaze_of, &self.opts, clock)?;
         }
         Ok(event)
     }
@@ -407,8 +407,7 @@ impl<'e> Replayer<'e> {
         let gaze_of = |session: &Session<'_>, start_ns: i64| {
             gaze_for_fixation(session, &glasses.camera, &glasses.gaze, start_ns, now_ns)
         };
-        let dwell_ms = self.opts.dwell.dwell_ms;
-        prep.advance_fired(now_ns, event, dwell_ms, &mut self.session, glasses, &gaze_of, &self.opts, clock)
+        prep.advance(now_ns, Upcoming::Fired(event), &mut self.session, glasses, &gaze_of, &self.opts, clock)
     }
 
     /// The second half of [`Replayer::gaze`]: answer `event` from `glasses`' frames and gaze.
@@ -442,7 +441,6 @@ impl<'e> Replayer<'e> {
                 if let Some(p) = &self.prep {
                     let mut used: Vec<i64> = a.crops.iter().map(|c| c.stamp_ns).collect();
                     used.extend(triggered.located_in_ns);
-                    used.dedup();
                     a.prepared_ms = p.spent_ms(&used);
                 }
                 let est = self.estimates.iter().find(|e| e.stamp_ns == a.answer.estimate_stamp_ns);

@@ -420,7 +420,7 @@ impl<'e> Session<'e> {
     /// Whether [`Session::prepare_blobs`] would do anything for the frame stamped `stamp_ns`:
     /// the session localises and has not found that frame's blobs under the current colour model.
     pub fn wants_blobs(&self, stamp_ns: i64) -> bool {
-        self.locate.is_some() && !self.prepared.has_blobs(&Key::blobs(stamp_ns, self.background_ns()))
+        self.locate.is_some() && self.prepared.blobs(&Key::blobs(stamp_ns, self.background_ns())).is_none()
     }
 
     /// Find and embed the blobs of the frame stamped `stamp_ns` ahead of a trigger that localises
@@ -509,9 +509,10 @@ impl<'e> Session<'e> {
                     camera: &sc.camera,
                 };
                 let key = Key::blobs(sc.frame_stamp_ns, self.background_ns());
-                reused.blobs = self.prepared.blobs(&key).is_some();
+                let prepared = self.prepared.blobs(&key);
+                reused.blobs = prepared.is_some();
                 let computed;
-                let blobs = match self.prepared.blobs(&key) {
+                let blobs = match prepared {
                     Some(b) => b,
                     None => {
                         computed = FrameBlobs::of(&sc.frame, self.embedder, self.background.as_ref(), opts)?;

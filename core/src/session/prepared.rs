@@ -64,10 +64,6 @@ impl Prepared {
         self.blobs.as_ref().filter(|(k, _)| k == key).map(|(_, b)| b)
     }
 
-    pub fn has_blobs(&self, key: &Key) -> bool {
-        self.blobs(key).is_some()
-    }
-
     pub fn set_blobs(&mut self, key: Key, blobs: FrameBlobs) {
         self.blobs = Some((key, blobs));
     }
