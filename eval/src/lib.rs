@@ -10,6 +10,7 @@
 //! | module | protocol |
 //! | --- | --- |
 //! | [`shape`] | shape accuracy per category (the paper's Table 1) and superquadric masks against the true visible pixels |
+//! | [`segmentation`] | each object found as one estimate, merged or split, per stack role |
 //! | [`identify`] | identification (§6.2.2): a wearer gazes at each object, top-1 among the objects on the table and the Table 4 pair metrics |
 //!
 //! Layers: `gazepick-core` (the pipeline) and `gazepick-sim` (the world) below, the CLI above.
@@ -17,6 +18,7 @@
 
 mod error;
 pub mod identify;
+pub mod segmentation;
 pub mod shape;
 
 pub use error::{Error, Result};

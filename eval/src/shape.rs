@@ -15,6 +15,7 @@ use serde::Serialize;
 use gazepick_sim::scene::{scene_seed, Scene, World};
 use gazepick_sim::spec::SceneSpec;
 
+use crate::segmentation::{self, RoleStats};
 use crate::Result;
 
 /// An estimate farther than this from the true centre does not count as found, m (the world's
@@ -79,6 +80,9 @@ pub struct ShapeReport {
     pub mean_category_error_m: f64,
     /// Per category (catalog name), sorted by name.
     pub per_category: BTreeMap<String, CategoryStats>,
+    /// Per stack role (`alone`, `carried`, `carrying`): found as one, merged, split, missed,
+    /// and the shape error.
+    pub by_role: BTreeMap<String, RoleStats>,
     /// Seconds spent generating scenes and estimating, for information.
     #[serde(skip)]
     pub seconds: [f64; 2],
@@ -97,14 +101,18 @@ fn params(sq: &Superquadric) -> [f64; 5] {
     [sq.size_m[0], sq.size_m[1], sq.size_m[2], sq.shape[0], sq.shape[1]]
 }
 
-/// Match estimates to ground truth and add the errors to `per_category`; returns (missed, spurious).
+/// Match estimates to ground truth and add the errors to `per_category` (by catalog name) and
+/// to `by_role` (by stack role, with how each object was segmented:
+/// [`crate::segmentation`]); returns (missed, spurious).
 pub fn score_scene(
     scene: &Scene,
     est: &gazepick_core::robot::estimate::SceneEstimate,
     per_category: &mut BTreeMap<String, CategoryStats>,
+    by_role: &mut BTreeMap<String, RoleStats>,
 ) -> (usize, usize) {
     let mut used = vec![false; est.objects.len()];
     let mut missed = 0;
+    let segments = segmentation::segments(scene, est);
     for o in &scene.truth.objects {
         let gt = o.superquadric;
         let stats = per_category.entry(o.name.clone()).or_default();
@@ -118,17 +126,22 @@ pub fn score_scene(
             .map(|(i, e)| (i, e.superquadric.center_m.distance(gt.center_m)))
             .filter(|(_, d)| *d <= MATCH_RADIUS_M)
             .min_by(|a, b| a.1.total_cmp(&b.1));
+        let mut error = None;
         match best {
             Some((i, _)) => {
                 if let (Some(u), Some(e)) = (used.get_mut(i), est.objects.get(i)) {
                     *u = true;
                     stats.found += 1;
-                    stats.errors.push(surface_distance(&e.superquadric, &gt, SURFACE_SAMPLES));
+                    let err = surface_distance(&e.superquadric, &gt, SURFACE_SAMPLES);
+                    stats.errors.push(err);
                     stats.params.push(params(&e.superquadric));
+                    error = Some(err);
                 }
             }
             None => missed += 1,
         }
+        let segment = segments.get(&o.id).copied().unwrap_or(segmentation::Segment::Missed);
+        by_role.entry(segmentation::role(scene, o.id).to_string()).or_default().add(segment, error);
     }
     (missed, used.iter().filter(|u| !**u).count())
 }
@@ -145,6 +158,7 @@ pub fn shape_eval(
     mut progress: impl FnMut(usize),
 ) -> Result<ShapeReport> {
     let mut per_category: BTreeMap<String, CategoryStats> = BTreeMap::new();
+    let mut by_role: BTreeMap<String, RoleStats> = BTreeMap::new();
     let (mut objects, mut missed, mut spurious) = (0, 0, 0);
     let mut seconds = [0.0; 2];
     for i in 0..count {
@@ -156,7 +170,7 @@ pub fn shape_eval(
         seconds[0] += (t1 - t0).as_secs_f64();
         seconds[1] += t1.elapsed().as_secs_f64();
         objects += scene.truth.objects.len();
-        let (m, s) = score_scene(&scene, &est, &mut per_category);
+        let (m, s) = score_scene(&scene, &est, &mut per_category, &mut by_role);
         missed += m;
         spurious += s;
         progress(i + 1);
@@ -184,6 +198,7 @@ pub fn shape_eval(
         mean_shape_error_m: mean_std(&all).0,
         mean_category_error_m: mean_std(&cats).0,
         per_category,
+        by_role,
         seconds,
     })
 }
@@ -250,6 +265,21 @@ impl ShapeReport {
             self.mean_shape_error_m * 1e3,
             self.mean_category_error_m * 1e3
         ));
+        s.push_str("\nsegmentation by stack role (one estimate each / merged / split / missed; shape error of the centre-matched)\n");
+        for (role, r) in &self.by_role {
+            s.push_str(&format!(
+                "{:<9} {:>4} objects: one {:>4} ({:>5.1} %)  merged {:>3}  split {:>3}  missed {:>3}  | shape error {:.2} mm over {}\n",
+                role,
+                r.objects,
+                r.one,
+                100.0 * r.one_share(),
+                r.merged,
+                r.split,
+                r.missed,
+                r.shape_error_m * 1e3,
+                r.found
+            ));
+        }
         s
     }
 }

@@ -1,5 +1,6 @@
 //! Layouts: draw a table, a camera and objects from a spec, drop the objects with rapier3d and
-//! check the physical constraints (no stacking, no tipping, on the table, apart).
+//! check the physical constraints (no stacking but the spec's stacks, no tipping, on the table,
+//! apart).
 //!
 //! Deterministic: the seeded [`SplitMix64`] stream, `libm` trigonometry and rapier's
 //! `enhanced-determinism` give bit-identical poses on every platform for the same seed.
@@ -11,6 +12,7 @@ use rapier3d::prelude::*;
 use crate::catalog::{Catalog, Collider, Rgb};
 use crate::mesh::{superquadric_mesh, Mesh};
 use crate::spec::{SceneSpec, TableTexture};
+use crate::stacks;
 
 /// Rings and segments of the render and collider meshes.
 pub const MESH_RINGS: usize = 32;
@@ -29,6 +31,13 @@ pub struct ObjectAssets {
     pub mesh: Mesh,
     /// Convex-hull collider of the mesh.
     pub shape: SharedShape,
+    /// A primitive with flat caps, for specs with stacks: the bounding box of a boxy object
+    /// (cross-section exponent below 0.5), else an upright cylinder of the mean horizontal
+    /// semi-axis. (The hull's caps are shallow cones, 0.2-0.6 mm high: on the table they rest on
+    /// their rim, but a jar on a box balanced cone tip on cone tip and most stacks toppled in
+    /// rapier, even a tin centred on a sugar box; hulls with their poles flattened did not
+    /// settle at all.)
+    pub stack_shape: SharedShape,
 }
 
 /// Build the assets of every catalog object.
@@ -39,18 +48,29 @@ pub fn build_assets(catalog: &Catalog) -> Vec<ObjectAssets> {
         .map(|o| {
             let mesh = superquadric_mesh(o.size_m, o.shape, MESH_RINGS, MESH_SEGMENTS);
             let half = Vec3::new(o.size_m[0] as f32, o.size_m[1] as f32, o.size_m[2] as f32);
+            let cuboid = || SharedShape::cuboid(half.x, half.y, half.z);
             let shape = match o.collider {
-                Collider::Box => SharedShape::cuboid(half.x, half.y, half.z),
+                Collider::Box => cuboid(),
                 Collider::Hull => {
                     // The hull of a coarser mesh: thousands of near-coplanar hull faces make
                     // contacts jitter, a few hundred rest still.
                     let coarse = superquadric_mesh(o.size_m, o.shape, COLLIDER_RINGS, COLLIDER_SEGMENTS);
                     let points: Vec<Vec3> = coarse.vertices.iter().map(|v| Vec3::from(v.position)).collect();
                     // A closed superquadric always has a hull; the box is a safe fallback.
-                    SharedShape::convex_hull(&points).unwrap_or_else(|| SharedShape::cuboid(half.x, half.y, half.z))
+                    SharedShape::convex_hull(&points).unwrap_or_else(cuboid)
                 }
             };
-            ObjectAssets { mesh, shape }
+            let stack_shape = if o.collider == Collider::Box || o.shape[1] < 0.5 {
+                cuboid()
+            } else {
+                // rapier's cylinder stands along y: turned onto z.
+                let cylinder = SharedShape::cylinder(half.z, 0.5 * (half.x + half.y));
+                SharedShape::compound(vec![(
+                    Pose::from_parts(Vec3::ZERO, glam::Quat::from_rotation_x(std::f32::consts::FRAC_PI_2)),
+                    cylinder,
+                )])
+            };
+            ObjectAssets { mesh, shape, stack_shape }
         })
         .collect()
 }
@@ -92,6 +112,9 @@ pub struct Placed {
     pub position_m: DVec3,
     /// `base_from_object` rotation.
     pub rotation: DQuat,
+    /// Index (in the layout) of the object this one stands on; `None`: on the table.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub supported_by: Option<usize>,
 }
 
 /// A complete layout: everything needed to render a scene.
@@ -144,6 +167,10 @@ pub enum Reject {
     Visibility,
     /// Fewer occluded objects than the spec asks for.
     TooFewOccluded,
+    /// A stack toppled: a carried object slid off its carrier or tipped.
+    Toppled,
+    /// Fewer stacks than the spec asks for.
+    TooFewStacks,
 }
 
 impl Reject {
@@ -160,6 +187,8 @@ impl Reject {
             Reject::OutOfFrame => "out of frame",
             Reject::Visibility => "visibility",
             Reject::TooFewOccluded => "too few occluded",
+            Reject::Toppled => "toppled",
+            Reject::TooFewStacks => "too few stacks",
         }
     }
 }
@@ -257,8 +286,14 @@ pub fn propose(
     }
     order.truncate(spec.objects.count);
     let mut placed: Vec<Placed> = Vec::new();
+    let roles = spec.stack_roles(catalog);
     for &ci in &order {
         let o = catalog.objects.get(ci).ok_or(Reject::NoRoom)?;
+        if let Some(k) = stacks::draw_carrier(&spec.stacks, &roles, &placed, ci, rng) {
+            let on = placed.get(k).and_then(|c| stacks::place_on(catalog, c, k, ci, rng));
+            placed.push(on.ok_or(Reject::NoRoom)?);
+            continue;
+        }
         let r = o.footprint_radius_m();
         let mut ok = None;
         for _ in 0..80 {
@@ -284,6 +319,7 @@ pub fn propose(
                 name: o.name.clone(),
                 position_m: DVec3::new(xy.x, xy.y, table_h + o.size_m[2] + 0.001),
                 rotation: quat_z(yaw),
+                supported_by: None,
             };
             let clear =
                 placed.iter().all(|p| gap_m(assets, p, &cand).is_some_and(|g| g >= spec.objects.min_gap_m + 0.003));
@@ -295,6 +331,10 @@ pub fn propose(
         placed.push(ok.ok_or(Reject::NoRoom)?);
     }
 
+    // Too few stacks is known before any physics or rendering (the draws below are the light's).
+    if placed.iter().filter(|p| p.supported_by.is_some()).count() < spec.stacks.min_stacks {
+        return Err(Reject::TooFewStacks);
+    }
     let az = rng.uniform(spec.lighting.azimuth_deg[0], spec.lighting.azimuth_deg[1]) * deg;
     let el = rng.uniform(spec.lighting.elevation_deg[0], spec.lighting.elevation_deg[1]) * deg;
     let light = Light {
@@ -393,7 +433,9 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
         };
         let h = bodies.insert(RigidBodyBuilder::dynamic().pose(iso(p)).can_sleep(true));
         colliders.insert_with_parent(
-            ColliderBuilder::new(asset.shape.clone()).mass(def.mass_kg as f32).friction(def.friction as f32),
+            ColliderBuilder::new(if spec.stacks.enabled() { asset.stack_shape.clone() } else { asset.shape.clone() })
+                .mass(def.mass_kg as f32)
+                .friction(def.friction as f32),
             h,
             &mut bodies,
         );
@@ -428,16 +470,21 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
             break;
         }
     }
-    for (p, &h) in layout.objects.iter_mut().zip(&handles) {
+    let stacked: Vec<bool> = (0..layout.objects.len())
+        .map(|k| layout.objects[k].supported_by.is_some() || layout.objects.iter().any(|p| p.supported_by == Some(k)))
+        .collect();
+    for (k, (p, &h)) in layout.objects.iter_mut().zip(&handles).enumerate() {
         let body = bodies.get(h).ok_or(Reject::NoRoom)?;
         if body.linvel().length() > 0.05 || body.angvel().length() > 1.0 {
-            return Err(Reject::Unsettled);
+            // A stack still moving when the time is up is falling (a jar rolling off its box).
+            return Err(if stacked[k] { Reject::Toppled } else { Reject::Unsettled });
         }
         let pose = body.position();
         p.position_m = pose.translation.as_dvec3();
         p.rotation = pose.rotation.as_dquat().normalize();
     }
-    // Constraints.
+    // Constraints: a stack that fell apart is that, whatever else it did on the way.
+    stacks::check_stacks(layout, &spec.stacks, catalog)?;
     for p in &layout.objects {
         let def = catalog.objects.get(p.catalog_index).ok_or(Reject::NoRoom)?;
         let up = p.rotation * DVec3::Z;
@@ -449,25 +496,35 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
         if tilt > TIPPED_RAD && !spec.objects.allow_tipping {
             return Err(Reject::Tipped);
         }
-        if tilt <= TIPPED_RAD && p.position_m.z - def.size_m[2] > t.height_m + 0.005 {
+        if p.supported_by.is_none() && tilt <= TIPPED_RAD && p.position_m.z - def.size_m[2] > t.height_m + 0.005 {
             return Err(Reject::Stacked);
         }
     }
     // An upright object rests flat on its flat bottom; the solver leaves it a few degrees off and
     // a few millimetres into the table. Snap those to the exact rest pose (yaw and position on
     // the table kept), so that renders and ground truth agree with the physics of a real table.
-    for p in &mut layout.objects {
+    // A carried object rests on its carrier's snapped top (carriers come first in the layout).
+    for k in 0..layout.objects.len() {
+        let p = &layout.objects[k];
         let def = catalog.objects.get(p.catalog_index).ok_or(Reject::NoRoom)?;
         let up = p.rotation * DVec3::Z;
         if libm::acos(up.z.clamp(-1.0, 1.0)) <= TIPPED_RAD {
+            let rest_m = match p.supported_by.and_then(|c| layout.objects.get(c)) {
+                Some(c) => c.position_m.z + catalog.objects.get(c.catalog_index).ok_or(Reject::NoRoom)?.size_m[2],
+                None => t.height_m,
+            };
+            let p = &mut layout.objects[k];
             let x = p.rotation * DVec3::X;
             p.rotation = quat_z(libm::atan2(x.y, x.x));
-            p.position_m.z = t.height_m + def.size_m[2];
+            p.position_m.z = rest_m + def.size_m[2];
         }
     }
     for i in 0..layout.objects.len() {
         for j in i + 1..layout.objects.len() {
             let (Some(a), Some(b)) = (layout.objects.get(i), layout.objects.get(j)) else { continue };
+            if a.supported_by == Some(j) || b.supported_by == Some(i) {
+                continue;
+            }
             if gap_m(assets, a, b).is_none_or(|g| g < spec.objects.min_gap_m) {
                 return Err(Reject::TooClose);
             }

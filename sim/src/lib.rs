@@ -50,6 +50,7 @@ mod render_readback;
 pub mod scene;
 pub mod sensor;
 pub mod spec;
+pub mod stacks;
 #[cfg(feature = "render")]
 pub mod wearer;
 #[cfg(feature = "render")]

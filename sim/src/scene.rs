@@ -69,6 +69,8 @@ pub struct ObjectTruth {
     pub bbox_px: Option<BoxPx>,
     /// Box of the object rendered alone.
     pub unoccluded_bbox_px: Option<BoxPx>,
+    /// Instance id of the object this one stands on; `None`: on the table.
+    pub supported_by: Option<u32>,
 }
 
 /// A rigid transform, `parent_from_child`: translation (m) and quaternion `[x, y, z, w]`.
@@ -426,6 +428,7 @@ impl World {
                     unoccluded_px: alone,
                     bbox_px: seen_box,
                     unoccluded_bbox_px: alone_box,
+                    supported_by: p.supported_by.map(|c| c as u32 + 1),
                 })
             })
             .collect();

@@ -192,6 +192,8 @@ pub struct SceneSpec {
     pub wearer: crate::wearer_spec::WearerSpec,
     /// The training dataset export.
     pub dataset: crate::dataset_spec::DatasetSpec,
+    /// Objects on objects (none by default).
+    pub stacks: crate::stacks::StacksSpec,
 }
 
 impl Default for SceneSpec {
@@ -208,6 +210,7 @@ impl Default for SceneSpec {
             sensor: SensorSpec::default(),
             wearer: crate::wearer_spec::WearerSpec::default(),
             dataset: crate::dataset_spec::DatasetSpec::default(),
+            stacks: crate::stacks::StacksSpec::default(),
         }
     }
 }
@@ -218,6 +221,8 @@ pub const DEFAULT_SPEC: &str = include_str!("../../scenes/default.toml");
 pub const DATASET_SPEC: &str = include_str!("../../scenes/dataset.toml");
 /// The paper's §6.1 benchmark, `scenes/occlusion200.toml`.
 pub const OCCLUSION200_SPEC: &str = include_str!("../../scenes/occlusion200.toml");
+/// Objects on objects (issue 25), `scenes/stacked.toml`.
+pub const STACKED_SPEC: &str = include_str!("../../scenes/stacked.toml");
 /// Held-out objects among trained ones, `scenes/unseen.toml`.
 pub const UNSEEN_SPEC: &str = include_str!("../../scenes/unseen.toml");
 
@@ -332,10 +337,16 @@ impl SceneSpec {
         self.sensor.check(&|key, message| bad("sensor", key, message))?;
         self.wearer.check(&|key, message| bad("wearer", key, message))?;
         self.dataset.check(&|key, message| bad("dataset", key, message))?;
+        self.stacks.check(&|key, message| bad("stacks", key, message), self.objects.count)?;
         if self.max_attempts == 0 || self.max_attempts > 100_000 {
             return Err(bad("", "max_attempts", format!("{} must be in 1..=100000", self.max_attempts)));
         }
         Ok(())
+    }
+
+    /// Which catalog objects may carry and be carried ([`crate::stacks::StackRoles::known`]).
+    pub fn stack_roles(&self, catalog: &Catalog) -> crate::stacks::StackRoles {
+        crate::stacks::StackRoles::known(&self.stacks, catalog)
     }
 
     /// The catalog indices this spec draws from, checked against the catalog; and the
@@ -358,6 +369,7 @@ impl SceneSpec {
                 })
                 .collect::<Result<_>>()?
         };
+        crate::stacks::StackRoles::resolve(&self.stacks, catalog, file)?;
         if pool.len() < self.objects.count {
             return Err(Error::ImpossibleSpec {
                 spec: self.name.clone(),

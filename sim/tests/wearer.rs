@@ -220,6 +220,7 @@ fn hidden_target_is_a_clear_error() -> anyhow::Result<()> {
             name: name.into(),
             position_m: DVec3::new(x, cy, h + size[2]),
             rotation: DQuat::from_rotation_z(yaw),
+            supported_by: None,
         });
     }
     layout.objects = objects;
