@@ -28,6 +28,9 @@ pub enum EvalCommand {
         /// Use the paper's pipeline (hull extrusion + Eq. 2) instead of ours.
         #[arg(long)]
         paper: bool,
+        /// Split stacked clusters (as `estimate --split-stacks`).
+        #[arg(long)]
+        split_stacks: bool,
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
@@ -246,11 +249,12 @@ pub fn run(cmd: EvalCommand) -> Result<()> {
         }
         EvalCommand::Fixations { dir, json, velocity_deg_s } => eval_fixations(&dir, json, velocity_deg_s),
         EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),
-        EvalCommand::Shape { scenes, paper, json } => {
+        EvalCommand::Shape { scenes, paper, split_stacks, json } => {
             let mut l = crate::generate::load(scenes.spec.as_deref(), scenes.catalog.as_deref())?;
             let seed = scenes.seed.unwrap_or(l.spec.seed);
             let count = scenes.count.unwrap_or(l.spec.count);
-            let opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
+            let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
+            opts.stacks.enabled = split_stacks;
             let bar = crate::progress(count as u64, "scenes");
             let report =
                 gazepick_eval::shape::shape_eval(&mut l.world, &l.spec, &l.pool, seed, count, &opts, |_| bar.inc(1))?;

@@ -101,6 +101,11 @@ enum Command {
         /// Keep object points outside the table's convex hull too.
         #[arg(long)]
         no_table_hull: bool,
+        /// Split clusters of objects standing on each other at their support surface and fit
+        /// each part on its own support (`supported_by` in the JSON). Off by default: a real
+        /// milk carton's gable top splits off its body.
+        #[arg(long)]
+        split_stacks: bool,
         /// Print JSON (the stable interface, see docs/FORMATS.md) instead of a table.
         #[arg(long)]
         json: bool,
@@ -204,11 +209,23 @@ fn run(cli: Cli) -> Result<()> {
         Command::Demo { seed, gaze: true, json, .. } => demo_gaze(seed, json),
         Command::Demo { seed, sim: false, json, .. } => demo(seed, json),
         Command::Demo { seed, sim: true, json, .. } => demo_sim(seed, json),
-        Command::Estimate { input, at, depth_topic, base_frame, camera_info, pose, paper, no_table_hull, json } => {
+        Command::Estimate {
+            input,
+            at,
+            depth_topic,
+            base_frame,
+            camera_info,
+            pose,
+            paper,
+            no_table_hull,
+            split_stacks,
+            json,
+        } => {
             let log = inputs::LogSelect { at_s: at, depth_topic, base_frame };
             let (cloud, frame) = inputs::load_cloud(&input, camera_info.as_deref(), pose.as_deref(), &log)?;
             let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             opts.within_table_hull = !no_table_hull;
+            opts.stacks.enabled = split_stacks;
             let est = timed_estimate(&cloud, &opts).with_context(|| format!("estimating {}", input.display()))?;
             if json {
                 let mut v = report::scene_json(&est);

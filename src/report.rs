@@ -29,6 +29,7 @@ pub fn scene_json(est: &SceneEstimate) -> Value {
                 "height_m": r(o.height_m, 5),
                 "rms_m": r(o.rms_m, 6),
                 "iterations": o.iterations,
+                "supported_by": o.supported_by,
             })
         })
         .collect();

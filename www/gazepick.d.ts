@@ -101,6 +101,8 @@ export interface ObjectEstimate {
   points: number;
   rms_m: number;
   iterations: number;
+  /** Id of the object this one stands on (a stack split out of one cluster), `null` on the table. */
+  supported_by: number | null;
 }
 
 export interface ObjectMask {

@@ -15,6 +15,7 @@ use crate::robot::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOpti
 use crate::robot::membership::ClusterIndex;
 use crate::robot::plane::{fit_plane, PlaneFit, PlaneOptions};
 use crate::robot::probes::{free_space_probes_from_rays, probe_rays, Occluder, ProbeObject, ProbeOptions, Seen};
+use crate::robot::stacks::{self, StackOptions};
 use crate::robot::superquadric::Superquadric;
 use crate::{Error, Result};
 
@@ -57,6 +58,8 @@ pub struct EstimateOptions {
     pub probes: ProbeOptions,
     /// The paper's extrusion (for [`Reconstruction::PaperHull`]).
     pub extrusion: ExtrusionOptions,
+    /// Splitting clusters of objects stacked on each other.
+    pub stacks: StackOptions,
 }
 
 impl Default for EstimateOptions {
@@ -73,6 +76,7 @@ impl Default for EstimateOptions {
             fit: FitOptions::default(),
             probes: ProbeOptions::default(),
             extrusion: ExtrusionOptions::default(),
+            stacks: StackOptions::default(),
         }
     }
 }
@@ -107,6 +111,9 @@ pub struct ObjectEstimate {
     pub rms_m: f64,
     /// LM iterations.
     pub iterations: usize,
+    /// Id of the object this one stands on (a stack split out of one cluster); `None`: on the
+    /// table.
+    pub supported_by: Option<usize>,
 }
 
 /// Wall-clock time of each step, milliseconds (measured with the caller's clock).
@@ -267,33 +274,66 @@ pub fn estimate_scene_timed(
             members[cid as usize].push(i as u32);
         }
     }
-    // Everything observed, by cluster label, for the free-space probes (decimated points).
+    // Stacks: each cluster split into the parts that stand on each other (one part, on the
+    // table, for almost every cluster).
+    let parts = split_stacks(&members, &|i| to_plane(cloud.points[i as usize]).as_dvec3(), &opts.stacks);
+    // Everything observed, by part label, for the free-space probes (decimated points).
     let mut label = vec![u32::MAX; cloud.points.len()];
-    for (cid, m) in members.iter().enumerate() {
-        for &i in m {
-            label[i as usize] = cid as u32;
+    for (pid, part) in parts.iter().enumerate() {
+        for &i in &part.indices {
+            label[i as usize] = pid as u32;
         }
     }
     let sensor = to_plane(cloud.sensor_origin).as_dvec3();
     let rays = probe_rays(sensor, work.iter().zip(&work_plane).map(|(&i, q)| (label[i as usize], q.as_dvec3())));
-    let occluders = cluster_occluders(&clusters, &obj2d, &obj_z);
+    let cluster_boxes = cluster_occluders(&clusters, &obj2d, &obj_z);
+    let occluders: Vec<Occluder> = if parts.len() == clusters.len() {
+        cluster_boxes
+    } else {
+        parts
+            .iter()
+            .enumerate()
+            .map(|(pid, p)| part_occluder(pid, p, &cluster_boxes, &|i| to_plane(cloud.points[i as usize])))
+            .collect()
+    };
     let t3 = now_ms();
-    let fit_one = |(id, idx): (usize, &Vec<u32>)| -> Option<ObjectEstimate> {
-        let pts: Vec<DVec3> = idx.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3()).collect();
-        let seen = Seen { sensor, rays: &rays, occluders: &occluders };
-        let report = fit_cluster(&pts, &seen, id as u32, opts)?;
-        Some(object_estimate(id, idx, &report, &pfi))
+    let fit_one = |(id, part): (usize, &StackPart)| -> Option<ObjectEstimate> {
+        let base = part.base_m;
+        let pts: Vec<DVec3> =
+            part.indices.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3() - DVec3::Z * base).collect();
+        let mut report = if base > 0.0 {
+            // Fitted as standing on its support: the frame moved up onto it.
+            let (rays, occluders) = stacks::lifted(&rays, &occluders, base);
+            let seen = Seen { sensor: sensor - DVec3::Z * base, rays: &rays, occluders: &occluders };
+            fit_cluster(&pts, &seen, id as u32, opts)?
+        } else {
+            let seen = Seen { sensor, rays: &rays, occluders: &occluders };
+            fit_cluster(&pts, &seen, id as u32, opts)?
+        };
+        report.superquadric.center_m.z += base;
+        Some(object_estimate(id, &part.indices, &report, &pfi))
     };
     #[cfg(feature = "parallel")]
     let fitted: Vec<Option<ObjectEstimate>> = {
         use rayon::prelude::*;
-        members.par_iter().enumerate().map(fit_one).collect()
+        parts.par_iter().enumerate().map(fit_one).collect()
     };
     #[cfg(not(feature = "parallel"))]
-    let fitted: Vec<Option<ObjectEstimate>> = members.iter().enumerate().map(fit_one).collect();
+    let fitted: Vec<Option<ObjectEstimate>> = parts.iter().enumerate().map(fit_one).collect();
+    // Ids in part order, the parts that did not fit dropped; `supported_by` follows them.
+    let mut id_of_part = vec![None; parts.len()];
+    let mut next = 0;
+    for (pid, f) in fitted.iter().enumerate() {
+        if f.is_some() {
+            id_of_part[pid] = Some(next);
+            next += 1;
+        }
+    }
     let mut objects: Vec<ObjectEstimate> = fitted.into_iter().flatten().collect();
     for (k, o) in objects.iter_mut().enumerate() {
+        let pid = id_of_part.iter().position(|&i| i == Some(k));
         o.id = k;
+        o.supported_by = pid.and_then(|p| parts[p].below).and_then(|b| id_of_part[b]);
     }
     let t4 = now_ms();
     Ok(SceneEstimate {
@@ -418,6 +458,62 @@ fn object_estimate(id: usize, indices: &[u32], report: &FitReport, plane_from_in
         indices: indices.to_vec(),
         rms_m: report.rms_m,
         iterations: report.iterations,
+        supported_by: None,
+    }
+}
+
+/// One part of a cluster: the whole cluster on the table, or one level of a stack.
+struct StackPart {
+    /// Full-resolution point indices.
+    indices: Vec<u32>,
+    /// Height of its support above the table, m.
+    base_m: f64,
+    /// The part it stands on.
+    below: Option<usize>,
+    /// The cluster it came from.
+    cluster: usize,
+}
+
+/// Each cluster's members split into parts ([`stacks::split_cluster`]), in cluster order;
+/// `plane_point` maps a cloud index to the plane frame.
+fn split_stacks(members: &[Vec<u32>], plane_point: &dyn Fn(u32) -> DVec3, opts: &StackOptions) -> Vec<StackPart> {
+    let mut parts = Vec::with_capacity(members.len());
+    for (cid, m) in members.iter().enumerate() {
+        let split = if opts.enabled {
+            let pts: Vec<DVec3> = m.iter().map(|&i| plane_point(i)).collect();
+            stacks::split_cluster(&pts, opts)
+        } else {
+            Vec::new()
+        };
+        if split.len() <= 1 {
+            parts.push(StackPart { indices: m.clone(), base_m: 0.0, below: None, cluster: cid });
+            continue;
+        }
+        let first = parts.len();
+        for p in split {
+            let indices = p.members.iter().map(|&k| m[k]).collect();
+            parts.push(StackPart { indices, base_m: p.base_m, below: p.below.map(|b| first + b), cluster: cid });
+        }
+    }
+    parts
+}
+
+/// The occluder of part `pid`: its cluster's box when the cluster is whole, else the box and top
+/// of its own points (plane frame, `plane_point`).
+fn part_occluder(pid: usize, part: &StackPart, clusters: &[Occluder], plane_point: &dyn Fn(u32) -> Vec3) -> Occluder {
+    let whole = part.base_m == 0.0 && part.below.is_none();
+    match clusters.get(part.cluster) {
+        Some(c) if whole && clusters.len() > part.cluster => Occluder { label: pid as u32, ..*c },
+        _ => {
+            let (lo, hi, top) = part
+                .indices
+                .iter()
+                .map(|&i| plane_point(i))
+                .fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY), 0.0f32), |(lo, hi, top), p| {
+                    (lo.min(p.truncate()), hi.max(p.truncate()), top.max(p.z))
+                });
+            Occluder { label: pid as u32, lo: lo.as_dvec2(), hi: hi.as_dvec2(), top_m: f64::from(top) }
+        }
     }
 }
 

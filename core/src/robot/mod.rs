@@ -10,6 +10,7 @@
 //! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
 //! | [`probes`] | the free-space probes: points the camera saw through, from the rays of one frame |
 //! | `membership` | full-resolution cluster membership through a grid over the table plane |
+//! | [`stacks`] | a cluster of objects standing on each other split at the support surface between them |
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
 //! | [`project`] | superquadrics seen by the robot camera: boxes, silhouettes, depth order, masked crops |
 //! | [`background`] | the table's colours learnt from the segmentation, to mask glasses crops |
@@ -26,5 +27,6 @@ pub mod plane;
 pub mod probes;
 pub mod project;
 pub mod realism;
+pub mod stacks;
 pub mod superquadric;
 pub mod synthetic;

@@ -21,6 +21,7 @@ fn object(id: usize) -> ObjectEstimate {
         indices: Vec::new(),
         rms_m: 0.001,
         iterations: 5,
+        supported_by: None,
     }
 }
 
