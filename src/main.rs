@@ -102,8 +102,8 @@ enum Command {
         #[arg(long)]
         no_table_hull: bool,
         /// Split clusters of objects standing on each other at their support surface and fit
-        /// each part on its own support (`supported_by` in the JSON). Off by default: a real
-        /// milk carton's gable top splits off its body.
+        /// each part on its own support (`supported_by` in the JSON). Off by default: it splits
+        /// 2 of occlusion200's 800 single objects that it should not (docs/BENCHMARKS.md).
         #[arg(long)]
         split_stacks: bool,
         /// Print JSON (the stable interface, see docs/FORMATS.md) instead of a table.

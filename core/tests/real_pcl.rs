@@ -32,6 +32,26 @@ fn load(dir: &std::path::Path, name: &str) -> gazepick_core::base::cloud::PointC
 
 #[test]
 fn pcl_tabletop_floor_clusters_and_carton() {
+    check_tabletop(&EstimateOptions::default());
+}
+
+/// Splitting stacks on (`estimate --split-stacks`): nothing in the real tabletop stands on
+/// anything, and the carton's gable top, a dense layer with something above it (split off its
+/// body before the walls test), stays on its carton.
+#[test]
+fn pcl_tabletop_with_stack_splitting_is_the_same_tabletop() {
+    let mut opts = EstimateOptions::default();
+    opts.stacks.enabled = true;
+    check_tabletop(&opts);
+    let Some(dir) = shared_data() else { return };
+    let scene = load(&dir, "milk_cartoon_all_small_clorox.pcd");
+    let split = estimate_scene(&scene, &opts).expect("estimate");
+    let whole = estimate_scene(&scene, &EstimateOptions::default()).expect("estimate");
+    assert!(split.objects.iter().all(|o| o.supported_by.is_none()));
+    assert_eq!(split.objects.len(), whole.objects.len());
+}
+
+fn check_tabletop(opts: &EstimateOptions) {
     let Some(dir) = shared_data() else { return };
     let scene = load(&dir, "milk_cartoon_all_small_clorox.pcd");
     let milk = load(&dir, "milk.pcd");
@@ -39,7 +59,7 @@ fn pcl_tabletop_floor_clusters_and_carton() {
     assert_eq!(milk.points.len(), 13_704);
     assert!(scene.colors.is_some(), "rgba decoded");
 
-    let est = estimate_scene(&scene, &EstimateOptions::default()).expect("estimate");
+    let est = estimate_scene(&scene, opts).expect("estimate");
     // The floor: most of the frame, seen from above (camera at the origin is on the normal's side).
     let plane = est.plane.plane;
     assert!(est.plane.inliers > 30_000, "floor inliers {}", est.plane.inliers);

@@ -4,20 +4,22 @@
 //! The test is convexity. A convex object seen by the robot has nothing above a horizontal face
 //! of its own; a jar on a box does: the box's top is a dense layer of points at one height (the
 //! camera looks down on it), and the jar's points stand above that layer, inside the footprint of
-//! what is below it. Weak: two objects of different heights merged side by side into one cluster
-//! are split at the shorter one's top (both parts wrong, as the merged fit was); a real milk
-//! carton's gable top splits off its body, which is why splitting is off by default.
+//! what is below it, on a foot with walls (a carton's gable roof narrows from its body's top up)
+//! and a footprint other than the walls under the layer (one object's walls go on through a
+//! dense layer). Weak: two objects of different heights merged side by side into one cluster are
+//! split at the shorter one's top (both parts wrong, as the merged fit was); an object wider than
+//! the top it stands on hides that top and is not found; 2 of occlusion200's 800 single objects
+//! are split, which is why splitting is off by default.
 
 use glam::{DVec2, DVec3};
 
-use crate::robot::hull::convex_hull;
+use crate::robot::hull::{convex_hull, polygon_area};
 use crate::robot::probes::{Occluder, ProbeRay};
 
 /// Options of [`support_height`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StackOptions {
-    /// Split stacked clusters at all (off by default: a real milk carton's gable top, in the PCL
-    /// tabletop of `../shared/data`, passes the test and splits off its body).
+    /// Split stacked clusters at all (off by default: see the module's documentation).
     pub enabled: bool,
     /// Height bins of the face search, m.
     pub bin_m: f64,
@@ -34,12 +36,21 @@ pub struct StackOptions {
     pub inside_share: f64,
     /// See `inside_share`, m.
     pub inside_margin_m: f64,
-    /// The face shows this share of its points outside the upper part's footprint (the top
-    /// around what stands on it; a convex object's own top does not).
+    /// The face shows this share of its points outside the footprint of the foot of what stands
+    /// on it (the top around a jar; a convex object's own top has nothing on it).
     pub rim_share: f64,
     /// What stands on the face rises at least this far above it, m (a rounded top's dome above
     /// its own shoulder is 1-2 cm; the smallest catalog object is 7 cm tall).
     pub min_upper_height_m: f64,
+    /// The support is at least this high above the table (the lowest catalog object is 7 cm), m.
+    pub min_support_height_m: f64,
+    /// Height of the foot band of what stands on the face, above `min_above_m`, m.
+    pub foot_band_m: f64,
+    /// The band above the foot covers at least this share of the foot's footprint area.
+    pub wall_area_ratio: f64,
+    /// The foot's footprint and the one just under the face overlap by at most this IoU (one
+    /// object's walls go on through a dense layer with the same footprint).
+    pub same_footprint_iou: f64,
     /// Most levels per cluster.
     pub max_levels: usize,
 }
@@ -57,6 +68,10 @@ impl Default for StackOptions {
             inside_margin_m: 0.01,
             rim_share: 0.25,
             min_upper_height_m: 0.04,
+            min_support_height_m: 0.03,
+            foot_band_m: 0.015,
+            wall_area_ratio: 0.75,
+            same_footprint_iou: 0.65,
             max_levels: 3,
         }
     }
@@ -80,6 +95,31 @@ fn inside(poly: &[DVec2], p: DVec2, margin_m: f64) -> bool {
         near = near.min((a + ab * t).distance(p));
     }
     inside || near <= margin_m
+}
+
+/// The intersection of two convex polygons (counter-clockwise), Sutherland-Hodgman.
+fn clip_convex(subject: &[DVec2], clip: &[DVec2]) -> Vec<DVec2> {
+    let mut out = subject.to_vec();
+    let n = clip.len();
+    for k in 0..n {
+        if out.is_empty() {
+            break;
+        }
+        let (a, b) = (clip[k], clip[(k + 1) % n]);
+        let side = |p: DVec2| (b - a).perp_dot(p - a);
+        let input = std::mem::take(&mut out);
+        for i in 0..input.len() {
+            let (p, q) = (input[i], input[(i + 1) % input.len()]);
+            let (sp, sq) = (side(p), side(q));
+            if sp >= 0.0 {
+                out.push(p);
+            }
+            if (sp >= 0.0) != (sq >= 0.0) {
+                out.push(p + (q - p) * (sp / (sp - sq)));
+            }
+        }
+    }
+    out
 }
 
 /// The height of the support surface inside one cluster (plane frame: `z` above the table), or
@@ -112,7 +152,7 @@ pub fn support_height(points: &[DVec3], opts: &StackOptions) -> Option<f64> {
         let mid = zs.len() / 2;
         let h = *zs.select_nth_unstable_by(mid, f64::total_cmp).1;
         let above: Vec<DVec2> = points.iter().filter(|p| p.z > h + opts.min_above_m).map(|p| p.truncate()).collect();
-        if above.len() < opts.min_above_points || top - h < opts.min_upper_height_m {
+        if above.len() < opts.min_above_points || top - h < opts.min_upper_height_m || h < opts.min_support_height_m {
             continue;
         }
         // Inside the footprint of what is below: the face alone is only the part of the top
@@ -123,8 +163,39 @@ pub fn support_height(points: &[DVec3], opts: &StackOptions) -> Option<f64> {
         if (within as f64) < opts.inside_share * above.len() as f64 {
             continue;
         }
-        let above_hull = convex_hull(&above);
-        let rim = face.iter().filter(|&&p| !inside(&above_hull, p, 0.0)).count();
+        // The foot of what stands on it: its lowest band.
+        let foot: Vec<DVec2> = points
+            .iter()
+            .filter(|p| p.z > h + opts.min_above_m && p.z <= h + opts.min_above_m + opts.foot_band_m)
+            .map(|p| p.truncate())
+            .collect();
+        let foot_hull = convex_hull(if foot.len() >= 30 { &foot } else { &above });
+        // What stands on it has walls: the band above its foot is about as wide as the foot. A
+        // roof narrows by its slope (the real carton's gable: 0.24-0.41).
+        let lo2 = h + opts.min_above_m + opts.foot_band_m;
+        let band: Vec<DVec2> =
+            points.iter().filter(|p| p.z > lo2 && p.z <= lo2 + opts.foot_band_m).map(|p| p.truncate()).collect();
+        let (a_foot, a_band) = (polygon_area(&foot_hull), polygon_area(&convex_hull(&band)));
+        if foot.len() >= 30 && band.len() >= 30 && a_band < opts.wall_area_ratio * a_foot {
+            continue;
+        }
+        // ... and it is not the same footprint as the walls under the face (one object's walls
+        // go on up with the same footprint).
+        let under: Vec<DVec2> = points
+            .iter()
+            .filter(|p| p.z >= h - 2.0 * opts.foot_band_m && p.z < h - 0.5 * opts.foot_band_m)
+            .map(|p| p.truncate())
+            .collect();
+        if under.len() >= 30 {
+            let under_hull = convex_hull(&under);
+            let common = polygon_area(&clip_convex(&foot_hull, &under_hull));
+            let union = a_foot + polygon_area(&under_hull) - common;
+            if union > 0.0 && common / union > opts.same_footprint_iou {
+                continue;
+            }
+        }
+        // The rim: the face around that foot (a convex object's own top has nothing on it).
+        let rim = face.iter().filter(|&&p| !inside(&foot_hull, p, 0.0)).count();
         if (rim as f64) < opts.rim_share * face.len() as f64 {
             continue;
         }
@@ -198,6 +269,17 @@ mod tests {
     }
 
     #[test]
+    fn convex_clipping_is_the_intersection() {
+        let square = |c: DVec2, r: f64| {
+            vec![c + DVec2::new(-r, -r), c + DVec2::new(r, -r), c + DVec2::new(r, r), c + DVec2::new(-r, r)]
+        };
+        let a = square(DVec2::ZERO, 1.0);
+        assert!((polygon_area(&clip_convex(&a, &square(DVec2::new(1.0, 1.0), 1.0))) - 1.0).abs() < 1e-12);
+        assert!((polygon_area(&clip_convex(&a, &a)) - 4.0).abs() < 1e-12);
+        assert!(polygon_area(&clip_convex(&a, &square(DVec2::new(5.0, 0.0), 1.0))).abs() < 1e-12);
+    }
+
+    #[test]
     fn a_jar_on_a_box_splits_at_the_box_top_and_a_box_alone_does_not() {
         let mut rng = SplitMix64::new(1);
         let opts = StackOptions { enabled: true, ..StackOptions::default() };
@@ -217,6 +299,16 @@ mod tests {
         let wrong =
             parts[0].members.iter().filter(|&&i| i >= n).count() + parts[1].members.iter().filter(|&&i| i < n).count();
         assert!(wrong * 20 < upper.len(), "{wrong} points in the wrong part");
+        // A gable roof of 5 cm on the box (the real carton's top): it narrows from the face up.
+        let roof: Vec<DVec3> = (0..2000)
+            .map(|k| {
+                let t = rng.uniform(0.0, 1.0);
+                let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+                DVec3::new(side * 0.05 * (1.0 - t), rng.uniform(-0.045, 0.045), 0.12 + 0.05 * t)
+            })
+            .collect();
+        let both: Vec<DVec3> = lower.iter().chain(&roof).copied().collect();
+        assert_eq!(support_height(&both, &opts), None, "a roof is not a stack");
         // A dome of 2 cm over a shoulder (a bottle's rounded top) is not something standing on it.
         let dome = box_points(&mut rng, DVec2::ZERO, DVec2::new(0.02, 0.02), 0.12, 0.02, 600);
         let both: Vec<DVec3> = lower.iter().chain(&dome).copied().collect();
