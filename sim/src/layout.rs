@@ -14,6 +14,8 @@ use crate::mesh::{superquadric_mesh, Mesh};
 use crate::spec::{SceneSpec, TableTexture};
 use crate::stacks;
 
+pub use crate::placed::{Placed, Reject, TIPPED_RAD};
+
 /// Rings and segments of the render and collider meshes.
 pub const MESH_RINGS: usize = 32;
 /// See [`MESH_RINGS`].
@@ -101,22 +103,6 @@ pub struct Light {
     pub ambient: f64,
 }
 
-/// An object standing on the table.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct Placed {
-    /// Index in the catalog.
-    pub catalog_index: usize,
-    /// Catalog name.
-    pub name: String,
-    /// Centre of the superquadric, `base` frame, m.
-    pub position_m: DVec3,
-    /// `base_from_object` rotation.
-    pub rotation: DQuat,
-    /// Index (in the layout) of the object this one stands on; `None`: on the table.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub supported_by: Option<usize>,
-}
-
 /// A complete layout: everything needed to render a scene.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Layout {
@@ -141,55 +127,6 @@ impl Layout {
     pub fn superquadric(&self, catalog: &Catalog, k: usize) -> Option<Superquadric> {
         let p = self.objects.get(k)?;
         Some(catalog.objects.get(p.catalog_index)?.superquadric(p.position_m, p.rotation))
-    }
-}
-
-/// Why a proposed layout was rejected.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Reject {
-    /// No camera pose met the height, tilt and distance ranges together.
-    Camera,
-    /// An object found no free spot in the placement area.
-    NoRoom,
-    /// An object came to rest on another one.
-    Stacked,
-    /// An object tipped over.
-    Tipped,
-    /// An object left the table.
-    OffTable,
-    /// Two objects ended closer than the minimum gap.
-    TooClose,
-    /// An object was still moving when the simulation time ran out.
-    Unsettled,
-    /// An object's unoccluded silhouette touches the image border.
-    OutOfFrame,
-    /// An object is less visible than the spec allows (or more, for the upper bound).
-    Visibility,
-    /// Fewer occluded objects than the spec asks for.
-    TooFewOccluded,
-    /// A stack toppled: a carried object slid off its carrier or tipped.
-    Toppled,
-    /// Fewer stacks than the spec asks for.
-    TooFewStacks,
-}
-
-impl Reject {
-    /// Short name for reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            Reject::Camera => "camera",
-            Reject::NoRoom => "no room",
-            Reject::Stacked => "stacked",
-            Reject::Tipped => "tipped",
-            Reject::OffTable => "off table",
-            Reject::TooClose => "too close",
-            Reject::Unsettled => "unsettled",
-            Reject::OutOfFrame => "out of frame",
-            Reject::Visibility => "visibility",
-            Reject::TooFewOccluded => "too few occluded",
-            Reject::Toppled => "toppled",
-            Reject::TooFewStacks => "too few stacks",
-        }
     }
 }
 
@@ -404,9 +341,6 @@ pub fn gap_m(assets: &[ObjectAssets], a: &Placed, b: &Placed) -> Option<f64> {
 /// evaluation and the page score an answer against the truth, m.
 pub const MATCH_RADIUS_M: f64 = 0.05;
 
-/// Tilt beyond which an object counts as tipped over, radians.
-pub const TIPPED_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
-
 /// Drop the objects on the table and let them settle (at most 2.5 s of simulated time), then check
 /// the physical constraints. On success the layout's poses are the settled ones.
 pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: &[ObjectAssets]) -> Result<(), Reject> {
@@ -484,7 +418,7 @@ pub fn settle(layout: &mut Layout, spec: &SceneSpec, catalog: &Catalog, assets: 
         p.rotation = pose.rotation.as_dquat().normalize();
     }
     // Constraints: a stack that fell apart is that, whatever else it did on the way.
-    stacks::check_stacks(layout, &spec.stacks, catalog)?;
+    stacks::check_stacks(&layout.objects, &spec.stacks, catalog)?;
     for p in &layout.objects {
         let def = catalog.objects.get(p.catalog_index).ok_or(Reject::NoRoom)?;
         let up = p.rotation * DVec3::Z;

@@ -36,6 +36,7 @@ pub mod egocam;
 mod error;
 pub mod layout;
 pub mod mesh;
+pub mod placed;
 #[cfg(feature = "render")]
 pub mod preview;
 #[cfg(feature = "render")]

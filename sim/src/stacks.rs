@@ -10,7 +10,7 @@ use serde::Deserialize;
 
 use crate::catalog::Catalog;
 use crate::error::{Error, Result};
-use crate::layout::{Layout, Placed, Reject, TIPPED_RAD};
+use crate::placed::{Placed, Reject, TIPPED_RAD};
 use gazepick_core::base::rng::SplitMix64;
 
 /// Most levels of a stack (the table's object is level 1).
@@ -172,16 +172,14 @@ pub fn place_on(catalog: &Catalog, carrier: &Placed, k: usize, ci: usize, rng: &
 
 /// After the drop: every carried object rests upright on its carrier's top, inside its
 /// footprint ([`Reject::Toppled`] otherwise), and the scene has the stacks the spec asks for.
-pub fn check_stacks(layout: &Layout, spec: &StacksSpec, catalog: &Catalog) -> std::result::Result<(), Reject> {
+pub fn check_stacks(objects: &[Placed], spec: &StacksSpec, catalog: &Catalog) -> std::result::Result<(), Reject> {
     let mut stacks = 0;
-    for p in &layout.objects {
+    for p in objects {
         let Some(k) = p.supported_by else { continue };
         stacks += 1;
-        let (Some(carrier), Some(def), Some(cdef)) = (
-            layout.objects.get(k),
-            catalog.objects.get(p.catalog_index),
-            catalog.objects.get(layout.objects[k].catalog_index),
-        ) else {
+        let (Some(carrier), Some(def), Some(cdef)) =
+            (objects.get(k), catalog.objects.get(p.catalog_index), catalog.objects.get(objects[k].catalog_index))
+        else {
             return Err(Reject::Toppled);
         };
         let up = |q: DQuat| libm::acos((q * DVec3::Z).z.clamp(-1.0, 1.0));

@@ -320,21 +320,7 @@ pub fn estimate_scene_timed(
     };
     #[cfg(not(feature = "parallel"))]
     let fitted: Vec<Option<ObjectEstimate>> = parts.iter().enumerate().map(fit_one).collect();
-    // Ids in part order, the parts that did not fit dropped; `supported_by` follows them.
-    let mut id_of_part = vec![None; parts.len()];
-    let mut next = 0;
-    for (pid, f) in fitted.iter().enumerate() {
-        if f.is_some() {
-            id_of_part[pid] = Some(next);
-            next += 1;
-        }
-    }
-    let mut objects: Vec<ObjectEstimate> = fitted.into_iter().flatten().collect();
-    for (k, o) in objects.iter_mut().enumerate() {
-        let pid = id_of_part.iter().position(|&i| i == Some(k));
-        o.id = k;
-        o.supported_by = pid.and_then(|p| parts[p].below).and_then(|b| id_of_part[b]);
-    }
+    let objects = number_objects(fitted, &parts);
     let t4 = now_ms();
     Ok(SceneEstimate {
         plane,
@@ -472,6 +458,26 @@ struct StackPart {
     below: Option<usize>,
     /// The cluster it came from.
     cluster: usize,
+}
+
+/// The fitted parts numbered in part order, those that did not fit dropped; `supported_by`
+/// follows the numbering.
+fn number_objects(fitted: Vec<Option<ObjectEstimate>>, parts: &[StackPart]) -> Vec<ObjectEstimate> {
+    let mut id_of_part = vec![None; parts.len()];
+    let mut next = 0;
+    for (pid, f) in fitted.iter().enumerate() {
+        if f.is_some() {
+            id_of_part[pid] = Some(next);
+            next += 1;
+        }
+    }
+    let mut objects: Vec<ObjectEstimate> = fitted.into_iter().flatten().collect();
+    for (k, o) in objects.iter_mut().enumerate() {
+        let pid = id_of_part.iter().position(|&i| i == Some(k));
+        o.id = k;
+        o.supported_by = pid.and_then(|p| parts[p].below).and_then(|b| id_of_part[b]);
+    }
+    objects
 }
 
 /// Each cluster's members split into parts ([`stacks::split_cluster`]), in cluster order;
