@@ -57,9 +57,9 @@ impl StacksSpec {
         if !(1..=MAX_LEVELS).contains(&self.max_levels) {
             return Err(bad("max_levels", format!("{} must be in 1..={MAX_LEVELS}", self.max_levels)));
         }
-        if self.min_stacks > count / 2 * (self.max_levels as usize - 1).max(1)
-            || (self.min_stacks > 0 && !self.enabled())
-        {
+        // Each object on the table heads a tower of at most `max_levels`: the rest can be carried.
+        let most = count - count.div_ceil(self.max_levels.max(1) as usize);
+        if self.min_stacks > most || (self.min_stacks > 0 && !self.enabled()) {
             return Err(bad(
                 "min_stacks",
                 format!(

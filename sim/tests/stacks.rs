@@ -121,6 +121,12 @@ fn specs_without_stacks_draw_none_and_bad_stacks_name_their_field() -> anyhow::R
     assert!(err(&base).contains("stacks.max_levels"), "{}", err(&base));
     let base = STACKED_SPEC.replace("min_stacks = 1", "min_stacks = 9");
     assert!(err(&base).contains("stacks.min_stacks"), "{}", err(&base));
+    // 4 objects in towers of at most 2: 2 can be carried, not 3.
+    assert!(
+        with("").is_ok() && SceneSpec::parse(&STACKED_SPEC.replace("min_stacks = 1", "min_stacks = 2"), "s").is_ok()
+    );
+    let base = STACKED_SPEC.replace("min_stacks = 1", "min_stacks = 3");
+    assert!(err(&base).contains("stacks.min_stacks"), "{}", err(&base));
     let bad = SceneSpec::parse(&STACKED_SPEC.replace("\"sugar2\"", "\"sugar9\""), "s.toml")?;
     let e = bad.pool_indices(&catalog, "s.toml").err().map(|e| e.to_string()).unwrap_or_default();
     assert!(e.contains("sugar9") && e.contains("s.toml"), "{e}");

@@ -509,7 +509,7 @@ fn split_stacks(members: &[Vec<u32>], plane_point: &dyn Fn(u32) -> DVec3, opts: 
 fn part_occluder(pid: usize, part: &StackPart, clusters: &[Occluder], plane_point: &dyn Fn(u32) -> Vec3) -> Occluder {
     let whole = part.base_m == 0.0 && part.below.is_none();
     match clusters.get(part.cluster) {
-        Some(c) if whole && clusters.len() > part.cluster => Occluder { label: pid as u32, ..*c },
+        Some(c) if whole => Occluder { label: pid as u32, ..*c },
         _ => {
             let (lo, hi, top) = part
                 .indices
