@@ -4,6 +4,7 @@ use anyhow::Result;
 use clap::Subcommand;
 use gazepick_core::base::file::{read_capped, read_text_capped, MAX_IMAGE_BYTES, MAX_TEXT_BYTES};
 use gazepick_core::robot::estimate::EstimateOptions;
+use gazepick_core::robot::fusion::FusionOptions;
 use gazepick_core::robot::synthetic::{fit_errors, fit_views, render_cloud, FitErrors};
 
 use crate::eval_identify::{IdentifyArgs, SceneSelection};
@@ -31,6 +32,13 @@ pub enum EvalCommand {
         /// Split stacked clusters (as `estimate --split-stacks`).
         #[arg(long)]
         split_stacks: bool,
+        /// Views per scene: the scene's own and `N - 1` more from the robot turned round the
+        /// table (`--head-sweep`), fused (as `estimate --views`).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=16))]
+        views: u32,
+        /// The other views turn round the table by up to this much either side, degrees.
+        #[arg(long, default_value_t = 20.0)]
+        head_sweep: f64,
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
@@ -249,15 +257,33 @@ pub fn run(cmd: EvalCommand) -> Result<()> {
         }
         EvalCommand::Fixations { dir, json, velocity_deg_s } => eval_fixations(&dir, json, velocity_deg_s),
         EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),
-        EvalCommand::Shape { scenes, paper, split_stacks, json } => {
+        EvalCommand::Shape { scenes, paper, split_stacks, views, head_sweep, json } => {
             let mut l = crate::generate::load(scenes.spec.as_deref(), scenes.catalog.as_deref())?;
             let seed = scenes.seed.unwrap_or(l.spec.seed);
             let count = scenes.count.unwrap_or(l.spec.count);
             let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             opts.stacks.enabled = split_stacks;
+            if !(head_sweep.is_finite() && (0.0..=90.0).contains(&head_sweep)) {
+                anyhow::bail!("--head-sweep {head_sweep}: must be 0-90 degrees");
+            }
             let bar = crate::progress(count as u64, "scenes");
-            let report =
-                gazepick_eval::shape::shape_eval(&mut l.world, &l.spec, &l.pool, seed, count, &opts, |_| bar.inc(1))?;
+            let (world, spec, pool) = (&mut l.world, &l.spec, &l.pool);
+            let report = if views > 1 {
+                let fusion = FusionOptions { estimate: opts, ..FusionOptions::default() };
+                gazepick_eval::views::views_shape_eval(
+                    world,
+                    spec,
+                    pool,
+                    seed,
+                    count,
+                    &fusion,
+                    views as usize,
+                    head_sweep,
+                    |_| bar.inc(1),
+                )?
+            } else {
+                gazepick_eval::shape::shape_eval(world, spec, pool, seed, count, &opts, |_| bar.inc(1))?
+            };
             bar.finish_and_clear();
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);

@@ -35,7 +35,7 @@ fn table1_shape_errors_on_50_occluded_scenes_through_mcap() -> anyhow::Result<()
         let cloud = cloud_from_depth(&f.depth, &f.camera, &base_from_camera)?;
         let est = estimate_scene(&cloud, &EstimateOptions::default())?;
         objects += scene.truth.objects.len();
-        missed += score_scene(&scene, &est, &mut per_category, &mut BTreeMap::new()).0;
+        missed += score_scene(&scene, &est, &mut per_category, &mut Default::default()).0;
     }
     let mut lines = Vec::new();
     for (name, c) in &per_category {

@@ -19,6 +19,12 @@ pub enum Error {
         /// Objects in the scene.
         count: usize,
     },
+    /// The scene's camera does not look down at its table, so no view can turn round it.
+    #[error("scene seed {scene_seed}: the robot camera does not look down at the table; no views round it")]
+    NoLookAt {
+        /// The scene's seed.
+        scene_seed: u64,
+    },
 }
 
 /// Result with the crate's [`Error`].

@@ -10,6 +10,7 @@
 //! | module | protocol |
 //! | --- | --- |
 //! | [`shape`] | shape accuracy per category (the paper's Table 1) and superquadric masks against the true visible pixels |
+//! | [`views`] | shape accuracy from several views of a robot turning round the table, fused by [`gazepick_core::robot::fusion::Fusion`] |
 //! | [`segmentation`] | each object found as one estimate, merged or split, per stack role |
 //! | [`identify`] | identification (§6.2.2): a wearer gazes at each object, top-1 among the objects on the table and the Table 4 pair metrics |
 //!
@@ -20,5 +21,6 @@ mod error;
 pub mod identify;
 pub mod segmentation;
 pub mod shape;
+pub mod views;
 
 pub use error::{Error, Result};

@@ -83,6 +83,13 @@ pub struct ShapeReport {
     /// Per stack role (`alone`, `carried`, `carrying`): found as one, merged, split, missed,
     /// and the shape error.
     pub by_role: BTreeMap<String, RoleStats>,
+    /// The same per visible fraction in the (first) robot view: `visible 0-50 %`,
+    /// `visible 50-90 %`, `visible 90-100 %`.
+    pub by_visibility: BTreeMap<String, RoleStats>,
+    /// With several views (`eval shape --views`): views per scene, the sweep and the time to
+    /// fold a view in.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub views: Option<crate::views::ViewsSummary>,
     /// Seconds spent generating scenes and estimating, for information.
     #[serde(skip)]
     pub seconds: [f64; 2],
@@ -101,14 +108,35 @@ fn params(sq: &Superquadric) -> [f64; 5] {
     [sq.size_m[0], sq.size_m[1], sq.size_m[2], sq.shape[0], sq.shape[1]]
 }
 
+/// How the objects came out of the segmentation ([`crate::segmentation`]), with their shape
+/// errors: per stack role and per visible fraction in the robot's (first) view.
+#[derive(Debug, Clone, Default)]
+pub struct Tallies {
+    /// Per stack role (`alone`, `carried`, `carrying`).
+    pub by_role: BTreeMap<String, RoleStats>,
+    /// Per visibility band ([`visibility_band`]).
+    pub by_visibility: BTreeMap<String, RoleStats>,
+}
+
+/// The band of a visible fraction: `visible 0-50 %`, `visible 50-90 %`, `visible 90-100 %`.
+pub fn visibility_band(visible_fraction: f64) -> &'static str {
+    if visible_fraction < 0.5 {
+        "visible 0-50 %"
+    } else if visible_fraction < 0.9 {
+        "visible 50-90 %"
+    } else {
+        "visible 90-100 %"
+    }
+}
+
 /// Match estimates to ground truth and add the errors to `per_category` (by catalog name) and
-/// to `by_role` (by stack role, with how each object was segmented:
-/// [`crate::segmentation`]); returns (missed, spurious).
+/// to `tallies` (by stack role and visibility, with how each object was segmented);
+/// returns (missed, spurious).
 pub fn score_scene(
     scene: &Scene,
     est: &gazepick_core::robot::estimate::SceneEstimate,
     per_category: &mut BTreeMap<String, CategoryStats>,
-    by_role: &mut BTreeMap<String, RoleStats>,
+    tallies: &mut Tallies,
 ) -> (usize, usize) {
     let mut used = vec![false; est.objects.len()];
     let mut missed = 0;
@@ -141,7 +169,8 @@ pub fn score_scene(
             None => missed += 1,
         }
         let segment = segments.get(&o.id).copied().unwrap_or(segmentation::Segment::Missed);
-        by_role.entry(segmentation::role(scene, o.id).to_string()).or_default().add(segment, error);
+        tallies.by_role.entry(segmentation::role(scene, o.id).to_string()).or_default().add(segment, error);
+        tallies.by_visibility.entry(visibility_band(o.visible_fraction).to_string()).or_default().add(segment, error);
     }
     (missed, used.iter().filter(|u| !**u).count())
 }
@@ -157,50 +186,73 @@ pub fn shape_eval(
     opts: &EstimateOptions,
     mut progress: impl FnMut(usize),
 ) -> Result<ShapeReport> {
-    let mut per_category: BTreeMap<String, CategoryStats> = BTreeMap::new();
-    let mut by_role: BTreeMap<String, RoleStats> = BTreeMap::new();
-    let (mut objects, mut missed, mut spurious) = (0, 0, 0);
-    let mut seconds = [0.0; 2];
+    let mut tally = Tally::default();
     for i in 0..count {
         let t0 = std::time::Instant::now();
         let scene = world.generate(spec, pool, scene_seed(seed, i as u64))?;
         let t1 = std::time::Instant::now();
         let cloud = scene.cloud()?;
         let est = estimate_scene(&cloud, opts)?;
-        seconds[0] += (t1 - t0).as_secs_f64();
-        seconds[1] += t1.elapsed().as_secs_f64();
-        objects += scene.truth.objects.len();
-        let (m, s) = score_scene(&scene, &est, &mut per_category, &mut by_role);
-        missed += m;
-        spurious += s;
+        tally.seconds[0] += (t1 - t0).as_secs_f64();
+        tally.seconds[1] += t1.elapsed().as_secs_f64();
+        tally.add(&scene, &est);
         progress(i + 1);
     }
-    let mut all = Vec::new();
-    for s in per_category.values_mut() {
-        let (m, sd) = mean_std(&s.errors);
-        s.shape_error_m = m;
-        s.shape_error_std_m = sd;
-        for k in 0..5 {
-            let col: Vec<f64> = s.params.iter().map(|p| p[k]).collect();
-            let (m, sd) = mean_std(&col);
-            s.mean_params[k] = m;
-            s.std_params[k] = sd;
-        }
-        s.mean_visible_fraction = mean_std(&s.visible).0;
-        all.extend_from_slice(&s.errors);
+    Ok(tally.report(count))
+}
+
+/// Everything [`ShapeReport`] is made of, scene by scene.
+#[derive(Debug, Default)]
+pub(crate) struct Tally {
+    per_category: BTreeMap<String, CategoryStats>,
+    tallies: Tallies,
+    objects: usize,
+    missed: usize,
+    spurious: usize,
+    /// Seconds generating (rendering) and estimating.
+    pub(crate) seconds: [f64; 2],
+}
+
+impl Tally {
+    /// Score one scene's estimate.
+    pub(crate) fn add(&mut self, scene: &Scene, est: &gazepick_core::robot::estimate::SceneEstimate) {
+        self.objects += scene.truth.objects.len();
+        let (m, s) = score_scene(scene, est, &mut self.per_category, &mut self.tallies);
+        self.missed += m;
+        self.spurious += s;
     }
-    let cats: Vec<f64> = per_category.values().filter(|s| s.found > 0).map(|s| s.shape_error_m).collect();
-    Ok(ShapeReport {
-        scenes: count,
-        objects,
-        missed,
-        spurious,
-        mean_shape_error_m: mean_std(&all).0,
-        mean_category_error_m: mean_std(&cats).0,
-        per_category,
-        by_role,
-        seconds,
-    })
+
+    /// The report over `scenes` scenes.
+    pub(crate) fn report(mut self, scenes: usize) -> ShapeReport {
+        let mut all = Vec::new();
+        for s in self.per_category.values_mut() {
+            let (m, sd) = mean_std(&s.errors);
+            s.shape_error_m = m;
+            s.shape_error_std_m = sd;
+            for k in 0..5 {
+                let col: Vec<f64> = s.params.iter().map(|p| p[k]).collect();
+                let (m, sd) = mean_std(&col);
+                s.mean_params[k] = m;
+                s.std_params[k] = sd;
+            }
+            s.mean_visible_fraction = mean_std(&s.visible).0;
+            all.extend_from_slice(&s.errors);
+        }
+        let cats: Vec<f64> = self.per_category.values().filter(|s| s.found > 0).map(|s| s.shape_error_m).collect();
+        ShapeReport {
+            scenes,
+            objects: self.objects,
+            missed: self.missed,
+            spurious: self.spurious,
+            mean_shape_error_m: mean_std(&all).0,
+            mean_category_error_m: mean_std(&cats).0,
+            per_category: self.per_category,
+            by_role: self.tallies.by_role,
+            by_visibility: self.tallies.by_visibility,
+            views: None,
+            seconds: self.seconds,
+        }
+    }
 }
 
 impl ShapeReport {
@@ -266,21 +318,34 @@ impl ShapeReport {
             self.mean_category_error_m * 1e3
         ));
         s.push_str("\nsegmentation by stack role (one estimate each / merged / split / missed; shape error of the centre-matched)\n");
-        for (role, r) in &self.by_role {
+        role_rows(&mut s, &self.by_role);
+        s.push_str("\nthe same by visible fraction in the (first) robot view\n");
+        role_rows(&mut s, &self.by_visibility);
+        if let Some(v) = &self.views {
             s.push_str(&format!(
-                "{:<9} {:>4} objects: one {:>4} ({:>5.1} %)  merged {:>3}  split {:>3}  missed {:>3}  | shape error {:.2} mm over {}\n",
-                role,
-                r.objects,
-                r.one,
-                100.0 * r.one_share(),
-                r.merged,
-                r.split,
-                r.missed,
-                r.shape_error_m * 1e3,
-                r.found
+                "\n{} views over +-{} degrees ({} folded in): segment {:.1} ms, fold {:.1} ms mean (p90 {:.1} ms) per view\n",
+                v.views, v.sweep_deg, v.folded, v.segment_ms_mean, v.fold_ms_mean, v.fold_ms_p90
             ));
         }
         s
+    }
+}
+
+/// One row per key of `rows`: objects, one / merged / split / missed, shape error.
+fn role_rows(s: &mut String, rows: &BTreeMap<String, RoleStats>) {
+    for (role, r) in rows {
+        s.push_str(&format!(
+            "{:<16} {:>4} objects: one {:>4} ({:>5.1} %)  merged {:>3}  split {:>3}  missed {:>3}  | shape error {:.2} mm over {}\n",
+            role,
+            r.objects,
+            r.one,
+            100.0 * r.one_share(),
+            r.merged,
+            r.split,
+            r.missed,
+            r.shape_error_m * 1e3,
+            r.found
+        ));
     }
 }
 

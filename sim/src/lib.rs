@@ -17,6 +17,7 @@
 //! | [`wearer`] | the glasses wearer: standing point, head path, gaze samples with truth |
 //! | [`egocam`] | egocentric frames: exact lens distortion, motion blur, rolling shutter |
 //! | [`dataset`] | the matching network's crop dataset (robot + glasses crops, splits) |
+//! | [`views`] | more views of a scene from a robot that moves its head round the table (the camera poses, the renders) |
 //! | [`record`] | the MCAP writer: ROS 2 images, camera info, static TF, ground truth (JSON) |
 //!
 //! `core` knows nothing of this crate; this crate uses `core`'s cameras, images, messages and
@@ -52,6 +53,7 @@ pub mod scene;
 pub mod sensor;
 pub mod spec;
 pub mod stacks;
+pub mod views;
 #[cfg(feature = "render")]
 pub mod wearer;
 #[cfg(feature = "render")]

@@ -390,17 +390,29 @@ impl World {
         }
     }
 
+    /// What the robot's sensor gives for the clean render `frame` of `layout`: depth (`16UC1`
+    /// mm, 0 invalid) through the depth model and RGB8 through exposure, noise and the colour
+    /// shift, drawn from `rng`.
+    pub(crate) fn sensor_images(
+        &self,
+        spec: &SceneSpec,
+        layout: &Layout,
+        frame: &Frame,
+        rng: &mut SplitMix64,
+    ) -> (Vec<u16>, Vec<u8>) {
+        let sensor = &spec.sensor;
+        let surfaces = (sensor.dark_dropout > 0.0 || sensor.glossy_dropout > 0.0).then(|| self.surfaces(layout, frame));
+        let model = DepthModel { sensor, fx_px: layout.camera.fx };
+        let depth_mm = depth_image_mm(frame, model, surfaces.as_ref(), rng);
+        let rgb = rgb_sensor(&frame.rgb, layout.exposure, sensor.rgb_noise, rng);
+        let (w, h) = (frame.width_px as usize, frame.height_px as usize);
+        (depth_mm, shift_rgb(&rgb, w, h, sensor.colour_shift_px))
+    }
+
     /// The scene of an accepted layout: sensor images and ground truth.
     fn finish(&self, spec: &SceneSpec, seed: u64, attempts: u32, accepted: Accepted, rng: &mut SplitMix64) -> Scene {
         let Accepted { layout, frame, objects } = accepted;
-        let sensor = &spec.sensor;
-        let surfaces =
-            (sensor.dark_dropout > 0.0 || sensor.glossy_dropout > 0.0).then(|| self.surfaces(&layout, &frame));
-        let model = DepthModel { sensor, fx_px: layout.camera.fx };
-        let depth_mm = depth_image_mm(&frame, model, surfaces.as_ref(), rng);
-        let rgb = rgb_sensor(&frame.rgb, layout.exposure, sensor.rgb_noise, rng);
-        let (w, h) = (frame.width_px as usize, frame.height_px as usize);
-        let rgb = shift_rgb(&rgb, w, h, sensor.colour_shift_px);
+        let (depth_mm, rgb) = self.sensor_images(spec, &layout, &frame, rng);
         let camera_from_base = layout.base_from_camera.inverse();
         let truths = layout
             .objects

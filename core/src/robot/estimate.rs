@@ -13,8 +13,13 @@ use crate::robot::cluster::{euclidean_clusters, ClusterOptions};
 use crate::robot::fit::{fit_superquadric, FitInit, FitOptions, FitReport};
 use crate::robot::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOptions};
 use crate::robot::membership::ClusterIndex;
-use crate::robot::plane::{fit_plane, PlaneFit, PlaneOptions};
-use crate::robot::probes::{free_space_probes_from_rays, probe_rays, Occluder, ProbeObject, ProbeOptions, Seen};
+use crate::robot::plane::{fit_plane, Plane, PlaneFit, PlaneOptions};
+use crate::robot::probes::{
+    free_space_probes_from_rays, probe_rays, Occluder, ProbeObject, ProbeOptions, ProbeRay, Seen,
+};
+use crate::robot::segment::{
+    cluster_occluders, decimated_valid, on_table, part_occluder, split_stacks, table_hull, StackPart,
+};
 use crate::robot::stacks::{self, StackOptions};
 use crate::robot::superquadric::Superquadric;
 use crate::{Error, Result};
@@ -174,6 +179,12 @@ pub fn plane_frame(plane: &crate::robot::plane::Plane, sensor: Vec3) -> DAffine3
 /// objects' boxes, its own skipped too). `None` when the cluster is degenerate (fewer than 10
 /// finite points or no footprint).
 pub fn fit_cluster(points: &[DVec3], seen: &Seen<'_>, label: u32, opts: &EstimateOptions) -> Option<FitReport> {
+    fit_cluster_views(points, &[(*seen, &[label])], opts)
+}
+
+/// [`fit_cluster`] with the free space of several views, each with the labels of the object's
+/// own points in it (a moving robot's views in one plane frame: [`crate::robot::fusion`]).
+pub fn fit_cluster_views(points: &[DVec3], views: &[(Seen<'_>, &[u32])], opts: &EstimateOptions) -> Option<FitReport> {
     let foot: Vec<DVec2> = points.iter().map(|p| p.truncate()).collect();
     // The starting rectangle and the flat-top test need the footprint only roughly: above 3000
     // points, every k-th point's hull (the paper's extrusion keeps the exact hull).
@@ -203,7 +214,10 @@ pub fn fit_cluster(points: &[DVec3], seen: &Seen<'_>, label: u32, opts: &Estimat
                 });
             let area = crate::robot::hull::polygon_area(&hull);
             let object = ProbeObject { points, footprint_min: lo, footprint_max: hi, foot_area_m2: area, top_m: top };
-            let probes = free_space_probes_from_rays(seen, label, &object, &opts.probes);
+            let probes: Vec<DVec3> = views
+                .iter()
+                .flat_map(|(seen, own)| free_space_probes_from_rays(seen, own, &object, &opts.probes))
+                .collect();
             fit_superquadric(points, &probes, &init, &opts.fit)
         }
         Reconstruction::PaperHull => {
@@ -236,6 +250,63 @@ pub fn estimate_scene_timed(
     let plane = fit_plane(&work_pts, cloud.sensor_origin, &opts.plane)?;
     let t2 = now_ms();
     let pfi = plane_frame(&plane.plane, cloud.sensor_origin);
+    let view = view_parts(cloud, &work, &work_pts, &plane.plane, &pfi, opts);
+    let t3 = now_ms();
+    let fit_one = |(id, part): (usize, &StackPart)| -> Option<ObjectEstimate> {
+        let own = [id as u32];
+        let seen = Seen { sensor: view.sensor, rays: &view.rays, occluders: &view.occluders };
+        let report = fit_part(&view.points[id], part.base_m, &[(seen, &own[..])], opts)?;
+        Some(object_estimate(id, &part.indices, &report, &pfi))
+    };
+    #[cfg(feature = "parallel")]
+    let fitted: Vec<Option<ObjectEstimate>> = {
+        use rayon::prelude::*;
+        view.parts.par_iter().enumerate().map(fit_one).collect()
+    };
+    #[cfg(not(feature = "parallel"))]
+    let fitted: Vec<Option<ObjectEstimate>> = view.parts.iter().enumerate().map(fit_one).collect();
+    let objects = number_objects(fitted, &view.parts);
+    let t4 = now_ms();
+    Ok(SceneEstimate {
+        plane,
+        plane_from_input: pfi,
+        objects,
+        timing: Timing {
+            prepare_ms: t1 - t0,
+            plane_ms: t2 - t1,
+            cluster_ms: t3 - t2,
+            fit_ms: t4 - t3,
+            total_ms: t4 - t0,
+        },
+    })
+}
+
+/// One view cut into parts in the plane frame `pfi` of `plane`: the stack parts of its clusters
+/// with their points, the rays of its decimated points (labelled by part) and each part's box.
+/// `work` are the decimated valid points' indices, `work_pts` those points.
+#[derive(Debug)]
+pub(crate) struct ViewParts {
+    /// The parts, in cluster order.
+    pub(crate) parts: Vec<StackPart>,
+    /// Each part's full-resolution points, plane frame.
+    pub(crate) points: Vec<Vec<DVec3>>,
+    /// The decimated points' rays, labelled by part (`u32::MAX`: the table and the room).
+    pub(crate) rays: Vec<ProbeRay>,
+    /// Each part's footprint box and top.
+    pub(crate) occluders: Vec<Occluder>,
+    /// The sensor, plane frame.
+    pub(crate) sensor: DVec3,
+}
+
+/// See [`ViewParts`].
+pub(crate) fn view_parts(
+    cloud: &PointCloud,
+    work: &[u32],
+    work_pts: &[Vec3],
+    plane: &Plane,
+    pfi: &DAffine3,
+    opts: &EstimateOptions,
+) -> ViewParts {
     let pfi32 = glam::Affine3A::from_mat3_translation(pfi.matrix3.as_mat3(), pfi.translation.as_vec3());
     let to_plane = |p: Vec3| pfi32.transform_point3(p);
     let thr = opts.plane.distance_threshold_m;
@@ -266,7 +337,7 @@ pub fn estimate_scene_timed(
     let mut members: Vec<Vec<u32>> = vec![Vec::new(); clusters.len()];
     for (i, p) in cloud.points.iter().enumerate() {
         // Height first (three multiply-adds); the full transform only for points in the band.
-        let h = plane.plane.height_m(*p);
+        let h = plane.height_m(*p);
         if !(p.is_finite() && h >= opts.min_height_m && h <= opts.max_height_m) {
             continue;
         }
@@ -296,44 +367,36 @@ pub fn estimate_scene_timed(
             .map(|(pid, p)| part_occluder(pid, p, &cluster_boxes, &|i| to_plane(cloud.points[i as usize])))
             .collect()
     };
-    let t3 = now_ms();
-    let fit_one = |(id, part): (usize, &StackPart)| -> Option<ObjectEstimate> {
-        let base = part.base_m;
-        let pts: Vec<DVec3> =
-            part.indices.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3() - DVec3::Z * base).collect();
-        let mut report = if base > 0.0 {
-            // Fitted as standing on its support: the frame moved up onto it.
-            let (rays, occluders) = stacks::lifted(&rays, &occluders, base);
-            let seen = Seen { sensor: sensor - DVec3::Z * base, rays: &rays, occluders: &occluders };
-            fit_cluster(&pts, &seen, id as u32, opts)?
-        } else {
-            let seen = Seen { sensor, rays: &rays, occluders: &occluders };
-            fit_cluster(&pts, &seen, id as u32, opts)?
-        };
-        report.superquadric.center_m.z += base;
-        Some(object_estimate(id, &part.indices, &report, &pfi))
-    };
-    #[cfg(feature = "parallel")]
-    let fitted: Vec<Option<ObjectEstimate>> = {
-        use rayon::prelude::*;
-        parts.par_iter().enumerate().map(fit_one).collect()
-    };
-    #[cfg(not(feature = "parallel"))]
-    let fitted: Vec<Option<ObjectEstimate>> = parts.iter().enumerate().map(fit_one).collect();
-    let objects = number_objects(fitted, &parts);
-    let t4 = now_ms();
-    Ok(SceneEstimate {
-        plane,
-        plane_from_input: pfi,
-        objects,
-        timing: Timing {
-            prepare_ms: t1 - t0,
-            plane_ms: t2 - t1,
-            cluster_ms: t3 - t2,
-            fit_ms: t4 - t3,
-            total_ms: t4 - t0,
-        },
-    })
+    let points = parts
+        .iter()
+        .map(|part| part.indices.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3()).collect())
+        .collect();
+    ViewParts { parts, points, rays, occluders, sensor }
+}
+
+/// Fit a part standing `base_m` above the table (0: on it) on its `points` (plane frame), with
+/// the free space of every view in `views` (each with the labels of the part's own points there).
+pub(crate) fn fit_part(
+    points: &[DVec3],
+    base_m: f64,
+    views: &[(Seen<'_>, &[u32])],
+    opts: &EstimateOptions,
+) -> Option<FitReport> {
+    if base_m <= 0.0 {
+        return fit_cluster_views(points, views, opts);
+    }
+    // Fitted as standing on its support: the frame moved up onto it.
+    let lift = DVec3::Z * base_m;
+    let pts: Vec<DVec3> = points.iter().map(|p| *p - lift).collect();
+    let lifted: Vec<_> = views.iter().map(|(s, _)| stacks::lifted(s.rays, s.occluders, base_m)).collect();
+    let seen: Vec<(Seen<'_>, &[u32])> = views
+        .iter()
+        .zip(&lifted)
+        .map(|((s, own), (rays, occluders))| (Seen { sensor: s.sensor - lift, rays, occluders }, *own))
+        .collect();
+    let mut report = fit_cluster_views(&pts, &seen, opts)?;
+    report.superquadric.center_m.z += base_m;
+    Some(report)
 }
 
 /// The options' ranges: `decimate` in 1..=64, the height band not empty.
@@ -351,80 +414,14 @@ fn check_options(opts: &EstimateOptions) -> Result<()> {
     Ok(())
 }
 
-/// Indices of the finite points the plane and the clusters are found on: every `decimate`-th row
-/// and column of an organised cloud, every point of an unorganised one.
-fn decimated_valid(cloud: &PointCloud, decimate: u32) -> Vec<u32> {
-    let organized = cloud.height > 1 && (cloud.width as usize * cloud.height as usize) == cloud.points.len();
-    let width = cloud.width as usize;
-    if organized {
-        let step = decimate as usize;
-        (0..cloud.height as usize)
-            .step_by(step)
-            .flat_map(|row| (0..width).step_by(step).map(move |col| (row * width + col) as u32))
-            .filter(|&i| cloud.points[i as usize].is_finite())
-            .collect()
-    } else {
-        (0..cloud.points.len() as u32).filter(|&i| cloud.points[i as usize].is_finite()).collect()
-    }
-}
-
-/// The table's outline (plane frame, counter-clockwise): the convex hull of the large connected
-/// patches of plane inliers. Walls that cut the plane's height elsewhere leave thin strips that
-/// must not widen it, while a tall object in front can split the visible table in two (its
-/// occlusion shadow reaches past the far edge), and both halves are the table.
-fn table_hull(table_2d: &[Vec2]) -> Vec<DVec2> {
-    let stride = (table_2d.len() / 2500).max(1);
-    let sub: Vec<Vec2> = table_2d.iter().step_by(stride).copied().collect();
-    let patch_opts = ClusterOptions { tolerance_m: 0.06, min_points: 1, max_points: usize::MAX };
-    let patches = euclidean_clusters(&sub, &patch_opts);
-    let largest = patches.iter().map(Vec::len).max().unwrap_or(0);
-    let keep = (largest / 5).max(20);
-    let pts: Vec<DVec2> = patches
-        .iter()
-        .filter(|p| p.len() >= keep)
-        .flat_map(|p| p.iter().map(|&i| sub[i as usize].as_dvec2()))
-        .collect();
-    convex_hull(&pts)
-}
-
-/// Whether `p` lies inside `hull` or within `margin_m` of its outline (always, without a hull).
-fn on_table(hull: &[DVec2], p: DVec2, margin_m: f64) -> bool {
-    let n = hull.len();
-    if n < 3 {
-        return true;
-    }
-    let inside = (0..n).all(|i| (hull[(i + 1) % n] - hull[i]).perp_dot(p - hull[i]) >= 0.0);
-    inside
-        || (0..n).any(|i| {
-            let (a, b) = (hull[i], hull[(i + 1) % n]);
-            let ab = b - a;
-            let t =
-                if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
-            (a + ab * t).distance(p) <= margin_m
-        })
-}
-
-/// Each cluster's footprint box and top (plane frame), for the visibility of the others' rim
-/// probes.
-fn cluster_occluders(clusters: &[Vec<u32>], points_2d: &[Vec2], heights_m: &[f32]) -> Vec<Occluder> {
-    clusters
-        .iter()
-        .enumerate()
-        .map(|(cid, c)| {
-            let (lo, hi, top) = c.iter().fold(
-                (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY), 0.0f32),
-                |(lo, hi, top), &i| {
-                    (lo.min(points_2d[i as usize]), hi.max(points_2d[i as usize]), top.max(heights_m[i as usize]))
-                },
-            );
-            Occluder { label: cid as u32, lo: lo.as_dvec2(), hi: hi.as_dvec2(), top_m: top as f64 }
-        })
-        .collect()
-}
-
 /// The estimate of cluster `id` (points `indices`) from its fit in the plane frame, with the
 /// superquadric also in the input frame (`plane_from_input` inverted).
-fn object_estimate(id: usize, indices: &[u32], report: &FitReport, plane_from_input: &DAffine3) -> ObjectEstimate {
+pub(crate) fn object_estimate(
+    id: usize,
+    indices: &[u32],
+    report: &FitReport,
+    plane_from_input: &DAffine3,
+) -> ObjectEstimate {
     let sq_p = report.superquadric;
     let input_from_plane = plane_from_input.inverse();
     let sq_in = Superquadric {
@@ -448,18 +445,6 @@ fn object_estimate(id: usize, indices: &[u32], report: &FitReport, plane_from_in
     }
 }
 
-/// One part of a cluster: the whole cluster on the table, or one level of a stack.
-struct StackPart {
-    /// Full-resolution point indices.
-    indices: Vec<u32>,
-    /// Height of its support above the table, m.
-    base_m: f64,
-    /// The part it stands on.
-    below: Option<usize>,
-    /// The cluster it came from.
-    cluster: usize,
-}
-
 /// The fitted parts numbered in part order, those that did not fit dropped; `supported_by`
 /// follows the numbering.
 fn number_objects(fitted: Vec<Option<ObjectEstimate>>, parts: &[StackPart]) -> Vec<ObjectEstimate> {
@@ -478,49 +463,6 @@ fn number_objects(fitted: Vec<Option<ObjectEstimate>>, parts: &[StackPart]) -> V
         o.supported_by = pid.and_then(|p| parts[p].below).and_then(|b| id_of_part[b]);
     }
     objects
-}
-
-/// Each cluster's members split into parts ([`stacks::split_cluster`]), in cluster order;
-/// `plane_point` maps a cloud index to the plane frame.
-fn split_stacks(members: &[Vec<u32>], plane_point: &dyn Fn(u32) -> DVec3, opts: &StackOptions) -> Vec<StackPart> {
-    let mut parts = Vec::with_capacity(members.len());
-    for (cid, m) in members.iter().enumerate() {
-        let split = if opts.enabled {
-            let pts: Vec<DVec3> = m.iter().map(|&i| plane_point(i)).collect();
-            stacks::split_cluster(&pts, opts)
-        } else {
-            Vec::new()
-        };
-        if split.len() <= 1 {
-            parts.push(StackPart { indices: m.clone(), base_m: 0.0, below: None, cluster: cid });
-            continue;
-        }
-        let first = parts.len();
-        for p in split {
-            let indices = p.members.iter().map(|&k| m[k]).collect();
-            parts.push(StackPart { indices, base_m: p.base_m, below: p.below.map(|b| first + b), cluster: cid });
-        }
-    }
-    parts
-}
-
-/// The occluder of part `pid`: its cluster's box when the cluster is whole, else the box and top
-/// of its own points (plane frame, `plane_point`).
-fn part_occluder(pid: usize, part: &StackPart, clusters: &[Occluder], plane_point: &dyn Fn(u32) -> Vec3) -> Occluder {
-    let whole = part.base_m == 0.0 && part.below.is_none();
-    match clusters.get(part.cluster) {
-        Some(c) if whole => Occluder { label: pid as u32, ..*c },
-        _ => {
-            let (lo, hi, top) = part
-                .indices
-                .iter()
-                .map(|&i| plane_point(i))
-                .fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY), 0.0f32), |(lo, hi, top), p| {
-                    (lo.min(p.truncate()), hi.max(p.truncate()), top.max(p.z))
-                });
-            Occluder { label: pid as u32, lo: lo.as_dvec2(), hi: hi.as_dvec2(), top_m: f64::from(top) }
-        }
-    }
 }
 
 #[cfg(test)]

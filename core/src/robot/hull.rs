@@ -76,6 +76,24 @@ fn akl_toussaint(points: &[DVec2]) -> Vec<DVec2> {
         .collect()
 }
 
+/// Whether `p` lies inside the counter-clockwise convex polygon `poly` or within `margin_m` of
+/// its outline; false for a polygon of fewer than 3 corners.
+pub fn within_convex(poly: &[DVec2], p: DVec2, margin_m: f64) -> bool {
+    let n = poly.len();
+    if n < 3 {
+        return false;
+    }
+    let inside = (0..n).all(|k| (poly[(k + 1) % n] - poly[k]).perp_dot(p - poly[k]) >= 0.0);
+    inside
+        || (0..n).any(|k| {
+            let (a, b) = (poly[k], poly[(k + 1) % n]);
+            let ab = b - a;
+            let t =
+                if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+            (a + ab * t).distance(p) <= margin_m
+        })
+}
+
 /// Area of a simple polygon (positive when counter-clockwise), m².
 pub fn polygon_area(poly: &[DVec2]) -> f64 {
     let n = poly.len();

@@ -63,7 +63,7 @@ pub fn free_space_probes(
     opts: &ProbeOptions,
 ) -> Vec<DVec3> {
     let rays = probe_rays(sensor, others.into_iter().map(|p| (0, p)));
-    free_space_probes_from_rays(&Seen { sensor, rays: &rays, occluders: &[] }, u32::MAX, object, opts)
+    free_space_probes_from_rays(&Seen { sensor, rays: &rays, occluders: &[] }, &[], object, opts)
 }
 
 /// The object probes are placed for (plane frame, m): its points, footprint box and top.
@@ -187,12 +187,12 @@ pub fn probe_rays(sensor: DVec3, points: impl IntoIterator<Item = (u32, DVec3)>)
         .collect()
 }
 
-/// [`free_space_probes`] from the rays `seen`, skipping those labelled `skip_label` (the object's
-/// own); rim probes hidden from the sensor by one of the occluders (other than `skip_label`) are
-/// dropped.
+/// [`free_space_probes`] from the rays `seen`, skipping those labelled with one of `own` (the
+/// object's own points); rim probes hidden from the sensor by one of the occluders (other than
+/// those of `own`) are dropped.
 pub fn free_space_probes_from_rays(
     seen: &Seen<'_>,
-    skip_label: u32,
+    own: &[u32],
     object: &ProbeObject<'_>,
     opts: &ProbeOptions,
 ) -> Vec<DVec3> {
@@ -207,7 +207,7 @@ pub fn free_space_probes_from_rays(
     let h_lo = opts.min_height_m;
     let h_hi = zmax.min(sensor.z);
     for ray in rays {
-        if ray.label == skip_label {
+        if own.contains(&ray.label) {
             continue;
         }
         let (t, u) = (ray.t, ray.u);
@@ -269,7 +269,7 @@ pub fn free_space_probes_from_rays(
                     };
                     let q = (p + out_dir * rim).extend(top_m - 0.003);
                     // A rim the camera could not see (another object in front) says nothing.
-                    if occluders.iter().any(|o| o.label != skip_label && o.blocks(q, sensor)) {
+                    if occluders.iter().any(|o| !own.contains(&o.label) && o.blocks(q, sensor)) {
                         continue;
                     }
                     out.push(q);

@@ -13,7 +13,7 @@
 
 use glam::{DVec2, DVec3};
 
-use crate::robot::hull::{convex_hull, polygon_area};
+use crate::robot::hull::{convex_hull, polygon_area, within_convex};
 use crate::robot::probes::{Occluder, ProbeRay};
 
 /// Options of [`support_height`].
@@ -75,26 +75,6 @@ impl Default for StackOptions {
             max_levels: 3,
         }
     }
-}
-
-fn inside(poly: &[DVec2], p: DVec2, margin_m: f64) -> bool {
-    if poly.len() < 3 {
-        return false;
-    }
-    // Counter-clockwise hull: inside every edge's left side, or within the margin of the boundary.
-    let n = poly.len();
-    let mut inside = true;
-    let mut near = f64::INFINITY;
-    for k in 0..n {
-        let (a, b) = (poly[k], poly[(k + 1) % n]);
-        let ab = b - a;
-        if ab.perp_dot(p - a) < 0.0 {
-            inside = false;
-        }
-        let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
-        near = near.min((a + ab * t).distance(p));
-    }
-    inside || near <= margin_m
 }
 
 /// The intersection of two convex polygons (counter-clockwise), Sutherland-Hodgman.
@@ -159,7 +139,7 @@ pub fn support_height(points: &[DVec3], opts: &StackOptions) -> Option<f64> {
         // in front of what stands on it.
         let below: Vec<DVec2> = points.iter().filter(|p| p.z < hi).map(|p| p.truncate()).collect();
         let below_hull = convex_hull(&below);
-        let within = above.iter().filter(|&&p| inside(&below_hull, p, opts.inside_margin_m)).count();
+        let within = above.iter().filter(|&&p| within_convex(&below_hull, p, opts.inside_margin_m)).count();
         if (within as f64) < opts.inside_share * above.len() as f64 {
             continue;
         }
@@ -195,7 +175,7 @@ pub fn support_height(points: &[DVec3], opts: &StackOptions) -> Option<f64> {
             }
         }
         // The rim: the face around that foot (a convex object's own top has nothing on it).
-        let rim = face.iter().filter(|&&p| !inside(&foot_hull, p, 0.0)).count();
+        let rim = face.iter().filter(|&&p| !within_convex(&foot_hull, p, 0.0)).count();
         if (rim as f64) < opts.rim_share * face.len() as f64 {
             continue;
         }

@@ -1,0 +1,505 @@
+//! A moving robot's views in one frame (the paper's §6 "several frames" and "robot movement to
+//! refine the estimates"): each view's cloud is already in the fused frame (the base frame,
+//! through that view's own TF), the objects are tracked across views by their footprints on the
+//! table, and each object is fitted on the points of every view that saw it and the free space
+//! of every view's rays (a ray that ran past an object in any view bounds its far side).
+//!
+//! Views may arrive in any order: the state is always the one the views give in stamp order, so
+//! a late view is folded in like any other when it is the newest (the common case: segmented
+//! once, matched to the tracked objects, every object refitted) and the views are matched again
+//! in stamp order when it is not. The table plane and the fused plane frame are the earliest
+//! view's. Views are held, newest [`FusionOptions::max_views`] at most, so memory does not grow
+//! with the log.
+//!
+//! A part that covers two tracked objects (two objects merged into one cluster from this view)
+//! is split between them by footprint cell. Weak: two objects merged in the first view that sees
+//! them stay one track; the views' TF is trusted (an error of a centimetre puts the same surface
+//! twice, a centimetre apart).
+
+use std::collections::{BTreeMap, HashSet};
+
+use glam::{DAffine3, DVec2, DVec3, Vec3};
+use serde::Serialize;
+
+use crate::base::cloud::PointCloud;
+use crate::robot::estimate::{
+    fit_part, object_estimate, plane_frame, view_parts, EstimateOptions, ObjectEstimate, SceneEstimate, Timing,
+    ViewParts,
+};
+use crate::robot::plane::{fit_plane, PlaneFit};
+use crate::robot::probes::Seen;
+use crate::robot::segment::decimated_valid;
+use crate::{Error, Result};
+
+/// Options of [`Fusion`].
+#[derive(Debug, Clone)]
+pub struct FusionOptions {
+    /// The single-view stage's options (segmentation and fit of every view).
+    pub estimate: EstimateOptions,
+    /// Views held; beyond it the oldest is dropped.
+    pub max_views: usize,
+    /// Footprint cells for matching a view's parts to the tracked objects, m.
+    pub cell_m: f64,
+    /// A part is the tracked object whose footprint cells cover at least this share of the
+    /// smaller of the two footprints.
+    pub min_share: f64,
+}
+
+impl Default for FusionOptions {
+    fn default() -> Self {
+        Self { estimate: EstimateOptions::default(), max_views: 8, cell_m: 0.01, min_share: 0.3 }
+    }
+}
+
+/// One view held: its cloud (fused frame) and, once segmented in the fused plane frame, its parts.
+#[derive(Debug)]
+struct View {
+    stamp_ns: i64,
+    cloud: PointCloud,
+    parts: Option<ViewParts>,
+}
+
+/// One object tracked across views.
+#[derive(Debug, Clone)]
+struct Track {
+    /// Stable id: the order in which objects were first seen (in stamp order of the views).
+    id: usize,
+    /// Per view it was seen in (index into the views in stamp order): the parts that are it.
+    seen_in: BTreeMap<usize, Vec<Share>>,
+    /// Footprint cells of all its points.
+    cells: HashSet<(i32, i32)>,
+    /// Height of its support above the table (a stack's upper part), m.
+    base_m: f64,
+    /// The track it stands on.
+    below: Option<usize>,
+    /// Its last fit (plane frame), `None` when degenerate.
+    fit: Option<ObjectEstimate>,
+}
+
+/// A view's part, or the points of it (indices into the part) that are one track's.
+#[derive(Debug, Clone)]
+struct Share {
+    part: usize,
+    members: Option<Vec<u32>>,
+}
+
+impl Share {
+    /// Indices into the part's points.
+    fn members<'a>(&'a self, parts: &'a ViewParts) -> Box<dyn Iterator<Item = usize> + 'a> {
+        match &self.members {
+            Some(m) => Box::new(m.iter().map(|&i| i as usize)),
+            None => Box::new(0..parts.points[self.part].len()),
+        }
+    }
+}
+
+/// What [`Fusion::add_view`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Folded {
+    /// Views held now.
+    pub views: usize,
+    /// Objects tracked now.
+    pub objects: usize,
+    /// Of them, seen in the new view.
+    pub seen: usize,
+    /// Of them, first seen in the new view.
+    pub new: usize,
+    /// Whether the views were matched again from the first (the view was not the newest, or one
+    /// was dropped).
+    pub rebuilt: bool,
+    /// Segmenting the new view (plane search only for the first), ms (the caller's clock).
+    pub segment_ms: f64,
+    /// Matching and refitting every object on all views, ms.
+    pub fold_ms: f64,
+}
+
+/// The fused estimate of several views. See the module documentation.
+#[derive(Debug)]
+pub struct Fusion {
+    opts: FusionOptions,
+    /// In stamp order.
+    views: Vec<View>,
+    plane: Option<PlaneFit>,
+    plane_from_base: DAffine3,
+    tracks: Vec<Track>,
+}
+
+impl Fusion {
+    /// No views yet. Errors on options out of range.
+    pub fn new(opts: FusionOptions) -> Result<Self> {
+        if opts.max_views == 0 {
+            return Err(Error::BadOption { name: "max_views", value: "0".into(), message: "must be at least 1" });
+        }
+        if !(opts.cell_m > 0.0 && opts.cell_m <= 0.1) {
+            return Err(Error::BadOption {
+                name: "cell_m",
+                value: opts.cell_m.to_string(),
+                message: "must be in (0, 0.1] m",
+            });
+        }
+        Ok(Self { opts, views: Vec::new(), plane: None, plane_from_base: DAffine3::IDENTITY, tracks: Vec::new() })
+    }
+
+    /// Views held.
+    pub fn views(&self) -> usize {
+        self.views.len()
+    }
+
+    /// The views' stamps, in order.
+    pub fn stamps_ns(&self) -> Vec<i64> {
+        self.views.iter().map(|v| v.stamp_ns).collect()
+    }
+
+    /// Fold in the view with stamp `stamp_ns` whose cloud is in the fused frame (its sensor origin
+    /// too). A view with a stamp already held replaces it. Errors: the first view has no valid
+    /// points or no plane (later views without points add nothing).
+    pub fn add_view(&mut self, stamp_ns: i64, cloud: PointCloud, now_ms: &dyn Fn() -> f64) -> Result<Folded> {
+        let t0 = now_ms();
+        let held = !self.views.is_empty();
+        let newest = self.views.last().is_none_or(|v| v.stamp_ns < stamp_ns);
+        self.views.retain(|v| v.stamp_ns != stamp_ns);
+        let at = self.views.partition_point(|v| v.stamp_ns < stamp_ns);
+        self.views.insert(at, View { stamp_ns, cloud, parts: None });
+        let mut rebuilt = !newest;
+        if self.views.len() > self.opts.max_views {
+            self.views.remove(0);
+            rebuilt = true;
+        }
+        if rebuilt || self.plane.is_none() {
+            if let Err(e) = self.restart() {
+                // The view the plane would come from is not usable: fused without it.
+                self.views.retain(|v| v.stamp_ns != stamp_ns);
+                self.restart()?;
+                return Err(e);
+            }
+            rebuilt = true;
+        }
+        let segment_opts = &self.opts.estimate;
+        for v in &mut self.views {
+            if v.parts.is_none() {
+                v.parts = Some(segment(&v.cloud, self.plane.as_ref(), &self.plane_from_base, segment_opts));
+            }
+        }
+        let t1 = now_ms();
+        let before = self.tracks.len();
+        let seen = if rebuilt {
+            (0..self.views.len()).fold(0, |_, k| self.match_view(k))
+        } else {
+            self.match_view(self.views.len() - 1)
+        };
+        let new = if rebuilt { self.tracks.len() } else { self.tracks.len() - before };
+        self.refit();
+        let t2 = now_ms();
+        Ok(Folded {
+            views: self.views.len(),
+            objects: self.tracks.len(),
+            seen,
+            new,
+            rebuilt: rebuilt && held,
+            segment_ms: t1 - t0,
+            fold_ms: t2 - t1,
+        })
+    }
+
+    /// Everything but the views dropped; the table plane and the fused plane frame from the
+    /// earliest view.
+    fn restart(&mut self) -> Result<()> {
+        self.plane = None;
+        self.tracks.clear();
+        self.views.iter_mut().for_each(|v| v.parts = None);
+        let Some(first) = self.views.first() else { return Ok(()) };
+        let cloud = &first.cloud;
+        let work = decimated_valid(cloud, self.opts.estimate.decimate);
+        if work.is_empty() {
+            return Err(Error::NoValidPoints { what: "first view's cloud", total: cloud.points.len() });
+        }
+        let pts: Vec<Vec3> = work.iter().map(|&i| cloud.points[i as usize]).collect();
+        let plane = fit_plane(&pts, cloud.sensor_origin, &self.opts.estimate.plane)?;
+        self.plane_from_base = plane_frame(&plane.plane, cloud.sensor_origin);
+        self.plane = Some(plane);
+        Ok(())
+    }
+
+    /// Match view `k`'s parts to the tracks (new tracks for those that match none, a part over
+    /// several split between them); returns how many tracks it saw.
+    fn match_view(&mut self, k: usize) -> usize {
+        let Some(parts) = self.views.get(k).and_then(|v| v.parts.as_ref()) else { return 0 };
+        let cell = self.opts.cell_m;
+        let mut track_of_part: Vec<Option<usize>> = vec![None; parts.parts.len()];
+        let mut seen: Vec<usize> = Vec::new();
+        // Tracks seen before this view only: two parts of one view are two objects unless the
+        // same earlier track covers both.
+        let earlier = self.tracks.len();
+        for (pid, pts) in parts.points.iter().enumerate() {
+            let cells = footprint_cells(pts, cell);
+            if cells.is_empty() {
+                continue;
+            }
+            let over: Vec<usize> =
+                (0..earlier).filter(|&t| overlap_share(&cells, &self.tracks[t].cells) >= self.opts.min_share).collect();
+            let shares: Vec<(usize, Share)> = match over.len() {
+                0 => {
+                    let id = self.tracks.len();
+                    self.tracks.push(Track {
+                        id,
+                        seen_in: BTreeMap::new(),
+                        cells: HashSet::new(),
+                        base_m: parts.parts[pid].base_m,
+                        below: None,
+                        fit: None,
+                    });
+                    vec![(id, Share { part: pid, members: None })]
+                }
+                1 => vec![(over[0], Share { part: pid, members: None })],
+                _ => split_part(pid, pts, &over, &self.tracks, cell),
+            };
+            track_of_part[pid] = shares.first().map(|s| s.0);
+            for (t, share) in shares {
+                let track = &mut self.tracks[t];
+                track.cells.extend(share.members(parts).map(|i| cell_of(pts[i], cell)));
+                track.seen_in.entry(k).or_default().push(share);
+                seen.push(t);
+            }
+        }
+        for (pid, part) in parts.parts.iter().enumerate() {
+            if let (Some(t), Some(b)) = (track_of_part[pid], part.below.and_then(|b| track_of_part[b])) {
+                self.tracks[t].below.get_or_insert(b);
+            }
+        }
+        seen.sort_unstable();
+        seen.dedup();
+        seen.len()
+    }
+
+    /// Every track fitted on the points of the views that saw it and the free space of all views.
+    fn refit(&mut self) {
+        let views: Vec<&ViewParts> = self.views.iter().filter_map(|v| v.parts.as_ref()).collect();
+        let opts = &self.opts.estimate;
+        let pfb = self.plane_from_base;
+        let fit_one = |track: &Track| -> Option<ObjectEstimate> {
+            let points: Vec<DVec3> = track
+                .seen_in
+                .iter()
+                .flat_map(|(&k, shares)| {
+                    let v = views[k];
+                    shares.iter().flat_map(move |s| s.members(v).map(move |i| v.points[s.part][i]))
+                })
+                .collect();
+            let own: Vec<Vec<u32>> = (0..views.len())
+                .map(|k| track.seen_in.get(&k).map_or(Vec::new(), |s| s.iter().map(|s| s.part as u32).collect()))
+                .collect();
+            let seen: Vec<(Seen<'_>, &[u32])> = views
+                .iter()
+                .zip(&own)
+                .map(|(v, own)| (Seen { sensor: v.sensor, rays: &v.rays, occluders: &v.occluders }, &own[..]))
+                .collect();
+            let report = fit_part(&points, track.base_m, &seen, opts)?;
+            let mut e = object_estimate(track.id, &[], &report, &pfb);
+            e.points = points.len();
+            Some(e)
+        };
+        #[cfg(feature = "parallel")]
+        let fits: Vec<Option<ObjectEstimate>> = {
+            use rayon::prelude::*;
+            self.tracks.par_iter().map(fit_one).collect()
+        };
+        #[cfg(not(feature = "parallel"))]
+        let fits: Vec<Option<ObjectEstimate>> = self.tracks.iter().map(fit_one).collect();
+        for (t, f) in self.tracks.iter_mut().zip(fits) {
+            t.fit = f;
+        }
+    }
+
+    /// The fused estimate, with each object's point indices those of the view stamped `stamp_ns`
+    /// (its masks and crops are cut from that view's images); `None` before the first view or for
+    /// a stamp not held. Objects are numbered in track order; one that the view does not see has
+    /// no indices.
+    pub fn estimate_in(&self, stamp_ns: i64) -> Option<SceneEstimate> {
+        let k = self.views.iter().position(|v| v.stamp_ns == stamp_ns)?;
+        let plane = self.plane.clone()?;
+        let parts = self.views[k].parts.as_ref()?;
+        let fitted: Vec<&Track> = self.tracks.iter().filter(|t| t.fit.is_some()).collect();
+        let number = |track: usize| fitted.iter().position(|t| t.id == track);
+        let objects = fitted
+            .iter()
+            .enumerate()
+            .filter_map(|(n, t)| {
+                let mut e = t.fit.clone()?;
+                e.id = n;
+                e.supported_by = t.below.and_then(number);
+                let mut indices: Vec<u32> = t.seen_in.get(&k).map_or(Vec::new(), |shares| {
+                    shares.iter().flat_map(|s| s.members(parts).map(|i| parts.parts[s.part].indices[i])).collect()
+                });
+                indices.sort_unstable();
+                e.indices = indices;
+                Some(e)
+            })
+            .collect();
+        Some(SceneEstimate { plane, plane_from_input: self.plane_from_base, objects, timing: Timing::default() })
+    }
+
+    /// [`Fusion::estimate_in`] the newest view.
+    pub fn estimate(&self) -> Option<SceneEstimate> {
+        self.estimate_in(self.views.last()?.stamp_ns)
+    }
+
+    /// Per object (in [`Fusion::estimate`]'s numbering), how many views saw it.
+    pub fn views_per_object(&self) -> Vec<usize> {
+        self.tracks.iter().filter(|t| t.fit.is_some()).map(|t| t.seen_in.len()).collect()
+    }
+}
+
+/// One view segmented in the fused plane frame.
+fn segment(cloud: &PointCloud, plane: Option<&PlaneFit>, pfb: &DAffine3, opts: &EstimateOptions) -> ViewParts {
+    let work = decimated_valid(cloud, opts.decimate);
+    let pts: Vec<Vec3> = work.iter().map(|&i| cloud.points[i as usize]).collect();
+    match plane {
+        Some(p) => view_parts(cloud, &work, &pts, &p.plane, pfb, opts),
+        None => ViewParts {
+            parts: Vec::new(),
+            points: Vec::new(),
+            rays: Vec::new(),
+            occluders: Vec::new(),
+            sensor: DVec3::Z,
+        },
+    }
+}
+
+/// The footprint cell (plane frame) of `p`.
+fn cell_of(p: DVec3, cell_m: f64) -> (i32, i32) {
+    let c: DVec2 = (p.truncate() / cell_m).floor();
+    (c.x as i32, c.y as i32)
+}
+
+/// The footprint cells of `points`.
+fn footprint_cells(points: &[DVec3], cell_m: f64) -> HashSet<(i32, i32)> {
+    points.iter().map(|&p| cell_of(p, cell_m)).collect()
+}
+
+/// A part's points (`pts`) over several tracks (`over`) split between them: each point to the
+/// track whose footprint holds its cell, else (none or several) to the one whose footprint's
+/// centre is nearest. Tracks that get no point are left out.
+fn split_part(pid: usize, pts: &[DVec3], over: &[usize], tracks: &[Track], cell_m: f64) -> Vec<(usize, Share)> {
+    let centres: Vec<DVec2> = over
+        .iter()
+        .map(|&t| {
+            let c = &tracks[t].cells;
+            let sum = c.iter().fold(DVec2::ZERO, |s, &(x, y)| s + DVec2::new(f64::from(x), f64::from(y)));
+            (sum / c.len().max(1) as f64 + 0.5) * cell_m
+        })
+        .collect();
+    let mut members: Vec<Vec<u32>> = vec![Vec::new(); over.len()];
+    for (i, &p) in pts.iter().enumerate() {
+        let c = cell_of(p, cell_m);
+        let holders: Vec<usize> = (0..over.len()).filter(|&j| tracks[over[j]].cells.contains(&c)).collect();
+        let j = match holders[..] {
+            [j] => j,
+            _ => (0..over.len())
+                .min_by(|&a, &b| centres[a].distance(p.truncate()).total_cmp(&centres[b].distance(p.truncate())))
+                .unwrap_or(0),
+        };
+        members[j].push(i as u32);
+    }
+    over.iter()
+        .zip(members)
+        .filter(|(_, m)| !m.is_empty())
+        .map(|(&t, m)| (t, Share { part: pid, members: Some(m) }))
+        .collect()
+}
+
+/// The share of the smaller footprint that the other covers, each cell of `b` grown by one.
+fn overlap_share(a: &HashSet<(i32, i32)>, b: &HashSet<(i32, i32)>) -> f64 {
+    let grown = |c: &(i32, i32)| (-1..=1).any(|dx| (-1..=1).any(|dy| b.contains(&(c.0 + dx, c.1 + dy))));
+    let hit = a.iter().filter(|c| grown(c)).count();
+    hit as f64 / a.len().min(b.len()).max(1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::estimate::estimate_scene;
+    use crate::robot::superquadric::{surface_distance, Superquadric};
+    use crate::robot::synthetic::{demo_scene, look_at, render_cloud, table1, SyntheticScene};
+    use glam::DQuat;
+
+    /// The demo table with sugar1 mostly behind cereal1, seen from the demo's eye turned by
+    /// `deg` about the vertical through the table's middle.
+    fn hidden_sugar(deg: f64) -> SyntheticScene {
+        let mut s = demo_scene();
+        let h = s.table_height_m;
+        let (a, e) = table1("cereal1").expect("cereal1");
+        s.objects[0] = Superquadric::upright(a, e, DVec3::new(0.85, 0.0, h + a[2]), std::f64::consts::FRAC_PI_2);
+        let (a, e) = table1("sugar1").expect("sugar1");
+        s.objects[1] = Superquadric::upright(a, e, DVec3::new(1.0, 0.12, h + a[2]), 0.3);
+        let target = DVec3::new(0.85, 0.03, h);
+        let eye = DVec3::new(0.1, 0.0, 1.25);
+        let turned = target + DQuat::from_rotation_z(deg.to_radians()) * (eye - target);
+        s.base_from_camera = look_at(turned, target).expect("pose");
+        s
+    }
+
+    fn error_of(est: &SceneEstimate, truth: &Superquadric) -> f64 {
+        est.nearest(truth.center_m).map_or(f64::INFINITY, |e| surface_distance(&e.superquadric, truth, 1500))
+    }
+
+    fn fused(order: &[(f64, i64)]) -> (Fusion, SceneEstimate) {
+        let mut f = Fusion::new(FusionOptions::default()).expect("options");
+        for &(deg, stamp) in order {
+            let cloud = render_cloud(&hidden_sugar(deg), stamp as u64).expect("cloud");
+            f.add_view(stamp, cloud, &|| 0.0).expect("view");
+        }
+        let est = f.estimate_in(1).expect("first view held");
+        (f, est)
+    }
+
+    #[test]
+    fn one_view_fused_is_the_single_view_estimate() {
+        let cloud = render_cloud(&hidden_sugar(0.0), 1).expect("cloud");
+        let single = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
+        let (_, est) = fused(&[(0.0, 1)]);
+        assert_eq!(single.objects.len(), est.objects.len());
+        for (a, b) in single.objects.iter().zip(&est.objects) {
+            assert_eq!(a.superquadric, b.superquadric);
+            assert_eq!(a.indices, b.indices);
+        }
+    }
+
+    #[test]
+    fn turned_views_refine_the_hidden_object_and_order_does_not_matter() {
+        let scene = hidden_sugar(0.0);
+        let sugar = scene.objects[1];
+        let (_, one) = fused(&[(0.0, 1)]);
+        let (f, three) = fused(&[(0.0, 1), (-25.0, 2), (25.0, 3)]);
+        let (e1, e3) = (error_of(&one, &sugar), error_of(&three, &sugar));
+        eprintln!("hidden sugar: {:.2} mm in one view, {:.2} mm in three", e1 * 1e3, e3 * 1e3);
+        assert!(e3 < 0.6 * e1, "hidden sugar: {:.1} mm in one view, {:.1} mm in three", e1 * 1e3, e3 * 1e3);
+        // Every object still found, none twice.
+        assert_eq!(three.objects.len(), scene.objects.len(), "{:?}", f.views_per_object());
+        for o in &scene.objects {
+            let e = error_of(&three, o);
+            assert!(e < 0.006, "{:.1} mm for {o:?}", e * 1e3);
+        }
+        let (_, shuffled) = fused(&[(25.0, 3), (0.0, 1), (-25.0, 2)]);
+        assert_eq!(three.objects.len(), shuffled.objects.len());
+        for (a, b) in three.objects.iter().zip(&shuffled.objects) {
+            assert_eq!(a.superquadric, b.superquadric);
+            assert_eq!(a.indices, b.indices);
+        }
+    }
+
+    #[test]
+    fn views_beyond_the_limit_drop_the_oldest_and_bad_options_are_errors() {
+        let opts = FusionOptions { max_views: 2, ..FusionOptions::default() };
+        let mut f = Fusion::new(opts).expect("options");
+        for (deg, stamp) in [(0.0, 1), (-25.0, 2), (25.0, 3)] {
+            let folded = f.add_view(stamp, render_cloud(&hidden_sugar(deg), 7).expect("cloud"), &|| 0.0).expect("view");
+            assert_eq!(folded.rebuilt, stamp == 3);
+        }
+        assert_eq!(f.stamps_ns(), vec![2, 3]);
+        assert!(f.estimate_in(1).is_none());
+        assert!(matches!(
+            Fusion::new(FusionOptions { max_views: 0, ..FusionOptions::default() }),
+            Err(Error::BadOption { name: "max_views", .. })
+        ));
+    }
+}
