@@ -139,6 +139,32 @@ pub struct Args {
     /// not wait up to a frame for the pose after a gaze sample (docs/BENCHMARKS.md, "Live").
     #[arg(long, requires = "wearer")]
     pub pose_at_gaze: bool,
+    /// Robot views per log: the scene's own and `N - 1` more, 1 s apart, from the robot turned
+    /// round the table by up to `--head-sweep` degrees either side (its camera pose on /tf per
+    /// view; `estimate --views` fuses them).
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=16))]
+    pub views: usize,
+    /// See `--views`, degrees.
+    #[arg(long, default_value_t = 20.0)]
+    pub head_sweep: f64,
+}
+
+/// The robot's extra views of `scene` (`--views`, `--head-sweep`), after `stamp_ns` 1 s apart.
+fn robot_views(l: &mut Loaded, scene: &Scene, args: &Args) -> Result<Vec<gazepick_sim::views::SceneView>> {
+    if args.views <= 1 {
+        return Ok(Vec::new());
+    }
+    if !(args.head_sweep.is_finite() && (0.0..=90.0).contains(&args.head_sweep)) {
+        bail!("--head-sweep {}: must be 0-90 degrees", args.head_sweep);
+    }
+    let poses = gazepick_sim::views::sweep_poses(&scene.layout, args.head_sweep, args.views)
+        .context("the robot camera does not look down at the table: no views round it")?;
+    let mut views = Vec::new();
+    for (k, pose) in poses.into_iter().enumerate().skip(1) {
+        let mut rng = gazepick_sim::views::view_rng(scene.truth.seed, k);
+        views.push(l.world.render_view(&l.spec, scene, pose, &mut rng)?);
+    }
+    Ok(views)
 }
 
 /// `gazepick dataset` arguments.
@@ -194,6 +220,13 @@ pub fn run(args: &Args) -> Result<()> {
         };
         let mcap = dir.path(format!("{stem}.mcap"));
         let png = dir.path(format!("{stem}.png"));
+        let views = match robot_views(&mut l, &scene, args) {
+            Ok(v) => v,
+            Err(e) => {
+                result = Err(e.context(format!("scene {i}: robot views")));
+                break;
+            }
+        };
         if !no_mcap {
             write_atomic(&mcap, |f| {
                 let mut w = std::io::BufWriter::new(f);
@@ -207,7 +240,15 @@ pub fn run(args: &Args) -> Result<()> {
                         pose_at_gaze: args.pose_at_gaze,
                     })
                     .collect();
-                gazepick_sim::record::write_log(&mut w, &scene, stamp_ns, &logs)?;
+                let views: Vec<gazepick_sim::record::RobotView<'_>> = views
+                    .iter()
+                    .enumerate()
+                    .map(|(k, view)| gazepick_sim::record::RobotView {
+                        stamp_ns: stamp_ns + 1_000_000_000 * (k as i64 + 1),
+                        view,
+                    })
+                    .collect();
+                gazepick_sim::record::write_log_with_views(&mut w, &scene, stamp_ns, &logs, &views)?;
                 w.flush()?;
                 Ok(())
             })?;

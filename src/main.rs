@@ -20,6 +20,7 @@ use gazepick_core::robot::synthetic;
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 mod annotate;
+mod estimate_views;
 mod eval;
 mod eval_identify;
 mod eval_wearer;
@@ -106,6 +107,12 @@ enum Command {
         /// 2 of occlusion200's 800 single objects that it should not (docs/BENCHMARKS.md).
         #[arg(long)]
         split_stacks: bool,
+        /// A log of a robot that moves its head or base: fuse its frames into one estimate
+        /// (`all`, or the first N frames with TF), each frame put in the base frame through its
+        /// own TF; a frame without TF is skipped with a warning. The objects are refitted on the
+        /// points and the free space of every view (`generate --views` writes such logs).
+        #[arg(long, conflicts_with_all = ["at", "pose", "camera_info"])]
+        views: Option<estimate_views::ViewCount>,
         /// Print JSON (the stable interface, see docs/FORMATS.md) instead of a table.
         #[arg(long)]
         json: bool,
@@ -219,9 +226,20 @@ fn run(cli: Cli) -> Result<()> {
             paper,
             no_table_hull,
             split_stacks,
+            views,
             json,
         } => {
             let log = inputs::LogSelect { at_s: at, depth_topic, base_frame };
+            if let Some(count) = views {
+                if !inputs::is_log(&input) {
+                    anyhow::bail!("--views: {} is not a log (.mcap, .bag, .db3 or a rosbag2 folder)", input.display());
+                }
+                let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
+                opts.within_table_hull = !no_table_hull;
+                opts.stacks.enabled = split_stacks;
+                let fused = estimate_views::fuse_log(&input, &log, count, &opts)?;
+                return print_fused(&fused, json);
+            }
             let (cloud, frame) = inputs::load_cloud(&input, camera_info.as_deref(), pose.as_deref(), &log)?;
             let mut opts = if paper { EstimateOptions::paper() } else { EstimateOptions::default() };
             opts.within_table_hull = !no_table_hull;
@@ -320,6 +338,30 @@ pub(crate) fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
 }
 
 /// Run the stage with the process clock.
+/// `estimate --views` output: the estimate's JSON or table with the views used and skipped.
+fn print_fused(fused: &estimate_views::Fused, json: bool) -> Result<()> {
+    if json {
+        let mut v = report::scene_json(&fused.estimate);
+        v["frame"] = serde_json::Value::from(fused.frame.clone());
+        if let Some(objects) = v["objects"].as_array_mut() {
+            for (o, n) in objects.iter_mut().zip(&fused.views_per_object) {
+                o["views"] = serde_json::Value::from(*n);
+            }
+        }
+        v["views"] = serde_json::json!({
+            "used_ns": fused.used_ns,
+            "skipped": fused.skipped,
+            "fold_ms": fused.fold_ms.iter().map(|m| (m * 1e3).round() / 1e3).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("frame: {}", fused.frame);
+        println!("views fused: {} ({} skipped without TF)", fused.used_ns.len(), fused.skipped.len());
+        print!("{}", report::scene_table(&fused.estimate));
+    }
+    Ok(())
+}
+
 pub(crate) fn timed_estimate(cloud: &PointCloud, opts: &EstimateOptions) -> Result<SceneEstimate> {
     let start = Instant::now();
     Ok(estimate_scene_timed(cloud, opts, &|| start.elapsed().as_secs_f64() * 1e3)?)

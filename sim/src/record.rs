@@ -191,6 +191,29 @@ pub fn write_scene<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64) -> Res
 /// Write one scene and the wearer's trials beside it (none, one, or a session's picks one after
 /// the other, each with its own `/gazepick/trial`) as an MCAP log; messages in time order.
 pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses: &[GlassesLog<'_>]) -> Result<()> {
+    write_log_with_views(out, scene, stamp_ns, glasses, &[])
+}
+
+/// More robot views of the scene after its own ([`crate::views`]): each at its stamp, the
+/// camera's pose on `/tf`.
+#[derive(Debug, Clone, Copy)]
+pub struct RobotView<'a> {
+    /// Stamp, ns (after the scene's own and after the previous view's).
+    pub stamp_ns: i64,
+    /// The view.
+    pub view: &'a crate::views::SceneView,
+}
+
+/// [`write_log`] with more robot views: with any, the camera's pose `base_link ->
+/// xtion_rgb_frame` is on `/tf` at every view's stamp (the scene's own first) instead of on
+/// `/tf_static`, as a robot whose head or base moves publishes it.
+pub fn write_log_with_views<W: Write + Seek>(
+    out: W,
+    scene: &Scene,
+    stamp_ns: i64,
+    glasses: &[GlassesLog<'_>],
+    views: &[RobotView<'_>],
+) -> Result<()> {
     let mut w = mcap::WriteOptions::new()
         .profile("ros2")
         .library(concat!("gazepick-sim ", env!("CARGO_PKG_VERSION")))
@@ -228,14 +251,43 @@ pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses:
     let depth = image("16UC1", 2, scene.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect());
     let truth =
         serde_json::to_vec(&scene.truth).map_err(|e| Error::Encode { what: "ground truth", message: e.to_string() })?;
-    let mut messages: Vec<(u64, u16, Vec<u8>)> = vec![
-        (t, tf_ch, tf.encode()),
+    let mut messages: Vec<(u64, u16, Vec<u8>)> = Vec::new();
+    let moving_ch = if views.is_empty() {
+        messages.push((t, tf_ch, tf.encode()));
+        None
+    } else {
+        // The optical frame stays static under the camera body; the body moves.
+        let (body, optical) = (&tf.transforms[0], &tf.transforms[1]);
+        messages.push((t, tf_ch, TfMessage { transforms: vec![optical.clone()] }.encode()));
+        let ch = w.add_channel(tf_schema, topics::TF, "cdr", &none)?;
+        messages.push((t, ch, TfMessage { transforms: vec![body.clone()] }.encode()));
+        Some(ch)
+    };
+    messages.extend([
         (t, rgb_info_ch, info.encode()),
         (t, depth_info_ch, info.encode()),
         (t, rgb_ch, rgb.encode()),
         (t, depth_ch, depth.encode()),
         (t, truth_ch, truth),
-    ];
+    ]);
+    for v in views {
+        let (stamp, tk) = (Time::from_ns(v.stamp_ns), v.stamp_ns.max(0) as u64);
+        let body = v.view.base_from_camera * body_from_optical().inverse();
+        let moved = TfMessage { transforms: vec![transform(BASE_FRAME, CAMERA_FRAME, stamp, &body)] };
+        let at = |mut i: Image| {
+            i.header.stamp = stamp;
+            i.encode()
+        };
+        let mut info = info.clone();
+        info.header.stamp = stamp;
+        messages.extend([
+            (tk, moving_ch.unwrap_or(tf_ch), moved.encode()),
+            (tk, rgb_info_ch, info.encode()),
+            (tk, depth_info_ch, info.encode()),
+            (tk, rgb_ch, at(image("rgb8", 3, v.view.rgb.clone()))),
+            (tk, depth_ch, at(image("16UC1", 2, v.view.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect()))),
+        ]);
+    }
     if !glasses.is_empty() {
         let jpeg_schema =
             w.add_schema("sensor_msgs/msg/CompressedImage", "ros2msg", ros2::compressed_image_schema().as_bytes())?;
@@ -244,7 +296,10 @@ pub fn write_log<W: Write + Seek>(out: W, scene: &Scene, stamp_ns: i64, glasses:
         let info_ch = w.add_channel(info_schema, topics::GLASSES_INFO, "cdr", &none)?;
         let image_ch = w.add_channel(jpeg_schema, topics::GLASSES_IMAGE, "cdr", &none)?;
         let gaze_ch = w.add_channel(gaze_schema, topics::GAZE, "cdr", &none)?;
-        let pose_ch = w.add_channel(tf_schema, topics::TF, "cdr", &none)?;
+        let pose_ch = match moving_ch {
+            Some(ch) => ch,
+            None => w.add_channel(tf_schema, topics::TF, "cdr", &none)?,
+        };
         let trial_ch = w.add_channel(trial_schema, topics::TRIAL, "json", &none)?;
         for g in glasses {
             let trial = g.trial;

@@ -16,6 +16,10 @@ pub struct TfBuffer {
 
 /// How far outside its samples a dynamic transform is still used, ns (beyond: no transform).
 pub const TF_EXTRAPOLATION_NS: i64 = 500_000_000;
+/// The widest gap between two samples of a dynamic transform that is interpolated, ns: across a
+/// wider one (a head that moved while its TF was lost) a stamp has no transform unless it lies
+/// within [`TF_EXTRAPOLATION_NS`] of one side.
+pub const TF_MAX_GAP_NS: i64 = 500_000_000;
 
 impl TfBuffer {
     /// Add `parent_from_child` (static: valid at all times).
@@ -66,14 +70,18 @@ impl TfBuffer {
         let v = self.dynamic.get(child)?;
         let i = v.partition_point(|s| s.0 <= stamp_ns);
         match (i.checked_sub(1).and_then(|j| v.get(j)), v.get(i)) {
-            (Some(a), Some(b)) if a.1 == b.1 && b.0 > a.0 => {
+            (Some(a), Some(b)) if a.1 == b.1 && b.0 > a.0 && b.0 - a.0 <= TF_MAX_GAP_NS => {
                 let s = (stamp_ns - a.0) as f64 / (b.0 - a.0) as f64;
                 let (qa, qb) = (DQuat::from_mat3(&a.2.matrix3), DQuat::from_mat3(&b.2.matrix3));
                 let t = a.2.translation.lerp(b.2.translation, s);
                 Some((a.1.clone(), DAffine3::from_rotation_translation(qa.slerp(qb, s).normalize(), t)))
             }
-            (Some(a), _) if stamp_ns - a.0 <= TF_EXTRAPOLATION_NS => Some((a.1.clone(), a.2)),
-            (None, Some(b)) if b.0 - stamp_ns <= TF_EXTRAPOLATION_NS => Some((b.1.clone(), b.2)),
+            (Some(a), b)
+                if stamp_ns - a.0 <= TF_EXTRAPOLATION_NS && b.is_none_or(|b| b.0 - stamp_ns >= stamp_ns - a.0) =>
+            {
+                Some((a.1.clone(), a.2))
+            }
+            (_, Some(b)) if b.0 - stamp_ns <= TF_EXTRAPOLATION_NS => Some((b.1.clone(), b.2)),
             _ => None,
         }
     }
@@ -187,5 +195,21 @@ mod tests {
         assert!(tf.covers("elsewhere", 1_000), "no transform of it: nothing to wait for");
         tf.insert("base", "head", 200, DAffine3::IDENTITY, false);
         assert!(tf.covers("camera", 150));
+    }
+
+    #[test]
+    fn a_wide_gap_is_not_interpolated_across() {
+        let at = |x: f64| DAffine3::from_translation(glam::DVec3::new(x, 0.0, 0.0));
+        let s = 1_000_000_000;
+        let mut tf = TfBuffer::default();
+        tf.insert("base", "head", 0, at(0.0), false);
+        tf.insert("base", "head", s / 10, at(1.0), false);
+        tf.insert("base", "head", 3 * s, at(3.0), false);
+        let x = |t: i64| tf.lookup("base", "head", t).map(|a| a.translation.x);
+        assert_eq!(x(s / 20), Some(0.5), "samples 0.1 s apart: interpolated");
+        // 2.9 s between the samples: held within 0.5 s of the nearer one, else none.
+        assert_eq!(x(s / 10 + s / 5), Some(1.0));
+        assert_eq!(x(3 * s - s / 5), Some(3.0));
+        assert_eq!(x(3 * s / 2), None, "1.4 s from either sample");
     }
 }
