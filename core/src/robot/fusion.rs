@@ -70,6 +70,8 @@ struct Track {
     cells: HashSet<(i32, i32)>,
     /// Height of its support above the table (a stack's upper part), m.
     base_m: f64,
+    /// Height of its highest point, m.
+    top_m: f64,
     /// The track it stands on.
     below: Option<usize>,
     /// Its last fit (plane frame), `None` when degenerate.
@@ -154,12 +156,17 @@ impl Fusion {
     /// too). A view with a stamp already held replaces it. Errors: the first view has no valid
     /// points or no plane (later views without points add nothing).
     pub fn add_view(&mut self, stamp_ns: i64, cloud: PointCloud, now_ms: &dyn Fn() -> f64) -> Result<Folded> {
+        self.insert(View { stamp_ns, cloud, parts: None }, now_ms)
+    }
+
+    fn insert(&mut self, view: View, now_ms: &dyn Fn() -> f64) -> Result<Folded> {
+        let stamp_ns = view.stamp_ns;
         let t0 = now_ms();
         let held = !self.views.is_empty();
         let newest = self.views.last().is_none_or(|v| v.stamp_ns < stamp_ns);
         self.views.retain(|v| v.stamp_ns != stamp_ns);
         let at = self.views.partition_point(|v| v.stamp_ns < stamp_ns);
-        self.views.insert(at, View { stamp_ns, cloud, parts: None });
+        self.views.insert(at, view);
         let mut rebuilt = !newest;
         if self.views.len() > self.opts.max_views {
             self.views.remove(0);
@@ -235,8 +242,16 @@ impl Fusion {
             if cells.is_empty() {
                 continue;
             }
-            let over: Vec<usize> =
-                (0..earlier).filter(|&t| overlap_share(&cells, &self.tracks[t].cells) >= self.opts.min_share).collect();
+            // One level of a stack is the track of that level: the footprints of a jar and the
+            // box it stands on overlap, their heights do not.
+            let (lo, hi) = height_span(pts);
+            let over: Vec<usize> = (0..earlier)
+                .filter(|&t| {
+                    let tr = &self.tracks[t];
+                    hi.min(tr.top_m) - lo.max(tr.base_m) >= MIN_HEIGHT_OVERLAP_M
+                        && overlap_share(&cells, &tr.cells) >= self.opts.min_share
+                })
+                .collect();
             let shares: Vec<(usize, Share)> = match over.len() {
                 0 => {
                     let id = self.tracks.len();
@@ -245,6 +260,7 @@ impl Fusion {
                         seen_in: BTreeMap::new(),
                         cells: HashSet::new(),
                         base_m: parts.parts[pid].base_m,
+                        top_m: hi,
                         below: None,
                         fit: None,
                     });
@@ -257,6 +273,8 @@ impl Fusion {
             for (t, share) in shares {
                 let track = &mut self.tracks[t];
                 track.cells.extend(share.members(parts).map(|i| cell_of(pts[i], cell)));
+                let share_pts: Vec<DVec3> = share.members(parts).map(|i| pts[i]).collect();
+                track.top_m = track.top_m.max(height_span(&share_pts).1);
                 track.seen_in.entry(k).or_default().push(share);
                 seen.push(t);
             }
@@ -376,9 +394,24 @@ fn footprint_cells(points: &[DVec3], cell_m: f64) -> HashSet<(i32, i32)> {
     points.iter().map(|&p| cell_of(p, cell_m)).collect()
 }
 
+/// Two heights spans overlap by at least this to be one object's, m.
+const MIN_HEIGHT_OVERLAP_M: f64 = 0.01;
+
+/// The 2nd and 98th percentiles of the points' heights (a few flying pixels aside), m.
+fn height_span(pts: &[DVec3]) -> (f64, f64) {
+    let mut z: Vec<f64> = pts.iter().map(|p| p.z).filter(|z| z.is_finite()).collect();
+    if z.is_empty() {
+        return (0.0, 0.0);
+    }
+    z.sort_by(f64::total_cmp);
+    let at = |q: f64| z[((z.len() - 1) as f64 * q).round() as usize];
+    (at(0.02), at(0.98))
+}
+
 /// A part's points (`pts`) over several tracks (`over`) split between them: each point to the
-/// track whose footprint holds its cell, else (none or several) to the one whose footprint's
-/// centre is nearest. Tracks that get no point are left out.
+/// track whose footprint holds its cell, the highest-based one it stands above when several do
+/// (a stack seen as one part from this view), else to the one whose footprint's centre is
+/// nearest among those it stands above. Tracks that get no point are left out.
 fn split_part(pid: usize, pts: &[DVec3], over: &[usize], tracks: &[Track], cell_m: f64) -> Vec<(usize, Share)> {
     let centres: Vec<DVec2> = over
         .iter()
@@ -391,14 +424,15 @@ fn split_part(pid: usize, pts: &[DVec3], over: &[usize], tracks: &[Track], cell_
     let mut members: Vec<Vec<u32>> = vec![Vec::new(); over.len()];
     for (i, &p) in pts.iter().enumerate() {
         let c = cell_of(p, cell_m);
-        let holders: Vec<usize> = (0..over.len()).filter(|&j| tracks[over[j]].cells.contains(&c)).collect();
-        let j = match holders[..] {
-            [j] => j,
-            _ => (0..over.len())
+        let under = |j: &usize| tracks[over[*j]].base_m <= p.z + 0.005;
+        let highest = |a: &usize, b: &usize| tracks[over[*a]].base_m.total_cmp(&tracks[over[*b]].base_m);
+        let holder = (0..over.len()).filter(under).filter(|&j| tracks[over[j]].cells.contains(&c)).max_by(highest);
+        let j = holder.or_else(|| {
+            (0..over.len())
+                .filter(under)
                 .min_by(|&a, &b| centres[a].distance(p.truncate()).total_cmp(&centres[b].distance(p.truncate())))
-                .unwrap_or(0),
-        };
-        members[j].push(i as u32);
+        });
+        members[j.unwrap_or(0)].push(i as u32);
     }
     over.iter()
         .zip(members)
