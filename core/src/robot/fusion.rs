@@ -189,13 +189,17 @@ impl Fusion {
         }
         let t1 = now_ms();
         let before = self.tracks.len();
-        let seen = if rebuilt {
-            (0..self.views.len()).fold(0, |_, k| self.match_view(k))
-        } else {
-            self.match_view(self.views.len() - 1)
-        };
-        let new = if rebuilt { self.tracks.len() } else { self.tracks.len() - before };
-        self.refit();
+        // Views in stamp order, each matched, every track refitted and duplicates merged, as they
+        // came: a rebuild replays that from the first view, so the state is the one stamp order
+        // gives whatever the order of arrival.
+        let n = self.views.len();
+        let mut seen = 0;
+        for k in if rebuilt { 0 } else { n - 1 }..n {
+            seen = self.match_view(k);
+            self.refit(k + 1);
+            self.merge_duplicates(k + 1);
+        }
+        let new = if rebuilt { self.tracks.len() } else { self.tracks.len().saturating_sub(before) };
         let t2 = now_ms();
         Ok(Folded {
             views: self.views.len(),
@@ -289,33 +293,12 @@ impl Fusion {
         seen.len()
     }
 
-    /// Every track fitted on the points of the views that saw it and the free space of all views.
-    fn refit(&mut self) {
-        let views: Vec<&ViewParts> = self.views.iter().filter_map(|v| v.parts.as_ref()).collect();
-        let opts = &self.opts.estimate;
-        let pfb = self.plane_from_base;
-        let fit_one = |track: &Track| -> Option<ObjectEstimate> {
-            let points: Vec<DVec3> = track
-                .seen_in
-                .iter()
-                .flat_map(|(&k, shares)| {
-                    let v = views[k];
-                    shares.iter().flat_map(move |s| s.members(v).map(move |i| v.points[s.part][i]))
-                })
-                .collect();
-            let own: Vec<Vec<u32>> = (0..views.len())
-                .map(|k| track.seen_in.get(&k).map_or(Vec::new(), |s| s.iter().map(|s| s.part as u32).collect()))
-                .collect();
-            let seen: Vec<(Seen<'_>, &[u32])> = views
-                .iter()
-                .zip(&own)
-                .map(|(v, own)| (Seen { sensor: v.sensor, rays: &v.rays, occluders: &v.occluders }, &own[..]))
-                .collect();
-            let report = fit_part(&points, track.base_m, &seen, opts)?;
-            let mut e = object_estimate(track.id, &[], &report, &pfb);
-            e.points = points.len();
-            Some(e)
-        };
+    /// Every track fitted on the points of the views `..upto` that saw it and the free space of
+    /// all of them.
+    fn refit(&mut self, upto: usize) {
+        let views: Vec<&ViewParts> = self.views[..upto].iter().filter_map(|v| v.parts.as_ref()).collect();
+        let (opts, pfb) = (&self.opts.estimate, self.plane_from_base);
+        let fit_one = |track: &Track| fit_track(track, &views, opts, &pfb);
         #[cfg(feature = "parallel")]
         let fits: Vec<Option<ObjectEstimate>> = {
             use rayon::prelude::*;
@@ -325,6 +308,46 @@ impl Fusion {
         let fits: Vec<Option<ObjectEstimate>> = self.tracks.iter().map(fit_one).collect();
         for (t, f) in self.tracks.iter_mut().zip(fits) {
             t.fit = f;
+        }
+    }
+
+    /// Tracks that are one object merged (each refitted): one's fitted centre inside the other's
+    /// fitted shape, which two objects on a table never are (an object seen in two pieces past
+    /// an occluder in one view, whole in the next, had its points split between the pieces).
+    fn merge_duplicates(&mut self, upto: usize) {
+        loop {
+            let inside = |a: &Track, b: &Track| match (&a.fit, &b.fit) {
+                (Some(fa), Some(fb)) => {
+                    fa.superquadric_in_plane.inside_outside(fb.superquadric_in_plane.center_m) < 1.0
+                }
+                _ => false,
+            };
+            let n = self.tracks.len();
+            let pair = (0..n)
+                .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
+                .find(|&(a, b)| inside(&self.tracks[a], &self.tracks[b]) || inside(&self.tracks[b], &self.tracks[a]));
+            let Some((a, b)) = pair else { return };
+            let gone = self.tracks.remove(b);
+            let keep = &mut self.tracks[a];
+            for (k, shares) in gone.seen_in {
+                let held = keep.seen_in.entry(k).or_default();
+                for share in shares {
+                    merge_share(held, share);
+                }
+            }
+            keep.cells.extend(gone.cells);
+            keep.top_m = keep.top_m.max(gone.top_m);
+            keep.base_m = keep.base_m.min(gone.base_m);
+            for (i, t) in self.tracks.iter_mut().enumerate() {
+                t.id = i;
+                t.below = t.below.and_then(|x| match x.cmp(&b) {
+                    std::cmp::Ordering::Less => Some(x),
+                    std::cmp::Ordering::Equal => (a != i).then_some(a),
+                    std::cmp::Ordering::Greater => Some(x - 1),
+                });
+            }
+            let views: Vec<&ViewParts> = self.views[..upto].iter().filter_map(|v| v.parts.as_ref()).collect();
+            self.tracks[a].fit = fit_track(&self.tracks[a], &views, &self.opts.estimate, &self.plane_from_base);
         }
     }
 
@@ -365,6 +388,50 @@ impl Fusion {
     pub fn views_per_object(&self) -> Vec<usize> {
         self.tracks.iter().filter(|t| t.fit.is_some()).map(|t| t.seen_in.len()).collect()
     }
+}
+
+/// One track fitted on the points of the views that saw it (`views`: in stamp order) and the free
+/// space of all of them.
+fn fit_track(track: &Track, views: &[&ViewParts], opts: &EstimateOptions, pfb: &DAffine3) -> Option<ObjectEstimate> {
+    let points: Vec<DVec3> = track
+        .seen_in
+        .iter()
+        .filter(|(&k, _)| k < views.len())
+        .flat_map(|(&k, shares)| {
+            let v = views[k];
+            shares.iter().flat_map(move |s| s.members(v).map(move |i| v.points[s.part][i]))
+        })
+        .collect();
+    let own: Vec<Vec<u32>> = (0..views.len())
+        .map(|k| track.seen_in.get(&k).map_or(Vec::new(), |s| s.iter().map(|s| s.part as u32).collect()))
+        .collect();
+    let seen: Vec<(Seen<'_>, &[u32])> = views
+        .iter()
+        .zip(&own)
+        .map(|(v, own)| (Seen { sensor: v.sensor, rays: &v.rays, occluders: &v.occluders }, &own[..]))
+        .collect();
+    let report = fit_part(&points, track.base_m, &seen, opts)?;
+    let mut e = object_estimate(track.id, &[], &report, pfb);
+    e.points = points.len();
+    Some(e)
+}
+
+/// `share` added to a view's shares of one track: with another share of the same part, the
+/// union of their points.
+fn merge_share(held: &mut Vec<Share>, share: Share) {
+    let Some(same) = held.iter_mut().find(|h| h.part == share.part) else {
+        held.push(share);
+        return;
+    };
+    same.members = match (same.members.take(), share.members) {
+        (Some(mut a), Some(b)) => {
+            a.extend(b);
+            a.sort_unstable();
+            a.dedup();
+            Some(a)
+        }
+        _ => None,
+    };
 }
 
 /// One view segmented in the fused plane frame.
