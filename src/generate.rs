@@ -154,9 +154,6 @@ fn robot_views(l: &mut Loaded, scene: &Scene, args: &Args) -> Result<Vec<gazepic
     if args.views <= 1 {
         return Ok(Vec::new());
     }
-    if !(args.head_sweep.is_finite() && (0.0..=90.0).contains(&args.head_sweep)) {
-        bail!("--head-sweep {}: must be 0-90 degrees", args.head_sweep);
-    }
     let poses = gazepick_sim::views::sweep_poses(&scene.layout, args.head_sweep, args.views)
         .context("the robot camera does not look down at the table: no views round it")?;
     let mut views = Vec::new();
@@ -175,6 +172,9 @@ pub struct DatasetArgs {
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    if !(args.head_sweep.is_finite() && (0.0..=90.0).contains(&args.head_sweep)) {
+        bail!("--head-sweep {}: must be 0-90 degrees", args.head_sweep);
+    }
     let RunArgs { spec, catalog, seed, count, out, shard, overwrite } = &args.run;
     let (out, no_mcap, shard) = (out.as_path(), args.no_mcap, shard.as_deref());
     let mut l = load(spec.as_deref(), catalog.as_deref())?;

@@ -115,3 +115,18 @@ fn turned_views_refine_occluded_objects_and_a_view_without_tf_is_skipped() {
     assert!(err.contains("2000000000 ns") && err.contains("skipped"), "{err}");
     assert_eq!(v["views"]["skipped"].as_array().map(Vec::len), Some(1));
 }
+
+#[test]
+fn views_on_what_is_not_a_log_and_sweeps_out_of_range_are_refused() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let pcd = dir.path().join("cloud.pcd");
+    std::fs::write(&pcd, b"# not read").expect("write");
+    common::fails_with(&["estimate", s(&pcd), "--views", "all"], &["--views", "cloud.pcd", "is not a log"]);
+    common::fails_with(
+        &["generate", "--count", "1", "--views", "3", "--head-sweep", "200", "--out", s(&dir.path().join("g"))],
+        &["--head-sweep 200", "0-90 degrees"],
+    );
+    let out = gazepick(&["estimate", s(&pcd), "--views", "0"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("1-64") && !err.contains("panicked"), "{err}");
+}
