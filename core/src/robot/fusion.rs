@@ -163,6 +163,7 @@ impl Fusion {
         let stamp_ns = view.stamp_ns;
         let t0 = now_ms();
         let held = !self.views.is_empty();
+        let first_before = self.views.first().map(|v| v.stamp_ns);
         let newest = self.views.last().is_none_or(|v| v.stamp_ns < stamp_ns);
         self.views.retain(|v| v.stamp_ns != stamp_ns);
         let at = self.views.partition_point(|v| v.stamp_ns < stamp_ns);
@@ -172,7 +173,11 @@ impl Fusion {
             self.views.remove(0);
             rebuilt = true;
         }
-        if rebuilt || self.plane.is_none() {
+        // The plane and every segmentation come from the first view: kept unless it changed.
+        let first_changed = self.views.first().map(|v| v.stamp_ns) != first_before || first_before == Some(stamp_ns);
+        if rebuilt && !first_changed && self.plane.is_some() {
+            self.tracks.clear();
+        } else if rebuilt || self.plane.is_none() {
             if let Err(e) = self.restart() {
                 // The view the plane would come from is not usable: fused without it.
                 self.views.retain(|v| v.stamp_ns != stamp_ns);
