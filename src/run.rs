@@ -107,6 +107,10 @@ pub struct MatchArgs {
     /// same answers, all the work after the trigger (for comparison).
     #[arg(long)]
     pub no_prepare: bool,
+    /// Split clusters of objects standing on each other at their support surface, as
+    /// `estimate --split-stacks` (off by default: docs/BENCHMARKS.md, "Stacks").
+    #[arg(long)]
+    pub split_stacks: bool,
     /// Unsure above this squared embedding distance (default: the embedder's).
     #[arg(long)]
     pub max_distance: Option<f32>,
@@ -207,6 +211,11 @@ impl MatchArgs {
             pick_threshold: self.pick_threshold,
             gaze_offset: if self.no_offset_learning { None } else { RunOptions::default().gaze_offset },
             prepare_frames: !self.no_prepare,
+            estimate: {
+                let mut e = gazepick_core::robot::estimate::EstimateOptions::default();
+                e.stacks.enabled = self.split_stacks;
+                e
+            },
             ..RunOptions::default()
         }
     }
