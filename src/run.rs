@@ -308,6 +308,11 @@ pub struct PipelineArgs {
     /// took here: replays give the same answers on any machine and under any load.
     #[arg(long)]
     pub robot_latency_ms: Option<f64>,
+    /// Fuse the robot frames estimated (one per --robot-period-s), the newest N, each through its
+    /// own TF: a robot that moves refines what it saw, and answers use the refined objects. 1:
+    /// each frame alone.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=gazepick_core::pipeline::MAX_VIEWS as i64))]
+    pub views: u16,
     #[command(flatten)]
     pub matching: MatchArgs,
 }
@@ -331,6 +336,7 @@ impl PipelineArgs {
             robot_delay_ms: self.robot_delay_ms,
             robot_latency_ms: self.robot_latency_ms,
             head_compensation: !self.no_head_compensation,
+            views: usize::from(self.views),
             ..self.matching.run_options(chosen)
         }
     }

@@ -309,7 +309,7 @@ fn a_run_fed_as_live_feeds_it_answers_as_the_log_run() {
             seen += 1;
             if let Some((job, at)) = in_flight.take() {
                 if seen >= at + late_by {
-                    run.add_estimated(job.run(&model, &clock), &mut ())?;
+                    run.add_estimated(job.run(&model, None, &clock), &mut ())?;
                 } else {
                     in_flight = Some((job, at));
                 }
@@ -322,7 +322,7 @@ fn a_run_fed_as_live_feeds_it_answers_as_the_log_run() {
         })
         .expect("stream");
         if let Some((job, _)) = in_flight {
-            run.add_estimated(job.run(&model, &clock), &mut ()).expect("last estimate");
+            run.add_estimated(job.run(&model, None, &clock), &mut ()).expect("last estimate");
         }
         assert_eq!(run.superseded(), 0, "a 2 s robot period leaves nothing to supersede");
         let report = run.finish(&mut ()).expect("finish").report;

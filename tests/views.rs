@@ -12,13 +12,14 @@ use common::{gazepick, rewrite, s, stdout_json};
 
 const SCENES: usize = 6;
 
-/// `SCENES` occlusion200 scenes on the test seeds, 3 views over +-20 degrees each.
-fn logs(name: &str) -> PathBuf {
+/// `count` occlusion200 scenes on the test seeds, 3 views over +-20 degrees each, with `extra`
+/// flags.
+fn logs(name: &str, count: usize, extra: &[&str]) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&dir);
     let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/occlusion200.toml");
-    let count = SCENES.to_string();
-    let out = gazepick(&[
+    let count = count.to_string();
+    let mut args = vec![
         "generate",
         "--spec",
         s(&spec),
@@ -32,7 +33,9 @@ fn logs(name: &str) -> PathBuf {
         "20",
         "--out",
         s(&dir),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let out = gazepick(&args);
     assert!(out.status.success(), "generate failed: {}", String::from_utf8_lossy(&out.stderr));
     dir
 }
@@ -61,13 +64,15 @@ fn centre_error(est: &Value, c: glam::DVec3) -> f64 {
         .as_array()
         .expect("objects")
         .iter()
-        .map(|o| xyz(&o["center_m"]).distance(c))
+        // `estimate --json`'s objects, or a run's estimates' (the superquadric whole).
+        .map(|o| if o["center_m"].is_null() { &o["superquadric"]["center_m"] } else { &o["center_m"] })
+        .map(|centre| xyz(centre).distance(c))
         .fold(f64::INFINITY, f64::min)
 }
 
 #[test]
 fn turned_views_refine_occluded_objects_and_a_view_without_tf_is_skipped() {
-    let dir = logs("views_logs");
+    let dir = logs("views_logs", SCENES, &[]);
     let (mut single, mut fused, mut occluded) = (0.0, 0.0, 0);
     for i in 0..SCENES {
         let log = dir.join(format!("scene_{i:05}.mcap"));
@@ -114,6 +119,62 @@ fn turned_views_refine_occluded_objects_and_a_view_without_tf_is_skipped() {
     assert_eq!(v["views"]["used_ns"], serde_json::json!([1_000_000_000i64, 3_000_000_000i64]), "{err}");
     assert!(err.contains("2000000000 ns") && err.contains("skipped"), "{err}");
     assert_eq!(v["views"]["skipped"].as_array().map(Vec::len), Some(1));
+}
+
+/// The centre errors (m) of the objects less than 70 % visible in the first view, in `est`.
+fn occluded_errors(truth: &[(glam::DVec3, f64)], est: &Value) -> Vec<f64> {
+    truth.iter().filter(|(_, visible)| *visible < 0.7).map(|(c, _)| centre_error(est, *c).min(0.05)).collect()
+}
+
+#[test]
+fn run_fuses_the_views_and_answers_with_the_newest_fused_estimate() {
+    let dir = logs("views_run_logs", SCENES, &["--wearer", "--frame-step", "6"]);
+    let run = |log: &Path, views: &str| {
+        let flags = ["--robot-period-s", "0.5", "--robot-latency-ms", "1", "--json", "--views", views];
+        stdout_json(&gazepick(&[&["run", s(log)][..], &flags].concat()))
+    };
+    let (mut single, mut fused, mut on_fused) = (Vec::new(), Vec::new(), 0);
+    for i in 0..SCENES {
+        let log = dir.join(format!("scene_{i:05}.mcap"));
+        let (one, three) = (run(&log, "1"), run(&log, "3"));
+        let estimates = three["estimates"].as_array().expect("estimates");
+        let views: Vec<u64> = estimates.iter().filter_map(|e| e["views"].as_u64()).collect();
+        assert_eq!(views, [1, 2, 3], "scene {i}: views per estimate");
+        for a in three["answers"].as_array().expect("answers") {
+            let trigger_ns = a["trigger"]["stamp_ns"].as_i64().expect("trigger");
+            // The newest estimate ready at the trigger, or a newer one.
+            let newest_ready = estimates
+                .iter()
+                .filter(|e| e["ready_ns"].as_i64().is_some_and(|r| r <= trigger_ns))
+                .filter_map(|e| e["stamp_ns"].as_i64())
+                .max();
+            let used_ns = a["estimate_stamp_ns"].as_i64().expect("estimate stamp");
+            assert!(
+                newest_ready.is_some_and(|n| used_ns >= n),
+                "scene {i}: answered on {used_ns}, {newest_ready:?} ready"
+            );
+            let used = estimates.iter().find(|e| e["stamp_ns"].as_i64() == Some(used_ns)).expect("used estimate");
+            on_fused += usize::from(used["views"].as_u64() > Some(1));
+            if let Some(id) = a["object"]["id"].as_u64() {
+                let objects = used["objects"].as_array().expect("objects");
+                let o = objects.iter().find(|o| o["id"].as_u64() == Some(id)).expect("the answer's object");
+                assert_eq!(o["superquadric"], a["object"]["superquadric"], "scene {i}: the answer's object");
+            }
+        }
+        let t = truth(&log);
+        let last = |r: &Value| r["estimates"].as_array().and_then(|e| e.last()).cloned().expect("an estimate");
+        single.extend(occluded_errors(&t, &last(&one)));
+        fused.extend(occluded_errors(&t, &last(&three)));
+    }
+    assert!(on_fused > 0, "no answer used a fused estimate");
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    eprintln!(
+        "run, {} occluded objects' centre error in the last frame: {:.1} mm alone, {:.1} mm fused; {on_fused} answers on fused estimates",
+        fused.len(),
+        mean(&single) * 1e3,
+        mean(&fused) * 1e3
+    );
+    assert!(fused.len() >= 2 && mean(&fused) < 0.8 * mean(&single), "{single:?} alone, {fused:?} fused");
 }
 
 #[test]

@@ -48,6 +48,8 @@ impl Estimator {
     ) {
         lower_priority();
         let (lock, ready) = &*self.slot;
+        // The views fused so far: the jobs' options are the run's, made once.
+        let mut fusion: Option<Option<gazepick_core::robot::fusion::Fusion>> = None;
         loop {
             let job = {
                 let mut s = lock.lock().unwrap_or_else(PoisonError::into_inner);
@@ -59,7 +61,14 @@ impl Estimator {
                     None => return,
                 }
             };
-            done(job.run(embedder, clock));
+            let fused = match &mut fusion {
+                Some(f) => Ok(f),
+                None => gazepick_core::pipeline::fusion_for(&job.opts).map(|f| fusion.insert(f)),
+            };
+            match fused {
+                Ok(f) => done(job.run(embedder, f.as_mut(), clock)),
+                Err(e) => done(Err(e)),
+            }
         }
     }
 }

@@ -6,6 +6,7 @@
 
 use super::*;
 use crate::matching::embed::Embedding;
+use crate::robot::fusion::Fusion;
 use crate::robot::project::RobotCrop;
 use crate::session::embed_robot_crops;
 
@@ -80,9 +81,15 @@ impl EstimateJob {
         self.frame.stamp_ns
     }
 
-    /// Depth to superquadrics, masks, and the crops embedded with `embedder` (the session's).
-    pub fn run(&self, embedder: &dyn Embedder, clock: &dyn Fn() -> f64) -> Result<Estimated> {
-        let (mut rec, image, warning) = estimate_frame(&self.frame, &self.input, &self.opts, clock)?;
+    /// Depth to superquadrics (folded into `fusion` when the run fuses views: [`fusion_for`]),
+    /// masks, and the crops embedded with `embedder` (the session's).
+    pub fn run(
+        &self,
+        embedder: &dyn Embedder,
+        fusion: Option<&mut Fusion>,
+        clock: &dyn Fn() -> f64,
+    ) -> Result<Estimated> {
+        let (mut rec, image, warning) = estimate_frame(&self.frame, &self.input, &self.opts, fusion, clock)?;
         let prepared = prepare_estimate(&mut rec, &image, embedder, self.opts.variant, clock)?;
         Ok(Estimated { rec, image, prepared, warning })
     }

@@ -14,7 +14,7 @@ use glam::{DAffine3, DQuat};
 use serde::Serialize;
 
 use crate::base::camera::CameraModel;
-use crate::base::cloud::cloud_from_depth;
+use crate::base::cloud::{cloud_from_depth, PointCloud};
 use crate::base::gaze::GazeSample;
 use crate::base::image::RgbImage;
 use crate::glasses::calibration::{GazeOffset, OffsetOptions};
@@ -28,6 +28,7 @@ use crate::matching::identify::IdentifyOptions;
 use crate::robot::background::table_colour_model;
 use crate::robot::background::TableColourModel;
 use crate::robot::estimate::{estimate_scene_timed, EstimateOptions, ObjectEstimate, SceneEstimate};
+use crate::robot::fusion::{Fusion, FusionOptions};
 use crate::robot::project::{
     depth_in_camera, depth_in_same_camera, estimate_masks, robot_crops, MaskOptions, ObjectMask,
 };
@@ -82,6 +83,10 @@ pub struct RunOptions {
     /// Work on the frames of a fixation in progress ahead of its trigger ([`FramePrep`]): the
     /// same answers, less time from trigger to answer.
     pub prepare_frames: bool,
+    /// Fuse the robot frames estimated, the newest this many, into one estimate
+    /// ([`crate::robot::fusion`]; each frame through its own TF): a robot that moves refines the
+    /// objects it saw before. 1: each frame estimated alone.
+    pub views: usize,
 }
 
 impl RunOptions {
@@ -113,6 +118,7 @@ impl Default for RunOptions {
             glasses_background: false,
             localize: None,
             prepare_frames: true,
+            views: 1,
         }
     }
 }
@@ -140,6 +146,8 @@ pub struct EstimateRecord {
     pub camera_frame: String,
     /// The masks (boxes, pixel counts).
     pub masks: Vec<ObjectMask>,
+    /// Robot views fused into it ([`RunOptions::views`]; 1: this frame alone).
+    pub views: usize,
     /// The estimate (planes, clusters, fits).
     #[serde(skip)]
     pub estimate: Option<SceneEstimate>,
@@ -253,11 +261,12 @@ pub fn robot_estimates(
     check_robot_options(opts)?;
     let (mut out, mut images, mut warnings) = (Vec::new(), Vec::new(), Vec::new());
     let mut period = RobotPeriod::new(opts.robot_period_s);
+    let mut fusion = fusion_for(opts)?;
     for f in frames {
         if !period.keep(f.stamp_ns) {
             continue;
         }
-        let (rec, image, warning) = estimate_frame(f, input, opts, clock)?;
+        let (rec, image, warning) = estimate_frame(f, input, opts, fusion.as_mut(), clock)?;
         warnings.extend(warning);
         out.push(rec);
         images.push(image);
@@ -306,7 +315,26 @@ fn check_robot_options(opts: &RunOptions) -> Result<()> {
             message: "must be a number >= 0",
         });
     }
+    if !(1..=MAX_VIEWS).contains(&opts.views) {
+        return Err(Error::BadOption {
+            name: "views",
+            value: opts.views.to_string(),
+            message: "must be 1-64 (1: each robot frame alone)",
+        });
+    }
     Ok(())
+}
+
+/// The most robot views [`RunOptions::views`] fuses (each held is a depth frame's cloud).
+pub const MAX_VIEWS: usize = 64;
+
+/// The fusion [`RunOptions::views`] asks for: `None` for frames estimated alone.
+pub fn fusion_for(opts: &RunOptions) -> Result<Option<Fusion>> {
+    if opts.views <= 1 {
+        return Ok(None);
+    }
+    let fusion_opts = FusionOptions { estimate: opts.estimate.clone(), max_views: opts.views, ..Default::default() };
+    Fusion::new(fusion_opts).map(Some)
 }
 
 /// Which robot frames are estimated: the first, then each at least the period after the last
@@ -335,11 +363,14 @@ impl RobotPeriod {
 
 /// One robot frame estimated: superquadrics in the base frame (the camera frame without TF, with
 /// a warning), masks in the colour image, the table colour model when `opts` uses it; the
-/// record, the colour image and the warning.
+/// record, the colour image and the warning. With `fusion` ([`fusion_for`]) the frame is folded
+/// into the views before it and the estimate is the fused one, cut in this frame's image; a
+/// frame without TF is estimated alone, never fused with a wrong pose.
 pub fn estimate_frame(
     f: &RobotFrame,
     input: &str,
     opts: &RunOptions,
+    fusion: Option<&mut Fusion>,
     clock: &dyn Fn() -> f64,
 ) -> Result<(EstimateRecord, RgbImage, Option<String>)> {
     let base_frame = &opts.log.base_frame;
@@ -352,13 +383,14 @@ pub fn estimate_frame(
             ),
         )
     })?;
-    let (base_from_camera, frame, warning) = match f.base_from_camera {
+    let fused = if fusion.is_some() { ", estimated alone (not fused with the other views)" } else { "" };
+    let (base_from_camera, frame, mut warning) = match f.base_from_camera {
         Some(t) => (t, base_frame.clone(), None),
         None => (
             DAffine3::IDENTITY,
             f.frame_id.clone(),
             Some(format!(
-                "{input}: no TF from {:?} to {:?} at {} ns; superquadrics are reported in the camera frame",
+                "{input}: no TF from {:?} to {:?} at {} ns{fused}; superquadrics are reported in the camera frame",
                 f.frame_id, base_frame, f.stamp_ns
             )),
         ),
@@ -366,17 +398,18 @@ pub fn estimate_frame(
     let t0 = clock();
     let cloud = cloud_from_depth(&f.depth, &f.camera, &base_from_camera)
         .map_err(context(format!("{input}: depth at {} ns on {}", f.stamp_ns, f.topic)))?;
-    let est = estimate_scene_timed(&cloud, &opts.estimate, clock)
-        .map_err(context(format!("{input}: estimating the robot frame at {} ns on {}", f.stamp_ns, f.topic)))?;
+    let fusion = fusion.filter(|_| f.base_from_camera.is_some());
+    let (est, cloud, views) = estimate_cloud(f, cloud, input, opts, fusion, &mut warning, clock)?;
+    let cloud = &*cloud;
     let t1 = clock();
     let (rgb_camera, base_from_rgb) = rgb_camera(f, rgb, &base_from_camera, input)?;
     let camera_from_input = base_from_rgb.inverse();
     // Registered (the colour image is the depth camera's): pixel for pixel, no reprojection.
     let registered = rgb_camera == f.camera && base_from_rgb == base_from_camera;
     let depth = if registered {
-        depth_in_same_camera(&est, &cloud, &rgb_camera)?
+        depth_in_same_camera(&est, cloud, &rgb_camera)?
     } else {
-        depth_in_camera(&est, &cloud, &rgb_camera, &camera_from_input)
+        depth_in_camera(&est, cloud, &rgb_camera, &camera_from_input)
     };
     let masks = estimate_masks(&est, &rgb_camera, &camera_from_input, Some(&depth), &opts.masks)?;
     let image = RgbImage::new(rgb.width, rgb.height, rgb.data.clone())?;
@@ -395,12 +428,47 @@ pub fn estimate_frame(
         frame,
         camera_frame: rgb.header.frame_id.clone(),
         masks,
+        views,
         estimate: Some(est),
         camera: Some(rgb_camera),
         camera_from_frame: camera_from_input,
         background,
     };
     Ok((rec, image, warning))
+}
+
+/// A frame's cloud (in the base frame) estimated: folded into `fusion` and the fused estimate in
+/// this view's numbering, or alone. The estimate, the cloud its indices point into, and the
+/// views it rests on.
+fn estimate_cloud<'f>(
+    f: &RobotFrame,
+    cloud: PointCloud,
+    input: &str,
+    opts: &RunOptions,
+    fusion: Option<&'f mut Fusion>,
+    warning: &mut Option<String>,
+    clock: &dyn Fn() -> f64,
+) -> Result<(SceneEstimate, std::borrow::Cow<'f, PointCloud>, usize)> {
+    let what = || format!("{input}: estimating the robot frame at {} ns on {}", f.stamp_ns, f.topic);
+    if let Some(fusion) = fusion {
+        fusion.add_view(f.stamp_ns, cloud, clock).map_err(context(what()))?;
+        let fusion: &'f Fusion = fusion;
+        // Not held: older than every view held (a full window of newer ones).
+        if let (Some(est), Some(cloud)) = (fusion.estimate_in(f.stamp_ns), fusion.cloud_in(f.stamp_ns)) {
+            return Ok((est, std::borrow::Cow::Borrowed(cloud), fusion.views()));
+        }
+        let cloud = cloud_from_depth(&f.depth, &f.camera, &f.base_from_camera.unwrap_or(DAffine3::IDENTITY))
+            .map_err(context(what()))?;
+        warning.get_or_insert(format!(
+            "{input}: the robot frame at {} ns is older than the {} views fused: estimated alone",
+            f.stamp_ns,
+            fusion.views()
+        ));
+        let est = estimate_scene_timed(&cloud, &opts.estimate, clock).map_err(context(what()))?;
+        return Ok((est, std::borrow::Cow::Owned(cloud), 1));
+    }
+    let est = estimate_scene_timed(&cloud, &opts.estimate, clock).map_err(context(what()))?;
+    Ok((est, std::borrow::Cow::Owned(cloud), 1))
 }
 
 /// The colour camera and its pose (`base_from_rgb`, in the frame `base_from_depth` maps into):

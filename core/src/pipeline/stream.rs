@@ -83,6 +83,8 @@ pub struct LogRun<'e, 'c> {
     due: Option<EstimateJob>,
     in_flight_ns: Option<i64>,
     superseded: u64,
+    /// The robot views fused so far ([`RunOptions::views`]), when estimated here.
+    fusion: Option<Fusion>,
 }
 
 impl std::fmt::Debug for LogRun<'_, '_> {
@@ -102,6 +104,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
         clock: &'c dyn Fn() -> f64,
     ) -> Result<Self> {
         check_robot_options(opts)?;
+        let fusion = fusion_for(opts)?;
         let glasses_begun = glasses.is_some();
         let replayer = match &glasses {
             Some(g) => Replayer::new(input, g.camera, embedder, opts)?,
@@ -131,6 +134,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
             due: None,
             in_flight_ns: None,
             superseded: 0,
+            fusion,
         })
     }
 
@@ -249,7 +253,7 @@ impl<'e, 'c> LogRun<'e, 'c> {
                 self.superseded += u64::from(self.due.is_some());
                 self.due = Some(job);
             } else {
-                let done = job.run(self.embedder, self.clock)?;
+                let done = job.run(self.embedder, self.fusion.as_mut(), self.clock)?;
                 self.take_estimated(done, sink);
             }
         }
@@ -346,9 +350,10 @@ impl<'e, 'c> LogRun<'e, 'c> {
 
     /// The end of the messages: everything still waiting is done; the report.
     pub fn finish(mut self, sink: &mut dyn RunSink) -> Result<Run> {
-        // What is due and not estimated elsewhere is estimated here.
+        // What is due and not estimated elsewhere is estimated here (deferred: not fused with the
+        // views the estimator thread holds).
         if let Some(job) = self.due.take() {
-            let done = job.run(self.embedder, self.clock)?;
+            let done = job.run(self.embedder, self.fusion.as_mut(), self.clock)?;
             self.take_estimated(done, sink);
         }
         self.in_flight_ns = None;

@@ -384,6 +384,11 @@ impl Fusion {
         Some(SceneEstimate { plane, plane_from_input: self.plane_from_base, objects, timing: Timing::default() })
     }
 
+    /// The cloud of the view stamped `stamp_ns` (in the fused frame), when held.
+    pub fn cloud_in(&self, stamp_ns: i64) -> Option<&PointCloud> {
+        self.views.iter().find(|v| v.stamp_ns == stamp_ns).map(|v| &v.cloud)
+    }
+
     /// [`Fusion::estimate_in`] the newest view.
     pub fn estimate(&self) -> Option<SceneEstimate> {
         self.estimate_in(self.views.last()?.stamp_ns)
