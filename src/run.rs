@@ -496,8 +496,9 @@ pub fn run(args: &RunArgs) -> Result<i32> {
     } else {
         let t0 = first_gaze_ns.unwrap_or(0);
         for e in &report.estimates {
+            let fused = if e.views > 1 { format!(" (fused from {} views)", e.views) } else { String::new() };
             println!(
-                "robot frame at {:.3} s: {} objects, {} crops; estimate {:.1} ms, masks {:.1} ms, embeddings {:.1} ms",
+                "robot frame at {:.3} s: {} objects{fused}, {} crops; estimate {:.1} ms, masks {:.1} ms, embeddings {:.1} ms",
                 (e.stamp_ns - t0) as f64 * 1e-9,
                 e.objects.len(),
                 e.crops,

@@ -127,15 +127,26 @@ fn occluded_errors(truth: &[(glam::DVec3, f64)], est: &Value) -> Vec<f64> {
 }
 
 #[test]
-fn run_fuses_the_views_and_answers_with_the_newest_fused_estimate() {
+fn run_and_the_page_fuse_the_views_and_answer_with_the_newest_fused_estimate() {
     let dir = logs("views_run_logs", SCENES, &["--wearer", "--frame-step", "6"]);
     let run = |log: &Path, views: &str| {
         let flags = ["--robot-period-s", "0.5", "--robot-latency-ms", "1", "--json", "--views", views];
         stdout_json(&gazepick(&[&["run", s(log)][..], &flags].concat()))
     };
     let (mut single, mut fused, mut on_fused) = (Vec::new(), Vec::new(), 0);
+    let start = std::time::Instant::now();
+    let mut page = gazepick_web::demo::Demo::new(None, Box::new(move || start.elapsed().as_secs_f64() * 1e3));
+    let mut page_mm = [0.0; 2];
     for i in 0..SCENES {
         let log = dir.join(format!("scene_{i:05}.mcap"));
+        // The page fuses the log's robot frames (its camera moved) and says what that changed.
+        let bytes = std::fs::read(&log).expect("log");
+        let summary = serde_json::to_value(page.load(&bytes, "views.mcap").expect("page load")).expect("json");
+        let r = &summary["refinement"];
+        assert_eq!(r["views"].as_u64(), Some(3), "scene {i}: the page's refinement {r}");
+        assert_eq!(summary["estimate"]["views"].as_u64(), Some(3));
+        page_mm[0] += r["truth"]["first_view_mm"].as_f64().expect("first view error");
+        page_mm[1] += r["truth"]["fused_mm"].as_f64().expect("fused error");
         let (one, three) = (run(&log, "1"), run(&log, "3"));
         let estimates = three["estimates"].as_array().expect("estimates");
         let views: Vec<u64> = estimates.iter().filter_map(|e| e["views"].as_u64()).collect();
@@ -175,6 +186,12 @@ fn run_fuses_the_views_and_answers_with_the_newest_fused_estimate() {
         mean(&fused) * 1e3
     );
     assert!(fused.len() >= 2 && mean(&fused) < 0.8 * mean(&single), "{single:?} alone, {fused:?} fused");
+    eprintln!(
+        "page: every found object's centre error {:.1} mm in the first view, {:.1} mm fused",
+        page_mm[0] / SCENES as f64,
+        page_mm[1] / SCENES as f64
+    );
+    assert!(page_mm[1] < page_mm[0], "the page's fused estimates are no better: {page_mm:?}");
 }
 
 #[test]

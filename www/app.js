@@ -250,6 +250,20 @@ function pickAt(u, v) {
   drawCrops();
 }
 
+// What fusing the moving robot's views changed, in words ('' for one view).
+function refined(r) {
+  if (!r) return '';
+  const span = ((r.stamps_ns[1] - r.stamps_ns[0]) * 1e-9).toFixed(1);
+  const moved = r.moved_mm.filter((m) => m !== null);
+  const mean = moved.length ? moved.reduce((a, b) => a + b, 0) / moved.length : 0;
+  const t = r.truth
+    ? ` Centre error against the truth (${r.truth.objects} objects): ${r.truth.first_view_mm.toFixed(1)} mm in the first view, ` +
+      `${r.truth.fused_mm.toFixed(1)} mm fused.`
+    : '';
+  return ` Robot views fused: ${r.views} over ${span} s (the camera moved); object centres moved ${mean.toFixed(1)} mm ` +
+    `on average from the first view's estimate.${t}`;
+}
+
 function showSummary() {
   const s = state.summary;
   const { estimate_ms: est, embed_ms: embed } = s.timings_ms;
@@ -258,7 +272,7 @@ function showSummary() {
   const embedded = hasWearer() ? `robot crops embedded in ${embed.toFixed(0)} ms (${state.demo.embedder()})` : 'robot side only';
   const warn = s.warnings.length ? ` ${s.warnings.join(' ')}` : '';
   $('status').textContent = `${s.log}: ${s.objects.length} objects; robot estimate ${est.toFixed(0)} ms, ` +
-    `${embedded}.${truth}${warn}`;
+    `${embedded}.${refined(s.refinement)}${truth}${warn}`;
   state.picked = null;
   state.wearerFrame = null;
   $('robot').classList.toggle('pickable', !hasWearer());

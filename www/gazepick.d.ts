@@ -36,7 +36,24 @@ export interface Summary {
   replay: RunReport;
   warnings: string[];
   truth: Truth | null;
+  /** The robot views fused into `estimate` (the robot camera moved), against the first alone. */
+  refinement: Refinement | null;
   timings_ms: LoadTimings;
+}
+
+export interface Refinement {
+  views: number;
+  /** The first view's stamp and the last's. */
+  stamps_ns: [number, number];
+  /** Per object of `estimate`: its centre's move from the first view's estimate, mm (null: not found there). */
+  moved_mm: (number | null)[];
+  truth: RefinedTruth | null;
+}
+
+export interface RefinedTruth {
+  objects: number;
+  first_view_mm: number;
+  fused_mm: number;
 }
 
 export interface LoadTimings {
@@ -83,6 +100,8 @@ export interface EstimateRecord {
   frame: string;
   camera_frame: string;
   masks: ObjectMask[];
+  /** Robot views fused into it (1: its frame alone). */
+  views: number;
 }
 
 export interface Superquadric {

@@ -24,11 +24,31 @@ use gazepick_core::robot::project::{robot_crops, RobotCrop};
 use gazepick_core::session::{RobotView, Session};
 use gazepick_core::{Error, Result};
 
-use crate::page::{empty_report, object_views, palette, read_truth, rgba, GazeAnswer, Input, LoadTimings, Summary};
+use crate::page::{
+    empty_report, object_views, palette, read_truth, refinement, rgba, truth_centres, GazeAnswer, Input, LoadTimings,
+    Summary,
+};
 
 /// The embedders the page offers (the fused one needs two networks' worth of work per crop and
 /// is left to the CLI).
 pub const PAGE_EMBEDDERS: [EmbedderKind; 2] = [EmbedderKind::Network, EmbedderKind::ColourTexture];
+
+/// Robot frames a log's page load fuses at most (when its robot camera moved).
+pub const PAGE_VIEWS: usize = 8;
+
+/// The robot frames fused are at least this far apart, s of log time.
+pub const PAGE_VIEW_PERIOD_S: f64 = 0.5;
+
+/// Whether the robot camera moved between `frames` (their TF poses differ by more than 5 mm or
+/// about 1 degree): then the page fuses them; else it estimates the last alone, as before.
+fn camera_moved(frames: &[RobotFrame]) -> bool {
+    let poses: Vec<_> = frames.iter().filter_map(|f| f.base_from_camera).collect();
+    poses.windows(2).any(|w| {
+        let moved_m = (w[0].translation - w[1].translation).length();
+        let turned = (w[0].matrix3 - w[1].matrix3).to_cols_array().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        moved_m > 0.005 || turned > 0.017
+    })
+}
 
 /// The wearer's side of a loaded log: the glasses frames and the one shown.
 struct Wearer {
@@ -247,16 +267,24 @@ impl Demo {
             let what = format!("{name}: {what}");
             move |e: Error| Error::Context { what, inner: Box::new(e) }
         };
-        // The page estimates the last robot frame a run would (one per robot period), so only
-        // that one is kept: the log streams past the others.
-        let mut period = RobotPeriod::new(self.options.robot_period_s);
-        let mut last = None;
+        // The page estimates the first robot frame (one robot view per log), or, when the robot
+        // camera moved, fuses the newest [`PAGE_VIEWS`] frames [`PAGE_VIEW_PERIOD_S`] apart: the
+        // log streams past the others.
+        let mut period = RobotPeriod::new(PAGE_VIEW_PERIOD_S);
+        let (mut first, mut kept) = (None, std::collections::VecDeque::new());
         let stream = stream_robot_frames(bytes, &self.options.log, &mut |s, _| period.keep(s), &mut |f| {
-            last = Some(f);
+            if first.is_none() {
+                first = Some(f.clone());
+            }
+            if kept.len() == PAGE_VIEWS {
+                kept.pop_front();
+            }
+            kept.push_back(f);
             Ok(Flow::Go)
         })
         .map_err(ctx("reading the robot side"))?;
-        let robot = stream.into_log(last.into_iter().collect());
+        let frames = if camera_moved(kept.make_contiguous()) { Vec::from(kept) } else { first.into_iter().collect() };
+        let robot = stream.into_log(frames);
         // The glasses reader's own rule: an image topic with `glasses` in its name (or the named one).
         let has_glasses = self.options.glasses.image_topic.is_some()
             || robot.topics.iter().any(|t| t.topic.contains("glasses") && t.schema.contains("Image"));
@@ -310,10 +338,20 @@ impl Demo {
         let t1 = clock();
         let mut opts = self.options.clone();
         opts.log.base_frame = base_frame.clone();
+        // Several frames only when the camera moved: all of them estimated and fused.
+        opts.views = frames.len().max(1);
+        if frames.len() > 1 {
+            opts.robot_period_s = 0.0;
+        }
         let (mut estimates, mut images, warnings) = robot_estimates(frames, name, &opts, clock.as_ref())?;
         let (Some(estimate), Some(image)) = (estimates.pop(), images.pop()) else {
             return Err(Error::Run { input: name.into(), message: "no robot depth frame in the log".into() });
         };
+        let refinement = estimates.first().filter(|_| estimate.views > 1).map(|first| {
+            let truth =
+                log_bytes.and_then(truth_centres).map(|(o, _)| o.into_iter().map(|(_, c)| c).collect::<Vec<_>>());
+            refinement(first, &estimate, truth.as_deref())
+        });
         let depth =
             frames.iter().find(|f| f.stamp_ns == estimate.stamp_ns).map(|f| f.depth.clone()).ok_or_else(|| {
                 Error::Run { input: name.into(), message: "the estimate's depth frame is gone".into() }
@@ -344,6 +382,7 @@ impl Demo {
             replay: empty_report(name),
             warnings,
             truth,
+            refinement,
             timings_ms: LoadTimings { read_ms, estimate_ms: t2 - t1, ..LoadTimings::default() },
         };
         let old = self.loaded.replace(Loaded {

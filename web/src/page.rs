@@ -71,6 +71,81 @@ pub struct Truth {
     pub pose_hash: String,
 }
 
+/// What fusing a moving robot's views changed ([`gazepick_core::robot::fusion`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct Refinement {
+    /// Views fused into the estimate shown.
+    pub views: usize,
+    /// The first view's stamp and the last's, ns.
+    pub stamps_ns: [i64; 2],
+    /// Per object of the estimate shown: how far its centre moved from the first view's own
+    /// estimate of it (the nearest within [`MATCH_RADIUS_M`]), mm; `None`: the first view did
+    /// not find it.
+    pub moved_mm: Vec<Option<f64>>,
+    /// With ground truth: the true objects found by both, and their mean centre error in the
+    /// first view alone and fused, mm.
+    pub truth: Option<RefinedTruth>,
+}
+
+/// [`Refinement::truth`].
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct RefinedTruth {
+    /// True objects found within [`MATCH_RADIUS_M`] by the first view and by the fused estimate.
+    pub objects: usize,
+    /// Their mean centre error in the first view alone, mm.
+    pub first_view_mm: f64,
+    /// And fused, mm.
+    pub fused_mm: f64,
+}
+
+/// What fusing changed: the fused estimate `fused` against `first` (the first view alone),
+/// with the true centres when the log has them.
+pub(crate) fn refinement(first: &EstimateRecord, fused: &EstimateRecord, truth: Option<&[DVec3]>) -> Refinement {
+    let nearest = |est: &EstimateRecord, c: DVec3| {
+        est.objects
+            .iter()
+            .map(|o| o.superquadric.center_m.distance(c))
+            .filter(|&d| d <= MATCH_RADIUS_M)
+            .reduce(f64::min)
+    };
+    let moved_mm = fused.objects.iter().map(|o| nearest(first, o.superquadric.center_m).map(|d| d * 1e3)).collect();
+    let truth = truth.map(|centres| {
+        let both: Vec<(f64, f64)> =
+            centres.iter().filter_map(|&c| Some((nearest(first, c)?, nearest(fused, c)?))).collect();
+        let n = both.len().max(1) as f64;
+        RefinedTruth {
+            objects: both.len(),
+            first_view_mm: both.iter().map(|b| b.0).sum::<f64>() / n * 1e3,
+            fused_mm: both.iter().map(|b| b.1).sum::<f64>() / n * 1e3,
+        }
+    });
+    Refinement { views: fused.views, stamps_ns: [first.stamp_ns, fused.stamp_ns], moved_mm, truth }
+}
+
+/// The true object centres of a generated log (its `/gazepick/ground_truth`), with their names,
+/// and the scene's settled-pose fingerprint.
+pub(crate) fn truth_centres(bytes: &[u8]) -> Option<(Vec<(String, DVec3)>, String)> {
+    let mut scene: Option<Value> = None;
+    for_each_message(bytes, MAX_RECORD_BYTES, |m| {
+        if m.channel.topic == "/gazepick/ground_truth" {
+            scene = serde_json::from_slice(m.data).ok();
+        }
+        Ok(())
+    })
+    .ok()?;
+    let scene = scene?;
+    let objects = scene["objects"]
+        .as_array()?
+        .iter()
+        .map(|o| {
+            let c = o["superquadric"]["center_m"].as_array()?;
+            let c: Vec<f64> = c.iter().filter_map(Value::as_f64).collect();
+            Some((o["name"].as_str()?.to_string(), DVec3::new(*c.first()?, *c.get(1)?, *c.get(2)?)))
+        })
+        .collect::<Option<Vec<_>>>()?;
+    Some((objects, scene["pose_hash"].as_str().unwrap_or_default().to_string()))
+}
+
 /// What the page shows after a load.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -94,6 +169,9 @@ pub struct Summary {
     pub warnings: Vec<String>,
     /// Ground truth, when the log has it.
     pub truth: Option<Truth>,
+    /// The robot views fused into the estimate shown (a log whose robot camera moved), against
+    /// the first view alone; `None` for one view.
+    pub refinement: Option<Refinement>,
     /// Load time by step.
     pub timings_ms: LoadTimings,
 }
@@ -183,26 +261,15 @@ pub(crate) fn object_views(e: &EstimateRecord, camera: &gazepick_core::base::cam
 /// The truth of a generated log, if it has `/gazepick/ground_truth` and `/gazepick/trial`. A log
 /// without them (a real recording) has none; a malformed one is ignored too (truth is only shown).
 pub(crate) fn read_truth(bytes: &[u8], estimate: &EstimateRecord, glasses: &GlassesLog) -> Option<Truth> {
-    let (mut scene, mut trial): (Option<Value>, Option<Value>) = (None, None);
+    let mut trial: Option<Value> = None;
     for_each_message(bytes, MAX_RECORD_BYTES, |m| {
-        match m.channel.topic.as_str() {
-            "/gazepick/ground_truth" => scene = serde_json::from_slice(m.data).ok(),
-            "/gazepick/trial" => trial = serde_json::from_slice(m.data).ok(),
-            _ => {}
+        if m.channel.topic == "/gazepick/trial" {
+            trial = serde_json::from_slice(m.data).ok();
         }
         Ok(())
     })
     .ok()?;
-    let (scene, trial) = (scene?, trial?);
-    let objects: Vec<(String, DVec3)> = scene["objects"]
-        .as_array()?
-        .iter()
-        .filter_map(|o| {
-            let c = o["superquadric"]["center_m"].as_array()?;
-            let c: Vec<f64> = c.iter().filter_map(Value::as_f64).collect();
-            Some((o["name"].as_str()?.to_string(), DVec3::new(*c.first()?, *c.get(1)?, *c.get(2)?)))
-        })
-        .collect();
+    let ((objects, pose_hash), trial) = (truth_centres(bytes)?, trial?);
     let found = |c: DVec3| {
         estimate
             .objects
@@ -237,6 +304,6 @@ pub(crate) fn read_truth(bytes: &[u8], estimate: &EstimateRecord, glasses: &Glas
         frame,
         pixel,
         objects: objects.iter().map(|(n, c)| (n.clone(), found(*c))).collect(),
-        pose_hash: scene["pose_hash"].as_str().unwrap_or_default().to_string(),
+        pose_hash,
     })
 }
