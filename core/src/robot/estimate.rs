@@ -15,7 +15,7 @@ use crate::robot::hull::{convex_hull, extrude_hull, min_area_rect, ExtrusionOpti
 use crate::robot::membership::ClusterIndex;
 use crate::robot::plane::{fit_plane, Plane, PlaneFit, PlaneOptions};
 use crate::robot::probes::{
-    free_space_probes_from_rays, probe_rays, Occluder, ProbeObject, ProbeOptions, ProbeRay, Seen,
+    free_space_probes_from_rays, probe_rays, Occluder, ProbeObject, ProbeOptions, ProbeRay, RayIndex, Seen,
 };
 use crate::robot::segment::{
     cluster_occluders, decimated_valid, on_table, part_occluder, split_stacks, table_hull, StackPart,
@@ -254,7 +254,8 @@ pub fn estimate_scene_timed(
     let t3 = now_ms();
     let fit_one = |(id, part): (usize, &StackPart)| -> Option<ObjectEstimate> {
         let own = [id as u32];
-        let seen = Seen { sensor: view.sensor, rays: &view.rays, occluders: &view.occluders };
+        let seen =
+            Seen { sensor: view.sensor, rays: &view.rays, occluders: &view.occluders, index: Some(&view.ray_index) };
         let report = fit_part(&view.points[id], part.base_m, &[(seen, &own[..])], opts)?;
         Some(object_estimate(id, &part.indices, &report, &pfi))
     };
@@ -292,6 +293,8 @@ pub(crate) struct ViewParts {
     pub(crate) points: Vec<Vec<DVec3>>,
     /// The decimated points' rays, labelled by part (`u32::MAX`: the table and the room).
     pub(crate) rays: Vec<ProbeRay>,
+    /// The rays by azimuth round the sensor.
+    pub(crate) ray_index: RayIndex,
     /// Each part's footprint box and top.
     pub(crate) occluders: Vec<Occluder>,
     /// The sensor, plane frame.
@@ -371,7 +374,8 @@ pub(crate) fn view_parts(
         .iter()
         .map(|part| part.indices.iter().map(|&i| to_plane(cloud.points[i as usize]).as_dvec3()).collect())
         .collect();
-    ViewParts { parts, points, rays, occluders, sensor }
+    let ray_index = RayIndex::new(sensor, &rays);
+    ViewParts { parts, points, rays, ray_index, occluders, sensor }
 }
 
 /// Fit a part standing `base_m` above the table (0: on it) on its `points` (plane frame), with
@@ -392,7 +396,8 @@ pub(crate) fn fit_part(
     let seen: Vec<(Seen<'_>, &[u32])> = views
         .iter()
         .zip(&lifted)
-        .map(|((s, own), (rays, occluders))| (Seen { sensor: s.sensor - lift, rays, occluders }, *own))
+        // The index holds: the rays and the sensor moved up alike keep their azimuths.
+        .map(|((s, own), (rays, occluders))| (Seen { sensor: s.sensor - lift, rays, occluders, index: s.index }, *own))
         .collect();
     let mut report = fit_cluster_views(&pts, &seen, opts)?;
     report.superquadric.center_m.z += base_m;

@@ -187,9 +187,10 @@ impl Fusion {
             rebuilt = true;
         }
         let segment_opts = &self.opts.estimate;
-        for v in &mut self.views {
-            if v.parts.is_none() {
-                v.parts = Some(segment(&v.cloud, self.plane.as_ref(), &self.plane_from_base, segment_opts));
+        // The plane is there whenever a view is (the first view's, or an error above).
+        if let Some(plane) = &self.plane {
+            for v in self.views.iter_mut().filter(|v| v.parts.is_none()) {
+                v.parts = Some(segment(&v.cloud, plane, &self.plane_from_base, segment_opts));
             }
         }
         let t1 = now_ms();
@@ -418,7 +419,9 @@ fn fit_track(track: &Track, views: &[&ViewParts], opts: &EstimateOptions, pfb: &
     let seen: Vec<(Seen<'_>, &[u32])> = views
         .iter()
         .zip(&own)
-        .map(|(v, own)| (Seen { sensor: v.sensor, rays: &v.rays, occluders: &v.occluders }, &own[..]))
+        .map(|(v, own)| {
+            (Seen { sensor: v.sensor, rays: &v.rays, occluders: &v.occluders, index: Some(&v.ray_index) }, &own[..])
+        })
         .collect();
     let report = fit_part(&points, track.base_m, &seen, opts)?;
     let mut e = object_estimate(track.id, &[], &report, pfb);
@@ -445,19 +448,10 @@ fn merge_share(held: &mut Vec<Share>, share: Share) {
 }
 
 /// One view segmented in the fused plane frame.
-fn segment(cloud: &PointCloud, plane: Option<&PlaneFit>, pfb: &DAffine3, opts: &EstimateOptions) -> ViewParts {
+fn segment(cloud: &PointCloud, plane: &PlaneFit, pfb: &DAffine3, opts: &EstimateOptions) -> ViewParts {
     let work = decimated_valid(cloud, opts.decimate);
     let pts: Vec<Vec3> = work.iter().map(|&i| cloud.points[i as usize]).collect();
-    match plane {
-        Some(p) => view_parts(cloud, &work, &pts, &p.plane, pfb, opts),
-        None => ViewParts {
-            parts: Vec::new(),
-            points: Vec::new(),
-            rays: Vec::new(),
-            occluders: Vec::new(),
-            sensor: DVec3::Z,
-        },
-    }
+    view_parts(cloud, &work, &pts, &plane.plane, pfb, opts)
 }
 
 /// The footprint cell (plane frame) of `p`.

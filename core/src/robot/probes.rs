@@ -63,7 +63,7 @@ pub fn free_space_probes(
     opts: &ProbeOptions,
 ) -> Vec<DVec3> {
     let rays = probe_rays(sensor, others.into_iter().map(|p| (0, p)));
-    free_space_probes_from_rays(&Seen { sensor, rays: &rays, occluders: &[] }, &[], object, opts)
+    free_space_probes_from_rays(&Seen { sensor, rays: &rays, occluders: &[], index: None }, &[], object, opts)
 }
 
 /// The object probes are placed for (plane frame, m): its points, footprint box and top.
@@ -91,6 +91,115 @@ pub struct Seen<'a> {
     pub rays: &'a [ProbeRay],
     /// Each object's footprint box and top.
     pub occluders: &'a [Occluder],
+    /// `rays` by azimuth round the sensor, to visit only those that can pass over an object
+    /// (`None`: every ray visited; the probes are the same).
+    pub index: Option<&'a RayIndex>,
+}
+
+/// Rays by azimuth round the sensor's foot: a ray runs in plan from its point straight towards
+/// the foot, so it can pass over a box only if its azimuth lies within the box's angular span
+/// seen from the foot. [`RayIndex::candidates`] gives those (and a few more: whole azimuth bins),
+/// in the rays' own order, so that [`free_space_probes_from_rays`] gives exactly the probes of a
+/// full scan.
+#[derive(Debug, Clone, Default)]
+pub struct RayIndex {
+    foot: DVec2,
+    /// Rays indexed.
+    rays: usize,
+    /// Bin `b`'s rays are `order[start[b]..start[b + 1]]`, ascending.
+    start: Vec<u32>,
+    order: Vec<u32>,
+    /// Rays whose point is (almost) below the sensor: no azimuth, always visited.
+    vertical: Vec<u32>,
+}
+
+/// Azimuth bins of [`RayIndex`] (about 0.18 degrees each).
+const AZIMUTH_BINS: usize = 2048;
+
+/// A monotone stand-in for the azimuth of `d` (anticlockwise from +x), in `[0, 4)`: a quarter
+/// turn per unit, a half turn exactly 2 (no trigonometry).
+fn pseudo_azimuth(d: DVec2) -> f64 {
+    let p = d.x / (d.x.abs() + d.y.abs());
+    if d.y >= 0.0 {
+        1.0 - p
+    } else {
+        3.0 + p
+    }
+}
+
+fn azimuth_bin(a: f64) -> usize {
+    ((a.rem_euclid(4.0) * (AZIMUTH_BINS as f64 / 4.0)) as usize).min(AZIMUTH_BINS - 1)
+}
+
+impl RayIndex {
+    /// The index of `rays` seen from `sensor` (the frame the rays are in; a vertical shift of
+    /// both keeps it valid).
+    pub fn new(sensor: DVec3, rays: &[ProbeRay]) -> Self {
+        let foot = sensor.truncate();
+        let mut vertical = Vec::new();
+        let bins: Vec<Option<usize>> = rays
+            .iter()
+            .map(|r| {
+                let d = r.t.truncate() - foot;
+                (d.length_squared() >= 1e-12).then(|| azimuth_bin(pseudo_azimuth(d)))
+            })
+            .collect();
+        let mut start = vec![0u32; AZIMUTH_BINS + 1];
+        for b in bins.iter().flatten() {
+            start[b + 1] += 1;
+        }
+        for b in 0..AZIMUTH_BINS {
+            start[b + 1] += start[b];
+        }
+        let mut next = start.clone();
+        let mut order = vec![0u32; start[AZIMUTH_BINS] as usize];
+        for (i, b) in bins.iter().enumerate() {
+            match b {
+                Some(b) => {
+                    order[next[*b] as usize] = i as u32;
+                    next[*b] += 1;
+                }
+                None => vertical.push(i as u32),
+            }
+        }
+        Self { foot, rays: rays.len(), start, order, vertical }
+    }
+
+    /// The rays that may pass over the box `lo..hi` (plan), in ascending order; `None` when the
+    /// box holds the sensor's foot (every ray may).
+    pub fn candidates(&self, lo: DVec2, hi: DVec2) -> Option<Vec<u32>> {
+        let near = DVec2::splat(1e-6);
+        if (self.foot.cmpge(lo - near) & self.foot.cmple(hi + near)).all() || self.start.len() != AZIMUTH_BINS + 1 {
+            return None;
+        }
+        // The box's span: its corners' azimuths about its centre's (less than a half turn, 2).
+        let a0 = pseudo_azimuth(0.5 * (lo + hi) - self.foot);
+        let (mut dmin, mut dmax) = (0.0f64, 0.0f64);
+        for c in [lo, DVec2::new(hi.x, lo.y), hi, DVec2::new(lo.x, hi.y)] {
+            let delta = (pseudo_azimuth(c - self.foot) - a0 + 2.0).rem_euclid(4.0) - 2.0;
+            (dmin, dmax) = (dmin.min(delta), dmax.max(delta));
+        }
+        // In bins, unwrapped (the span may cross azimuth 0), one bin more either side for rounding.
+        let per_unit = AZIMUTH_BINS as f64 / 4.0;
+        let first = ((a0 + dmin) * per_unit).floor() as i64 - 1;
+        let last = (((a0 + dmax) * per_unit).floor() as i64 + 1).min(first + AZIMUTH_BINS as i64 - 1);
+        let mut marked = vec![0u64; self.rays.div_ceil(64)];
+        let mut mark = |i: u32| marked[i as usize / 64] |= 1 << (i % 64);
+        self.vertical.iter().for_each(|&i| mark(i));
+        for b in (first..=last).map(|b| b.rem_euclid(AZIMUTH_BINS as i64) as usize) {
+            let (s, e) = (self.start[b] as usize, self.start[b + 1] as usize);
+            self.order[s..e].iter().for_each(|&i| mark(i));
+        }
+        let mut out = Vec::new();
+        for (w, &word) in marked.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                out.push((w * 64) as u32 + bits.trailing_zeros());
+                bits &= bits - 1;
+            }
+        }
+        Some(out)
+    }
 }
 
 /// An observed point `t` and its ray to the sensor scaled to unit climb,
@@ -196,7 +305,7 @@ pub fn free_space_probes_from_rays(
     object: &ProbeObject<'_>,
     opts: &ProbeOptions,
 ) -> Vec<DVec3> {
-    let Seen { sensor, rays, occluders } = *seen;
+    let Seen { sensor, rays, occluders, index } = *seen;
     let ProbeObject { points: object, footprint_min, footprint_max, foot_area_m2: foot_area, top_m } = *object;
     let mut out = Vec::new();
     let lo = footprint_min - DVec2::splat(opts.ring_m);
@@ -206,14 +315,14 @@ pub fn free_space_probes_from_rays(
     let mut crossing: Vec<(DVec3, DVec3, f64, f64)> = Vec::new();
     let h_lo = opts.min_height_m;
     let h_hi = zmax.min(sensor.z);
-    for ray in rays {
+    let mut visit = |ray: &ProbeRay| {
         if own.contains(&ray.label) {
-            continue;
+            return;
         }
         let (t, u) = (ray.t, ray.u);
         let (mut h0, mut h1) = (h_lo.max(t.z + 0.01), h_hi);
         if !ray.may_cross(lo, hi, h0, h1) {
-            continue;
+            return;
         }
         for k in 0..2 {
             let slope = u[k];
@@ -232,6 +341,10 @@ pub fn free_space_probes_from_rays(
         if h1 > h0 {
             crossing.push((t, u, h0, h1));
         }
+    };
+    match index.and_then(|ix| ix.candidates(lo, hi)) {
+        Some(candidates) => candidates.iter().filter_map(|&i| rays.get(i as usize)).for_each(visit),
+        None => rays.iter().for_each(&mut visit),
     }
     let stride = (crossing.len() as f64 / opts.max_table_rays.max(1) as f64).max(1.0);
     let mut i = 0.0;
@@ -333,5 +446,40 @@ mod tests {
         assert!(!o.blocks(DVec3::new(0.3, 0.0, 0.1), sensor));
         assert!(segment_hits_box(DVec2::new(-1.0, 0.0), DVec2::new(1.0, 0.0), DVec2::splat(-0.1), DVec2::splat(0.1)));
         assert!(!segment_hits_box(DVec2::new(-1.0, 0.2), DVec2::new(1.0, 0.2), DVec2::splat(-0.1), DVec2::splat(0.1)));
+    }
+
+    #[test]
+    fn the_azimuth_index_gives_the_probes_of_a_full_scan() {
+        let mut rng = crate::base::rng::SplitMix64::new(7);
+        let gt = Superquadric::upright([0.05, 0.03, 0.1], [0.1, 0.1], DVec3::new(0.8, 0.0, 0.1), 0.3);
+        let object = gt.sample_even(400);
+        // Sensors beside, behind (the azimuths wrap at +-pi) and above the boxes.
+        for sensor in [DVec3::new(0.0, 0.0, 0.5), DVec3::new(1.6, 0.01, 0.6), DVec3::new(0.8, 0.0, 0.9)] {
+            let points = (0..20_000).map(|k| {
+                let t = DVec3::new(rng.uniform(0.3, 1.3), rng.uniform(-0.5, 0.5), rng.uniform(0.0, 0.2));
+                ((k % 3) as u32, t)
+            });
+            let rays = probe_rays(sensor, points);
+            let index = RayIndex::new(sensor, &rays);
+            for (lo, hi) in [
+                (DVec2::new(0.74, -0.06), DVec2::new(0.86, 0.06)),
+                (DVec2::new(1.0, 0.2), DVec2::new(1.1, 0.45)),
+                (DVec2::new(0.35, -0.45), DVec2::new(0.5, -0.3)),
+            ] {
+                let object = ProbeObject {
+                    points: &object,
+                    footprint_min: lo,
+                    footprint_max: hi,
+                    foot_area_m2: 0.01,
+                    top_m: 0.2,
+                };
+                let opts = ProbeOptions { max_table_rays: 150, ..ProbeOptions::default() };
+                let seen = |index| Seen { sensor, rays: &rays, occluders: &[], index };
+                let full = free_space_probes_from_rays(&seen(None), &[1], &object, &opts);
+                let fast = free_space_probes_from_rays(&seen(Some(&index)), &[1], &object, &opts);
+                assert!(!full.is_empty(), "sensor {sensor}, box {lo}..{hi}: no probes");
+                assert_eq!(full, fast, "sensor {sensor}, box {lo}..{hi}");
+            }
+        }
     }
 }
