@@ -51,7 +51,9 @@ fn bench_fit(c: &mut Criterion) {
         for (name, opts) in [("ours", EstimateOptions::default()), ("paper", EstimateOptions::paper())] {
             let id = BenchmarkId::new(name, format!("{label} ({} pts)", pts.len()));
             group.bench_with_input(id, &pts, |b, pts| {
-                b.iter(|| fit_cluster(pts, &Seen { sensor, rays: &rays, occluders: &[], index: None }, 0, &opts).expect("fit"))
+                b.iter(|| {
+                    fit_cluster(pts, &Seen { sensor, rays: &rays, occluders: &[], index: None }, 0, &opts).expect("fit")
+                })
             });
         }
     }

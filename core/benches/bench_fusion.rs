@@ -35,16 +35,18 @@ fn bench_fusion(c: &mut Criterion) {
     };
     let start = std::time::Instant::now();
     let now_ms = || start.elapsed().as_secs_f64() * 1e3;
-    let (mut segment_ms, mut fold_ms) = (0.0, 0.0);
+    let (mut segment_ms, mut fold_ms, mut call_ms) = (0.0, 0.0, 0.0);
     for _ in 0..10 {
         let (mut f, third) = two_views();
+        let t = now_ms();
         let folded = f.add_view(3, third, &now_ms).expect("third view");
+        call_ms += (now_ms() - t) / 10.0;
         (segment_ms, fold_ms) = (segment_ms + folded.segment_ms / 10.0, fold_ms + folded.fold_ms / 10.0);
         if fold_ms == folded.fold_ms / 10.0 {
             eprintln!("fusion: {} objects tracked, {} seen in the third view", folded.objects, folded.seen);
         }
     }
-    eprintln!("fusion: the third view segmented in {segment_ms:.1} ms, matched and every object refitted in {fold_ms:.1} ms (mean of 10)");
+    eprintln!("fusion: the third view segmented in {segment_ms:.1} ms, matched and every object refitted in {fold_ms:.1} ms; the call {call_ms:.1} ms (mean of 10)");
     let mut group = c.benchmark_group("fusion");
     group.sample_size(20);
     group.bench_function("single_view_estimate (baseline)", |b| {

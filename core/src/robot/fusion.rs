@@ -17,6 +17,7 @@
 //! twice, a centimetre apart).
 
 use std::collections::{BTreeMap, HashSet};
+use std::hash::{BuildHasherDefault, Hasher};
 
 use glam::{DAffine3, DVec2, DVec3, Vec3};
 use serde::Serialize;
@@ -67,7 +68,7 @@ struct Track {
     /// Per view it was seen in (index into the views in stamp order): the parts that are it.
     seen_in: BTreeMap<usize, Vec<Share>>,
     /// Footprint cells of all its points.
-    cells: HashSet<(i32, i32)>,
+    cells: Cells,
     /// Height of its support above the table (a stack's upper part), m.
     base_m: f64,
     /// Height of its highest point, m.
@@ -268,7 +269,7 @@ impl Fusion {
                     self.tracks.push(Track {
                         id,
                         seen_in: BTreeMap::new(),
-                        cells: HashSet::new(),
+                        cells: Cells::default(),
                         base_m: parts.parts[pid].base_m,
                         top_m: hi,
                         below: None,
@@ -454,6 +455,29 @@ fn segment(cloud: &PointCloud, plane: &PlaneFit, pfb: &DAffine3, opts: &Estimate
     view_parts(cloud, &work, &pts, &plane.plane, pfb, opts)
 }
 
+/// Footprint cells, hashed by a multiply (the cells are small integers: SipHash's defence against
+/// chosen keys buys nothing here and cost a tenth of a fold).
+type Cells = HashSet<(i32, i32), BuildHasherDefault<CellHasher>>;
+
+/// [`Cells`]' hasher: each written integer folded in by a multiply-rotate (Fx-style).
+#[derive(Debug, Default, Clone, Copy)]
+struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        bytes.iter().for_each(|&b| self.write_u64(u64::from(b)));
+    }
+    fn write_i32(&mut self, v: i32) {
+        self.write_u64(u64::from(v as u32));
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
 /// The footprint cell (plane frame) of `p`.
 fn cell_of(p: DVec3, cell_m: f64) -> (i32, i32) {
     let c: DVec2 = (p.truncate() / cell_m).floor();
@@ -461,7 +485,7 @@ fn cell_of(p: DVec3, cell_m: f64) -> (i32, i32) {
 }
 
 /// The footprint cells of `points`.
-fn footprint_cells(points: &[DVec3], cell_m: f64) -> HashSet<(i32, i32)> {
+fn footprint_cells(points: &[DVec3], cell_m: f64) -> Cells {
     points.iter().map(|&p| cell_of(p, cell_m)).collect()
 }
 
@@ -474,8 +498,10 @@ fn height_span(pts: &[DVec3]) -> (f64, f64) {
     if z.is_empty() {
         return (0.0, 0.0);
     }
-    z.sort_by(f64::total_cmp);
-    let at = |q: f64| z[((z.len() - 1) as f64 * q).round() as usize];
+    let mut at = |q: f64| {
+        let k = ((z.len() - 1) as f64 * q).round() as usize;
+        *z.select_nth_unstable_by(k, f64::total_cmp).1
+    };
     (at(0.02), at(0.98))
 }
 
@@ -513,7 +539,7 @@ fn split_part(pid: usize, pts: &[DVec3], over: &[usize], tracks: &[Track], cell_
 }
 
 /// The share of the smaller footprint that the other covers, each cell of `b` grown by one.
-fn overlap_share(a: &HashSet<(i32, i32)>, b: &HashSet<(i32, i32)>) -> f64 {
+fn overlap_share(a: &Cells, b: &Cells) -> f64 {
     let grown = |c: &(i32, i32)| (-1..=1).any(|dx| (-1..=1).any(|dy| b.contains(&(c.0 + dx, c.1 + dy))));
     let hit = a.iter().filter(|c| grown(c)).count();
     hit as f64 / a.len().min(b.len()).max(1) as f64
