@@ -10,7 +10,7 @@ use anyhow::{bail, Context, Result};
 use gazepick_core::base::cloud::cloud_from_depth;
 use gazepick_core::io::log::{stream_robot_frames, LogOptions, RobotFrame};
 use gazepick_core::io::mcapread::Flow;
-use gazepick_core::robot::estimate::{EstimateOptions, SceneEstimate};
+use gazepick_core::robot::estimate::{EstimateOptions, SceneEstimate, Timing};
 use gazepick_core::robot::fusion::{Fusion, FusionOptions};
 
 use crate::inputs::LogSelect;
@@ -64,6 +64,8 @@ pub fn fuse_log(input: &Path, sel: &LogSelect, count: ViewCount, opts: &Estimate
     let log =
         LogOptions { depth_topic: sel.depth_topic.clone(), base_frame: sel.base_frame.clone(), ..Default::default() };
     let (mut used_ns, mut skipped, mut fold_ms) = (Vec::new(), Vec::new(), Vec::new());
+    // Every view's segmenting (the first's plane search too) and folding, ms.
+    let (mut segment_total_ms, mut fold_total_ms) = (0.0, 0.0);
     let start = Instant::now();
     let now_ms = || start.elapsed().as_secs_f64() * 1e3;
     let mut take = |f: RobotFrame| -> gazepick_core::Result<Flow> {
@@ -78,6 +80,8 @@ pub fn fuse_log(input: &Path, sel: &LogSelect, count: ViewCount, opts: &Estimate
         };
         let cloud = cloud_from_depth(&f.depth, &f.camera, &base_from_camera)?;
         let folded = fusion.add_view(f.stamp_ns, cloud, &now_ms)?;
+        segment_total_ms += folded.segment_ms;
+        fold_total_ms += folded.fold_ms;
         if !used_ns.is_empty() {
             fold_ms.push(folded.segment_ms + folded.fold_ms);
         }
@@ -101,7 +105,15 @@ pub fn fuse_log(input: &Path, sel: &LogSelect, count: ViewCount, opts: &Estimate
             eprintln!("warning: {name}: --views {n} but the log has {} frames with TF; fused those", used_ns.len());
         }
     }
-    let estimate = fusion.estimate().context("no view held")?;
+    let mut estimate = fusion.estimate().context("no view held")?;
+    // The single view's stages do not map one to one: segmenting counts as clustering, folding
+    // (matching and refitting on all views) as fitting.
+    estimate.timing = Timing {
+        cluster_ms: segment_total_ms,
+        fit_ms: fold_total_ms,
+        total_ms: segment_total_ms + fold_total_ms,
+        ..Timing::default()
+    };
     Ok(Fused {
         estimate,
         frame: stream.base_frame(),

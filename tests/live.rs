@@ -94,12 +94,15 @@ fn python_has(modules: &str) -> bool {
 /// `gazepick live --json` listening on a free loopback port, stopping `idle_s` after the last
 /// message; its endpoint, the child, and its stderr's reader (once it has said it is up).
 fn start_live(idle_s: &str) -> (String, Child, Lines) {
+    start_live_with(idle_s, &[])
+}
+
+/// [`start_live`] with more flags.
+fn start_live_with(idle_s: &str, extra: &[&str]) -> (String, Child, Lines) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let head = ["live", "--listen", &endpoint, "--json", "--idle-exit-s", idle_s, "--stats-every-s", "0.2"];
     let mut live = Command::new(env!("CARGO_BIN_EXE_gazepick"))
-        .args(
-            [&["live", "--listen", &endpoint, "--json", "--idle-exit-s", idle_s, "--stats-every-s", "0.2"], &FLAGS[..]]
-                .concat(),
-        )
+        .args([&head[..], &FLAGS[..], extra].concat())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -224,6 +227,42 @@ fn play_publishes_a_ros1_bag_as_ros2_and_live_answers_as_run_on_its_mcap() {
     assert!(want.as_array().is_some_and(|a| !a.is_empty()));
     assert_eq!(untimed(got), untimed(want), "{err}");
     assert_eq!(report["live"]["malformed"], serde_json::json!({}), "{}", report["live"]);
+}
+
+/// A robot that turns round the table: `live --views 3` fuses the frames on its estimator thread
+/// and answers as `run --views 3` does on the log.
+#[test]
+fn live_fuses_a_moving_robots_views_as_run_does() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live_views");
+    let _ = std::fs::remove_dir_all(&dir);
+    let args = ["generate", "--count", "1", "--seed", "3", "--wearer", "--frame-step", "6", "--views", "3"];
+    let out = gazepick(&[&args[..], &["--head-sweep", "20", "--out", s(&dir)]].concat());
+    assert!(out.status.success(), "generate: {}", String::from_utf8_lossy(&out.stderr));
+    let log = dir.join("scene_00000.mcap");
+    let views = ["--views", "3", "--robot-period-s", "0.5"];
+    let run = gazepick(&[&["run", s(&log), "--json"], &FLAGS[..], &views[..]].concat());
+    assert!(run.status.success(), "run: {}", String::from_utf8_lossy(&run.stderr));
+    let want: Value = serde_json::from_slice(&run.stdout).expect("run json");
+    let fused = |r: &Value| -> Vec<u64> {
+        r["estimates"].as_array().map_or(Vec::new(), |e| e.iter().filter_map(|e| e["views"].as_u64()).collect())
+    };
+    assert_eq!(fused(&want), [1, 2, 3], "run's estimates");
+
+    let (endpoint, live, live_err) = start_live_with("3", &views);
+    let play = gazepick(&["play", s(&log), "--connect", &endpoint, "--wait-s", "1"]);
+    assert!(play.status.success(), "play: {}", String::from_utf8_lossy(&play.stderr));
+    let out = live.wait_with_output().expect("live output");
+    let err = live_err.join();
+    assert_eq!(out.status.code(), Some(0), "live: {err}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let report: Value = serde_json::from_str(stdout.lines().last().expect("the report")).expect("json");
+    assert_eq!(fused(&report), [1, 2, 3], "live's estimates: {err}");
+    let (got, want) = (report["answers"].as_array().expect("answers"), want["answers"].as_array().expect("answers"));
+    assert!(!want.is_empty(), "the scene gives no answer");
+    assert_eq!(got.len(), want.len(), "{err}");
+    for (g, w) in got.iter().zip(want) {
+        assert_eq!(untimed(g), untimed(w));
+    }
 }
 
 #[test]

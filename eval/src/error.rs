@@ -25,6 +25,12 @@ pub enum Error {
         /// The scene's seed.
         scene_seed: u64,
     },
+    /// The fusion of a scene's views holds no estimate of its first view.
+    #[error("scene seed {scene_seed}: the fused views hold no estimate of the first view")]
+    NoFusedEstimate {
+        /// The scene's seed.
+        scene_seed: u64,
+    },
 }
 
 /// Result with the crate's [`Error`].

@@ -66,7 +66,7 @@ pub fn views_shape_eval(
                 fold_ms.push(folded.fold_ms);
             }
         }
-        let est = fusion.estimate_in(0).ok_or(Error::NoLookAt { scene_seed: scene.truth.seed })?;
+        let est = fusion.estimate_in(0).ok_or(Error::NoFusedEstimate { scene_seed: scene.truth.seed })?;
         tally.seconds[0] += (t1 - t0).as_secs_f64();
         tally.seconds[1] += t1.elapsed().as_secs_f64();
         tally.add(&scene, &est);

@@ -141,14 +141,18 @@ fn transform(parent: &str, child: &str, stamp: Time, t: &DAffine3) -> TransformS
 /// The robot camera's static transforms as the log writes them on `/tf_static`: `base_link ->
 /// xtion_rgb_frame -> xtion_rgb_optical_frame`.
 pub fn robot_tf(scene: &Scene, stamp_ns: i64) -> TfMessage {
+    TfMessage { transforms: robot_transforms(scene, stamp_ns).to_vec() }
+}
+
+/// [`robot_tf`]'s two transforms: `base_link -> xtion_rgb_frame` (the camera body) and
+/// `xtion_rgb_frame -> xtion_rgb_optical_frame`.
+fn robot_transforms(scene: &Scene, stamp_ns: i64) -> [TransformStamped; 2] {
     let stamp = Time::from_ns(stamp_ns);
     let base_from_body = scene.layout.base_from_camera * body_from_optical().inverse();
-    TfMessage {
-        transforms: vec![
-            transform(BASE_FRAME, CAMERA_FRAME, stamp, &base_from_body),
-            transform(CAMERA_FRAME, OPTICAL_FRAME, stamp, &body_from_optical()),
-        ],
-    }
+    [
+        transform(BASE_FRAME, CAMERA_FRAME, stamp, &base_from_body),
+        transform(CAMERA_FRAME, OPTICAL_FRAME, stamp, &body_from_optical()),
+    ]
 }
 
 /// The glasses' pose at a frame stamp as the log writes it on `/tf`: `base_link ->
@@ -235,7 +239,7 @@ pub fn write_log_with_views<W: Write + Seek>(
 
     let stamp = Time::from_ns(stamp_ns);
     let t = stamp_ns.max(0) as u64;
-    let tf = robot_tf(scene, stamp_ns);
+    let tf = robot_transforms(scene, stamp_ns);
     let info = camera_info(scene, stamp);
     let (wpx, hpx) = (scene.frame.width_px, scene.frame.height_px);
     let image = |encoding: &str, bytes_per_px: u32, data: Vec<u8>| Image {
@@ -253,11 +257,11 @@ pub fn write_log_with_views<W: Write + Seek>(
         serde_json::to_vec(&scene.truth).map_err(|e| Error::Encode { what: "ground truth", message: e.to_string() })?;
     let mut messages: Vec<(u64, u16, Vec<u8>)> = Vec::new();
     let moving_ch = if views.is_empty() {
-        messages.push((t, tf_ch, tf.encode()));
+        messages.push((t, tf_ch, TfMessage { transforms: tf.to_vec() }.encode()));
         None
     } else {
         // The optical frame stays static under the camera body; the body moves.
-        let (body, optical) = (&tf.transforms[0], &tf.transforms[1]);
+        let [body, optical] = &tf;
         messages.push((t, tf_ch, TfMessage { transforms: vec![optical.clone()] }.encode()));
         let ch = w.add_channel(tf_schema, topics::TF, "cdr", &none)?;
         messages.push((t, ch, TfMessage { transforms: vec![body.clone()] }.encode()));

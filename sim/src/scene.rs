@@ -139,11 +139,21 @@ pub struct Scene {
 impl Scene {
     /// The robot's depth as a point cloud in `base` (the scene's true camera pose).
     pub fn cloud(&self) -> Result<gazepick_core::base::cloud::PointCloud> {
-        use gazepick_core::base::cloud::{cloud_from_depth, DepthData, DepthImage};
-        let depth =
-            DepthImage::new(self.frame.width_px, self.frame.height_px, DepthData::Millimetres(self.depth_mm.clone()))?;
-        Ok(cloud_from_depth(&depth, &self.layout.camera, &self.layout.base_from_camera)?)
+        depth_cloud(&self.frame, &self.depth_mm, &self.layout.camera, &self.layout.base_from_camera)
     }
+}
+
+/// A rendered frame's sensor depth (`depth_mm`, the frame's size) as a point cloud in `base`,
+/// through the camera at `base_from_camera`.
+pub(crate) fn depth_cloud(
+    frame: &Frame,
+    depth_mm: &[u16],
+    camera: &gazepick_core::base::camera::CameraModel,
+    base_from_camera: &DAffine3,
+) -> Result<gazepick_core::base::cloud::PointCloud> {
+    use gazepick_core::base::cloud::{cloud_from_depth, DepthData, DepthImage};
+    let depth = DepthImage::new(frame.width_px, frame.height_px, DepthData::Millimetres(depth_mm.to_vec()))?;
+    Ok(cloud_from_depth(&depth, camera, base_from_camera)?)
 }
 
 /// FNV-1a of `u32` values (little-endian bytes).

@@ -63,7 +63,7 @@ pub fn view_rng(seed: u64, k: usize) -> SplitMix64 {
 
 #[cfg(feature = "render")]
 mod render {
-    use gazepick_core::base::cloud::{cloud_from_depth, DepthData, DepthImage, PointCloud};
+    use gazepick_core::base::cloud::PointCloud;
     use glam::DAffine3;
 
     use crate::error::Result;
@@ -87,12 +87,7 @@ mod render {
     impl SceneView {
         /// The view's depth as a point cloud in `base` (its true camera pose).
         pub fn cloud(&self, scene: &Scene) -> Result<PointCloud> {
-            let depth = DepthImage::new(
-                self.frame.width_px,
-                self.frame.height_px,
-                DepthData::Millimetres(self.depth_mm.clone()),
-            )?;
-            Ok(cloud_from_depth(&depth, &scene.layout.camera, &self.base_from_camera)?)
+            crate::scene::depth_cloud(&self.frame, &self.depth_mm, &scene.layout.camera, &self.base_from_camera)
         }
     }
 
