@@ -122,18 +122,23 @@ pub(crate) fn refinement(first: &EstimateRecord, fused: &EstimateRecord, truth: 
     Refinement { views: fused.views, stamps_ns: [first.stamp_ns, fused.stamp_ns], moved_mm, truth }
 }
 
-/// The true object centres of a generated log (its `/gazepick/ground_truth`), with their names,
-/// and the scene's settled-pose fingerprint.
-pub(crate) fn truth_centres(bytes: &[u8]) -> Option<(Vec<(String, DVec3)>, String)> {
-    let mut scene: Option<Value> = None;
+/// The last JSON message on `topic` of the log `bytes` (`None`: none, or not JSON).
+fn json_message(bytes: &[u8], topic: &str) -> Option<Value> {
+    let mut found = None;
     for_each_message(bytes, MAX_RECORD_BYTES, |m| {
-        if m.channel.topic == "/gazepick/ground_truth" {
-            scene = serde_json::from_slice(m.data).ok();
+        if m.channel.topic == topic {
+            found = serde_json::from_slice(m.data).ok();
         }
         Ok(())
     })
     .ok()?;
-    let scene = scene?;
+    found
+}
+
+/// The true object centres of a generated log (its `/gazepick/ground_truth`), with their names,
+/// and the scene's settled-pose fingerprint.
+pub(crate) fn truth_centres(bytes: &[u8]) -> Option<(Vec<(String, DVec3)>, String)> {
+    let scene = json_message(bytes, "/gazepick/ground_truth")?;
     let objects = scene["objects"]
         .as_array()?
         .iter()
@@ -261,15 +266,7 @@ pub(crate) fn object_views(e: &EstimateRecord, camera: &gazepick_core::base::cam
 /// The truth of a generated log, if it has `/gazepick/ground_truth` and `/gazepick/trial`. A log
 /// without them (a real recording) has none; a malformed one is ignored too (truth is only shown).
 pub(crate) fn read_truth(bytes: &[u8], estimate: &EstimateRecord, glasses: &GlassesLog) -> Option<Truth> {
-    let mut trial: Option<Value> = None;
-    for_each_message(bytes, MAX_RECORD_BYTES, |m| {
-        if m.channel.topic == "/gazepick/trial" {
-            trial = serde_json::from_slice(m.data).ok();
-        }
-        Ok(())
-    })
-    .ok()?;
-    let ((objects, pose_hash), trial) = (truth_centres(bytes)?, trial?);
+    let ((objects, pose_hash), trial) = (truth_centres(bytes)?, json_message(bytes, "/gazepick/trial")?);
     let found = |c: DVec3| {
         estimate
             .objects
