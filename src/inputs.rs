@@ -141,24 +141,38 @@ fn pick_log_frame(
     if let Some(at) = at_s.filter(|a| !a.is_finite()) {
         bail!("--at {at}: not a time");
     }
-    let (mut first, mut chosen, mut fallback): (Option<i64>, Option<RobotFrame>, Option<RobotFrame>) =
-        (None, None, None);
-    // `--at`: the first frame at least as near as the next one (stamps rise, so the nearest).
-    let mut picked = false;
+    let first: std::cell::Cell<Option<i64>> = std::cell::Cell::new(None);
+    let (mut chosen, mut fallback): (Option<RobotFrame>, Option<RobotFrame>) = (None, None);
+    // `--at`: the frame nearest the time asked for. Stamps rise; a frame before it is a
+    // candidate unless the next one (when the stream already knows it) is nearer, and the first
+    // frame at or after it ends the search (it or the last candidate, whichever is nearer).
+    let want = |first: i64, at: f64| first.saturating_add((at * 1e9).round() as i64);
+    let first_seen = |stamp: i64| first.set(Some(first.get().unwrap_or(stamp)));
+    let mut done = false;
     let mut keep = |stamp: i64, next: Option<i64>| {
-        let first = *first.get_or_insert(stamp);
+        let first = first.get().unwrap_or(stamp);
+        first_seen(first);
         match at_s {
-            Some(at) if !picked => {
-                let want = first + (at * 1e9).round() as i64;
-                picked = next.is_none_or(|n| (stamp - want).unsigned_abs() <= (n - want).unsigned_abs());
-                picked
+            Some(_) if done => false,
+            Some(at) => {
+                let want = want(first, at);
+                done = stamp >= want;
+                done || next.is_none_or(|n| (stamp - want).unsigned_abs() < (n - want).unsigned_abs())
             }
-            Some(_) => false,
             None => true,
         }
     };
     let mut take = |f: RobotFrame| {
-        if at_s.is_some() || f.base_from_camera.is_some() {
+        if let Some(at) = at_s {
+            let want = want(first.get().unwrap_or(f.stamp_ns), at);
+            let off = |f: &RobotFrame| (f.stamp_ns - want).unsigned_abs();
+            let reached = f.stamp_ns >= want;
+            if chosen.as_ref().is_none_or(|c| off(&f) < off(c)) {
+                chosen = Some(f);
+            }
+            return Ok(if reached { Flow::Stop } else { Flow::Go });
+        }
+        if f.base_from_camera.is_some() {
             chosen = Some(f);
             return Ok(Flow::Stop);
         }
@@ -169,7 +183,7 @@ fn pick_log_frame(
     let stream = stream_robot_frames(source, &opts, &mut keep, &mut take)
         .with_context(|| format!("reading {}", input.display()))?;
     let frame = chosen.or(fallback).with_context(|| format!("{}: no depth frame", input.display()))?;
-    let first = first.unwrap_or(frame.stamp_ns);
+    let first = first.get().unwrap_or(frame.stamp_ns);
     Ok((frame, first, stream))
 }
 

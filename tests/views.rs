@@ -95,8 +95,16 @@ fn turned_views_refine_occluded_objects_and_a_view_without_tf_is_skipped() {
     eprintln!("occluded objects' centre error: {:.1} mm in one view, {:.1} mm in three", single * 1e3, fused * 1e3);
     assert!(fused < 0.8 * single, "{occluded} occluded objects: {single} m in one view, {fused} m fused");
 
-    // The second view's TF dropped: that view is skipped by name, the other two fused.
+    // `estimate --at` picks the view nearest the time asked for (views 1 s apart), not the first.
     let log = dir.join("scene_00000.mcap");
+    let at = |t: &str| stdout_json(&gazepick(&["estimate", s(&log), "--at", t, "--json"]))["objects"].clone();
+    let views: Vec<Value> = ["0", "1", "2"].into_iter().map(at).collect();
+    assert!(views[0] != views[1] && views[1] != views[2] && views[0] != views[2], "--at 0/1/2 gave the same frame");
+    assert_eq!(at("0.4"), views[0]);
+    assert_eq!(at("0.6"), views[1]);
+    assert_eq!(at("9"), views[2]);
+
+    // The second view's TF dropped: that view is skipped by name, the other two fused.
     let cut = dir.join("no_tf_view.mcap");
     let mut tf = 0;
     rewrite(
