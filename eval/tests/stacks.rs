@@ -38,7 +38,7 @@ fn stacks_are_split_and_fitted_and_single_objects_are_not_split() -> anyhow::Res
         );
         assert!(s.objects >= 16, "{name}: {} objects", s.objects);
         // Floors below the 200-scene figures (docs/BENCHMARKS.md), so seeds can vary.
-        assert!(s.one_share() >= 0.55, "{name}: {:.2} found as one", s.one_share());
+        assert!(s.one_share() >= 0.75, "{name}: {:.2} found as one", s.one_share());
         assert!(w.one_share() <= 0.2, "{name}: {:.2} found as one without splitting", w.one_share());
         assert!(s.shape_error_m <= 0.009, "{name}: {:.1} mm", s.shape_error_m * 1e3);
         assert!(s.found > w.found, "{name}: {} found split, {} whole", s.found, w.found);

@@ -185,6 +185,17 @@ pub fn fit_cluster(points: &[DVec3], seen: &Seen<'_>, label: u32, opts: &Estimat
 /// [`fit_cluster`] with the free space of several views, each with the labels of the object's
 /// own points in it (a moving robot's views in one plane frame: [`crate::robot::fusion`]).
 pub fn fit_cluster_views(points: &[DVec3], views: &[(Seen<'_>, &[u32])], opts: &EstimateOptions) -> Option<FitReport> {
+    fit_cluster_topped(points, views, None, opts)
+}
+
+/// [`fit_cluster_views`] with the top's height given (`top_m`: another part stands there and
+/// hides it) instead of read off the highest points.
+fn fit_cluster_topped(
+    points: &[DVec3],
+    views: &[(Seen<'_>, &[u32])],
+    top_m: Option<f64>,
+    opts: &EstimateOptions,
+) -> Option<FitReport> {
     let foot: Vec<DVec2> = points.iter().map(|p| p.truncate()).collect();
     // The starting rectangle and the flat-top test need the footprint only roughly: above 3000
     // points, every k-th point's hull (the paper's extrusion keeps the exact hull).
@@ -204,7 +215,8 @@ pub fn fit_cluster_views(points: &[DVec3], views: &[(Seen<'_>, &[u32])], opts: &
     }
     // Robust top: the 99.5th percentile, so a few flying pixels do not raise it.
     let k = ((heights.len() as f64 - 1.0) * 0.995) as usize;
-    let top = *heights.select_nth_unstable_by(k, f64::total_cmp).1;
+    let seen_top = *heights.select_nth_unstable_by(k, f64::total_cmp).1;
+    let top = top_m.unwrap_or(seen_top);
     let init = FitInit { rect, top_m: top };
     match opts.reconstruction {
         Reconstruction::FreeSpace => {
@@ -256,7 +268,12 @@ pub fn estimate_scene_timed(
         let own = [id as u32];
         let seen =
             Seen { sensor: view.sensor, rays: &view.rays, occluders: &view.occluders, index: Some(&view.ray_index) };
-        let report = fit_part(&view.points[id], part.base_m, &[(seen, &own[..])], opts)?;
+        let above: Vec<(f64, &[DVec3])> = (0..view.parts.len())
+            .filter(|&p| view.parts[p].below == Some(id))
+            .map(|p| (view.parts[p].base_m, &view.points[p][..]))
+            .collect();
+        let (points, top_m) = carrier_points(&view.points[id], &above);
+        let report = fit_part(&points, part.base_m, top_m, &[(seen, &own[..])], opts)?;
         Some(object_estimate(id, &part.indices, &report, &pfi))
     };
     #[cfg(feature = "parallel")]
@@ -350,7 +367,9 @@ pub(crate) fn view_parts(
     }
     // Stacks: each cluster split into the parts that stand on each other (one part, on the
     // table, for almost every cluster).
-    let parts = split_stacks(&members, &|i| to_plane(cloud.points[i as usize]).as_dvec3(), &opts.stacks);
+    let sensor = to_plane(cloud.sensor_origin).as_dvec3();
+    let sight = stacks::Sight { sensor, targets: &work_plane };
+    let parts = split_stacks(&members, &|i| to_plane(cloud.points[i as usize]).as_dvec3(), &sight, &opts.stacks);
     // Everything observed, by part label, for the free-space probes (decimated points).
     let mut label = vec![u32::MAX; cloud.points.len()];
     for (pid, part) in parts.iter().enumerate() {
@@ -358,7 +377,6 @@ pub(crate) fn view_parts(
             label[i as usize] = pid as u32;
         }
     }
-    let sensor = to_plane(cloud.sensor_origin).as_dvec3();
     let rays = probe_rays(sensor, work.iter().zip(&work_plane).map(|(&i, q)| (label[i as usize], q.as_dvec3())));
     let cluster_boxes = cluster_occluders(&clusters, &obj2d, &obj_z);
     let occluders: Vec<Occluder> = if parts.len() == clusters.len() {
@@ -378,16 +396,43 @@ pub(crate) fn view_parts(
     ViewParts { parts, points, rays, ray_index, occluders, sensor }
 }
 
+/// A part's points for its fit (`own`), and its top when parts stand on it (`above`: each one's
+/// base height and points): then the top is where they stand (a wider part on it hides it), and
+/// when its own top is not seen, the patch of it under each one's centre joins its points (as
+/// many as a thirtieth of them, so that the fit's even subsample keeps them; without it a
+/// carrier seen only from the front fits as a thin slab).
+pub(crate) fn carrier_points<'a>(
+    own: &'a [DVec3],
+    above: &[(f64, &[DVec3])],
+) -> (std::borrow::Cow<'a, [DVec3]>, Option<f64>) {
+    let Some(top_m) = above.iter().map(|(base, _)| *base).reduce(f64::min) else {
+        return (own.into(), None);
+    };
+    // A top seen (a face with something on it) needs no patch.
+    let near_top = own.iter().filter(|p| p.z >= top_m - 0.01).count();
+    if near_top * 20 >= own.len() {
+        return (own.into(), Some(top_m));
+    }
+    let copies = (own.len() / (30 * above.len())).max(1);
+    let mut points = own.to_vec();
+    for (base, upper) in above {
+        points.extend(stacks::contact_patch(upper, *base, copies));
+    }
+    (points.into(), Some(top_m))
+}
+
 /// Fit a part standing `base_m` above the table (0: on it) on its `points` (plane frame), with
 /// the free space of every view in `views` (each with the labels of the part's own points there).
+/// `top_m`: the height of its top when a part stands on it (a wider one hides it).
 pub(crate) fn fit_part(
     points: &[DVec3],
     base_m: f64,
+    top_m: Option<f64>,
     views: &[(Seen<'_>, &[u32])],
     opts: &EstimateOptions,
 ) -> Option<FitReport> {
     if base_m <= 0.0 {
-        return fit_cluster_views(points, views, opts);
+        return fit_cluster_topped(points, views, top_m, opts);
     }
     // Fitted as standing on its support: the frame moved up onto it.
     let lift = DVec3::Z * base_m;
@@ -399,7 +444,7 @@ pub(crate) fn fit_part(
         // The index holds: the rays and the sensor moved up alike keep their azimuths.
         .map(|((s, own), (rays, occluders))| (Seen { sensor: s.sensor - lift, rays, occluders, index: s.index }, *own))
         .collect();
-    let mut report = fit_cluster_views(&pts, &seen, opts)?;
+    let mut report = fit_cluster_topped(&pts, &seen, top_m.map(|t| t - base_m), opts)?;
     report.superquadric.center_m.z += base_m;
     Some(report)
 }

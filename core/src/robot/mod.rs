@@ -10,7 +10,7 @@
 //! | [`fit`] | Levenberg-Marquardt superquadric fit with free-space constraints |
 //! | [`probes`] | the free-space probes: points the camera saw through, from the rays of one frame |
 //! | `membership` | full-resolution cluster membership through a grid over the table plane |
-//! | [`stacks`] | a cluster of objects standing on each other split at the support surface between them |
+//! | [`stacks`] | a cluster of objects standing on each other split at the support surface between them, seen or hidden by an overhang |
 //! | `segment` | one view cut into parts: decimated points, table outline, cluster boxes, stack parts |
 //! | [`estimate`] | the whole stage: cloud -> plane -> objects -> superquadrics |
 //! | [`fusion`] | a moving robot's views in one frame: objects tracked across views and refitted on all of them |

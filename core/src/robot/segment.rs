@@ -88,13 +88,14 @@ pub(crate) struct StackPart {
 pub(crate) fn split_stacks(
     members: &[Vec<u32>],
     plane_point: &dyn Fn(u32) -> DVec3,
+    sight: &stacks::Sight<'_>,
     opts: &StackOptions,
 ) -> Vec<StackPart> {
     let mut parts = Vec::with_capacity(members.len());
     for (cid, m) in members.iter().enumerate() {
         let split = if opts.enabled {
             let pts: Vec<DVec3> = m.iter().map(|&i| plane_point(i)).collect();
-            stacks::split_cluster(&pts, opts)
+            stacks::split_cluster(&pts, sight, opts)
         } else {
             Vec::new()
         };

@@ -24,8 +24,8 @@ use serde::Serialize;
 
 use crate::base::cloud::PointCloud;
 use crate::robot::estimate::{
-    fit_part, object_estimate, plane_frame, view_parts, EstimateOptions, ObjectEstimate, SceneEstimate, Timing,
-    ViewParts,
+    carrier_points, fit_part, object_estimate, plane_frame, view_parts, EstimateOptions, ObjectEstimate, SceneEstimate,
+    Timing, ViewParts,
 };
 use crate::robot::plane::{fit_plane, PlaneFit};
 use crate::robot::probes::Seen;
@@ -305,14 +305,15 @@ impl Fusion {
     fn refit(&mut self, upto: usize) {
         let views: Vec<&ViewParts> = self.views[..upto].iter().filter_map(|v| v.parts.as_ref()).collect();
         let (opts, pfb) = (&self.opts.estimate, self.plane_from_base);
-        let fit_one = |track: &Track| fit_track(track, &views, opts, &pfb);
+        let tracks = &self.tracks;
+        let fit_one = |k: usize| fit_track(tracks, k, &views, opts, &pfb);
         #[cfg(feature = "parallel")]
         let fits: Vec<Option<ObjectEstimate>> = {
             use rayon::prelude::*;
-            self.tracks.par_iter().map(fit_one).collect()
+            (0..tracks.len()).into_par_iter().map(fit_one).collect()
         };
         #[cfg(not(feature = "parallel"))]
-        let fits: Vec<Option<ObjectEstimate>> = self.tracks.iter().map(fit_one).collect();
+        let fits: Vec<Option<ObjectEstimate>> = (0..tracks.len()).map(fit_one).collect();
         for (t, f) in self.tracks.iter_mut().zip(fits) {
             t.fit = f;
         }
@@ -354,7 +355,7 @@ impl Fusion {
                 });
             }
             let views: Vec<&ViewParts> = self.views[..upto].iter().filter_map(|v| v.parts.as_ref()).collect();
-            self.tracks[a].fit = fit_track(&self.tracks[a], &views, &self.opts.estimate, &self.plane_from_base);
+            self.tracks[a].fit = fit_track(&self.tracks, a, &views, &self.opts.estimate, &self.plane_from_base);
         }
     }
 
@@ -402,18 +403,22 @@ impl Fusion {
     }
 }
 
-/// One track fitted on the points of the views that saw it (`views`: in stamp order) and the free
-/// space of all of them.
-fn fit_track(track: &Track, views: &[&ViewParts], opts: &EstimateOptions, pfb: &DAffine3) -> Option<ObjectEstimate> {
-    let points: Vec<DVec3> = track
-        .seen_in
-        .iter()
-        .filter(|(&k, _)| k < views.len())
-        .flat_map(|(&k, shares)| {
-            let v = views[k];
-            shares.iter().flat_map(move |s| s.members(v).map(move |i| v.points[s.part][i]))
-        })
-        .collect();
+/// Track `k` of `tracks` fitted on the points of the views (`views`: in stamp order) that saw it
+/// and the free space of all of them; on the tracks standing on it too (its top, its contact
+/// patches: [`carrier_points`]).
+fn fit_track(
+    tracks: &[Track],
+    k: usize,
+    views: &[&ViewParts],
+    opts: &EstimateOptions,
+    pfb: &DAffine3,
+) -> Option<ObjectEstimate> {
+    let track = &tracks[k];
+    let own_points = track_points(track, views);
+    let upper: Vec<(f64, Vec<DVec3>)> =
+        tracks.iter().filter(|t| t.below == Some(k)).map(|t| (t.base_m, track_points(t, views))).collect();
+    let above: Vec<(f64, &[DVec3])> = upper.iter().map(|(b, p)| (*b, &p[..])).collect();
+    let (points, top_m) = carrier_points(&own_points, &above);
     let own: Vec<Vec<u32>> = (0..views.len())
         .map(|k| track.seen_in.get(&k).map_or(Vec::new(), |s| s.iter().map(|s| s.part as u32).collect()))
         .collect();
@@ -424,10 +429,23 @@ fn fit_track(track: &Track, views: &[&ViewParts], opts: &EstimateOptions, pfb: &
             (Seen { sensor: v.sensor, rays: &v.rays, occluders: &v.occluders, index: Some(&v.ray_index) }, &own[..])
         })
         .collect();
-    let report = fit_part(&points, track.base_m, &seen, opts)?;
+    let report = fit_part(&points, track.base_m, top_m, &seen, opts)?;
     let mut e = object_estimate(track.id, &[], &report, pfb);
-    e.points = points.len();
+    e.points = own_points.len();
     Some(e)
+}
+
+/// A track's points in the views (`views`: in stamp order) that saw it, plane frame.
+fn track_points(track: &Track, views: &[&ViewParts]) -> Vec<DVec3> {
+    track
+        .seen_in
+        .iter()
+        .filter(|(&k, _)| k < views.len())
+        .flat_map(|(&k, shares)| {
+            let v = views[k];
+            shares.iter().flat_map(move |s| s.members(v).map(move |i| v.points[s.part][i]))
+        })
+        .collect()
 }
 
 /// `share` added to a view's shares of one track: with another share of the same part, the

@@ -1,20 +1,31 @@
 //! Stacks: a cluster that holds one object standing on another is split at the support surface
 //! between them, and each part is fitted on its own support (the table, or the top it stands on).
 //!
-//! The test is convexity. A convex object seen by the robot has nothing above a horizontal face
-//! of its own; a jar on a box does: the box's top is a dense layer of points at one height (the
-//! camera looks down on it), and the jar's points stand above that layer, inside the footprint of
-//! what is below it, on a foot with walls (a carton's gable roof narrows from its body's top up)
-//! and a footprint other than the walls under the layer (one object's walls go on through a
-//! dense layer). Weak: two objects of different heights merged side by side into one cluster are
-//! split at the shorter one's top (both parts wrong, as the merged fit was); an object wider than
-//! the top it stands on hides that top and is not found; 2 of occlusion200's 800 single objects
-//! are split, which is why splitting is off by default.
+//! Two tests, both convexity. A convex object seen by the robot has nothing above a horizontal
+//! face of its own; a jar on a box does: the box's top is a dense layer of points at one height
+//! (the camera looks down on it), and the jar's points stand above that layer, inside the
+//! footprint of what is below it, on a foot with walls (a carton's gable roof narrows from its
+//! body's top up) and a footprint other than the walls under the layer (one object's walls go on
+//! through a dense layer): [`support_height`]. A box wider than the carton it stands on hides
+//! that top; then the cluster's slices reach further sideways above its foot than below, and the
+//! rays to the table beyond pass under the overhang, where one object whose lower side is merely
+//! hidden by something in front would have its own wall: [`overhang_height`].
+//!
+//! Weak: two objects of different heights merged side by side into one cluster are split at the
+//! shorter one's top (both parts wrong, as the merged fit was); an overhang along the view only
+//! (not sideways) is not seen; a carrier hidden by another object is not split; 2-3 of
+//! occlusion200's 800 single objects are split, which is why splitting is off by default.
 
 use glam::{DVec2, DVec3};
 
 use crate::robot::hull::{convex_hull, polygon_area, within_convex};
 use crate::robot::probes::{Occluder, ProbeRay};
+
+mod overhang;
+#[cfg(test)]
+mod tests;
+
+pub use overhang::{overhang_height, Sight};
 
 /// Options of [`support_height`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,6 +64,25 @@ pub struct StackOptions {
     pub same_footprint_iou: f64,
     /// Most levels per cluster.
     pub max_levels: usize,
+    /// An overhang: the slices above a height reach at least this much further sideways (across
+    /// the view) than those below, m (a box on a narrower carton hides the top it stands on).
+    pub overhang_m: f64,
+    /// Height of the slices the overhang is measured on, m.
+    pub slice_m: f64,
+    /// The free space under an overhang: a probe there counts as seen when this many rays pass
+    /// within `free_radius_m` of it and go on at least `free_beyond_m` past it.
+    pub free_rays: usize,
+    /// See `free_rays`, m.
+    pub free_radius_m: f64,
+    /// See `free_rays`, m.
+    pub free_beyond_m: f64,
+    /// At least this share of the probes under an overhang are seen empty (stacks on
+    /// stacked.toml's tuning scenes: 0.3-1; one object partly hidden on occlusion200's: <= 0.13).
+    pub free_share: f64,
+    /// What carries an overhang is at least this wide across the view, m (a bottle's handle
+    /// overhangs its body too: the real PCL tabletop's two small bottles, 41 and 52 mm; the
+    /// narrowest carrier of stacked.toml shows 63 mm).
+    pub min_carrier_width_m: f64,
 }
 
 impl Default for StackOptions {
@@ -73,6 +103,13 @@ impl Default for StackOptions {
             wall_area_ratio: 0.75,
             same_footprint_iou: 0.65,
             max_levels: 3,
+            overhang_m: 0.008,
+            slice_m: 0.01,
+            free_rays: 2,
+            free_radius_m: 0.004,
+            free_beyond_m: 0.015,
+            free_share: 0.25,
+            min_carrier_width_m: 0.055,
         }
     }
 }
@@ -198,14 +235,20 @@ pub struct Part {
 
 /// A cluster's points (plane frame) split into parts standing on each other, bottom first; one
 /// part on the table when nothing is stacked.
-pub fn split_cluster(points: &[DVec3], opts: &StackOptions) -> Vec<Part> {
+pub fn split_cluster(points: &[DVec3], sight: &Sight<'_>, opts: &StackOptions) -> Vec<Part> {
     let mut parts = vec![Part { members: (0..points.len()).collect(), base_m: 0.0, below: None }];
     while parts.len() < opts.max_levels.max(1) {
         let Some(last) = parts.last() else { break };
         let base = last.base_m;
         let local: Vec<DVec3> = last.members.iter().map(|&i| points[i] - DVec3::Z * base).collect();
-        let Some(h) = support_height(&local, opts) else { break };
-        let split_m = h + 0.5 * opts.min_above_m;
+        // A visible top with something on it; else a top hidden by a wider object on it.
+        let (h, split_m) = match support_height(&local, opts) {
+            Some(h) => (h, h + 0.5 * opts.min_above_m),
+            None => {
+                let Some(h) = overhang_height(&local, sight, base, opts) else { break };
+                (h, h)
+            }
+        };
         let (upper, lower): (Vec<usize>, Vec<usize>) =
             last.members.iter().partition(|&&i| points[i].z - base > split_m);
         let below = parts.len() - 1;
@@ -217,6 +260,21 @@ pub fn split_cluster(points: &[DVec3], opts: &StackOptions) -> Vec<Part> {
     parts
 }
 
+/// Where a part standing at `base_m` rests on the one below (plane frame): `copies` times each
+/// point of a 3 x 3 grid, 8 mm apart, at `base_m` under the centre of its top (its points within
+/// 1 cm of its highest; the camera looks down on a top whole). Empty without points.
+pub fn contact_patch(points: &[DVec3], base_m: f64, copies: usize) -> Vec<DVec3> {
+    let top = points.iter().map(|p| p.z).filter(|z| z.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    let (sum, n) =
+        points.iter().filter(|p| p.z >= top - 0.01).fold((DVec2::ZERO, 0usize), |(s, n), p| (s + p.truncate(), n + 1));
+    if n == 0 {
+        return Vec::new();
+    }
+    let c = sum / n as f64;
+    let grid = (-1..=1).flat_map(|i| (-1..=1).map(move |j| c + DVec2::new(i as f64, j as f64) * 0.008));
+    grid.flat_map(|q| std::iter::repeat_n(q.extend(base_m), copies)).collect()
+}
+
 /// The scene's rays and occluders as seen from a part standing `base_m` above the table: the
 /// plane frame moved up by `base_m`, so that the part's fit stands on its support as every fit
 /// stands on the table.
@@ -226,72 +284,4 @@ pub fn lifted(rays: &[ProbeRay], occluders: &[Occluder], base_m: f64) -> (Vec<Pr
         rays.iter().map(|r| ProbeRay { t: r.t - d, ..*r }).collect(),
         occluders.iter().map(|o| Occluder { top_m: o.top_m - base_m, ..*o }).collect(),
     )
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::base::rng::SplitMix64;
-
-    /// Points on the visible surface of an upright box (its top and the two walls facing -x, -y),
-    /// standing at height `base`.
-    fn box_points(rng: &mut SplitMix64, c: DVec2, half: DVec2, base: f64, height: f64, n: usize) -> Vec<DVec3> {
-        (0..n)
-            .map(|k| {
-                let (u, v) = (rng.uniform(-1.0, 1.0), rng.uniform(0.0, 1.0));
-                match k % 3 {
-                    0 => DVec3::new(c.x + u * half.x, c.y + rng.uniform(-1.0, 1.0) * half.y, base + height),
-                    1 => DVec3::new(c.x - half.x, c.y + u * half.y, base + v * height),
-                    _ => DVec3::new(c.x + u * half.x, c.y - half.y, base + v * height),
-                }
-            })
-            .collect()
-    }
-
-    #[test]
-    fn convex_clipping_is_the_intersection() {
-        let square = |c: DVec2, r: f64| {
-            vec![c + DVec2::new(-r, -r), c + DVec2::new(r, -r), c + DVec2::new(r, r), c + DVec2::new(-r, r)]
-        };
-        let a = square(DVec2::ZERO, 1.0);
-        assert!((polygon_area(&clip_convex(&a, &square(DVec2::new(1.0, 1.0), 1.0))) - 1.0).abs() < 1e-12);
-        assert!((polygon_area(&clip_convex(&a, &a)) - 4.0).abs() < 1e-12);
-        assert!(polygon_area(&clip_convex(&a, &square(DVec2::new(5.0, 0.0), 1.0))).abs() < 1e-12);
-    }
-
-    #[test]
-    fn a_jar_on_a_box_splits_at_the_box_top_and_a_box_alone_does_not() {
-        let mut rng = SplitMix64::new(1);
-        let opts = StackOptions { enabled: true, ..StackOptions::default() };
-        let lower = box_points(&mut rng, DVec2::ZERO, DVec2::new(0.05, 0.045), 0.0, 0.12, 3000);
-        assert_eq!(support_height(&lower, &opts), None);
-        assert_eq!(split_cluster(&lower, &opts).len(), 1);
-        let upper = box_points(&mut rng, DVec2::new(0.01, 0.0), DVec2::new(0.03, 0.03), 0.12, 0.11, 1500);
-        let both: Vec<DVec3> = lower.iter().chain(&upper).copied().collect();
-        let h = support_height(&both, &opts).expect("a stack");
-        assert!((h - 0.12).abs() < 0.005, "{h}");
-        let parts = split_cluster(&both, &opts);
-        assert_eq!(parts.len(), 2);
-        assert_eq!(parts[1].below, Some(0));
-        // Each part is its own points, but for the upper one's lowest walls (the split is
-        // `min_above_m / 2` over the top): under 5 % of its points.
-        let n = lower.len();
-        let wrong =
-            parts[0].members.iter().filter(|&&i| i >= n).count() + parts[1].members.iter().filter(|&&i| i < n).count();
-        assert!(wrong * 20 < upper.len(), "{wrong} points in the wrong part");
-        // A gable roof of 5 cm on the box (the real carton's top): it narrows from the face up.
-        let roof: Vec<DVec3> = (0..2000)
-            .map(|k| {
-                let t = rng.uniform(0.0, 1.0);
-                let side = if k % 2 == 0 { 1.0 } else { -1.0 };
-                DVec3::new(side * 0.05 * (1.0 - t), rng.uniform(-0.045, 0.045), 0.12 + 0.05 * t)
-            })
-            .collect();
-        let both: Vec<DVec3> = lower.iter().chain(&roof).copied().collect();
-        assert_eq!(support_height(&both, &opts), None, "a roof is not a stack");
-        // A dome of 2 cm over a shoulder (a bottle's rounded top) is not something standing on it.
-        let dome = box_points(&mut rng, DVec2::ZERO, DVec2::new(0.02, 0.02), 0.12, 0.02, 600);
-        let both: Vec<DVec3> = lower.iter().chain(&dome).copied().collect();
-        assert_eq!(support_height(&both, &opts), None);
-    }
 }
