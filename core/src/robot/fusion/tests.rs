@@ -41,8 +41,13 @@ fn one_view_fused_is_the_single_view_estimate() {
     let cloud = render_cloud(&hidden_sugar(0.0), 1).expect("cloud");
     let single = estimate_scene(&cloud, &EstimateOptions::default()).expect("estimate");
     let (_, est) = fused(&[(0.0, 1)]);
-    assert_eq!(single.objects.len(), est.objects.len());
-    for (a, b) in single.objects.iter().zip(&est.objects) {
+    assert_same_objects(&single, &est);
+}
+
+/// The same objects, superquadric and point indices alike.
+fn assert_same_objects(a: &SceneEstimate, b: &SceneEstimate) {
+    assert_eq!(a.objects.len(), b.objects.len());
+    for (a, b) in a.objects.iter().zip(&b.objects) {
         assert_eq!(a.superquadric, b.superquadric);
         assert_eq!(a.indices, b.indices);
     }
@@ -64,11 +69,7 @@ fn turned_views_refine_the_hidden_object_and_order_does_not_matter() {
         assert!(e < 0.006, "{:.1} mm for {o:?}", e * 1e3);
     }
     let (_, shuffled) = fused(&[(25.0, 3), (0.0, 1), (-25.0, 2)]);
-    assert_eq!(three.objects.len(), shuffled.objects.len());
-    for (a, b) in three.objects.iter().zip(&shuffled.objects) {
-        assert_eq!(a.superquadric, b.superquadric);
-        assert_eq!(a.indices, b.indices);
-    }
+    assert_same_objects(&three, &shuffled);
 }
 
 #[test]
