@@ -9,6 +9,7 @@ use std::sync::{Arc, Condvar, Mutex, PoisonError};
 
 use gazepick_core::matching::embed::Embedder;
 use gazepick_core::pipeline::{EstimateJob, Estimated};
+use gazepick_core::robot::fusion::Fusion;
 
 /// The job handed to the thread, and whether to stop.
 #[derive(Debug, Default)]
@@ -38,18 +39,18 @@ impl Estimator {
         ready.notify_one();
     }
 
-    /// The thread's loop: each job estimated with `embedder` and `clock` and given to `done`,
-    /// until [`Estimator::stop`].
+    /// The thread's loop: each job estimated with `embedder` and `clock`, folded into `fusion`
+    /// (the run's views, [`gazepick_core::pipeline::LogRun::take_fusion`]) and given to `done`,
+    /// until [`Estimator::stop`]; returns the fusion, for the frame still due at the end.
     pub fn serve(
         &self,
         embedder: &dyn Embedder,
+        mut fusion: Option<Fusion>,
         clock: &dyn Fn() -> f64,
         done: &dyn Fn(gazepick_core::Result<Estimated>),
-    ) {
+    ) -> Option<Fusion> {
         lower_priority();
         let (lock, ready) = &*self.slot;
-        // The views fused so far: the jobs' options are the run's, made once.
-        let mut fusion: Option<Option<gazepick_core::robot::fusion::Fusion>> = None;
         loop {
             let job = {
                 let mut s = lock.lock().unwrap_or_else(PoisonError::into_inner);
@@ -58,17 +59,10 @@ impl Estimator {
                 }
                 match s.job.take() {
                     Some(job) => job,
-                    None => return,
+                    None => return fusion,
                 }
             };
-            let fused = match &mut fusion {
-                Some(f) => Ok(f),
-                None => gazepick_core::pipeline::fusion_for(&job.opts).map(|f| fusion.insert(f)),
-            };
-            match fused {
-                Ok(f) => done(job.run(embedder, f.as_mut(), clock)),
-                Err(e) => done(Err(e)),
-            }
+            done(job.run(embedder, fusion.as_mut(), clock));
         }
     }
 }

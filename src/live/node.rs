@@ -308,7 +308,8 @@ pub fn live(args: &LiveArgs) -> Result<i32> {
     let estimator = Estimator::default();
     let mut counts = Counts::default();
     let worker = Worker { args, session: &session, zid: &zid, inbox: &inbox, stop: &stop, estimator: &estimator };
-    let tokens = std::thread::scope(|scope| {
+    let fusion = run.take_fusion();
+    let (tokens, fusion) = std::thread::scope(|scope| {
         let feed = inbox.clone();
         let done = move |r: gazepick_core::Result<Estimated>| {
             let (lock, ready) = &*feed;
@@ -316,15 +317,16 @@ pub fn live(args: &LiveArgs) -> Result<i32> {
             ready.notify_one();
         };
         let thread = estimator.clone();
-        let handle = scope.spawn(move || thread.serve(embedder, &clock, &done));
+        let handle = scope.spawn(move || thread.serve(embedder, fusion, &clock, &done));
         let tokens = worker.serve(&mut run, &mut sink, &mut counts, started);
         estimator.stop();
-        let joined = handle.join();
-        if joined.is_err() {
+        let fusion = handle.join().unwrap_or_else(|_| {
             eprintln!("warning: the estimator thread panicked");
-        }
-        tokens
+            None
+        });
+        tokens.map(|t| (t, fusion))
     })?;
+    run.restore_fusion(fusion);
     // The estimate in hand when the messages stopped is delivered; what was due is estimated here.
     let left: Vec<_> =
         std::mem::take(&mut inbox.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner).estimated).into();

@@ -147,6 +147,18 @@ impl<'e, 'c> LogRun<'e, 'c> {
         self.deferred = true;
     }
 
+    /// The views fused so far ([`RunOptions::views`]), for whoever estimates the frames after
+    /// [`LogRun::defer_estimates`]; hand them back with [`LogRun::restore_fusion`] before
+    /// [`LogRun::finish`], so that the frame still due then is fused with them.
+    pub fn take_fusion(&mut self) -> Option<Fusion> {
+        self.fusion.take()
+    }
+
+    /// See [`LogRun::take_fusion`].
+    pub fn restore_fusion(&mut self, fusion: Option<Fusion>) {
+        self.fusion = fusion;
+    }
+
     /// The frame to estimate next, when none is being estimated: hand its [`Estimated`] (or the
     /// error) back to [`LogRun::add_estimated`].
     pub fn next_job(&mut self) -> Option<EstimateJob> {
@@ -350,8 +362,8 @@ impl<'e, 'c> LogRun<'e, 'c> {
 
     /// The end of the messages: everything still waiting is done; the report.
     pub fn finish(mut self, sink: &mut dyn RunSink) -> Result<Run> {
-        // What is due and not estimated elsewhere is estimated here (deferred: not fused with the
-        // views the estimator thread holds).
+        // What is due and not estimated elsewhere is estimated here (deferred: fused with the
+        // views the estimator held when they were given back, [`LogRun::restore_fusion`]).
         if let Some(job) = self.due.take() {
             let done = job.run(self.embedder, self.fusion.as_mut(), self.clock)?;
             self.take_estimated(done, sink);
