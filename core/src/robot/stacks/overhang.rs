@@ -25,14 +25,13 @@ impl Sight<'_> {
         let mut n = 0;
         for t in self.targets {
             let d = *t - s;
-            let along = sq.dot(d);
-            // `along` is |d| times the distance along the ray: compare squared, one sqrt less.
-            if along <= 0.0 {
+            // Reject rays pointing away before the square root.
+            if sq.dot(d) <= 0.0 {
                 continue;
             }
-            let len2 = d.length_squared();
-            let a = along / len2.sqrt();
-            if a > len2.sqrt() - beyond || sq2 - a * a > r2 {
+            let len = d.length();
+            let a = sq.dot(d) / len;
+            if a > len - beyond || sq2 - a * a > r2 {
                 continue;
             }
             n += 1;
@@ -99,15 +98,14 @@ pub fn overhang_height(points: &[DVec3], sight: &Sight<'_>, base_m: f64, opts: &
     // One candidate per step: the slice where it is largest (the windows see a step over three
     // slices); the largest first.
     let reach = |s: &Step| s.over_m[0].max(s.over_m[1]);
-    let peaks: Vec<Step> = steps
+    let mut peaks: Vec<Step> = steps
         .iter()
         .filter(|s| !steps.iter().any(|o| o.slice.abs_diff(s.slice) <= 2 && (reach(o), s.slice) > (reach(s), o.slice)))
         .copied()
         .collect();
-    let mut steps = peaks;
-    steps.sort_by(|a, b| reach(b).total_cmp(&reach(a)));
+    peaks.sort_by(|a, b| reach(b).total_cmp(&reach(a)));
     let frame = Across { c, u, v, base_m };
-    steps.into_iter().take(4).find_map(|step| confirm_overhang(points, sight, &frame, &step, opts))
+    peaks.into_iter().take(4).find_map(|step| confirm_overhang(points, sight, &frame, &step, opts))
 }
 
 /// The step at slice `k` of the slices' extents `ext` (the cluster's top at `top`, m): the three
@@ -172,9 +170,9 @@ fn confirm_overhang(
         .iter()
         .step_by(stride)
         .flat_map(|w| {
-            [1.5, 3.0]
+            [0.015, 0.03]
                 .into_iter()
-                .map(move |j| foot - j * opts.slice_m)
+                .map(move |down_m| foot - down_m)
                 .filter(|&z| z >= opts.min_support_height_m)
                 .map(move |z| (*w + v * 0.005).extend(z + base_m))
         })
