@@ -9,11 +9,15 @@
 //! through a dense layer): [`support_height`]. A box wider than the carton it stands on hides
 //! that top; then the cluster's slices reach further sideways above its foot than below, and the
 //! rays to the table beyond pass under the overhang, where one object whose lower side is merely
-//! hidden by something in front would have its own wall: [`overhang_height`].
+//! hidden by something in front would have its own wall: [`overhang_height`]. The same holds for
+//! a tin jutting out over its carton's front (the slices reach nearer the sensor above its foot),
+//! and a jar on a carton seen from so low that its top's rim is too thin for the face test
+//! narrows the slices at once on both sides between upright walls, which a convex object's
+//! width cannot do.
 //!
 //! Weak: two objects of different heights merged side by side into one cluster are split at the
-//! shorter one's top (both parts wrong, as the merged fit was); an overhang along the view only
-//! (not sideways) is not seen; a carrier hidden by another object is not split; 2-3 of
+//! shorter one's top by the face test (both parts wrong, as the merged fit was); a carrier
+//! mostly hidden by another object (a sliver under what it carries) is not split; 2-3 of
 //! occlusion200's 800 single objects are split, which is why splitting is off by default.
 
 use glam::{DVec2, DVec3};
@@ -83,6 +87,14 @@ pub struct StackOptions {
     /// overhangs its body too: the real PCL tabletop's two small bottles, 41 and 52 mm; the
     /// narrowest carrier of stacked.toml shows 63 mm).
     pub min_carrier_width_m: f64,
+    /// A narrower part on a wider one: inside by at least this much on each side and by
+    /// `overhang_m` on one (two objects of different heights side by side are flush on the
+    /// taller one's side), m, ...
+    pub inward_side_m: f64,
+    /// ... at least this wide across the view (a bottle's neck above its shoulder is not), m, ...
+    pub min_carried_width_m: f64,
+    /// ... both between upright walls: each slice's ends within this of the window's, m.
+    pub upright_m: f64,
 }
 
 impl Default for StackOptions {
@@ -110,6 +122,9 @@ impl Default for StackOptions {
             free_beyond_m: 0.015,
             free_share: 0.25,
             min_carrier_width_m: 0.055,
+            inward_side_m: 0.003,
+            min_carried_width_m: 0.045,
+            upright_m: 0.004,
         }
     }
 }

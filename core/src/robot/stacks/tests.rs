@@ -146,3 +146,56 @@ fn a_box_on_a_narrower_carton_splits_at_its_foot_and_a_box_hidden_below_does_not
     let blind = StackOptions { free_share: 0.0, ..opts };
     assert!(overhang_of(sensor, &[tall, front], &[0], &blind).0.is_some(), "the hidden side widens the slices");
 }
+
+/// A jar on a wider carton, seen from low down: the carton's top shows as thin strips beside
+/// the jar, but the cluster's slices narrow at once on both sides and go on up between upright
+/// walls, which no convex object does. Two boxes of different heights side by side narrow on
+/// one side only (the taller one's outer wall goes on down): not split.
+#[test]
+fn a_jar_on_a_wider_carton_splits_where_the_slices_narrow_and_two_boxes_side_by_side_do_not() {
+    let sensor = DVec3::new(-0.9, 0.0, 0.55);
+    let opts = StackOptions { enabled: true, ..StackOptions::default() };
+    let carton = Block { c: DVec2::ZERO, half: DVec2::new(0.033, 0.05), z: (0.0, 0.256) };
+    let jar = Block { c: DVec2::new(-0.005, 0.004), half: DVec2::new(0.026, 0.03), z: (0.256, 0.37) };
+    let (h, parts, owner) = overhang_of(sensor, &[carton, jar], &[0, 1], &opts);
+    let h = h.expect("a narrowing");
+    assert!((h - 0.256).abs() < 0.012, "support at {h}");
+    assert_eq!(parts.len(), 2, "split in two");
+    let wrong = parts[0].members.iter().filter(|&&i| owner[i] == Some(1)).count()
+        + parts[1].members.iter().filter(|&&i| owner[i] == Some(0)).count();
+    assert!(wrong * 20 < owner.len(), "{wrong} of {} points in the wrong part", owner.len());
+
+    let tall = Block { c: DVec2::new(0.0, -0.03), half: DVec2::new(0.03, 0.03), z: (0.0, 0.3) };
+    let short = Block { c: DVec2::new(0.0, 0.03), half: DVec2::new(0.03, 0.03), z: (0.0, 0.15) };
+    let (h, _, _) = overhang_of(sensor, &[tall, short], &[0, 1], &opts);
+    assert_eq!(h, None, "side by side is not a stack");
+    // Narrowing on one side is what side by side does: allowed, it would split.
+    let one_side = StackOptions { inward_side_m: -1.0, ..opts };
+    assert!(overhang_of(sensor, &[tall, short], &[0, 1], &one_side).0.is_some());
+}
+
+/// A tin as wide as its carton but jutting out over the carton's front hides the carton's top;
+/// the rays under the tin's front end on the carton's face behind: split. The same front with
+/// the lower part hidden by a box in front: nothing is seen under it, not split.
+#[test]
+fn a_tin_jutting_over_its_cartons_front_splits_and_a_front_hidden_below_does_not() {
+    let sensor = DVec3::new(-0.9, 0.0, 0.55);
+    let opts = StackOptions { enabled: true, ..StackOptions::default() };
+    let carton = Block { c: DVec2::ZERO, half: DVec2::new(0.033, 0.04), z: (0.0, 0.256) };
+    let tin = Block { c: DVec2::new(-0.02, 0.0), half: DVec2::new(0.04, 0.04), z: (0.256, 0.346) };
+    let (h, parts, owner) = overhang_of(sensor, &[carton, tin], &[0, 1], &opts);
+    let h = h.expect("an overhang towards the sensor");
+    assert!((h - 0.256).abs() < 0.012, "support at {h}");
+    let wrong = parts[0].members.iter().filter(|&&i| owner[i] == Some(1)).count()
+        + parts[1].members.iter().filter(|&&i| owner[i] == Some(0)).count();
+    assert!(wrong * 20 < owner.len(), "{wrong} of {} points in the wrong part", owner.len());
+
+    // One box, the tin's front all the way down, its lower front hidden by a box in front: the
+    // lower slices' nearest points are on its side wall, further back.
+    let tall = Block { c: DVec2::new(-0.02, 0.1), half: DVec2::new(0.04, 0.04), z: (0.0, 0.346) };
+    let front = Block { c: DVec2::new(-0.15, 0.1), half: DVec2::new(0.03, 0.06), z: (0.0, 0.2) };
+    let (h, _, _) = overhang_of(sensor, &[tall, front], &[0], &opts);
+    assert_eq!(h, None, "a hidden lower front is not an overhang");
+    let blind = StackOptions { free_share: 0.0, ..opts };
+    assert!(overhang_of(sensor, &[tall, front], &[0], &blind).0.is_some(), "the hidden front is a step");
+}
