@@ -12,9 +12,10 @@
 //! with the log.
 //!
 //! A part that covers two tracked objects (two objects merged into one cluster from this view)
-//! is split between them by footprint cell. Weak: two objects merged in the first view that sees
-//! them stay one track; the views' TF is trusted (an error of a centimetre puts the same surface
-//! twice, a centimetre apart).
+//! is split between them by footprint cell; a track that a later view sees as one object standing
+//! on another is split in two at that view's support height, in every view ([`split`]). Weak: two
+//! objects merged side by side in the first view that sees them stay one track; the views' TF is
+//! trusted (an error of a centimetre puts the same surface twice, a centimetre apart).
 
 use std::collections::{BTreeMap, HashSet};
 use std::hash::{BuildHasherDefault, Hasher};
@@ -290,9 +291,15 @@ impl Fusion {
                 seen.push(t);
             }
         }
+        let before = self.tracks.len();
+        split::split_stacked(&mut self.tracks, &self.views, k, &mut track_of_part, cell);
+        seen.extend(before..self.tracks.len());
+        let Some(parts) = self.views.get(k).and_then(|v| v.parts.as_ref()) else { return 0 };
         for (pid, part) in parts.parts.iter().enumerate() {
             if let (Some(t), Some(b)) = (track_of_part[pid], part.below.and_then(|b| track_of_part[b])) {
-                self.tracks[t].below.get_or_insert(b);
+                if t != b {
+                    self.tracks[t].below.get_or_insert(b);
+                }
             }
         }
         seen.sort_unstable();
@@ -563,5 +570,6 @@ fn overlap_share(a: &Cells, b: &Cells) -> f64 {
     hit as f64 / a.len().min(b.len()).max(1) as f64
 }
 
+mod split;
 #[cfg(test)]
 mod tests;
