@@ -69,7 +69,8 @@ pub struct StackOptions {
     /// Most levels per cluster.
     pub max_levels: usize,
     /// An overhang: the slices above a height reach at least this much further sideways (across
-    /// the view) than those below, m (a box on a narrower carton hides the top it stands on).
+    /// the view) or nearer the sensor than those below, m (a box on a narrower carton hides the
+    /// top it stands on); a narrowing is inside them by this much on one side.
     pub overhang_m: f64,
     /// Height of the slices the overhang is measured on, m.
     pub slice_m: f64,

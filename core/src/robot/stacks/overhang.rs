@@ -111,8 +111,8 @@ enum StepKind {
     Inward,
 }
 
-/// A candidate step: the boundary slice, its kind and size, and the part below it (sideways
-/// extent, near edge).
+/// A candidate step: the boundary slice, its kind and size, and the median extents of the
+/// windows below (sideways, and the near edge) and above (sideways).
 #[derive(Debug, Clone, Copy)]
 struct Step {
     slice: usize,
