@@ -396,3 +396,45 @@ mod dts {
         }
     }
 }
+
+/// Stacks in the page: a stacked.toml log loaded with splitting on gives what `gazepick run
+/// --split-stacks` gives (as many objects, the same ones standing on others), and off what `run`
+/// gives without it.
+#[test]
+fn the_browser_demo_splits_stacks_as_the_cli_does() {
+    use gazepick_web::demo::Demo;
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("page_stacked");
+    let _ = std::fs::remove_dir_all(&dir);
+    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/stacked.toml");
+    let out = common::gazepick(&[
+        "generate",
+        "--spec",
+        s(&spec),
+        "--count",
+        "1",
+        "--seed",
+        "4242",
+        "--wearer",
+        "--frame-step",
+        "3",
+        "--out",
+        s(&dir),
+    ]);
+    assert!(out.status.success(), "generate failed: {}", String::from_utf8_lossy(&out.stderr));
+    let path = dir.join("scene_00000.mcap");
+    let bytes = std::fs::read(&path).expect("log");
+    let mut demo = Demo::new(None, Box::new(|| 0.0));
+    assert!(!demo.split_stacks(), "off by default, as in run");
+    let stood = |objects: &[Value]| objects.iter().filter(|o| !o["supported_by"].is_null()).count();
+    for (on, flag) in [(false, None), (true, Some("--split-stacks"))] {
+        demo.set_split_stacks(on);
+        let summary = serde_json::to_value(demo.load(&bytes, "stacked.mcap").expect("load")).expect("json");
+        let args: Vec<&str> = [s(&path)].into_iter().chain(flag).collect();
+        let cli = run_json(&args);
+        let ours = summary["estimate"]["objects"].as_array().cloned().unwrap_or_default();
+        let theirs = cli["estimates"][0]["objects"].as_array().cloned().unwrap_or_default();
+        assert_eq!(ours.len(), theirs.len(), "split {on}: objects");
+        assert_eq!(stood(&ours), stood(&theirs), "split {on}: objects standing on others");
+        assert_eq!(stood(&ours) > 0, on, "split {on}: {} standing on others", stood(&ours));
+    }
+}

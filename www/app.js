@@ -18,6 +18,8 @@ const POINTER_HZ = 60;
 const state = {
   demo: null,
   summary: null,
+  // The last log or cloud loaded (bytes and name): run again when an option changes the estimate.
+  input: null,
   masks: true,
   answer: null,
   pointer: null,
@@ -301,6 +303,7 @@ async function loadBytes(bytes, name) {
   await new Promise((r) => setTimeout(r, 0));
   try {
     state.summary = JSON.parse(state.demo.load(bytes, name));
+    state.input = { bytes, name };
     showSummary();
     return state.summary;
   } catch (e) {
@@ -468,6 +471,14 @@ function wire(scenes) {
     } catch (e) {
       showError(e.message ?? e);
     }
+  });
+  // Splitting stacks changes the robot's estimate: the loaded log or cloud is run again.
+  $('stacks').addEventListener('click', async () => {
+    const on = !state.demo.splitStacks();
+    state.demo.setSplitStacks(on);
+    $('stacks').textContent = `Stacks: ${on ? 'split' : 'merged'}`;
+    $('stacks').setAttribute('aria-pressed', String(on));
+    if (state.input) state.loading = loadBytes(state.input.bytes, state.input.name);
   });
   $('frame').addEventListener('input', (ev) => {
     try {

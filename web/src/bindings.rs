@@ -154,6 +154,18 @@ impl WebDemo {
         self.inner.which().name().into()
     }
 
+    /// Split stacked clusters (as `gazepick run --split-stacks`) from the next `load` on.
+    #[wasm_bindgen(js_name = setSplitStacks)]
+    pub fn set_split_stacks(&mut self, on: bool) {
+        self.inner.set_split_stacks(on);
+    }
+
+    /// Whether stacked clusters are split.
+    #[wasm_bindgen(js_name = splitStacks)]
+    pub fn split_stacks(&self) -> bool {
+        self.inner.split_stacks()
+    }
+
     /// Show glasses frame `k`.
     #[wasm_bindgen(js_name = showFrame)]
     pub fn show_frame(&mut self, k: usize) -> Result<(), JsError> {

@@ -167,6 +167,17 @@ impl Demo {
         self.options.dwell
     }
 
+    /// Split stacked clusters, as `gazepick run --split-stacks` does (off by default, as there),
+    /// from the next load on: the page loads its input again when the visitor switches it.
+    pub fn set_split_stacks(&mut self, on: bool) {
+        self.options.estimate.stacks.enabled = on;
+    }
+
+    /// Whether stacked clusters are split.
+    pub fn split_stacks(&self) -> bool {
+        self.options.estimate.stacks.enabled
+    }
+
     /// The embedder in use.
     pub fn which(&self) -> EmbedderKind {
         self.which

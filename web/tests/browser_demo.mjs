@@ -12,6 +12,8 @@
 //    same objects as `gazepick estimate --json`; a click on an object's centre picks it.
 // 6. Drops the real Neon recording's files (../shared/data/neon-demo): gaze trace, the core's
 //    dwell triggers and its fixations against the device's (as core/tests/neon_demo.rs).
+// 6b. With STACK_LOG: drops a stacked.toml log, presses Stacks, and checks the objects (and
+//    those standing on others) merged and split against `gazepick run [--split-stacks]`.
 // 7. "New random scene" loads another seed and puts it in the URL.
 // Prints the timings as JSON (docs/BENCHMARKS.md) and saves screenshots to SCREENSHOTS.
 import { chromium } from 'playwright-core';
@@ -223,6 +225,33 @@ try {
       fixation_f1: rec.r.fixations.f1, ms: await page.evaluate(() => window.gazepick.timings.recording_ms) };
     await page.locator('#rec').scrollIntoViewIfNeeded();
     await page.screenshot({ path: join(shots, 'neon.png'), fullPage: true });
+  }
+  // 6b. Stacks: a stacked.toml log (STACK_LOG), merged as `run` gives it, then split with the
+  // Stacks button as `run --split-stacks` does (the page runs the dropped log again).
+  if (process.env.STACK_LOG) {
+    const stackLog = process.env.STACK_LOG;
+    const stood = (objects) => objects.filter((o) => o.supported_by != null).length;
+    const runStacks = (flags) => JSON.parse(execFileSync(gazepick, ['run', stackLog, '--json', '--robot-period-s', '1000000', ...flags],
+      { encoding: 'utf8', stdio: ['ignore', 'pipe', 'ignore'] })).estimates[0].objects;
+    await drop('stacked.mcap', readFileSync(stackLog));
+    const merged = await page.evaluate(() => ({ s: window.gazepick.summary, error: window.gazepick.error }));
+    assert.equal(merged.error, null, `dropping the stacked log: ${merged.error}`);
+    await page.click('#stacks');
+    await page.evaluate(() => window.gazepick.loading);
+    const split = await page.evaluate(() => ({ s: window.gazepick.summary, error: window.gazepick.error,
+      button: document.getElementById('stacks').textContent }));
+    assert.equal(split.error, null, `splitting stacks: ${split.error}`);
+    assert.equal(split.button, 'Stacks: split');
+    const [nativeMerged, nativeSplit] = [runStacks([]), runStacks(['--split-stacks'])];
+    results.stacks = {
+      merged: [merged.s.estimate.objects.length, stood(merged.s.estimate.objects)],
+      split: [split.s.estimate.objects.length, stood(split.s.estimate.objects)],
+      native: [[nativeMerged.length, stood(nativeMerged)], [nativeSplit.length, stood(nativeSplit)]],
+    };
+    assert.deepEqual([results.stacks.merged, results.stacks.split], results.stacks.native, 'stacks: browser vs native');
+    assert.ok(results.stacks.split[1] > 0, 'nothing split');
+    await page.screenshot({ path: join(shots, 'stacks.png'), fullPage: true });
+    await page.click('#stacks');
   }
   // 7. "New random scene": another seed, in the URL, loaded, its layout replayed to the same hash.
   const before = await page.evaluate(() => document.getElementById('scene').value);
