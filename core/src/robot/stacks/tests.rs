@@ -118,6 +118,15 @@ fn overhang_of(
     (overhang_height(&points, &sight, 0.0, opts), split_cluster(&points, &sight, opts), owner)
 }
 
+/// Split in two, block 0 below and block 1 above (`owner`: each point's block), with under 5 %
+/// of the points in the wrong part.
+fn assert_parts_are_blocks(parts: &[Part], owner: &[Option<usize>]) {
+    assert_eq!(parts.len(), 2, "split in two");
+    let wrong = parts[0].members.iter().filter(|&&i| owner[i] == Some(1)).count()
+        + parts[1].members.iter().filter(|&&i| owner[i] == Some(0)).count();
+    assert!(wrong * 20 < owner.len(), "{wrong} of {} points in the wrong part", owner.len());
+}
+
 /// A box wider than the carton it stands on hides the carton's top: no face to split at, but
 /// the slices widen at the box's foot and the rays pass under its overhang. One box as tall
 /// as both, its lower side hidden by a shorter one in front, widens as much at the hidden
@@ -131,10 +140,7 @@ fn a_box_on_a_narrower_carton_splits_at_its_foot_and_a_box_hidden_below_does_not
     let (h, parts, owner) = overhang_of(sensor, &[carton, sugar], &[0, 1], &opts);
     let h = h.expect("an overhang");
     assert!((h - 0.256).abs() < 0.012, "support at {h}");
-    assert_eq!(parts.len(), 2, "split in two");
-    let wrong = parts[0].members.iter().filter(|&&i| owner[i] == Some(1)).count()
-        + parts[1].members.iter().filter(|&&i| owner[i] == Some(0)).count();
-    assert!(wrong * 20 < owner.len(), "{wrong} of {} points in the wrong part", owner.len());
+    assert_parts_are_blocks(&parts, &owner);
     assert!((parts[1].base_m - h).abs() < 1e-12 && parts[1].below == Some(0));
 
     let tall = Block { c: DVec2::ZERO, half: DVec2::new(0.048, 0.056), z: (0.0, 0.374) };
@@ -160,10 +166,7 @@ fn a_jar_on_a_wider_carton_splits_where_the_slices_narrow_and_two_boxes_side_by_
     let (h, parts, owner) = overhang_of(sensor, &[carton, jar], &[0, 1], &opts);
     let h = h.expect("a narrowing");
     assert!((h - 0.256).abs() < 0.012, "support at {h}");
-    assert_eq!(parts.len(), 2, "split in two");
-    let wrong = parts[0].members.iter().filter(|&&i| owner[i] == Some(1)).count()
-        + parts[1].members.iter().filter(|&&i| owner[i] == Some(0)).count();
-    assert!(wrong * 20 < owner.len(), "{wrong} of {} points in the wrong part", owner.len());
+    assert_parts_are_blocks(&parts, &owner);
 
     let tall = Block { c: DVec2::new(0.0, -0.03), half: DVec2::new(0.03, 0.03), z: (0.0, 0.3) };
     let short = Block { c: DVec2::new(0.0, 0.03), half: DVec2::new(0.03, 0.03), z: (0.0, 0.15) };
@@ -186,9 +189,7 @@ fn a_tin_jutting_over_its_cartons_front_splits_and_a_front_hidden_below_does_not
     let (h, parts, owner) = overhang_of(sensor, &[carton, tin], &[0, 1], &opts);
     let h = h.expect("an overhang towards the sensor");
     assert!((h - 0.256).abs() < 0.012, "support at {h}");
-    let wrong = parts[0].members.iter().filter(|&&i| owner[i] == Some(1)).count()
-        + parts[1].members.iter().filter(|&&i| owner[i] == Some(0)).count();
-    assert!(wrong * 20 < owner.len(), "{wrong} of {} points in the wrong part", owner.len());
+    assert_parts_are_blocks(&parts, &owner);
 
     // One box, the tin's front all the way down, its lower front hidden by a box in front: the
     // lower slices' nearest points are on its side wall, further back.
