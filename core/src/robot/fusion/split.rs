@@ -17,16 +17,15 @@ const MIN_SUPPORT_ABOVE_BASE_M: f64 = 0.03;
 /// Where view `k`'s parts (their tracks in `track_of_part`, updated) stand one on another and
 /// both are the same track, that track is split in two at the upper part's support: the points
 /// of every view above it (and view `k`'s parts at or above it) become a new track standing on
-/// the old one. Returns how many tracks were split.
+/// the old one.
 pub(super) fn split_stacked(
     tracks: &mut Vec<Track>,
     views: &[View],
     k: usize,
     track_of_part: &mut [Option<usize>],
     cell_m: f64,
-) -> usize {
-    let Some(parts) = views.get(k).and_then(|v| v.parts.as_ref()) else { return 0 };
-    let mut split = 0;
+) {
+    let Some(parts) = views.get(k).and_then(|v| v.parts.as_ref()) else { return };
     for (pid, part) in parts.parts.iter().enumerate() {
         let (Some(t), Some(b)) = (track_of_part[pid], part.below.and_then(|b| track_of_part[b])) else { continue };
         let h = part.base_m;
@@ -96,7 +95,5 @@ pub(super) fn split_stacked(
                 track_of_part[q] = Some(new);
             }
         }
-        split += 1;
     }
-    split
 }

@@ -127,21 +127,30 @@ fn assert_parts_are_blocks(parts: &[Part], owner: &[Option<usize>]) {
     assert!(wrong * 20 < owner.len(), "{wrong} of {} points in the wrong part", owner.len());
 }
 
+/// `upper` standing on `carton` (the blocks 0 and 1), seen from [`SENSOR`]: split at the
+/// carton's top (within a slice), each part its block's points, the upper one on the lower.
+fn assert_splits_at_the_carton_top(carton: Block, upper: Block, what: &str) {
+    let opts = StackOptions { enabled: true, ..StackOptions::default() };
+    let (h, parts, owner) = overhang_of(SENSOR, &[carton, upper], &[0, 1], &opts);
+    let h = h.unwrap_or_else(|| panic!("{what}: not split"));
+    assert!((h - carton.z.1).abs() < 0.012, "{what}: support at {h}");
+    assert_parts_are_blocks(&parts, &owner);
+    assert!((parts[1].base_m - h).abs() < 1e-12 && parts[1].below == Some(0), "{what}: {:?}", parts[1]);
+}
+
+/// The sensor of the ray-cast tests (plane frame): 0.9 m before the blocks, 0.55 m up.
+const SENSOR: DVec3 = DVec3::new(-0.9, 0.0, 0.55);
+
 /// A box wider than the carton it stands on hides the carton's top: no face to split at, but
 /// the slices widen at the box's foot and the rays pass under its overhang. One box as tall
 /// as both, its lower side hidden by a shorter one in front, widens as much at the hidden
 /// part's top, but nothing is seen under it: not split.
 #[test]
 fn a_box_on_a_narrower_carton_splits_at_its_foot_and_a_box_hidden_below_does_not() {
-    let sensor = DVec3::new(-0.9, 0.0, 0.55);
+    let (sensor, opts) = (SENSOR, StackOptions { enabled: true, ..StackOptions::default() });
     let carton = Block { c: DVec2::ZERO, half: DVec2::new(0.033, 0.04), z: (0.0, 0.256) };
     let sugar = Block { c: DVec2::new(0.004, 0.0), half: DVec2::new(0.048, 0.056), z: (0.256, 0.374) };
-    let opts = StackOptions { enabled: true, ..StackOptions::default() };
-    let (h, parts, owner) = overhang_of(sensor, &[carton, sugar], &[0, 1], &opts);
-    let h = h.expect("an overhang");
-    assert!((h - 0.256).abs() < 0.012, "support at {h}");
-    assert_parts_are_blocks(&parts, &owner);
-    assert!((parts[1].base_m - h).abs() < 1e-12 && parts[1].below == Some(0));
+    assert_splits_at_the_carton_top(carton, sugar, "a wider box");
 
     let tall = Block { c: DVec2::ZERO, half: DVec2::new(0.048, 0.056), z: (0.0, 0.374) };
     let front = Block { c: DVec2::new(-0.15, -0.045), half: DVec2::new(0.03, 0.03), z: (0.0, 0.2) };
@@ -159,14 +168,10 @@ fn a_box_on_a_narrower_carton_splits_at_its_foot_and_a_box_hidden_below_does_not
 /// one side only (the taller one's outer wall goes on down): not split.
 #[test]
 fn a_jar_on_a_wider_carton_splits_where_the_slices_narrow_and_two_boxes_side_by_side_do_not() {
-    let sensor = DVec3::new(-0.9, 0.0, 0.55);
-    let opts = StackOptions { enabled: true, ..StackOptions::default() };
+    let (sensor, opts) = (SENSOR, StackOptions { enabled: true, ..StackOptions::default() });
     let carton = Block { c: DVec2::ZERO, half: DVec2::new(0.033, 0.05), z: (0.0, 0.256) };
     let jar = Block { c: DVec2::new(-0.005, 0.004), half: DVec2::new(0.026, 0.03), z: (0.256, 0.37) };
-    let (h, parts, owner) = overhang_of(sensor, &[carton, jar], &[0, 1], &opts);
-    let h = h.expect("a narrowing");
-    assert!((h - 0.256).abs() < 0.012, "support at {h}");
-    assert_parts_are_blocks(&parts, &owner);
+    assert_splits_at_the_carton_top(carton, jar, "a narrower jar");
 
     let tall = Block { c: DVec2::new(0.0, -0.03), half: DVec2::new(0.03, 0.03), z: (0.0, 0.3) };
     let short = Block { c: DVec2::new(0.0, 0.03), half: DVec2::new(0.03, 0.03), z: (0.0, 0.15) };
@@ -182,14 +187,10 @@ fn a_jar_on_a_wider_carton_splits_where_the_slices_narrow_and_two_boxes_side_by_
 /// the lower part hidden by a box in front: nothing is seen under it, not split.
 #[test]
 fn a_tin_jutting_over_its_cartons_front_splits_and_a_front_hidden_below_does_not() {
-    let sensor = DVec3::new(-0.9, 0.0, 0.55);
-    let opts = StackOptions { enabled: true, ..StackOptions::default() };
+    let (sensor, opts) = (SENSOR, StackOptions { enabled: true, ..StackOptions::default() });
     let carton = Block { c: DVec2::ZERO, half: DVec2::new(0.033, 0.04), z: (0.0, 0.256) };
     let tin = Block { c: DVec2::new(-0.02, 0.0), half: DVec2::new(0.04, 0.04), z: (0.256, 0.346) };
-    let (h, parts, owner) = overhang_of(sensor, &[carton, tin], &[0, 1], &opts);
-    let h = h.expect("an overhang towards the sensor");
-    assert!((h - 0.256).abs() < 0.012, "support at {h}");
-    assert_parts_are_blocks(&parts, &owner);
+    assert_splits_at_the_carton_top(carton, tin, "a tin jutting out");
 
     // One box, the tin's front all the way down, its lower front hidden by a box in front: the
     // lower slices' nearest points are on its side wall, further back.
