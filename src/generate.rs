@@ -112,6 +112,12 @@ pub struct Args {
     /// Skip the MCAP logs (previews and index only).
     #[arg(long)]
     pub no_mcap: bool,
+    /// Also write each scene's clean robot renders, raw little-endian, row-major:
+    /// `scene_NNNNN_ids.u32` (instance ids), `scene_NNNNN_depth.f32` (depth along the optical
+    /// axis, m, 0 where nothing) and `scene_NNNNN_rgb.u8` (RGB8), before the sensor model: what
+    /// the page's own renders are compared with (docs/FORMATS.md).
+    #[arg(long)]
+    pub clean_renders: bool,
     /// Add a wearer trial per scene (`[wearer]` in the spec): glasses video, gaze and trial truth
     /// in the MCAP, a preview strip, and with --pupil a Pupil Cloud export.
     #[arg(long)]
@@ -252,6 +258,11 @@ pub fn run(args: &Args) -> Result<()> {
                 w.flush()?;
                 Ok(())
             })?;
+        }
+        if args.clean_renders {
+            for (suffix, bytes) in gazepick_sim::preview::clean_renders(&scene.frame) {
+                write_atomic(&dir.path(format!("{stem}_{suffix}")), |f| Ok(f.write_all(&bytes)?))?;
+            }
         }
         let (w, h) = (scene.frame.width_px, scene.frame.height_px);
         let sheet = gazepick_sim::preview::contact_sheet(w, h, &scene.rgb, &scene.depth_mm, &scene.frame.ids, 2)?;

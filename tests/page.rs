@@ -438,3 +438,60 @@ fn the_browser_demo_splits_stacks_as_the_cli_does() {
         assert_eq!(stood(&ours) > 0, on, "split {on}: {} standing on others", stood(&ours));
     }
 }
+
+/// A scene generated the page's way (`gazepick_web::generated`: the spec panel's TOML, the async
+/// generation the page awaits, the robot frame handed to the demo) is the scene `gazepick
+/// generate` logs from the same text: the same poses and id image natively, the same objects
+/// estimated from it as from the log, the summaries in the declared shapes; a spec the parser
+/// refuses gets its error naming the field.
+#[test]
+fn a_scene_generated_the_pages_way_is_the_one_gazepick_generate_logs() {
+    use gazepick_web::{demo::Demo, generated};
+    let text = generated::spec_text("default", &[("objects.count".into(), toml::Value::Integer(3))]).expect("spec");
+    let spec = generated::page_spec(&text, "the panel").expect("parsed");
+    assert_eq!(spec.objects.count, 3);
+    let mut world = pollster::block_on(generated::world()).expect("renderer");
+    let scene = pollster::block_on(generated::generate(&mut world, &spec, 4711, 0)).expect("scene");
+    assert_eq!(scene.truth.objects.len(), 3);
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec_file = dir.path().join("panel.toml");
+    std::fs::write(&spec_file, &text).expect("spec file");
+    let out = dir.path().join("native");
+    let args =
+        ["generate", "--spec", s(&spec_file), "--seed", "4711", "--count", "1", "--clean-renders", "--out", s(&out)];
+    let run = common::gazepick(&args);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let index: Value = serde_json::from_slice(&std::fs::read(out.join("index.json")).expect("index")).expect("json");
+    assert_eq!(index["scenes"][0]["pose_hash"], scene.truth.pose_hash.as_str());
+    let ids: Vec<u32> = std::fs::read(out.join("scene_00000_ids.u32"))
+        .expect("ids")
+        .chunks_exact(4)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    assert_eq!(ids, scene.frame.ids, "the clean id image written is the one rendered");
+
+    let start = std::time::Instant::now();
+    let mut demo = Demo::new(None, Box::new(move || start.elapsed().as_secs_f64() * 1e3));
+    let bytes = std::fs::read(out.join("scene_00000.mcap")).expect("log");
+    let logged = demo.load(&bytes, "scene_00000.mcap").expect("log").clone();
+    let frame = generated::robot_frame(&scene).expect("frame");
+    let here = demo.load_generated(frame, "generated").expect("generated").clone();
+    let centres = |s: &gazepick_web::page::Summary| s.objects.iter().map(|o| o.center_m).collect::<Vec<_>>();
+    assert!(!here.objects.is_empty());
+    assert_eq!(centres(&here), centres(&logged), "the page's frame and the log's give the same objects");
+
+    let decls = dts::parse(
+        &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("www/gazepick.d.ts")).expect("d.ts"),
+    );
+    let summary = serde_json::to_value(&here).expect("json");
+    assert_eq!(summary["input"], "generated");
+    assert_eq!(dts::check(&summary, "Summary", &decls), Vec::<String>::new());
+    let truth = serde_json::to_value(generated::summary(&scene, &world.renderer.adapter)).expect("json");
+    assert_eq!(dts::check(&truth, "GeneratedSummary", &decls), Vec::<String>::new());
+
+    let bad =
+        generated::spec_text("default", &[("objects.min_occluded".into(), toml::Value::Integer(7))]).expect("text");
+    let e = generated::page_spec(&bad, "the panel").expect_err("refused");
+    assert!(e.to_string().contains("objects.min_occluded") && e.to_string().contains('7'), "{e}");
+    assert!(generated::parse_seed("12x").is_err() && generated::parse_seed("18446744073709551615").is_ok());
+}

@@ -5,7 +5,7 @@
 /** @typedef {import('./gazepick').Summary} Summary */
 /** @typedef {import('./gazepick').GazeAnswer} GazeAnswer */
 /** @typedef {import('./gazepick').RecordingSummary} RecordingSummary */
-import init, { WebDemo, layoutPoseHash, palette } from './pkg/gazepick_web.js';
+import init, { WebDemo, WebWorld, layoutPoseHash, palette, specText } from './pkg/gazepick_web.js';
 
 const t0 = performance.now();
 const $ = (id) => document.getElementById(id);
@@ -248,6 +248,8 @@ function pickAt(u, v) {
   el.dataset.state = obj ? 'picked' : 'none';
   el.dataset.object = obj ? String(obj.id) : '';
   el.textContent = obj ? `Picked object ${obj.id}${describeObject(obj)}.` : 'No object there.';
+  const truth = generatedTruth(u, v, obj);
+  if (truth) el.textContent += ` ${truth}`;
   drawRobot();
   drawCrops();
 }
@@ -478,7 +480,8 @@ function wire(scenes) {
     state.demo.setSplitStacks(on);
     $('stacks').textContent = `Stacks: ${on ? 'split' : 'merged'}`;
     $('stacks').setAttribute('aria-pressed', String(on));
-    if (state.input) state.loading = loadBytes(state.input.bytes, state.input.name);
+    if (state.input?.generated) state.loading = loadGenerated(state.input.generated, state.input.name);
+    else if (state.input) state.loading = loadBytes(state.input.bytes, state.input.name);
   });
   $('frame').addEventListener('input', (ev) => {
     try {
@@ -538,6 +541,111 @@ function wire(scenes) {
   }, 1000 / POINTER_HZ);
 }
 
+// Scenes generated in the page: the spec panel's TOML (the parser `gazepick generate` uses), laid
+// out by rapier3d, rendered by the sim's wgpu renderer (WebGPU, or WebGL2 where the browser has
+// no WebGPU adapter), through the same sensor model, then the robot side, all in wasm.
+function panelOverrides() {
+  const num = (id) => ($(id).value.trim() === '' ? null : Number($(id).value));
+  const o = {};
+  if (num('gen-count') !== null) o['objects.count'] = num('gen-count');
+  if (num('gen-occluded') !== null) o['objects.min_occluded'] = num('gen-occluded');
+  if ($('gen-table').value) o['table.textures'] = [$('gen-table').value];
+  if ($('gen-light').value) o['lighting.intensity'] = [Number($('gen-light').value), Number($('gen-light').value)];
+  return o;
+}
+
+function refreshSpec() {
+  try {
+    $('gen-toml').value = specText($('gen-spec').value, JSON.stringify(panelOverrides()));
+  } catch (e) {
+    showError(e.message ?? e);
+  }
+}
+
+// The true object under robot pixel (u, v) of a generated scene, and whether the pick `obj` is it
+// (its estimated centre within 5 cm of the true one); '' for other inputs. Keeps a running score.
+function generatedTruth(u, v, obj) {
+  const g = state.generated;
+  if (!g || state.summary?.input !== 'generated') return '';
+  g.ids ??= g.scene.ids();
+  const [w] = g.summary.size_px;
+  const id = g.ids[Math.round(v) * w + Math.round(u)];
+  const truth = g.summary.objects.find((o) => o.id === id);
+  if (!truth) return '(Truth: no object there.)';
+  const right = !!obj && Math.hypot(...obj.center_m.map((c, i) => c - truth.center_m[i])) < 0.05;
+  g.score.picks += 1;
+  g.score.right += right ? 1 : 0;
+  return `Truth: ${truth.name}: ${right ? 'right' : 'wrong'} (${g.score.right} of ${g.score.picks} right).`;
+}
+
+async function loadGenerated(scene, name) {
+  clearError();
+  await new Promise((r) => setTimeout(r, 0));
+  try {
+    const t = performance.now();
+    state.summary = JSON.parse(state.demo.loadGenerated(scene, name));
+    state.input = { generated: scene, name };
+    showSummary();
+    return performance.now() - t;
+  } catch (e) {
+    showError(e.message ?? e);
+    return null;
+  }
+}
+
+async function generateHere() {
+  clearError();
+  const seed = $('gen-seed').value.trim();
+  $('status').textContent = `Generating seed ${seed} here…`;
+  await new Promise((r) => setTimeout(r, 0));
+  let scene = null;
+  try {
+    const t0 = performance.now();
+    state.world ??= await WebWorld.create();
+    const t1 = performance.now();
+    scene = await state.world.generate($('gen-toml').value, seed, 0);
+    const t2 = performance.now();
+    const summary = JSON.parse(scene.summary());
+    const robotMs = await loadGenerated(scene, `${summary.spec} seed ${seed} (generated here)`);
+    if (robotMs === null) {
+      scene.free();
+      return null;
+    }
+    if (state.generated) state.generated.scene.free();
+    const timings = { world_ms: t1 - t0, generate_ms: t2 - t1, robot_side_ms: robotMs };
+    state.generated = { scene, summary, seed, timings, score: { picks: 0, right: 0 } };
+    const url = new URL(location.href);
+    url.searchParams.set('gen', seed);
+    url.searchParams.set('spec', $('gen-spec').value);
+    url.searchParams.delete('seed');
+    history.replaceState(null, '', url);
+    $('layout').textContent = `Generated here on ${summary.adapter}: layout, render and sensor model ` +
+      `${timings.generate_ms.toFixed(0)} ms, robot side ${robotMs.toFixed(0)} ms (renderer set up in ` +
+      `${timings.world_ms.toFixed(0)} ms); pose hash ${summary.pose_hash}.`;
+    return summary;
+  } catch (e) {
+    if (scene) scene.free();
+    showError(e.message ?? e);
+    return null;
+  }
+}
+
+function wireGenerator() {
+  for (const id of ['gen-spec', 'gen-count', 'gen-occluded', 'gen-table', 'gen-light']) {
+    $(id).addEventListener('change', refreshSpec);
+    $(id).addEventListener('input', refreshSpec);
+  }
+  $('generate').addEventListener('click', () => {
+    state.loading = generateHere();
+  });
+  $('gen-random').addEventListener('click', () => {
+    const words = crypto.getRandomValues(new Uint32Array(2));
+    $('gen-seed').value = String((BigInt(words[0]) << 32n) | BigInt(words[1]));
+    state.loading = generateHere();
+  });
+  refreshSpec();
+}
+
 async function main() {
   await init();
   PALETTE = palette();
@@ -549,9 +657,16 @@ async function main() {
   state.demo = new WebDemo(new Uint8Array(onnx), card);
   state.scenes = scenes;
   wire(scenes);
-  const seed = new URL(location.href).searchParams.get('seed');
+  const params = new URL(location.href).searchParams;
+  wireGenerator();
+  const seed = params.get('seed');
   const entry = scenes.find((s) => String(s.seed) === seed) ?? scenes[0];
-  if (entry) {
+  if (params.has('gen')) {
+    $('gen-seed').value = params.get('gen');
+    if (params.has('spec')) $('gen-spec').value = params.get('spec');
+    refreshSpec();
+    await generateHere();
+  } else if (entry) {
     $('scene').value = String(entry.seed);
     await loadScene(entry);
   }

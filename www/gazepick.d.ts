@@ -8,7 +8,7 @@
 // `export type` and `export interface` (with `extends`), fields `name: T;` or `name?: T;`, types
 // number, string, boolean, null, unknown, string literals, `T[]`, tuples and unions.
 
-export type Input = 'log' | 'robot-log' | 'cloud';
+export type Input = 'log' | 'robot-log' | 'cloud' | 'generated';
 export type EmbedderName = 'onnx' | 'colour-texture' | 'fused';
 /** A pixel `[x, y]`. */
 export type Px = [number, number];
@@ -22,6 +22,28 @@ export interface BoxPx {
   v0: number;
   u1: number;
   v1: number;
+}
+
+/** A scene generated in the page (`WebScene.summary`): seeds as decimal text (64-bit). */
+export interface GeneratedSummary {
+  spec: string;
+  scene_seed: string;
+  attempts: number;
+  pose_hash: string;
+  id_hash: string;
+  size_px: [number, number];
+  objects: GeneratedObject[];
+  adapter: string;
+}
+
+/** One object of a generated scene's truth. */
+export interface GeneratedObject {
+  /** Its id in the id image. */
+  id: number;
+  name: string;
+  visible_fraction: number;
+  supported_by: number | null;
+  center_m: Vec3;
 }
 
 /** What a load gives. */

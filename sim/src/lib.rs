@@ -37,6 +37,7 @@ pub mod egocam;
 mod error;
 pub mod layout;
 pub mod mesh;
+pub mod names;
 pub mod placed;
 #[cfg(feature = "render")]
 pub mod preview;
@@ -44,11 +45,13 @@ pub mod preview;
 pub mod record;
 #[cfg(feature = "render")]
 pub mod record_long;
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 pub mod render;
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
+mod render_device;
+#[cfg(feature = "gpu")]
 mod render_readback;
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 pub mod scene;
 pub mod sensor;
 pub mod spec;

@@ -1,7 +1,7 @@
 //! PNG previews of a scene: RGB, colour-mapped depth and ids, side by side.
 
 use crate::error::{Error, Result};
-use crate::render::{ID_NONE, ID_ROOM, ID_TABLE};
+use crate::render::{Frame, ID_NONE, ID_ROOM, ID_TABLE};
 
 /// Encode RGB8 as PNG.
 pub fn png_rgb(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>> {
@@ -169,4 +169,14 @@ pub fn draw_gaze_trace(image: &mut Image, trial: &crate::wearer::Trial, stamp_ns
             }
         }
     }
+}
+
+/// The clean renders of `frame` as raw little-endian files: `(suffix, bytes)` for the instance
+/// ids (`ids.u32`), the depth in metres (`depth.f32`) and the RGB8 (`rgb.u8`), row-major.
+pub fn clean_renders(frame: &Frame) -> [(&'static str, Vec<u8>); 3] {
+    [
+        ("ids.u32", frame.ids.iter().flat_map(|v| v.to_le_bytes()).collect()),
+        ("depth.f32", frame.depth_m.iter().flat_map(|v| v.to_le_bytes()).collect()),
+        ("rgb.u8", frame.rgb.clone()),
+    ]
 }

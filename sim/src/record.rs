@@ -30,34 +30,7 @@ use glam::{DAffine3, DMat3, DQuat, DVec3};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 
-/// Topic names.
-pub mod topics {
-    /// Static transforms.
-    pub const TF_STATIC: &str = "/tf_static";
-    /// RGB image.
-    pub const RGB: &str = "/xtion/rgb/image_raw";
-    /// RGB camera info.
-    pub const RGB_INFO: &str = "/xtion/rgb/camera_info";
-    /// Depth image.
-    pub const DEPTH: &str = "/xtion/depth/image_raw";
-    /// Depth camera info.
-    pub const DEPTH_INFO: &str = "/xtion/depth/camera_info";
-    /// Ground truth (JSON).
-    pub const TRUTH: &str = "/gazepick/ground_truth";
-    /// Glasses scene camera images.
-    pub const GLASSES_IMAGE: &str = "/glasses/scene/image";
-    /// Glasses scene camera info.
-    pub const GLASSES_INFO: &str = "/glasses/scene/camera_info";
-    /// Gaze samples.
-    pub const GAZE: &str = "/glasses/gaze";
-    /// Dynamic transforms (the glasses' pose, truth).
-    pub const TF: &str = "/tf";
-    /// Trial ground truth (JSON).
-    pub const TRIAL: &str = "/gazepick/trial";
-}
-
-/// The glasses' scene camera optical frame.
-pub const GLASSES_FRAME: &str = "glasses_scene_optical_frame";
+pub use crate::names::{topics, GLASSES_FRAME};
 
 /// A wearer trial to log beside the robot scene.
 #[derive(Debug, Clone, Copy)]
@@ -87,12 +60,7 @@ pub fn jpeg_rgb(width: u32, height: u32, rgb: &[u8], quality: u8) -> Result<Vec<
     Ok(out)
 }
 
-/// The robot base frame.
-pub const BASE_FRAME: &str = "base_link";
-/// The camera body frame (x forward, z up).
-pub const CAMERA_FRAME: &str = "xtion_rgb_frame";
-/// The optical frame of RGB and (registered) depth.
-pub const OPTICAL_FRAME: &str = "xtion_rgb_optical_frame";
+pub use crate::names::{BASE_FRAME, CAMERA_FRAME, OPTICAL_FRAME};
 
 const TRUTH_SCHEMA: &str = r#"{
   "$schema": "https://json-schema.org/draft/2020-12/schema",

@@ -164,6 +164,8 @@ pub struct Renderer {
     targets: Option<Targets>,
     /// Adapter name and backend, for logs and benchmarks.
     pub adapter: String,
+    /// WebGL2: the offscreen canvas' surface the adapter's context belongs to.
+    _surface: Option<wgpu::Surface<'static>>,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -260,32 +262,26 @@ fn object_uniforms(items: &[DrawItem]) -> Vec<u8> {
 
 impl Renderer {
     /// Create a renderer on the first adapter wgpu finds (hardware first, then software).
+    #[cfg(feature = "render")]
     pub fn new() -> Result<Self> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            apply_limit_buckets: false,
-        }))
-        .or_else(|_| {
-            pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-                power_preference: wgpu::PowerPreference::LowPower,
-                force_fallback_adapter: true,
-                compatible_surface: None,
-                apply_limit_buckets: false,
-            }))
-        })
-        .map_err(|e| Error::NoAdapter(e.to_string()))?;
+        pollster::block_on(Self::new_async())
+    }
+
+    /// [`Renderer::new`] without blocking: what the browser build calls (WebGPU where the
+    /// browser has it, else WebGL2 on an offscreen canvas).
+    pub async fn new_async() -> Result<Self> {
+        let crate::render_device::Gpu { adapter, limits, surface } = crate::render_device::adapter().await?;
         let info = adapter.get_info();
         let adapter_name = format!("{} ({:?}, {})", info.name, info.backend, info.driver);
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("gazepick-sim"),
-            required_features: wgpu::Features::empty(),
-            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
-            ..Default::default()
-        }))
-        .map_err(|e| Error::Gpu(format!("request_device on {adapter_name}: {e}")))?;
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("gazepick-sim"),
+                required_features: wgpu::Features::empty(),
+                required_limits: limits.using_resolution(adapter.limits()),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| Error::Gpu(format!("request_device on {adapter_name}: {e}")))?;
 
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("scene.wgsl"),
@@ -404,6 +400,7 @@ impl Renderer {
             unit_box,
             targets: None,
             adapter: adapter_name,
+            _surface: surface,
         })
     }
 
@@ -526,7 +523,13 @@ impl Renderer {
     }
 
     /// Render `items` from `view` and read back the requested images.
+    #[cfg(feature = "render")]
     pub fn render(&mut self, view: &View, items: &[DrawItem], outputs: Outputs) -> Result<Frame> {
+        pollster::block_on(self.render_async(view, items, outputs))
+    }
+
+    /// [`Renderer::render`] without blocking (the browser build awaits the readback).
+    pub async fn render_async(&mut self, view: &View, items: &[DrawItem], outputs: Outputs) -> Result<Frame> {
         let (width, height) = (view.camera.width_px, view.camera.height_px);
         if width == 0 || height == 0 || width > 8192 || height > 8192 {
             return Err(Error::Gpu(format!("image size {width}x{height} outside 1..=8192")));
@@ -581,6 +584,6 @@ impl Renderer {
             height,
         );
         self.queue.submit([encoder.finish()]);
-        readback.finish(&self.device)
+        readback.finish(&self.device).await
     }
 }

@@ -73,15 +73,19 @@ impl Readback {
         Self { reads, width, height }
     }
 
-    /// Wait for the submitted copies and unpack them into a [`Frame`].
-    pub(crate) fn finish(self, device: &wgpu::Device) -> Result<Frame> {
+    /// Wait for the submitted copies and unpack them into a [`Frame`]. Natively the poll waits
+    /// for them; in the browser the mappings resolve from its event loop, awaited here.
+    pub(crate) async fn finish(self, device: &wgpu::Device) -> Result<Frame> {
         let Self { reads, width, height } = self;
+        let mut mapped = Vec::new();
         for (buf, _, _) in reads.iter().flatten() {
-            buf.slice(..).map_async(wgpu::MapMode::Read, |_| {});
+            let (tx, rx) = futures_channel::oneshot::channel::<std::result::Result<(), wgpu::BufferAsyncError>>();
+            buf.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+            mapped.push(rx);
         }
-        device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-            .map_err(|e| Error::Gpu(format!("poll: {e}")))?;
+        crate::render_device::wait_for(device, &mut mapped).await?;
         let mut frame = Frame { width_px: width, height_px: height, ..Default::default() };
         let n = (width * height) as usize;
         for (slot, read) in reads.into_iter().enumerate() {

@@ -178,9 +178,15 @@ pub use crate::layout::scene_seed;
 
 impl World {
     /// Build the assets and a renderer for `catalog`.
+    #[cfg(feature = "render")]
     pub fn new(catalog: Catalog) -> Result<Self> {
+        pollster::block_on(Self::new_async(catalog))
+    }
+
+    /// [`World::new`] without blocking (the browser build).
+    pub async fn new_async(catalog: Catalog) -> Result<Self> {
         let assets = layout::build_assets(&catalog);
-        let mut renderer = Renderer::new()?;
+        let mut renderer = Renderer::new_async().await?;
         renderer.upload_meshes(&assets.iter().map(|a| &a.mesh).collect::<Vec<_>>());
         let textures: Vec<Vec<u8>> = catalog.objects.iter().map(|o| paint_texture(&o.appearance)).collect();
         renderer.upload_labels(TEX_W, TEX_H, &textures)?;
@@ -271,11 +277,17 @@ impl World {
     /// Generate the scene with seed `seed` from `spec` (`pool`: catalog indices, from
     /// [`SceneSpec::pool_indices`]). Retries layouts until every constraint holds, at most
     /// `spec.max_attempts` times, then fails with the rejection counts.
+    #[cfg(feature = "render")]
     pub fn generate(&mut self, spec: &SceneSpec, pool: &[usize], seed: u64) -> Result<Scene> {
+        pollster::block_on(self.generate_async(spec, pool, seed))
+    }
+
+    /// [`World::generate`] without blocking (the browser build): the same scene.
+    pub async fn generate_async(&mut self, spec: &SceneSpec, pool: &[usize], seed: u64) -> Result<Scene> {
         let mut rng = SplitMix64::new(seed);
         let mut rejected: BTreeMap<Reject, u32> = BTreeMap::new();
         for attempt in 1..=spec.max_attempts {
-            match self.attempt(spec, pool, &mut rng)? {
+            match self.attempt(spec, pool, &mut rng).await? {
                 Ok(accepted) => {
                     let mut scene = self.finish(spec, seed, attempt, accepted, &mut rng);
                     scene.truth.rejections = rejected.iter().map(|(r, n)| (r.name().to_string(), *n)).collect();
@@ -293,7 +305,12 @@ impl World {
     }
 
     /// One layout drawn, settled and rendered: accepted when every constraint holds.
-    fn attempt(&mut self, spec: &SceneSpec, pool: &[usize], rng: &mut SplitMix64) -> Result<Result<Accepted, Reject>> {
+    async fn attempt(
+        &mut self,
+        spec: &SceneSpec,
+        pool: &[usize],
+        rng: &mut SplitMix64,
+    ) -> Result<Result<Accepted, Reject>> {
         let mut layout = match layout::propose(spec, &self.catalog, &self.assets, pool, rng) {
             Ok(l) => l,
             Err(r) => return Ok(Err(r)),
@@ -303,20 +320,20 @@ impl World {
         }
         // Visibility before physics, with a margin: the drop moves objects by millimetres, and
         // most rejections are visibility ones, so this skips most physics runs.
-        if let Err(r) = self.visibility(spec, &layout, 0.03)? {
+        if let Err(r) = self.visibility(spec, &layout, 0.03).await? {
             return Ok(Err(r));
         }
         if let Err(r) = layout::settle(&mut layout, spec, &self.catalog, &self.assets) {
             return Ok(Err(r));
         }
-        let lone = match self.visibility(spec, &layout, 0.0)? {
+        let lone = match self.visibility(spec, &layout, 0.0).await? {
             Ok(lone) => lone,
             Err(r) => return Ok(Err(r)),
         };
         // The full render: its id image is the ground truth, so the constraints are checked on
         // it once more (the table cannot hide an object standing on it, so this rarely differs).
         let view = Self::view(&layout);
-        let frame = self.renderer.render(&view, &self.draw_items(&layout, None), Outputs::ALL)?;
+        let frame = self.renderer.render_async(&view, &self.draw_items(&layout, None), Outputs::ALL).await?;
         let w = frame.width_px;
         let mut objects = Vec::new();
         let mut occluded = 0;
@@ -340,7 +357,7 @@ impl World {
     /// Check the visibility constraints on the objects alone (id images only), each bound
     /// loosened by `margin`; on success, each object's lone silhouette (pixels, box).
     #[allow(clippy::type_complexity)]
-    fn visibility(
+    async fn visibility(
         &mut self,
         spec: &SceneSpec,
         layout: &Layout,
@@ -349,13 +366,13 @@ impl World {
         let view = Self::view(layout);
         let objects_only: Vec<DrawItem> =
             self.draw_items(layout, None).into_iter().filter(|d| matches!(d.mesh, MeshRef::Object(_))).collect();
-        let all = self.renderer.render(&view, &objects_only, Outputs::IDS)?;
+        let all = self.renderer.render_async(&view, &objects_only, Outputs::IDS).await?;
         let (w, h) = (all.width_px, all.height_px);
         let mut occluded = 0;
         let mut lone = Vec::with_capacity(layout.objects.len());
         for k in 0..layout.objects.len() {
             let id = k as u32 + 1;
-            let solo = self.renderer.render(&view, &self.draw_items(layout, Some(k)), Outputs::IDS)?;
+            let solo = self.renderer.render_async(&view, &self.draw_items(layout, Some(k)), Outputs::IDS).await?;
             let (alone, alone_box) = bbox(&solo.ids, w, id);
             lone.push((alone, alone_box));
             match alone_box {

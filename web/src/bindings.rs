@@ -287,3 +287,108 @@ pub fn layout_pose_hash(spec: &str, seed: u32, index: u32, attempt: u32) -> Resu
 pub fn palette() -> Vec<String> {
     gazepick_core::robot::project::PALETTE.iter().map(|[r, g, b]| format!("#{r:02x}{g:02x}{b:02x}")).collect()
 }
+
+/// The renderer and the catalog's assets in the page: scenes generated for any seed and spec,
+/// as `gazepick generate` makes them. `WebWorld.create()` resolves to one.
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct WebWorld {
+    /// `None` while a scene is being generated (taken out, not borrowed across the awaits).
+    inner: std::rc::Rc<std::cell::RefCell<Option<gazepick_sim::scene::World>>>,
+    adapter: String,
+}
+
+#[wasm_bindgen]
+impl WebWorld {
+    /// The GPU (WebGPU where the browser gives an adapter, else WebGL2) and the catalog uploaded.
+    pub async fn create() -> Result<WebWorld, JsError> {
+        let world = crate::generated::world().await.map_err(js_err)?;
+        let adapter = world.renderer.adapter.clone();
+        Ok(Self { inner: std::rc::Rc::new(std::cell::RefCell::new(Some(world))), adapter })
+    }
+
+    /// The renderer's adapter: name, backend, driver.
+    pub fn adapter(&self) -> String {
+        self.adapter.clone()
+    }
+
+    /// Scene `index` of `spec` (a name: `default`, `occlusion200`, `stacked`, `unseen`; or a
+    /// spec's TOML text) from the first seed `seed` (decimal text: a `u64`): a promise of a
+    /// [`WebScene`]. One at a time (a second call while one runs is refused).
+    pub fn generate(&self, spec: String, seed: String, index: u32) -> js_sys::Promise {
+        let world = self.inner.clone();
+        let adapter = self.adapter.clone();
+        wasm_bindgen_futures::future_to_promise(async move {
+            let to_js = |e: gazepick_core::Error| JsValue::from(js_err(e));
+            let spec = crate::generated::page_spec(&spec, "the page's spec").map_err(to_js)?;
+            let seed = crate::generated::parse_seed(&seed).map_err(to_js)?;
+            let busy = || JsValue::from(JsError::new("a scene is being generated"));
+            let mut taken = world.borrow_mut().take().ok_or_else(busy)?;
+            let scene = crate::generated::generate(&mut taken, &spec, seed, u64::from(index)).await;
+            *world.borrow_mut() = Some(taken);
+            let scene = scene.map_err(to_js)?;
+            Ok(JsValue::from(WebScene { scene, adapter }))
+        })
+    }
+}
+
+/// A scene generated in the page: its truth and clean renders (what the browser test compares
+/// with the native renderer's) and the sensor images the demo estimates from.
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct WebScene {
+    scene: gazepick_sim::scene::Scene,
+    adapter: String,
+}
+
+#[wasm_bindgen]
+impl WebScene {
+    /// Seeds, hashes, objects and the adapter, JSON.
+    pub fn summary(&self) -> Result<String, JsError> {
+        json(&crate::generated::summary(&self.scene, &self.adapter))
+    }
+
+    /// The clean id image (row-major): 0 nothing, `k + 1` object `k`, 0xffff table, 0xfffe room.
+    pub fn ids(&self) -> Vec<u32> {
+        self.scene.frame.ids.clone()
+    }
+
+    /// The clean depth along the optical axis, m (0 where nothing was drawn).
+    #[wasm_bindgen(js_name = depthM)]
+    pub fn depth_m(&self) -> Vec<f32> {
+        self.scene.frame.depth_m.clone()
+    }
+
+    /// The clean RGB8.
+    pub fn rgb(&self) -> Vec<u8> {
+        self.scene.frame.rgb.clone()
+    }
+
+    /// The sensor's depth, `16UC1` mm (0 invalid), as the log would carry it.
+    #[wasm_bindgen(js_name = sensorDepthMm)]
+    pub fn sensor_depth_mm(&self) -> Vec<u16> {
+        self.scene.depth_mm.clone()
+    }
+}
+
+/// The spec panel's TOML: the embedded spec `base` with the overrides of `overrides_json` (an
+/// object of dotted keys, e.g. `{"objects.count": 5, "table.textures": ["wood"]}`) set.
+#[wasm_bindgen(js_name = specText)]
+pub fn spec_text(base: &str, overrides_json: &str) -> Result<String, JsError> {
+    let map: serde_json::Map<String, serde_json::Value> = serde_json::from_str(overrides_json).map_err(js_err)?;
+    let overrides = map
+        .into_iter()
+        .map(|(k, v)| Ok((k.clone(), toml::Value::try_from(v).map_err(|e| JsError::new(&format!("{k}: {e}")))?)))
+        .collect::<Result<Vec<_>, JsError>>()?;
+    crate::generated::spec_text(base, &overrides).map_err(js_err)
+}
+
+#[wasm_bindgen]
+impl WebDemo {
+    /// Load a scene generated in the page (robot side): the summary JSON, as [`WebDemo::load`].
+    #[wasm_bindgen(js_name = loadGenerated)]
+    pub fn load_generated(&mut self, scene: &WebScene, name: &str) -> Result<String, JsError> {
+        let frame = crate::generated::robot_frame(&scene.scene).map_err(js_err)?;
+        json(self.inner.load_generated(frame, name).map_err(js_err)?)
+    }
+}

@@ -342,6 +342,24 @@ impl Demo {
         })
     }
 
+    /// Load a robot frame generated in the page ([`crate::generated`]): estimated, cropped and
+    /// embedded as the same frame read from a log would be.
+    pub fn load_generated(&mut self, frame: RobotFrame, name: &str) -> Result<&Summary> {
+        let base_frame = self.options.log.base_frame.clone();
+        let (frames, tf) = (std::slice::from_ref(&frame), TfBuffer::default());
+        let glasses = None;
+        self.install(Incoming {
+            name,
+            input: Input::Generated,
+            frames,
+            tf,
+            base_frame,
+            glasses,
+            log_bytes: None,
+            read_ms: 0.0,
+        })
+    }
+
     /// Estimate the robot side, crop, embed and replay; keep the old input on any error.
     fn install(&mut self, incoming: Incoming<'_>) -> Result<&Summary> {
         let Incoming { name, input, frames, tf, base_frame, glasses, log_bytes, read_ms } = incoming;

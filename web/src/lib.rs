@@ -9,6 +9,7 @@
 #![deny(missing_docs)]
 
 pub mod demo;
+pub mod generated;
 pub mod page;
 pub mod recording;
 

@@ -27,6 +27,8 @@ pub enum Input {
     RobotLog,
     /// An organized PCD point cloud: the robot side only.
     Cloud,
+    /// A scene generated and rendered in the page: the robot side only, with its truth.
+    Generated,
 }
 
 /// A robot object as the page draws it.

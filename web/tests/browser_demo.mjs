@@ -15,11 +15,16 @@
 // 6b. With STACK_LOG: drops a stacked.toml log, presses Stacks, and checks the objects (and
 //    those standing on others) merged and split against `gazepick run [--split-stacks]`.
 // 7. "New random scene" loads another seed and puts it in the URL.
+// 8. Generates a seed no build rendered in the page (rapier3d, wgpu on WebGL2, sensor model,
+//    robot side) and checks it against `gazepick generate --clean-renders` on the same spec
+//    text: pose hash, id image, clean depth and RGB, the estimated objects; a click on an
+//    object's true pixel picks it; another object count changes the scene; a spec the parser
+//    refuses shows its error and the scene stays.
 // Prints the timings as JSON (docs/BENCHMARKS.md) and saves screenshots to SCREENSHOTS.
 import { chromium } from 'playwright-core';
 import { createServer } from 'node:http';
 import { execFileSync } from 'node:child_process';
-import { mkdtempSync, mkdirSync, readFileSync, readdirSync, existsSync } from 'node:fs';
+import { mkdtempSync, mkdirSync, readFileSync, readdirSync, existsSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { extname, join, normalize, resolve } from 'node:path';
 import assert from 'node:assert/strict';
@@ -63,6 +68,107 @@ page.on('console', (m) => m.type() === 'error' && consoleErrors.push(m.text()));
 page.on('pageerror', (e) => consoleErrors.push(String(e)));
 
 const results = { seed: Number(seed), chromium: context.browser()?.version() ?? 'persistent context' };
+
+// Step 8: generate `genSeed` of the default spec in the page and compare with the native
+// generator on the page's own spec text. Returns the figures for docs/BENCHMARKS.md.
+async function generatedScene(genSeed) {
+  const genState = () => page.evaluate(() => ({ g: window.gazepick.generated && { summary: window.gazepick.generated.summary,
+    timings: window.gazepick.generated.timings }, s: window.gazepick.summary, error: window.gazepick.error,
+    toml: document.getElementById('gen-toml').value, url: location.href }));
+  const generate = async () => {
+    await page.click('#generate');
+    await page.evaluate(() => window.gazepick.loading);
+    return genState();
+  };
+  await page.selectOption('#gen-spec', 'default');
+  await page.fill('#gen-seed', genSeed);
+  await page.fill('#gen-count', '');
+  await page.fill('#gen-occluded', '');
+  const first = await generate();
+  assert.equal(first.error, null, `generating seed ${genSeed}: ${first.error}`);
+  assert.equal(first.s.input, 'generated');
+  assert.equal(new URL(first.url).searchParams.get('gen'), genSeed, 'the URL keeps the generated seed');
+  // The native generator on the same text.
+  const dir = mkdtempSync(join(tmpdir(), 'gazepick-generated-'));
+  writeFileSync(join(dir, 'panel.toml'), first.toml);
+  const out = join(dir, 'native');
+  execFileSync(gazepick, ['generate', '--spec', join(dir, 'panel.toml'), '--seed', genSeed, '--count', '1', '--clean-renders',
+    '--out', out], { stdio: ['ignore', 'ignore', 'inherit'] });
+  const native = JSON.parse(readFileSync(join(out, 'index.json'), 'utf8')).scenes[0];
+  assert.equal(first.g.summary.pose_hash, native.pose_hash, 'generated scene: layout in the browser vs native');
+  // The page's clean renders, base64 (a JSON array of 300 000 numbers is slow to pass).
+  const raw = await page.evaluate(() => {
+    const sc = window.gazepick.generated.scene;
+    const b64 = (u8) => {
+      let t = '';
+      for (let i = 0; i < u8.length; i += 0x8000) t += String.fromCharCode.apply(null, u8.subarray(i, i + 0x8000));
+      return btoa(t);
+    };
+    return { ids: b64(new Uint8Array(sc.ids().buffer)), depth: b64(new Uint8Array(sc.depthM().buffer)), rgb: b64(sc.rgb()) };
+  });
+  const bytes = (b) => new Uint8Array(Buffer.from(b, 'base64'));
+  const file = (name) => new Uint8Array(readFileSync(join(out, `scene_00000_${name}`)));
+  const [ids, nIds] = [new Uint32Array(bytes(raw.ids).buffer), new Uint32Array(file('ids.u32').buffer)];
+  const [depth, nDepth] = [new Float32Array(bytes(raw.depth).buffer), new Float32Array(file('depth.f32').buffer)];
+  const [rgb, nRgb] = [bytes(raw.rgb), file('rgb.u8')];
+  assert.equal(ids.length, nIds.length);
+  let sameIds = 0;
+  let valid = 0;
+  let near = 0;
+  let rgbDiff = 0;
+  for (let i = 0; i < ids.length; i++) {
+    sameIds += ids[i] === nIds[i] ? 1 : 0;
+    if (depth[i] > 0 && nDepth[i] > 0) {
+      valid += 1;
+      near += Math.abs(depth[i] - nDepth[i]) <= 0.001 ? 1 : 0;
+    }
+  }
+  for (let i = 0; i < rgb.length; i++) rgbDiff += Math.abs(rgb[i] - nRgb[i]);
+  const agreement = { ids: sameIds / ids.length, depth_within_1mm: near / Math.max(1, valid), rgb_mad: rgbDiff / rgb.length };
+  assert.ok(agreement.ids >= 0.99, `ids agree on ${agreement.ids}`);
+  assert.ok(agreement.depth_within_1mm >= 0.99, `depth within 1 mm on ${agreement.depth_within_1mm}`);
+  assert.ok(agreement.rgb_mad <= 2, `RGB mean absolute difference ${agreement.rgb_mad}`);
+  // The robot side on the page's sensor images against `gazepick estimate` on the native log.
+  const est = JSON.parse(execFileSync(gazepick, ['estimate', join(out, 'scene_00000.mcap'), '--json'], { encoding: 'utf8',
+    stdio: ['ignore', 'pipe', 'ignore'] }));
+  const nativeCentres = est.objects.map((o) => o.center_m);
+  const pageCentres = first.s.estimate.objects.map((o) => o.superquadric.center_m);
+  assert.equal(pageCentres.length, nativeCentres.length, 'generated scene: objects, browser vs native');
+  const offsets = pageCentres.map((c) => Math.min(...nativeCentres.map((n) => Math.hypot(...c.map((x, k) => x - n[k])))));
+  assert.ok(Math.max(...offsets) < 0.01, `estimated centres off by ${offsets.map((d) => (d * 1e3).toFixed(1))} mm`);
+  // A click on the most visible object's true pixel (the id image's pixel of it nearest its
+  // pixels' centroid) picks it.
+  const best = first.g.summary.objects.reduce((a, b) => (b.visible_fraction > a.visible_fraction ? b : a));
+  const [w] = first.g.summary.size_px;
+  let [su, sv, n] = [0, 0, 0];
+  ids.forEach((id, i) => { if (id === best.id) { su += i % w; sv += Math.floor(i / w); n += 1; } });
+  let pixel = null;
+  ids.forEach((id, i) => {
+    const d = Math.hypot((i % w) - su / n, Math.floor(i / w) - sv / n);
+    if (id === best.id && (!pixel || d < pixel.d)) pixel = { u: i % w, v: Math.floor(i / w), d };
+  });
+  const box = await page.locator('#robot').boundingBox();
+  const canvas = await page.evaluate(() => [document.getElementById('robot').width, document.getElementById('robot').height]);
+  await page.mouse.click(box.x + ((pixel.u + 0.5) * box.width) / canvas[0], box.y + ((pixel.v + 0.5) * box.height) / canvas[1]);
+  const picked = await page.evaluate(() => ({ text: document.getElementById('answer').textContent, score: window.gazepick.generated.score }));
+  assert.deepEqual(picked.score, { picks: 1, right: 1 }, `clicked ${best.name} at ${pixel.u},${pixel.v}: ${picked.text}`);
+  await page.screenshot({ path: join(shots, 'generated.png'), fullPage: true });
+  // Three objects: another scene.
+  await page.fill('#gen-count', '3');
+  const three = await generate();
+  assert.equal(three.error, null, `three objects: ${three.error}`);
+  assert.equal(three.g.summary.objects.length, 3, 'the object count of the panel');
+  assert.notEqual(three.g.summary.pose_hash, first.g.summary.pose_hash);
+  // A spec the parser refuses: its error, and the last scene stays.
+  await page.fill('#gen-occluded', '9');
+  const refused = await generate();
+  assert.match(refused.error ?? '', /objects\.min_occluded/, `an impossible spec: ${refused.error}`);
+  assert.equal(refused.s.log, three.s.log, 'the last scene stays');
+  await page.fill('#gen-occluded', '');
+  await page.fill('#gen-count', '');
+  return { seed: genSeed, pose_hash: native.pose_hash, agreement, centre_offsets_mm: offsets.map((d) => d * 1e3),
+    timings_ms: first.g.timings, three_objects_ms: three.g.timings, adapter: first.g.summary.adapter, clicked: best.name };
+}
 try {
   // 1. Page load to first scene.
   await page.goto(`${base}/?seed=${seed}`);
@@ -263,6 +369,8 @@ try {
   assert.equal(after7.s.log, `scene_${newSeed}.mcap`, 'the URL seed and the loaded scene');
   assert.equal(after7.p.browser, after7.p.native, 'random scene: layout in the browser vs native');
   results.random_scene = { seed: Number(newSeed), pose_hash: after7.p.browser };
+  // 8. A scene generated in the page, against the native generator on the same spec text.
+  results.generated = await generatedScene(process.env.GEN_SEED ?? '4711');
   assert.deepEqual(consoleErrors, [], 'console errors');
   console.log(JSON.stringify(results, null, 1));
   console.log('browser demo: ok');

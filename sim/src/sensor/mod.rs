@@ -20,13 +20,13 @@
 //! range, border, shadows and mm rounding). With the `clean` preset the random draws are those of
 //! the sensor before issue 28, so its images are bit-identical to the old ones.
 
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 mod depth;
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 pub mod fit;
 pub mod shadow;
 pub mod spec;
 
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 pub use depth::*;
 pub use shadow::{projector_lit, seen_from, EDGE_JUMP_M};

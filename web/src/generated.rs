@@ -1,0 +1,174 @@
+//! Scenes generated in the page: a spec (the parser `gazepick generate` uses) laid out by
+//! rapier3d, rendered by the sim's wgpu renderer (WebGPU, or WebGL2 where the browser has no
+//! WebGPU adapter), passed through the same sensor model, and handed to the demo as the robot
+//! frame `gazepick generate` would have logged. Plain Rust, async where the GPU is awaited.
+
+use gazepick_core::base::cloud::{DepthData, DepthImage};
+use gazepick_core::io::log::RobotFrame;
+use gazepick_core::io::ros2::{Header, Image, Time};
+use gazepick_core::{Error, Result};
+use gazepick_sim::catalog::Catalog;
+use gazepick_sim::layout::scene_seed;
+use gazepick_sim::names::{topics, OPTICAL_FRAME};
+use gazepick_sim::scene::{Scene, World};
+use gazepick_sim::spec::{self as specs, SceneSpec};
+use serde::Serialize;
+
+/// The embedded specs the page offers by name (a spec's own TOML text is taken too).
+pub const PAGE_SPECS: [(&str, &str); 4] = [
+    ("default", specs::DEFAULT_SPEC),
+    ("occlusion200", specs::OCCLUSION200_SPEC),
+    ("stacked", specs::STACKED_SPEC),
+    ("unseen", specs::UNSEEN_SPEC),
+];
+
+/// The stamp of a generated scene's robot frame: scene 0's of `gazepick generate` (1 s).
+const STAMP_NS: i64 = 1_000_000_000;
+
+fn sim_err(what: &str) -> impl Fn(gazepick_sim::Error) -> Error + '_ {
+    move |e| Error::Run { input: what.to_string(), message: e.to_string() }
+}
+
+/// A spec by name ([`PAGE_SPECS`]) or, when `spec` is not one of them, parsed as TOML text;
+/// `file` names it in the parser's errors.
+pub fn page_spec(spec: &str, file: &str) -> Result<SceneSpec> {
+    let text = PAGE_SPECS.iter().find(|(n, _)| *n == spec).map_or(spec, |(_, t)| t);
+    SceneSpec::parse(text, file).map_err(sim_err(file))
+}
+
+/// The TOML text of the page's spec panel: the embedded spec `base` ([`PAGE_SPECS`]) with each
+/// `(dotted key, value)` of `overrides` set (`objects.count`, `table.textures`, ...). The text
+/// goes to the parser as it is, so a value the spec does not allow gets the parser's error.
+pub fn spec_text(base: &str, overrides: &[(String, toml::Value)]) -> Result<String> {
+    let bad = |message: String| Error::Run { input: format!("spec {base:?}"), message };
+    let text = PAGE_SPECS.iter().find(|(n, _)| *n == base).map(|(_, t)| *t).ok_or_else(|| {
+        let known: Vec<&str> = PAGE_SPECS.iter().map(|(n, _)| *n).collect();
+        bad(format!("not an embedded spec (known: {})", known.join(", ")))
+    })?;
+    let mut table: toml::Table = text.parse().map_err(|e| bad(format!("{e}")))?;
+    for (key, value) in overrides {
+        let mut parts: Vec<&str> = key.split('.').collect();
+        let Some(last) = parts.pop().filter(|l| !l.is_empty()) else {
+            return Err(bad(format!("override key {key:?}: empty")));
+        };
+        let mut at = &mut table;
+        for part in parts {
+            let entry = at.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            at = entry.as_table_mut().ok_or_else(|| bad(format!("override key {key:?}: {part:?} is not a table")))?;
+        }
+        at.insert(last.to_string(), value.clone());
+    }
+    toml::to_string(&table).map_err(|e| bad(format!("{e}")))
+}
+
+/// A seed as the page's seed box holds it: a decimal `u64` (a JS number cannot hold them all).
+pub fn parse_seed(text: &str) -> Result<u64> {
+    text.trim().parse().map_err(|e| Error::Run {
+        input: "seed".into(),
+        message: format!("{text:?} is not a seed (a whole number 0..=18446744073709551615): {e}"),
+    })
+}
+
+/// The renderer and the catalog's meshes and label textures, made once per page.
+pub async fn world() -> Result<World> {
+    let catalog = Catalog::builtin().map_err(sim_err("catalog"))?;
+    World::new_async(catalog).await.map_err(sim_err("renderer"))
+}
+
+/// Scene `index` of `spec` from the first seed `seed`: the scene `gazepick generate --spec ...
+/// --seed seed` writes as `scene_{index}`.
+pub async fn generate(world: &mut World, spec: &SceneSpec, seed: u64, index: u64) -> Result<Scene> {
+    let what = format!("{} seed {seed}", spec.name);
+    let pool = spec.pool_indices(&world.catalog, &spec.name).map_err(sim_err(&what))?;
+    world.generate_async(spec, &pool, scene_seed(seed, index)).await.map_err(sim_err(&what))
+}
+
+/// The robot frame a log of `scene` carries: sensor depth (`16UC1`) and RGB, registered, the
+/// camera's true pose (the log's static TF).
+pub fn robot_frame(scene: &Scene) -> Result<RobotFrame> {
+    let camera = scene.layout.camera;
+    let (w, h) = (camera.width_px, camera.height_px);
+    let depth = DepthImage::new(w, h, DepthData::Millimetres(scene.depth_mm.clone()))?;
+    let header = Header { stamp: Time::from_ns(STAMP_NS), frame_id: OPTICAL_FRAME.into() };
+    let rgb = Image {
+        header,
+        height: h,
+        width: w,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: 3 * w,
+        data: scene.rgb.clone(),
+    };
+    Ok(RobotFrame {
+        stamp_ns: STAMP_NS,
+        depth,
+        camera,
+        frame_id: OPTICAL_FRAME.into(),
+        base_from_camera: Some(scene.layout.base_from_camera),
+        rgb: Some(rgb),
+        rgb_camera: None,
+        base_from_rgb: None,
+        topic: topics::DEPTH.into(),
+    })
+}
+
+/// What the page shows of a generated scene and the browser test compares with the native run.
+#[derive(Debug, Clone, Serialize)]
+pub struct GeneratedSummary {
+    /// Spec name.
+    pub spec: String,
+    /// The scene's own seed (`scene_seed(seed, index)`), decimal (JS numbers cannot hold it).
+    pub scene_seed: String,
+    /// Layout attempts until every constraint held.
+    pub attempts: u32,
+    /// The settled poses' hash (`gazepick generate`'s `pose_hash`).
+    pub pose_hash: String,
+    /// The id image's hash (`id_hash`): equal only where the rasterisers agree on every pixel.
+    pub id_hash: String,
+    /// Image size, px.
+    pub size_px: [u32; 2],
+    /// The objects: id in the id image, name, visible share.
+    pub objects: Vec<GeneratedObject>,
+    /// The renderer's adapter.
+    pub adapter: String,
+}
+
+/// One object of a [`GeneratedSummary`].
+#[derive(Debug, Clone, Serialize)]
+pub struct GeneratedObject {
+    /// Id in the id image.
+    pub id: u32,
+    /// Catalog name.
+    pub name: String,
+    /// Share of its unoccluded silhouette seen.
+    pub visible_fraction: f64,
+    /// The object it stands on (id), if any.
+    pub supported_by: Option<u32>,
+    /// Its true centre in `base`, m.
+    pub center_m: [f64; 3],
+}
+
+/// The summary of `scene`, rendered on `adapter`.
+pub fn summary(scene: &Scene, adapter: &str) -> GeneratedSummary {
+    let t = &scene.truth;
+    GeneratedSummary {
+        spec: t.spec.clone(),
+        scene_seed: t.seed.to_string(),
+        attempts: t.attempts,
+        pose_hash: t.pose_hash.clone(),
+        id_hash: t.id_hash.clone(),
+        size_px: t.size_px,
+        objects: t
+            .objects
+            .iter()
+            .map(|o| GeneratedObject {
+                id: o.id,
+                name: o.name.clone(),
+                visible_fraction: o.visible_fraction,
+                supported_by: o.supported_by,
+                center_m: o.superquadric.center_m.to_array(),
+            })
+            .collect(),
+        adapter: adapter.to_string(),
+    }
+}
