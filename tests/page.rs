@@ -442,8 +442,9 @@ fn the_browser_demo_splits_stacks_as_the_cli_does() {
 /// A scene generated the page's way (`gazepick_web::generated`: the spec panel's TOML, the async
 /// generation the page awaits, the robot frame handed to the demo) is the scene `gazepick
 /// generate` logs from the same text: the same poses and id image natively, the same objects
-/// estimated from it as from the log, the summaries in the declared shapes; a spec the parser
-/// refuses gets its error naming the field.
+/// estimated from it as from the log, the wearer's trial the one `generate --wearer` plans (its
+/// frame answered on a gaze at the target), the summaries in the declared shapes; a spec the
+/// parser refuses gets its error naming the field.
 #[test]
 fn a_scene_generated_the_pages_way_is_the_one_gazepick_generate_logs() {
     use gazepick_web::{demo::Demo, generated};
@@ -457,8 +458,11 @@ fn a_scene_generated_the_pages_way_is_the_one_gazepick_generate_logs() {
     let spec_file = dir.path().join("panel.toml");
     std::fs::write(&spec_file, &text).expect("spec file");
     let out = dir.path().join("native");
-    let args =
-        ["generate", "--spec", s(&spec_file), "--seed", "4711", "--count", "1", "--clean-renders", "--out", s(&out)];
+    let args = [
+        &["generate", "--spec", s(&spec_file), "--seed", "4711", "--count", "1", "--clean-renders"][..],
+        &["--wearer", "--frame-step", "1000", "--out", s(&out)],
+    ]
+    .concat();
     let run = common::gazepick(&args);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let index: Value = serde_json::from_slice(&std::fs::read(out.join("index.json")).expect("index")).expect("json");
@@ -475,10 +479,28 @@ fn a_scene_generated_the_pages_way_is_the_one_gazepick_generate_logs() {
     let bytes = std::fs::read(out.join("scene_00000.mcap")).expect("log");
     let logged = demo.load(&bytes, "scene_00000.mcap").expect("log").clone();
     let frame = generated::robot_frame(&scene).expect("frame");
-    let here = demo.load_generated(frame, "generated").expect("generated").clone();
+    let here = demo.load_generated(frame, None, "generated").expect("generated").clone();
     let centres = |s: &gazepick_web::page::Summary| s.objects.iter().map(|o| o.center_m).collect::<Vec<_>>();
     assert!(!here.objects.is_empty());
     assert_eq!(centres(&here), centres(&logged), "the page's frame and the log's give the same objects");
+
+    // The wearer's view: the trial `generate --wearer` plans, its frame in the middle of the dwell;
+    // with it the page's frame has a wearer, and a gaze on the target's pixels is answered.
+    let view = pollster::block_on(generated::wearer_view(&mut world, &scene, &spec, None, None)).expect("wearer");
+    let trial = &index["scenes"][0]["trial"];
+    assert_eq!(trial["seed"], view.trial.seed);
+    assert_eq!(trial["target"], view.trial.target);
+    assert_eq!(trial["dwell_ns"], serde_json::json!(view.trial.dwell_ns));
+    assert!(view.stamp_ns >= view.trial.dwell_ns[0] - 40_000_000 && view.stamp_ns <= view.trial.dwell_ns[1]);
+    let target_id = view.trial.target as u32 + 1;
+    let (w, on) = (view.frame.width_px as usize, view.frame.ids.iter().position(|&id| id == target_id));
+    let first_px = on.expect("the target is in the wearer's frame");
+    let glasses = generated::glasses_log(&view);
+    let frame = generated::robot_frame(&scene).expect("frame");
+    let with_wearer = demo.load_generated(frame, Some(glasses), "generated").expect("with wearer").clone();
+    assert_eq!(with_wearer.glasses_frames, 1);
+    assert_eq!(centres(&with_wearer), centres(&here));
+    demo.gaze_at((first_px % w) as f64, (first_px / w) as f64).expect("a gaze on the target is answered");
 
     let decls = dts::parse(
         &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("www/gazepick.d.ts")).expect("d.ts"),

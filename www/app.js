@@ -68,7 +68,8 @@ function putImage(canvas, img) {
 }
 
 function hasWearer() {
-  return state.summary?.input === 'log';
+  const s = state.summary;
+  return s?.input === 'log' || (s?.input === 'generated' && s.glasses_frames > 0);
 }
 
 function chosenId() {
@@ -190,7 +191,7 @@ function describeAction(a) {
   return 'Nothing to pick';
 }
 
-function showAnswer(a) {
+function showAnswer(a, pixel) {
   state.answer = a;
   const el = $('answer');
   const chosen = chosenId();
@@ -203,6 +204,7 @@ function showAnswer(a) {
     const gazed = t.objects.findIndex(([, id]) => id === (chosen ?? a.outcome.best?.id));
     truth = gazed >= 0 ? ` That is ${t.objects[gazed][0]} in the ground truth.` : '';
   }
+  if (state.summary.input === 'generated' && pixel) truth = ` ${wearerTruth(pixel, chosen ?? a.outcome.best?.id)}`;
   el.textContent = `${describe(a)} ${a.compute_ms.toFixed(1)} ms from trigger to answer (${a.embedder}).${truth}`;
   drawRobot();
   drawWearer();
@@ -480,7 +482,7 @@ function wire(scenes) {
     state.demo.setSplitStacks(on);
     $('stacks').textContent = `Stacks: ${on ? 'split' : 'merged'}`;
     $('stacks').setAttribute('aria-pressed', String(on));
-    if (state.input?.generated) state.loading = loadGenerated(state.input.generated, state.input.name);
+    if (state.input?.generated) state.loading = loadGenerated(state.input.generated, state.input.wearer, state.input.name);
     else if (state.input) state.loading = loadBytes(state.input.bytes, state.input.name);
   });
   $('frame').addEventListener('input', (ev) => {
@@ -523,7 +525,7 @@ function wire(scenes) {
     if (!hasWearer()) return;
     const p = toImage(ev);
     try {
-      showAnswer(JSON.parse(state.demo.gazeAt(p.x, p.y)));
+      showAnswer(JSON.parse(state.demo.gazeAt(p.x, p.y)), p);
     } catch (e) {
       showError(e.message ?? e);
     }
@@ -532,7 +534,7 @@ function wire(scenes) {
     if (!hasWearer() || !state.pointer) return;
     try {
       const a = state.demo.pointer(performance.now(), state.pointer.x, state.pointer.y);
-      if (a) showAnswer(JSON.parse(a));
+      if (a) showAnswer(JSON.parse(a), state.pointer);
       else drawWearer();
     } catch (e) {
       // A gaze outside the frame, say: show it, keep sampling.
@@ -562,6 +564,29 @@ function refreshSpec() {
   }
 }
 
+// Whether estimated object `id` is `truth` (its centre within 5 cm of the true one), counted in
+// the generated scene's running score; the sentence saying so.
+function scored(truth, id) {
+  const g = state.generated;
+  const obj = state.summary.objects.find((o) => o.id === id);
+  const right = !!obj && Math.hypot(...obj.center_m.map((c, i) => c - truth.center_m[i])) < 0.05;
+  g.score.picks += 1;
+  g.score.right += right ? 1 : 0;
+  return `Truth: ${truth.name}: ${right ? 'right' : 'wrong'} (${g.score.right} of ${g.score.picks} right).`;
+}
+
+// The true object under the wearer's gaze pixel of a generated scene, scored against the answer.
+function wearerTruth(pixel, id) {
+  const g = state.generated;
+  if (!g?.wearer) return '';
+  g.wearerIds ??= g.wearer.ids();
+  const [w, h] = g.wearerSummary.size_px;
+  const [u, v] = [Math.round(pixel.x), Math.round(pixel.y)];
+  const k = u >= 0 && v >= 0 && u < w && v < h ? g.wearerIds[v * w + u] : 0;
+  const truth = g.summary.objects.find((o) => o.id === k);
+  return truth ? scored(truth, id) : '(Truth: no object under the gaze.)';
+}
+
 // The true object under robot pixel (u, v) of a generated scene, and whether the pick `obj` is it
 // (its estimated centre within 5 cm of the true one); '' for other inputs. Keeps a running score.
 function generatedTruth(u, v, obj) {
@@ -572,19 +597,17 @@ function generatedTruth(u, v, obj) {
   const id = g.ids[Math.round(v) * w + Math.round(u)];
   const truth = g.summary.objects.find((o) => o.id === id);
   if (!truth) return '(Truth: no object there.)';
-  const right = !!obj && Math.hypot(...obj.center_m.map((c, i) => c - truth.center_m[i])) < 0.05;
-  g.score.picks += 1;
-  g.score.right += right ? 1 : 0;
-  return `Truth: ${truth.name}: ${right ? 'right' : 'wrong'} (${g.score.right} of ${g.score.picks} right).`;
+  return scored(truth, obj?.id);
 }
 
-async function loadGenerated(scene, name) {
+async function loadGenerated(scene, wearer, name) {
   clearError();
   await new Promise((r) => setTimeout(r, 0));
   try {
     const t = performance.now();
-    state.summary = JSON.parse(state.demo.loadGenerated(scene, name));
-    state.input = { generated: scene, name };
+    const json = wearer ? state.demo.loadGeneratedWithWearer(scene, wearer, name) : state.demo.loadGenerated(scene, name);
+    state.summary = JSON.parse(json);
+    state.input = { generated: scene, wearer, name };
     showSummary();
     return performance.now() - t;
   } catch (e) {
@@ -606,14 +629,20 @@ async function generateHere() {
     scene = await state.world.generate($('gen-toml').value, seed, 0);
     const t2 = performance.now();
     const summary = JSON.parse(scene.summary());
-    const robotMs = await loadGenerated(scene, `${summary.spec} seed ${seed} (generated here)`);
+    const { wearer, ms: wearerMs, note } = await renderWearer(scene);
+    const robotMs = await loadGenerated(scene, wearer, `${summary.spec} seed ${seed} (generated here)`);
     if (robotMs === null) {
       scene.free();
+      wearer?.free();
       return null;
     }
-    if (state.generated) state.generated.scene.free();
-    const timings = { world_ms: t1 - t0, generate_ms: t2 - t1, robot_side_ms: robotMs };
-    state.generated = { scene, summary, seed, timings, score: { picks: 0, right: 0 } };
+    if (state.generated) {
+      state.generated.scene.free();
+      state.generated.wearer?.free();
+    }
+    const timings = { world_ms: t1 - t0, generate_ms: t2 - t1, wearer_ms: wearerMs, robot_side_ms: robotMs };
+    state.generated = { scene, summary, seed, timings, score: { picks: 0, right: 0 }, wearer,
+      wearerSummary: wearer && JSON.parse(wearer.summary()) };
     const url = new URL(location.href);
     url.searchParams.set('gen', seed);
     url.searchParams.set('spec', $('gen-spec').value);
@@ -621,7 +650,7 @@ async function generateHere() {
     history.replaceState(null, '', url);
     $('layout').textContent = `Generated here on ${summary.adapter}: layout, render and sensor model ` +
       `${timings.generate_ms.toFixed(0)} ms, robot side ${robotMs.toFixed(0)} ms (renderer set up in ` +
-      `${timings.world_ms.toFixed(0)} ms); pose hash ${summary.pose_hash}.`;
+      `${timings.world_ms.toFixed(0)} ms); pose hash ${summary.pose_hash}. ${note}`;
     return summary;
   } catch (e) {
     if (scene) scene.free();
@@ -630,7 +659,69 @@ async function generateHere() {
   }
 }
 
+// The wearer's view of a generated scene at the panel's standing point (the spec's draw when the
+// slider is unset); a scene whose wearer cannot be placed is kept with its robot side only.
+async function renderWearer(scene) {
+  const t = performance.now();
+  const az = $('gen-azimuth').dataset.set === 'yes' ? Number($('gen-azimuth').value) : undefined;
+  try {
+    const wearer = await state.world.wearerView(scene, $('gen-toml').value, az, undefined);
+    const ms = performance.now() - t;
+    const w = JSON.parse(wearer.summary());
+    return { wearer, ms, note: `Wearer's view (${w.size_px[0]}x${w.size_px[1]}, from ${w.azimuth_deg.toFixed(0)} deg round the table, looking at ${w.target_name}) rendered in ${ms.toFixed(0)} ms.` };
+  } catch (e) {
+    return { wearer: null, ms: performance.now() - t, note: `No wearer's view: ${e.message ?? e}` };
+  }
+}
+
+// The wearer moved (the slider): the same scene, its wearer's view rendered again.
+async function moveWearer() {
+  const g = state.generated;
+  $('gen-azimuth').dataset.set = 'yes';
+  $('gen-azimuth-deg').textContent = `${$('gen-azimuth').value} deg`;
+  if (!g) return null;
+  const { wearer, ms, note } = await renderWearer(g.scene);
+  if (!wearer) {
+    showError(note);
+    return null;
+  }
+  const robotMs = await loadGenerated(g.scene, wearer, state.input.name);
+  if (robotMs === null) {
+    wearer.free();
+    return null;
+  }
+  g.wearer?.free();
+  Object.assign(g, { wearer, wearerIds: null, wearerSummary: JSON.parse(wearer.summary()) });
+  g.timings = { ...g.timings, wearer_ms: ms, robot_side_ms: robotMs };
+  $('layout').textContent = note;
+  return g.wearerSummary;
+}
+
+// Slider moves while a frame renders: the last one wins (one render in flight, one more after it).
+let wearerMove = null;
+function requestWearerMove() {
+  if (wearerMove) {
+    wearerMove.again = true;
+    return wearerMove.promise;
+  }
+  const job = { again: false };
+  job.promise = (async () => {
+    let r = null;
+    do {
+      job.again = false;
+      r = await moveWearer();
+    } while (job.again);
+    wearerMove = null;
+    return r;
+  })();
+  wearerMove = job;
+  return job.promise;
+}
+
 function wireGenerator() {
+  $('gen-azimuth').addEventListener('change', () => {
+    state.loading = requestWearerMove();
+  });
   for (const id of ['gen-spec', 'gen-count', 'gen-occluded', 'gen-table', 'gen-light']) {
     $(id).addEventListener('change', refreshSpec);
     $(id).addEventListener('input', refreshSpec);

@@ -111,7 +111,13 @@ impl Egocam {
     }
 
     /// Render `shot`: a region of one frame of a trial.
+    #[cfg(feature = "render")]
     pub fn render(&self, world: &mut World, shot: &Shot<'_>, options: &EgoOptions) -> Result<EgoFrame> {
+        pollster::block_on(self.render_async(world, shot, options))
+    }
+
+    /// [`Egocam::render`] without blocking (the browser build).
+    pub async fn render_async(&self, world: &mut World, shot: &Shot<'_>, options: &EgoOptions) -> Result<EgoFrame> {
         let Shot { layout, trial, stamp_ns, region, noise_seed } = *shot;
         let (w, h) = (self.camera.width_px, self.camera.height_px);
         let [u0, v0, u1, v1] = region.unwrap_or([0, 0, w, h]);
@@ -158,13 +164,16 @@ impl Egocam {
             // Ids (ground truth) are those at the stamp: from this render when it is at the stamp,
             // else from an id-only render below.
             let with_ids = n == 1 && (tj - ex.t).abs() < 1e-9;
-            let sub = world.renderer.render(&view, &items, Outputs { color: true, geometry: false, ids: with_ids })?;
+            let sub = world
+                .renderer
+                .render_async(&view, &items, Outputs { color: true, geometry: false, ids: with_ids })
+                .await?;
             let weights: Vec<f64> = (v0..v1).map(|v| ex.row_weight(v, j)).collect();
             self.accumulate(&sub, &win, &weights, with_ids, &mut acc, &mut ids);
         }
         if !(n == 1 && (ex.span[0] + 0.5 * ex.slice() - ex.t).abs() < 1e-9) {
             let view = View { camera: pinhole, base_from_camera: trial.head.base_from_glasses(ex.t), ..base_view };
-            let sub = world.renderer.render(&view, &items, Outputs::IDS)?;
+            let sub = world.renderer.render_async(&view, &items, Outputs::IDS).await?;
             self.stamp_ids(&sub, &win, &mut ids);
         }
         let rgb = self.sensor_response(&acc, &win, trial, ex.t, options, noise_seed);

@@ -32,7 +32,7 @@ pub mod catalog;
 #[cfg(feature = "render")]
 pub mod dataset;
 pub mod dataset_spec;
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 pub mod egocam;
 mod error;
 pub mod layout;
@@ -57,13 +57,13 @@ pub mod sensor;
 pub mod spec;
 pub mod stacks;
 pub mod views;
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 pub mod wearer;
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 mod wearer_gaze;
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 mod wearer_head;
-#[cfg(feature = "render")]
+#[cfg(feature = "gpu")]
 mod wearer_rays;
 pub mod wearer_spec;
 

@@ -332,6 +332,62 @@ impl WebWorld {
     }
 }
 
+#[wasm_bindgen]
+impl WebWorld {
+    /// The wearer's view of `scene` (a promise of a [`WebWearer`]): the wearer of `spec` (name or
+    /// TOML, as [`WebWorld::generate`]) standing at `azimuth_deg` round the table (undefined:
+    /// drawn from the spec), looking at object `target` (undefined: the one `gazepick generate
+    /// --wearer` draws); the frame in the middle of the dwell.
+    #[wasm_bindgen(js_name = wearerView)]
+    pub fn wearer_view(
+        &self,
+        scene: &WebScene,
+        spec: String,
+        azimuth_deg: Option<f64>,
+        target: Option<u32>,
+    ) -> js_sys::Promise {
+        let world = self.inner.clone();
+        let scene = scene.scene.clone();
+        wasm_bindgen_futures::future_to_promise(async move {
+            let to_js = |e: gazepick_core::Error| JsValue::from(js_err(e));
+            let spec = crate::generated::page_spec(&spec, "the page's spec").map_err(to_js)?;
+            let busy = || JsValue::from(JsError::new("a scene is being generated"));
+            let mut taken = world.borrow_mut().take().ok_or_else(busy)?;
+            let target = target.map(|t| t as usize);
+            let view = crate::generated::wearer_view(&mut taken, &scene, &spec, target, azimuth_deg).await;
+            *world.borrow_mut() = Some(taken);
+            Ok(JsValue::from(WebWearer { view: view.map_err(to_js)? }))
+        })
+    }
+}
+
+/// The wearer's view of a generated scene: the trial and its frame.
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct WebWearer {
+    view: crate::generated::WearerView,
+}
+
+#[wasm_bindgen]
+impl WebWearer {
+    /// The trial in short, JSON: `target`, `target_name`, `azimuth_deg`, `stamp_ns`, `size_px`,
+    /// `positions_tried`, `subframes`.
+    pub fn summary(&self) -> Result<String, JsError> {
+        let (t, f) = (&self.view.trial, &self.view.frame);
+        json(&serde_json::json!({
+            "target": t.target, "target_name": t.target_name, "azimuth_deg": t.azimuth_deg,
+            "stamp_ns": self.view.stamp_ns, "size_px": [f.width_px, f.height_px],
+            "positions_tried": t.positions_tried, "subframes": f.subframes,
+        }))
+    }
+
+    /// The frame's instance ids at its stamp (row-major; object `k` is `k + 1`): the truth under
+    /// the pointer.
+    pub fn ids(&self) -> Vec<u32> {
+        self.view.frame.ids.clone()
+    }
+}
+
 /// A scene generated in the page: its truth and clean renders (what the browser test compares
 /// with the native renderer's) and the sensor images the demo estimates from.
 #[wasm_bindgen]
@@ -389,6 +445,20 @@ impl WebDemo {
     #[wasm_bindgen(js_name = loadGenerated)]
     pub fn load_generated(&mut self, scene: &WebScene, name: &str) -> Result<String, JsError> {
         let frame = crate::generated::robot_frame(&scene.scene).map_err(js_err)?;
-        json(self.inner.load_generated(frame, name).map_err(js_err)?)
+        json(self.inner.load_generated(frame, None, name).map_err(js_err)?)
+    }
+
+    /// [`WebDemo::load_generated`] with the wearer's view of the scene: the pointer on it is the
+    /// gaze (dwell trigger), as on a log's.
+    #[wasm_bindgen(js_name = loadGeneratedWithWearer)]
+    pub fn load_generated_with_wearer(
+        &mut self,
+        scene: &WebScene,
+        wearer: &WebWearer,
+        name: &str,
+    ) -> Result<String, JsError> {
+        let frame = crate::generated::robot_frame(&scene.scene).map_err(js_err)?;
+        let glasses = crate::generated::glasses_log(&wearer.view);
+        json(self.inner.load_generated(frame, Some(glasses), name).map_err(js_err)?)
     }
 }

@@ -344,10 +344,11 @@ impl Demo {
 
     /// Load a robot frame generated in the page ([`crate::generated`]): estimated, cropped and
     /// embedded as the same frame read from a log would be.
-    pub fn load_generated(&mut self, frame: RobotFrame, name: &str) -> Result<&Summary> {
+    /// With `glasses`, the wearer's view of it ([`crate::generated::glasses_log`]): the pointer
+    /// on it is the gaze, as on a log's.
+    pub fn load_generated(&mut self, frame: RobotFrame, glasses: Option<GlassesLog>, name: &str) -> Result<&Summary> {
         let base_frame = self.options.log.base_frame.clone();
         let (frames, tf) = (std::slice::from_ref(&frame), TfBuffer::default());
-        let glasses = None;
         self.install(Incoming {
             name,
             input: Input::Generated,

@@ -9,7 +9,7 @@ use gazepick_core::io::ros2::{Header, Image, Time};
 use gazepick_core::{Error, Result};
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::layout::scene_seed;
-use gazepick_sim::names::{topics, OPTICAL_FRAME};
+use gazepick_sim::names::{topics, GLASSES_FRAME, OPTICAL_FRAME};
 use gazepick_sim::scene::{Scene, World};
 use gazepick_sim::spec::{self as specs, SceneSpec};
 use serde::Serialize;
@@ -170,5 +170,95 @@ pub fn summary(scene: &Scene, adapter: &str) -> GeneratedSummary {
             })
             .collect(),
         adapter: adapter.to_string(),
+    }
+}
+
+/// The wearer's view of a generated scene: one glasses frame in the middle of a planned dwell.
+#[derive(Debug, Clone)]
+pub struct WearerView {
+    /// The trial (standing point, head path, the object looked at, the gaze with truth).
+    pub trial: gazepick_sim::wearer::Trial,
+    /// The frame's stamp, ns.
+    pub stamp_ns: i64,
+    /// The rendered frame (RGB and instance ids at the stamp).
+    pub frame: gazepick_sim::egocam::EgoFrame,
+}
+
+/// The wearer of `scene` (`spec`'s `[wearer]`) looking at `target` (`None`: the object `gazepick
+/// generate --wearer` draws), standing at `azimuth_deg` round the table (`None`: drawn from the
+/// spec's range): the trial `generate` plans, and its frame nearest the dwell's middle rendered
+/// through the egocentric camera (lens distortion, motion blur, sensor response).
+pub async fn wearer_view(
+    world: &mut World,
+    scene: &Scene,
+    spec: &SceneSpec,
+    target: Option<usize>,
+    azimuth_deg: Option<f64>,
+) -> Result<WearerView> {
+    use gazepick_sim::egocam::{EgoOptions, Egocam, Shot};
+    use gazepick_sim::wearer::{frame_noise_seed, plan_trial, trial_seed, SceneRays};
+    let what = format!("{} scene {}: the wearer", spec.name, scene.truth.seed);
+    let n = scene.layout.objects.len();
+    let target = match target {
+        Some(t) if t >= n => {
+            return Err(Error::Run { input: what, message: format!("object {t}: the scene holds {n}") })
+        }
+        Some(t) => t,
+        None if n == 0 => {
+            return Err(Error::Run { input: what, message: "the scene holds no object to look at".into() })
+        }
+        None => gazepick_core::base::rng::SplitMix64::new(scene.truth.seed ^ 0x7472_6961_6c00_0000).below(n),
+    };
+    let mut wearer = spec.wearer.clone();
+    if let Some(a) = azimuth_deg {
+        wearer.azimuth_deg = [a, a];
+    }
+    let object_id = scene.truth.objects.get(target).map_or(0, |o| o.id);
+    let rays = SceneRays::new(&scene.layout, &world.assets).map_err(sim_err(&what))?;
+    let seed = trial_seed(scene.truth.seed, object_id, 0);
+    let trial =
+        plan_trial(&scene.layout, &world.catalog, &rays, target, &wearer, seed, STAMP_NS).map_err(sim_err(&what))?;
+    let mid = (trial.dwell_ns[0] + trial.dwell_ns[1]) / 2;
+    let (j, &stamp_ns) = trial
+        .frame_stamps_ns
+        .iter()
+        .enumerate()
+        .min_by_key(|(_, &s)| (s - mid).abs())
+        .ok_or_else(|| Error::Run { input: what.clone(), message: "the trial has no frame".into() })?;
+    let options =
+        EgoOptions { max_subframes: wearer.max_subframes, rgb_noise: wearer.rgb_noise, ..EgoOptions::default() };
+    let shot = Shot {
+        layout: &scene.layout,
+        trial: &trial,
+        stamp_ns,
+        region: None,
+        noise_seed: frame_noise_seed(trial.seed, j),
+    };
+    let frame = Egocam::new(trial.camera).render_async(world, &shot, &options).await.map_err(sim_err(&what))?;
+    Ok(WearerView { trial, stamp_ns, frame })
+}
+
+/// The glasses side a log of `view` carries, reduced to its one frame (no recorded gaze: the
+/// visitor's pointer is the gaze).
+pub fn glasses_log(view: &WearerView) -> gazepick_core::io::log::GlassesLog {
+    use gazepick_core::io::log::{GlassesFrame, GlassesLog};
+    let (w, h) = (view.frame.width_px, view.frame.height_px);
+    let header = Header { stamp: Time::from_ns(view.stamp_ns), frame_id: GLASSES_FRAME.into() };
+    let image = Image {
+        header,
+        height: h,
+        width: w,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: 3 * w,
+        data: view.frame.rgb.clone(),
+    };
+    GlassesLog {
+        image_topic: topics::GLASSES_IMAGE.into(),
+        gaze_topic: topics::GAZE.into(),
+        frame_id: GLASSES_FRAME.into(),
+        camera: view.trial.camera,
+        frames: vec![GlassesFrame::raw(view.stamp_ns, image)],
+        gaze: Vec::new(),
     }
 }

@@ -73,7 +73,8 @@ const results = { seed: Number(seed), chromium: context.browser()?.version() ?? 
 // generator on the page's own spec text. Returns the figures for docs/BENCHMARKS.md.
 async function generatedScene(genSeed) {
   const genState = () => page.evaluate(() => ({ g: window.gazepick.generated && { summary: window.gazepick.generated.summary,
-    timings: window.gazepick.generated.timings }, s: window.gazepick.summary, error: window.gazepick.error,
+    timings: window.gazepick.generated.timings, wearer: window.gazepick.generated.wearerSummary },
+    s: window.gazepick.summary, error: window.gazepick.error,
     toml: document.getElementById('gen-toml').value, url: location.href }));
   const generate = async () => {
     await page.click('#generate');
@@ -136,22 +137,35 @@ async function generatedScene(genSeed) {
   assert.equal(pageCentres.length, nativeCentres.length, 'generated scene: objects, browser vs native');
   const offsets = pageCentres.map((c) => Math.min(...nativeCentres.map((n) => Math.hypot(...c.map((x, k) => x - n[k])))));
   assert.ok(Math.max(...offsets) < 0.01, `estimated centres off by ${offsets.map((d) => (d * 1e3).toFixed(1))} mm`);
-  // A click on the most visible object's true pixel (the id image's pixel of it nearest its
-  // pixels' centroid) picks it.
-  const best = first.g.summary.objects.reduce((a, b) => (b.visible_fraction > a.visible_fraction ? b : a));
-  const [w] = first.g.summary.size_px;
+  // The wearer's view: a click (the gaze) on the true pixel of the object the wearer's trial
+  // looks at (the frame's id pixel of it nearest its pixels' centroid) is answered and scored.
+  assert.ok(first.g.wearer, `no wearer's view: ${await page.locator('#layout').textContent()}`);
+  const wearerIds = await page.evaluate(() => Array.from(window.gazepick.generated.wearer.ids()));
+  const [ww] = first.g.wearer.size_px;
+  const targetId = first.g.wearer.target + 1;
   let [su, sv, n] = [0, 0, 0];
-  ids.forEach((id, i) => { if (id === best.id) { su += i % w; sv += Math.floor(i / w); n += 1; } });
+  wearerIds.forEach((id, i) => { if (id === targetId) { su += i % ww; sv += Math.floor(i / ww); n += 1; } });
+  assert.ok(n > 0, `the wearer's target ${first.g.wearer.target_name} is not in the frame`);
   let pixel = null;
-  ids.forEach((id, i) => {
-    const d = Math.hypot((i % w) - su / n, Math.floor(i / w) - sv / n);
-    if (id === best.id && (!pixel || d < pixel.d)) pixel = { u: i % w, v: Math.floor(i / w), d };
+  wearerIds.forEach((id, i) => {
+    const d = Math.hypot((i % ww) - su / n, Math.floor(i / ww) - sv / n);
+    if (id === targetId && (!pixel || d < pixel.d)) pixel = { u: i % ww, v: Math.floor(i / ww), d };
   });
-  const box = await page.locator('#robot').boundingBox();
-  const canvas = await page.evaluate(() => [document.getElementById('robot').width, document.getElementById('robot').height]);
-  await page.mouse.click(box.x + ((pixel.u + 0.5) * box.width) / canvas[0], box.y + ((pixel.v + 0.5) * box.height) / canvas[1]);
+  const wbox = await page.locator('#wearer').boundingBox();
+  const wsize = await page.evaluate(() => [document.getElementById('wearer').width, document.getElementById('wearer').height]);
+  await page.mouse.click(wbox.x + ((pixel.u + 0.5) * wbox.width) / wsize[0], wbox.y + ((pixel.v + 0.5) * wbox.height) / wsize[1]);
   const picked = await page.evaluate(() => ({ text: document.getElementById('answer').textContent, score: window.gazepick.generated.score }));
-  assert.deepEqual(picked.score, { picks: 1, right: 1 }, `clicked ${best.name} at ${pixel.u},${pixel.v}: ${picked.text}`);
+  assert.equal(picked.score.picks, 1, `a gaze on ${first.g.wearer.target_name}: ${picked.text}`);
+  assert.match(picked.text, new RegExp(`Truth: ${first.g.wearer.target_name}: (right|wrong)`));
+  // The wearer moved round the table: the frame rendered again from there.
+  // Facing the robot (0 deg) or beside that; the robot stands at 180 deg.
+  const az = Math.abs(((first.g.wearer.azimuth_deg + 540) % 360) - 180) > 30 ? 0 : 60;
+  await page.fill('#gen-azimuth', String(az));
+  await page.dispatchEvent('#gen-azimuth', 'change');
+  await page.evaluate(() => window.gazepick.loading);
+  const moved = await genState();
+  assert.equal(moved.error, null, `the wearer moved to ${az} deg: ${moved.error}`);
+  assert.equal(Math.round(moved.g.wearer.azimuth_deg), az, 'the wearer stands where the slider says');
   await page.screenshot({ path: join(shots, 'generated.png'), fullPage: true });
   // Three objects: another scene.
   await page.fill('#gen-count', '3');
@@ -167,7 +181,9 @@ async function generatedScene(genSeed) {
   await page.fill('#gen-occluded', '');
   await page.fill('#gen-count', '');
   return { seed: genSeed, pose_hash: native.pose_hash, agreement, centre_offsets_mm: offsets.map((d) => d * 1e3),
-    timings_ms: first.g.timings, three_objects_ms: three.g.timings, adapter: first.g.summary.adapter, clicked: best.name };
+    timings_ms: first.g.timings, moved_wearer_ms: moved.g.timings, three_objects_ms: three.g.timings,
+    adapter: first.g.summary.adapter, gazed: { object: first.g.wearer.target_name, pixel, answer: picked.text },
+    wearer: first.g.wearer };
 }
 try {
   // 1. Page load to first scene.

@@ -57,6 +57,11 @@ enum RgbData {
 }
 
 impl GlassesFrame {
+    /// A frame from a decoded image (`rgb8`): what a renderer gives (the page's wearer view).
+    pub fn raw(stamp_ns: i64, image: Image) -> Self {
+        Self { stamp_ns, data: RgbData::Raw(image) }
+    }
+
     /// A frame in a PNG / JPEG file, read when decoded (native only).
     #[cfg(feature = "native")]
     pub fn file(stamp_ns: i64, path: std::path::PathBuf) -> Self {
