@@ -2,7 +2,9 @@
 # Build the browser demo into www/: the wasm (profile web-release, +simd128), its JS bindings
 # (wasm-bindgen-cli at the version pinned in Cargo.toml), the committed model, and pre-generated
 # sample scenes (MCAP logs from `gazepick generate --wearer`; docs/BENCHMARKS.md says why they are
-# not generated live in the page). Serve www/ with any static server, e.g.
+# not generated live in the page: they carry the wearer's video), and precompressed copies of
+# the large files. Serve www/ with scripts/serve-web.py (the .br / .gz copies with
+# Content-Encoding), or any static server, e.g.
 #   python3 -m http.server -d www 8000   (then open http://127.0.0.1:8000/)
 # Env: SCENE_SEEDS (default "11 12 13"), FRAME_STEP (default 3).
 set -euo pipefail
@@ -39,4 +41,19 @@ node -e '
   });
   fs.writeFileSync("www/scenes/index.json", JSON.stringify(list, null, 1) + "\n");
 ' $SCENE_SEEDS
+# Precompressed copies beside the wasm, its bindings and the model (X.br, X.gz), for a static
+# server that serves them with Content-Encoding (scripts/serve-web.py does). BROTLI_QUALITY
+# (default 9; 11 is ~13 % smaller and ~5x slower).
+node -e '
+  const fs = require("fs"), zlib = require("zlib");
+  const q = Number(process.env.BROTLI_QUALITY ?? 9);
+  for (const f of process.argv.slice(1)) {
+    const raw = fs.readFileSync(f);
+    const br = zlib.brotliCompressSync(raw, { params: { [zlib.constants.BROTLI_PARAM_QUALITY]: q,
+      [zlib.constants.BROTLI_PARAM_SIZE_HINT]: raw.length } });
+    fs.writeFileSync(`${f}.br`, br);
+    fs.writeFileSync(`${f}.gz`, zlib.gzipSync(raw, { level: 9 }));
+    console.log(`  ${f}: ${raw.length} bytes, brotli ${br.length}, gzip ${fs.statSync(`${f}.gz`).size}`);
+  }
+' www/pkg/gazepick_web_bg.wasm www/pkg/gazepick_web.js www/models/siamese-mobilenetv2.onnx
 ls -la www/pkg www/scenes | sed 's/^/  /'

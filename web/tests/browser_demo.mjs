@@ -42,6 +42,8 @@ const types = {
   '.html': 'text/html', '.js': 'text/javascript', '.css': 'text/css', '.wasm': 'application/wasm',
   '.json': 'application/json', '.onnx': 'application/octet-stream', '.mcap': 'application/octet-stream',
 };
+// Bytes sent per path (the last request of each), for the transferred-bytes figure.
+const sent = {};
 const server = createServer((req, res) => {
   const path = normalize(decodeURIComponent(new URL(req.url, 'http://x').pathname)).replace(/^(\.\.[/\\])+/, '');
   const file = join(www, path.endsWith('/') ? `${path}index.html` : path);
@@ -49,8 +51,15 @@ const server = createServer((req, res) => {
     res.writeHead(404).end('not found');
     return;
   }
-  res.writeHead(200, { 'content-type': types[extname(file)] ?? 'application/octet-stream' });
-  res.end(readFileSync(file));
+  // The precompressed copies (scripts/build-web.sh), as scripts/serve-web.py serves them.
+  const accepts = String(req.headers['accept-encoding'] ?? '').split(',').map((e) => e.split(';')[0].trim());
+  const encoded = [['br', '.br'], ['gzip', '.gz']].find(([e, x]) => accepts.includes(e) && existsSync(file + x));
+  const body = readFileSync(encoded ? file + encoded[1] : file);
+  const headers = { 'content-type': types[extname(file)] ?? 'application/octet-stream' };
+  if (encoded) Object.assign(headers, { 'content-encoding': encoded[0], vary: 'Accept-Encoding' });
+  sent[path] = { bytes: body.length, encoding: encoded?.[0] ?? 'identity' };
+  res.writeHead(200, headers);
+  res.end(body);
 });
 await new Promise((r) => server.listen(0, '127.0.0.1', r));
 const base = `http://127.0.0.1:${server.address().port}`;
@@ -196,6 +205,8 @@ try {
   const truth = summary.truth;
   assert.ok(truth && truth.pixel && truth.expected_object != null, `truth: ${JSON.stringify(truth)}`);
   results.first_scene_ms = started.timings.first_scene_ms;
+  results.transferred = Object.fromEntries(Object.entries(sent).filter(([p]) => /\.(wasm|onnx|js)$/.test(p)));
+  assert.notEqual(results.transferred['/pkg/gazepick_web_bg.wasm']?.encoding, 'identity', 'the wasm went uncompressed');
   results.load_ms = started.timings.load;
   results.objects = summary.objects.length;
   results.target = truth.target_name;
