@@ -272,6 +272,8 @@ function refined(r) {
 
 function showSummary() {
   const s = state.summary;
+  // Page load to the first scene drawn (the recorded gaze's replay comes after).
+  state.timings.first_scene_ms ??= performance.now() - t0;
   const { estimate_ms: est, embed_ms: embed } = s.timings_ms;
   state.timings.load = { ...s.timings_ms };
   const truth = s.truth ? ` Ground truth: the wearer looked at ${s.truth.target_name}.` : '';
@@ -300,6 +302,16 @@ function showSummary() {
   showReplay();
 }
 
+// The log's recorded gaze, replayed after the scene is drawn (WebDemo.setDeferReplay).
+async function replayRecorded() {
+  if (!state.summary?.replay_pending) return;
+  $('replay').innerHTML = '<li>Replaying the recorded gaze…</li>';
+  await new Promise((r) => setTimeout(r, 0));
+  state.summary = JSON.parse(state.demo.replayRecorded());
+  state.timings.load = { ...state.summary.timings_ms };
+  showReplay();
+}
+
 async function loadBytes(bytes, name) {
   clearError();
   $('status').textContent = `Running the pipeline on ${name}…`;
@@ -309,6 +321,7 @@ async function loadBytes(bytes, name) {
     state.summary = JSON.parse(state.demo.load(bytes, name));
     state.input = { bytes, name };
     showSummary();
+    await replayRecorded();
     return state.summary;
   } catch (e) {
     showError(e.message ?? e);
@@ -609,6 +622,7 @@ async function loadGenerated(scene, wearer, name) {
     state.summary = JSON.parse(json);
     state.input = { generated: scene, wearer, name };
     showSummary();
+    await replayRecorded();
     return performance.now() - t;
   } catch (e) {
     showError(e.message ?? e);
@@ -738,14 +752,20 @@ function wireGenerator() {
 }
 
 async function main() {
-  await init();
-  PALETTE = palette();
-  const [onnx, card, scenes] = await Promise.all([
+  // The model's download runs beside the wasm's compile.
+  const fetched = Promise.all([
     fetch('models/siamese-mobilenetv2.onnx').then((r) => r.arrayBuffer()),
     fetch('models/siamese-mobilenetv2.json').then((r) => r.text()),
     fetch('scenes/index.json').then((r) => r.json()),
   ]);
+  await init();
+  const tInit = performance.now();
+  PALETTE = palette();
+  const [onnx, card, scenes] = await fetched;
+  const tFetched = performance.now();
   state.demo = new WebDemo(new Uint8Array(onnx), card);
+  state.demo.setDeferReplay(true);
+  state.timings.startup = { wasm_ms: tInit - t0, model_fetch_ms: tFetched - t0, model_load_ms: performance.now() - tFetched };
   state.scenes = scenes;
   wire(scenes);
   const params = new URL(location.href).searchParams;
@@ -761,8 +781,9 @@ async function main() {
     $('scene').value = String(entry.seed);
     await loadScene(entry);
   }
-  state.timings.first_scene_ms = performance.now() - t0;
-  $('timings').textContent = `Page load to first scene: ${state.timings.first_scene_ms.toFixed(0)} ms.`;
+  state.timings.first_scene_ready_ms = performance.now() - t0;
+  $('timings').textContent = `Page load to first scene: ${(state.timings.first_scene_ms ?? 0).toFixed(0)} ms ` +
+    `(its recorded gaze replayed by ${state.timings.first_scene_ready_ms.toFixed(0)} ms).`;
   state.ready = true;
 }
 

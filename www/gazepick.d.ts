@@ -56,6 +56,8 @@ export interface Summary {
   glasses_px: [number, number];
   glasses_frames: number;
   replay: RunReport;
+  /** The replay is still to run (`WebDemo.replayRecorded`): `replay` is empty until then. */
+  replay_pending: boolean;
   warnings: string[];
   truth: Truth | null;
   /** The robot views fused into `estimate` (the robot camera moved), against the first alone. */

@@ -154,6 +154,19 @@ impl WebDemo {
         self.inner.which().name().into()
     }
 
+    /// Loads leave the replay of the log's recorded gaze to [`WebDemo::replay_recorded`], so
+    /// the page draws the scene first.
+    #[wasm_bindgen(js_name = setDeferReplay)]
+    pub fn set_defer_replay(&mut self, on: bool) {
+        self.inner.set_defer_replay(on);
+    }
+
+    /// Replay the loaded log's recorded gaze: the summary JSON with it.
+    #[wasm_bindgen(js_name = replayRecorded)]
+    pub fn replay_recorded(&mut self) -> Result<String, JsError> {
+        json(self.inner.replay_recorded().map_err(js_err)?)
+    }
+
     /// Split stacked clusters (as `gazepick run --split-stacks`) from the next `load` on.
     #[wasm_bindgen(js_name = setSplitStacks)]
     pub fn set_split_stacks(&mut self, on: bool) {

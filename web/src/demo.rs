@@ -95,6 +95,7 @@ pub struct Demo {
     loaded: Option<Loaded>,
     trigger: Option<DwellTrigger>,
     clock: Box<dyn Fn() -> f64>,
+    defer_replay: bool,
 }
 
 impl std::fmt::Debug for Demo {
@@ -127,7 +128,8 @@ impl Demo {
         let mut options = RunOptions { glasses_background: true, ..RunOptions::default() };
         // One estimate per log: the demo shows one robot view.
         options.robot_period_s = f64::MAX;
-        Self { network, baseline: ColourTexture::default(), which, options, loaded: None, trigger: None, clock }
+        let baseline = ColourTexture::default();
+        Self { network, baseline, which, options, loaded: None, trigger: None, clock, defer_replay: false }
     }
 
     fn embedder(&self, which: EmbedderKind) -> Result<&dyn Embedder> {
@@ -178,6 +180,25 @@ impl Demo {
         self.options.estimate.stacks.enabled
     }
 
+    /// Loads leave the replay of the recorded gaze to [`Demo::replay_recorded`] (the page shows
+    /// the scene first; off by default).
+    pub fn set_defer_replay(&mut self, on: bool) {
+        self.defer_replay = on;
+    }
+
+    /// Replay the loaded log's recorded gaze (the CLI's `run`, as a load does without deferral):
+    /// the summary with it.
+    pub fn replay_recorded(&mut self) -> Result<&Summary> {
+        let t = (self.clock)();
+        let report = self.replay()?;
+        let replay_ms = (self.clock)() - t;
+        let l = self.loaded.as_mut().ok_or_else(no_log)?;
+        l.summary.replay = report;
+        l.summary.replay_pending = false;
+        l.summary.timings_ms.replay_ms = replay_ms;
+        Ok(&l.summary)
+    }
+
     /// The embedder in use.
     pub fn which(&self) -> EmbedderKind {
         self.which
@@ -194,6 +215,7 @@ impl Demo {
             let report = self.replay()?;
             if let Some(l) = self.loaded.as_mut() {
                 l.summary.replay = report;
+                l.summary.replay_pending = false;
             }
         }
         Ok(())
@@ -410,6 +432,7 @@ impl Demo {
             glasses_px: wearer.as_ref().map_or([0, 0], |w| [w.log.camera.width_px, w.log.camera.height_px]),
             glasses_frames: wearer.as_ref().map_or(0, |w| w.log.frames.len()),
             replay: empty_report(name),
+            replay_pending: false,
             warnings,
             truth,
             refinement,
@@ -432,6 +455,12 @@ impl Demo {
             // The robot view is embedded now only when a wearer can gaze at it.
             let has_wearer = self.loaded.as_ref().is_some_and(|l| l.wearer.is_some());
             let embed_ms = if has_wearer { self.ensure_view(self.which)? } else { 0.0 };
+            if self.defer_replay {
+                if let Some(l) = self.loaded.as_mut() {
+                    l.summary.replay_pending = true;
+                }
+                return Ok([embed_ms, 0.0]);
+            }
             let t = (self.clock)();
             let report = self.replay()?;
             let replay_ms = (self.clock)() - t;

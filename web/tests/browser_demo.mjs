@@ -205,6 +205,7 @@ try {
   const truth = summary.truth;
   assert.ok(truth && truth.pixel && truth.expected_object != null, `truth: ${JSON.stringify(truth)}`);
   results.first_scene_ms = started.timings.first_scene_ms;
+  results.startup_ms = started.timings.startup;
   results.transferred = Object.fromEntries(Object.entries(sent).filter(([p]) => /\.(wasm|onnx|js)$/.test(p)));
   assert.notEqual(results.transferred['/pkg/gazepick_web_bg.wasm']?.encoding, 'identity', 'the wasm went uncompressed');
   results.load_ms = started.timings.load;
