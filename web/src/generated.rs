@@ -90,15 +90,7 @@ pub fn robot_frame(scene: &Scene) -> Result<RobotFrame> {
     let (w, h) = (camera.width_px, camera.height_px);
     let depth = DepthImage::new(w, h, DepthData::Millimetres(scene.depth_mm.clone()))?;
     let header = Header { stamp: Time::from_ns(STAMP_NS), frame_id: OPTICAL_FRAME.into() };
-    let rgb = Image {
-        header,
-        height: h,
-        width: w,
-        encoding: "rgb8".into(),
-        is_bigendian: 0,
-        step: 3 * w,
-        data: scene.rgb.clone(),
-    };
+    let rgb = Image::rgb8(header, w, h, scene.rgb.clone());
     Ok(RobotFrame {
         stamp_ns: STAMP_NS,
         depth,
@@ -244,15 +236,7 @@ pub fn glasses_log(view: &WearerView) -> gazepick_core::io::log::GlassesLog {
     use gazepick_core::io::log::{GlassesFrame, GlassesLog};
     let (w, h) = (view.frame.width_px, view.frame.height_px);
     let header = Header { stamp: Time::from_ns(view.stamp_ns), frame_id: GLASSES_FRAME.into() };
-    let image = Image {
-        header,
-        height: h,
-        width: w,
-        encoding: "rgb8".into(),
-        is_bigendian: 0,
-        step: 3 * w,
-        data: view.frame.rgb.clone(),
-    };
+    let image = Image::rgb8(header, w, h, view.frame.rgb.clone());
     GlassesLog {
         image_topic: topics::GLASSES_IMAGE.into(),
         gaze_topic: topics::GAZE.into(),

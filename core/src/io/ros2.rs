@@ -60,6 +60,13 @@ pub struct Image {
     pub data: Vec<u8>,
 }
 
+impl Image {
+    /// An `rgb8` image (rows packed: `step` = 3 x width) of `width x height` pixels.
+    pub fn rgb8(header: Header, width: u32, height: u32, data: Vec<u8>) -> Self {
+        Self { header, height, width, encoding: "rgb8".into(), is_bigendian: 0, step: 3 * width, data }
+    }
+}
+
 /// `sensor_msgs/msg/CameraInfo` (ROS 2 field names).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct CameraInfo {

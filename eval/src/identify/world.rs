@@ -33,15 +33,7 @@ pub fn robot_frame(scene: &Scene, stamp_ns: i64) -> Result<RobotFrame> {
     let (w, h) = (scene.frame.width_px, scene.frame.height_px);
     let depth = DepthImage::new(w, h, DepthData::Millimetres(scene.depth_mm.clone()))?;
     let pose = tf.lookup(BASE_FRAME, OPTICAL_FRAME, stamp_ns);
-    let rgb = Image {
-        header: Header { stamp, frame_id: OPTICAL_FRAME.into() },
-        height: h,
-        width: w,
-        encoding: "rgb8".into(),
-        is_bigendian: 0,
-        step: 3 * w,
-        data: scene.rgb.clone(),
-    };
+    let rgb = Image::rgb8(Header { stamp, frame_id: OPTICAL_FRAME.into() }, w, h, scene.rgb.clone());
     Ok(RobotFrame {
         stamp_ns,
         depth,
