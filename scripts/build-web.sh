@@ -1,10 +1,9 @@
 #!/usr/bin/env bash
 # Build the browser demo into www/: the wasm (profile web-release, +simd128), its JS bindings
-# (wasm-bindgen-cli at the version pinned in Cargo.toml), the committed model, and pre-generated
-# sample scenes (MCAP logs from `gazepick generate --wearer`; docs/BENCHMARKS.md says why they are
-# not generated live in the page: they carry the wearer's video), and precompressed copies of
-# the large files. Serve www/ with scripts/serve-web.py (the .br / .gz copies with
-# Content-Encoding), or any static server, e.g.
+# (wasm-bindgen-cli at the version pinned in Cargo.toml), the committed model, pre-generated
+# sample scenes (MCAP logs from `gazepick generate --wearer`, with the wearer's whole video; the
+# page generates others itself) and precompressed copies of the large files. Serve www/ with
+# scripts/serve-web.py (the .br / .gz copies with Content-Encoding), or any static server, e.g.
 #   python3 -m http.server -d www 8000   (then open http://127.0.0.1:8000/)
 # Env: SCENE_SEEDS (default "11 12 13"), FRAME_STEP (default 3).
 set -euo pipefail
