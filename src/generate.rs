@@ -337,11 +337,10 @@ fn trials(
         bail!("the scene holds no object to look at (objects.count = 0)");
     }
     if args.picks == 1 {
-        let seed = scene.truth.seed ^ 0x7472_6961_6c00_0000;
         let target = match args.target {
             Some(t) if t >= n => bail!("--target {t}: the scene holds {n} objects (0..{n})"),
             Some(t) => t,
-            None => gazepick_core::base::rng::SplitMix64::new(seed).below(n),
+            None => gazepick_sim::wearer::drawn_target(scene.truth.seed, n).unwrap_or(0),
         };
         let trial = first_trial(l, scene, target, stamp_ns)?;
         return Ok(vec![render_trial(l, ego, scene, args, trial, stem, dir)?]);

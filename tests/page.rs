@@ -486,7 +486,8 @@ fn a_scene_generated_the_pages_way_is_the_one_gazepick_generate_logs() {
 
     // The wearer's view: the trial `generate --wearer` plans, its frame in the middle of the dwell;
     // with it the page's frame has a wearer, and a gaze on the target's pixels is answered.
-    let view = pollster::block_on(generated::wearer_view(&mut world, &scene, &spec, None, None)).expect("wearer");
+    let ego = generated::egocam(&spec);
+    let view = pollster::block_on(generated::wearer_view(&mut world, &ego, &scene, &spec, None, None)).expect("wearer");
     let trial = &index["scenes"][0]["trial"];
     assert_eq!(trial["seed"], view.trial.seed);
     assert_eq!(trial["target"], view.trial.target);

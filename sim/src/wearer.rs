@@ -114,6 +114,12 @@ impl Trial {
     }
 }
 
+/// The object a scene's single trial looks at when none is named (`gazepick generate --wearer`
+/// without `--target`, the page's wearer): drawn from the scene seed; `None` for no object.
+pub fn drawn_target(scene_seed: u64, objects: usize) -> Option<usize> {
+    (objects > 0).then(|| SplitMix64::new(scene_seed ^ 0x7472_6961_6c00_0000).below(objects))
+}
+
 /// The seed of trial `trial` at the object with renderer id `object_id` in the scene seeded
 /// `scene_seed`: the evaluation's trials and `generate --wearer` logs use the same one, so a log
 /// replays an evaluation trial.

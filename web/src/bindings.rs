@@ -267,24 +267,14 @@ impl WebDemo {
     }
 }
 
-/// The settled layout of scene `index` of an embedded spec (`default`, `occlusion200`, `unseen`,
-/// `dataset`) whose first seed is `seed`, replayed to attempt `attempt` (the scene's
+/// The settled layout of scene `index` of an embedded spec (`crate::generated::PAGE_SPECS`:
+/// `default`, `occlusion200`, `stacked`, `unseen`, `dataset`) whose first seed is `seed`, replayed to attempt `attempt` (the scene's
 /// `truth.attempts`) by rapier3d in wasm: its pose hash (hex), to compare with the native scene's
 /// (`gazepick generate`'s `pose_hash`).
 #[wasm_bindgen(js_name = layoutPoseHash)]
 pub fn layout_pose_hash(spec: &str, seed: u32, index: u32, attempt: u32) -> Result<String, JsError> {
     use gazepick_sim::{catalog::Catalog, layout, spec as specs};
-    let text = match spec {
-        "default" => specs::DEFAULT_SPEC,
-        "occlusion200" => specs::OCCLUSION200_SPEC,
-        "unseen" => specs::UNSEEN_SPEC,
-        "dataset" => specs::DATASET_SPEC,
-        other => {
-            return Err(JsError::new(&format!(
-                "spec {other:?}: unknown (known: default, occlusion200, unseen, dataset)"
-            )))
-        }
-    };
+    let text = crate::generated::embedded_spec(spec).map_err(js_err)?;
     let catalog = Catalog::builtin().map_err(js_err)?;
     let spec = specs::SceneSpec::parse(text, spec).map_err(js_err)?;
     let pool = spec.pool_indices(&catalog, "spec").map_err(js_err)?;
@@ -309,6 +299,8 @@ pub struct WebWorld {
     /// `None` while a scene is being generated (taken out, not borrowed across the awaits).
     inner: std::rc::Rc<std::cell::RefCell<Option<gazepick_sim::scene::World>>>,
     adapter: String,
+    /// The last glasses profile's egocentric camera (its ray table), reused while it fits.
+    egocam: std::rc::Rc<std::cell::RefCell<Option<std::rc::Rc<gazepick_sim::egocam::Egocam>>>>,
 }
 
 #[wasm_bindgen]
@@ -317,7 +309,8 @@ impl WebWorld {
     pub async fn create() -> Result<WebWorld, JsError> {
         let world = crate::generated::world().await.map_err(js_err)?;
         let adapter = world.renderer.adapter.clone();
-        Ok(Self { inner: std::rc::Rc::new(std::cell::RefCell::new(Some(world))), adapter })
+        let inner = std::rc::Rc::new(std::cell::RefCell::new(Some(world)));
+        Ok(Self { inner, adapter, egocam: Default::default() })
     }
 
     /// The renderer's adapter: name, backend, driver.
@@ -359,15 +352,21 @@ impl WebWorld {
         azimuth_deg: Option<f64>,
         target: Option<u32>,
     ) -> js_sys::Promise {
-        let world = self.inner.clone();
+        let (world, cache) = (self.inner.clone(), self.egocam.clone());
         let scene = scene.scene.clone();
         wasm_bindgen_futures::future_to_promise(async move {
             let to_js = |e: gazepick_core::Error| JsValue::from(js_err(e));
             let spec = crate::generated::page_spec(&spec, "the page's spec").map_err(to_js)?;
+            let camera = spec.wearer.profile.camera();
+            let ego = match cache.borrow().clone() {
+                Some(e) if e.camera == camera => e,
+                _ => std::rc::Rc::new(crate::generated::egocam(&spec)),
+            };
+            *cache.borrow_mut() = Some(ego.clone());
             let busy = || JsValue::from(JsError::new("a scene is being generated"));
             let mut taken = world.borrow_mut().take().ok_or_else(busy)?;
             let target = target.map(|t| t as usize);
-            let view = crate::generated::wearer_view(&mut taken, &scene, &spec, target, azimuth_deg).await;
+            let view = crate::generated::wearer_view(&mut taken, &ego, &scene, &spec, target, azimuth_deg).await;
             *world.borrow_mut() = Some(taken);
             Ok(JsValue::from(WebWearer { view: view.map_err(to_js)? }))
         })

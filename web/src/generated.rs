@@ -15,12 +15,24 @@ use gazepick_sim::spec::{self as specs, SceneSpec};
 use serde::Serialize;
 
 /// The embedded specs the page offers by name (a spec's own TOML text is taken too).
-pub const PAGE_SPECS: [(&str, &str); 4] = [
+pub const PAGE_SPECS: [(&str, &str); 5] = [
     ("default", specs::DEFAULT_SPEC),
     ("occlusion200", specs::OCCLUSION200_SPEC),
     ("stacked", specs::STACKED_SPEC),
     ("unseen", specs::UNSEEN_SPEC),
+    ("dataset", specs::DATASET_SPEC),
 ];
+
+/// The embedded spec named `name` ([`PAGE_SPECS`]); the error lists the known names.
+pub fn embedded_spec(name: &str) -> Result<&'static str> {
+    PAGE_SPECS.iter().find(|(n, _)| *n == name).map(|(_, t)| *t).ok_or_else(|| {
+        let known: Vec<&str> = PAGE_SPECS.iter().map(|(n, _)| *n).collect();
+        Error::Run {
+            input: format!("spec {name:?}"),
+            message: format!("not an embedded spec (known: {})", known.join(", ")),
+        }
+    })
+}
 
 /// The stamp of a generated scene's robot frame: scene 0's of `gazepick generate` (1 s).
 const STAMP_NS: i64 = 1_000_000_000;
@@ -32,7 +44,7 @@ fn sim_err(what: &str) -> impl Fn(gazepick_sim::Error) -> Error + '_ {
 /// A spec by name ([`PAGE_SPECS`]) or, when `spec` is not one of them, parsed as TOML text;
 /// `file` names it in the parser's errors.
 pub fn page_spec(spec: &str, file: &str) -> Result<SceneSpec> {
-    let text = PAGE_SPECS.iter().find(|(n, _)| *n == spec).map_or(spec, |(_, t)| t);
+    let text = embedded_spec(spec).unwrap_or(spec);
     SceneSpec::parse(text, file).map_err(sim_err(file))
 }
 
@@ -41,10 +53,7 @@ pub fn page_spec(spec: &str, file: &str) -> Result<SceneSpec> {
 /// goes to the parser as it is, so a value the spec does not allow gets the parser's error.
 pub fn spec_text(base: &str, overrides: &[(String, toml::Value)]) -> Result<String> {
     let bad = |message: String| Error::Run { input: format!("spec {base:?}"), message };
-    let text = PAGE_SPECS.iter().find(|(n, _)| *n == base).map(|(_, t)| *t).ok_or_else(|| {
-        let known: Vec<&str> = PAGE_SPECS.iter().map(|(n, _)| *n).collect();
-        bad(format!("not an embedded spec (known: {})", known.join(", ")))
-    })?;
+    let text = embedded_spec(base)?;
     let mut table: toml::Table = text.parse().map_err(|e| bad(format!("{e}")))?;
     for (key, value) in overrides {
         let mut parts: Vec<&str> = key.split('.').collect();
@@ -179,15 +188,17 @@ pub struct WearerView {
 /// The wearer of `scene` (`spec`'s `[wearer]`) looking at `target` (`None`: the object `gazepick
 /// generate --wearer` draws), standing at `azimuth_deg` round the table (`None`: drawn from the
 /// spec's range): the trial `generate` plans, and its frame nearest the dwell's middle rendered
-/// through the egocentric camera (lens distortion, motion blur, sensor response).
+/// through `ego` (the spec's glasses camera, [`egocam`]: lens distortion, motion blur, sensor
+/// response).
 pub async fn wearer_view(
     world: &mut World,
+    ego: &gazepick_sim::egocam::Egocam,
     scene: &Scene,
     spec: &SceneSpec,
     target: Option<usize>,
     azimuth_deg: Option<f64>,
 ) -> Result<WearerView> {
-    use gazepick_sim::egocam::{EgoOptions, Egocam, Shot};
+    use gazepick_sim::egocam::{EgoOptions, Shot};
     use gazepick_sim::wearer::{frame_noise_seed, plan_trial, trial_seed, SceneRays};
     let what = format!("{} scene {}: the wearer", spec.name, scene.truth.seed);
     let n = scene.layout.objects.len();
@@ -196,10 +207,10 @@ pub async fn wearer_view(
             return Err(Error::Run { input: what, message: format!("object {t}: the scene holds {n}") })
         }
         Some(t) => t,
-        None if n == 0 => {
-            return Err(Error::Run { input: what, message: "the scene holds no object to look at".into() })
-        }
-        None => gazepick_core::base::rng::SplitMix64::new(scene.truth.seed ^ 0x7472_6961_6c00_0000).below(n),
+        None => gazepick_sim::wearer::drawn_target(scene.truth.seed, n).ok_or_else(|| Error::Run {
+            input: what.clone(),
+            message: "the scene holds no object to look at".into(),
+        })?,
     };
     let mut wearer = spec.wearer.clone();
     if let Some(a) = azimuth_deg {
@@ -226,8 +237,18 @@ pub async fn wearer_view(
         region: None,
         noise_seed: frame_noise_seed(trial.seed, j),
     };
-    let frame = Egocam::new(trial.camera).render_async(world, &shot, &options).await.map_err(sim_err(&what))?;
+    if ego.camera != trial.camera {
+        let message = format!("the egocentric camera is not the {} profile's", spec.wearer.profile.name());
+        return Err(Error::Run { input: what, message });
+    }
+    let frame = ego.render_async(world, &shot, &options).await.map_err(sim_err(&what))?;
     Ok(WearerView { trial, stamp_ns, frame })
+}
+
+/// The egocentric camera of `spec`'s glasses (its per-pixel ray table: made once, reused for every
+/// wearer's view of that profile).
+pub fn egocam(spec: &SceneSpec) -> gazepick_sim::egocam::Egocam {
+    gazepick_sim::egocam::Egocam::new(spec.wearer.profile.camera())
 }
 
 /// The glasses side a log of `view` carries, reduced to its one frame (no recorded gaze: the
