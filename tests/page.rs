@@ -91,6 +91,54 @@ fn the_browser_demo_runs_the_same_pipeline_as_the_cli() {
     assert!(outside.to_string().contains("outside"), "{outside}");
 }
 
+/// The page draws its first scene before the network is loaded (`Demo::awaiting_network`): the
+/// robot side is the same as with the network given up front, answers wait with a reason, and once
+/// the network is there the deferred load embeds the robot view and replays the recorded gaze to
+/// the same answers.
+#[test]
+fn the_page_draws_before_its_network_loads_and_answers_the_same_after() {
+    use gazepick_web::demo::Demo;
+    let model = gazepick_core::matching::onnx::OnnxEmbedder::open(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/siamese-mobilenetv2.onnx"),
+    )
+    .expect("committed model");
+    let start = std::time::Instant::now();
+    let clock = move || start.elapsed().as_secs_f64() * 1e3;
+    let bytes = std::fs::read(log(0)).expect("log");
+    let mut eager = Demo::new(Some(model.clone()), Box::new(clock));
+    let full = eager.load(&bytes, "scene_0.mcap").expect("load").clone();
+    let mut lazy = Demo::awaiting_network(Box::new(clock));
+    let first = lazy.load(&bytes, "scene_0.mcap").expect("load before the network").clone();
+    assert!(first.replay_pending, "the load waits for the network");
+    assert!(first.replay.answers.is_empty(), "no replay yet");
+    assert_eq!(first.timings_ms.embed_ms, 0.0, "nothing embedded yet");
+    let outlines = |s: &gazepick_web::page::Summary| -> Vec<String> {
+        s.objects.iter().map(|o| serde_json::to_string(&o.outline).expect("json")).collect()
+    };
+    assert_eq!(outlines(&first), outlines(&full), "the same robot side");
+    let truth = first.truth.clone().expect("truth");
+    let [x, y] = truth.pixel.expect("pixel");
+    lazy.show_frame(truth.frame).expect("frame");
+    let waiting = lazy.gaze_at(x, y).expect_err("no network yet");
+    assert!(waiting.to_string().contains("still loading"), "{waiting}");
+    lazy.set_network(model);
+    let done = lazy.replay_recorded().expect("deferred load finished").clone();
+    assert!(!done.replay_pending);
+    assert!(done.timings_ms.embed_ms > 0.0, "the robot view embedded now");
+    let ids = |s: &gazepick_web::page::Summary| -> Vec<String> {
+        s.replay.answers.iter().map(|a| serde_json::to_string(&a.answer.outcome).expect("json")).collect()
+    };
+    assert!(!ids(&full).is_empty(), "the log's recorded gaze answers");
+    assert_eq!(ids(&done), ids(&full), "the same answers on the recorded gaze");
+    eager.show_frame(truth.frame).expect("frame");
+    let (a, b) = (lazy.gaze_at(x, y).expect("gaze"), eager.gaze_at(x, y).expect("gaze"));
+    assert_eq!(
+        serde_json::to_string(&a.answer.outcome).expect("json"),
+        serde_json::to_string(&b.answer.outcome).expect("json"),
+        "a gaze answers the same"
+    );
+}
+
 /// The browser demo on inputs with the robot side only: a log without its glasses topics, and the
 /// same robot frame as an organized PCD. Both estimate what `gazepick run` estimates on the full
 /// log, a click on the robot view picks the object under it, and gazing is refused with a reason.

@@ -271,17 +271,30 @@ function refined(r) {
     `on average from the first view's estimate.${t}`;
 }
 
-function showSummary() {
+function showStatus() {
   const s = state.summary;
-  // Page load to the first scene drawn (the recorded gaze's replay comes after).
-  state.timings.first_scene_ms ??= performance.now() - t0;
   const { estimate_ms: est, embed_ms: embed } = s.timings_ms;
   state.timings.load = { ...s.timings_ms };
   const truth = s.truth ? ` Ground truth: the wearer looked at ${s.truth.target_name}.` : '';
-  const embedded = hasWearer() ? `robot crops embedded in ${embed.toFixed(0)} ms (${state.demo.embedder()})` : 'robot side only';
+  const embedded = !hasWearer()
+    ? 'robot side only'
+    : s.replay_pending
+      ? 'robot crops to embed once the network is loaded'
+      : `robot crops embedded in ${embed.toFixed(0)} ms (${state.demo.embedder()})`;
   const warn = s.warnings.length ? ` ${s.warnings.join(' ')}` : '';
   $('status').textContent = `${s.log}: ${s.objects.length} objects; robot estimate ${est.toFixed(0)} ms, ` +
     `${embedded}.${refined(s.refinement)}${truth}${warn}`;
+}
+
+function showSummary() {
+  const s = state.summary;
+  // Page load to the first scene on screen (the frame it is painted in; the network's load and
+  // the recorded gaze's replay come after).
+  if (state.timings.first_scene_ms === undefined) {
+    state.timings.first_scene_ms = null;
+    requestAnimationFrame(() => { state.timings.first_scene_ms = performance.now() - t0; });
+  }
+  showStatus();
   state.picked = null;
   state.wearerFrame = null;
   $('robot').classList.toggle('pickable', !hasWearer());
@@ -303,13 +316,33 @@ function showSummary() {
   showReplay();
 }
 
-// The log's recorded gaze, replayed after the scene is drawn (WebDemo.setDeferReplay).
+// A frame painted: what was drawn is on screen before the next long wasm call.
+const painted = () => new Promise((r) => requestAnimationFrame(() => setTimeout(r, 0)));
+
+// The network, loaded once, after the first scene is drawn (its download ran beside the wasm's
+// compile; tract's optimisation of it is the page's longest start-up step).
+function attachNetwork() {
+  state.network ??= (async () => {
+    const [onnx, card] = await state.modelFetched;
+    const t = performance.now();
+    state.timings.startup.model_fetch_ms = t - t0;
+    await painted();
+    const t1 = performance.now();
+    state.demo.setNetwork(new Uint8Array(onnx), card);
+    state.timings.startup.model_load_ms = performance.now() - t1;
+  })();
+  return state.network;
+}
+
+// A deferred load finished: the robot view embedded and the log's recorded gaze replayed, after
+// the scene is drawn (WebDemo.setDeferReplay).
 async function replayRecorded() {
   if (!state.summary?.replay_pending) return;
-  $('replay').innerHTML = '<li>Replaying the recorded gaze…</li>';
-  await new Promise((r) => setTimeout(r, 0));
+  $('replay').innerHTML = hasWearer() ? '<li>Loading the network, then replaying the recorded gaze…</li>' : '';
+  await painted();
+  await attachNetwork();
   state.summary = JSON.parse(state.demo.replayRecorded());
-  state.timings.load = { ...state.summary.timings_ms };
+  showStatus();
   showReplay();
 }
 
@@ -545,7 +578,8 @@ function wire(scenes) {
     }
   });
   setInterval(() => {
-    if (!hasWearer() || !state.pointer) return;
+    // Not before the robot view is embedded (a deferred load, the network still loading).
+    if (!hasWearer() || !state.pointer || state.summary?.replay_pending) return;
     try {
       const a = state.demo.pointer(performance.now(), state.pointer.x, state.pointer.y);
       if (a) showAnswer(JSON.parse(a), state.pointer);
@@ -558,20 +592,18 @@ function wire(scenes) {
 }
 
 async function main() {
-  // The model's download runs beside the wasm's compile.
-  const fetched = Promise.all([
+  // The model's download runs beside the wasm's compile; it is loaded after the first scene.
+  state.modelFetched = Promise.all([
     fetch('models/siamese-mobilenetv2.onnx').then((r) => r.arrayBuffer()),
     fetch('models/siamese-mobilenetv2.json').then((r) => r.text()),
-    fetch('scenes/index.json').then((r) => r.json()),
   ]);
+  const index = fetch('scenes/index.json').then((r) => r.json());
   await init();
   const tInit = performance.now();
   PALETTE = palette();
-  const [onnx, card, scenes] = await fetched;
-  const tFetched = performance.now();
-  state.demo = new WebDemo(new Uint8Array(onnx), card);
-  state.demo.setDeferReplay(true);
-  state.timings.startup = { wasm_ms: tInit - t0, model_fetch_ms: tFetched - t0, model_load_ms: performance.now() - tFetched };
+  const scenes = await index;
+  state.demo = WebDemo.awaitingNetwork();
+  state.timings.startup = { wasm_ms: tInit - t0 };
   state.scenes = scenes;
   wire(scenes);
   const params = new URL(location.href).searchParams;
@@ -587,9 +619,10 @@ async function main() {
     $('scene').value = String(entry.seed);
     await loadScene(entry);
   }
+  await attachNetwork();
   state.timings.first_scene_ready_ms = performance.now() - t0;
   $('timings').textContent = `Page load to first scene: ${(state.timings.first_scene_ms ?? 0).toFixed(0)} ms ` +
-    `(its recorded gaze replayed by ${state.timings.first_scene_ready_ms.toFixed(0)} ms).`;
+    `(the network loaded and its recorded gaze replayed by ${state.timings.first_scene_ready_ms.toFixed(0)} ms).`;
   state.ready = true;
 }
 

@@ -56,7 +56,7 @@ export interface Summary {
   glasses_px: [number, number];
   glasses_frames: number;
   replay: RunReport;
-  /** The replay is still to run (`WebDemo.replayRecorded`): `replay` is empty until then. */
+  /** The load is deferred: the robot view is not embedded yet and `replay` is empty until `WebDemo.replayRecorded`. */
   replay_pending: boolean;
   warnings: string[];
   truth: Truth | null;

@@ -1,5 +1,8 @@
-//! The committed Siamese model, run by tract, against PyTorch's golden outputs; and the Rust
-//! preprocessing against numpy's on the same PNG crops. Both to 1e-4.
+//! The committed Siamese model, run by tract, against the golden outputs (onnxruntime on the same
+//! file since its weights are stored as float16; PyTorch's for a float32 export); and the Rust
+//! preprocessing against numpy's on the same PNG crops. Both to 1e-4. Where the golden folder keeps
+//! the float32-weight model's outputs (`output_f32_weights.f32`), halving the weights must have moved
+//! them by at most 2e-3 (measured: 8.3e-4).
 //!
 //! `GAZEPICK_MODEL=/path/stem.onnx` checks another model (its golden folder is `stem-golden/`).
 
@@ -48,7 +51,7 @@ fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
 }
 
 #[test]
-fn tract_and_the_rust_preprocessing_match_pytorch() {
+fn tract_and_the_rust_preprocessing_match_the_golden_outputs() {
     let model = model_path();
     let dir = golden_dir(&model);
     let golden: Golden =
@@ -68,10 +71,15 @@ fn tract_and_the_rust_preprocessing_match_pytorch() {
     let d = max_abs_diff(&mine, &input);
     assert!(d <= 1e-4, "preprocessing differs by {d}");
 
-    // tract on the golden input = PyTorch.
+    // tract on the golden input = the reference runtime.
     let got = embedder.run_tensor(&input, n).expect("run");
     let d = max_abs_diff(&got, &output);
-    assert!(d <= 1e-4, "tract differs from PyTorch by {d}");
+    assert!(d <= 1e-4, "tract differs from the golden outputs by {d}");
+    let f32_weights = dir.join("output_f32_weights.f32");
+    if f32_weights.exists() {
+        let d = max_abs_diff(&got, &read_f32(&f32_weights));
+        assert!(d <= 2e-3, "the float16 weights moved the embeddings by {d}");
+    }
 
     // The embedder end to end (batched and one by one) gives the same vectors.
     let views: Vec<CropView<'_>> = images.iter().map(CropView::whole).collect();
@@ -79,7 +87,10 @@ fn tract_and_the_rust_preprocessing_match_pytorch() {
     for (k, (b, v)) in batched.iter().zip(&views).enumerate() {
         let one = embedder.embed(*v).expect("embed");
         assert!(max_abs_diff(b, &one) <= 1e-5, "crop {k}: batched vs single");
-        assert!(max_abs_diff(b, &output[k * golden.dim..(k + 1) * golden.dim]) <= 1e-4, "crop {k}: vs PyTorch");
+        assert!(
+            max_abs_diff(b, &output[k * golden.dim..(k + 1) * golden.dim]) <= 1e-4,
+            "crop {k}: vs the golden outputs"
+        );
         let norm: f32 = b.iter().map(|x| x * x).sum::<f32>().sqrt();
         assert!((norm - 1.0).abs() < 1e-4, "crop {k}: |e| = {norm}");
     }

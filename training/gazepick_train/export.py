@@ -4,6 +4,10 @@ The golden folder holds a few real crops (PNG), their network inputs as computed
 preprocessing (`input.f32`, little-endian float32, N x 3 x S x S) and PyTorch's outputs
 (`output.f32`, N x D); `core/tests/onnx_golden.rs` checks tract and the Rust preprocessing
 against them to 1e-4.
+
+The file is then stored with float16 weights (`half.halve_file`: half the bytes for the page;
+the graph still computes in float32) and the golden outputs become onnxruntime's on that file;
+PyTorch's are kept as `output_f32_weights.f32`. `--f32-weights` in train.py skips this.
 """
 
 import json
@@ -33,7 +37,7 @@ def check_pyramid(branch, side):
             raise SystemExit(f"pyramid: bins differ from adaptive pooling at size {size}")
 
 
-def export(branch, side, out: Path, golden_items):
+def export(branch, side, out: Path, golden_items, half_weights: bool = True):
     branch = branch.eval()
     check_pyramid(branch, side)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -67,4 +71,8 @@ def export(branch, side, out: Path, golden_items):
     y.numpy().astype("<f4").tofile(gdir / "output.f32")
     (gdir / "golden.json").write_text(json.dumps(
         {"crops": names, "input_px": side, "dim": int(y.shape[1]), "onnx_ops": ops}, indent=2) + "\n")
+    if half_weights:
+        from .half import halve_file
+
+        ops = halve_file(path, path)["onnx_ops"]
     return ops

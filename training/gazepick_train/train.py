@@ -65,6 +65,8 @@ def parse(argv=None):
     p.add_argument("--max-minutes", type=float, default=18.0, help="stop training after this long (keeps the best epoch)")
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("--no-cache", action="store_true", help="do not keep the stem features beside the data")
+    p.add_argument("--f32-weights", action="store_true",
+                   help="keep the exported weights float32 (default: stored as float16, computed in float32)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--device", default="cpu")
     return p.parse_args(argv)
@@ -353,7 +355,7 @@ def main(argv=None):
     # The weights too (not committed): re-export without retraining.
     torch.save({"head": head.state_dict(), "args": vars(args)}, args.out.with_suffix(".pt"))
     golden = [it for it in test.robot if it.variant == "masked"][:2] + test.glasses[:2]
-    export(branch, args.input_px, args.out, golden)
+    export(branch, args.input_px, args.out, golden, half_weights=not args.f32_weights)
     card["training"]["total_seconds"] = round(time.time() - started, 1)
     args.out.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
     log(f"wrote {args.out.with_suffix('.onnx')} and {args.out.with_suffix('.json')} in {time.time() - started:.0f} s")

@@ -130,6 +130,23 @@ impl WebDemo {
         Ok(Self { inner: Demo::new(network, clock()) })
     }
 
+    /// A demo that will match with the network, loaded later by [`WebDemo::set_network`]: the
+    /// page draws its first scene meanwhile. Loads are deferred ([`WebDemo::set_defer_replay`]):
+    /// [`WebDemo::replay_recorded`] embeds the robot view and replays the recorded gaze.
+    #[wasm_bindgen(js_name = awaitingNetwork)]
+    pub fn awaiting_network() -> WebDemo {
+        Self { inner: Demo::awaiting_network(clock()) }
+    }
+
+    /// Load the network (ONNX bytes and card JSON: tract parses and optimises it, the page's
+    /// longest step at start-up).
+    #[wasm_bindgen(js_name = setNetwork)]
+    pub fn set_network(&mut self, onnx: &[u8], card_json: &str) -> Result<(), JsError> {
+        let card = ModelCard::from_json(card_json, "model card").map_err(js_err)?;
+        self.inner.set_network(OnnxEmbedder::from_bytes(onnx, card, "model").map_err(js_err)?);
+        Ok(())
+    }
+
     /// Load an MCAP log; the summary (estimate, objects, replay of the recorded gaze, truth) as
     /// JSON. On error the previous log stays loaded.
     pub fn load(&mut self, bytes: &[u8], name: &str) -> Result<String, JsError> {
@@ -154,14 +171,15 @@ impl WebDemo {
         self.inner.which().name().into()
     }
 
-    /// Loads leave the replay of the log's recorded gaze to [`WebDemo::replay_recorded`], so
-    /// the page draws the scene first.
+    /// Loads leave embedding the robot view and replaying the log's recorded gaze to
+    /// [`WebDemo::replay_recorded`], so the page draws the scene first.
     #[wasm_bindgen(js_name = setDeferReplay)]
     pub fn set_defer_replay(&mut self, on: bool) {
         self.inner.set_defer_replay(on);
     }
 
-    /// Replay the loaded log's recorded gaze: the summary JSON with it.
+    /// Finish a deferred load: embed the robot view (a wearer's input) and replay the log's
+    /// recorded gaze: the summary JSON with both.
     #[wasm_bindgen(js_name = replayRecorded)]
     pub fn replay_recorded(&mut self) -> Result<String, JsError> {
         json(self.inner.replay_recorded().map_err(js_err)?)

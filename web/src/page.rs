@@ -172,8 +172,8 @@ pub struct Summary {
     pub glasses_frames: usize,
     /// The replay of the log's recorded gaze with the current embedder.
     pub replay: RunReport,
-    /// The replay is still to run ([`crate::demo::Demo::set_defer_replay`]): `replay` is empty
-    /// until [`crate::demo::Demo::replay_recorded`].
+    /// The load is deferred ([`crate::demo::Demo::set_defer_replay`]): the robot view is not
+    /// embedded yet and `replay` is empty until [`crate::demo::Demo::replay_recorded`].
     pub replay_pending: bool,
     /// Warnings of the robot side (no TF: estimates in the camera frame, ...).
     pub warnings: Vec<String>,

@@ -208,6 +208,12 @@ try {
   results.startup_ms = started.timings.startup;
   results.transferred = Object.fromEntries(Object.entries(sent).filter(([p]) => /\.(wasm|onnx|js)$/.test(p)));
   assert.notEqual(results.transferred['/pkg/gazepick_web_bg.wasm']?.encoding, 'identity', 'the wasm went uncompressed');
+  // Issue 26's budget: the wasm and the model, as sent, <= 12 MB together.
+  const heavy = ['/pkg/gazepick_web_bg.wasm', '/models/siamese-mobilenetv2.onnx'].map((p) => results.transferred[p]?.bytes ?? 0);
+  results.transferred_wasm_model_bytes = heavy[0] + heavy[1];
+  assert.ok(heavy.every((b) => b > 0), `wasm and model sent: ${JSON.stringify(results.transferred)}`);
+  assert.ok(results.transferred_wasm_model_bytes <= 12e6, `wasm + model sent as ${results.transferred_wasm_model_bytes} bytes (> 12 MB)`);
+  results.first_scene_ready_ms = started.timings.first_scene_ready_ms;
   results.load_ms = started.timings.load;
   results.objects = summary.objects.length;
   results.target = truth.target_name;

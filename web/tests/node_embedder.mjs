@@ -1,5 +1,5 @@
 // The committed Siamese model in wasm32 (tract, +simd128) under node: its embeddings of the golden
-// crops must match PyTorch's to 1e-4, and the time to embed one glasses crop is printed.
+// crops must match the golden outputs (models/README.md) to 1e-4, and the time to embed one glasses crop is printed.
 // Run by web/node-check.sh (which builds the package first).
 import { createRequire } from "node:module";
 import { readFileSync } from "node:fs";
@@ -25,7 +25,7 @@ pngs.forEach((png, k) => {
   for (let i = 0; i < golden.dim; i++) worst = Math.max(worst, Math.abs(e[i] - out[k * golden.dim + i]));
 });
 if (!(worst <= 1e-4)) {
-  console.error(`wasm embeddings differ from PyTorch's by ${worst}`);
+  console.error(`wasm embeddings differ from the golden outputs by ${worst}`);
   process.exit(1);
 }
 

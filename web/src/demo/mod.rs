@@ -98,6 +98,8 @@ pub struct Demo {
     trigger: Option<DwellTrigger>,
     clock: Box<dyn Fn() -> f64>,
     defer_replay: bool,
+    /// Made by [`Demo::awaiting_network`]: the network comes later ([`Demo::set_network`]).
+    network_pending: bool,
 }
 
 impl std::fmt::Debug for Demo {
@@ -131,16 +133,52 @@ impl Demo {
         // One estimate per log: the demo shows one robot view.
         options.robot_period_s = f64::MAX;
         let baseline = ColourTexture::default();
-        Self { network, baseline, which, options, loaded: None, trigger: None, clock, defer_replay: false }
+        Self {
+            network,
+            baseline,
+            which,
+            options,
+            loaded: None,
+            trigger: None,
+            clock,
+            defer_replay: false,
+            network_pending: false,
+        }
+    }
+
+    /// A demo that will match with the network, which is not loaded yet: inputs load and their
+    /// robot side is estimated meanwhile (the page draws its first scene while tract optimises the
+    /// model); embedding and answering wait for [`Demo::set_network`]. Loads are deferred
+    /// ([`Demo::set_defer_replay`]).
+    pub fn awaiting_network(clock: Box<dyn Fn() -> f64>) -> Self {
+        let mut demo = Self::new(None, clock);
+        demo.which = EmbedderKind::Network;
+        demo.network_pending = true;
+        demo.defer_replay = true;
+        demo
+    }
+
+    /// Give the demo its network (the one [`Demo::awaiting_network`] waits for, or a new one):
+    /// robot views embedded with the old network are dropped.
+    pub fn set_network(&mut self, network: OnnxEmbedder) {
+        self.network = Some(network);
+        self.network_pending = false;
+        if let Some(l) = self.loaded.as_mut() {
+            l.views[Self::slot(EmbedderKind::Network)] = None;
+        }
     }
 
     fn embedder(&self, which: EmbedderKind) -> Result<&dyn Embedder> {
         match which {
-            EmbedderKind::Network => self
-                .network
-                .as_ref()
-                .map(|n| n as &dyn Embedder)
-                .ok_or_else(|| Error::NoCandidates { message: "no network loaded: only the baseline".into() }),
+            EmbedderKind::Network => {
+                self.network.as_ref().map(|n| n as &dyn Embedder).ok_or_else(|| Error::NoCandidates {
+                    message: if self.network_pending {
+                        "the network is still loading: the answer comes once it is".into()
+                    } else {
+                        "no network loaded: only the baseline".into()
+                    },
+                })
+            }
             EmbedderKind::ColourTexture => Ok(&self.baseline),
             EmbedderKind::Fused => Err(Error::BadOption {
                 name: "embedder",
@@ -182,15 +220,18 @@ impl Demo {
         self.options.estimate.stacks.enabled
     }
 
-    /// Loads leave the replay of the recorded gaze to [`Demo::replay_recorded`] (the page shows
-    /// the scene first; off by default).
+    /// Loads leave embedding the robot view and replaying the recorded gaze to
+    /// [`Demo::replay_recorded`] (the page shows the scene first; off by default).
     pub fn set_defer_replay(&mut self, on: bool) {
         self.defer_replay = on;
     }
 
-    /// Replay the loaded log's recorded gaze (the CLI's `run`, as a load does without deferral):
-    /// the summary with it.
+    /// Finish a deferred load: embed the robot view when a wearer can gaze at it, then replay the
+    /// log's recorded gaze (the CLI's `run`, as a load does without deferral): the summary with
+    /// both.
     pub fn replay_recorded(&mut self) -> Result<&Summary> {
+        let has_wearer = self.loaded.as_ref().ok_or_else(no_log)?.wearer.is_some();
+        let embed_ms = if has_wearer { Some(self.ensure_view(self.which)?) } else { None };
         let t = (self.clock)();
         let report = self.replay()?;
         let replay_ms = (self.clock)() - t;
@@ -198,6 +239,9 @@ impl Demo {
         l.summary.replay = report;
         l.summary.replay_pending = false;
         l.summary.timings_ms.replay_ms = replay_ms;
+        if let Some(ms) = embed_ms.filter(|&ms| ms > 0.0) {
+            l.summary.timings_ms.embed_ms = ms;
+        }
         Ok(&l.summary)
     }
 
@@ -454,15 +498,15 @@ impl Demo {
             summary,
         });
         let rest = (|| -> Result<[f64; 2]> {
-            // The robot view is embedded now only when a wearer can gaze at it.
-            let has_wearer = self.loaded.as_ref().is_some_and(|l| l.wearer.is_some());
-            let embed_ms = if has_wearer { self.ensure_view(self.which)? } else { 0.0 };
             if self.defer_replay {
                 if let Some(l) = self.loaded.as_mut() {
                     l.summary.replay_pending = true;
                 }
-                return Ok([embed_ms, 0.0]);
+                return Ok([0.0, 0.0]);
             }
+            // The robot view is embedded now only when a wearer can gaze at it.
+            let has_wearer = self.loaded.as_ref().is_some_and(|l| l.wearer.is_some());
+            let embed_ms = if has_wearer { self.ensure_view(self.which)? } else { 0.0 };
             let t = (self.clock)();
             let report = self.replay()?;
             let replay_ms = (self.clock)() - t;
