@@ -115,7 +115,9 @@ pub struct Args {
     /// Also write each scene's clean robot renders, raw little-endian, row-major:
     /// `scene_NNNNN_ids.u32` (instance ids), `scene_NNNNN_depth.f32` (depth along the optical
     /// axis, m, 0 where nothing) and `scene_NNNNN_rgb.u8` (RGB8), before the sensor model: what
-    /// the page's own renders are compared with (docs/FORMATS.md).
+    /// the page's own renders are compared with (docs/FORMATS.md). With --wearer also the
+    /// glasses frame in the middle of the first trial's dwell, before JPEG coding:
+    /// `scene_NNNNN_wearer_ids.u32` and `scene_NNNNN_wearer_rgb.u8`.
     #[arg(long)]
     pub clean_renders: bool,
     /// Add a wearer trial per scene (`[wearer]` in the spec): glasses video, gaze and trial truth
@@ -413,6 +415,24 @@ fn render_trial(
     let mid = (trial.dwell_ns[0] + trial.dwell_ns[1]) / 2;
     if stem.is_empty() {
         return Ok((trial, frames));
+    }
+    if args.clean_renders {
+        // The frame the page renders for this trial, before the log's JPEG coding (rendered
+        // here when --frame-step left it out of the log).
+        let (j, mid_ns) = trial.dwell_middle_frame().context("the trial has no frame")?;
+        let rendered;
+        let f = match frames.iter().find(|(s, _)| *s == mid_ns) {
+            Some((_, f)) => f,
+            None => {
+                let noise_seed = gazepick_sim::wearer::frame_noise_seed(trial.seed, j);
+                let shot = Shot { layout: &scene.layout, trial: &trial, stamp_ns: mid_ns, region: None, noise_seed };
+                rendered = ego.render(&mut l.world, &shot, &options)?;
+                &rendered
+            }
+        };
+        let ids: Vec<u8> = f.ids.iter().flat_map(|v| v.to_le_bytes()).collect();
+        write_atomic(&dir.path(format!("{stem}_wearer_ids.u32")), |file| Ok(file.write_all(&ids)?))?;
+        write_atomic(&dir.path(format!("{stem}_wearer_rgb.u8")), |file| Ok(file.write_all(&f.rgb)?))?;
     }
     if let Some((stamp, f)) = frames.iter().min_by_key(|(s, _)| (s - mid).abs()) {
         let (w, h) = (scene.frame.width_px, scene.frame.height_px);

@@ -541,6 +541,11 @@ fn a_scene_generated_the_pages_way_is_the_one_gazepick_generate_logs() {
     assert_eq!(trial["target"], view.trial.target);
     assert_eq!(trial["dwell_ns"], serde_json::json!(view.trial.dwell_ns));
     assert!(view.stamp_ns >= view.trial.dwell_ns[0] - 40_000_000 && view.stamp_ns <= view.trial.dwell_ns[1]);
+    // The same frame as `generate --clean-renders` writes (same renderer here: to the pixel).
+    let written = |suffix: &str| std::fs::read(out.join(format!("scene_00000_{suffix}"))).expect(suffix);
+    let ids: Vec<u8> = view.frame.ids.iter().flat_map(|v| v.to_le_bytes()).collect();
+    assert!(ids == written("wearer_ids.u32"), "the wearer's ids, page's path vs generate");
+    assert!(view.frame.rgb == written("wearer_rgb.u8"), "the wearer's RGB, page's path vs generate");
     let target_id = view.trial.target as u32 + 1;
     let (w, on) = (view.frame.width_px as usize, view.frame.ids.iter().position(|&id| id == target_id));
     let first_px = on.expect("the target is in the wearer's frame");

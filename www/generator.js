@@ -64,6 +64,18 @@ export function generatedTruth(u, v, obj) {
   return scored(truth, obj?.id);
 }
 
+// The scene list says a generated scene is shown (not the sample it showed before).
+function showInSceneList(name) {
+  const sel = page.$('scene');
+  let o = sel.querySelector('option[value="generated"]');
+  if (!o) {
+    o = new Option('', 'generated');
+    sel.prepend(o);
+  }
+  o.textContent = name.includes('generated here') ? name : `${name} (generated here)`;
+  sel.value = 'generated';
+}
+
 export async function loadGenerated(scene, wearer, name) {
   page.clearError();
   await new Promise((r) => setTimeout(r, 0));
@@ -72,6 +84,7 @@ export async function loadGenerated(scene, wearer, name) {
     const json = wearer ? page.state.demo.loadGeneratedWithWearer(scene, wearer, name) : page.state.demo.loadGenerated(scene, name);
     page.state.summary = JSON.parse(json);
     page.state.input = { generated: scene, wearer, name };
+    showInSceneList(name);
     page.showSummary();
     await page.replayRecorded();
     return performance.now() - t;

@@ -103,6 +103,14 @@ impl Trial {
         self.target as u32 + 1
     }
 
+    /// The glasses frame nearest the middle of the dwell: its index in `frame_stamps_ns` and its
+    /// stamp (`None` without frames). The frame the page shows, the preview strip draws and
+    /// `generate --clean-renders` writes.
+    pub fn dwell_middle_frame(&self) -> Option<(usize, i64)> {
+        let mid = (self.dwell_ns[0] + self.dwell_ns[1]) / 2;
+        self.frame_stamps_ns.iter().copied().enumerate().min_by_key(|&(_, s)| (s - mid).abs())
+    }
+
     /// Index of the gaze sample nearest `ns` (`None` without samples).
     pub fn sample_at(&self, ns: i64) -> Option<usize> {
         let i = self.samples.partition_point(|s| s.stamp_ns < ns);

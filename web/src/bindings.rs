@@ -416,6 +416,12 @@ impl WebWearer {
     pub fn ids(&self) -> Vec<u32> {
         self.view.frame.ids.clone()
     }
+
+    /// The frame's RGB, 8 bits a channel, row-major (lens, motion and sensor response applied;
+    /// not JPEG-coded): what `generate --wearer --clean-renders` writes as `_wearer_rgb.u8`.
+    pub fn rgb(&self) -> Vec<u8> {
+        self.view.frame.rgb.clone()
+    }
 }
 
 /// A scene generated in the page: its truth and clean renders (what the browser test compares

@@ -221,12 +221,8 @@ pub async fn wearer_view(
     let seed = trial_seed(scene.truth.seed, object_id, 0);
     let trial =
         plan_trial(&scene.layout, &world.catalog, &rays, target, &wearer, seed, STAMP_NS).map_err(sim_err(&what))?;
-    let mid = (trial.dwell_ns[0] + trial.dwell_ns[1]) / 2;
-    let (j, &stamp_ns) = trial
-        .frame_stamps_ns
-        .iter()
-        .enumerate()
-        .min_by_key(|(_, &s)| (s - mid).abs())
+    let (j, stamp_ns) = trial
+        .dwell_middle_frame()
         .ok_or_else(|| Error::Run { input: what.clone(), message: "the trial has no frame".into() })?;
     let options =
         EgoOptions { max_subframes: wearer.max_subframes, rgb_noise: wearer.rgb_noise, ..EgoOptions::default() };

@@ -20,6 +20,8 @@
 //    text: pose hash, id image, clean depth and RGB, the estimated objects; a click on an
 //    object's true pixel picks it; another object count changes the scene; a spec the parser
 //    refuses shows its error and the scene stays.
+// 9. Step 8 again in a Chromium with WebGPU (SwiftShader through Dawn): the renderer's WebGPU
+//    path, against the same native run.
 // Prints the timings as JSON (docs/BENCHMARKS.md) and saves screenshots to SCREENSHOTS.
 import { chromium } from 'playwright-core';
 import { createServer } from 'node:http';
@@ -64,23 +66,30 @@ const server = createServer((req, res) => {
 await new Promise((r) => server.listen(0, '127.0.0.1', r));
 const base = `http://127.0.0.1:${server.address().port}`;
 
-const context = await chromium.launchPersistentContext(mkdtempSync(join(tmpdir(), 'gazepick-chromium-')), {
+// `webgpu`: Chromium's WebGPU on SwiftShader (Dawn's Vulkan backend on the CPU); otherwise no GPU
+// process features: WebGL2 on SwiftShader, the page's fallback.
+const launch = (webgpu) => chromium.launchPersistentContext(mkdtempSync(join(tmpdir(), 'gazepick-chromium-')), {
   executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
   headless: true,
-  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
-    '--disable-component-update', '--disable-sync'],
+  args: ['--no-sandbox', '--disable-quic', '--no-first-run', '--disable-background-networking',
+    '--disable-component-update', '--disable-sync',
+    ...(webgpu ? ['--enable-unsafe-webgpu', '--enable-features=Vulkan', '--use-webgpu-adapter=swiftshader'] : ['--disable-gpu'])],
   viewport: { width: 1400, height: 1100 },
 });
-const page = context.pages()[0] ?? (await context.newPage());
 const consoleErrors = [];
-page.on('console', (m) => m.type() === 'error' && consoleErrors.push(m.text()));
-page.on('pageerror', (e) => consoleErrors.push(String(e)));
+const watch = (p) => {
+  p.on('console', (m) => m.type() === 'error' && consoleErrors.push(m.text()));
+  p.on('pageerror', (e) => consoleErrors.push(String(e)));
+  return p;
+};
+let context = await launch(false);
+let page = watch(context.pages()[0] ?? (await context.newPage()));
 
 const results = { seed: Number(seed), chromium: context.browser()?.version() ?? 'persistent context' };
 
 // Step 8: generate `genSeed` of the default spec in the page and compare with the native
 // generator on the page's own spec text. Returns the figures for docs/BENCHMARKS.md.
-async function generatedScene(genSeed) {
+async function generatedScene(genSeed, shot) {
   const genState = () => page.evaluate(() => ({ g: window.gazepick.generated && { summary: window.gazepick.generated.summary,
     timings: window.gazepick.generated.timings, wearer: window.gazepick.generated.wearerSummary },
     s: window.gazepick.summary, error: window.gazepick.error,
@@ -98,11 +107,13 @@ async function generatedScene(genSeed) {
   assert.equal(first.error, null, `generating seed ${genSeed}: ${first.error}`);
   assert.equal(first.s.input, 'generated');
   assert.equal(new URL(first.url).searchParams.get('gen'), genSeed, 'the URL keeps the generated seed');
+  const listed = await page.evaluate(() => document.getElementById('scene').selectedOptions[0]?.textContent ?? '');
+  assert.ok(listed.includes('generated here'), `the scene list shows "${listed}" while a generated scene is shown`);
   // The native generator on the same text.
   const dir = mkdtempSync(join(tmpdir(), 'gazepick-generated-'));
   writeFileSync(join(dir, 'panel.toml'), first.toml);
   const out = join(dir, 'native');
-  execFileSync(gazepick, ['generate', '--spec', join(dir, 'panel.toml'), '--seed', genSeed, '--count', '1', '--clean-renders',
+  execFileSync(gazepick, ['generate', '--spec', join(dir, 'panel.toml'), '--seed', genSeed, '--count', '1', '--clean-renders', '--wearer',
     '--out', out], { stdio: ['ignore', 'ignore', 'inherit'] });
   const native = JSON.parse(readFileSync(join(out, 'index.json'), 'utf8')).scenes[0];
   assert.equal(first.g.summary.pose_hash, native.pose_hash, 'generated scene: layout in the browser vs native');
@@ -151,6 +162,22 @@ async function generatedScene(genSeed) {
   assert.ok(first.g.wearer, `no wearer's view: ${await page.locator('#layout').textContent()}`);
   const wearerIds = await page.evaluate(() => Array.from(window.gazepick.generated.wearer.ids()));
   const [ww] = first.g.wearer.size_px;
+  // Its frame against the native one (the same trial's frame, before the log's JPEG coding).
+  const wearerRgb = bytes(await page.evaluate(() => {
+    const u8 = window.gazepick.generated.wearer.rgb();
+    let t = '';
+    for (let i = 0; i < u8.length; i += 0x8000) t += String.fromCharCode.apply(null, u8.subarray(i, i + 0x8000));
+    return btoa(t);
+  }));
+  const [nwIds, nwRgb] = [new Uint32Array(file('wearer_ids.u32').buffer), file('wearer_rgb.u8')];
+  assert.equal(wearerIds.length, nwIds.length, 'wearer frame size, browser vs native');
+  let [wSame, wRgbDiff] = [0, 0];
+  wearerIds.forEach((id, i) => { wSame += id === nwIds[i] ? 1 : 0; });
+  for (let i = 0; i < wearerRgb.length; i++) wRgbDiff += Math.abs(wearerRgb[i] - nwRgb[i]);
+  agreement.wearer_ids = wSame / wearerIds.length;
+  agreement.wearer_rgb_mad = wRgbDiff / wearerRgb.length;
+  assert.ok(agreement.wearer_ids >= 0.99, `wearer ids agree on ${agreement.wearer_ids}`);
+  assert.ok(agreement.wearer_rgb_mad <= 2, `wearer RGB mean absolute difference ${agreement.wearer_rgb_mad}`);
   const targetId = first.g.wearer.target + 1;
   let [su, sv, n] = [0, 0, 0];
   wearerIds.forEach((id, i) => { if (id === targetId) { su += i % ww; sv += Math.floor(i / ww); n += 1; } });
@@ -166,6 +193,7 @@ async function generatedScene(genSeed) {
   const picked = await page.evaluate(() => ({ text: document.getElementById('answer').textContent, score: window.gazepick.generated.score }));
   assert.equal(picked.score.picks, 1, `a gaze on ${first.g.wearer.target_name}: ${picked.text}`);
   assert.match(picked.text, new RegExp(`Truth: ${first.g.wearer.target_name}: (right|wrong)`));
+  await page.screenshot({ path: join(shots, `${shot}.png`), fullPage: true });
   // The wearer moved round the table: the frame rendered again from there.
   // Facing the robot (0 deg) or beside that; the robot stands at 180 deg.
   const az = Math.abs(((first.g.wearer.azimuth_deg + 540) % 360) - 180) > 30 ? 0 : 60;
@@ -175,7 +203,6 @@ async function generatedScene(genSeed) {
   const moved = await genState();
   assert.equal(moved.error, null, `the wearer moved to ${az} deg: ${moved.error}`);
   assert.equal(Math.round(moved.g.wearer.azimuth_deg), az, 'the wearer stands where the slider says');
-  await page.screenshot({ path: join(shots, 'generated.png'), fullPage: true });
   // Three objects: another scene.
   await page.fill('#gen-count', '3');
   const three = await generate();
@@ -404,7 +431,18 @@ try {
   assert.equal(after7.p.browser, after7.p.native, 'random scene: layout in the browser vs native');
   results.random_scene = { seed: Number(newSeed), pose_hash: after7.p.browser };
   // 8. A scene generated in the page, against the native generator on the same spec text.
-  results.generated = await generatedScene(process.env.GEN_SEED ?? '4711');
+  results.generated = await generatedScene(process.env.GEN_SEED ?? '4711', 'generated');
+  assert.match(results.generated.adapter, /\(Gl,/, 'WebGL2 without the GPU process');
+  // 9. The same on WebGPU (SwiftShader through Dawn): the same checks against the native run.
+  await context.close();
+  context = await launch(true);
+  page = watch(context.pages()[0] ?? (await context.newPage()));
+  await page.goto(base);
+  await page.waitForFunction(() => window.gazepick?.ready || window.gazepick?.error, null, { timeout: 300_000 });
+  const gpu = await page.evaluate(async () => (await navigator.gpu?.requestAdapter()) ? 'adapter' : 'none');
+  assert.equal(gpu, 'adapter', 'Chromium gave no WebGPU adapter with --enable-unsafe-webgpu --use-webgpu-adapter=swiftshader');
+  results.generated_webgpu = await generatedScene(process.env.GEN_SEED ?? '4711', 'generated-webgpu');
+  assert.match(results.generated_webgpu.adapter, /BrowserWebGpu/, 'the page rendered on WebGPU');
   assert.deepEqual(consoleErrors, [], 'console errors');
   console.log(JSON.stringify(results, null, 1));
   console.log('browser demo: ok');
