@@ -17,9 +17,10 @@
 // 7. "New random scene" loads another seed and puts it in the URL.
 // 8. Generates a seed no build rendered in the page (rapier3d, wgpu on WebGL2, sensor model,
 //    robot side) and checks it against `gazepick generate --clean-renders` on the same spec
-//    text: pose hash, id image, clean depth and RGB, the estimated objects; a click on an
-//    object's true pixel picks it; another object count changes the scene; a spec the parser
-//    refuses shows its error and the scene stays.
+//    text: pose hash, id image, clean depth and RGB, the estimated objects, the wearer's frame
+//    (ids, RGB); a dwell on the wearer's target's true pixel picks it, the object `gazepick run`
+//    picks on the native log's recorded gaze; the slider moves the wearer; another object count
+//    changes the scene; a spec the parser refuses shows its error and the scene stays.
 // 9. Step 8 again in a Chromium with WebGPU (SwiftShader through Dawn): the renderer's WebGPU
 //    path, against the same native run.
 // Prints the timings as JSON (docs/BENCHMARKS.md) and saves screenshots to SCREENSHOTS.
@@ -89,6 +90,21 @@ const results = { seed: Number(seed), chromium: context.browser()?.version() ?? 
 
 // Step 8: generate `genSeed` of the default spec in the page and compare with the native
 // generator on the page's own spec text. Returns the figures for docs/BENCHMARKS.md.
+// Move the pointer onto (x, y) and hold it there until the dwell trigger answers.
+async function dwell(x, y) {
+  await page.mouse.move(x - 40, y - 30);
+  await page.mouse.move(x, y, { steps: 8 });
+  const t0 = Date.now();
+  // Hold still (the page samples the pointer at 60 Hz); a tremor of a pixel, as an eye has.
+  while (Date.now() - t0 < 1500) {
+    const state = await page.locator('#answer').getAttribute('data-state');
+    if (state === 'sure' || state === 'unsure') break;
+    await page.mouse.move(x + ((Date.now() / 50) % 2), y);
+    await page.waitForTimeout(50);
+  }
+  await page.waitForSelector('#answer[data-state="sure"], #answer[data-state="unsure"]', { timeout: 30_000 });
+}
+
 async function generatedScene(genSeed, shot) {
   const genState = () => page.evaluate(() => ({ g: window.gazepick.generated && { summary: window.gazepick.generated.summary,
     timings: window.gazepick.generated.timings, wearer: window.gazepick.generated.wearerSummary },
@@ -189,10 +205,21 @@ async function generatedScene(genSeed, shot) {
   });
   const wbox = await page.locator('#wearer').boundingBox();
   const wsize = await page.evaluate(() => [document.getElementById('wearer').width, document.getElementById('wearer').height]);
-  await page.mouse.click(wbox.x + ((pixel.u + 0.5) * wbox.width) / wsize[0], wbox.y + ((pixel.v + 0.5) * wbox.height) / wsize[1]);
-  const picked = await page.evaluate(() => ({ text: document.getElementById('answer').textContent, score: window.gazepick.generated.score }));
+  await dwell(wbox.x + ((pixel.u + 0.5) * wbox.width) / wsize[0], wbox.y + ((pixel.v + 0.5) * wbox.height) / wsize[1]);
+  const picked = await page.evaluate(() => ({ text: document.getElementById('answer').textContent,
+    score: window.gazepick.generated.score, best: window.gazepick.answer?.outcome?.best?.id }));
   assert.equal(picked.score.picks, 1, `a gaze on ${first.g.wearer.target_name}: ${picked.text}`);
-  assert.match(picked.text, new RegExp(`Truth: ${first.g.wearer.target_name}: (right|wrong)`));
+  assert.match(picked.text, new RegExp(`Truth: ${first.g.wearer.target_name}: right`), 'a dwell on the target picks it');
+  // `gazepick run` on the native log (the trial's recorded gaze at the same target) picks the
+  // same object: its estimated centre is the page's answer's.
+  const ran = JSON.parse(execFileSync(gazepick, ['run', join(out, 'scene_00000.mcap'), '--json'], { encoding: 'utf8',
+    stdio: ['ignore', 'pipe', 'ignore'] }));
+  const nativeBest = ran.answers[0]?.outcome?.best?.id;
+  const nativeAt = ran.estimates[0].objects.find((o) => o.id === nativeBest)?.superquadric.center_m;
+  const pageAt = first.s.estimate.objects.find((o) => o.id === picked.best)?.superquadric.center_m;
+  assert.ok(nativeAt && pageAt, `answers: native ${nativeBest}, page ${picked.best}`);
+  const answerOffset = Math.hypot(...pageAt.map((x, k) => x - nativeAt[k]));
+  assert.ok(answerOffset < 0.01, `the page answered another object than gazepick run (${(answerOffset * 1e3).toFixed(1)} mm apart)`);
   await page.screenshot({ path: join(shots, `${shot}.png`), fullPage: true });
   // The wearer moved round the table: the frame rendered again from there.
   // Facing the robot (0 deg) or beside that; the robot stands at 180 deg.
@@ -218,7 +245,8 @@ async function generatedScene(genSeed, shot) {
   await page.fill('#gen-count', '');
   return { seed: genSeed, pose_hash: native.pose_hash, agreement, centre_offsets_mm: offsets.map((d) => d * 1e3),
     timings_ms: first.g.timings, moved_wearer_ms: moved.g.timings, three_objects_ms: three.g.timings,
-    adapter: first.g.summary.adapter, gazed: { object: first.g.wearer.target_name, pixel, answer: picked.text },
+    adapter: first.g.summary.adapter,
+    gazed: { object: first.g.wearer.target_name, pixel, answer: picked.text, native_answer_offset_mm: answerOffset * 1e3 },
     wearer: first.g.wearer };
 }
 try {
@@ -255,17 +283,7 @@ try {
   const size = await page.evaluate(() => [document.getElementById('wearer').width, document.getElementById('wearer').height]);
   const x = box.x + (truth.pixel[0] * box.width) / size[0];
   const y = box.y + (truth.pixel[1] * box.height) / size[1];
-  await page.mouse.move(x - 40, y - 30);
-  await page.mouse.move(x, y, { steps: 8 });
-  const t0 = Date.now();
-  // Hold still (the page samples the pointer at 60 Hz); a tremor of a pixel, as an eye has.
-  while (Date.now() - t0 < 1500) {
-    const state = await page.locator('#answer').getAttribute('data-state');
-    if (state === 'sure' || state === 'unsure') break;
-    await page.mouse.move(x + ((Date.now() / 50) % 2), y);
-    await page.waitForTimeout(50);
-  }
-  await page.waitForSelector('#answer[data-state="sure"], #answer[data-state="unsure"]', { timeout: 30_000 });
+  await dwell(x, y);
   const answer = await page.evaluate(() => window.gazepick.answer);
   const highlighted = await page.locator('#answer').getAttribute('data-object');
   results.dwell = {
