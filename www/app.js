@@ -6,7 +6,7 @@
 /** @typedef {import('./gazepick').GazeAnswer} GazeAnswer */
 /** @typedef {import('./gazepick').RecordingSummary} RecordingSummary */
 import init, { WebDemo, layoutPoseHash, palette } from './pkg/gazepick_web.js';
-import { generateHere, generatedTruth, loadGenerated, refreshSpec, wearerTruth, wireGenerator } from './generator.js';
+import { generateHere, generatedTruth, loadGenerated, randomScene, refreshSpec, wearerTruth, wireGenerator } from './generator.js';
 
 const t0 = performance.now();
 const $ = (id) => document.getElementById(id);
@@ -496,12 +496,10 @@ function wire(scenes) {
     history.replaceState(null, '', url);
     if (entry) state.loading = loadScene(entry);
   });
-  // Scenes are rendered at build time (docs/DECISIONS.md): "random" draws among the shipped seeds.
+  // Any 64-bit seed of the Generate panel's spec, laid out, rendered and sensed here (the
+  // pre-rendered samples stay in the list).
   $('random').addEventListener('click', () => {
-    const others = scenes.filter((s) => String(s.seed) !== sel.value);
-    if (!others.length) return;
-    sel.value = String(others[Math.floor(Math.random() * others.length)].seed);
-    sel.dispatchEvent(new Event('change'));
+    state.loading = randomScene();
   });
   $('masks').addEventListener('click', () => {
     state.masks = !state.masks;

@@ -196,6 +196,13 @@ function requestWearerMove() {
   return job.promise;
 }
 
+// A random 64-bit seed of the panel's spec, generated here ("New random scene", "Random seed").
+export function randomScene() {
+  const words = crypto.getRandomValues(new Uint32Array(2));
+  $('gen-seed').value = String((BigInt(words[0]) << 32n) | BigInt(words[1]));
+  return generateHere();
+}
+
 export function wireGenerator(p) {
   page = p;
   $('gen-azimuth').addEventListener('change', () => {
@@ -209,9 +216,7 @@ export function wireGenerator(p) {
     page.state.loading = generateHere();
   });
   $('gen-random').addEventListener('click', () => {
-    const words = crypto.getRandomValues(new Uint32Array(2));
-    $('gen-seed').value = String((BigInt(words[0]) << 32n) | BigInt(words[1]));
-    page.state.loading = generateHere();
+    page.state.loading = randomScene();
   });
   refreshSpec();
 }

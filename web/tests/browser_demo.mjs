@@ -14,7 +14,8 @@
 //    dwell triggers and its fixations against the device's (as core/tests/neon_demo.rs).
 // 6b. With STACK_LOG: drops a stacked.toml log, presses Stacks, and checks the objects (and
 //    those standing on others) merged and split against `gazepick run [--split-stacks]`.
-// 7. "New random scene" loads another seed and puts it in the URL.
+// 7. The scene list loads another sample seed and puts it in the URL; "New random scene"
+//    generates a random 64-bit seed in the page (URL ?gen=SEED).
 // 8. Generates a seed no build rendered in the page (rapier3d, wgpu on WebGL2, sensor model,
 //    robot side) and checks it against `gazepick generate --clean-renders` on the same spec
 //    text: pose hash, id image, clean depth and RGB, the estimated objects, the wearer's frame
@@ -438,16 +439,31 @@ try {
     await page.screenshot({ path: join(shots, 'stacks.png'), fullPage: true });
     await page.click('#stacks');
   }
-  // 7. "New random scene": another seed, in the URL, loaded, its layout replayed to the same hash.
+  // 7. Another sample from the list: in the URL, loaded, its layout replayed to the same hash.
   const before = await page.evaluate(() => document.getElementById('scene').value);
-  await page.click('#random');
+  const other = await page.evaluate((b) => [...document.getElementById('scene').options].map((o) => o.value)
+    .find((v) => v !== b && v !== 'generated'), before);
+  assert.ok(other, 'the page lists another sample scene');
+  await page.selectOption('#scene', other);
   await page.evaluate(() => window.gazepick.loading);
   const after7 = await page.evaluate(() => ({ url: location.href, s: window.gazepick.summary, p: window.gazepick.poseHash, error: window.gazepick.error }));
   const newSeed = new URL(after7.url).searchParams.get('seed');
-  assert.notEqual(newSeed, before, 'the random scene is the same seed');
+  assert.equal(newSeed, other, 'the URL keeps the chosen sample');
   assert.equal(after7.s.log, `scene_${newSeed}.mcap`, 'the URL seed and the loaded scene');
-  assert.equal(after7.p.browser, after7.p.native, 'random scene: layout in the browser vs native');
-  results.random_scene = { seed: Number(newSeed), pose_hash: after7.p.browser };
+  assert.equal(after7.p.browser, after7.p.native, 'another sample: layout in the browser vs native');
+  results.other_sample = { seed: Number(newSeed), pose_hash: after7.p.browser };
+  // "New random scene": any 64-bit seed, generated here.
+  await page.click('#random');
+  await page.evaluate(() => window.gazepick.loading);
+  const random = await page.evaluate(() => ({ url: location.href, s: window.gazepick.summary, error: window.gazepick.error,
+    seed: document.getElementById('gen-seed').value, listed: document.getElementById('scene').selectedOptions[0]?.textContent }));
+  assert.equal(random.error, null, `a random scene: ${random.error}`);
+  assert.equal(random.s.input, 'generated', 'a random scene is generated in the page');
+  assert.match(random.seed, /^\d+$/, 'a decimal u64 seed');
+  assert.ok(BigInt(random.seed) < 2n ** 64n);
+  assert.equal(new URL(random.url).searchParams.get('gen'), random.seed, 'the URL keeps the random seed');
+  assert.ok(random.listed?.includes('generated here'), `the scene list shows ${random.listed}`);
+  results.random_scene = { seed: random.seed, objects: random.s.objects.length };
   // 8. A scene generated in the page, against the native generator on the same spec text.
   results.generated = await generatedScene(process.env.GEN_SEED ?? '4711', 'generated');
   assert.match(results.generated.adapter, /\(Gl,/, 'WebGL2 without the GPU process');
