@@ -175,7 +175,10 @@ impl std::fmt::Debug for Renderer {
 }
 
 const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
-const GEOMETRY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg32Float;
+/// Depth (m) and incidence as f32 bit patterns (`bitcast` in the shader): integer targets are
+/// colour-renderable everywhere, float ones in WebGL2 only with `EXT_color_buffer_float`. Cleared
+/// to 0, the bits of 0.0.
+const GEOMETRY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg32Uint;
 const ID_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 

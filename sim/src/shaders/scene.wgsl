@@ -56,8 +56,10 @@ fn vs_main(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>) -> 
 
 struct FsOut {
     @location(0) color: vec4<f32>,
-    // x: depth along the optical axis (m); y: |cos| of the incidence angle.
-    @location(1) geometry: vec2<f32>,
+    // x: depth along the optical axis (m); y: |cos| of the incidence angle. The f32 bits in an
+    // integer target: renderable on every back end (WebGL2 needs no EXT_color_buffer_float), and
+    // read back as the same f32s.
+    @location(1) geometry: vec2<u32>,
     @location(2) id: u32,
 };
 
@@ -126,7 +128,7 @@ fn fs_main(in: VsOut) -> FsOut {
     let spec = pow(max(dot(n, h), 0.0), 40.0) * obj.size.w * step(0.0, dot(n, l));
     let lit = albedo * (cam.params.x + cam.light.w * diffuse) + vec3<f32>(spec * cam.light.w);
     out.color = vec4<f32>(clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
-    out.geometry = vec2<f32>(in.depth_m, abs(dot(n, to_eye)));
+    out.geometry = bitcast<vec2<u32>>(vec2<f32>(in.depth_m, abs(dot(n, to_eye))));
     out.id = obj.ids.x;
     return out;
 }
