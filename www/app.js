@@ -379,8 +379,9 @@ function checkLayout(entry) {
     : `Layout replayed here: pose hash ${p.browser ?? p.error}, native ${p.native}: they differ.`;
 }
 
-async function loadScene(entry) {
-  const r = await fetch(`scenes/${entry.file}`);
+// A sample scene's log (`fetched`: its response when already asked for).
+async function loadScene(entry, fetched = null) {
+  const r = await (fetched ?? fetch(`scenes/${entry.file}`));
   if (!r.ok) {
     showError(`scenes/${entry.file}: HTTP ${r.status}`);
     return null;
@@ -511,6 +512,10 @@ async function main() {
     fetch('models/siamese-mobilenetv2.json').then((r) => r.text()),
   ]);
   const index = fetch('scenes/index.json').then((r) => r.json());
+  const params = new URL(location.href).searchParams;
+  // The first sample's log downloads beside the wasm's compile too (none for ?gen=).
+  const firstEntry = index.then((scenes) => scenes.find((s) => String(s.seed) === params.get('seed')) ?? scenes[0]);
+  const firstLog = params.has('gen') ? null : firstEntry.then((e) => (e ? fetch(`scenes/${e.file}`) : null));
   await init();
   const tInit = performance.now();
   PALETTE = palette();
@@ -519,11 +524,9 @@ async function main() {
   state.timings.startup = { wasm_ms: tInit - t0 };
   state.scenes = scenes;
   wire(scenes);
-  const params = new URL(location.href).searchParams;
   wireGenerator({ state, $, showError, clearError, showSummary, replayRecorded });
   wireDrops({ state, $, showError, clearError, loadBytes });
-  const seed = params.get('seed');
-  const entry = scenes.find((s) => String(s.seed) === seed) ?? scenes[0];
+  const entry = await firstEntry;
   if (params.has('gen')) {
     $('gen-seed').value = params.get('gen');
     if (params.has('spec')) $('gen-spec').value = params.get('spec');
@@ -531,7 +534,7 @@ async function main() {
     await generateHere();
   } else if (entry) {
     $('scene').value = String(entry.seed);
-    await loadScene(entry);
+    await loadScene(entry, firstLog);
   }
   await attachNetwork();
   state.timings.first_scene_ready_ms = performance.now() - t0;
