@@ -325,8 +325,7 @@ const painted = () => new Promise((r) => requestAnimationFrame(() => setTimeout(
 function attachNetwork() {
   state.network ??= (async () => {
     const [onnx, card] = await state.modelFetched;
-    const t = performance.now();
-    state.timings.startup.model_fetch_ms = t - t0;
+    state.timings.startup.model_fetch_ms = state.modelFetchedMs;
     await painted();
     const t1 = performance.now();
     state.demo.setNetwork(new Uint8Array(onnx), card);
@@ -510,7 +509,10 @@ async function main() {
   state.modelFetched = Promise.all([
     fetch('models/siamese-mobilenetv2.onnx').then((r) => r.arrayBuffer()),
     fetch('models/siamese-mobilenetv2.json').then((r) => r.text()),
-  ]);
+  ]).then((model) => {
+    state.modelFetchedMs = performance.now() - t0;
+    return model;
+  });
   const index = fetch('scenes/index.json').then((r) => r.json());
   const params = new URL(location.href).searchParams;
   // The first sample's log downloads beside the wasm's compile too (none for ?gen=).

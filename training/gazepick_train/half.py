@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import onnx
+import onnxruntime as ort
 from onnx import TensorProto, helper, numpy_helper
 
 MIN_VALUES = 16
@@ -51,8 +52,6 @@ def halve(model: onnx.ModelProto) -> tuple[onnx.ModelProto, int]:
 
 
 def run_onnxruntime(path: Path, x: np.ndarray) -> np.ndarray:
-    import onnxruntime as ort
-
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     name = session.get_inputs()[0].name
     return session.run(None, {name: x})[0]
@@ -93,7 +92,6 @@ def halve_file(src: Path, out: Path) -> dict:
             (out_golden / name).write_bytes((src_golden / name).read_bytes())
     (out_golden / "output_f32_weights.f32").write_bytes(before.astype("<f4").tobytes())
     (out_golden / "output.f32").write_bytes(after.tobytes())
-    import onnxruntime as ort
 
     meta.update({
         "weights": "float16",

@@ -13,6 +13,12 @@ fn js_err(e: impl std::fmt::Display) -> JsError {
     JsError::new(&e.to_string())
 }
 
+/// The network from its ONNX bytes and card (JSON text), as every binding loads it.
+fn network(onnx: &[u8], card_json: &str) -> Result<OnnxEmbedder, JsError> {
+    let card = ModelCard::from_json(card_json, "model card").map_err(js_err)?;
+    OnnxEmbedder::from_bytes(onnx, card, "model").map_err(js_err)
+}
+
 /// The Siamese network branch, run by tract in wasm32.
 #[wasm_bindgen]
 #[derive(Debug)]
@@ -25,8 +31,7 @@ impl WebEmbedder {
     /// Load a model from its ONNX bytes and its card (JSON text).
     #[wasm_bindgen(constructor)]
     pub fn new(onnx: &[u8], card_json: &str) -> Result<WebEmbedder, JsError> {
-        let card = ModelCard::from_json(card_json, "model card").map_err(js_err)?;
-        Ok(Self { inner: OnnxEmbedder::from_bytes(onnx, card, "model").map_err(js_err)? })
+        Ok(Self { inner: network(onnx, card_json)? })
     }
 
     /// Embedding length.
@@ -121,12 +126,7 @@ impl WebDemo {
     /// A demo with the network (ONNX bytes and card JSON); empty bytes: the baseline only.
     #[wasm_bindgen(constructor)]
     pub fn new(onnx: &[u8], card_json: &str) -> Result<WebDemo, JsError> {
-        let network = if onnx.is_empty() {
-            None
-        } else {
-            let card = ModelCard::from_json(card_json, "model card").map_err(js_err)?;
-            Some(OnnxEmbedder::from_bytes(onnx, card, "model").map_err(js_err)?)
-        };
+        let network = if onnx.is_empty() { None } else { Some(network(onnx, card_json)?) };
         Ok(Self { inner: Demo::new(network, clock()) })
     }
 
@@ -142,8 +142,7 @@ impl WebDemo {
     /// longest step at start-up).
     #[wasm_bindgen(js_name = setNetwork)]
     pub fn set_network(&mut self, onnx: &[u8], card_json: &str) -> Result<(), JsError> {
-        let card = ModelCard::from_json(card_json, "model card").map_err(js_err)?;
-        self.inner.set_network(OnnxEmbedder::from_bytes(onnx, card, "model").map_err(js_err)?);
+        self.inner.set_network(network(onnx, card_json)?);
         Ok(())
     }
 

@@ -68,8 +68,6 @@ pub struct Demo {
     trigger: Option<DwellTrigger>,
     clock: Box<dyn Fn() -> f64>,
     defer_replay: bool,
-    /// Made by [`Demo::awaiting_network`]: the network comes later ([`Demo::set_network`]).
-    network_pending: bool,
 }
 
 impl std::fmt::Debug for Demo {
@@ -103,17 +101,7 @@ impl Demo {
         // One estimate per log: the demo shows one robot view.
         options.robot_period_s = f64::MAX;
         let baseline = ColourTexture::default();
-        Self {
-            network,
-            baseline,
-            which,
-            options,
-            loaded: None,
-            trigger: None,
-            clock,
-            defer_replay: false,
-            network_pending: false,
-        }
+        Self { network, baseline, which, options, loaded: None, trigger: None, clock, defer_replay: false }
     }
 
     /// A demo that will match with the network, which is not loaded yet: inputs load and their
@@ -123,7 +111,6 @@ impl Demo {
     pub fn awaiting_network(clock: Box<dyn Fn() -> f64>) -> Self {
         let mut demo = Self::new(None, clock);
         demo.which = EmbedderKind::Network;
-        demo.network_pending = true;
         demo.defer_replay = true;
         demo
     }
@@ -132,7 +119,6 @@ impl Demo {
     /// robot views embedded with the old network are dropped.
     pub fn set_network(&mut self, network: OnnxEmbedder) {
         self.network = Some(network);
-        self.network_pending = false;
         if let Some(l) = self.loaded.as_mut() {
             l.views[Self::slot(EmbedderKind::Network)] = None;
         }
@@ -142,7 +128,8 @@ impl Demo {
         match which {
             EmbedderKind::Network => {
                 self.network.as_ref().map(|n| n as &dyn Embedder).ok_or_else(|| Error::NoCandidates {
-                    message: if self.network_pending {
+                    // Only a demo awaiting its network has the network chosen without one.
+                    message: if self.which == EmbedderKind::Network {
                         "the network is still loading: the answer comes once it is".into()
                     } else {
                         "no network loaded: only the baseline".into()
