@@ -42,6 +42,13 @@ pub enum EvalCommand {
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
+        /// Run only the scenes whose index is i modulo N, for batch systems: with `--shard-out`,
+        /// and `gazepick eval merge` pools the shards.
+        #[arg(long, requires = "shard_out")]
+        shard: Option<String>,
+        /// Write this shard's scores to this new file (docs/FORMATS.md, "Evaluation shards").
+        #[arg(long, requires = "shard")]
+        shard_out: Option<std::path::PathBuf>,
     },
     /// The paper's Table 3 protocol on a `gazepick dataset` export: each test glasses crop against
     /// every robot crop of its scene (objects at least `--min-visible` visible), accuracy,
@@ -80,6 +87,9 @@ pub enum EvalCommand {
     /// Top-1 with and without superquadric masks and the Table 4 pair metrics.
     /// (`--spec` default: scenes/occlusion200.toml, embedded.)
     Identify(IdentifyArgs),
+    /// Pool the shards of one `eval identify` run (`--shard i/N --shard-out FILE`) into the
+    /// report one process gives on the same scenes (equal up to the timings).
+    Merge(crate::eval_merge::MergeArgs),
     /// The simulated wearer's gaze against a real recording's: fixation durations, saccade
     /// amplitudes and peak velocities, in-fixation noise, blink rate, with the two-sample KS
     /// statistic per quantity (generated trials of the recording's glasses profile).
@@ -251,13 +261,14 @@ fn eval_pairs(
 pub fn run(cmd: EvalCommand) -> Result<()> {
     match cmd {
         EvalCommand::Identify(args) => crate::eval_identify::eval_identify(&args),
+        EvalCommand::Merge(args) => crate::eval_merge::eval_merge(&args),
         EvalCommand::Wearer(args) => crate::eval_wearer::eval_wearer(&args),
         EvalCommand::Pairs { data, split, min_visible, json, matching } => {
             eval_pairs(&data, &split, min_visible, json, &matching)
         }
         EvalCommand::Fixations { dir, json, velocity_deg_s } => eval_fixations(&dir, json, velocity_deg_s),
         EvalCommand::Fit { seed, verbose } => eval_fit(seed, verbose),
-        EvalCommand::Shape { scenes, paper, split_stacks, views, head_sweep, json } => {
+        EvalCommand::Shape { scenes, paper, split_stacks, views, head_sweep, json, shard, shard_out } => {
             let mut l = crate::generate::load(scenes.spec.as_deref(), scenes.catalog.as_deref())?;
             let seed = scenes.seed.unwrap_or(l.spec.seed);
             let count = scenes.count.unwrap_or(l.spec.count);
@@ -266,41 +277,35 @@ pub fn run(cmd: EvalCommand) -> Result<()> {
             if !(head_sweep.is_finite() && (0.0..=90.0).contains(&head_sweep)) {
                 anyhow::bail!("--head-sweep {head_sweep}: must be 0-90 degrees");
             }
-            let bar = crate::progress(count as u64, "scenes");
+            let shard = shard.as_deref().map(crate::generate::parse_shard).transpose()?.unwrap_or((0, 1));
+            if let Some(out) = shard_out.as_ref().filter(|o| o.exists()) {
+                anyhow::bail!("--shard-out {}: exists; not overwritten (remove it or name another file)", out.display());
+            }
+            let run_scenes = gazepick_eval::identify::run_scenes(seed, count, shard);
+            let bar = crate::progress(run_scenes.len() as u64, "scenes");
             let (world, spec, pool) = (&mut l.world, &l.spec, &l.pool);
-            let report = if views > 1 {
-                let fusion = FusionOptions { estimate: opts, ..FusionOptions::default() };
-                gazepick_eval::views::views_shape_eval(
-                    world,
-                    spec,
-                    pool,
-                    seed,
-                    count,
-                    &fusion,
-                    views as usize,
-                    head_sweep,
-                    |_| bar.inc(1),
-                )?
+            let tally = if views > 1 {
+                let fusion = FusionOptions { estimate: opts.clone(), ..FusionOptions::default() };
+                let (v, sweep) = (views as usize, head_sweep);
+                gazepick_eval::views::views_tally(world, spec, pool, &run_scenes, &fusion, v, sweep, |_| bar.inc(1))?
             } else {
-                gazepick_eval::shape::shape_eval(world, spec, pool, seed, count, &opts, |_| bar.inc(1))?
+                gazepick_eval::shape::shape_tally(world, spec, pool, &run_scenes, &opts, |_| bar.inc(1))?
             };
             bar.finish_and_clear();
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                println!(
-                    "spec {} ({}), seed {seed}, {} pipeline",
-                    l.spec.name,
-                    l.spec_file,
-                    if paper { "paper" } else { "our" }
-                );
-                print!("{}", report.table());
-                println!(
-                    "time: {:.1} s generating, {:.1} s estimating ({})",
-                    report.seconds[0], report.seconds[1], l.world.renderer.adapter
-                );
+            if let Some(out) = &shard_out {
+                let run = crate::eval_merge::ShapeRun {
+                    spec: l.spec.name.clone(),
+                    spec_file: l.spec_file.clone(),
+                    seed,
+                    count,
+                    paper,
+                    options: format!("{opts:?} views {views} sweep {head_sweep}"),
+                };
+                let adapter = l.world.renderer.adapter.clone();
+                crate::eval_merge::write_shape_shard(out, shard, run, adapter, &tally)?;
             }
-            Ok(())
+            let report = tally.report();
+            print_shape(&report, json, &l.spec.name, &l.spec_file, seed, paper, &l.world.renderer.adapter)
         }
     }
 }
@@ -390,6 +395,26 @@ fn eval_fit(seed: u64, verbose: bool) -> Result<()> {
     );
     for ((name, _), s) in methods.iter().zip(&sums) {
         println!("{}", s.line(name));
+    }
+    Ok(())
+}
+
+/// The report of `eval shape`: JSON, or the table (`spec` from `spec_file`, rendered on `adapter`).
+pub fn print_shape(
+    report: &gazepick_eval::shape::ShapeReport,
+    json: bool,
+    spec: &str,
+    spec_file: &str,
+    seed: u64,
+    paper: bool,
+    adapter: &str,
+) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(report)?);
+    } else {
+        println!("spec {spec} ({spec_file}), seed {seed}, {} pipeline", if paper { "paper" } else { "our" });
+        print!("{}", report.table());
+        println!("time: {:.1} s generating, {:.1} s estimating ({adapter})", report.seconds[0], report.seconds[1]);
     }
     Ok(())
 }

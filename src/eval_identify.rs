@@ -5,7 +5,8 @@ use anyhow::{Context, Result};
 use gazepick_core::matching::confidence::{
     expected_calibration_error, risk_coverage, ConfidenceModel, ConfidenceModels,
 };
-use gazepick_eval::identify::{identify_eval, scene_seeds, FrameOptions, IdentifyEvalOptions, IdentifyReport};
+use crate::eval_merge::{ReportPart, RunHeader, UnseenHeader, UnseenPart, UnseenRun};
+use gazepick_eval::identify::{identify_eval, run_scenes, FrameOptions, IdentifyEvalOptions, IdentifyReport};
 
 /// Which generated scenes an evaluation runs on.
 #[derive(Debug, Clone, clap::Args)]
@@ -68,6 +69,15 @@ pub struct IdentifyArgs {
     #[arg(long)]
     pub fit_confidence: Option<std::path::PathBuf>,
 
+    /// Run only the scenes whose index is i modulo N (of the protocol's scenes and of the unseen
+    /// ones), for batch systems: with `--shard-out`, and `gazepick eval merge` pools the shards.
+    #[arg(long, requires = "shard_out")]
+    pub shard: Option<String>,
+    /// Write this shard's whole report (every trial, its pairs) to this new file, for `gazepick
+    /// eval merge` (docs/FORMATS.md, "Evaluation shards").
+    #[arg(long, requires = "shard")]
+    pub shard_out: Option<std::path::PathBuf>,
+
     #[command(flatten)]
     pub frames: FrameArgs,
     #[command(flatten)]
@@ -78,6 +88,15 @@ pub struct IdentifyArgs {
 pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
     let (sel, frames, matching) = (&args.scenes, &args.frames, &args.matching);
     let (spec, catalog) = (sel.spec.as_deref(), sel.catalog.as_deref());
+    let shard = args.shard.as_deref().map(crate::generate::parse_shard).transpose()?.unwrap_or((0, 1));
+    if let Some(out) = &args.shard_out {
+        if out.exists() {
+            anyhow::bail!("--shard-out {}: exists; not overwritten (remove it or name another file)", out.display());
+        }
+        if args.fit_confidence.is_some() {
+            anyhow::bail!("--fit-confidence with --shard: fit on the whole run's answers, in one process");
+        }
+    }
     let mut l = match spec {
         Some(_) => crate::generate::load(spec, catalog)?,
         None => crate::generate::load_text(
@@ -99,8 +118,9 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
         frames: FrameOptions { step: frames.frame_step, jpeg_quality: frames.jpeg_quality },
         session: args.session,
     };
-    let bar = crate::progress(count as u64, "scenes");
-    let r = identify_eval(&mut l.world, &l.spec, &l.pool, &scene_seeds(seed, count), embedder, &opts, |_| bar.inc(1))?;
+    let scenes = run_scenes(seed, count, shard);
+    let bar = crate::progress(scenes.len() as u64, "scenes");
+    let r = identify_eval(&mut l.world, &l.spec, &l.pool, &scenes, embedder, &opts, |_| bar.inc(1))?;
     bar.finish_and_clear();
     if let Some(dir) = &args.crops_out {
         write_trial_crops(dir, &r)?;
@@ -116,17 +136,55 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
         eprintln!("wrote the confidence model fitted on {} answers to {}", r.trials(), out.display());
     }
     let latency = trigger_latency_ms(&r, embedder, &opts.run.identify, &opts.run.crops)?;
-    let unseen = unseen_eval(args.unseen_count, catalog, embedder, &opts)?;
-    let mut v = report_json(&r, embedder.name(), &opts, unseen);
-    v["spec"] = serde_json::Value::from(l.spec.name.clone());
-    v["seed"] = serde_json::Value::from(seed);
-    v["trigger_latency_ms"] = serde_json::json!(latency);
+    let unseen = unseen_eval(args.unseen_count, catalog, embedder, &opts, shard)?;
+    let run = RunHeader {
+        spec: l.spec.name.clone(),
+        spec_file: l.spec_file.clone(),
+        seed,
+        count,
+        unseen_count: args.unseen_count,
+        embedder: embedder.name().into(),
+        masks: serde_json::to_value(opts.run.masks.mode)?,
+        session: opts.session,
+        trials_per_object: opts.trials_per_object,
+        options: format!("{:?} {:?} {}", opts.run, opts.frames, opts.gravity_noise_deg),
+    };
+    if let Some(out) = &args.shard_out {
+        let part = crate::eval_merge::IdentifyShard {
+            format: crate::eval_merge::SHARD_FORMAT.into(),
+            kind: "identify".into(),
+            shard: [shard.0, shard.1],
+            run: run.clone(),
+            adapter: l.world.renderer.adapter.clone(),
+            part: ReportPart::of(&r),
+            unseen: unseen.as_ref().map(|u| UnseenPart { header: u.header.clone(), part: ReportPart::of(&u.report) }),
+            trigger_latency_ms: latency,
+        };
+        crate::eval_merge::write_shard(out, &part)?;
+        eprintln!("wrote shard {}/{} ({} scenes, {} trials) to {}", shard.0, shard.1, r.scenes, r.trials(), out.display());
+    }
+    let v = identify_json(&r, &run, unseen.as_ref().map(|u| unseen_json(&u.header, &u.report)), latency);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_identify(&v, &l.spec_file, &l.world.renderer.adapter);
     }
     Ok(())
+}
+
+/// The whole JSON report of `eval identify` (docs/FORMATS.md) from the pooled report, its run and
+/// the unseen objects' JSON; `latency_ms` is [`trigger_latency_ms`]'s.
+pub fn identify_json(
+    r: &IdentifyReport,
+    run: &RunHeader,
+    unseen: Option<serde_json::Value>,
+    latency_ms: Option<f64>,
+) -> serde_json::Value {
+    let mut v = report_json(r, &run.embedder, &run.masks, run.session, unseen);
+    v["spec"] = serde_json::Value::from(run.spec.clone());
+    v["seed"] = serde_json::Value::from(run.seed);
+    v["trigger_latency_ms"] = serde_json::json!(latency_ms);
+    v
 }
 
 /// The confidence model fitted on the answers of `r` (L2 1e-2) with the default pick threshold
@@ -150,7 +208,7 @@ fn fit_confidence(r: &IdentifyReport, embedder: &str, localized: bool, what: &st
 
 /// Write `text` to `path`, which must not exist yet (through a temporary file beside it, so a
 /// failed write leaves nothing).
-fn write_new_file(path: &std::path::Path, text: &str) -> Result<()> {
+pub(crate) fn write_new_file(path: &std::path::Path, text: &str) -> Result<()> {
     if path.exists() {
         anyhow::bail!("{} exists: not overwritten (remove it or name another file)", path.display());
     }
@@ -163,31 +221,39 @@ fn write_new_file(path: &std::path::Path, text: &str) -> Result<()> {
     Ok(())
 }
 
-/// Top-1 on `count` scenes of scenes/unseen.toml, over the objects held out of training (and
-/// over all); `None` when `count` is 0.
+/// The protocol on `count` scenes of scenes/unseen.toml (those of `shard`), `None` when `count`
+/// is 0.
 fn unseen_eval(
     count: usize,
     catalog: Option<&std::path::Path>,
     embedder: &dyn gazepick_core::matching::embed::Embedder,
     opts: &IdentifyEvalOptions,
-) -> Result<Option<serde_json::Value>> {
+    shard: (usize, usize),
+) -> Result<Option<UnseenRun>> {
     if count == 0 {
         return Ok(None);
     }
     let mut u = crate::generate::load_text(gazepick_sim::spec::UNSEEN_SPEC, "scenes/unseen.toml (embedded)", catalog)?;
     let held_out =
         gazepick_sim::spec::SceneSpec::parse(gazepick_sim::spec::DATASET_SPEC, "scenes/dataset.toml")?.dataset.held_out;
-    let bar = crate::progress(count as u64, "unseen scenes");
+    let scenes = run_scenes(u.spec.seed, count, shard);
+    let bar = crate::progress(scenes.len() as u64, "unseen scenes");
     let opts = IdentifyEvalOptions { keep_crops: 0, ..opts.clone() };
-    let seeds = scene_seeds(u.spec.seed, count);
-    let ru = identify_eval(&mut u.world, &u.spec, &u.pool, &seeds, embedder, &opts, |_| bar.inc(1))?;
+    let report = identify_eval(&mut u.world, &u.spec, &u.pool, &scenes, embedder, &opts, |_| bar.inc(1))?;
     bar.finish_and_clear();
-    let (top1, trials) = ru.top1_of(&held_out);
-    Ok(Some(serde_json::json!({
-        "spec": u.spec.name, "seed": u.spec.seed, "scenes": count, "held_out": held_out,
+    let header = UnseenHeader { spec: u.spec.name.clone(), seed: u.spec.seed, scenes: count, held_out };
+    Ok(Some(UnseenRun { header, report }))
+}
+
+/// The `unseen` object of the JSON report: top-1 over the objects held out of training (and over
+/// all) on scenes/unseen.toml.
+pub fn unseen_json(h: &UnseenHeader, ru: &IdentifyReport) -> serde_json::Value {
+    let (top1, trials) = ru.top1_of(&h.held_out);
+    serde_json::json!({
+        "spec": h.spec, "seed": h.seed, "scenes": h.scenes, "held_out": h.held_out,
         "trials": trials, "top1": top1, "top1_all_objects": ru.top1(), "trials_all_objects": ru.trials(),
-        "top1_localized": ru.top1_localized_of(&held_out),
-    })))
+        "top1_localized": ru.top1_localized_of(&h.held_out),
+    })
 }
 
 /// The JSON report of `eval identify` (docs/FORMATS.md); the caller adds `spec`, `seed` and
@@ -195,7 +261,8 @@ fn unseen_eval(
 fn report_json(
     r: &IdentifyReport,
     embedder: &str,
-    opts: &IdentifyEvalOptions,
+    masks: &serde_json::Value,
+    session: bool,
     unseen: Option<serde_json::Value>,
 ) -> serde_json::Value {
     let (pair, pair_no_mask) = r.pair_metrics();
@@ -212,7 +279,7 @@ fn report_json(
         "seed": null,
         "scenes": r.scenes,
         "embedder": embedder,
-        "masks": opts.run.masks.mode,
+        "masks": masks,
         "trials": r.trials(),
         "top1": r.top1(),
         "top1_no_mask": r.top1_no_mask(),
@@ -225,7 +292,7 @@ fn report_json(
         "unsure": r.unsure(),
         "sure_precision": r.sure_precision(),
         "top1_shipped": r.rate_right(),
-        "session": opts.session,
+        "session": session,
         "offset_error": r.offset_error(3),
         "coverage": coverage,
         "precision_at_coverage": precision,
@@ -325,7 +392,7 @@ fn trigger_latency_ms(
 }
 
 /// The text report of `eval identify` from its JSON report `v`.
-fn print_identify(v: &serde_json::Value, spec_file: &str, adapter: &str) {
+pub fn print_identify(v: &serde_json::Value, spec_file: &str, adapter: &str) {
     let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     let n = |k: &str| v[k].as_u64().unwrap_or(0);
     println!(

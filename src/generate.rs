@@ -305,6 +305,7 @@ pub fn run(args: &Args) -> Result<()> {
         "adapter": l.world.renderer.adapter,
         "seconds": started.elapsed().as_secs_f64(),
         "scenes": entries,
+        "complete": result.is_ok(),
     });
     write_atomic(&index_path, |f| Ok(f.write_all(serde_json::to_string_pretty(&index)?.as_bytes())?))?;
     if *overwrite {

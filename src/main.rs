@@ -23,11 +23,13 @@ mod annotate;
 mod estimate_views;
 mod eval;
 mod eval_identify;
+mod eval_merge;
 mod eval_wearer;
 mod generate;
 mod inputs;
 mod inspect;
 mod live;
+mod merge;
 mod output;
 mod realism;
 mod report;
@@ -136,6 +138,9 @@ enum Command {
     /// crops around the gaze point, per object instance and trial, with splits by scene and
     /// held-out objects (`[dataset]` in the spec; scenes/dataset.toml is the paper-sized one).
     Dataset(generate::DatasetArgs),
+    /// Merge the shard indexes of one `generate --shard i/N` or `dataset --shard i/N` run in a
+    /// folder into the index one process writes (checked: one run, every shard once, complete).
+    Merge(merge::MergeArgs),
     /// Stretch a log that `generate --wearer` wrote to any length: its robot frame repeated at
     /// `--robot-hz`, its wearer trial repeated back to back (a long recording for memory and
     /// throughput checks; see docs/BENCHMARKS.md).
@@ -290,6 +295,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Dataset(args) => generate::dataset(&args),
+        Command::Merge(args) => merge::merge(&args),
         Command::Bench { input, camera_info, repeat } => {
             let (cloud, _) = inputs::load_cloud(
                 &input,

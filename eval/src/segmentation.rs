@@ -17,7 +17,7 @@ pub const HOLD_MIN_POINTS: usize = 50;
 pub const HOLD_MIN_SHARE: f64 = 0.2;
 
 /// How an object came out of the robot's segmentation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Segment {
     /// Exactly one estimate holds it, and that estimate holds no other object.

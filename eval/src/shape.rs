@@ -10,9 +10,9 @@ use std::collections::BTreeMap;
 
 use gazepick_core::robot::estimate::{estimate_scene, EstimateOptions};
 use gazepick_core::robot::superquadric::{surface_distance, Superquadric};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use gazepick_sim::scene::{scene_seed, Scene, World};
+use gazepick_sim::scene::{Scene, World};
 use gazepick_sim::spec::SceneSpec;
 
 use crate::segmentation::{self, RoleStats};
@@ -129,6 +129,94 @@ pub fn visibility_band(visible_fraction: f64) -> &'static str {
     }
 }
 
+/// How one object of a scene came out: what the report's figures are made of.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectScore {
+    /// Catalog name.
+    pub name: String,
+    /// Ground-truth `[a1, a2, a3, e1, e2]`.
+    pub truth_params: [f64; 5],
+    /// Visible fraction in the robot's (first) view.
+    pub visible_fraction: f64,
+    /// Stack role ([`segmentation::role`]).
+    pub role: String,
+    /// How the segmentation of the (first) view held it.
+    pub segment: segmentation::Segment,
+    /// Shape error and estimated parameters when an estimate matched it (`None`: missed).
+    pub shape_error_m: Option<f64>,
+    /// The matched estimate's `[a1, a2, a3, e1, e2]`.
+    pub params: Option<[f64; 5]>,
+}
+
+/// One scene's scores.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneScore {
+    /// Scene index in the run.
+    pub index: usize,
+    /// Its objects, in the truth's order.
+    pub objects: Vec<ObjectScore>,
+    /// Estimates that matched no object.
+    pub spurious: usize,
+}
+
+/// Match estimates to ground truth: each object's score (scene `index` of the run).
+pub fn scene_score(index: usize, scene: &Scene, est: &gazepick_core::robot::estimate::SceneEstimate) -> SceneScore {
+    let mut used = vec![false; est.objects.len()];
+    let segments = segmentation::segments(scene, est);
+    let mut objects = Vec::with_capacity(scene.truth.objects.len());
+    for o in &scene.truth.objects {
+        let gt = o.superquadric;
+        let best = est
+            .objects
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (i, e.superquadric.center_m.distance(gt.center_m)))
+            .filter(|(_, d)| *d <= MATCH_RADIUS_M)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        let matched = best.and_then(|(i, _)| Some((used.get_mut(i)?, est.objects.get(i)?)));
+        let (shape_error_m, params_m) = match matched {
+            Some((u, e)) => {
+                *u = true;
+                (Some(surface_distance(&e.superquadric, &gt, SURFACE_SAMPLES)), Some(params(&e.superquadric)))
+            }
+            None => (None, None),
+        };
+        objects.push(ObjectScore {
+            name: o.name.clone(),
+            truth_params: params(&gt),
+            visible_fraction: o.visible_fraction,
+            role: segmentation::role(scene, o.id).to_string(),
+            segment: segments.get(&o.id).copied().unwrap_or(segmentation::Segment::Missed),
+            shape_error_m,
+            params: params_m,
+        });
+    }
+    SceneScore { index, objects, spurious: used.iter().filter(|u| !**u).count() }
+}
+
+/// Add a scene's scores to `per_category` (by catalog name) and to `tallies` (by stack role and
+/// visibility); returns (missed, spurious).
+fn apply(score: &SceneScore, per_category: &mut BTreeMap<String, CategoryStats>, tallies: &mut Tallies) -> (usize, usize) {
+    let mut missed = 0;
+    for o in &score.objects {
+        let stats = per_category.entry(o.name.clone()).or_default();
+        stats.objects += 1;
+        stats.truth_params = o.truth_params;
+        stats.visible.push(o.visible_fraction);
+        match (o.shape_error_m, o.params) {
+            (Some(err), Some(p)) => {
+                stats.found += 1;
+                stats.errors.push(err);
+                stats.params.push(p);
+            }
+            _ => missed += 1,
+        }
+        tallies.by_role.entry(o.role.clone()).or_default().add(o.segment, o.shape_error_m);
+        tallies.by_visibility.entry(visibility_band(o.visible_fraction).to_string()).or_default().add(o.segment, o.shape_error_m);
+    }
+    (missed, score.spurious)
+}
+
 /// Match estimates to ground truth and add the errors to `per_category` (by catalog name) and
 /// to `tallies` (by stack role and visibility, with how each object was segmented);
 /// returns (missed, spurious).
@@ -138,41 +226,7 @@ pub fn score_scene(
     per_category: &mut BTreeMap<String, CategoryStats>,
     tallies: &mut Tallies,
 ) -> (usize, usize) {
-    let mut used = vec![false; est.objects.len()];
-    let mut missed = 0;
-    let segments = segmentation::segments(scene, est);
-    for o in &scene.truth.objects {
-        let gt = o.superquadric;
-        let stats = per_category.entry(o.name.clone()).or_default();
-        stats.objects += 1;
-        stats.truth_params = params(&gt);
-        stats.visible.push(o.visible_fraction);
-        let best = est
-            .objects
-            .iter()
-            .enumerate()
-            .map(|(i, e)| (i, e.superquadric.center_m.distance(gt.center_m)))
-            .filter(|(_, d)| *d <= MATCH_RADIUS_M)
-            .min_by(|a, b| a.1.total_cmp(&b.1));
-        let mut error = None;
-        match best {
-            Some((i, _)) => {
-                if let (Some(u), Some(e)) = (used.get_mut(i), est.objects.get(i)) {
-                    *u = true;
-                    stats.found += 1;
-                    let err = surface_distance(&e.superquadric, &gt, SURFACE_SAMPLES);
-                    stats.errors.push(err);
-                    stats.params.push(params(&e.superquadric));
-                    error = Some(err);
-                }
-            }
-            None => missed += 1,
-        }
-        let segment = segments.get(&o.id).copied().unwrap_or(segmentation::Segment::Missed);
-        tallies.by_role.entry(segmentation::role(scene, o.id).to_string()).or_default().add(segment, error);
-        tallies.by_visibility.entry(visibility_band(o.visible_fraction).to_string()).or_default().add(segment, error);
-    }
-    (missed, used.iter().filter(|u| !**u).count())
+    apply(&scene_score(0, scene, est), per_category, tallies)
 }
 
 /// Generate `count` scenes of `spec` from `seed` (scene `i` has seed `scene_seed(seed, i)`),
@@ -184,48 +238,95 @@ pub fn shape_eval(
     seed: u64,
     count: usize,
     opts: &EstimateOptions,
-    mut progress: impl FnMut(usize),
+    progress: impl FnMut(usize),
 ) -> Result<ShapeReport> {
+    Ok(shape_tally(world, spec, pool, &crate::identify::run_scenes(seed, count, (0, 1)), opts, progress)?.report())
+}
+
+/// [`shape_eval`] on these scenes of a run, (index, seed) ([`crate::identify::run_scenes`]): the
+/// scores, which pool with other shards' ([`Tally::pool`]).
+pub fn shape_tally(
+    world: &mut World,
+    spec: &SceneSpec,
+    pool: &[usize],
+    scenes: &[(usize, u64)],
+    opts: &EstimateOptions,
+    mut progress: impl FnMut(usize),
+) -> Result<Tally> {
     let mut tally = Tally::default();
-    for i in 0..count {
+    for (done, &(i, seed)) in scenes.iter().enumerate() {
         let t0 = std::time::Instant::now();
-        let scene = world.generate(spec, pool, scene_seed(seed, i as u64))?;
+        let scene = world.generate(spec, pool, seed)?;
         let t1 = std::time::Instant::now();
         let cloud = scene.cloud()?;
         let est = estimate_scene(&cloud, opts)?;
         tally.seconds[0] += (t1 - t0).as_secs_f64();
         tally.seconds[1] += t1.elapsed().as_secs_f64();
-        tally.add(&scene, &est);
-        progress(i + 1);
+        tally.add(i, &scene, &est);
+        progress(done + 1);
     }
-    Ok(tally.report(count))
+    Ok(tally)
 }
 
-/// Everything [`ShapeReport`] is made of, scene by scene.
-#[derive(Debug, Default)]
-pub(crate) struct Tally {
-    per_category: BTreeMap<String, CategoryStats>,
-    tallies: Tallies,
-    objects: usize,
-    missed: usize,
-    spurious: usize,
+/// The multi-view runs' timings, kept whole so that shards pool them.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct ViewTimings {
+    /// Views per scene.
+    pub views: usize,
+    /// The sweep either side, degrees.
+    pub sweep_deg: f64,
+    /// Time to segment each folded view, ms.
+    pub segment_ms: Vec<f64>,
+    /// Time to fold each in, ms.
+    pub fold_ms: Vec<f64>,
+}
+
+/// Everything [`ShapeReport`] is made of, scene by scene: what an `eval shape` shard holds.
+#[derive(Debug, Default, Clone, Serialize, Deserialize)]
+pub struct Tally {
+    /// Each scene's scores.
+    pub scores: Vec<SceneScore>,
     /// Seconds generating (rendering) and estimating.
-    pub(crate) seconds: [f64; 2],
+    pub seconds: [f64; 2],
+    /// With several views: their timings.
+    pub views: Option<ViewTimings>,
 }
 
 impl Tally {
-    /// Score one scene's estimate.
-    pub(crate) fn add(&mut self, scene: &Scene, est: &gazepick_core::robot::estimate::SceneEstimate) {
-        self.objects += scene.truth.objects.len();
-        let (m, s) = score_scene(scene, est, &mut self.per_category, &mut self.tallies);
-        self.missed += m;
-        self.spurious += s;
+    /// Score one scene's estimate (scene `index` of the run).
+    pub(crate) fn add(&mut self, index: usize, scene: &Scene, est: &gazepick_core::robot::estimate::SceneEstimate) {
+        self.scores.push(scene_score(index, scene, est));
     }
 
-    /// The report over `scenes` scenes.
-    pub(crate) fn report(mut self, scenes: usize) -> ShapeReport {
+    /// Shards' tallies as one run's: scenes in the run's order, seconds summed, timings joined.
+    pub fn pool(parts: impl IntoIterator<Item = Tally>) -> Tally {
+        let mut t = Tally::default();
+        for p in parts {
+            t.scores.extend(p.scores);
+            t.seconds[0] += p.seconds[0];
+            t.seconds[1] += p.seconds[1];
+            if let Some(v) = p.views {
+                let into = t.views.get_or_insert_with(|| ViewTimings { segment_ms: Vec::new(), fold_ms: Vec::new(), ..v.clone() });
+                into.segment_ms.extend(v.segment_ms);
+                into.fold_ms.extend(v.fold_ms);
+            }
+        }
+        t.scores.sort_by_key(|s| s.index);
+        t
+    }
+
+    /// The report over its scenes (in their order).
+    pub fn report(&self) -> ShapeReport {
+        let (mut per_category, mut tallies) = (BTreeMap::<String, CategoryStats>::new(), Tallies::default());
+        let (mut objects, mut missed, mut spurious) = (0, 0, 0);
+        for score in &self.scores {
+            objects += score.objects.len();
+            let (m, s) = apply(score, &mut per_category, &mut tallies);
+            missed += m;
+            spurious += s;
+        }
         let mut all = Vec::new();
-        for s in self.per_category.values_mut() {
+        for s in per_category.values_mut() {
             let (m, sd) = mean_std(&s.errors);
             s.shape_error_m = m;
             s.shape_error_std_m = sd;
@@ -238,18 +339,18 @@ impl Tally {
             s.mean_visible_fraction = mean_std(&s.visible).0;
             all.extend_from_slice(&s.errors);
         }
-        let cats: Vec<f64> = self.per_category.values().filter(|s| s.found > 0).map(|s| s.shape_error_m).collect();
+        let cats: Vec<f64> = per_category.values().filter(|s| s.found > 0).map(|s| s.shape_error_m).collect();
         ShapeReport {
-            scenes,
-            objects: self.objects,
-            missed: self.missed,
-            spurious: self.spurious,
+            scenes: self.scores.len(),
+            objects,
+            missed,
+            spurious,
             mean_shape_error_m: mean_std(&all).0,
             mean_category_error_m: mean_std(&cats).0,
-            per_category: self.per_category,
-            by_role: self.tallies.by_role,
-            by_visibility: self.tallies.by_visibility,
-            views: None,
+            per_category,
+            by_role: tallies.by_role,
+            by_visibility: tallies.by_visibility,
+            views: self.views.as_ref().map(crate::views::ViewsSummary::of),
             seconds: self.seconds,
         }
     }

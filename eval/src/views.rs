@@ -4,12 +4,12 @@
 //! [`crate::shape::shape_eval`] scores one view's (visibility bands from the first view).
 
 use gazepick_core::robot::fusion::{Fusion, FusionOptions};
-use gazepick_sim::scene::{scene_seed, World};
+use gazepick_sim::scene::World;
 use gazepick_sim::spec::SceneSpec;
 use gazepick_sim::views::{sweep_poses, view_rng};
 use serde::Serialize;
 
-use crate::shape::{ShapeReport, Tally};
+use crate::shape::{ShapeReport, Tally, ViewTimings};
 use crate::{Error, Result};
 
 /// The multi-view part of a [`ShapeReport`].
@@ -29,6 +29,24 @@ pub struct ViewsSummary {
     pub fold_ms_p90: f64,
 }
 
+impl ViewsSummary {
+    /// The summary of a run's view timings.
+    pub fn of(t: &ViewTimings) -> Self {
+        let mean = |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
+        let mut sorted = t.fold_ms.clone();
+        sorted.sort_by(f64::total_cmp);
+        let p90 = sorted.get(((sorted.len() as f64 - 1.0) * 0.9).round().max(0.0) as usize).copied().unwrap_or(0.0);
+        Self {
+            views: t.views,
+            sweep_deg: t.sweep_deg,
+            folded: t.fold_ms.len(),
+            segment_ms_mean: mean(&t.segment_ms),
+            fold_ms_mean: mean(&t.fold_ms),
+            fold_ms_p90: p90,
+        }
+    }
+}
+
 /// [`crate::shape::shape_eval`] with `views` views per scene over `±sweep_deg` degrees, fused
 /// with `opts`. One view is the single-view estimate exactly (the fusion of one view is).
 #[allow(clippy::too_many_arguments)]
@@ -41,15 +59,32 @@ pub fn views_shape_eval(
     opts: &FusionOptions,
     views: usize,
     sweep_deg: f64,
-    mut progress: impl FnMut(usize),
+    progress: impl FnMut(usize),
 ) -> Result<ShapeReport> {
+    let scenes = crate::identify::run_scenes(seed, count, (0, 1));
+    Ok(views_tally(world, spec, pool, &scenes, opts, views, sweep_deg, progress)?.report())
+}
+
+/// [`views_shape_eval`] on these scenes of a run, (index, seed): the scores, which pool with
+/// other shards' ([`Tally::pool`]).
+#[allow(clippy::too_many_arguments)]
+pub fn views_tally(
+    world: &mut World,
+    spec: &SceneSpec,
+    pool: &[usize],
+    scenes: &[(usize, u64)],
+    opts: &FusionOptions,
+    views: usize,
+    sweep_deg: f64,
+    mut progress: impl FnMut(usize),
+) -> Result<Tally> {
     let mut tally = Tally::default();
-    let (mut segment_ms, mut fold_ms) = (Vec::new(), Vec::new());
+    let mut timings = ViewTimings { views, sweep_deg, ..Default::default() };
     let clock = std::time::Instant::now();
     let now_ms = || clock.elapsed().as_secs_f64() * 1e3;
-    for i in 0..count {
+    for (done, &(i, seed)) in scenes.iter().enumerate() {
         let t0 = std::time::Instant::now();
-        let scene = world.generate(spec, pool, scene_seed(seed, i as u64))?;
+        let scene = world.generate(spec, pool, seed)?;
         let poses =
             sweep_poses(&scene.layout, sweep_deg, views).ok_or(Error::NoLookAt { scene_seed: scene.truth.seed })?;
         let mut clouds = vec![scene.cloud()?];
@@ -62,28 +97,16 @@ pub fn views_shape_eval(
         for (k, cloud) in clouds.into_iter().enumerate() {
             let folded = fusion.add_view(k as i64, cloud, &now_ms)?;
             if k > 0 {
-                segment_ms.push(folded.segment_ms);
-                fold_ms.push(folded.fold_ms);
+                timings.segment_ms.push(folded.segment_ms);
+                timings.fold_ms.push(folded.fold_ms);
             }
         }
         let est = fusion.estimate_in(0).ok_or(Error::NoFusedEstimate { scene_seed: scene.truth.seed })?;
         tally.seconds[0] += (t1 - t0).as_secs_f64();
         tally.seconds[1] += t1.elapsed().as_secs_f64();
-        tally.add(&scene, &est);
-        progress(i + 1);
+        tally.add(i, &scene, &est);
+        progress(done + 1);
     }
-    let mean = |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
-    let mut sorted = fold_ms.clone();
-    sorted.sort_by(f64::total_cmp);
-    let p90 = sorted.get(((sorted.len() as f64 - 1.0) * 0.9).round().max(0.0) as usize).copied().unwrap_or(0.0);
-    let mut report = tally.report(count);
-    report.views = Some(ViewsSummary {
-        views,
-        sweep_deg,
-        folded: fold_ms.len(),
-        segment_ms_mean: mean(&segment_ms),
-        fold_ms_mean: mean(&fold_ms),
-        fold_ms_p90: p90,
-    });
-    Ok(report)
+    tally.views = Some(timings);
+    Ok(tally)
 }

@@ -4,7 +4,7 @@
 
 use gazepick_core::matching::embed::ColourTexture;
 use gazepick_core::robot::project::MaskOptions;
-use gazepick_eval::identify::{identify_eval, scene_seeds, IdentifyEvalOptions};
+use gazepick_eval::identify::{identify_eval, run_scenes, scene_seeds, IdentifyEvalOptions};
 use gazepick_eval::shape::mask_eval;
 use gazepick_sim::catalog::Catalog;
 use gazepick_sim::scene::World;
@@ -39,7 +39,7 @@ fn the_paper_protocol_identifies_the_gazed_object_well_above_chance() -> anyhow:
     let pool = spec.pool_indices(&world.catalog, "occlusion200")?;
     let embedder = ColourTexture::default();
     // Seed 7: not the scenes the baseline's options were chosen on (the first 40 of seed 2024).
-    let seeds = scene_seeds(7, 25);
+    let seeds = run_scenes(7, 25, (0, 1));
     let r = identify_eval(&mut world, &spec, &pool, &seeds, &embedder, &IdentifyEvalOptions::default(), |_| ())?;
     let (pair, plain) = r.pair_metrics();
     eprintln!(

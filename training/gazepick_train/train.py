@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from . import data as D
+from . import ddp
 from . import model as M
 
 
@@ -68,12 +69,22 @@ def parse(argv=None):
     p.add_argument("--f32-weights", action="store_true",
                    help="keep the exported weights float32 (default: stored as float16, computed in float32)")
     p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--device", default="cpu", help="cpu or cuda (under torchrun: gloo or nccl, one GPU per process)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from STEM.ckpt.pt (written after every epoch) with the same arguments; "
+                        "--epochs, --max-minutes, --patience and --threads may change")
+    p.add_argument("--no-export", action="store_true", help="stop after training (no ONNX, card or golden files)")
     return p.parse_args(argv)
 
 
+# Arguments a resumed run may change.
+RESUMABLE = ("epochs", "max_minutes", "patience", "threads", "resume", "no_export")
+QUIET = False
+
+
 def log(msg):
-    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+    if not QUIET:
+        print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
 
 def sqdist(a, b):
@@ -206,13 +217,18 @@ def best_threshold(pairs):
 
 
 def main(argv=None):
+    global QUIET
     args = parse(argv)
     started = time.time()
     torch.manual_seed(args.seed)
     random.seed(args.seed)
     np.random.seed(args.seed)
     torch.set_num_threads(args.threads)
-    device = torch.device(args.device)
+    world = ddp.init(args.device)
+    QUIET = not world.main
+    device = world.device
+    if world.size > 1:
+        log(f"{world.size} processes ({torch.distributed.get_backend()}), one P x K batch each per step")
     items = D.load_index(args.data)
     summary_path = args.data / "dataset.json"
     dataset_summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
@@ -228,6 +244,9 @@ def main(argv=None):
         f"{sum(p.numel() for p in branch.parameters()) / 1e6:.2f} M parameters")
 
     splits = {}
+    # Rank 0 computes (and caches) the stem's features; the others read its cache.
+    if not world.main and not args.no_cache:
+        world.barrier()
     for name in ("train", "val", "test"):
         its = [it for it in items if it.split == name]
         views = args.views if name == "train" else 1
@@ -237,6 +256,8 @@ def main(argv=None):
         key = f"{args.backbone}-s{args.split}-{args.input_px}px-v{views}-z{zoom:g}-seed{args.seed}"
         cache = None if args.no_cache else args.data / f"features-{name}-{key}.pt"
         splits[name] = Split(name, its, branch, args.input_px, views, args.seed, device, cache, zoom)
+    if world.main and not args.no_cache:
+        world.barrier()
     train, val, test = splits["train"], splits["val"], splits["test"]
     classes = sorted({it.object for it in train.glasses})
     label = {c: i for i, c in enumerate(classes)}
@@ -285,22 +306,40 @@ def main(argv=None):
 
     new = [p for n, p in head.named_parameters() if not n.startswith("top.")]
     opt = torch.optim.Adam([{"params": head.top.parameters(), "lr": args.lr_top}, {"params": new, "lr": args.lr}])
-    steps = max(1, len(train.glasses) // (args.P * args.K * args.accum))
-    rng = random.Random(args.seed)
+    model = ddp.wrap(ddp.pair_module(head), world)
+    # An epoch sees as many batches over all ranks as one process sees.
+    steps = max(1, len(train.glasses) // (args.P * args.K * args.accum * world.size))
+    batches = ddp.PKBatches(args.seed, world)
     best = (math.inf, None, -1)
     history = []
-    train_started = time.time()
-    for epoch in range(args.epochs):
+    first_epoch, trained_s = 0, 0.0
+    saved_args = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
+    if args.resume:
+        ck = ddp.load_checkpoint(args.out, world, saved_args, RESUMABLE)
+        head.load_state_dict(ck["head"])
+        opt.load_state_dict(ck["opt"])
+        batches.restore(ck["batches"])
+        best, history, first_epoch, trained_s = tuple(ck["best"]), ck["history"], ck["epoch"], ck["train_seconds"]
+        log(f"resumed from {ddp.checkpoint_path(args.out)} after epoch {first_epoch} (best: epoch {best[2]})")
+    train_started = time.time() - trained_s
+    for epoch in range(first_epoch, args.epochs):
         head.train()
         losses = []
         for _ in range(steps):
             opt.zero_grad()
-            for _ in range(args.accum):
-                fg, fr, y, fam = batch(rng, train, g_by, r_by, args.views)
-                loss = loss_fn(args, head(fg), head(fr), y, fam) / args.accum
-                loss.backward()
+            for k in range(args.accum):
+                fg, fr, y, fam = batches.next(lambda r: batch(r, train, g_by, r_by, args.views))
+                with ddp.no_sync(model, k == args.accum - 1):
+                    eg, er = model(fg, fr)
+                    loss = loss_fn(args, eg, er, y, fam) / args.accum
+                    loss.backward()
                 losses.append(loss.item() * args.accum)
             opt.step()
+        if world.size > 1:
+            # The logged training loss is the mean over every rank's batches.
+            t = torch.tensor([float(np.mean(losses))], dtype=torch.float64)
+            torch.distributed.all_reduce(t)
+            losses = [t.item() / world.size]
         vl = val_loss()
         eg, er = embed(head, val.fg[:, 0], device), embed(head, val.fr[:, 0], device)
         vtop1, _ = scene_eval(val, eg, er, "masked")
@@ -308,14 +347,25 @@ def main(argv=None):
         log(f"epoch {epoch + 1}: train loss {np.mean(losses):.4f}, val loss {vl:.4f}, val top-1 {vtop1['seen']:.3f}")
         if vl < best[0]:
             best = (vl, copy.deepcopy(head.state_dict()), epoch + 1)
-        elif epoch + 1 - best[2] >= args.patience:
+        ddp.save_checkpoint(args.out, world, {
+            "head": head.state_dict(), "opt": opt.state_dict(), "batches": batches.state(), "best": best,
+            "history": history, "epoch": epoch + 1, "train_seconds": time.time() - train_started, "args": saved_args,
+        })
+        if best[2] != epoch + 1 and epoch + 1 - best[2] >= args.patience:
             log(f"early stop: no better validation loss since epoch {best[2]}")
             break
-        if time.time() - train_started > args.max_minutes * 60:
+        if world.agree(time.time() - train_started > args.max_minutes * 60):
             log(f"--max-minutes {args.max_minutes} reached")
             break
+    if best[1] is None:
+        raise SystemExit(f"no epoch to keep (--epochs {args.epochs}; resumed after epoch {first_epoch})")
     head.load_state_dict(best[1])
     train_seconds = time.time() - train_started
+    if not world.main or args.no_export:
+        log(f"trained in {train_seconds:.0f} s; no export (--no-export)")
+        if world.size > 1:
+            torch.distributed.destroy_process_group()
+        return
 
     # Validation picks the threshold; the test split reports.
     eg, er = embed(head, val.fg[:, 0], device), embed(head, val.fr[:, 0], device)
@@ -359,6 +409,8 @@ def main(argv=None):
     card["training"]["total_seconds"] = round(time.time() - started, 1)
     args.out.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
     log(f"wrote {args.out.with_suffix('.onnx')} and {args.out.with_suffix('.json')} in {time.time() - started:.0f} s")
+    if world.size > 1:
+        torch.distributed.destroy_process_group()
 
 
 if __name__ == "__main__":

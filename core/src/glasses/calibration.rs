@@ -14,7 +14,7 @@
 //! so correcting a gaze is a subtraction there.
 
 use glam::{DVec2, DVec3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::base::camera::CameraModel;
 use crate::{Error, Result};
@@ -124,7 +124,7 @@ pub fn angles_pixel(camera: &CameraModel, a: DVec2) -> Option<DVec2> {
 }
 
 /// A learned offset's state, as reported.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OffsetState {
     /// The estimate, `[right, up]` degrees (measured gaze minus true).
     pub offset_deg: [f64; 2],

@@ -69,6 +69,14 @@ pub fn scene_seeds(seed: u64, count: usize) -> Vec<u64> {
     (0..count as u64).map(|i| scene_seed(seed, i)).collect()
 }
 
+/// Scenes `0..count` of a run from `seed` as (index, seed), or with `shard = (i, n)` those whose
+/// index is `i` modulo `n` (as `generate --shard i/N` takes them): the shards of a run together
+/// are its scenes, each once.
+pub fn run_scenes(seed: u64, count: usize, shard: (usize, usize)) -> Vec<(usize, u64)> {
+    let (i, n) = shard;
+    (0..count).filter(|k| k % n.max(1) == i).map(|k| (k, scene_seed(seed, k as u64))).collect()
+}
+
 /// The stamp of scene `index` of a run, ns: the robot frame's and the trial's start, as
 /// `gazepick generate` stamps its logs.
 pub fn scene_stamp_ns(index: usize) -> i64 {
@@ -89,20 +97,21 @@ pub fn pick_order(objects: usize, scene_seed: u64, session: bool) -> Vec<usize> 
     order
 }
 
-/// Run the protocol on the scenes of `spec` with these seeds ([`scene_seeds`]); `progress(done)`
+/// Run the protocol on these scenes of `spec`, (index in the run, seed) ([`run_scenes`]; the
+/// index stamps the scene as `generate` does and names it in the outcomes); `progress(done)`
 /// after each scene.
 pub fn identify_eval(
     world: &mut World,
     spec: &SceneSpec,
     pool: &[usize],
-    seeds: &[u64],
+    scenes: &[(usize, u64)],
     embedder: &dyn Embedder,
     opts: &IdentifyEvalOptions,
     mut progress: impl FnMut(usize),
 ) -> Result<IdentifyReport> {
-    let mut report = IdentifyReport { scenes: seeds.len(), ..Default::default() };
+    let mut report = IdentifyReport { scenes: scenes.len(), ..Default::default() };
     let egocam = Egocam::new(spec.wearer.profile.camera());
-    for (i, &seed) in seeds.iter().enumerate() {
+    for (done, &(i, seed)) in scenes.iter().enumerate() {
         let t0 = std::time::Instant::now();
         let scene = world.generate(spec, pool, seed)?;
         let t1 = std::time::Instant::now();
@@ -148,7 +157,7 @@ pub fn identify_eval(
                 t.outcome.scene_index = i;
                 t.outcome.pick = pick;
                 pick += 1;
-                report.pairs.extend(t.pairs);
+                report.pairs.extend(t.pairs.into_iter().map(|p| Pair { scene_index: i, ..p }));
                 if keep {
                     report.crops.push(TrialCrops {
                         outcome: report.outcomes.len(),
@@ -163,7 +172,7 @@ pub fn identify_eval(
         report.seconds[0] += (t1 - t0).as_secs_f64();
         report.seconds[1] += (t2 - t1).as_secs_f64();
         report.seconds[2] += (t3 - t2).as_secs_f64();
-        progress(i + 1);
+        progress(done + 1);
     }
     Ok(report)
 }

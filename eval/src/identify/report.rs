@@ -3,10 +3,10 @@
 
 use gazepick_core::base::image::RgbImage;
 use gazepick_core::glasses::localize::GlassesPose;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One robot object as the localisation step saw it.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct Candidate {
     /// Estimate id.
     pub id: usize,
@@ -23,7 +23,7 @@ pub struct Candidate {
 }
 
 /// One of the pose search's hypotheses in one trial, against the truth.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AlternativeOutcome {
     /// Its appearance agreement score.
     pub score: f64,
@@ -42,7 +42,7 @@ pub struct AlternativeOutcome {
 }
 
 /// What the localisation step did in one trial.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LocalizeOutcome {
     /// Object blobs found in the trigger frame.
     pub blobs: usize,
@@ -60,14 +60,14 @@ pub struct LocalizeOutcome {
     /// The answer with the geometric term.
     pub best: Option<usize>,
     /// The pose search's best hypotheses ([`gazepick_core::glasses::localize::LocateOptions::alternatives`]), best first.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub alternatives: Vec<AlternativeOutcome>,
     /// Wall time of the step (blobs, their embeddings, the pose, the gaze geometry), ms.
     pub compute_ms: f64,
 }
 
 /// One scored trial.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TrialOutcome {
     /// Scene index in the run.
     pub scene_index: usize,
@@ -161,7 +161,7 @@ pub struct TrialCrops {
 }
 
 /// A same/different pair (glasses trial vs one robot crop) for the Table 4 metrics.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct Pair {
     /// Fused squared distance with masked robot crops.
     pub masked: f32,
@@ -169,6 +169,8 @@ pub struct Pair {
     pub plain: f32,
     /// Whether the robot crop shows the gazed object.
     pub same: bool,
+    /// Scene index in the run (so that shards' pairs pool in the run's order).
+    pub scene_index: usize,
 }
 
 /// Pair-classification metrics at one threshold (distance `<` threshold means "same").
@@ -231,7 +233,7 @@ pub struct OffsetError {
 }
 
 /// What the protocol found.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct IdentifyReport {
     /// Scenes.
     pub scenes: usize,

@@ -2,7 +2,7 @@
 //! matches, and its Gauss-Newton refinement.
 
 use glam::{DAffine3, DMat3, DVec2, DVec3, Vec3Swizzles};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::base::camera::CameraModel;
 use crate::robot::superquadric::Superquadric;
@@ -130,9 +130,10 @@ impl Default for LocalizeOptions {
 }
 
 /// The glasses' pose found by [`localize`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GlassesPose {
-    /// `base_from_camera` (the scene camera's optical frame).
+    /// `base_from_camera` (the scene camera's optical frame). Not in the JSON: a pose read back
+    /// from it has the identity here (its `position_m` stays).
     #[serde(skip)]
     pub base_from_camera: DAffine3,
     /// Camera position in `base`, m.

@@ -2,7 +2,7 @@
 //! cover the frame's objects.
 
 use glam::{DAffine3, DVec2};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::base::camera::CameraModel;
 use crate::robot::superquadric::Superquadric;
@@ -79,7 +79,7 @@ pub fn gaze_geometry(
 /// the convex outlines of the projected superquadrics ([`crate::robot::project::silhouette_outline`])
 /// against the cells of a [`BlobMap`]. A pose that lands every object's centre on a blob can
 /// still put a box where only its lid is seen; this measures the whole shapes.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct SilhouetteFit {
     /// Share of the outlines' cells in the frame that the object mask holds (0 without any).
     pub precision: f64,

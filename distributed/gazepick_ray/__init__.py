@@ -1,0 +1,1 @@
+"""Run gazepick's shards (generate, dataset, eval identify) as Ray tasks and merge them."""
