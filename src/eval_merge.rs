@@ -258,13 +258,18 @@ fn read_shard(path: &Path) -> Result<serde_json::Value> {
     let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     match v.get("format").and_then(|f| f.as_str()) {
         Some(SHARD_FORMAT) => {}
-        other => bail!("{}: field format: {other:?}, expected {SHARD_FORMAT:?}", path.display()),
+        other => bail!("{}: field format: {}, expected {SHARD_FORMAT:?}", path.display(), shown(other)),
     }
     match v.get("kind").and_then(|f| f.as_str()) {
         Some("identify" | "shape") => {}
-        other => bail!("{}: field kind: {other:?}, expected \"identify\" or \"shape\"", path.display()),
+        other => bail!("{}: field kind: {}, expected \"identify\" or \"shape\"", path.display(), shown(other)),
     }
     Ok(v)
+}
+
+/// A string field's value as an error shows it (`missing` when absent or not a string).
+fn shown(v: Option<&str>) -> String {
+    v.map_or("missing".into(), |s| format!("{s:?}"))
 }
 
 /// The first field of `a` and `b` (as JSON objects) whose values differ.

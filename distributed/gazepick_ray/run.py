@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import shutil
+import hashlib
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -33,23 +32,20 @@ def parse(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--address", default=None, help="Ray cluster address (auto: the one this job runs in)")
     p.add_argument("--overwrite", action="store_true", help="replace merged files already in --out")
     p.add_argument("--ship-binary", action="store_true",
-                   help="send --binary to the workers in Ray's runtime_env (working_dir) instead of expecting it there")
+                   help="send --binary to the workers through Ray's object store instead of expecting it there")
     own, rest = (argv[: argv.index("--")], argv[argv.index("--") + 1 :]) if "--" in argv else (argv, [])
     return p.parse_args(own), rest
 
 
-def runtime_env(ship_dir: str | None = None) -> dict:
-    """Ray's runtime_env for the tasks: this package as a module every worker imports, and with
-    `ship_dir` that folder (holding the binary) as the tasks' working directory."""
-    env = {"py_modules": [str(Path(__file__).resolve().parent)]}
-    if ship_dir:
-        env["working_dir"] = ship_dir
-    return env
+def runtime_env() -> dict:
+    """Ray's runtime_env for the job: this package as a module every worker imports."""
+    return {"py_modules": [str(Path(__file__).resolve().parent)]}
 
 
 def run(job: sh.Job, address: str | None = None, overwrite: bool = False, log=print, ship_binary: bool = False) -> dict:
     """Run `job`'s shards not done yet as Ray tasks, then merge; returns timings and what ran.
-    With `ship_binary`, `job.binary` (a file here) travels to the workers in the runtime_env."""
+    With `ship_binary`, `job.binary` (a file here) travels to the workers through Ray's object
+    store (each node writes it once, by content hash)."""
     import fsspec
     import ray
 
@@ -62,19 +58,18 @@ def run(job: sh.Job, address: str | None = None, overwrite: bool = False, log=pr
     skipped = job.shards - len(todo)
     if skipped:
         log(f"{skipped} of {job.shards} shards are complete in {job.out}: not run again")
-    ship = tempfile.mkdtemp(prefix="gazepick-ship-") if ship_binary else None
-    options = {}
-    if ship:
-        shutil.copy2(job.binary, Path(ship) / "gazepick")
-        job = dataclasses.replace(job, binary="./gazepick", driver_binary=job.binary)
-        options["runtime_env"] = runtime_env(ship)
     if not ray.is_initialized():
         ray.init(address=address, log_to_driver=False, runtime_env=runtime_env())
+    shipped = None
+    if ship_binary:
+        data = Path(job.binary).read_bytes()
+        shipped = (hashlib.sha256(data).hexdigest()[:16], ray.put(data))
+        job = dataclasses.replace(job, driver_binary=job.binary)
     task = ray.remote(sh.run_shard).options(
-        num_cpus=job.num_cpus, max_retries=job.max_retries, retry_exceptions=True, **options
+        num_cpus=job.num_cpus, max_retries=job.max_retries, retry_exceptions=True
     )
     t0 = time.monotonic()
-    pending = {task.remote(job, i): i for i in todo}
+    pending = {task.remote(job, i, *(shipped or ())): i for i in todo}
     failed = []
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
@@ -86,8 +81,6 @@ def run(job: sh.Job, address: str | None = None, overwrite: bool = False, log=pr
             failed.append((i, e))
             log(f"shard {i}/{job.shards} failed after {job.max_retries + 1} attempts: {e}")
     shards_s = time.monotonic() - t0
-    if ship:
-        shutil.rmtree(ship, ignore_errors=True)
     if failed:
         raise RuntimeError(f"{len(failed)} shard(s) failed ({', '.join(str(i) for i, _ in failed)}); run again to resume")
     merged = sh.merge(job, overwrite=overwrite)

@@ -5,6 +5,7 @@ Plain functions, no Ray: the driver (`gazepick_ray.run`) maps them onto Ray task
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -82,8 +83,23 @@ def shard_command(job: Job, i: int, out_dir: str) -> list[str]:
     return [job.binary, job.kind, *job.args, "--out", out_dir, "--shard", shard, "--overwrite"]
 
 
-def run_shard(job: Job, i: int) -> dict:
-    """Run shard i to completion (raises on a non-zero exit) and return what it reported."""
+def installed_binary(digest: str, data: bytes) -> str:
+    """The shipped binary as an executable file on this node (written once per content hash,
+    through a temporary file, so concurrent tasks never run a half-written one)."""
+    path = Path(tempfile.gettempdir()) / f"gazepick-{digest}"
+    if not path.is_file():
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+        tmp.write_bytes(data)
+        tmp.chmod(0o755)
+        tmp.replace(path)
+    return str(path)
+
+
+def run_shard(job: Job, i: int, digest: str | None = None, binary: bytes | None = None) -> dict:
+    """Run shard i to completion (raises on a non-zero exit) and return what it reported. With
+    `digest` and `binary`, the shipped binary runs instead of `job.binary`."""
+    if binary is not None and digest:
+        job = dataclasses.replace(job, binary=installed_binary(digest, binary))
     # Test hook, "i:folder": each attempt of every shard is logged as a line of folder/attempts-I,
     # and the first attempt of shard i fails.
     inject = job.env.get("GAZEPICK_RAY_FAIL_FIRST") or os.environ.get("GAZEPICK_RAY_FAIL_FIRST")
