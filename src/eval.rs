@@ -279,7 +279,10 @@ pub fn run(cmd: EvalCommand) -> Result<()> {
             }
             let shard = shard.as_deref().map(crate::generate::parse_shard).transpose()?.unwrap_or((0, 1));
             if let Some(out) = shard_out.as_ref().filter(|o| o.exists()) {
-                anyhow::bail!("--shard-out {}: exists; not overwritten (remove it or name another file)", out.display());
+                anyhow::bail!(
+                    "--shard-out {}: exists; not overwritten (remove it or name another file)",
+                    out.display()
+                );
             }
             let run_scenes = gazepick_eval::identify::run_scenes(seed, count, shard);
             let bar = crate::progress(run_scenes.len() as u64, "scenes");

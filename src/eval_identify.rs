@@ -1,11 +1,11 @@
 //! `gazepick eval identify`: the paper's identification protocol (§6.2.2) on generated scenes,
 //! through `gazepick-eval`, with its JSON and text reports.
 
+use crate::eval_merge::{ReportPart, RunHeader, UnseenHeader, UnseenPart, UnseenRun};
 use anyhow::{Context, Result};
 use gazepick_core::matching::confidence::{
     expected_calibration_error, risk_coverage, ConfidenceModel, ConfidenceModels,
 };
-use crate::eval_merge::{ReportPart, RunHeader, UnseenHeader, UnseenPart, UnseenRun};
 use gazepick_eval::identify::{identify_eval, run_scenes, FrameOptions, IdentifyEvalOptions, IdentifyReport};
 
 /// Which generated scenes an evaluation runs on.
@@ -161,7 +161,14 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
             trigger_latency_ms: latency,
         };
         crate::eval_merge::write_shard(out, &part)?;
-        eprintln!("wrote shard {}/{} ({} scenes, {} trials) to {}", shard.0, shard.1, r.scenes, r.trials(), out.display());
+        eprintln!(
+            "wrote shard {}/{} ({} scenes, {} trials) to {}",
+            shard.0,
+            shard.1,
+            r.scenes,
+            r.trials(),
+            out.display()
+        );
     }
     let v = identify_json(&r, &run, unseen.as_ref().map(|u| unseen_json(&u.header, &u.report)), latency);
     if args.json {

@@ -194,7 +194,9 @@ pub fn eval_merge(args: &MergeArgs) -> Result<()> {
 fn typed<T: DeserializeOwned>(files: &[(&Path, serde_json::Value)]) -> Result<Vec<T>> {
     files
         .iter()
-        .map(|(p, v)| serde_json::from_value(v.clone()).with_context(|| format!("{}: not a well-formed shard", p.display())))
+        .map(|(p, v)| {
+            serde_json::from_value(v.clone()).with_context(|| format!("{}: not a well-formed shard", p.display()))
+        })
         .collect()
 }
 
@@ -209,7 +211,13 @@ fn check_one_run(paths: &[&Path], common: &[Common]) -> Result<()> {
             bail!("{}: field kind: {:?}, but {} is {:?}", path.display(), s.kind, first_path.display(), first.kind);
         }
         if s.shard[1] != n {
-            bail!("{}: field shard: [{}, {}], but {} is of {n} shards", path.display(), s.shard[0], s.shard[1], first_path.display());
+            bail!(
+                "{}: field shard: [{}, {}], but {} is of {n} shards",
+                path.display(),
+                s.shard[0],
+                s.shard[1],
+                first_path.display()
+            );
         }
         let Some(slot) = seen.get_mut(s.shard[0]) else {
             bail!("{}: field shard: [{}, {n}]: index out of range", path.display(), s.shard[0]);
@@ -221,7 +229,13 @@ fn check_one_run(paths: &[&Path], common: &[Common]) -> Result<()> {
             bail!("{}: field run.{field} differs from {}'s: another run's shard", path.display(), first_path.display());
         }
         if s.adapter != first.adapter {
-            eprintln!("warning: {} rendered on {:?}, {} on {:?}", path.display(), s.adapter, first_path.display(), first.adapter);
+            eprintln!(
+                "warning: {} rendered on {:?}, {} on {:?}",
+                path.display(),
+                s.adapter,
+                first_path.display(),
+                first.adapter
+            );
         }
     }
     if let Some(missing) = seen.iter().position(Option::is_none) {

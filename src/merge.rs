@@ -44,7 +44,11 @@ fn shard_files(dir: &Path, stem: &str, ext: &str) -> Result<Vec<(usize, usize, P
 fn check_complete_set(dir: &Path, what: &str, files: &[(usize, usize, PathBuf)]) -> Result<usize> {
     let n = files[0].1;
     if let Some((_, m, p)) = files.iter().find(|f| f.1 != n) {
-        bail!("{}: a shard of {m}, but {} is of {n}: two runs' shards in one folder", p.display(), files[0].2.display());
+        bail!(
+            "{}: a shard of {m}, but {} is of {n}: two runs' shards in one folder",
+            p.display(),
+            files[0].2.display()
+        );
     }
     for i in 0..n {
         if !files.iter().any(|f| f.0 == i) {
@@ -65,11 +69,21 @@ fn check_shard(v: &Value, path: &Path, i: usize, n: usize, first: &(Value, PathB
         bail!("{}: field shard: {}, expected [{i}, {n}] (from its name)", path.display(), v["shard"]);
     }
     if v["complete"] != Value::Bool(true) {
-        bail!("{}: field complete: {} (the shard stopped early; run it again with --overwrite)", path.display(), v["complete"]);
+        bail!(
+            "{}: field complete: {} (the shard stopped early; run it again with --overwrite)",
+            path.display(),
+            v["complete"]
+        );
     }
     for f in fields {
         if v[*f] != first.0[*f] {
-            bail!("{}: field {f}: {}, but {} has {}: another run's shard", path.display(), v[*f], first.1.display(), first.0[*f]);
+            bail!(
+                "{}: field {f}: {}, but {} has {}: another run's shard",
+                path.display(),
+                v[*f],
+                first.1.display(),
+                first.0[*f]
+            );
         }
     }
     Ok(())
@@ -112,7 +126,11 @@ fn merge_generate(dir: &Path, files: &[(usize, usize, PathBuf)], overwrite: bool
     for (i, path, s) in &scenes {
         match s["index"].as_u64() {
             Some(k) if (k as usize) < count && k as usize % n == *i => indices.push(k as usize),
-            _ => bail!("{}: field scenes[].index: {} is not one of this shard's scenes of {count}", path.display(), s["index"]),
+            _ => bail!(
+                "{}: field scenes[].index: {} is not one of this shard's scenes of {count}",
+                path.display(),
+                s["index"]
+            ),
         }
     }
     let mut order: Vec<usize> = (0..scenes.len()).collect();
@@ -147,7 +165,8 @@ fn merge_dataset(dir: &Path, files: &[(usize, usize, PathBuf)], overwrite: bool)
         for (key, into) in [("crops", &mut crops), ("trials", &mut trials)] {
             let Some(m) = v[key].as_object() else { bail!("{}: field {key}: not an object", path.display()) };
             for (k, c) in m {
-                let c = c.as_u64().with_context(|| format!("{}: field {key}.{k}: {c} is not a count", path.display()))?;
+                let c =
+                    c.as_u64().with_context(|| format!("{}: field {key}.{k}: {c} is not a count", path.display()))?;
                 *into.entry(k.clone()).or_default() += c;
             }
         }
@@ -155,10 +174,16 @@ fn merge_dataset(dir: &Path, files: &[(usize, usize, PathBuf)], overwrite: bool)
         let jsonl = dir.join(format!("index-{i}-of-{n}.jsonl"));
         let text = read_text_capped(&jsonl, MAX_JSONL_BYTES, "a dataset shard index")?;
         for (k, line) in text.lines().enumerate() {
-            let rec: Value = serde_json::from_str(line).with_context(|| format!("{}: line {}: not JSON", jsonl.display(), k + 1))?;
+            let rec: Value =
+                serde_json::from_str(line).with_context(|| format!("{}: line {}: not JSON", jsonl.display(), k + 1))?;
             match rec["scene_index"].as_u64() {
                 Some(s) if s as usize % n == *i => lines.push((s as usize, line.to_string())),
-                _ => bail!("{}: line {}: field scene_index: {} is not shard {i}/{n}'s", jsonl.display(), k + 1, rec["scene_index"]),
+                _ => bail!(
+                    "{}: line {}: field scene_index: {} is not shard {i}/{n}'s",
+                    jsonl.display(),
+                    k + 1,
+                    rec["scene_index"]
+                ),
             }
         }
     }

@@ -11,6 +11,10 @@ use serde_json::Value;
 mod common;
 use common::{fails_with, gazepick, shared_data, stdout_json};
 
+/// `gazepick merge` and `gazepick eval merge` on shards that are not one whole run.
+#[path = "cli/merge.rs"]
+mod merge;
+
 fn nearest(objects: &[Value], p: glam::DVec3) -> f64 {
     objects
         .iter()

@@ -196,7 +196,11 @@ pub fn scene_score(index: usize, scene: &Scene, est: &gazepick_core::robot::esti
 
 /// Add a scene's scores to `per_category` (by catalog name) and to `tallies` (by stack role and
 /// visibility); returns (missed, spurious).
-fn apply(score: &SceneScore, per_category: &mut BTreeMap<String, CategoryStats>, tallies: &mut Tallies) -> (usize, usize) {
+fn apply(
+    score: &SceneScore,
+    per_category: &mut BTreeMap<String, CategoryStats>,
+    tallies: &mut Tallies,
+) -> (usize, usize) {
     let mut missed = 0;
     for o in &score.objects {
         let stats = per_category.entry(o.name.clone()).or_default();
@@ -212,7 +216,11 @@ fn apply(score: &SceneScore, per_category: &mut BTreeMap<String, CategoryStats>,
             _ => missed += 1,
         }
         tallies.by_role.entry(o.role.clone()).or_default().add(o.segment, o.shape_error_m);
-        tallies.by_visibility.entry(visibility_band(o.visible_fraction).to_string()).or_default().add(o.segment, o.shape_error_m);
+        tallies
+            .by_visibility
+            .entry(visibility_band(o.visible_fraction).to_string())
+            .or_default()
+            .add(o.segment, o.shape_error_m);
     }
     (missed, score.spurious)
 }
@@ -306,7 +314,11 @@ impl Tally {
             t.seconds[0] += p.seconds[0];
             t.seconds[1] += p.seconds[1];
             if let Some(v) = p.views {
-                let into = t.views.get_or_insert_with(|| ViewTimings { segment_ms: Vec::new(), fold_ms: Vec::new(), ..v.clone() });
+                let into = t.views.get_or_insert_with(|| ViewTimings {
+                    segment_ms: Vec::new(),
+                    fold_ms: Vec::new(),
+                    ..v.clone()
+                });
                 into.segment_ms.extend(v.segment_ms);
                 into.fold_ms.extend(v.fold_ms);
             }

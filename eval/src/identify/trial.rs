@@ -260,7 +260,12 @@ pub fn gaze_trial(
     let ids = robot.object_ids();
     let pairs: Vec<Pair> = ids
         .iter()
-        .map(|&id| Pair { masked: distance_of(im, id), plain: distance_of(ip, id), same: Some(id) == target_estimate, scene_index: 0 })
+        .map(|&id| Pair {
+            masked: distance_of(im, id),
+            plain: distance_of(ip, id),
+            same: Some(id) == target_estimate,
+            scene_index: 0,
+        })
         .collect();
     let best_both = ids
         .iter()
