@@ -308,7 +308,15 @@ pub fn run(cmd: EvalCommand) -> Result<()> {
                 crate::eval_merge::write_shape_shard(out, shard, run, adapter, &tally)?;
             }
             let report = tally.report();
-            print_shape(&report, json, &l.spec.name, &l.spec_file, seed, paper, &l.world.renderer.adapter)
+            crate::eval_merge::print_shape(
+                &report,
+                json,
+                &l.spec.name,
+                &l.spec_file,
+                seed,
+                paper,
+                &l.world.renderer.adapter,
+            )
         }
     }
 }
@@ -398,26 +406,6 @@ fn eval_fit(seed: u64, verbose: bool) -> Result<()> {
     );
     for ((name, _), s) in methods.iter().zip(&sums) {
         println!("{}", s.line(name));
-    }
-    Ok(())
-}
-
-/// The report of `eval shape`: JSON, or the table (`spec` from `spec_file`, rendered on `adapter`).
-pub fn print_shape(
-    report: &gazepick_eval::shape::ShapeReport,
-    json: bool,
-    spec: &str,
-    spec_file: &str,
-    seed: u64,
-    paper: bool,
-    adapter: &str,
-) -> Result<()> {
-    if json {
-        println!("{}", serde_json::to_string_pretty(report)?);
-    } else {
-        println!("spec {spec} ({spec_file}), seed {seed}, {} pipeline", if paper { "paper" } else { "our" });
-        print!("{}", report.table());
-        println!("time: {:.1} s generating, {:.1} s estimating ({adapter})", report.seconds[0], report.seconds[1]);
     }
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! `gazepick eval identify`: the paper's identification protocol (§6.2.2) on generated scenes,
 //! through `gazepick-eval`, with its JSON and text reports.
 
-use crate::eval_merge::{ReportPart, RunHeader, UnseenHeader, UnseenPart, UnseenRun};
+use crate::eval_shard::{ReportPart, RunHeader, UnseenHeader, UnseenPart, UnseenRun};
 use anyhow::{Context, Result};
 use gazepick_core::matching::confidence::{
     expected_calibration_error, risk_coverage, ConfidenceModel, ConfidenceModels,
@@ -131,7 +131,7 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
             if opts.run.localize.is_some() { " --localize" } else { "" }
         );
         let model = fit_confidence(&r, embedder.name(), opts.run.localize.is_some(), &what)?;
-        write_new_file(out, &serde_json::to_string_pretty(&model)?)
+        crate::output::write_new_file(out, &serde_json::to_string_pretty(&model)?)
             .with_context(|| format!("--fit-confidence {}", out.display()))?;
         eprintln!("wrote the confidence model fitted on {} answers to {}", r.trials(), out.display());
     }
@@ -150,8 +150,8 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
         options: format!("{:?} {:?} {}", opts.run, opts.frames, opts.gravity_noise_deg),
     };
     if let Some(out) = &args.shard_out {
-        let part = crate::eval_merge::IdentifyShard {
-            format: crate::eval_merge::SHARD_FORMAT.into(),
+        let part = crate::eval_shard::IdentifyShard {
+            format: crate::eval_shard::SHARD_FORMAT.into(),
             kind: "identify".into(),
             shard: [shard.0, shard.1],
             run: run.clone(),
@@ -160,7 +160,7 @@ pub fn eval_identify(args: &IdentifyArgs) -> Result<()> {
             unseen: unseen.as_ref().map(|u| UnseenPart { header: u.header.clone(), part: ReportPart::of(&u.report) }),
             trigger_latency_ms: latency,
         };
-        crate::eval_merge::write_shard(out, &part)?;
+        crate::eval_shard::write_shard(out, &part)?;
         eprintln!(
             "wrote shard {}/{} ({} scenes, {} trials) to {}",
             shard.0,
@@ -211,21 +211,6 @@ fn fit_confidence(r: &IdentifyReport, embedder: &str, localized: bool, what: &st
         fitted_on: format!("{what}: {} answers, {} right", right.len(), right.iter().filter(|&&r| r).count()),
     };
     Ok(ConfidenceModels { format: gazepick_core::matching::confidence::FORMAT.into(), models: vec![model] })
-}
-
-/// Write `text` to `path`, which must not exist yet (through a temporary file beside it, so a
-/// failed write leaves nothing).
-pub(crate) fn write_new_file(path: &std::path::Path, text: &str) -> Result<()> {
-    if path.exists() {
-        anyhow::bail!("{} exists: not overwritten (remove it or name another file)", path.display());
-    }
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
-    let mut tmp =
-        tempfile::NamedTempFile::new_in(dir).with_context(|| format!("a temporary file in {}", dir.display()))?;
-    std::io::Write::write_all(&mut tmp, text.as_bytes())?;
-    crate::output::ordinary_permissions(tmp.path())?;
-    tmp.persist_noclobber(path).map_err(|e| e.error).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
 }
 
 /// The protocol on `count` scenes of scenes/unseen.toml (those of `shard`), `None` when `count`

@@ -24,6 +24,7 @@ mod estimate_views;
 mod eval;
 mod eval_identify;
 mod eval_merge;
+mod eval_shard;
 mod eval_wearer;
 mod generate;
 mod inputs;

@@ -164,6 +164,21 @@ fn walk(root: &Path, dir: &Path, pick: &dyn Fn(&Path) -> bool, found: &mut dyn F
     Ok(())
 }
 
+/// Write `text` to `path`, which must not exist yet (through a temporary file beside it, so a
+/// failed write leaves nothing).
+pub fn write_new_file(path: &std::path::Path, text: &str) -> Result<()> {
+    if path.exists() {
+        anyhow::bail!("{} exists: not overwritten (remove it or name another file)", path.display());
+    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let mut tmp =
+        tempfile::NamedTempFile::new_in(dir).with_context(|| format!("a temporary file in {}", dir.display()))?;
+    std::io::Write::write_all(&mut tmp, text.as_bytes())?;
+    ordinary_permissions(tmp.path())?;
+    tmp.persist_noclobber(path).map_err(|e| e.error).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

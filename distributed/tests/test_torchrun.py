@@ -1,7 +1,7 @@
 """Training under torchrun: 2 gloo processes on a tiny `gazepick dataset`, stopped after 2
 epochs and resumed from the checkpoint to 4, against an uninterrupted 4-epoch run: the resumed
-run's losses continue where it stopped (equal to the uninterrupted run's, epoch by epoch). The
-single-process command still trains."""
+run's losses continue where it stopped (equal to the uninterrupted run's, epoch by epoch), and it
+exports the model and its card. The single-process command still trains."""
 
 import json
 import os
@@ -49,8 +49,13 @@ def test_torchrun_2_gloo_processes_resume_where_they_stopped(tmp_path, tiny_data
     torchrun(*base, "--out", str(parts), "--epochs", "2", "--patience", "10")
     h2 = history(parts)
     assert [h["epoch"] for h in h2] == [1, 2]
-    p = torchrun(*base, "--out", str(parts), "--epochs", "4", "--patience", "10", "--resume")
+    # The resumed run exports (rank 0 only), as a run that never stopped would.
+    base_export = [x for x in base if x != "--no-export"]
+    p = torchrun(*base_export, "--out", str(parts), "--epochs", "4", "--patience", "10", "--resume")
     assert "resumed from" in p.stdout and "after epoch 2" in p.stdout
+    card = json.loads(parts.with_suffix(".json").read_text())
+    assert [h["epoch"] for h in card["training"]["history"]] == [1, 2, 3, 4]
+    assert parts.with_suffix(".onnx").stat().st_size > 1_000_000
     resumed = history(parts)
     assert [h["epoch"] for h in resumed] == [1, 2, 3, 4]
     assert resumed[:2] == h2
