@@ -34,6 +34,14 @@ class Job:
     env: dict[str, str] = field(default_factory=dict)
     # The binary the driver merges with (default: `binary`; differs when the workers' is shipped).
     driver_binary: str | None = None
+    # Write each shard in a local temporary folder and upload it through fsspec, as for a remote
+    # URL (always so for one), also when `out` is a local folder.
+    stage: bool = False
+
+    @property
+    def direct(self) -> bool:
+        """Whether shards write straight into `out` (a local folder, not staged)."""
+        return is_local(self.out) and not self.stage
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -111,7 +119,7 @@ def run_shard(job: Job, i: int, digest: str | None = None, binary: bytes | None 
         with open(log, "a") as f:
             f.write(f"{os.getpid()}\n")
         fail = int(which) == i and len(log.read_text().splitlines()) == 1
-    local = is_local(job.out)
+    local = job.direct
     with tempfile.TemporaryDirectory(prefix=f"gazepick-shard-{i}-") as tmp:
         if local:
             out_dir = fsspec.core.url_to_fs(job.out)[1]
@@ -151,7 +159,7 @@ def merge(job: Job, overwrite: bool = False) -> str:
     root = root.rstrip("/")
     binary = job.driver_binary or job.binary
     with tempfile.TemporaryDirectory(prefix="gazepick-merge-") as tmp:
-        local = is_local(job.out)
+        local = job.direct
         work = root if local else tmp
         n = job.shards
         if not local:

@@ -56,8 +56,10 @@ def test_dataset_in_2_shards_is_byte_identical(tmp_path, binary, ray_local):
     single = tmp_path / "single"
     run([binary, "dataset", *args, "--out", single])
     out = tmp_path / "sharded"
-    # The binary travels to the workers through the object store, as to a cluster without it.
-    R.run(sh.Job("dataset", 2, str(out), binary, args), log=print, ship_binary=True)
+    # The binary travels to the workers through the object store, as to a cluster without it,
+    # and the shards are staged and uploaded through fsspec, as to a remote URL.
+    R.run(sh.Job("dataset", 2, f"file://{out}", binary, args, stage=True), log=print, ship_binary=True)
+    assert not list(out.glob("**/.*partial")), "no temporary file left"
     assert (out / "index.jsonl").read_bytes() == (single / "index.jsonl").read_bytes()
     assert files(out, "crops/**/*.png") == files(single, "crops/**/*.png")
     assert len(files(single, "crops/**/*.png")) > 0

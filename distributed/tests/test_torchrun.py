@@ -12,7 +12,7 @@ import pytest
 
 from conftest import REPO, run
 
-TRAIN = ["--views", "1", "--P", "4", "--K", "2", "--accum", "2", "--threads", "1", "--no-export", "--no-cache"]
+TRAIN = ["--views", "1", "--P", "4", "--K", "2", "--accum", "2", "--threads", "1", "--no-export"]
 
 
 @pytest.fixture(scope="module")
