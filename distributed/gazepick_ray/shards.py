@@ -104,7 +104,8 @@ def installed_binary(digest: str, data: bytes) -> str:
 
 
 def run_shard(job: Job, i: int, digest: str | None = None, binary: bytes | None = None) -> dict:
-    """Run shard i to completion (raises on a non-zero exit) and return what it reported. With
+    """Run shard i to completion (raises on a non-zero exit); returns its index and the end of
+    its stderr (the binary's summary line). With
     `digest` and `binary`, the shipped binary runs instead of `job.binary`."""
     if binary is not None and digest:
         job = dataclasses.replace(job, binary=installed_binary(digest, binary))

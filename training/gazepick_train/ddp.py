@@ -7,6 +7,7 @@ the same batches as before, no process group is made and nothing is synchronised
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 from dataclasses import dataclass
@@ -100,8 +101,6 @@ def wrap(both: torch.nn.Module, world: World):
 
 def no_sync(model, last: bool):
     """Gradient accumulation: no all-reduce until the last micro-batch of a step."""
-    import contextlib
-
     if last or not hasattr(model, "no_sync"):
         return contextlib.nullcontext()
     return model.no_sync()
